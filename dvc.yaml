@@ -1,0 +1,46 @@
+vars:
+  - params.yaml
+  - conf/config.yaml:paths
+
+stages:
+  demonstrate:
+    cmd: python stages/demonstrate.py dataset=synthetic
+    deps:
+      - stages/demonstrate.py
+      - src/toothpbd/synthetic.py
+      - src/toothpbd/pipeline.py
+      - src/toothpbd/config.py
+      - src/toothpbd/io.py
+      - src/toothpbd/recording.py
+    params:
+      - conf/config.yaml:
+          - seed
+          - paths.raw_root
+      - conf/dataset/synthetic.yaml:
+    outs:
+      - ${paths.raw_root}/synthetic
+
+  transform:
+    cmd: python stages/transform.py dataset=${dataset}
+    deps:
+      - stages/transform.py
+      - ${paths.raw_root}/${dataset}
+      - src/toothpbd/ingest.py
+      - src/toothpbd/alignment.py
+      - src/toothpbd/validation.py
+      - src/toothpbd/recording.py
+      - src/toothpbd/pipeline.py
+      - src/toothpbd/config.py
+      - src/toothpbd/io.py
+    params:
+      - conf/config.yaml:
+          - paths
+          - topics
+          - validation
+          - repair
+          - align
+    outs:
+      - ${paths.processed_dir}/samples.parquet
+    metrics:
+      - ${paths.metrics_dir}/transform.json:
+          cache: false

@@ -1,0 +1,167 @@
+"""The ``toothpbd`` command line.
+
+``toothpbd validate PATH...`` checks recordings against the raw-recording
+format (``docs/recording-format.md``); PATH is a stream file, a demonstration
+directory or a dataset directory. ``toothpbd info PATH`` summarises them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .config import RepairConfig, TopicsConfig, ValidationConfig
+from .errors import Problem
+from .recording import (
+    SETUP_FILE,
+    STREAMS,
+    find_rosbag,
+    list_demos,
+    read_csv_stream,
+    read_parquet_stream,
+    read_setup,
+)
+from .validation import check_setup, check_time, check_units, check_values, inspect_demo
+
+
+def _demo_dirs(path: Path) -> list[Path] | None:
+    """Demonstration directories that ``path`` stands for; None if it is a single file."""
+    if path.is_file():
+        return None
+    if (path / SETUP_FILE).exists():
+        return [path]
+    return list_demos(path)
+
+
+def _check_file(path: Path, vcfg: ValidationConfig) -> list[Problem]:
+    """Checks of one stream file, with the setup beside it if there is one."""
+    if path.name == SETUP_FILE:
+        setup, problems = read_setup(path)
+        if setup is not None:
+            problems += check_setup(setup, str(path), vcfg)
+        return problems
+    stream_name = path.stem
+    if stream_name not in STREAMS or path.suffix not in (".parquet", ".csv"):
+        return [Problem(str(path), "unknown_file",
+                        "expected pose/wrench .parquet/.csv, setup.yaml or a directory")]
+    reader = read_parquet_stream if path.suffix == ".parquet" else read_csv_stream
+    stream, problems = reader(path, stream_name)
+    setup, setup_problems = read_setup(path.parent / SETUP_FILE)
+    if setup is None and (path.parent / SETUP_FILE).exists():
+        problems += setup_problems
+    if stream is not None:
+        rate = setup.rates_hz.get(stream_name) if setup is not None else None
+        problems += check_values(stream) + check_time(stream, rate, vcfg)
+        problems += check_units(stream, setup, vcfg)
+    return problems
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    vcfg = ValidationConfig(max_gap_factor=args.max_gap_factor)
+    rcfg = RepairConfig(drop_duplicate_rows=args.drop_duplicate_rows,
+                        fill_gaps_max_samples=args.fill_gaps)
+    topics = {"pose": args.pose_topic, "wrench": args.wrench_topic}
+    report: list[dict] = []
+    for raw in args.paths:
+        path = Path(raw)
+        if not path.exists():
+            report.append({"path": raw, "valid": False,
+                           "problems": [{"code": "missing_file", "message": "path not found"}]})
+            continue
+        demos = _demo_dirs(path)
+        if demos is None:
+            items = [(path, _check_file(path, vcfg))]
+        elif not demos:
+            items = [(path, [Problem(str(path), "missing_file",
+                                     "no demonstration (no sub-directory with setup.yaml)")])]
+        else:
+            items = []
+            for d in demos:
+                _, problems, _, _ = inspect_demo(d, vcfg, rcfg, topics)
+                items.append((d, problems))
+        for p, problems in items:
+            report.append({"path": str(p), "valid": not problems,
+                           "problems": [dict(q.__dict__) for q in problems]})
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        for item in report:
+            if item["valid"]:
+                print(f"OK       {item['path']}")
+            else:
+                print(f"INVALID  {item['path']}  ({len(item['problems'])} problem(s))")
+                for q in item["problems"]:
+                    where = q.get("file", item["path"])
+                    col = f": column {q['column']}" if q.get("column") else ""
+                    print(f"  - {where}{col}: {q['message']} [{q['code']}]")
+    n_bad = sum(not i["valid"] for i in report)
+    if not args.json:
+        print(f"{len(report) - n_bad} valid, {n_bad} invalid")
+    return 1 if n_bad else 0
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    rows = []
+    for raw in args.paths:
+        path = Path(raw)
+        demos = _demo_dirs(path) if path.exists() else []
+        if not demos:
+            print(f"{raw}: no demonstration found", file=sys.stderr)
+            return 2
+        for d in demos:
+            rec, problems, rows_read, _ = inspect_demo(d)
+            row = {"demo": str(d), "format": rec.format, "valid": not problems}
+            if rec.setup is not None:
+                row.update(jaw=rec.setup.jaw, tooth=rec.setup.tooth,
+                           clock_offset_s=rec.setup.clock_offset_s)
+            for name in STREAMS:
+                s = rec.stream(name)
+                if s is not None and "t_s" in s.data and len(s.data) > 1:
+                    t = s.data["t_s"].to_numpy()
+                    dt = np.diff(t)
+                    rate = 1.0 / float(np.median(dt)) if (dt > 0).any() else float("nan")
+                    row[name] = {"rows": rows_read.get(name, 0),
+                                 "duration_s": round(float(np.nanmax(t) - np.nanmin(t)), 6),
+                                 "median_rate_hz": round(rate, 3)}
+            if find_rosbag(d) is not None:
+                row["rosbag2"] = str(find_rosbag(d))
+            rows.append(row)
+    print(json.dumps(rows, indent=2))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="toothpbd", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--version", action="version", version=f"toothpbd {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    v = sub.add_parser("validate", help="check recordings against the raw-recording format")
+    v.add_argument("paths", nargs="+", help="stream file, demonstration or dataset directory")
+    v.add_argument("--json", action="store_true", help="print the report as JSON")
+    v.add_argument("--max-gap-factor", type=float, default=ValidationConfig.max_gap_factor,
+                   help="a time step above this many nominal periods is a gap")
+    v.add_argument("--drop-duplicate-rows", action="store_true",
+                   help="drop exact duplicate rows before checking (as the repair config does)")
+    v.add_argument("--fill-gaps", type=int, default=0, metavar="N",
+                   help="fill holes of up to N samples before checking")
+    v.add_argument("--pose-topic", default=TopicsConfig.pose, help="rosbag2 pose topic")
+    v.add_argument("--wrench-topic", default=TopicsConfig.wrench, help="rosbag2 wrench topic")
+    v.set_defaults(func=cmd_validate)
+    i = sub.add_parser("info", help="summarise demonstrations")
+    i.add_argument("paths", nargs="+")
+    i.set_defaults(func=cmd_info)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,111 @@
+"""Ingestion of a dataset: read → repair (if asked) → validate → align.
+
+The first part of the ``transform`` stage (Sec 4-1 starts from its output).
+Every demonstration is validated before anything is written; all problems of
+all demonstrations are raised together.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from .alignment import SAMPLE_COLUMNS, align_streams
+from .config import AlignConfig, RepairConfig, ValidationConfig
+from .errors import DatasetError, Problem, RecordingError
+from .recording import list_demos
+from .validation import inspect_demo
+
+
+@dataclass(frozen=True)
+class IngestResult:
+    """Aligned samples of every demonstration and the QC counts per demonstration."""
+
+    samples: pd.DataFrame
+    qc: dict[str, Any]
+
+
+def ingest_dataset(
+    dataset_dir: str | Path,
+    validation: ValidationConfig | None = None,
+    repair: RepairConfig | None = None,
+    align: AlignConfig | None = None,
+    topics: dict[str, str] | None = None,
+) -> IngestResult:
+    """Read, validate and align every demonstration of ``dataset_dir``.
+
+    Returns
+    -------
+    IngestResult
+        ``samples`` has columns :data:`~toothpbd.alignment.SAMPLE_COLUMNS`, one
+        row per aligned pose sample, demonstrations in directory order; ``qc``
+        holds, per demonstration, the rows read, repaired and dropped.
+
+    Raises
+    ------
+    DatasetError
+        The directory does not exist or holds no demonstration.
+    RecordingError
+        Any demonstration is invalid; lists every problem of every demonstration.
+    """
+    vcfg = validation or ValidationConfig()
+    acfg = align or AlignConfig()
+    dataset_dir = Path(dataset_dir)
+    if not dataset_dir.is_dir():
+        raise DatasetError(f"dataset directory {dataset_dir} does not exist")
+    demos = list_demos(dataset_dir)
+    if not demos:
+        raise DatasetError(f"dataset directory {dataset_dir} holds no demonstration "
+                           "(no sub-directory with a setup.yaml)")
+    problems: list[Problem] = []
+    frames: list[pd.DataFrame] = []
+    per_demo: dict[str, Any] = {}
+    for demo_dir in demos:
+        rec, found, rows_read, repairs = inspect_demo(demo_dir, vcfg, repair, topics)
+        if found:
+            problems += found
+            continue
+        assert rec.setup is not None and rec.pose is not None and rec.wrench is not None
+        interval = acfg.max_interval_s
+        if interval is None:
+            interval = vcfg.max_gap_factor / rec.setup.rates_hz["wrench"]
+        samples, counts = align_streams(rec.pose.data, rec.wrench.data,
+                                        rec.setup.clock_offset_s, interval)
+        if len(samples) < vcfg.min_rows:
+            problems.append(Problem(str(demo_dir), "too_short",
+                                    f"only {len(samples)} pose samples align with the wrench "
+                                    f"stream, at least {vcfg.min_rows} are needed"))
+            continue
+        samples.insert(0, "demo_id", rec.demo_id)
+        frames.append(samples)
+        per_demo[rec.demo_id] = {
+            "format": rec.format,
+            "jaw": rec.setup.jaw,
+            "tooth": rec.setup.tooth,
+            "rows_read": rows_read,
+            "repairs": {k: v.as_dict() for k, v in repairs.items()},
+            "alignment": counts.as_dict(),
+            "rows_out": len(samples),
+        }
+    if problems:
+        raise RecordingError(problems)
+    samples = pd.concat(frames, ignore_index=True)[list(SAMPLE_COLUMNS)]
+    totals = {
+        "demos": len(per_demo),
+        "pose_rows_read": sum(d["rows_read"]["pose"] for d in per_demo.values()),
+        "wrench_rows_read": sum(d["rows_read"]["wrench"] for d in per_demo.values()),
+        "rows_dropped_duplicate": sum(r["duplicate_rows_dropped"] for d in per_demo.values()
+                                      for r in d["repairs"].values()),
+        "values_filled": sum(r["values_filled"] for d in per_demo.values()
+                             for r in d["repairs"].values()),
+        "rows_inserted": sum(r["rows_inserted"] for d in per_demo.values()
+                             for r in d["repairs"].values()),
+        "rows_dropped_unaligned": sum(d["alignment"]["rows_dropped_outside_overlap"]
+                                      + d["alignment"]["rows_dropped_in_wrench_gap"]
+                                      for d in per_demo.values()),
+        "rows_out": len(samples),
+    }
+    return IngestResult(samples, {"totals": totals, "demos": per_demo})

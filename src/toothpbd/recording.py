@@ -1,0 +1,512 @@
+"""Raw recordings: schema, setup metadata and readers (Parquet, CSV, rosbag2).
+
+The contract is ``docs/recording-format.md``. A demonstration is a directory
+``data/raw/<dataset>/<demo_id>/`` holding ``setup.yaml`` and either
+``pose.parquet`` + ``wrench.parquet``, ``pose.csv`` + ``wrench.csv``, or one
+rosbag2 directory (sqlite3 or MCAP storage) with ``geometry_msgs/msg/PoseStamped``
+and ``geometry_msgs/msg/WrenchStamped`` topics.
+
+Readers never raise on bad content: they return what they could read together
+with a list of :class:`~toothpbd.errors.Problem`, so that validation reports all
+problems of a demonstration at once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+import yaml
+
+from .config import TopicsConfig
+from .errors import Problem
+
+POSE_COLUMNS: tuple[str, ...] = ("t_s", "x_m", "y_m", "z_m", "a_rad", "b_rad", "c_rad")
+WRENCH_COLUMNS: tuple[str, ...] = ("t_s", "fx_N", "fy_N", "fz_N", "tx_Nm", "ty_Nm", "tz_Nm")
+STREAM_COLUMNS: dict[str, tuple[str, ...]] = {"pose": POSE_COLUMNS, "wrench": WRENCH_COLUMNS}
+STREAMS: tuple[str, ...] = ("pose", "wrench")
+JAWS: tuple[str, ...] = ("pig", "plastic")
+TOOTH_KEYS: tuple[str, ...] = ("previous", "target", "next")
+SETUP_FILE = "setup.yaml"
+TRUTH_DIR = "truth"
+
+POSE_MSGTYPE = "geometry_msgs/msg/PoseStamped"
+WRENCH_MSGTYPE = "geometry_msgs/msg/WrenchStamped"
+
+
+@dataclass(frozen=True)
+class Setup:
+    """Metadata of one demonstration (``setup.yaml``).
+
+    Attributes
+    ----------
+    demo_id : str
+    jaw : {"pig", "plastic"}
+    tooth : str
+        Tooth type (``molar``, ``premolar``, ...).
+    tooth_positions_m : ndarray, shape (3, 3)
+        Rows ``previous``, ``target``, ``next``: tooth positions [x, y, z] in the
+        sensor frame, m (Eq (4-1)).
+    H_r2s : ndarray, shape (4, 4)
+        Homogeneous transform from the robot frame to the sensor frame (Eq (4-4)).
+    rates_hz : dict
+        Nominal sample rates, keys ``pose`` and ``wrench``.
+    sensor_range : dict
+        Measuring range of the force/torque sensor, keys ``force_N``, ``torque_Nm``.
+    clock_offset_s : float
+        Wrench clock minus pose clock, s.
+    topics : dict
+        rosbag2 topic names (``pose``, ``wrench``), if given.
+    extra : dict
+        Any further keys, kept as they are (operator, notes, ...).
+    """
+
+    demo_id: str
+    jaw: str
+    tooth: str
+    tooth_positions_m: np.ndarray
+    H_r2s: np.ndarray
+    rates_hz: dict[str, float]
+    sensor_range: dict[str, float]
+    clock_offset_s: float = 0.0
+    topics: dict[str, str] = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``setup.yaml`` mapping of this setup."""
+        out: dict[str, Any] = {
+            "demo_id": self.demo_id,
+            "jaw": self.jaw,
+            "tooth": self.tooth,
+            "tooth_positions_m": {
+                k: [float(v) for v in self.tooth_positions_m[i]] for i, k in enumerate(TOOTH_KEYS)
+            },
+            "H_r2s": [[float(v) for v in row] for row in self.H_r2s],
+            "rates_hz": {k: float(v) for k, v in self.rates_hz.items()},
+            "sensor_range": {k: float(v) for k, v in self.sensor_range.items()},
+            "clock_offset_s": float(self.clock_offset_s),
+        }
+        if self.topics:
+            out["topics"] = dict(self.topics)
+        out.update(self.extra)
+        return out
+
+
+@dataclass
+class Stream:
+    """One stream as read from a file, before validation.
+
+    ``data`` holds float64 columns in contract order (missing columns absent);
+    ``null`` marks the entries that were null (missing) rather than NaN in the
+    file, so validation can tell the two apart.
+    """
+
+    name: str
+    file: str
+    data: pd.DataFrame
+    null: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+@dataclass
+class Recording:
+    """A demonstration as read: setup and the two streams."""
+
+    demo_id: str
+    path: Path
+    format: str
+    setup: Setup | None
+    pose: Stream | None
+    wrench: Stream | None
+
+    def stream(self, name: str) -> Stream | None:
+        return self.pose if name == "pose" else self.wrench
+
+
+# --------------------------------------------------------------------------- setup
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _number_list(v: Any, n: int) -> bool:
+    return isinstance(v, list) and len(v) == n and all(_is_number(x) for x in v)
+
+
+def parse_setup(mapping: Any, file: str) -> tuple[Setup | None, list[Problem]]:
+    """Parse a ``setup.yaml`` mapping; return the setup (or None) and all problems."""
+    problems: list[Problem] = []
+
+    def bad(key: str, message: str, code: str = "setup_invalid") -> None:
+        problems.append(Problem(file, code, message, column=key))
+
+    if not isinstance(mapping, dict):
+        bad("<root>", f"expected a mapping, got {type(mapping).__name__}")
+        return None, problems
+    required = ("demo_id", "jaw", "tooth", "tooth_positions_m", "H_r2s", "rates_hz",
+                "sensor_range")
+    for key in required:
+        if key not in mapping:
+            bad(key, "required key is missing", "setup_missing_key")
+    if problems:
+        return None, problems
+
+    demo_id, jaw, tooth = mapping["demo_id"], mapping["jaw"], mapping["tooth"]
+    if not isinstance(demo_id, str | int) or str(demo_id) == "":
+        bad("demo_id", f"expected a non-empty string, got {demo_id!r}")
+    if jaw not in JAWS:
+        bad("jaw", f"expected one of {list(JAWS)}, got {jaw!r}")
+    if not isinstance(tooth, str) or not tooth:
+        bad("tooth", f"expected a non-empty string, got {tooth!r}")
+
+    teeth = mapping["tooth_positions_m"]
+    positions = np.full((3, 3), np.nan)
+    if not isinstance(teeth, dict):
+        bad("tooth_positions_m", f"expected a mapping with keys {list(TOOTH_KEYS)}")
+    else:
+        for i, k in enumerate(TOOTH_KEYS):
+            v = teeth.get(k)
+            if not _number_list(v, 3):
+                bad(f"tooth_positions_m.{k}", f"expected [x, y, z] in m, got {v!r}")
+            else:
+                positions[i] = np.asarray(v, dtype=float)
+
+    H = mapping["H_r2s"]
+    H_arr = np.full((4, 4), np.nan)
+    if not (isinstance(H, list) and len(H) == 4 and all(_number_list(r, 4) for r in H)):
+        bad("H_r2s", "expected a 4x4 nested list of numbers")
+    else:
+        H_arr = np.asarray(H, dtype=float)
+
+    rates: dict[str, float] = {}
+    r = mapping["rates_hz"]
+    for k in STREAMS:
+        v = r.get(k) if isinstance(r, dict) else None
+        if not _is_number(v) or not math.isfinite(v) or v <= 0:
+            bad(f"rates_hz.{k}", f"expected a positive rate in Hz, got {v!r}")
+        else:
+            rates[k] = float(v)
+
+    sensor: dict[str, float] = {}
+    s = mapping["sensor_range"]
+    for k in ("force_N", "torque_Nm"):
+        v = s.get(k) if isinstance(s, dict) else None
+        if not _is_number(v) or not math.isfinite(v) or v <= 0:
+            bad(f"sensor_range.{k}", f"expected a positive range, got {v!r}")
+        else:
+            sensor[k] = float(v)
+
+    offset = mapping.get("clock_offset_s", 0.0)
+    if not _is_number(offset) or not math.isfinite(offset):
+        bad("clock_offset_s", f"expected a number of seconds, got {offset!r}")
+        offset = 0.0
+
+    topics = mapping.get("topics", {}) or {}
+    if not isinstance(topics, dict) or not all(
+        isinstance(topics.get(k, ""), str) for k in STREAMS
+    ):
+        bad("topics", f"expected a mapping of pose/wrench topic names, got {topics!r}")
+        topics = {}
+
+    if problems:
+        return None, problems
+    known = set(required) | {"clock_offset_s", "topics"}
+    extra = {k: v for k, v in mapping.items() if k not in known}
+    return (
+        Setup(
+            demo_id=str(demo_id),
+            jaw=str(jaw),
+            tooth=str(tooth),
+            tooth_positions_m=positions,
+            H_r2s=H_arr,
+            rates_hz=rates,
+            sensor_range=sensor,
+            clock_offset_s=float(offset),
+            topics={k: str(v) for k, v in topics.items()},
+            extra=extra,
+        ),
+        problems,
+    )
+
+
+def read_setup(path: str | Path) -> tuple[Setup | None, list[Problem]]:
+    """Read and parse ``setup.yaml``."""
+    path = Path(path)
+    try:
+        mapping = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return None, [Problem(str(path), "missing_file", "setup.yaml not found")]
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        return None, [Problem(str(path), "unreadable", f"cannot parse YAML: {exc}")]
+    return parse_setup(mapping, str(path))
+
+
+# ------------------------------------------------------------------------ streams
+
+
+def _schema_problems(file: str, stream: str, names: list[str]) -> list[Problem]:
+    expected = STREAM_COLUMNS[stream]
+    problems = [
+        Problem(file, "missing_column", f"required {stream} column is missing", column=c)
+        for c in expected
+        if c not in names
+    ]
+    problems += [
+        Problem(file, "extra_column",
+                f"column is not part of the {stream} stream {list(expected)}", column=c)
+        for c in names
+        if c not in expected
+    ]
+    return problems
+
+
+def _first_time(data: pd.DataFrame, row: int) -> float | None:
+    if "t_s" in data and 0 <= row < len(data):
+        t = float(data["t_s"].iloc[row])
+        return t if math.isfinite(t) else None
+    return None
+
+
+def read_parquet_stream(path: str | Path, stream: str) -> tuple[Stream | None, list[Problem]]:
+    """Read one stream from a Parquet file.
+
+    Columns must be float64 (``double``); nulls are recorded separately from NaN.
+    """
+    file = str(path)
+    try:
+        table = pq.read_table(path)
+    except FileNotFoundError:
+        return None, [Problem(file, "missing_file", f"{stream} file not found")]
+    except (OSError, pa.ArrowException) as exc:
+        return None, [Problem(file, "unreadable", f"cannot read Parquet: {exc}")]
+    problems = _schema_problems(file, stream, table.column_names)
+    cols: dict[str, np.ndarray] = {}
+    null: dict[str, np.ndarray] = {}
+    for name in STREAM_COLUMNS[stream]:
+        if name not in table.column_names:
+            continue
+        col = table.column(name)
+        if not pa.types.is_float64(col.type):
+            problems.append(Problem(file, "mistyped_column",
+                                    f"has type {col.type}, expected double (float64)",
+                                    column=name))
+            continue
+        mask = pc.is_null(col).to_numpy(zero_copy_only=False)
+        null[name] = mask
+        cols[name] = col.to_numpy(zero_copy_only=False).astype(np.float64, copy=True)
+        cols[name][mask] = np.nan
+    data = pd.DataFrame(cols, columns=[c for c in STREAM_COLUMNS[stream] if c in cols])
+    return Stream(stream, file, data, null), problems
+
+
+def read_csv_stream(path: str | Path, stream: str) -> tuple[Stream | None, list[Problem]]:
+    """Read one stream from a CSV file with a header row.
+
+    An empty cell is a null; ``nan``/``inf`` texts are NaN/inf; any other text
+    that is not a number makes the column mistyped (first such row reported).
+    """
+    file = str(path)
+    try:
+        raw = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+    except FileNotFoundError:
+        return None, [Problem(file, "missing_file", f"{stream} file not found")]
+    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        return None, [Problem(file, "unreadable", f"cannot read CSV: {exc}")]
+    names = [str(c).strip() for c in raw.columns]
+    raw.columns = names
+    problems = _schema_problems(file, stream, names)
+    cols: dict[str, np.ndarray] = {}
+    null: dict[str, np.ndarray] = {}
+    for name in STREAM_COLUMNS[stream]:
+        if name not in names:
+            continue
+        text = raw[name].str.strip()
+        mask = (text == "").to_numpy()
+        values = pd.to_numeric(text.mask(text == ""), errors="coerce").to_numpy(dtype=np.float64)
+        lowered = text.str.lower()
+        literal_nan = lowered.isin(["nan", "-nan", "+nan"]).to_numpy()
+        bad = np.isnan(values) & ~mask & ~literal_nan
+        if bad.any():
+            row = int(np.flatnonzero(bad)[0])
+            problems.append(Problem(
+                file, "mistyped_column",
+                f"{int(bad.sum())} value(s) are not numbers (first at row {row}: "
+                f"{raw[name].iloc[row]!r})", column=name, row=row))
+            continue
+        null[name] = mask
+        cols[name] = values
+    data = pd.DataFrame(cols, columns=[c for c in STREAM_COLUMNS[stream] if c in cols])
+    return Stream(stream, file, data, null), problems
+
+
+def find_rosbag(demo_dir: Path) -> Path | None:
+    """The rosbag2 directory inside ``demo_dir`` (one holding ``metadata.yaml``)."""
+    if (demo_dir / "metadata.yaml").is_file():
+        return demo_dir
+    bags = sorted(p.parent for p in demo_dir.glob("*/metadata.yaml"))
+    return bags[0] if bags else None
+
+
+def _rosbag_storage(bag: Path) -> str:
+    try:
+        meta = yaml.safe_load((bag / "metadata.yaml").read_text(encoding="utf-8"))
+        return str(meta["rosbag2_bagfile_information"]["storage_identifier"])
+    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        return "unknown"
+
+
+def read_rosbag2(bag: str | Path, topics: dict[str, str]) -> tuple[dict[str, Stream], list[Problem]]:
+    """Read pose and wrench streams from a rosbag2 (sqlite3 or MCAP storage).
+
+    Time stamps are the messages' ``header.stamp`` (the time of measurement);
+    orientations are converted from quaternions to KUKA A-B-C angles,
+    ``R = Rz(a) Ry(b) Rx(c)``.
+
+    Parameters
+    ----------
+    bag : path
+        The rosbag2 directory (holding ``metadata.yaml``).
+    topics : dict
+        Topic names, keys ``pose`` and ``wrench``.
+    """
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+    from scipy.spatial.transform import Rotation
+
+    file = str(bag)
+    problems: list[Problem] = []
+    typestore = get_typestore(Stores.ROS2_HUMBLE)
+    expected = {"pose": POSE_MSGTYPE, "wrench": WRENCH_MSGTYPE}
+    rows: dict[str, list[tuple[float, ...]]] = {"pose": [], "wrench": []}
+    quats: list[tuple[float, float, float, float]] = []
+    try:
+        with Reader(bag) as reader:
+            conns = {}
+            for stream in STREAMS:
+                found = [c for c in reader.connections if c.topic == topics[stream]]
+                if not found:
+                    available = sorted({c.topic for c in reader.connections})
+                    problems.append(Problem(
+                        file, "missing_topic",
+                        f"{stream} topic {topics[stream]!r} not in bag (topics: {available})",
+                        column=topics[stream]))
+                    continue
+                if found[0].msgtype != expected[stream]:
+                    problems.append(Problem(
+                        file, "mistyped_topic",
+                        f"topic {topics[stream]!r} has type {found[0].msgtype}, "
+                        f"expected {expected[stream]}", column=topics[stream]))
+                    continue
+                conns[stream] = found[0]
+            by_id = {id(c): s for s, c in conns.items()}
+            for conn, _t, raw in reader.messages(connections=list(conns.values())):
+                stream = by_id[id(conn)]
+                msg = typestore.deserialize_cdr(raw, conn.msgtype)
+                t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+                if stream == "pose":
+                    p, q = msg.pose.position, msg.pose.orientation
+                    rows["pose"].append((t, p.x, p.y, p.z))
+                    quats.append((q.x, q.y, q.z, q.w))
+                else:
+                    f, m = msg.wrench.force, msg.wrench.torque
+                    rows["wrench"].append((t, f.x, f.y, f.z, m.x, m.y, m.z))
+    except Exception as exc:  # rosbags raises many unrelated types on corrupt bags
+        return {}, [Problem(file, "unreadable", f"cannot read rosbag2: {exc}")]
+
+    out: dict[str, Stream] = {}
+    for stream in STREAMS:
+        if any(p.column == topics[stream] for p in problems):
+            continue
+        arr = np.asarray(rows[stream], dtype=np.float64).reshape(-1, 4 if stream == "pose" else 7)
+        if stream == "pose":
+            q = np.asarray(quats, dtype=np.float64).reshape(-1, 4)
+            norms = np.linalg.norm(q, axis=1)
+            abc = np.full((len(q), 3), np.nan)
+            ok = norms > 1e-9
+            if ok.any():
+                abc[ok] = Rotation.from_quat(q[ok]).as_euler("ZYX")
+            if not ok.all():
+                row = int(np.flatnonzero(~ok)[0])
+                problems.append(Problem(file, "nan", f"{int((~ok).sum())} zero quaternion(s) "
+                                        f"(first at message {row})", column="a_rad", row=row))
+            arr = np.hstack([arr, abc])
+        data = pd.DataFrame(arr, columns=list(STREAM_COLUMNS[stream]))
+        out[stream] = Stream(stream, f"{file}:{topics[stream]}", data,
+                             {c: np.zeros(len(data), dtype=bool) for c in data.columns})
+    return out, problems
+
+
+# -------------------------------------------------------------------- demonstration
+
+
+def detect_format(demo_dir: Path) -> str | None:
+    """``parquet``, ``csv``, ``rosbag2-sqlite3``, ``rosbag2-mcap`` or None."""
+    if (demo_dir / "pose.parquet").exists() or (demo_dir / "wrench.parquet").exists():
+        return "parquet"
+    if (demo_dir / "pose.csv").exists() or (demo_dir / "wrench.csv").exists():
+        return "csv"
+    bag = find_rosbag(demo_dir)
+    if bag is not None:
+        storage = _rosbag_storage(bag)
+        return f"rosbag2-{storage}"
+    return None
+
+
+def load_demo(demo_dir: str | Path, topics: dict[str, str] | None = None
+              ) -> tuple[Recording, list[Problem]]:
+    """Read a demonstration directory; return what was read and every problem found.
+
+    Parameters
+    ----------
+    demo_dir : path
+        ``data/raw/<dataset>/<demo_id>/``.
+    topics : dict, optional
+        Default rosbag2 topic names (``pose``, ``wrench``); a ``topics`` entry in
+        ``setup.yaml`` takes precedence.
+    """
+    demo_dir = Path(demo_dir)
+    setup, problems = read_setup(demo_dir / SETUP_FILE)
+    fmt = detect_format(demo_dir)
+    streams: dict[str, Stream | None] = {"pose": None, "wrench": None}
+    if fmt is None:
+        problems.append(Problem(str(demo_dir), "missing_file",
+                                "no pose/wrench files (Parquet or CSV) and no rosbag2 found"))
+    elif fmt in ("parquet", "csv"):
+        reader = read_parquet_stream if fmt == "parquet" else read_csv_stream
+        for stream in STREAMS:
+            s, p = reader(demo_dir / f"{stream}.{fmt}", stream)
+            streams[stream] = s
+            problems += p
+    else:
+        defaults = TopicsConfig()
+        names = {"pose": defaults.pose, "wrench": defaults.wrench}
+        names.update(topics or {})
+        if setup is not None:
+            names.update({k: v for k, v in setup.topics.items() if v})
+        found, p = read_rosbag2(find_rosbag(demo_dir), names)  # type: ignore[arg-type]
+        problems += p
+        streams.update(found)
+    if setup is not None and setup.demo_id != demo_dir.name:
+        problems.append(Problem(str(demo_dir / SETUP_FILE), "setup_invalid",
+                                f"demo_id {setup.demo_id!r} differs from the directory name "
+                                f"{demo_dir.name!r}", column="demo_id"))
+    rec = Recording(demo_dir.name, demo_dir, fmt or "unknown", setup,
+                    streams["pose"], streams["wrench"])
+    return rec, problems
+
+
+def list_demos(dataset_dir: str | Path) -> list[Path]:
+    """Demonstration directories of a dataset (those holding ``setup.yaml``), sorted."""
+    dataset_dir = Path(dataset_dir)
+    return sorted(
+        p for p in dataset_dir.iterdir()
+        if p.is_dir() and not p.name.startswith(".") and p.name != TRUTH_DIR
+        and (p / SETUP_FILE).exists()
+    )

@@ -1,0 +1,397 @@
+"""Checks of raw recordings at the boundary, and the repairs a config may ask for.
+
+Every check returns :class:`~toothpbd.errors.Problem` objects naming the file,
+the column and the first offending row and time; :func:`validate_demo` collects
+all problems of a demonstration and raises them together. The codes are listed
+in ``docs/recording-format.md``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .config import RepairConfig, ValidationConfig
+from .errors import Problem, RecordingError
+from .recording import Recording, Setup, Stream, load_demo
+
+
+def _fmt_t(t: float | None) -> str:
+    return "" if t is None else f", t_s={t:.6g}"
+
+
+def _t_at(data: pd.DataFrame, row: int) -> float | None:
+    if "t_s" not in data or not 0 <= row < len(data):
+        return None
+    t = float(data["t_s"].iloc[row])
+    return t if np.isfinite(t) else None
+
+
+def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Start indices and lengths of the runs of True in a boolean array."""
+    m = np.concatenate([[False], mask.astype(bool), [False]])
+    d = np.diff(m.astype(np.int8))
+    starts = np.flatnonzero(d == 1)
+    ends = np.flatnonzero(d == -1)
+    return starts, ends - starts
+
+
+def check_values(stream: Stream) -> list[Problem]:
+    """Null, NaN and ±inf in any column, each counted with its first row and time."""
+    problems = []
+    data = stream.data
+    for col in data.columns:
+        values = data[col].to_numpy()
+        null = stream.null.get(col, np.zeros(len(values), dtype=bool))
+        kinds = {
+            "null": null,
+            "nan": np.isnan(values) & ~null,
+            "inf": np.isinf(values),
+        }
+        for code, mask in kinds.items():
+            if mask.any():
+                row = int(np.flatnonzero(mask)[0])
+                word = {"null": "null (missing)", "nan": "NaN", "inf": "infinite"}[code]
+                problems.append(Problem(
+                    stream.file, code,
+                    f"has {int(mask.sum())} {word} value(s) (first at row {row}"
+                    f"{_fmt_t(_t_at(data, row))})",
+                    column=col, row=row, t_s=_t_at(data, row)))
+    return problems
+
+
+def check_time(stream: Stream, rate_hz: float | None, cfg: ValidationConfig) -> list[Problem]:
+    """Monotonic, unique time stamps; gaps; duration and length; rate vs nominal."""
+    data = stream.data
+    if "t_s" not in data:
+        return []
+    t = data["t_s"].to_numpy()
+    problems: list[Problem] = []
+    finite = np.isfinite(t)
+    n = len(t)
+    if n < cfg.min_rows:
+        problems.append(Problem(stream.file, "too_short",
+                                f"has {n} rows, at least {cfg.min_rows} are needed",
+                                column="t_s"))
+    if n < 2 or not finite.all():
+        return problems
+    dt = np.diff(t)
+    dup = dt == 0
+    back = dt < 0
+    if dup.any():
+        row = int(np.flatnonzero(dup)[0]) + 1
+        problems.append(Problem(stream.file, "duplicate_time",
+                                f"has {int(dup.sum())} duplicate time stamp(s) "
+                                f"(first at row {row}{_fmt_t(t[row])})",
+                                column="t_s", row=row, t_s=float(t[row])))
+    if back.any():
+        row = int(np.flatnonzero(back)[0]) + 1
+        problems.append(Problem(stream.file, "non_monotonic_time",
+                                f"goes back in time {int(back.sum())} time(s) (first at row "
+                                f"{row}: t_s={t[row]:.6g} after {t[row - 1]:.6g})",
+                                column="t_s", row=row, t_s=float(t[row])))
+    duration = float(t.max() - t.min())
+    if duration < cfg.min_duration_s:
+        problems.append(Problem(stream.file, "too_short",
+                                f"lasts {duration:.3g} s, at least {cfg.min_duration_s:g} s "
+                                "are needed", column="t_s"))
+    if rate_hz is not None and not back.any():
+        period = 1.0 / rate_hz
+        gap = dt > cfg.max_gap_factor * period
+        if gap.any():
+            idx = np.flatnonzero(gap)
+            row = int(idx[0]) + 1
+            longest = int(idx[np.argmax(dt[idx])]) + 1
+            problems.append(Problem(
+                stream.file, "gap",
+                f"has {len(idx)} gap(s) longer than {cfg.max_gap_factor:g} sample periods "
+                f"({cfg.max_gap_factor * period:.4g} s): first {dt[row - 1]:.4g} s before row "
+                f"{row}{_fmt_t(t[row])}; longest {dt[longest - 1]:.4g} s before row {longest} "
+                f"(t_s={t[longest]:.6g})",
+                column="t_s", row=row, t_s=float(t[row])))
+        positive = dt[dt > 0]
+        if len(positive):
+            observed = 1.0 / float(np.median(positive))
+            if abs(observed - rate_hz) > cfg.rate_tolerance * rate_hz:
+                problems.append(Problem(
+                    stream.file, "rate_mismatch",
+                    f"median sample rate {observed:.4g} Hz differs from the nominal "
+                    f"rates_hz={rate_hz:g} Hz in setup.yaml", column="t_s"))
+    return problems
+
+
+def check_units(stream: Stream, setup: Setup | None, cfg: ValidationConfig) -> list[Problem]:
+    """Values that suggest wrong units, or a sensor out of range or saturated."""
+    data = stream.data
+    problems: list[Problem] = []
+
+    def first_over(col: str, limit: float, code: str, what: str) -> None:
+        if col not in data:
+            return
+        v = data[col].to_numpy()
+        over = np.abs(v) > limit
+        if over.any():
+            row = int(np.flatnonzero(over)[0])
+            problems.append(Problem(
+                stream.file, code,
+                f"{int(over.sum())} value(s) beyond ±{limit:.4g} ({what}; first at row {row}: "
+                f"{v[row]:.6g}{_fmt_t(_t_at(data, row))})",
+                column=col, row=row, t_s=_t_at(data, row)))
+
+    if stream.name == "pose":
+        for col in ("a_rad", "b_rad", "c_rad"):
+            first_over(col, cfg.max_angle_rad, "angle_units", "angles look like degrees")
+        for col in ("x_m", "y_m", "z_m"):
+            first_over(col, cfg.max_position_m, "position_units",
+                       "positions look like millimetres")
+        return problems
+
+    if setup is None:
+        return problems
+    limits = {"fx_N": setup.sensor_range["force_N"], "fy_N": setup.sensor_range["force_N"],
+              "fz_N": setup.sensor_range["force_N"], "tx_Nm": setup.sensor_range["torque_Nm"],
+              "ty_Nm": setup.sensor_range["torque_Nm"], "tz_Nm": setup.sensor_range["torque_Nm"]}
+    for col, limit in limits.items():
+        if col not in data:
+            continue
+        first_over(col, limit, "out_of_range", "beyond the sensor range in setup.yaml")
+        v = data[col].to_numpy()
+        near = np.abs(v) >= cfg.saturation_fraction * limit
+        starts, lengths = _runs(near)
+        long = lengths >= cfg.saturation_run
+        if long.any():
+            row = int(starts[long][0])
+            problems.append(Problem(
+                stream.file, "saturated",
+                f"{int(long.sum())} plateau(s) of >= {cfg.saturation_run} samples at the "
+                f"sensor limit ±{limit:g} (first at row {row}{_fmt_t(_t_at(data, row))}, "
+                f"{int(lengths[long][0])} samples)",
+                column=col, row=row, t_s=_t_at(data, row)))
+    return problems
+
+
+def check_setup(setup: Setup, file: str, cfg: ValidationConfig) -> list[Problem]:
+    """``H_r2s`` is a rigid transform; the tooth positions are distinct and plausible."""
+    problems: list[Problem] = []
+    H = setup.H_r2s
+    R = H[:3, :3]
+    tol = cfg.rigid_tolerance
+    ortho = float(np.abs(R.T @ R - np.eye(3)).max())
+    det = float(np.linalg.det(R))
+    bottom = float(np.abs(H[3] - np.array([0.0, 0.0, 0.0, 1.0])).max())
+    if ortho > tol or abs(det - 1.0) > tol or bottom > tol:
+        problems.append(Problem(
+            file, "h_r2s_not_rigid",
+            f"not a rigid transform: max|RᵀR − I| = {ortho:.3g}, det R = {det:.6g}, "
+            f"last row {H[3].tolist()} (tolerance {tol:g})", column="H_r2s"))
+    if np.abs(H[:3, 3]).max() > cfg.max_position_m:
+        problems.append(Problem(file, "position_units",
+                                f"translation {H[:3, 3].tolist()} beyond ±{cfg.max_position_m} m "
+                                "(looks like millimetres)", column="H_r2s"))
+    P = setup.tooth_positions_m
+    if np.abs(P).max() > cfg.max_position_m:
+        problems.append(Problem(file, "position_units",
+                                f"tooth positions beyond ±{cfg.max_position_m} m "
+                                "(look like millimetres)", column="tooth_positions_m"))
+    names = ("previous", "target", "next")
+    for i in range(3):
+        for j in range(i + 1, 3):
+            d = float(np.linalg.norm(P[i] - P[j]))
+            if d < cfg.min_tooth_spacing_m:
+                problems.append(Problem(
+                    file, "degenerate_tooth_positions",
+                    f"{names[i]} and {names[j]} are {d * 1000:.3g} mm apart (minimum "
+                    f"{cfg.min_tooth_spacing_m * 1000:g} mm): the tooth row direction of "
+                    "Eq (4-1) is undefined", column="tooth_positions_m"))
+    return problems
+
+
+def check_overlap(rec: Recording, cfg: ValidationConfig) -> list[Problem]:
+    """Pose and wrench (after the clock offset) must overlap in time."""
+    if rec.pose is None or rec.wrench is None or rec.setup is None:
+        return []
+    tp = rec.pose.data.get("t_s")
+    tw = rec.wrench.data.get("t_s")
+    if tp is None or tw is None or len(tp) == 0 or len(tw) == 0:
+        return []
+    tp, tw = tp.to_numpy(), tw.to_numpy() - rec.setup.clock_offset_s
+    if not (np.isfinite(tp).all() and np.isfinite(tw).all()):
+        return []
+    lo, hi = max(tp.min(), tw.min()), min(tp.max(), tw.max())
+    overlap = hi - lo
+    if overlap < cfg.min_overlap_s:
+        return [Problem(
+            str(rec.path), "no_overlap",
+            f"pose [{tp.min():.6g}, {tp.max():.6g}] s and wrench (minus clock_offset_s="
+            f"{rec.setup.clock_offset_s:g}) [{tw.min():.6g}, {tw.max():.6g}] s overlap for "
+            f"{max(overlap, 0.0):.3g} s, at least {cfg.min_overlap_s:g} s are needed")]
+    return []
+
+
+# ------------------------------------------------------------------------ repairs
+
+
+@dataclass
+class RepairCounts:
+    """Rows changed by repairs in one stream (all zero when no repair was asked for)."""
+
+    duplicate_rows_dropped: int = 0
+    values_filled: int = 0
+    rows_filled: int = 0
+    rows_inserted: int = 0
+
+    def as_dict(self) -> dict[str, int]:
+        return dict(self.__dict__)
+
+
+def drop_duplicate_rows(stream: Stream) -> int:
+    """Drop rows identical in every column to the row before; return how many."""
+    data = stream.data
+    if len(data) < 2:
+        return 0
+    values = data.to_numpy()
+    same = np.zeros(len(data), dtype=bool)
+    same[1:] = np.all((values[1:] == values[:-1]) | (np.isnan(values[1:]) & np.isnan(values[:-1])),
+                      axis=1)
+    if same.any():
+        keep = ~same
+        stream.data = data.loc[keep].reset_index(drop=True)
+        stream.null = {k: v[keep] for k, v in stream.null.items()}
+    return int(same.sum())
+
+
+def fill_short_gaps(stream: Stream, rate_hz: float, max_samples: int) -> tuple[int, int, int]:
+    """Fill short holes by linear interpolation in time.
+
+    Two kinds of hole, both up to ``max_samples`` samples long: runs of null/NaN
+    values inside a column (with finite neighbours), and missing rows (a time
+    step of ``k + 1`` nominal periods with ``k <= max_samples`` inserts ``k``
+    rows). Longer holes are left for validation to report.
+
+    Returns
+    -------
+    values_filled, rows_filled, rows_inserted : int
+    """
+    if max_samples <= 0 or "t_s" not in stream.data or len(stream.data) < 2:
+        return 0, 0, 0
+    data = stream.data.copy()
+    t = data["t_s"].to_numpy()
+    if not (np.isfinite(t).all() and (np.diff(t) > 0).all()):
+        return 0, 0, 0
+    values_filled = 0
+    touched = np.zeros(len(data), dtype=bool)
+    for col in data.columns:
+        if col == "t_s":
+            continue
+        v = data[col].to_numpy().copy()
+        bad = ~np.isfinite(v)
+        starts, lengths = _runs(bad)
+        for s, n in zip(starts, lengths, strict=True):
+            if s == 0 or s + n >= len(v) or n > max_samples:
+                continue
+            seg = slice(s, s + n)
+            v[seg] = np.interp(t[seg], [t[s - 1], t[s + n]], [v[s - 1], v[s + n]])
+            values_filled += int(n)
+            touched[seg] = True
+        data[col] = v
+        if col in stream.null:
+            stream.null[col] = stream.null[col] & ~np.isfinite(v)
+    period = 1.0 / rate_hz
+    steps = np.rint(np.diff(t) / period).astype(np.int64)
+    missing = steps - 1
+    fill = (missing >= 1) & (missing <= max_samples) & (np.diff(t) > 1.5 * period)
+    inserted = 0
+    if fill.any():
+        new_t = [t]
+        for i in np.flatnonzero(fill):
+            k = int(missing[i])
+            new_t.append(t[i] + (t[i + 1] - t[i]) * np.arange(1, k + 1) / (k + 1))
+            inserted += k
+        all_t = np.sort(np.concatenate(new_t))
+        cols = {"t_s": all_t}
+        for col in data.columns:
+            if col != "t_s":
+                cols[col] = np.interp(all_t, t, data[col].to_numpy())
+        is_new = ~np.isin(all_t, t)
+        old_null = {k: v for k, v in stream.null.items()}
+        data = pd.DataFrame(cols, columns=list(data.columns))
+        stream.null = {}
+        for k, v in old_null.items():
+            m = np.zeros(len(all_t), dtype=bool)
+            m[~is_new] = v
+            stream.null[k] = m
+    stream.data = data
+    return values_filled, int(touched.sum()), inserted
+
+
+def repair_stream(stream: Stream, rate_hz: float | None, cfg: RepairConfig) -> RepairCounts:
+    """Apply the repairs that ``cfg`` asks for, in place; return the counts."""
+    counts = RepairCounts()
+    if cfg.drop_duplicate_rows:
+        counts.duplicate_rows_dropped = drop_duplicate_rows(stream)
+    if cfg.fill_gaps_max_samples > 0 and rate_hz is not None:
+        counts.values_filled, counts.rows_filled, counts.rows_inserted = fill_short_gaps(
+            stream, rate_hz, cfg.fill_gaps_max_samples)
+    return counts
+
+
+# ----------------------------------------------------------------- demonstration
+
+
+@dataclass
+class ValidatedDemo:
+    """A demonstration that passed validation, with the repairs that were applied."""
+
+    recording: Recording
+    setup: Setup
+    pose: pd.DataFrame
+    wrench: pd.DataFrame
+    rows_read: dict[str, int]
+    repairs: dict[str, RepairCounts] = field(default_factory=dict)
+
+
+def inspect_demo(
+    demo_dir: str | Path,
+    validation: ValidationConfig | None = None,
+    repair: RepairConfig | None = None,
+    topics: dict[str, str] | None = None,
+) -> tuple[Recording, list[Problem], dict[str, int], dict[str, RepairCounts]]:
+    """Read, repair (if asked) and check one demonstration; never raises on bad content."""
+    vcfg = validation or ValidationConfig()
+    rcfg = repair or RepairConfig()
+    rec, problems = load_demo(demo_dir, topics)
+    rows_read: dict[str, int] = {}
+    repairs: dict[str, RepairCounts] = {}
+    setup = rec.setup
+    if setup is not None:
+        problems += check_setup(setup, str(Path(demo_dir) / "setup.yaml"), vcfg)
+    for name in ("pose", "wrench"):
+        stream = rec.stream(name)
+        if stream is None:
+            continue
+        rows_read[name] = len(stream.data)
+        rate = setup.rates_hz.get(name) if setup is not None else None
+        repairs[name] = repair_stream(stream, rate, rcfg)
+        problems += check_values(stream)
+        problems += check_time(stream, rate, vcfg)
+        problems += check_units(stream, setup, vcfg)
+    problems += check_overlap(rec, vcfg)
+    return rec, problems, rows_read, repairs
+
+
+def validate_demo(
+    demo_dir: str | Path,
+    validation: ValidationConfig | None = None,
+    repair: RepairConfig | None = None,
+    topics: dict[str, str] | None = None,
+) -> ValidatedDemo:
+    """Read and validate one demonstration; raise :class:`RecordingError` with every problem."""
+    rec, problems, rows_read, repairs = inspect_demo(demo_dir, validation, repair, topics)
+    if problems:
+        raise RecordingError(problems)
+    # No problems means the setup and both streams were read with every column.
+    assert rec.setup is not None and rec.pose is not None and rec.wrench is not None
+    return ValidatedDemo(rec, rec.setup, rec.pose.data, rec.wrench.data, rows_read, repairs)
