@@ -3,14 +3,14 @@
 import hydra
 
 from toothpbd.config import register_configs
-from toothpbd.pipeline import demonstrate
+from toothpbd.pipeline import demonstrate, run
 
 register_configs()
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")
 def main(cfg) -> None:
-    demonstrate(cfg)
+    run(demonstrate, cfg)
 
 
 if __name__ == "__main__":

@@ -3,14 +3,14 @@
 import hydra
 
 from toothpbd.config import register_configs
-from toothpbd.pipeline import transform
+from toothpbd.pipeline import run, transform
 
 register_configs()
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")
 def main(cfg) -> None:
-    transform(cfg)
+    run(transform, cfg)
 
 
 if __name__ == "__main__":

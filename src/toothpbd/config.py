@@ -17,6 +17,8 @@ from hydra.core.config_store import ConfigStore
 
 from .errors import ConfigError
 
+CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
+
 
 @dataclass
 class PathsConfig:
@@ -130,16 +132,19 @@ class Config:
     align: AlignConfig = field(default_factory=AlignConfig)
 
 
-def register_configs(raw_root: str | Path = "data/raw", conf_dir: str | Path = "conf") -> None:
+def register_configs(raw_root: str | Path = "data/raw", conf_dir: str | Path | None = None) -> None:
     """Register the schema, and every dataset directory that has no YAML of its own.
 
     A lab's recordings under ``data/raw/<name>/`` are then selectable as
-    ``dataset=<name>`` without writing a config file.
+    ``dataset=<name>`` without writing a config file. ``raw_root`` is relative
+    to the working directory (the repository root under ``dvc repro``);
+    ``conf_dir`` defaults to the repository's ``conf/``.
     """
     cs = ConfigStore.instance()
     cs.store(name="config_schema", node=Config)
     raw = Path(raw_root)
-    known = {p.stem for p in Path(conf_dir, "dataset").glob("*.yaml")}
+    conf = Path(conf_dir) if conf_dir is not None else CONF_DIR
+    known = {p.stem for p in (conf / "dataset").glob("*.yaml")}
     if raw.is_dir():
         for d in sorted(raw.iterdir()):
             if d.is_dir() and not d.name.startswith(".") and d.name not in known:

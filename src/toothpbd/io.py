@@ -75,9 +75,20 @@ def atomic_directory(path: str | os.PathLike[str]) -> Iterator[Path]:
 
 
 def table_from_frame(df: pd.DataFrame) -> pa.Table:
-    """Arrow table of ``df`` with its column order, without index or pandas metadata."""
-    table = pa.Table.from_pandas(df, preserve_index=False)
-    return table.replace_schema_metadata(None)
+    """Arrow table of ``df`` with its column order, without index or pandas metadata.
+
+    NaN stays NaN (pandas' own conversion would turn it into null): the raw
+    format tells the two apart.
+    """
+    arrays, names = [], []
+    for name in df.columns:
+        values = df[name].to_numpy()
+        if values.dtype.kind in "fiub":
+            arrays.append(pa.array(values, from_pandas=False))
+        else:
+            arrays.append(pa.array(values.astype(object), type=pa.string(), from_pandas=True))
+        names.append(str(name))
+    return pa.Table.from_arrays(arrays, names=names)
 
 
 def write_parquet(df: pd.DataFrame, path: str | os.PathLike[str]) -> Path:

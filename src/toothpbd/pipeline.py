@@ -6,17 +6,28 @@ delegate the computation to the library modules.
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from omegaconf import OmegaConf
 
 from .config import Config, check_config
-from .errors import ConfigError
+from .errors import ConfigError, ToothpbdError
 from .ingest import ingest_dataset
 from .io import atomic_directory, write_json, write_parquet
 
 GENERATORS = ("kinematic",)
+
+
+def run(stage: Callable[[Any], Any], cfg: Any) -> None:
+    """Run a stage body; on bad input print the error (no traceback) and exit 1."""
+    try:
+        stage(cfg)
+    except ToothpbdError as exc:
+        print(f"{stage.__name__}: {exc}", file=sys.stderr)
+        sys.exit(1)
 
 
 def _as_config(cfg: Any) -> Config:

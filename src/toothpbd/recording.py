@@ -362,7 +362,9 @@ def _rosbag_storage(bag: Path) -> str:
         return "unknown"
 
 
-def read_rosbag2(bag: str | Path, topics: dict[str, str]) -> tuple[dict[str, Stream], list[Problem]]:
+def read_rosbag2(
+    bag: str | Path, topics: dict[str, str]
+) -> tuple[dict[str, Stream], list[Problem]]:
     """Read pose and wrench streams from a rosbag2 (sqlite3 or MCAP storage).
 
     Time stamps are the messages' ``header.stamp`` (the time of measurement);
@@ -406,7 +408,8 @@ def read_rosbag2(bag: str | Path, topics: dict[str, str]) -> tuple[dict[str, Str
                     continue
                 conns[stream] = found[0]
             by_id = {id(c): s for s, c in conns.items()}
-            for conn, _t, raw in reader.messages(connections=list(conns.values())):
+            selected = list(conns.values()) if conns else []
+            for conn, _t, raw in (reader.messages(connections=selected) if selected else ()):
                 stream = by_id[id(conn)]
                 msg = typestore.deserialize_cdr(raw, conn.msgtype)
                 t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec

@@ -1,0 +1,43 @@
+"""Shared fixtures: small generated recordings with known content."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from toothpbd.config import SyntheticConfig
+from toothpbd.synthetic import SyntheticDemo, generate_demo, write_demo
+
+REPO = Path(__file__).resolve().parents[1]
+
+SMALL = SyntheticConfig(n_demos=1, duration_s=8.0, pose_rate_hz=80.0, wrench_rate_hz=100.0)
+
+
+def small_demo(seed: int = 0, **overrides) -> SyntheticDemo:
+    """A generated 8-s demonstration (pose 80 Hz, wrench 100 Hz)."""
+    return generate_demo("demo_00", replace(SMALL, **overrides), np.random.default_rng(seed))
+
+
+def write_small(root: Path, fmt: str = "parquet", seed: int = 0, **overrides) -> Path:
+    """Write a small valid demonstration under ``root`` and return its directory."""
+    return write_demo(small_demo(seed, **overrides), root, fmt)
+
+
+def edit_setup(demo_dir: Path, **changes) -> None:
+    path = demo_dir / "setup.yaml"
+    mapping = yaml.safe_load(path.read_text())
+    for key, value in changes.items():
+        if value is None:
+            mapping.pop(key, None)
+        else:
+            mapping[key] = value
+    path.write_text(yaml.safe_dump(mapping, sort_keys=False))
+
+
+@pytest.fixture
+def demo_dir(tmp_path: Path) -> Path:
+    return write_small(tmp_path / "ds")

@@ -1,0 +1,155 @@
+"""Readers: Parquet, CSV and rosbag2 (sqlite3 and MCAP) give the same recording."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+from scipy.spatial.transform import Rotation
+
+from conftest import edit_setup, small_demo, write_small
+from toothpbd.recording import (
+    POSE_COLUMNS,
+    WRENCH_COLUMNS,
+    detect_format,
+    load_demo,
+    parse_setup,
+)
+from toothpbd.validation import validate_demo
+
+
+def write_rosbag(bag: Path, pose: pd.DataFrame, wrench: pd.DataFrame, storage: StoragePlugin,
+                 pose_topic: str = "/forceps/pose", wrench_topic: str = "/ft_sensor/wrench"):
+    """Write pose and wrench as PoseStamped / WrenchStamped with rosbags' own writer."""
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    PoseStamped = ts.types["geometry_msgs/msg/PoseStamped"]
+    WrenchStamped = ts.types["geometry_msgs/msg/WrenchStamped"]
+    Header = ts.types["std_msgs/msg/Header"]
+    Time = ts.types["builtin_interfaces/msg/Time"]
+    Pose = ts.types["geometry_msgs/msg/Pose"]
+    Point = ts.types["geometry_msgs/msg/Point"]
+    Quaternion = ts.types["geometry_msgs/msg/Quaternion"]
+    Wrench = ts.types["geometry_msgs/msg/Wrench"]
+    Vector3 = ts.types["geometry_msgs/msg/Vector3"]
+
+    def stamp(t: float):
+        ns = round(t * 1e9)
+        return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000), ns
+
+    quats = Rotation.from_euler("ZYX", pose[["a_rad", "b_rad", "c_rad"]].to_numpy()).as_quat()
+    with Writer(bag, version=9, storage_plugin=storage) as writer:
+        cp = writer.add_connection(pose_topic, PoseStamped.__msgtype__, typestore=ts)
+        cw = writer.add_connection(wrench_topic, WrenchStamped.__msgtype__, typestore=ts)
+        events = []
+        for row, q in zip(pose.itertuples(index=False), quats, strict=True):
+            t, ns = stamp(row.t_s)
+            msg = PoseStamped(header=Header(stamp=t, frame_id="robot_base"),
+                              pose=Pose(position=Point(x=row.x_m, y=row.y_m, z=row.z_m),
+                                        orientation=Quaternion(x=q[0], y=q[1], z=q[2], w=q[3])))
+            events.append((ns, cp, ts.serialize_cdr(msg, PoseStamped.__msgtype__)))
+        for row in wrench.itertuples(index=False):
+            t, ns = stamp(row.t_s)
+            msg = WrenchStamped(header=Header(stamp=t, frame_id="ft_sensor"),
+                                wrench=Wrench(force=Vector3(x=row.fx_N, y=row.fy_N, z=row.fz_N),
+                                              torque=Vector3(x=row.tx_Nm, y=row.ty_Nm,
+                                                             z=row.tz_Nm)))
+            events.append((ns, cw, ts.serialize_cdr(msg, WrenchStamped.__msgtype__)))
+        for ns, conn, data in sorted(events, key=lambda e: e[0]):
+            writer.write(conn, ns, data)
+
+
+def test_parquet_reads_back_what_was_written(tmp_path):
+    demo = small_demo()
+    d = write_small(tmp_path)
+    vd = validate_demo(d)
+    assert vd.recording.format == "parquet"
+    pd.testing.assert_frame_equal(vd.pose, demo.pose)
+    pd.testing.assert_frame_equal(vd.wrench, demo.wrench)
+    assert vd.setup.jaw == "pig"
+    np.testing.assert_array_equal(vd.setup.H_r2s, demo.setup.H_r2s)
+    np.testing.assert_array_equal(vd.setup.tooth_positions_m, demo.setup.tooth_positions_m)
+
+
+def test_csv_written_by_a_lab_script_is_read(tmp_path):
+    """A CSV as another tool would write it: shuffled column order, 9 significant digits."""
+    demo = small_demo()
+    d = write_small(tmp_path)
+    (d / "pose.parquet").unlink()
+    (d / "wrench.parquet").unlink()
+    demo.pose[list(reversed(POSE_COLUMNS))].to_csv(d / "pose.csv", index=False,
+                                                    float_format="%.9g")
+    demo.wrench.to_csv(d / "wrench.csv", index=False, float_format="%.9g")
+    vd = validate_demo(d)
+    assert vd.recording.format == "csv"
+    assert list(vd.pose.columns) == list(POSE_COLUMNS)
+    np.testing.assert_allclose(vd.pose.to_numpy(), demo.pose.to_numpy(), rtol=1e-8, atol=1e-9)
+    np.testing.assert_allclose(vd.wrench.to_numpy(), demo.wrench.to_numpy(), rtol=1e-8,
+                               atol=1e-9)
+
+
+def test_csv_full_precision_round_trip(tmp_path):
+    demo = small_demo()
+    d = write_small(tmp_path, fmt="csv")
+    vd = validate_demo(d)
+    np.testing.assert_array_equal(vd.pose.to_numpy(), demo.pose.to_numpy())
+    np.testing.assert_array_equal(vd.wrench.to_numpy(), demo.wrench.to_numpy())
+
+
+@pytest.mark.parametrize("storage,name", [(StoragePlugin.SQLITE3, "sqlite3"),
+                                          (StoragePlugin.MCAP, "mcap")])
+def test_rosbag2_is_read_in_both_storages(tmp_path, storage, name):
+    demo = small_demo()
+    d = write_small(tmp_path)
+    (d / "pose.parquet").unlink()
+    (d / "wrench.parquet").unlink()
+    write_rosbag(d / "session_bag", demo.pose, demo.wrench, storage)
+    assert detect_format(d) == f"rosbag2-{name}"
+    vd = validate_demo(d)
+    # header stamps are integer nanoseconds
+    np.testing.assert_allclose(vd.pose["t_s"], demo.pose["t_s"], atol=1e-6, rtol=0)
+    np.testing.assert_allclose(vd.wrench["t_s"], demo.wrench["t_s"], atol=1e-6, rtol=0)
+    np.testing.assert_array_equal(vd.pose[["x_m", "y_m", "z_m"]], demo.pose[["x_m", "y_m", "z_m"]])
+    np.testing.assert_array_equal(vd.wrench[list(WRENCH_COLUMNS[1:])],
+                                  demo.wrench[list(WRENCH_COLUMNS[1:])])
+    # orientation survives ABC -> quaternion -> ABC as a rotation
+    R_in = Rotation.from_euler("ZYX", demo.pose[["a_rad", "b_rad", "c_rad"]].to_numpy())
+    R_out = Rotation.from_euler("ZYX", vd.pose[["a_rad", "b_rad", "c_rad"]].to_numpy())
+    assert np.max((R_in.inv() * R_out).magnitude()) < 1e-9
+
+
+def test_rosbag2_topic_names_come_from_setup(tmp_path):
+    demo = small_demo()
+    d = write_small(tmp_path)
+    for f in ("pose.parquet", "wrench.parquet"):
+        (d / f).unlink()
+    write_rosbag(d / "bag", demo.pose, demo.wrench, StoragePlugin.MCAP,
+                 pose_topic="/iiwa/handle_pose", wrench_topic="/jr3/wrench")
+    _, problems = load_demo(d)
+    assert {p.code for p in problems} == {"missing_topic"}
+    assert any("/forceps/pose" in p.message for p in problems)
+    edit_setup(d, topics={"pose": "/iiwa/handle_pose", "wrench": "/jr3/wrench"})
+    vd = validate_demo(d)
+    assert len(vd.pose) == len(demo.pose)
+    # the same topics can also come from the caller (the `topics` config group)
+    edit_setup(d, topics=None)
+    vd = validate_demo(d, topics={"pose": "/iiwa/handle_pose", "wrench": "/jr3/wrench"})
+    assert len(vd.wrench) == len(demo.wrench)
+
+
+def test_setup_parse_reports_every_missing_key():
+    setup, problems = parse_setup({"demo_id": "d", "jaw": "pig"}, "setup.yaml")
+    assert setup is None
+    missing = {p.column for p in problems if p.code == "setup_missing_key"}
+    assert missing == {"tooth", "tooth_positions_m", "H_r2s", "rates_hz", "sensor_range"}
+
+
+def test_setup_keeps_unknown_keys(tmp_path):
+    d = write_small(tmp_path)
+    edit_setup(d, operator="dentist A", notes="left mandible")
+    vd = validate_demo(d)
+    assert vd.setup.extra == {"operator": "dentist A", "notes": "left mandible"}
+    assert vd.setup.to_dict()["operator"] == "dentist A"

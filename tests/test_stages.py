@@ -1,0 +1,118 @@
+"""Stages through their Hydra entry points, and the DVC pipeline on a copy of the repo."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from conftest import REPO, write_small
+
+PY = sys.executable
+
+
+def run_stage(stage: str, cwd: Path, *overrides: str) -> subprocess.CompletedProcess:
+    return subprocess.run([PY, str(REPO / "stages" / f"{stage}.py"), *overrides], cwd=cwd,
+                          capture_output=True, text=True, check=False)
+
+
+def test_demonstrate_then_transform_writes_samples_and_qc(tmp_path):
+    r = run_stage("demonstrate", tmp_path, "dataset=fixture")
+    assert r.returncode == 0, r.stderr
+    r = run_stage("transform", tmp_path, "dataset=fixture")
+    assert r.returncode == 0, r.stderr
+    samples = pd.read_parquet(tmp_path / "data/processed/samples.parquet")
+    metrics = json.loads((tmp_path / "metrics/transform.json").read_text())
+    assert sorted(samples["demo_id"].unique()) == ["demo_00", "demo_01"]
+    qc = metrics["qc"]
+    assert qc["totals"]["rows_out"] == len(samples)
+    for demo, m in qc["demos"].items():
+        n = int((samples["demo_id"] == demo).sum())
+        a = m["alignment"]
+        assert m["rows_out"] == n == a["rows_kept"]
+        assert a["rows_kept"] + a["rows_dropped_outside_overlap"] \
+            + a["rows_dropped_in_wrench_gap"] == m["rows_read"]["pose"]
+    # Hydra wrote nothing of its own into the working directory
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["data", "metrics"]
+
+
+def test_same_config_and_seed_give_identical_bytes(tmp_path):
+    for run in ("a", "b"):
+        d = tmp_path / run
+        d.mkdir()
+        assert run_stage("demonstrate", d, "dataset=fixture", "seed=7").returncode == 0
+        assert run_stage("transform", d, "dataset=fixture").returncode == 0
+    files = sorted(p.relative_to(tmp_path / "a") for p in (tmp_path / "a").rglob("*")
+                   if p.is_file())
+    assert len(files) > 5
+    for f in files:
+        assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
+    d = tmp_path / "c"
+    d.mkdir()
+    assert run_stage("demonstrate", d, "dataset=fixture", "seed=8").returncode == 0
+    f = Path("data/raw/fixture/demo_00/pose.parquet")
+    assert (tmp_path / "a" / f).read_bytes() != (d / f).read_bytes()
+
+
+def test_transform_on_a_labs_own_dataset(tmp_path):
+    write_small(tmp_path / "data/raw/mylab", fmt="csv")
+    r = run_stage("transform", tmp_path, "dataset=mylab")
+    assert r.returncode == 0, r.stderr
+    metrics = json.loads((tmp_path / "metrics/transform.json").read_text())
+    assert metrics["dataset"] == "mylab"
+    assert metrics["qc"]["demos"]["demo_00"]["format"] == "csv"
+
+
+def test_invalid_recording_fails_the_stage_and_writes_nothing(tmp_path):
+    d = write_small(tmp_path / "data/raw/mylab")
+    (d / "wrench.parquet").write_bytes(b"PAR1 not really")
+    r = run_stage("transform", tmp_path, "dataset=mylab")
+    assert r.returncode != 0
+    assert "wrench.parquet" in r.stderr + r.stdout and "unreadable" in r.stderr + r.stdout
+    assert not (tmp_path / "data/processed").exists()
+    assert not (tmp_path / "metrics").exists()
+
+
+def test_override_with_a_typo_fails_naming_the_key(tmp_path):
+    r = run_stage("transform", tmp_path, "validation.min_rowz=3")
+    assert r.returncode != 0
+    assert "min_rowz" in r.stderr
+
+
+@pytest.mark.slow
+def test_dvc_repro_on_a_fresh_copy_builds_everything_then_is_a_no_op(tmp_path):
+    """`dvc repro` in a clean git checkout: no Hydra files in the repo, second run does nothing."""
+    if shutil.which("git") is None:
+        pytest.skip("git is not installed")
+    src = subprocess.run(["git", "ls-files", "-z"], cwd=REPO, capture_output=True, check=True)
+    tracked = [f for f in src.stdout.decode().split("\0") if f]
+    if "dvc.yaml" not in tracked:
+        pytest.skip("not a git checkout of the project")
+    repo = tmp_path / "repo"
+    for f in tracked:
+        if (REPO / f).is_file():
+            (repo / f).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(REPO / f, repo / f)
+    env = {**os.environ, "PATH": f"{Path(PY).parent}{os.pathsep}{os.environ['PATH']}",
+           "DVC_NO_ANALYTICS": "1", "GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t",
+           "GIT_COMMITTER_NAME": "t", "GIT_COMMITTER_EMAIL": "t@t"}
+    for cmd in (["git", "init", "-q"], ["git", "add", "-A"], ["git", "commit", "-qm", "x"]):
+        subprocess.run(cmd, cwd=repo, check=True, env=env, capture_output=True)
+    dvc = [PY, "-m", "dvc"]
+    r = subprocess.run([*dvc, "repro"], cwd=repo, env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert (repo / "data/processed/samples.parquet").exists()
+    assert (repo / "metrics/transform.json").exists()
+    assert not (repo / "outputs").exists() and not (repo / ".hydra").exists()
+    status = subprocess.run(["git", "status", "--porcelain", "--ignored"], cwd=repo, env=env,
+                            capture_output=True, text=True, check=True).stdout
+    assert "outputs" not in status and ".hydra" not in status
+    r = subprocess.run([*dvc, "repro"], cwd=repo, env=env, capture_output=True, text=True)
+    assert r.returncode == 0
+    assert "Running stage" not in r.stdout

@@ -1,0 +1,278 @@
+"""Every documented bad case is rejected with file, column and row named."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from conftest import edit_setup, write_small
+from toothpbd.cli import main as cli
+from toothpbd.config import RepairConfig
+from toothpbd.errors import RecordingError
+from toothpbd.io import write_parquet
+from toothpbd.validation import validate_demo
+
+
+def _edit(d: Path, stream: str, fn) -> None:
+    path = d / f"{stream}.parquet"
+    df = pd.read_parquet(path)
+    df = fn(df)
+    write_parquet(df, path)
+
+
+def _set(stream, col, rows, value):
+    def fn(df):
+        df.loc[rows, col] = value
+        return df
+    return lambda d: _edit(d, stream, fn)
+
+
+def _truncate(d):
+    raw = (d / "wrench.parquet").read_bytes()
+    (d / "wrench.parquet").write_bytes(raw[: len(raw) // 2])
+
+
+def _null(d):
+    t = pq.read_table(d / "wrench.parquet")
+    col = t.column("fz_N").to_pylist()
+    col[100] = None
+    col[250] = None
+    t = t.set_column(t.column_names.index("fz_N"), "fz_N", pa.array(col, pa.float64()))
+    pq.write_table(t, d / "wrench.parquet")
+
+
+def _mistyped(d):
+    t = pq.read_table(d / "pose.parquet")
+    x = pa.array(np.round(t.column("x_m").to_numpy() * 1000).astype(np.int64))
+    t = t.set_column(t.column_names.index("x_m"), "x_m", x)
+    pq.write_table(t, d / "pose.parquet")
+
+
+def _shuffle_time(d):
+    def fn(df):
+        t = df["t_s"].to_numpy().copy()
+        t[300], t[301] = t[301], t[300]
+        df["t_s"] = t
+        return df
+    _edit(d, "pose", fn)
+
+
+def _duplicate_time(d):
+    def fn(df):
+        t = df["t_s"].to_numpy().copy()
+        t[200] = t[199]
+        df["t_s"] = t
+        return df
+    _edit(d, "pose", fn)
+
+
+def _gap(d):
+    _edit(d, "wrench", lambda df: df.drop(index=range(400, 450)).reset_index(drop=True))
+
+
+def _too_short(d):
+    _edit(d, "pose", lambda df: df.iloc[:30].reset_index(drop=True))
+    _edit(d, "wrench", lambda df: df.iloc[:40].reset_index(drop=True))
+
+
+def _no_overlap(d):
+    def fn(df):
+        df["t_s"] = df["t_s"] + 7.0
+        return df
+    _edit(d, "wrench", fn)
+
+
+def _degrees(d):
+    def fn(df):
+        df["c_rad"] = np.degrees(df["c_rad"]) + 180.0
+        return df
+    _edit(d, "pose", fn)
+
+
+def _millimetres(d):
+    def fn(df):
+        df[["x_m", "y_m", "z_m"]] = df[["x_m", "y_m", "z_m"]] * 1000.0 + 3000.0
+        return df
+    _edit(d, "pose", fn)
+
+
+def _saturated(d):
+    _set("wrench", "fy_N", list(range(500, 520)), 660.0)(d)
+
+
+def _not_rigid(d):
+    import yaml
+
+    H = yaml.safe_load((d / "setup.yaml").read_text())["H_r2s"]
+    H[0][0] *= 1.1
+    edit_setup(d, H_r2s=H)
+
+
+def _degenerate(d):
+    import yaml
+
+    teeth = yaml.safe_load((d / "setup.yaml").read_text())["tooth_positions_m"]
+    teeth["next"] = list(teeth["target"])
+    edit_setup(d, tooth_positions_m=teeth)
+
+
+def _rate_mismatch(d):
+    edit_setup(d, rates_hz={"pose": 80.0, "wrench": 1000.0})
+
+
+def _missing_column(d):
+    _edit(d, "wrench", lambda df: df.drop(columns=["ty_Nm"]))
+
+
+def _extra_column(d):
+    def fn(df):
+        df["temperature_C"] = 21.0
+        return df
+    _edit(d, "pose", fn)
+
+
+def _missing_setup_key(d):
+    edit_setup(d, sensor_range=None)
+
+
+def _bad_jaw(d):
+    edit_setup(d, jaw="cow")
+
+
+def _csv_text(d):
+    df = pd.read_parquet(d / "pose.parquet")
+    (d / "pose.parquet").unlink()
+    (d / "wrench.parquet").rename(d / "wrench.keep")
+    pd.read_parquet(d / "wrench.keep").to_csv(d / "wrench.csv", index=False)
+    (d / "wrench.keep").unlink()
+    df = df.astype({"y_m": object})
+    df.loc[77, "y_m"] = "12,5"
+    df.to_csv(d / "pose.csv", index=False)
+
+
+# (case, mutation, code, file, column, row)
+CASES = [
+    ("truncated file", _truncate, "unreadable", "wrench.parquet", None, None),
+    ("missing column", _missing_column, "missing_column", "wrench.parquet", "ty_Nm", None),
+    ("extra column", _extra_column, "extra_column", "pose.parquet", "temperature_C", None),
+    ("mistyped column", _mistyped, "mistyped_column", "pose.parquet", "x_m", None),
+    ("text in CSV", _csv_text, "mistyped_column", "pose.csv", "y_m", 77),
+    ("NaN", _set("wrench", "fz_N", [123, 124], np.nan), "nan", "wrench.parquet", "fz_N", 123),
+    ("null", _null, "null", "wrench.parquet", "fz_N", 100),
+    ("+inf", _set("pose", "y_m", [222], np.inf), "inf", "pose.parquet", "y_m", 222),
+    ("-inf", _set("wrench", "tx_Nm", [7], -np.inf), "inf", "wrench.parquet", "tx_Nm", 7),
+    ("non-monotonic time", _shuffle_time, "non_monotonic_time", "pose.parquet", "t_s", 301),
+    ("duplicate time", _duplicate_time, "duplicate_time", "pose.parquet", "t_s", 200),
+    ("gap", _gap, "gap", "wrench.parquet", "t_s", 400),
+    ("too short", _too_short, "too_short", "pose.parquet", "t_s", None),
+    ("no overlap", _no_overlap, "no_overlap", "demo_00", None, None),
+    ("angles in degrees", _degrees, "angle_units", "pose.parquet", "c_rad", 0),
+    ("positions in mm", _millimetres, "position_units", "pose.parquet", "x_m", 0),
+    ("force beyond range", _set("wrench", "fx_N", [50], 900.0), "out_of_range",
+     "wrench.parquet", "fx_N", 50),
+    ("saturation plateau", _saturated, "saturated", "wrench.parquet", "fy_N", 500),
+    ("H_r2s not rigid", _not_rigid, "h_r2s_not_rigid", "setup.yaml", "H_r2s", None),
+    ("coincident teeth", _degenerate, "degenerate_tooth_positions", "setup.yaml",
+     "tooth_positions_m", None),
+    ("rate mismatch", _rate_mismatch, "rate_mismatch", "wrench.parquet", "t_s", None),
+    ("missing setup key", _missing_setup_key, "setup_missing_key", "setup.yaml",
+     "sensor_range", None),
+    ("unknown jaw", _bad_jaw, "setup_invalid", "setup.yaml", "jaw", None),
+]
+
+
+@pytest.mark.parametrize(("case", "mutate", "code", "file", "column", "row"), CASES,
+                         ids=[c[0] for c in CASES])
+def test_bad_case_is_rejected_with_location(tmp_path, capsys, case, mutate, code, file, column,
+                                            row):
+    d = write_small(tmp_path / "ds")
+    mutate(d)
+    with pytest.raises(RecordingError) as info:
+        validate_demo(d)
+    hits = [p for p in info.value.problems if p.code == code]
+    assert hits, f"{case}: expected {code}, got {info.value.codes}"
+    p = hits[0]
+    assert p.file.endswith(file) or Path(p.file).name == file or file in p.file
+    assert p.column == column
+    if row is not None:
+        assert p.row == row
+        assert f"row {row}" in p.message
+        if p.t_s is not None:
+            assert "t_s=" in p.message
+    # the command line reports the same and exits non-zero, for the demo and the dataset
+    for target in (d, d.parent):
+        assert cli(["validate", str(target)]) == 1
+        out = capsys.readouterr().out
+        assert f"[{code}]" in out
+        assert file in out
+        if column is not None:
+            assert f"column {column}" in out
+
+
+def test_valid_recordings_pass_in_every_format(tmp_path, capsys):
+    write_small(tmp_path / "ds", seed=1)
+    write_small(tmp_path / "csv", fmt="csv", seed=2)
+    assert cli(["validate", str(tmp_path / "ds"), str(tmp_path / "csv")]) == 0
+    out = capsys.readouterr().out
+    assert "2 valid, 0 invalid" in out
+
+
+def test_all_problems_of_a_file_are_reported_at_once(tmp_path):
+    d = write_small(tmp_path / "ds")
+    _set("wrench", "fz_N", [10], np.nan)(d)
+    _set("wrench", "fx_N", [20], 900.0)(d)
+    _gap(d)
+    _set("pose", "a_rad", [5], 400.0)(d)
+    with pytest.raises(RecordingError) as info:
+        validate_demo(d)
+    assert {"nan", "out_of_range", "gap", "angle_units"} <= info.value.codes
+
+
+def test_single_file_is_checked_with_its_setup(tmp_path, capsys):
+    d = write_small(tmp_path / "ds")
+    _set("wrench", "fz_N", [33], np.nan)(d)
+    assert cli(["validate", str(d / "wrench.parquet")]) == 1
+    assert "row 33" in capsys.readouterr().out
+    assert cli(["validate", str(d / "pose.parquet")]) == 0
+
+
+def test_missing_path_is_invalid(tmp_path, capsys):
+    assert cli(["validate", str(tmp_path / "nope")]) == 1
+
+
+def test_duplicate_rows_are_dropped_only_when_asked_and_counted(tmp_path):
+    d = write_small(tmp_path / "ds")
+
+    def dup(df):
+        return pd.concat([df.iloc[:100], df.iloc[99:100], df.iloc[100:]]).reset_index(drop=True)
+
+    _edit(d, "pose", dup)
+    with pytest.raises(RecordingError) as info:
+        validate_demo(d)
+    assert "duplicate_time" in info.value.codes
+    vd = validate_demo(d, repair=RepairConfig(drop_duplicate_rows=True))
+    assert vd.repairs["pose"].duplicate_rows_dropped == 1
+    assert vd.rows_read["pose"] == len(vd.pose) + 1
+
+
+def test_short_gaps_are_filled_only_when_asked_and_counted(tmp_path):
+    d = write_small(tmp_path / "ds", timestamp_jitter_s=0.0)
+    original = pd.read_parquet(d / "wrench.parquet")
+    _edit(d, "wrench", lambda df: df.drop(index=range(300, 306)).reset_index(drop=True))
+    _set("wrench", "fz_N", [500, 501], np.nan)(d)
+    with pytest.raises(RecordingError) as info:
+        validate_demo(d)
+    assert {"gap", "nan"} <= info.value.codes
+    with pytest.raises(RecordingError):  # a hole of 6 samples is longer than 5
+        validate_demo(d, repair=RepairConfig(fill_gaps_max_samples=5))
+    vd = validate_demo(d, repair=RepairConfig(fill_gaps_max_samples=6))
+    counts = vd.repairs["wrench"]
+    assert counts.rows_inserted == 6
+    assert counts.values_filled == 2
+    assert len(vd.wrench) == len(original)
+    np.testing.assert_allclose(vd.wrench["t_s"], original["t_s"], atol=1e-9)
