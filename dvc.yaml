@@ -7,6 +7,9 @@ stages:
     cmd: python stages/demonstrate.py dataset=synthetic
     deps:
       - stages/demonstrate.py
+      - src/toothpbd/rig.py
+      - src/toothpbd/demonstrator.py
+      - src/toothpbd/recorder.py
       - src/toothpbd/synthetic.py
       - src/toothpbd/pipeline.py
       - src/toothpbd/config.py
@@ -17,6 +20,8 @@ stages:
           - seed
           - paths.raw_root
       - conf/dataset/synthetic.yaml:
+      - conf/rig/default.yaml:
+      - conf/demonstrator/default.yaml:
     outs:
       - ${paths.raw_root}/synthetic
 

@@ -3,6 +3,8 @@
 defaults:
   - config_schema
   - dataset: synthetic
+  - rig: default
+  - demonstrator: default
   - override hydra/job_logging: stdout
   - _self_
 

@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 import yaml
 
-from toothpbd.config import SyntheticConfig
+from toothpbd.config import KinematicConfig
 from toothpbd.synthetic import SyntheticDemo, generate_demo, write_demo
 
 REPO = Path(__file__).resolve().parents[1]
 
-SMALL = SyntheticConfig(n_demos=1, duration_s=8.0, pose_rate_hz=80.0, wrench_rate_hz=100.0)
+SMALL = KinematicConfig(n_demos=1, duration_s=8.0, pose_rate_hz=80.0, wrench_rate_hz=100.0)
 
 
 def small_demo(seed: int = 0, **overrides) -> SyntheticDemo:

@@ -44,8 +44,8 @@ def test_unusable_value_is_rejected_by_key():
     cfg = OmegaConf.to_object(_compose(["validation.max_gap_factor=-1"]))
     with pytest.raises(ConfigError, match=r"validation\.max_gap_factor=-1\.0"):
         check_config(cfg)
-    cfg = OmegaConf.to_object(_compose(["dataset.synthetic.pose_rate_hz=0"]))
-    with pytest.raises(ConfigError, match=r"dataset\.synthetic\.pose_rate_hz"):
+    cfg = OmegaConf.to_object(_compose(["dataset.kinematic.pose_rate_hz=0"]))
+    with pytest.raises(ConfigError, match=r"dataset\.kinematic\.pose_rate_hz"):
         check_config(cfg)
 
 

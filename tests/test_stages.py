@@ -29,7 +29,7 @@ def test_demonstrate_then_transform_writes_samples_and_qc(tmp_path):
     assert r.returncode == 0, r.stderr
     samples = pd.read_parquet(tmp_path / "data/processed/samples.parquet")
     metrics = json.loads((tmp_path / "metrics/transform.json").read_text())
-    assert sorted(samples["demo_id"].unique()) == ["demo_00", "demo_01"]
+    assert sorted(samples["demo_id"].unique()) == ["pig_00", "plastic_00"]
     qc = metrics["qc"]
     assert qc["totals"]["rows_out"] == len(samples)
     for demo, m in qc["demos"].items():
@@ -56,7 +56,7 @@ def test_same_config_and_seed_give_identical_bytes(tmp_path):
     d = tmp_path / "c"
     d.mkdir()
     assert run_stage("demonstrate", d, "dataset=fixture", "seed=8").returncode == 0
-    f = Path("data/raw/fixture/demo_00/pose.parquet")
+    f = Path("data/raw/fixture/pig_00/pose.parquet")
     assert (tmp_path / "a" / f).read_bytes() != (d / f).read_bytes()
 
 

@@ -1,8 +1,7 @@
-# A tiny generated dataset for tests: two short demonstrations.
+# A small rig dataset for tests: one pig-jaw and one plastic-jaw demonstration.
 name: fixture
-generator: kinematic
-synthetic:
-  n_demos: 2
-  duration_s: 8.0
-  pose_rate_hz: 80.0
-  wrench_rate_hz: 100.0
+generator: rig
+leak_free: 1
+groups:
+  - {jaw: pig, tooth: premolar, count: 1}
+  - {jaw: plastic, tooth: molar, count: 1}

@@ -39,7 +39,7 @@ class TopicsConfig:
 
 
 @dataclass
-class SyntheticConfig:
+class KinematicConfig:
     """Kinematic fixture generator (:mod:`toothpbd.synthetic`).
 
     A known-truth stand-in for recordings: the handle rocks about a fixed
@@ -70,16 +70,159 @@ class SyntheticConfig:
 
 
 @dataclass
+class SideConfig:
+    """Elastic-plastic reaction of one side of an intact tooth (Fig 5-2, 5-3).
+
+    The fibre torque on an excursion x ≥ 0 is ``τ_u tanh(k x / τ_u)`` up to the
+    ultimate-strength angle ``x_u = ultimate_ratio τ_u / k``, then drops with
+    slope ``drop_slope_fraction k`` to ``residual_fraction τ_u``.
+    """
+
+    stiffness_Nm_per_rad: float = 15.0
+    ultimate_torque_Nm: float = 3.0
+    ultimate_ratio: float = 2.0
+    yield_fraction: float = 0.7
+    drop_slope_fraction: float = 1.5
+    residual_fraction: float = 0.3
+
+
+@dataclass
+class SensorConfig:
+    """The measurement setup: force/torque sensor and robot recording."""
+
+    pose_rate_hz_min: float = 80.0
+    pose_rate_hz_max: float = 100.0
+    wrench_rate_hz_min: float = 100.0
+    wrench_rate_hz_max: float = 500.0
+    timestamp_jitter_fraction: float = 0.05
+    clock_offset_max_s: float = 0.5
+    force_noise_N: float = 0.4
+    torque_noise_Nm: float = 0.03
+    force_bias_N: float = 0.5
+    torque_bias_Nm: float = 0.05
+    force_range_N: float = 660.0
+    torque_range_Nm: float = 60.0
+
+
+@dataclass
+class RigConfig:
+    """The ground-truth jaw, tooth and sensor (``docs/rig.md``).
+
+    Every causal mechanism has a knob; setting it to 0 switches it off.
+    """
+
+    tooth_variation: float = 0.12
+    plastic_variation: float = 0.06
+    tooth_strength: dict[str, float] = field(default_factory=lambda: {
+        "molar": 1.0, "premolar": 0.85, "canine": 0.95, "incisor": 0.7})
+    pig_lingual: SideConfig = field(default_factory=lambda: SideConfig(16.0, 3.2))
+    pig_buccal: SideConfig = field(default_factory=lambda: SideConfig(13.0, 3.4))
+    plastic: SideConfig = field(default_factory=lambda: SideConfig(11.0, 4.5, 2.6))
+    damage_rate: float = 1.1
+    plastic_damage_rate: float = 0.5
+    ultimate_torque_damage_exponent: float = 0.6
+    loose_slope_fraction: float = 0.35
+    gap_per_damage_rad: float = 0.04
+    plastic_gap_per_damage_rad: float = 0.1
+    fz_damage_effect: float = 0.9
+    fz_reference_N: float = 20.0
+    bone_stiffness_Nm_per_rad: float = 50.0
+    bone_angle_rad: float = 0.1
+    bone_recede_rate: float = 0.6
+    bone_soften_rate: float = 3.0
+    bone_fracture_torque_Nm: float = 9.0
+    glue_torque_Nm: float = 1.5
+    glue_break_angle_rad: float = 0.12
+    complications: bool = True
+    gum_angle_lingual_rad: float = 0.95
+    gum_angle_buccal_rad: float = 0.85
+    gum_angle_sd_rad: float = 0.06
+    root_fracture_torque_Nm: float = 8.5
+    root_fracture_margin_rad: float = 0.2
+    extraction_pull_N: float = 8.0
+    extraction_hold_s: float = 1.0
+    rocking_fz_N_per_Nm: float = 1.5
+    fz_fy_coupling: float = 0.1
+    crack_rate_per_s: float = 0.08
+    crack_torque_drop_Nm: float = 0.35
+    crack_damage: float = 0.01
+    root_depth_m: float = 0.015
+    force_height_m: float = 0.08
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+
+
+@dataclass
+class DemonstratorConfig:
+    """The human demonstrator (``docs/rig.md``, "Demonstrator")."""
+
+    approach_s: float = 3.0
+    retreat_s: float = 3.0
+    approach_distance_m: float = 0.06
+    peak_speed_rad_per_s: float = 0.3
+    speed_variation: float = 0.15
+    acceleration_rad_per_s2: float = 1.0
+    lingual_goal_start_rad: float = 0.16
+    lingual_goal_growth_rad: float = 0.035
+    buccal_goal_rad: float = -0.25
+    plastic_lingual_goal_rad: float = 0.9
+    plastic_buccal_goal_rad: float = -0.7
+    goal_noise_rad: float = 0.015
+    comfort_torque_Nm: float = 4.5
+    plateau_fraction: float = 0.35
+    slow_factor: float = 0.35
+    drop_fraction: float = 0.04
+    dwell_s: float = 0.6
+    dwell_variation: float = 0.5
+    fz_styles: list[str] = field(default_factory=lambda: ["peaks", "sinusoid"])
+    fz_oscillation_N_min: float = 5.0
+    fz_oscillation_N_max: float = 20.0
+    fz_press_N_min: float = -40.0
+    fz_press_N_max: float = -20.0
+    fz_pull_N_min: float = 10.0
+    fz_pull_N_max: float = 30.0
+    fz_press_ramp_s: float = 10.0
+    loose_feel_fraction: float = 0.55
+    sideways_leak_min: float = 0.4
+    sideways_leak_max: float = 0.8
+    tremor_position_m: float = 0.0003
+    tremor_angle_rad: float = 0.003
+    tremor_hz: float = 9.0
+    primitive_shift_m: float = 0.0015
+    handle_radius_m: float = 0.08
+    handle_tilt_rad_min: float = 0.6
+    handle_tilt_rad_max: float = 1.0
+    lift_m: float = 0.04
+    max_duration_s: float = 300.0
+    internal_dt_s: float = 0.005
+
+
+@dataclass
+class DemoGroupConfig:
+    """``count`` demonstrations on ``jaw`` jaws of tooth type ``tooth`` (rig generator)."""
+
+    jaw: str = "pig"
+    tooth: str = "molar"
+    count: int = 1
+
+
+@dataclass
 class DatasetConfig:
     """The dataset a run works on: ``data/raw/<name>/``.
 
     ``generator`` is the name of the generator that the ``demonstrate`` stage
-    runs to produce the dataset, or ``null`` for recorded data.
+    runs to produce the dataset (``rig``: the physical rig driven by the human
+    demonstrator, :mod:`toothpbd.demonstrator`; ``kinematic``: the known-truth
+    fixture of :mod:`toothpbd.synthetic`), or ``null`` for recorded data.
+    ``groups`` lists the demonstrations the rig generator records; the first
+    ``leak_free`` of them are by a demonstrator who does not press sideways
+    (Fig 3-4: one demonstration of the thesis's set has no F_y trend).
     """
 
     name: str = "synthetic"
     generator: str | None = None
-    synthetic: SyntheticConfig = field(default_factory=SyntheticConfig)
+    groups: list[DemoGroupConfig] = field(default_factory=list)
+    leak_free: int = 1
+    kinematic: KinematicConfig = field(default_factory=KinematicConfig)
 
 
 @dataclass
@@ -125,6 +268,8 @@ class Config:
 
     seed: int = 0
     dataset: DatasetConfig = field(default_factory=DatasetConfig)
+    rig: RigConfig = field(default_factory=RigConfig)
+    demonstrator: DemonstratorConfig = field(default_factory=DemonstratorConfig)
     paths: PathsConfig = field(default_factory=PathsConfig)
     topics: TopicsConfig = field(default_factory=TopicsConfig)
     validation: ValidationConfig = field(default_factory=ValidationConfig)
@@ -172,18 +317,131 @@ def check_config(cfg: Config) -> None:
     if cfg.align.max_interval_s is not None:
         _require(cfg.align.max_interval_s > 0, "align.max_interval_s",
                  cfg.align.max_interval_s, "must be > 0 or null")
-    s = cfg.dataset.synthetic
+    s = cfg.dataset.kinematic
     for key in ("duration_s", "pose_rate_hz", "wrench_rate_hz", "primitive_duration_s",
                 "handle_radius_m", "stiffness_Nm_per_rad", "sensor_force_range_N",
                 "sensor_torque_range_Nm"):
         value = getattr(s, key)
-        _require(value > 0, f"dataset.synthetic.{key}", value, "must be > 0")
+        _require(value > 0, f"dataset.kinematic.{key}", value, "must be > 0")
     for key in ("timestamp_jitter_s", "force_noise_N", "torque_noise_Nm"):
         value = getattr(s, key)
-        _require(value >= 0, f"dataset.synthetic.{key}", value, "must be >= 0")
-    _require(s.n_demos >= 1, "dataset.synthetic.n_demos", s.n_demos, "must be >= 1")
-    _require(s.jaw in ("pig", "plastic"), "dataset.synthetic.jaw", s.jaw,
+        _require(value >= 0, f"dataset.kinematic.{key}", value, "must be >= 0")
+    _require(s.n_demos >= 1, "dataset.kinematic.n_demos", s.n_demos, "must be >= 1")
+    _require(s.jaw in ("pig", "plastic"), "dataset.kinematic.jaw", s.jaw,
              "must be 'pig' or 'plastic'")
     _require(s.timestamp_jitter_s < 0.25 / max(s.pose_rate_hz, s.wrench_rate_hz),
-             "dataset.synthetic.timestamp_jitter_s", s.timestamp_jitter_s,
+             "dataset.kinematic.timestamp_jitter_s", s.timestamp_jitter_s,
              "must be below a quarter of the shortest sample period")
+    for i, group in enumerate(cfg.dataset.groups):
+        _require(group.jaw in ("pig", "plastic"), f"dataset.groups[{i}].jaw", group.jaw,
+                 "must be 'pig' or 'plastic'")
+        _require(group.tooth in cfg.rig.tooth_strength, f"dataset.groups[{i}].tooth",
+                 group.tooth, f"must be one of {sorted(cfg.rig.tooth_strength)}")
+        _require(group.count >= 1, f"dataset.groups[{i}].count", group.count, "must be >= 1")
+    _require(cfg.dataset.leak_free >= 0, "dataset.leak_free", cfg.dataset.leak_free,
+             "must be >= 0")
+    check_rig(cfg.rig, cfg.demonstrator)
+
+
+def _fracture_angle(side: SideConfig, margin: float) -> float:
+    """Excursion at which an intact side's root fractures (ultimate angle + margin), rad."""
+    return side.ultimate_ratio * side.ultimate_torque_Nm / side.stiffness_Nm_per_rad + margin
+
+
+def check_rig(rig: RigConfig, demo: DemonstratorConfig) -> None:
+    """Reject a rig or demonstrator that cannot be physical, naming the key and value."""
+    for name in ("pig_lingual", "pig_buccal", "plastic"):
+        side = getattr(rig, name)
+        for key in ("stiffness_Nm_per_rad", "ultimate_torque_Nm", "ultimate_ratio"):
+            value = getattr(side, key)
+            _require(value > 0, f"rig.{name}.{key}", value, "must be > 0")
+        _require(0 < side.yield_fraction < 1, f"rig.{name}.yield_fraction",
+                 side.yield_fraction, "must be in (0, 1)")
+        _require(0 <= side.residual_fraction < 1, f"rig.{name}.residual_fraction",
+                 side.residual_fraction, "must be in [0, 1)")
+        _require(side.drop_slope_fraction >= 0, f"rig.{name}.drop_slope_fraction",
+                 side.drop_slope_fraction, "must be >= 0")
+    nonneg = ("tooth_variation", "plastic_variation", "damage_rate", "plastic_damage_rate",
+              "ultimate_torque_damage_exponent", "gap_per_damage_rad",
+              "plastic_gap_per_damage_rad", "bone_stiffness_Nm_per_rad", "bone_recede_rate",
+              "bone_soften_rate", "glue_torque_Nm", "gum_angle_sd_rad", "rocking_fz_N_per_Nm",
+              "crack_rate_per_s", "crack_torque_drop_Nm", "crack_damage", "extraction_hold_s")
+    for key in nonneg:
+        value = getattr(rig, key)
+        _require(value >= 0, f"rig.{key}", value, "must be >= 0 (0 switches it off)")
+    positive = ("fz_reference_N", "bone_angle_rad", "bone_fracture_torque_Nm",
+                "glue_break_angle_rad", "gum_angle_lingual_rad", "gum_angle_buccal_rad",
+                "root_fracture_torque_Nm", "root_depth_m", "force_height_m",
+                "extraction_pull_N")
+    for key in positive:
+        value = getattr(rig, key)
+        _require(value > 0, f"rig.{key}", value, "must be > 0")
+    _require(0 <= rig.fz_damage_effect <= 1, "rig.fz_damage_effect", rig.fz_damage_effect,
+             "must be in [0, 1]")
+    _require(0 < rig.loose_slope_fraction < 1, "rig.loose_slope_fraction",
+             rig.loose_slope_fraction, "must be in (0, 1)")
+    for strength_type, value in rig.tooth_strength.items():
+        _require(value > 0, f"rig.tooth_strength.{strength_type}", value, "must be > 0")
+    s = rig.sensor
+    for key in ("pose_rate_hz_min", "pose_rate_hz_max", "wrench_rate_hz_min",
+                "wrench_rate_hz_max", "force_range_N", "torque_range_Nm"):
+        value = getattr(s, key)
+        _require(value > 0, f"rig.sensor.{key}", value, "must be > 0")
+    for key in ("timestamp_jitter_fraction", "clock_offset_max_s", "force_noise_N",
+                "torque_noise_Nm", "force_bias_N", "torque_bias_Nm"):
+        value = getattr(s, key)
+        _require(value >= 0, f"rig.sensor.{key}", value, "must be >= 0")
+    _require(s.timestamp_jitter_fraction < 0.5, "rig.sensor.timestamp_jitter_fraction",
+             s.timestamp_jitter_fraction, "must be < 0.5 (time stamps would reorder)")
+    for lo, hi in (("pose_rate_hz_min", "pose_rate_hz_max"),
+                   ("wrench_rate_hz_min", "wrench_rate_hz_max")):
+        _require(getattr(s, lo) <= getattr(s, hi), f"rig.sensor.{lo}", getattr(s, lo),
+                 f"must be <= rig.sensor.{hi}={getattr(s, hi)}")
+
+    d = demo
+    positive = ("approach_s", "retreat_s", "peak_speed_rad_per_s", "acceleration_rad_per_s2",
+                "comfort_torque_Nm", "slow_factor", "handle_radius_m", "max_duration_s",
+                "internal_dt_s", "tremor_hz", "fz_press_ramp_s", "lingual_goal_start_rad",
+                "plastic_lingual_goal_rad")
+    for key in positive:
+        value = getattr(d, key)
+        _require(value > 0, f"demonstrator.{key}", value, "must be > 0")
+    for key in ("approach_distance_m", "speed_variation", "lingual_goal_growth_rad",
+                "goal_noise_rad", "dwell_s", "dwell_variation", "tremor_position_m",
+                "tremor_angle_rad", "primitive_shift_m", "lift_m", "drop_fraction",
+                "sideways_leak_min", "sideways_leak_max", "fz_oscillation_N_min"):
+        value = getattr(d, key)
+        _require(value >= 0, f"demonstrator.{key}", value, "must be >= 0")
+    for key in ("buccal_goal_rad", "plastic_buccal_goal_rad"):
+        value = getattr(d, key)
+        _require(value < 0, f"demonstrator.{key}", value, "buccal goals are negative angles")
+    _require(0 < d.plateau_fraction < 1, "demonstrator.plateau_fraction", d.plateau_fraction,
+             "must be in (0, 1)")
+    _require(0 < d.loose_feel_fraction < 1, "demonstrator.loose_feel_fraction",
+             d.loose_feel_fraction, "must be in (0, 1)")
+    _require(d.internal_dt_s <= 0.02, "demonstrator.internal_dt_s", d.internal_dt_s,
+             "must be <= 0.02 s to resolve the hand's motion")
+    for lo, hi in (("fz_oscillation_N_min", "fz_oscillation_N_max"),
+                   ("fz_press_N_min", "fz_press_N_max"), ("fz_pull_N_min", "fz_pull_N_max"),
+                   ("sideways_leak_min", "sideways_leak_max"),
+                   ("handle_tilt_rad_min", "handle_tilt_rad_max")):
+        _require(getattr(d, lo) <= getattr(d, hi), f"demonstrator.{lo}", getattr(d, lo),
+                 f"must be <= demonstrator.{hi}={getattr(d, hi)}")
+    _require(d.fz_press_N_max <= 0, "demonstrator.fz_press_N_max", d.fz_press_N_max,
+             "pressing is a negative vertical force")
+    _require(d.fz_pull_N_min >= 0, "demonstrator.fz_pull_N_min", d.fz_pull_N_min,
+             "pulling is a positive vertical force")
+    styles = {"peaks", "sinusoid"}
+    _require(bool(d.fz_styles) and set(d.fz_styles) <= styles, "demonstrator.fz_styles",
+             list(d.fz_styles), f"must be a non-empty subset of {sorted(styles)}")
+    # Goals the rig cannot survive: beyond the fracture angle of an intact tooth.
+    goals = {
+        "demonstrator.plastic_lingual_goal_rad": (d.plastic_lingual_goal_rad, rig.plastic),
+        "demonstrator.plastic_buccal_goal_rad": (-d.plastic_buccal_goal_rad, rig.plastic),
+        "demonstrator.buccal_goal_rad": (-d.buccal_goal_rad, rig.pig_buccal),
+        "demonstrator.lingual_goal_start_rad": (d.lingual_goal_start_rad, rig.pig_lingual),
+    }
+    for key, (goal, side) in goals.items():
+        limit = _fracture_angle(side, rig.root_fracture_margin_rad)
+        _require(goal < limit, key, goal if "buccal" not in key else -goal,
+                 f"beyond the rig's fracture angle {limit:.3g} rad of an intact tooth")

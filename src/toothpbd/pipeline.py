@@ -18,7 +18,7 @@ from .errors import ConfigError, ToothpbdError
 from .ingest import ingest_dataset
 from .io import atomic_directory, write_json, write_parquet
 
-GENERATORS = ("kinematic",)
+GENERATORS = ("rig", "kinematic")
 
 
 def run(stage: Callable[[Any], Any], cfg: Any) -> None:
@@ -50,11 +50,19 @@ def demonstrate(cfg: Any) -> Path:
                           "generate (choose a dataset with a generator, e.g. dataset=synthetic)")
     if generator not in GENERATORS:
         raise ConfigError("dataset.generator", generator, f"must be one of {list(GENERATORS)}")
-    from .synthetic import generate_dataset
-
     out = Path(c.paths.raw_root) / c.dataset.name
     with atomic_directory(out) as tmp:
-        generate_dataset(tmp, c.dataset.synthetic, c.seed)
+        if generator == "rig":
+            from .recorder import record_dataset
+
+            if not c.dataset.groups:
+                raise ConfigError("dataset.groups", [], "the rig generator needs at least "
+                                  "one group of demonstrations")
+            record_dataset(tmp, c.dataset, c.rig, c.demonstrator, c.seed)
+        else:
+            from .synthetic import generate_dataset
+
+            generate_dataset(tmp, c.dataset.kinematic, c.seed)
     return out
 
 

@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 from scipy.spatial.transform import Rotation
 
-from .config import SyntheticConfig
+from .config import KinematicConfig
 from .io import write_json, write_parquet, write_yaml
 from .recording import POSE_COLUMNS, TRUTH_DIR, WRENCH_COLUMNS, Setup
 
@@ -51,7 +51,7 @@ def min_jerk(s: np.ndarray) -> np.ndarray:
     return s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
 
 
-def angle_profile(t: np.ndarray, cfg: SyntheticConfig) -> tuple[np.ndarray, list[dict]]:
+def angle_profile(t: np.ndarray, cfg: KinematicConfig) -> tuple[np.ndarray, list[dict]]:
     """θ(t) and the primitive table: alternating lingual/buccal minimum-jerk moves.
 
     The first primitive starts at θ = 0; each primitive takes
@@ -84,7 +84,7 @@ def _random_rigid(rng: np.random.Generator) -> np.ndarray:
     return H
 
 
-def generate_demo(demo_id: str, cfg: SyntheticConfig, rng: np.random.Generator) -> SyntheticDemo:
+def generate_demo(demo_id: str, cfg: KinematicConfig, rng: np.random.Generator) -> SyntheticDemo:
     """Generate one demonstration from ``cfg`` with randomness drawn from ``rng``."""
     # Session geometry: tooth row in the sensor frame, robot base, handle mount.
     row_angle = rng.uniform(-np.pi, np.pi)
@@ -187,7 +187,7 @@ def write_demo(demo: SyntheticDemo, dataset_dir: str | Path, fmt: str = "parquet
     return d
 
 
-def generate_dataset(dataset_dir: str | Path, cfg: SyntheticConfig, seed: int) -> list[str]:
+def generate_dataset(dataset_dir: str | Path, cfg: KinematicConfig, seed: int) -> list[str]:
     """Write ``cfg.n_demos`` demonstrations ``demo_00``, ``demo_01``, ... into ``dataset_dir``.
 
     Each demonstration draws from its own generator spawned from ``seed``, so
