@@ -1,5 +1,6 @@
 # The ground-truth rig: jaw, tooth, sensor (docs/rig.md). 0 switches a mechanism off.
 tooth_variation: 0.12
+plastic_variation: 0.06
 tooth_strength:
   molar: 1.0
   premolar: 0.85
@@ -13,7 +14,7 @@ pig_lingual:
   drop_slope_fraction: 1.5
   residual_fraction: 0.3
 pig_buccal:
-  stiffness_Nm_per_rad: 13.0
+  stiffness_Nm_per_rad: 14.0
   ultimate_torque_Nm: 3.4
   ultimate_ratio: 2.0
   yield_fraction: 0.7
@@ -26,7 +27,7 @@ plastic:
   yield_fraction: 0.7
   drop_slope_fraction: 1.5
   residual_fraction: 0.3
-damage_rate: 0.9
+damage_rate: 1.1
 plastic_damage_rate: 0.4
 ultimate_torque_damage_exponent: 0.6
 loose_slope_fraction: 0.35

@@ -116,10 +116,10 @@ class RigConfig:
     tooth_strength: dict[str, float] = field(default_factory=lambda: {
         "molar": 1.0, "premolar": 0.85, "canine": 0.95, "incisor": 0.7})
     pig_lingual: SideConfig = field(default_factory=lambda: SideConfig(16.0, 3.2))
-    pig_buccal: SideConfig = field(default_factory=lambda: SideConfig(13.0, 3.4))
+    pig_buccal: SideConfig = field(default_factory=lambda: SideConfig(14.0, 3.4))
     plastic: SideConfig = field(default_factory=lambda: SideConfig(11.0, 4.5, 2.6))
     damage_rate: float = 1.1
-    plastic_damage_rate: float = 0.5
+    plastic_damage_rate: float = 0.4
     ultimate_torque_damage_exponent: float = 0.6
     loose_slope_fraction: float = 0.35
     gap_per_damage_rad: float = 0.04
@@ -182,7 +182,7 @@ class DemonstratorConfig:
     fz_pull_N_max: float = 30.0
     fz_press_ramp_s: float = 10.0
     loose_feel_fraction: float = 0.55
-    sideways_leak_min: float = 0.4
+    sideways_leak_min: float = 0.5
     sideways_leak_max: float = 0.8
     tremor_position_m: float = 0.0003
     tremor_angle_rad: float = 0.003

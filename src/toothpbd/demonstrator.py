@@ -178,10 +178,13 @@ def demonstrate(tooth: Tooth, cfg: DemonstratorConfig, rng: np.random.Generator,
             ramp = min(1.0, (t - t_rock0) / cfg.fz_press_ramp_s)
             trend = press * ramp * (1.0 - progress) + pull * progress
             u = (t - t_start) / max(expected, 1e-6)
+            # Periodic presses (zero mean, so the trend is the press/pull level) or
+            # a sinusoid; both fade while pulling, when the shape becomes irregular.
             if style == "peaks":
-                wave = -osc * abs(math.sin(math.pi * u))
+                wave = -osc * (abs(math.sin(math.pi * u)) - 2.0 / math.pi)
             else:
                 wave = osc * math.sin(math.pi * (index + u) + osc_lag)
+            wave *= 1.0 - 0.7 * progress
             fz_noise += (-fz_noise * dt / 0.5) + 1.5 * math.sqrt(dt) * float(rng.normal())
             fy_noise += (-fy_noise * dt / 0.5) + 0.8 * math.sqrt(dt) * float(rng.normal())
             fz_hand = trend + wave + fz_noise
