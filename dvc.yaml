@@ -11,6 +11,9 @@ stages:
       - src/toothpbd/demonstrator.py
       - src/toothpbd/recorder.py
       - src/toothpbd/synthetic.py
+      - src/toothpbd/frames.py
+      - src/toothpbd/views.py
+      - src/toothpbd/plots.py
       - src/toothpbd/pipeline.py
       - src/toothpbd/config.py
       - src/toothpbd/io.py
@@ -24,6 +27,8 @@ stages:
       - conf/demonstrator/default.yaml:
     outs:
       - ${paths.raw_root}/synthetic
+      - ${paths.plots_dir}/demonstrate:
+          cache: false
 
   transform:
     cmd: python stages/transform.py dataset=${dataset}

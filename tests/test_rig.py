@@ -7,7 +7,6 @@ rocking window and the primitive boundaries comes from the truth sidecar.
 
 from __future__ import annotations
 
-import json
 from dataclasses import replace
 from pathlib import Path
 
@@ -18,7 +17,6 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from conftest import REPO
-from toothpbd.alignment import align_streams
 from toothpbd.config import (
     Config,
     DemonstratorConfig,
@@ -29,10 +27,11 @@ from toothpbd.config import (
 )
 from toothpbd.demonstrator import demonstrate
 from toothpbd.errors import ConfigError
-from toothpbd.frames import fit_circle, rocking_angles, to_tooth_frame, transport_torque
+from toothpbd.plots import trend
 from toothpbd.recorder import record_dataset
+from toothpbd.recording import list_demos
 from toothpbd.rig import Tooth, sample_tooth
-from toothpbd.validation import validate_demo
+from toothpbd.views import DemoView, view_demo
 
 
 def default_config(*overrides: str) -> Config:
@@ -51,33 +50,9 @@ def default_dataset(tmp_path_factory) -> Path:
     return out
 
 
-def analyse(demo_dir: Path) -> dict:
-    """Tooth-frame variables over the rocking window of one demonstration."""
-    vd = validate_demo(demo_dir)
-    truth = json.loads((demo_dir.parent / "truth" / f"{demo_dir.name}.json").read_text())
-    s, _ = align_streams(vd.pose, vd.wrench, vd.setup.clock_offset_s, 0.05)
-    tf = to_tooth_frame(s, vd.setup)
-    t = s["t_s"].to_numpy()
-    rock = (t > truth["demonstrator"]["rock_start_s"]) & (t < truth["demonstrator"]["rock_end_s"])
-    centre, radius = fit_circle(tf.position[rock, 1], tf.position[rock, 2])
-    i0 = int(np.flatnonzero(rock)[0])
-    ox = rocking_angles(tf.rotation[np.flatnonzero(rock)], tf.rotation[i0])[:, 0]
-    tq = transport_torque(tf.torque[rock], tf.force[rock], np.array([0.0, *centre]))
-    return {
-        "truth": truth, "jaw": vd.setup.jaw, "t": t[rock], "ox": ox,
-        "py": tf.position[rock, 1], "pz": tf.position[rock, 2],
-        "fy": tf.force[rock, 1], "fz": tf.force[rock, 2], "tx": tq[:, 0],
-        "centre": centre, "radius": radius,
-    }
-
-
 @pytest.fixture(scope="session")
-def analysed(default_dataset) -> dict[str, dict]:
-    return {d.name: analyse(d) for d in sorted(default_dataset.iterdir()) if d.name != "truth"}
-
-
-def _primitive_mask(a: dict, p: dict) -> np.ndarray:
-    return (a["t"] >= p["t_start_s"]) & (a["t"] <= p["t_goal_s"])
+def analysed(default_dataset) -> dict[str, DemoView]:
+    return {d.name: view_demo(d) for d in list_demos(default_dataset)}
 
 
 def test_conf_holds_the_schema_defaults_of_rig_and_demonstrator():
@@ -120,7 +95,7 @@ def test_intact_stiffness_per_side_is_10_to_20_Nm_per_rad(analysed):
         prims = a["truth"]["primitives"]
         for side in ("lingual", "buccal"):
             p = next(q for q in prims if q["side"] == side)
-            m = _primitive_mask(a, p)
+            m = a.primitive_mask(p)
             sign = 1.0 if side == "lingual" else -1.0
             x = sign * a["ox"][m]
             elastic = (x > 0.01) & (x < 0.06)
@@ -130,7 +105,7 @@ def test_intact_stiffness_per_side_is_10_to_20_Nm_per_rad(analysed):
 
 def _contour_slope(a: dict, p: dict) -> float:
     """Slope of the T_x–angle contour on the way out (20–80 % of the primitive's goal)."""
-    m = _primitive_mask(a, p)
+    m = a.primitive_mask(p)
     sign = 1.0 if p["side"] == "lingual" else -1.0
     x, y = sign * a["ox"][m], sign * a["tx"][m]
     top = x.max()
@@ -156,14 +131,11 @@ def test_plastic_goals_near_minus_0p7_and_0p9(analysed):
             continue
         prims = [p for p in a["truth"]["primitives"] if p["stop"] != "ended"]
         for side, target in (("lingual", 0.9), ("buccal", -0.7)):
-            goals = [a["ox"][_primitive_mask(a, p)][-1] for p in prims if p["side"] == side]
+            goals = [a["ox"][a.primitive_mask(p)][-1] for p in prims if p["side"] == side]
             assert abs(np.median(goals) - target) <= 0.1, (name, side, np.median(goals))
 
 
-def _trend(t: np.ndarray, v: np.ndarray, window_s: float = 8.0) -> np.ndarray:
-    dt = float(np.median(np.diff(t)))
-    n = max(1, int(window_s / dt))
-    return pd.Series(v).rolling(n, center=True, min_periods=n // 2).mean().to_numpy()
+_trend = trend
 
 
 def test_vertical_force_ranges_of_sec_6_1_1(analysed):

@@ -38,8 +38,10 @@ def test_demonstrate_then_transform_writes_samples_and_qc(tmp_path):
         assert m["rows_out"] == n == a["rows_kept"]
         assert a["rows_kept"] + a["rows_dropped_outside_overlap"] \
             + a["rows_dropped_in_wrench_gap"] == m["rows_read"]["pose"]
+    figures = sorted(p.name for p in (tmp_path / "plots/demonstrate").iterdir())
+    assert "fig5-3_torque_angle_pig.png" in figures and "fig6-5_fz_all.png" in figures
     # Hydra wrote nothing of its own into the working directory
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["data", "metrics"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["data", "metrics", "plots"]
 
 
 def test_same_config_and_seed_give_identical_bytes(tmp_path):

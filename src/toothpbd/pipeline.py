@@ -59,6 +59,12 @@ def demonstrate(cfg: Any) -> Path:
                 raise ConfigError("dataset.groups", [], "the rig generator needs at least "
                                   "one group of demonstrations")
             record_dataset(tmp, c.dataset, c.rig, c.demonstrator, c.seed)
+            figures = Path(c.paths.plots_dir) / "demonstrate"
+            from .plots import demonstrate_figures
+            from .recording import list_demos
+            from .views import view_demo
+
+            demonstrate_figures([view_demo(d) for d in list_demos(tmp)], figures)
         else:
             from .synthetic import generate_dataset
 
