@@ -31,13 +31,20 @@ def test_demonstrate_then_transform_writes_samples_and_qc(tmp_path):
     metrics = json.loads((tmp_path / "metrics/transform.json").read_text())
     assert sorted(samples["demo_id"].unique()) == ["pig_00", "plastic_00"]
     qc = metrics["qc"]
-    assert qc["totals"]["rows_out"] == len(samples)
-    for demo, m in qc["demos"].items():
-        n = int((samples["demo_id"] == demo).sum())
+    for m in qc["demos"].values():
         a = m["alignment"]
-        assert m["rows_out"] == n == a["rows_kept"]
+        assert m["rows_out"] == a["rows_kept"]
         assert a["rows_kept"] + a["rows_dropped_outside_overlap"] \
             + a["rows_dropped_in_wrench_gap"] == m["rows_read"]["pose"]
+    analysis = metrics["analysis"]
+    assert analysis["totals"]["samples_out"] == len(samples)
+    for demo, q in analysis["demos"].items():
+        n = int((samples["demo_id"] == demo).sum())
+        assert q["samples_resampled"] - q["samples_trimmed"] == q["samples_out"] == n
+    primitives = pd.read_parquet(tmp_path / "data/processed/primitives.parquet")
+    assert len(primitives) == analysis["totals"]["primitives"] > 0
+    assert (tmp_path / "data/processed/changepoints.parquet").exists()
+    assert "fig4-4_primitives.png" in {p.name for p in (tmp_path / "plots/transform").iterdir()}
     figures = sorted(p.name for p in (tmp_path / "plots/demonstrate").iterdir())
     assert "fig5-3_torque_angle_pig.png" in figures and "fig6-5_fz_all.png" in figures
     # Hydra wrote nothing of its own into the working directory

@@ -263,6 +263,36 @@ class AlignConfig:
 
 
 @dataclass
+class TransformConfig:
+    """The analysis of Ch 4 (``docs/transform.md``)."""
+
+    resample_hz: float = 50.0
+    filter_tau_s: float = 0.2
+    filter_mode: str = "zero_phase"
+    derivative: str = "forward"
+    small_variance_fraction: float = 0.2
+    correlation_threshold: float = 0.95
+    representative_priority: list[str] = field(default_factory=lambda: [
+        "orientation", "position", "torque", "force"])
+    trim_window_s: float = 1.5
+    max_trim_fraction: float = 0.5
+    exclude_bad_demos: bool = False
+    min_speed_rad_per_s: float = 0.03
+    min_primitive_amplitude_rad: float = 0.05
+    min_primitives: int = 2
+    changepoint_splits_per_primitive: int = 4
+    changepoint_min_distance_s: float = 0.5
+    crack_threshold: float = 8.0
+    crack_min_separation_s: float = 1.0
+    convergence_cv: float = 0.15
+    monotonic_threshold: float = 0.6
+    independence_threshold: float = 0.3
+    boundary_tolerance_s: float = 0.5
+    changepoint_tolerance_s: float = 1.0
+    crack_tolerance_s: float = 0.3
+
+
+@dataclass
 class Config:
     """Root configuration (``conf/config.yaml``)."""
 
@@ -275,6 +305,7 @@ class Config:
     validation: ValidationConfig = field(default_factory=ValidationConfig)
     repair: RepairConfig = field(default_factory=RepairConfig)
     align: AlignConfig = field(default_factory=AlignConfig)
+    transform: TransformConfig = field(default_factory=TransformConfig)
 
 
 def register_configs(raw_root: str | Path = "data/raw", conf_dir: str | Path | None = None) -> None:
@@ -341,6 +372,33 @@ def check_config(cfg: Config) -> None:
     _require(cfg.dataset.leak_free >= 0, "dataset.leak_free", cfg.dataset.leak_free,
              "must be >= 0")
     check_rig(cfg.rig, cfg.demonstrator)
+    check_transform(cfg.transform)
+
+
+def check_transform(t: TransformConfig) -> None:
+    """Reject transform settings that cannot be used, naming the key."""
+    for key in ("resample_hz", "filter_tau_s", "trim_window_s", "min_speed_rad_per_s",
+                "min_primitive_amplitude_rad", "changepoint_min_distance_s", "crack_threshold",
+                "crack_min_separation_s", "convergence_cv", "boundary_tolerance_s",
+                "changepoint_tolerance_s", "crack_tolerance_s"):
+        value = getattr(t, key)
+        _require(value > 0, f"transform.{key}", value, "must be > 0")
+    _require(t.filter_mode in ("zero_phase", "causal"), "transform.filter_mode", t.filter_mode,
+             "must be 'zero_phase' or 'causal'")
+    _require(t.derivative in ("forward", "central"), "transform.derivative", t.derivative,
+             "must be 'forward' or 'central'")
+    for key in ("small_variance_fraction", "correlation_threshold", "max_trim_fraction",
+                "monotonic_threshold", "independence_threshold"):
+        value = getattr(t, key)
+        _require(0 < value < 1 or (key == "max_trim_fraction" and value == 1), f"transform.{key}",
+                 value, "must be in (0, 1)")
+    kinds = {"orientation", "position", "torque", "force"}
+    _require(set(t.representative_priority) <= kinds, "transform.representative_priority",
+             list(t.representative_priority), f"entries must be among {sorted(kinds)}")
+    _require(t.min_primitives >= 2, "transform.min_primitives", t.min_primitives,
+             "must be >= 2")
+    _require(t.changepoint_splits_per_primitive >= 1, "transform.changepoint_splits_per_primitive",
+             t.changepoint_splits_per_primitive, "must be >= 1")
 
 
 def _fracture_angle(side: SideConfig, margin: float) -> float:

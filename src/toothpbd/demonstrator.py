@@ -239,12 +239,12 @@ def demonstrate(tooth: Tooth, cfg: DemonstratorConfig, rng: np.random.Generator,
         })
         index += 1
 
-    # Retreat: lift the tooth (if out) and move away; no contact any more.
+    # Retreat: lift the tooth (if out) and move the forceps away without rocking.
     n_ret = max(1, round(cfg.retreat_s / dt))
     lift = cfg.lift_m if tooth.extracted else 0.0
     for i in range(n_ret):
         s = _min_jerk((i + 1) / n_ret)
-        buf.add(t, theta * (1.0 - s), 0.0, 0.0, 0.0, RETREAT, 1.0 - s, lift * s, shift)
+        buf.add(t, theta, 0.0, 0.0, 0.0, RETREAT, 1.0 - s, lift * s, shift)
         t += dt
 
     truth = {

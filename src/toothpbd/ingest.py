@@ -7,7 +7,7 @@ all demonstrations are raised together.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +16,7 @@ import pandas as pd
 from .alignment import SAMPLE_COLUMNS, align_streams
 from .config import AlignConfig, RepairConfig, ValidationConfig
 from .errors import DatasetError, Problem, RecordingError
-from .recording import list_demos
+from .recording import Setup, list_demos
 from .validation import inspect_demo
 
 
@@ -26,6 +26,7 @@ class IngestResult:
 
     samples: pd.DataFrame
     qc: dict[str, Any]
+    setups: dict[str, Setup] = field(default_factory=dict)
 
 
 def ingest_dataset(
@@ -63,6 +64,7 @@ def ingest_dataset(
     problems: list[Problem] = []
     frames: list[pd.DataFrame] = []
     per_demo: dict[str, Any] = {}
+    setups: dict[str, Setup] = {}
     for demo_dir in demos:
         rec, found, rows_read, repairs = inspect_demo(demo_dir, vcfg, repair, topics)
         if found:
@@ -81,6 +83,7 @@ def ingest_dataset(
             continue
         samples.insert(0, "demo_id", rec.demo_id)
         frames.append(samples)
+        setups[rec.demo_id] = rec.setup
         per_demo[rec.demo_id] = {
             "format": rec.format,
             "jaw": rec.setup.jaw,
@@ -108,4 +111,4 @@ def ingest_dataset(
                                       for d in per_demo.values()),
         "rows_out": len(samples),
     }
-    return IngestResult(samples, {"totals": totals, "demos": per_demo})
+    return IngestResult(samples, {"totals": totals, "demos": per_demo}, setups)

@@ -73,13 +73,66 @@ def demonstrate(cfg: Any) -> Path:
 
 
 def transform(cfg: Any) -> dict[str, Any]:
-    """``transform`` stage: ingest ``data/raw/<dataset>/`` into ``samples.parquet`` + QC metrics."""
+    """``transform`` stage: the analysis of Ch 4 on ``data/raw/<dataset>/``.
+
+    Writes ``samples.parquet``, ``primitives.parquet`` and ``changepoints.parquet``
+    under ``paths.processed_dir``, ``transform.json`` under ``paths.metrics_dir``
+    and the figures under ``plots/transform/``. Everything is computed before
+    the first file is written.
+    """
+    import json
+
+    from .analysis import analyse_dataset, score_against_truth
+    from .plots import transform_figures
+    from .recording import TRUTH_DIR
+
     c = _as_config(cfg)
     check_config(c)
     dataset_dir = Path(c.paths.raw_root) / c.dataset.name
-    result = ingest_dataset(dataset_dir, c.validation, c.repair, c.align,
-                            {"pose": c.topics.pose, "wrench": c.topics.wrench})
-    metrics = {"dataset": c.dataset.name, "qc": result.qc}
-    write_parquet(result.samples, Path(c.paths.processed_dir) / "samples.parquet")
+    ingested = ingest_dataset(dataset_dir, c.validation, c.repair, c.align,
+                              {"pose": c.topics.pose, "wrench": c.topics.wrench})
+    t = c.transform
+    result = analyse_dataset(ingested.samples, ingested.setups, t)
+    truth_dir = dataset_dir / TRUTH_DIR
+    truths = {p.stem: json.loads(p.read_text()) for p in sorted(truth_dir.glob("*.json"))}
+    features = result.features
+    names = features["variables"]
+    metrics = {
+        "dataset": c.dataset.name,
+        "qc": ingested.qc,
+        "analysis": {
+            "demos": result.qc,
+            "excluded": result.excluded,
+            "totals": {
+                "demos_analysed": len(result.demos),
+                "demos_excluded": len(result.excluded),
+                "samples_trimmed": sum(q["samples_trimmed"] for q in result.qc.values()),
+                "samples_out": len(result.samples),
+                "primitives": len(result.primitives),
+            },
+        },
+        "correlation": {
+            "variables": names,
+            "table": {a: dict(zip(names, row, strict=True))
+                      for a, row in zip(names, features["correlation"], strict=True)},
+            "table_untrimmed": {a: dict(zip(names, row, strict=True)) for a, row in
+                                zip(names, features["correlation_untrimmed"], strict=True)},
+            "small_variance": features["small_variance"],
+            "groups": features["groups"],
+            "representatives": features["representatives"],
+            "threshold": t.correlation_threshold,
+        },
+        "control_variables": result.control,
+        "filter": {"tau_s": t.filter_tau_s, "corner_rad_s": 1.0 / t.filter_tau_s,
+                   "corner_hz": 1.0 / (2 * 3.141592653589793 * t.filter_tau_s),
+                   "mode": t.filter_mode, "discretisation": "exact zero-order hold"},
+        "truth_scores": score_against_truth(result, truths, t) if truths else None,
+    }
+    processed = Path(c.paths.processed_dir)
+    transform_figures(result, ingested.samples, t.resample_hz,
+                      Path(c.paths.plots_dir) / "transform")
+    write_parquet(result.samples, processed / "samples.parquet")
+    write_parquet(result.primitives, processed / "primitives.parquet")
+    write_parquet(result.changepoints, processed / "changepoints.parquet")
     write_json(metrics, Path(c.paths.metrics_dir) / "transform.json")
     return metrics

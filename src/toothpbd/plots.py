@@ -121,3 +121,166 @@ def demonstrate_figures(views: list[DemoView], out_dir: str | Path) -> list[Path
     if plastic:
         paths.append(save(torque_angle(plastic[0]), out / "fig5-4_torque_angle_plastic.png"))
     return paths
+
+
+# ------------------------------------------------------------------ transform
+
+
+def _demo_curves(ax, d, x: str, y: str, label: str) -> None:
+    s = d.samples
+    n = int(s["primitive"].max()) + 1
+    cmap = plt.get_cmap("viridis", max(n, 2))
+    for i in range(n):
+        m = (s["primitive"] == i).to_numpy()
+        ax.plot(s[x].to_numpy()[m], s[y].to_numpy()[m], color=cmap(i), lw=0.7)
+    sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(1, n))
+    ax.figure.colorbar(sm, ax=ax, label=label)
+
+
+def frames_figure(raw: pd.DataFrame, d) -> plt.Figure:
+    """Fig 4-2: position and orientation in the robot frame and in the tooth frame."""
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex="col")
+    t = raw["t_s"].to_numpy() - raw["t_s"].iloc[0]
+    for c in ("x_m", "y_m", "z_m"):
+        axes[0, 0].plot(t, raw[c], lw=0.6, label=c)
+    for c in ("a_rad", "b_rad", "c_rad"):
+        axes[1, 0].plot(t, raw[c], lw=0.6, label=c)
+    ts = d.samples["t_s"].to_numpy() - raw["t_s"].iloc[0]
+    for c in ("px_m", "py_m", "pz_m"):
+        axes[0, 1].plot(ts, d.samples[c], lw=0.6, label=c)
+    for c in ("ox_rad", "oy_rad", "oz_rad"):
+        axes[1, 1].plot(ts, d.samples[c], lw=0.6, label=c)
+    axes[0, 0].set_title("robot frame (raw)")
+    axes[0, 1].set_title("tooth frame (trimmed, filtered)")
+    axes[0, 0].set_ylabel("position [m]")
+    axes[1, 0].set_ylabel("orientation [rad]")
+    for ax in axes.flat:
+        ax.legend(fontsize=7)
+    for ax in axes[1]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle(f"{d.demo_id}: coordinate transformation (Eq (4-4), (4-5))")
+    fig.tight_layout()
+    return fig
+
+
+def trimming_figure(d, resample_hz: float) -> plt.Figure:
+    """Fig 4-3: the angle before trimming and the samples kept."""
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    full = d.raw["filtered_untrimmed"]
+    t = d.raw["t"][0] + np.arange(len(full)) / resample_hz
+    ax.plot(t - t[0], full[:, 5], color="tab:blue", lw=0.8, label="p_z, whole recording")
+    kept = d.samples
+    ax.plot(kept["t_s"] - t[0], kept["pz_m"], "x", color="tab:red", ms=2, label="kept")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("p_z [m]")
+    ax.set_title(f"{d.demo_id}: trimming by sliding-window correlation (Sec 4-1-5)")
+    ax.legend()
+    return fig
+
+
+def primitives_figure(d) -> plt.Figure:
+    """Fig 4-4: primitives at direction changes; the velocity below."""
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+    s = d.samples
+    t = s["t_s"].to_numpy() - s["t_s"].iloc[0]
+    a1.plot(t, s["ox_rad"], lw=0.8)
+    starts = d.primitives["t_start_s"].to_numpy() - s["t_s"].iloc[0]
+    a1.plot(starts, np.interp(starts, t, s["ox_rad"]), "rx", label="primitive start")
+    a1.set_ylabel("O_x [rad]")
+    a1.legend()
+    a2.plot(t, s["ox_vel_rad_s"], lw=0.8)
+    a2.plot(starts, np.interp(starts, t, s["ox_vel_rad_s"]), "rx")
+    a2.set_ylabel("dO_x/dt [rad/s]")
+    a2.set_xlabel("time [s]")
+    a1.set_title(f"{d.demo_id}: segmentation at direction changes (Sec 4-3)")
+    return fig
+
+
+def changepoints_figure(d) -> plt.Figure:
+    """Fig 4-6: change points of the angle against the plateau of the force."""
+    fig, ax = plt.subplots(figsize=(9, 3.8))
+    s = d.samples
+    t0 = s["t_s"].iloc[0]
+    t = s["t_s"].to_numpy() - t0
+    ox = s["ox_rad"].to_numpy()
+    fy = s["fy_N"].to_numpy()
+    ax.plot(t, ox / np.abs(ox).max(), lw=0.8, label="O_x (normalised)")
+    ax.plot(t, -fy / np.abs(fy).max(), lw=0.8, color="tab:green", label="−F_y (normalised)")
+    cp = d.changepoints[d.changepoints["kind"] == "movement"]["t_s"].to_numpy() - t0
+    ax.plot(cp, np.interp(cp, t, ox / np.abs(ox).max()), "rx", label="change point (Alg 1)")
+    ax.set_xlabel("time [s]")
+    ax.legend(fontsize=7)
+    ax.set_title(f"{d.demo_id}: change points (Eq (4-11), Alg 1)")
+    return fig
+
+
+def cracks_figure(d) -> plt.Figure:
+    """Fig 4-7: unfiltered F_y and the detected cracks."""
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    t_raw = d.raw["t"]
+    lo, hi = d.raw["trim"]
+    m = (t_raw >= lo) & (t_raw <= hi)
+    fy = d.raw["values"][m, 7]
+    ax.plot(t_raw[m] - lo, fy, lw=0.5, label="F_y (unfiltered)")
+    tc = d.changepoints[d.changepoints["kind"] == "crack"]["t_s"].to_numpy()
+    ax.plot(tc - lo, np.interp(tc, t_raw[m], fy), "rv", label="crack")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("F_y [N]")
+    ax.legend()
+    ax.set_title(f"{d.demo_id}: crack detection (Fig 4-7)")
+    return fig
+
+
+def contour_figure(d, y: str, ylabel: str, title: str) -> plt.Figure:
+    """Fig 5-1 / 5-3: F_y or T_x against the angle, one colour per primitive."""
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    _demo_curves(ax, d, "ox_rad", y, "primitive")
+    ax.set_xlabel("O_x [rad] (+ lingual)")
+    ax.set_ylabel(ylabel)
+    ax.set_title(f"{d.demo_id}: {title}")
+    return fig
+
+
+def correlation_figure(names: list[str], r: np.ndarray) -> plt.Figure:
+    """Table 4-1 as a heatmap."""
+    fig, ax = plt.subplots(figsize=(7, 6))
+    im = ax.imshow(r, vmin=-1, vmax=1, cmap="RdBu_r")
+    ax.set_xticks(range(len(names)), names, rotation=90, fontsize=7)
+    ax.set_yticks(range(len(names)), names, fontsize=7)
+    for i in range(len(names)):
+        for j in range(len(names)):
+            ax.text(j, i, f"{r[i, j]:.2f}", ha="center", va="center", fontsize=5)
+    fig.colorbar(im, ax=ax, label="r")
+    ax.set_title("Correlation of the tooth-frame variables (Table 4-1)")
+    fig.tight_layout()
+    return fig
+
+
+def transform_figures(result, raw_samples: pd.DataFrame, resample_hz: float,
+                      out_dir: str | Path) -> list[Path]:
+    """The figures of the ``transform`` stage (Fig 4-2, 4-3, 4-4, 4-6, 4-7, 5-1, 5-3)."""
+    out = Path(out_dir)
+    demos = result.demos
+    pig = [d for d in demos if d.jaw == "pig"] or demos
+    d = pig[0]
+    raw = raw_samples[raw_samples["demo_id"] == d.demo_id]
+    cracked = max(demos, key=lambda x: len(x.cracks))
+    paths = [
+        save(frames_figure(raw, d), out / "fig4-2_frames.png"),
+        save(trimming_figure(d, resample_hz), out / "fig4-3_trimming.png"),
+        save(primitives_figure(d), out / "fig4-4_primitives.png"),
+        save(changepoints_figure(d), out / "fig4-6_changepoints.png"),
+        save(cracks_figure(cracked), out / "fig4-7_cracks.png"),
+        save(contour_figure(d, "fy_N", "F_y [N]", "F_y against the angle (Fig 5-1)"),
+             out / "fig5-1_fy_angle.png"),
+        save(contour_figure(d, "tx_Nm", "T_x [Nm]", "torque against the angle (Fig 5-3)"),
+             out / "fig5-3_tx_angle.png"),
+        save(correlation_figure(result.features["variables"], result.features["correlation"]),
+             out / "table4-1_correlation.png"),
+    ]
+    plastic = [x for x in demos if x.jaw == "plastic"]
+    if plastic:
+        paths.append(save(contour_figure(plastic[0], "tx_Nm", "T_x [Nm]",
+                                         "torque against the angle (Fig 5-4)"),
+                          out / "fig5-4_tx_angle_plastic.png"))
+    return paths

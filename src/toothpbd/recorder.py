@@ -140,7 +140,9 @@ def record(traj: Trajectory, tooth: Tooth, session: Session, rig: RigConfig,
     p_T += np.where((phase == APPROACH)[:, None], away[:, None] * session.approach_T, 0.0)
     p_T += np.where((phase == RETREAT)[:, None], away[:, None] * session.retreat_T, 0.0)
     p_T += _tremor(tp, demo.tremor_position_m, demo.tremor_hz, rng)
-    rot_off = Rotation.from_rotvec(away[:, None] * session.approach_rotvec)
+    # while approaching, the hand turns the forceps back and forth (not with the path)
+    wobble = np.sin(2 * np.pi * 0.6 * tp)[:, None] * away[:, None]
+    rot_off = Rotation.from_rotvec(wobble * session.approach_rotvec)
     rot_tremor = Rotation.from_rotvec(_tremor(tp, demo.tremor_angle_rad, demo.tremor_hz, rng))
     R_T = (Rotation.from_euler("x", theta[:, None]) * Rotation.from_matrix(session.R_h0)
            * rot_off * rot_tremor)
