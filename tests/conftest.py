@@ -8,8 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 
-from toothpbd.config import KinematicConfig
+from toothpbd.config import Config, KinematicConfig, register_configs
+from toothpbd.recorder import record_dataset
 from toothpbd.synthetic import SyntheticDemo, generate_demo, write_demo
 
 REPO = Path(__file__).resolve().parents[1]
@@ -41,3 +44,21 @@ def edit_setup(demo_dir: Path, **changes) -> None:
 @pytest.fixture
 def demo_dir(tmp_path: Path) -> Path:
     return write_small(tmp_path / "ds")
+
+
+def default_config(*overrides: str) -> Config:
+    """The composed, typed configuration of ``conf/`` with ``overrides``."""
+    register_configs()
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        obj = OmegaConf.to_object(compose(config_name="config", overrides=list(overrides)))
+    assert isinstance(obj, Config)
+    return obj
+
+
+@pytest.fixture(scope="session")
+def default_dataset(tmp_path_factory) -> Path:
+    """The default dataset of the ``demonstrate`` stage, generated once per test session."""
+    cfg = default_config()
+    out = tmp_path_factory.mktemp("synthetic")
+    record_dataset(out, cfg.dataset, cfg.rig, cfg.demonstrator, cfg.seed)
+    return out

@@ -8,22 +8,17 @@ rocking window and the primitive boundaries comes from the truth sidecar.
 from __future__ import annotations
 
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
-from conftest import REPO
+from conftest import default_config
 from toothpbd.config import (
-    Config,
     DemonstratorConfig,
     RigConfig,
     check_config,
     check_rig,
-    register_configs,
 )
 from toothpbd.demonstrator import demonstrate
 from toothpbd.errors import ConfigError
@@ -32,22 +27,6 @@ from toothpbd.recorder import record_dataset
 from toothpbd.recording import list_demos
 from toothpbd.rig import Tooth, sample_tooth
 from toothpbd.views import DemoView, view_demo
-
-
-def default_config(*overrides: str) -> Config:
-    register_configs()
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        obj = OmegaConf.to_object(compose(config_name="config", overrides=list(overrides)))
-    assert isinstance(obj, Config)
-    return obj
-
-
-@pytest.fixture(scope="session")
-def default_dataset(tmp_path_factory) -> Path:
-    cfg = default_config()
-    out = tmp_path_factory.mktemp("synthetic")
-    record_dataset(out, cfg.dataset, cfg.rig, cfg.demonstrator, cfg.seed)
-    return out
 
 
 @pytest.fixture(scope="session")

@@ -71,6 +71,28 @@ def _tooth_frame_table(samples: pd.DataFrame, setup: Setup) -> tuple[np.ndarray,
     return samples["t_s"].to_numpy(), values
 
 
+def prim_span(prims, n: int) -> np.ndarray:
+    """Mask of the samples from the first primitive's start to the last one's end."""
+    m = np.zeros(n, dtype=bool)
+    m[prims[0].start:prims[-1].end] = True
+    return m
+
+
+def _robust_circle(u: np.ndarray, v: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, float]:
+    """App B circle fit on the masked samples, refitted without points 3 MADs off."""
+    u, v = u[mask], v[mask]
+    centre, radius = fit_circle(u, v)
+    for _ in range(2):
+        resid = np.hypot(u - centre[0], v - centre[1]) - radius
+        mad = 1.4826 * float(np.median(np.abs(resid - np.median(resid)))) or 1e-12
+        ok = np.abs(resid - np.median(resid)) <= 3.0 * mad
+        if ok.sum() < 10 or ok.all():
+            break
+        u, v = u[ok], v[ok]
+        centre, radius = fit_circle(u, v)
+    return centre, radius
+
+
 def _slope(x: np.ndarray, y: np.ndarray) -> float:
     if len(x) < 3 or np.ptp(x) == 0:
         return float("nan")
@@ -105,11 +127,20 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
     pos = filt[:, 3:6]
     r_pos = np.array([abs(np.corrcoef(ox, pos[:, k])[0, 1]) for k in range(3)])
     partners = [int(k) for k in np.flatnonzero(r_pos >= 0.5)] or [int(np.argmax(r_pos))]
+    # The overall coefficient is recomputed on what is kept until the cut settles:
+    # the approach and retreat themselves lower the first one.
     window = max(3, round(cfg.trim_window_s * cfg.resample_hz))
     first, last = 0, len(t)
-    for k in partners:
-        f_k, l_k, _ = trim_by_correlation(ox, pos[:, k], window, float(r_pos[k]))
-        first, last = max(first, f_k), min(last, l_k)
+    for _ in range(cfg.trim_iterations):
+        f_new, l_new = first, last
+        for k in partners:
+            overall_k = abs(np.corrcoef(ox[first:last], pos[first:last, k])[0, 1])
+            f_k, l_k, _ = trim_by_correlation(ox[first:last], pos[first:last, k], window,
+                                              float(overall_k))
+            f_new, l_new = max(f_new, first + f_k), min(l_new, first + l_k)
+        if (f_new, l_new) == (first, last) or l_new - f_new < window:
+            break
+        first, last = f_new, l_new
     n = len(t)
     kept = last - first
     trimmed = n - kept
@@ -118,7 +149,7 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
                    f"trimming would drop {trimmed} of {n} samples ({trimmed / n:.0%}), more "
                    f"than transform.max_trim_fraction={cfg.max_trim_fraction:g}")
     sl = slice(first, last)
-    t, filt, fy_raw = t[sl], filt[sl].copy(), fy_raw[sl]
+    t, filt, fy_raw, unfilt = t[sl], filt[sl].copy(), fy_raw[sl], v[sl]
     filt[:, 0] -= filt[0, 0]  # θ = 0 at the first kept sample (the tooth at rest)
     ox = filt[:, 0]
     vel = derivative(ox, dt, cfg.derivative)
@@ -135,22 +166,26 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
                    f"found {len(prims)} primitive(s), at least "
                    f"transform.min_primitives={cfg.min_primitives} are needed")
 
-    # Rotation centre per primitive (App B) and the torque moved there.
+    # Rotation centre (App B, on the unfiltered positions): fitted per primitive (the
+    # shifts of Fig 3-3, in the table) and over all moving samples together; the
+    # torque is moved to the latter, since one primitive's arc (~0.5 rad) leaves its
+    # centre uncertain by millimetres.
     prim_index = np.full(len(t), -1, dtype=np.int64)
     rows = []
-    tq = filt[:, 9:12].copy()
+    c_all, r_all = _robust_circle(unfilt[:, 4], unfilt[:, 5],
+                                  (prim_span(prims, len(t))) & (np.abs(vel)
+                                                                > cfg.min_speed_rad_per_s))
+    tq = transport_torque(filt[:, 9:12], filt[:, 6:9], np.array([0.0, *c_all]))
     for i, p in enumerate(prims):
         m = slice(p.start, p.end)
         prim_index[m] = i
-        c, radius = fit_circle(filt[m, 4], filt[m, 5])
-        centre = np.array([0.0, c[0], c[1]])
-        tq[m] = transport_torque(filt[m, 9:12], filt[m, 6:9], centre)
+        c, radius = fit_circle(unfilt[m, 4], unfilt[m, 5])
         a = ox[m]
         goal = float(a.max() if p.direction > 0 else a.min())
         side = "lingual" if goal > 0 else "buccal"
         s = 1.0 if side == "lingual" else -1.0
         outward = (s * a > 0.2 * abs(goal)) & (s * a < 0.8 * abs(goal)) \
-            & (s * vel[m] * p.direction > 0)
+            & (s * vel[m] > 0)
         moving = np.abs(vel[m]) > cfg.min_speed_rad_per_s
         goal_side = s * a > 0
         rows.append({
@@ -220,7 +255,9 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
         "changepoint_candidates": len(cp.candidates),
         "changepoints": len(cp.points),
         "cracks": len(crack_idx),
-        "rotation_centres": [
+        "rotation_centre": {"centre_y_m": float(c_all[0]), "centre_z_m": float(c_all[1]),
+                            "radius_m": r_all},
+        "rotation_centres_per_primitive": [
             {"index": r["index"], "centre_y_m": r["centre_y_m"], "centre_z_m": r["centre_z_m"],
              "radius_m": r["radius_m"]} for r in rows],
     }

@@ -275,6 +275,7 @@ class TransformConfig:
     representative_priority: list[str] = field(default_factory=lambda: [
         "orientation", "position", "torque", "force"])
     trim_window_s: float = 1.5
+    trim_iterations: int = 2
     max_trim_fraction: float = 0.5
     exclude_bad_demos: bool = False
     min_speed_rad_per_s: float = 0.03
@@ -395,6 +396,8 @@ def check_transform(t: TransformConfig) -> None:
     kinds = {"orientation", "position", "torque", "force"}
     _require(set(t.representative_priority) <= kinds, "transform.representative_priority",
              list(t.representative_priority), f"entries must be among {sorted(kinds)}")
+    _require(t.trim_iterations >= 1, "transform.trim_iterations", t.trim_iterations,
+             "must be >= 1")
     _require(t.min_primitives >= 2, "transform.min_primitives", t.min_primitives,
              "must be >= 2")
     _require(t.changepoint_splits_per_primitive >= 1, "transform.changepoint_splits_per_primitive",
