@@ -39,6 +39,12 @@ stages:
       - src/toothpbd/alignment.py
       - src/toothpbd/validation.py
       - src/toothpbd/recording.py
+      - src/toothpbd/frames.py
+      - src/toothpbd/preprocess.py
+      - src/toothpbd/segment.py
+      - src/toothpbd/analysis.py
+      - src/toothpbd/control_vars.py
+      - src/toothpbd/plots.py
       - src/toothpbd/pipeline.py
       - src/toothpbd/config.py
       - src/toothpbd/io.py
@@ -49,8 +55,13 @@ stages:
           - validation
           - repair
           - align
+          - transform
     outs:
       - ${paths.processed_dir}/samples.parquet
+      - ${paths.processed_dir}/primitives.parquet
+      - ${paths.processed_dir}/changepoints.parquet
+      - ${paths.plots_dir}/transform:
+          cache: false
     metrics:
       - ${paths.metrics_dir}/transform.json:
           cache: false

@@ -43,6 +43,37 @@ repair:
 align:
   max_interval_s: null        # null: max_gap_factor wrench periods
 
+# The analysis of Ch 4 (docs/transform.md)
+transform:
+  resample_hz: 50.0
+  filter_tau_s: 0.2
+  filter_mode: zero_phase
+  derivative: forward
+  small_variance_fraction: 0.2
+  correlation_threshold: 0.95
+  representative_priority:
+  - orientation
+  - position
+  - torque
+  - force
+  trim_window_s: 1.5
+  trim_iterations: 2
+  max_trim_fraction: 0.5
+  exclude_bad_demos: false
+  min_speed_rad_per_s: 0.03
+  min_primitive_amplitude_rad: 0.05
+  min_primitives: 2
+  changepoint_splits_per_primitive: 4
+  changepoint_min_distance_s: 0.5
+  crack_threshold: 8.0
+  crack_min_separation_s: 1.0
+  convergence_cv: 0.15
+  monotonic_threshold: 0.6
+  independence_threshold: 0.3
+  boundary_tolerance_s: 0.5
+  changepoint_tolerance_s: 1.0
+  crack_tolerance_s: 0.3
+
 hydra:
   run:
     dir: .
