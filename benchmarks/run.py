@@ -87,12 +87,52 @@ def bench_transform() -> None:
           "(the stage adds its figures, ~3 s)")
 
 
+
+
+def bench_gmr(n_queries: int = 10_000) -> None:
+    """GMR mean + covariance vs gmr.GMM.predict (means) and per-point condition().to_mvn()."""
+    import gmr as gmr_lib
+    import numpy as np
+
+    from toothpbd.gmr import conditioner, fit_gmm, gmr
+
+    rng = np.random.default_rng(0)
+    t = rng.uniform(0, 1, 3000)
+    data = np.column_stack([t, np.sin(6 * t), np.cos(4 * t)]) + rng.normal(0, 0.05, (3000, 3))
+    gmm, _ = fit_gmm(data, 4, seed=0)
+    ref = gmr_lib.GMM(n_components=4, priors=gmm.weights, means=gmm.means,
+                      covariances=gmm.covariances)
+    xq = rng.uniform(0, 1, (n_queries, 1))
+    cond = conditioner(gmm, [0], [1, 2])
+
+    def best(fn, repeats=5):
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+        return min(times)
+
+    t_mine = best(lambda: gmr(cond, xq))
+    t_means = best(lambda: ref.predict(np.array([0]), xq))
+    n_slow = 300
+    t0 = time.perf_counter()
+    for i in range(n_slow):
+        ref.condition(np.array([0]), xq[i]).to_mvn()
+    t_slow = (time.perf_counter() - t0) * n_queries / n_slow
+    print(f"gmr: mean+covariance for {n_queries} queries (3-D, K=4) {t_mine * 1e3:.1f} ms; "
+          f"gmr.GMM.predict (means only) {t_means * 1e3:.1f} ms -> {t_means / t_mine:.1f}x "
+          f"(target >= 1x); per-point condition().to_mvn() {t_slow:.2f} s (extrapolated from "
+          f"{n_slow}) -> {t_slow / t_mine:.0f}x (target >= 100x)")
+
+
 def main() -> None:
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}")
     bench_demonstrate()
     bench_changepoints()
     bench_transform()
+    bench_gmr()
 
 
 if __name__ == "__main__":

@@ -262,6 +262,8 @@ class Conditioner:
     outputs: np.ndarray
     gains: np.ndarray          # (K, d_out, d_in): Σ_oi Σ_ii⁻¹
     cond_covs: np.ndarray      # (K, d_out, d_out): Eq (2-13)
+    chol_in: np.ndarray        # (K, d_in, d_in): Cholesky factors of Σ_ii
+    log_norm: np.ndarray       # (K,): log π_k − log det L_k − d_in/2 log 2π
 
 
 def conditioner(gmm: GMM, inputs, outputs) -> Conditioner:
@@ -273,6 +275,8 @@ def conditioner(gmm: GMM, inputs, outputs) -> Conditioner:
     K = gmm.n_components
     gains = np.empty((K, len(o), len(i)))
     covs = np.empty((K, len(o), len(o)))
+    chols = np.empty((K, len(i), len(i)))
+    log_norm = np.empty(K)
     for k in range(K):
         S = gmm.covariances[k]
         Sii = S[np.ix_(i, i)]
@@ -281,7 +285,11 @@ def conditioner(gmm: GMM, inputs, outputs) -> Conditioner:
         A = cho_solve(c, Soi.T).T
         gains[k] = A
         covs[k] = S[np.ix_(o, o)] - A @ Soi.T
-    return Conditioner(gmm, i, o, gains, covs)
+        L = np.linalg.cholesky(Sii)
+        chols[k] = L
+        log_norm[k] = (np.log(gmm.weights[k]) - np.sum(np.log(np.diag(L)))
+                       - 0.5 * len(i) * LOG_2PI)
+    return Conditioner(gmm, i, o, gains, covs, chols, log_norm)
 
 
 def gmr(cond: Conditioner, X_in: np.ndarray, covariance: str | None = "total"
@@ -289,26 +297,45 @@ def gmr(cond: Conditioner, X_in: np.ndarray, covariance: str | None = "total"
     """GMR mean (n, d_out) and, unless ``covariance`` is None, covariance (n, d_out, d_out).
 
     ``covariance``: ``"total"`` (law of total covariance, default) or
-    ``"weighted"`` (Eq (2-15)); see the module notes.
+    ``"weighted"`` (Eq (2-15)); see the module notes. Vectorised over the
+    queries; the loop runs over the components only.
     """
+    if covariance not in ("total", "weighted", None):
+        raise ValueError(f"covariance must be 'total', 'weighted' or None, got {covariance!r}")
     g = cond.gmm
     X = np.asarray(X_in, dtype=np.float64)
     if X.ndim == 1:
         X = X[:, None] if len(cond.inputs) == 1 else X[None, :]
-    h = g.responsibilities(X, cond.inputs)                           # (n, K)
-    diff = X[None, :, :] - g.means[:, cond.inputs][:, None, :]        # (K, n, d_in)
-    m = g.means[:, cond.outputs][:, None, :] + np.einsum("koi,kni->kno", cond.gains, diff)
-    mean = np.einsum("nk,kno->no", h, m)
+    n, K = X.shape[0], g.n_components
+    d_out = len(cond.outputs)
+    # component-major layout, (K, d, n): every array operation runs over the queries
+    diff = X.T[None, :, :] - g.means[:, cond.inputs][:, :, None]    # (K, d_in, n)
+    if diff.shape[1] == 1:
+        z2 = (diff[:, 0, :] / cond.chol_in[:, 0, :1]) ** 2
+    else:
+        z2 = np.empty((K, n))
+        for k in range(K):
+            z = solve_triangular(cond.chol_in[k], diff[k], lower=True)
+            z2[k] = np.sum(z * z, axis=0)
+    logp = cond.log_norm[:, None] - 0.5 * z2
+    logp -= logp.max(axis=0)
+    h = np.exp(logp)
+    h /= h.sum(axis=0)                                              # Eq (2-16)
+    # m_k(x) for all components, (K, d_out, n): Eq (2-12)
+    M = g.means[:, cond.outputs][:, :, None] + np.matmul(cond.gains, diff)
+    mean_t = (h[:, None, :] * M).sum(axis=0)                        # Eq (2-14), (d_out, n)
+    mean = mean_t.T
     if covariance is None:
         return mean, None
-    if covariance == "total":
-        cov = np.einsum("nk,kab->nab", h, cond.cond_covs)
-        cov += np.einsum("nk,kna,knb->nab", h, m, m)
-        cov -= np.einsum("na,nb->nab", mean, mean)
-    elif covariance == "weighted":
-        cov = np.einsum("nk,kab->nab", h * h, cond.cond_covs)
-    else:
-        raise ValueError(f"covariance must be 'total', 'weighted' or None, got {covariance!r}")
+    cov = np.empty((n, d_out, d_out))
+    w = h if covariance == "total" else h * h
+    for a in range(d_out):
+        for b in range(a, d_out):
+            c = cond.cond_covs[:, a, b] @ w
+            if covariance == "total":
+                c = c + (h * M[:, a] * M[:, b]).sum(axis=0) - mean_t[a] * mean_t[b]
+            cov[:, a, b] = c
+            cov[:, b, a] = c
     return mean, cov
 
 
