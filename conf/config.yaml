@@ -15,6 +15,7 @@ paths:
   processed_dir: data/processed
   metrics_dir: metrics
   plots_dir: plots
+  models_dir: models
 
 # rosbag2 topic names (a demo's setup.yaml `topics` entry takes precedence)
 topics:

@@ -6,7 +6,7 @@ peak_speed_rad_per_s: 0.3
 speed_variation: 0.15
 acceleration_rad_per_s2: 1.0
 lingual_goal_start_rad: 0.16
-lingual_goal_growth_rad: 0.035
+lingual_goal_growth_rad: 0.1
 buccal_goal_rad: -0.25
 plastic_lingual_goal_rad: 0.9
 plastic_buccal_goal_rad: -0.7

@@ -78,18 +78,23 @@ def prim_span(prims, n: int) -> np.ndarray:
     return m
 
 
-def _robust_circle(u: np.ndarray, v: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, float]:
-    """App B circle fit on the masked samples, refitted without points 3 MADs off."""
+def _robust_circle(u: np.ndarray, v: np.ndarray, mask: np.ndarray,
+                   start: tuple[np.ndarray, float]) -> tuple[np.ndarray, float]:
+    """App B circle fit on the masked samples close to the ``start`` circle, refitted twice.
+
+    ``start`` is the median of the per-primitive fits, which a remnant of the
+    approach or the retreat cannot move; samples more than 3 MADs (at least
+    2 mm) off the current circle are left out of the next fit.
+    """
     u, v = u[mask], v[mask]
-    centre, radius = fit_circle(u, v)
-    for _ in range(2):
+    centre, radius = start
+    for _ in range(3):
         resid = np.hypot(u - centre[0], v - centre[1]) - radius
-        mad = 1.4826 * float(np.median(np.abs(resid - np.median(resid)))) or 1e-12
-        ok = np.abs(resid - np.median(resid)) <= 3.0 * mad
-        if ok.sum() < 10 or ok.all():
+        mad = 1.4826 * float(np.median(np.abs(resid - np.median(resid))))
+        ok = np.abs(resid - np.median(resid)) <= max(3.0 * mad, 0.002)
+        if ok.sum() < 10:
             break
-        u, v = u[ok], v[ok]
-        centre, radius = fit_circle(u, v)
+        centre, radius = fit_circle(u[ok], v[ok])
     return centre, radius
 
 
@@ -150,7 +155,12 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
                    f"than transform.max_trim_fraction={cfg.max_trim_fraction:g}")
     sl = slice(first, last)
     t, filt, fy_raw, unfilt = t[sl], filt[sl].copy(), fy_raw[sl], v[sl]
-    filt[:, 0] -= filt[0, 0]  # θ = 0 at the first kept sample (the tooth at rest)
+    # θ = 0 where the tooth is unloaded: the median angle of the samples whose
+    # torque and F_y are within 5 % of their extremes of zero (the rest position)
+    tx_t, fy_t = np.abs(filt[:, 9]), np.abs(filt[:, 7])
+    rest = (tx_t < 0.05 * tx_t.max()) & (fy_t < 0.05 * fy_t.max())
+    theta_rest = float(np.median(filt[rest, 0])) if rest.sum() >= 5 else float(filt[0, 0])
+    filt[:, 0] -= theta_rest
     ox = filt[:, 0]
     vel = derivative(ox, dt, cfg.derivative)
     acc = derivative(vel, dt, cfg.derivative)
@@ -172,14 +182,15 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
     # centre uncertain by millimetres.
     prim_index = np.full(len(t), -1, dtype=np.int64)
     rows = []
-    c_all, r_all = _robust_circle(unfilt[:, 4], unfilt[:, 5],
-                                  (prim_span(prims, len(t))) & (np.abs(vel)
-                                                                > cfg.min_speed_rad_per_s))
+    fits = [fit_circle(unfilt[p.start:p.end, 4], unfilt[p.start:p.end, 5]) for p in prims]
+    start = (np.median([f[0] for f in fits], axis=0), float(np.median([f[1] for f in fits])))
+    moving = prim_span(prims, len(t)) & (np.abs(vel) > cfg.min_speed_rad_per_s)
+    c_all, r_all = _robust_circle(unfilt[:, 4], unfilt[:, 5], moving, start)
     tq = transport_torque(filt[:, 9:12], filt[:, 6:9], np.array([0.0, *c_all]))
     for i, p in enumerate(prims):
         m = slice(p.start, p.end)
         prim_index[m] = i
-        c, radius = fit_circle(unfilt[m, 4], unfilt[m, 5])
+        c, radius = fits[i]
         a = ox[m]
         goal = float(a.max() if p.direction > 0 else a.min())
         side = "lingual" if goal > 0 else "buccal"
@@ -249,6 +260,7 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
         "samples_trimmed": trimmed,
         "samples_out": kept,
         "trim_partners": [VARIABLES[3 + k] for k in partners],
+        "rest_angle_rad": theta_rest,
         "trim_overall_r": [float(r_pos[k]) for k in partners],
         "primitives": len(prims),
         "changepoint_passes": cp.passes,

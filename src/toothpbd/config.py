@@ -28,6 +28,7 @@ class PathsConfig:
     processed_dir: str = "data/processed"
     metrics_dir: str = "metrics"
     plots_dir: str = "plots"
+    models_dir: str = "models"
 
 
 @dataclass
@@ -162,7 +163,7 @@ class DemonstratorConfig:
     speed_variation: float = 0.15
     acceleration_rad_per_s2: float = 1.0
     lingual_goal_start_rad: float = 0.16
-    lingual_goal_growth_rad: float = 0.035
+    lingual_goal_growth_rad: float = 0.1
     buccal_goal_rad: float = -0.25
     plastic_lingual_goal_rad: float = 0.9
     plastic_buccal_goal_rad: float = -0.7
@@ -294,6 +295,22 @@ class TransformConfig:
 
 
 @dataclass
+class LearnConfig:
+    """The learning of Ch 5–6 (``docs/learn.md``)."""
+
+    policy_components: int = 4
+    reaction_components: int = 4
+    points_per_primitive: int = 50
+    reg_covar: float = 1e-4
+    n_init: int = 3
+    covariance: str = "total"
+    detector_window: int = 12
+    detector_threshold: float = 0.0
+    detector_train_fraction: float = 0.5
+    detector_context: int = 25
+
+
+@dataclass
 class Config:
     """Root configuration (``conf/config.yaml``)."""
 
@@ -307,6 +324,7 @@ class Config:
     repair: RepairConfig = field(default_factory=RepairConfig)
     align: AlignConfig = field(default_factory=AlignConfig)
     transform: TransformConfig = field(default_factory=TransformConfig)
+    learn: LearnConfig = field(default_factory=LearnConfig)
 
 
 def register_configs(raw_root: str | Path = "data/raw", conf_dir: str | Path | None = None) -> None:
@@ -374,6 +392,23 @@ def check_config(cfg: Config) -> None:
              "must be >= 0")
     check_rig(cfg.rig, cfg.demonstrator)
     check_transform(cfg.transform)
+    check_learn(cfg.learn)
+
+
+def check_learn(c: LearnConfig) -> None:
+    """Reject learning settings that cannot be used, naming the key."""
+    for key in ("policy_components", "reaction_components", "n_init"):
+        _require(getattr(c, key) >= 1, f"learn.{key}", getattr(c, key), "must be >= 1")
+    _require(c.points_per_primitive >= 5, "learn.points_per_primitive", c.points_per_primitive,
+             "must be >= 5")
+    _require(c.reg_covar > 0, "learn.reg_covar", c.reg_covar, "must be > 0")
+    _require(c.covariance in ("total", "weighted"), "learn.covariance", c.covariance,
+             "must be 'total' or 'weighted'")
+    _require(c.detector_window >= 3, "learn.detector_window", c.detector_window, "must be >= 3")
+    _require(c.detector_context >= c.detector_window, "learn.detector_context",
+             c.detector_context, f"must be >= learn.detector_window={c.detector_window}")
+    _require(0 < c.detector_train_fraction < 1, "learn.detector_train_fraction",
+             c.detector_train_fraction, "must be in (0, 1)")
 
 
 def check_transform(t: TransformConfig) -> None:

@@ -4,7 +4,7 @@ For each jaw and side, the candidate variables of the movement are the angle
 O_x (goal: the angle a primitive reaches) and the torque T_x (goal: the peak
 torque of the primitive). From the primitive table:
 
-- ``within_cv`` — spread of a demonstration's goals (MAD / |median|), median
+- ``within_cv`` — spread of a demonstration's goals (IQR / |median|), median
   over demonstrations (rule 2 within, and the convergence of rule 3);
 - ``between_cv`` — spread of the demonstrations' median goals (rule 2);
 - ``monotonic`` — mean sign of successive changes of |goal| within a
@@ -36,11 +36,14 @@ CANDIDATES = {"angle": "goal_rad", "torque": "peak_torque_Nm"}
 
 
 def _robust_cv(x: np.ndarray) -> float:
+    """Interquartile range over |median|: a spread that ignores a few first primitives
+    (a glue bond breaking) but not a goal capped for half of the demonstration."""
     x = np.asarray(x, dtype=float)
     med = float(np.median(x))
     if len(x) < 2 or med == 0:
         return float("inf")
-    return float(1.4826 * np.median(np.abs(x - med)) / abs(med))
+    q1, q3 = np.percentile(x, [25, 75])
+    return float((q3 - q1) / abs(med))
 
 
 def _monotonic(x: np.ndarray) -> float:

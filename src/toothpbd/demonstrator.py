@@ -134,6 +134,7 @@ def demonstrate(tooth: Tooth, cfg: DemonstratorConfig, rng: np.random.Generator,
     fz_noise, fy_noise = 0.0, 0.0
     shift = 0.0
     n_lingual = 0
+    last_lingual: float | None = None
     slope_first = {"lingual": 0.0, "buccal": 0.0}
     seen = {"lingual": 0, "buccal": 0}
     felt_ratio = 1.0
@@ -147,7 +148,10 @@ def demonstrate(tooth: Tooth, cfg: DemonstratorConfig, rng: np.random.Generator,
             goal = (cfg.plastic_lingual_goal_rad if side == "lingual"
                     else cfg.plastic_buccal_goal_rad) + noise
         elif side == "lingual":
-            goal = cfg.lingual_goal_start_rad + cfg.lingual_goal_growth_rad * n_lingual + noise
+            # exploratory: a little further than last time; the hand stops earlier
+            # where the tooth gives way (the ultimate strength) or the bone blocks it
+            goal = (cfg.lingual_goal_start_rad if last_lingual is None
+                    else last_lingual + cfg.lingual_goal_growth_rad) + noise
         else:
             goal = cfg.buccal_goal_rad + noise
         if side == "lingual":
@@ -230,6 +234,8 @@ def demonstrate(tooth: Tooth, cfg: DemonstratorConfig, rng: np.random.Generator,
                 slope_first[side] = max(slope_first[side], k_ref)
             seen[side] += 1
             felt_ratio = min(felt_ratio, k_ref / slope_first[side])
+        if side == "lingual" and jaw == "pig":
+            last_lingual = abs(goal_reached)
         primitives.append({
             "index": index, "side": side, "t_start_s": t_start, "t_goal_s": t_goal,
             "t_end_s": t, "start_rad": start, "planned_goal_rad": goal,

@@ -136,3 +136,72 @@ def transform(cfg: Any) -> dict[str, Any]:
     write_parquet(result.changepoints, processed / "changepoints.parquet")
     write_json(metrics, Path(c.paths.metrics_dir) / "transform.json")
     return metrics
+
+
+def learn_gmr(cfg: Any) -> dict[str, Any]:
+    """``learn_gmr`` stage: policy, reaction model and detector from ``data/processed/``.
+
+    Writes ``models/`` (npz + JSON, with the normalisation ranges),
+    ``metrics/learn.json`` and ``plots/learn/``. The truth sidecar, where it
+    exists, is read only to score the detector on held-out demonstrations.
+    """
+    import json
+
+    import numpy as np
+    import pandas as pd
+
+    from .gmr import save_model
+    from .learn import (
+        evaluate_detector,
+        learn_detector,
+        learn_policy,
+        learn_reaction,
+        primitive_segments,
+    )
+    from .plots import learn_figures
+    from .recording import TRUTH_DIR
+
+    c = _as_config(cfg)
+    check_config(c)
+    processed = Path(c.paths.processed_dir)
+    samples = pd.read_parquet(processed / "samples.parquet")
+    prims = pd.read_parquet(processed / "primitives.parquet")
+    lc = c.learn
+    rng = np.random.default_rng(c.seed)
+    seeds = [int(s) for s in rng.integers(0, 2**31 - 1, size=16)]
+    models: dict[str, tuple[dict, dict]] = {}
+    metrics: dict[str, Any] = {"policy": {}, "reaction": {}, "detector": None}
+    policies, reactions = {}, {}
+    for (jaw, side), g in prims.groupby(["jaw", "side"], sort=True):
+        segs = list(primitive_segments(samples, g))
+        pol, m_pol = learn_policy(jaw, side, segs, lc, seeds[0])
+        rea, m_rea = learn_reaction(jaw, side, segs, prims[prims["jaw"] == jaw], lc, seeds[1])
+        policies[(jaw, side)] = (pol, segs)
+        reactions[(jaw, side)] = (rea, segs)
+        models[f"policy_{jaw}_{side}"] = (pol.gmm.to_arrays(), pol.meta() | {"fit": m_pol})
+        models[f"reaction_{jaw}_{side}"] = (rea.gmm.to_arrays(), rea.meta() | {"fit": m_rea})
+        metrics["policy"][f"{jaw}_{side}"] = m_pol
+        metrics["reaction"][f"{jaw}_{side}"] = m_rea | {"rules": rea.rules}
+
+    dataset_dir = Path(c.paths.raw_root) / c.dataset.name
+    truths = {p.stem: json.loads(p.read_text())
+              for p in sorted((dataset_dir / TRUTH_DIR).glob("*.json"))}
+    lingual = prims[(prims["jaw"] == "pig") & (prims["side"] == "lingual")]
+    if lingual.empty:
+        lingual = prims[prims["side"] == "lingual"]
+    demos = sorted(lingual["demo_id"].unique())
+    n_train = max(1, round(lc.detector_train_fraction * len(demos)))
+    train, test = demos[:n_train], demos[n_train:]
+    det, m_det = learn_detector(primitive_segments(samples, lingual[lingual.demo_id.isin(train)]),
+                                lc, seeds[2])
+    test_segs = list(primitive_segments(samples, lingual[lingual.demo_id.isin(test)]))
+    scores = evaluate_detector(det, test_segs, truths) if truths and test else None
+    models["detector"] = (det.gmm.to_arrays(), det.meta() | {"fit": m_det})
+    metrics["detector"] = {"fit": m_det, "train_demos": train, "test_demos": test,
+                           "held_out": scores}
+    learn_figures(policies, reactions, det, test_segs, Path(c.paths.plots_dir) / "learn")
+    out = Path(c.paths.models_dir)
+    for name, (arrays, meta) in models.items():
+        save_model(arrays, meta, out / name)
+    write_json(metrics, Path(c.paths.metrics_dir) / "learn.json")
+    return metrics

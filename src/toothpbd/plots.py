@@ -284,3 +284,120 @@ def transform_figures(result, raw_samples: pd.DataFrame, resample_hz: float,
                                          "torque against the angle (Fig 5-4)"),
                           out / "fig5-4_tx_angle_plastic.png"))
     return paths
+
+
+# ----------------------------------------------------------------------- learn
+
+
+def _band(ax, x, mean, var, color, label):
+    sd = np.sqrt(np.maximum(var, 0.0))
+    ax.fill_between(x, mean - 2 * sd, mean + 2 * sd, color=color, alpha=0.2)
+    ax.plot(x, mean, color=color, lw=2, label=label)
+
+
+def policy_figure(policies: dict, which: int, ylabel: str, title: str) -> plt.Figure:
+    """Fig 6-8 (angle), 6-9 (F_z against time): demonstrations and the GMR with ±2σ."""
+    keys = sorted(policies)
+    fig, axes = plt.subplots(1, len(keys), figsize=(4 * len(keys), 3.5), squeeze=False)
+    t = np.linspace(0, 1, 100)
+    from .learn import policy_data
+
+    for ax, key in zip(axes[0], keys, strict=True):
+        model, segs = policies[key]
+        _X, info = policy_data(segs, 50)
+        for curve in info["curves"]:
+            ax.plot(curve[:, 0], curve[:, which], color="0.6", lw=0.4)
+        fn = model.angle if which == 1 else model.fz_of_time
+        mean, cov = fn(t)
+        _band(ax, t, mean[:, 0], cov[:, 0, 0], "tab:red", "GMR ±2σ")
+        ax.set_title(f"{key[0]} {key[1]}")
+        ax.set_xlabel("normalised time")
+        ax.set_ylabel(ylabel)
+    axes[0][0].legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def fz_angle_figure(policies: dict) -> plt.Figure:
+    """Fig 6-10: F_z against the angle."""
+    keys = sorted(policies)
+    fig, axes = plt.subplots(1, len(keys), figsize=(4 * len(keys), 3.5), squeeze=False)
+    a = np.linspace(0, 1, 100)
+    for ax, key in zip(axes[0], keys, strict=True):
+        model, _ = policies[key]
+        mean, cov = model.fz_of_angle(a)
+        _band(ax, a, mean[:, 0], cov[:, 0, 0], "tab:blue", "GMR ±2σ")
+        ax.set_title(f"{key[0]} {key[1]}")
+        ax.set_xlabel("normalised angle")
+        ax.set_ylabel("normalised F_z")
+    fig.suptitle("Vertical force against the angle (Fig 6-10)")
+    fig.tight_layout()
+    return fig
+
+
+def reaction_figure(reactions: dict) -> plt.Figure:
+    """Fig 5-5: the learned reaction (normalised torque on normalised angle) per side."""
+    from .learn import reaction_data
+
+    keys = sorted(reactions)
+    fig, axes = plt.subplots(1, len(keys), figsize=(4 * len(keys), 3.5), squeeze=False)
+    x = np.linspace(0, 1, 100)
+    for ax, key in zip(axes[0], keys, strict=True):
+        model, segs = reactions[key]
+        X, _ = reaction_data(segs, 50)
+        ax.plot(X[:, 0], X[:, 1], ".", color="0.6", ms=1)
+        from .gmr import gmr as _gmr
+
+        mean, cov = _gmr(model.cond, x[:, None])
+        _band(ax, x, mean[:, 0], cov[:, 0, 0], "tab:green", "GMR ±2σ")
+        ax.set_title(f"{key[0]} {key[1]}")
+        ax.set_xlabel("angle / goal")
+        ax.set_ylabel("torque / peak")
+    fig.suptitle("Tooth reaction model (Fig 5-5)")
+    fig.tight_layout()
+    return fig
+
+
+def detector_figure(det, segments) -> plt.Figure:
+    """Fig 6-11: the detector's density (left) and its firing on held-out primitives (right)."""
+    from .learn import _lingual_outward
+
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+    g = np.linspace(-1.0, 1.0, 120)
+    G = np.array(np.meshgrid(g, g)).reshape(2, -1).T
+    dens = det.gmm.log_pdf(G).reshape(len(g), len(g))
+    im = a1.imshow(dens, origin="lower", extent=[g[0], g[-1], g[0], g[-1]], vmin=-5,
+                   cmap="magma", aspect="auto")
+    fig.colorbar(im, ax=a1, label="log-likelihood")
+    a1.set_xlabel("(θ_last − θ) / scale")
+    a1.set_ylabel("(τ − τ_last) / scale")
+    a1.set_title("detector model")
+    cmap = plt.get_cmap("viridis", max(len(segments), 2))
+    for i, (_p, s) in enumerate(segments):
+        a, tq = _lingual_outward(s)
+        if len(a) < det.window:
+            continue
+        a2.plot(a, tq, color=cmap(i), lw=0.8)
+        k = det.fires(a, tq)
+        if k is not None:
+            a2.plot(a[k], tq[k], "m+", ms=10)
+    a2.set_xlabel("O_x [rad]")
+    a2.set_ylabel("T_x [Nm]")
+    a2.set_title("held-out lingual primitives (+: detector fires)")
+    fig.suptitle("Ultimate-strength detector (Fig 6-11, Eq (6-1))")
+    fig.tight_layout()
+    return fig
+
+
+def learn_figures(policies, reactions, det, test_segments, out_dir) -> list[Path]:
+    out = Path(out_dir)
+    return [
+        save(reaction_figure(reactions), out / "fig5-5_reaction_model.png"),
+        save(policy_figure(policies, 1, "normalised angle", "Angle against time (Fig 6-8)"),
+             out / "fig6-8_angle_time.png"),
+        save(policy_figure(policies, 2, "normalised F_z", "F_z against time (Fig 6-9)"),
+             out / "fig6-9_fz_time.png"),
+        save(fz_angle_figure(policies), out / "fig6-10_fz_angle.png"),
+        save(detector_figure(det, test_segments), out / "fig6-11_detector.png"),
+    ]

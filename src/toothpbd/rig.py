@@ -25,6 +25,8 @@ import numpy as np
 
 from .config import RigConfig, SideConfig
 
+ULTIMATE_DROP = 0.01  # fraction of the excursion's peak torque that marks the ultimate strength
+
 
 @dataclass(frozen=True)
 class SideParams:
@@ -173,6 +175,7 @@ class Tooth:
                                                                        "buccal": 0.0})
     events: list[Event] = field(default_factory=list)
     _beyond_ultimate: bool = False
+    _excursion_peak: float = 0.0
     _last_x: float = 0.0
     _last_theta_sign: float = 0.0
 
@@ -268,12 +271,20 @@ class Tooth:
             self.crack_offset_Nm = max(0.0, self.crack_offset_Nm - 0.5 * cfg.crack_torque_drop_Nm
                                        * dt)
 
-        # Ultimate strength crossing (truth for the detector of Fig 6-11).
+        # Ultimate strength (truth for the detector of Fig 6-11): the holding torque
+        # starts to fall while the tooth is pushed further into the plastic region —
+        # past the peak of the static curve, or because the fibres tear faster than
+        # the push loads them. Once per outward excursion.
         xu = self.ultimate_angle(side)
-        if x_eff > xu and not self._beyond_ultimate and dx > 0.0:
-            self._beyond_ultimate = True
-            self.events.append(Event(t, "ultimate_strength", side, x))
-        elif x_eff < 0.9 * xu:
+        if dx > 0.0 and x_eff > xy:
+            if abs(torque) > self._excursion_peak:
+                self._excursion_peak = abs(torque)
+            elif (abs(torque) < (1.0 - ULTIMATE_DROP) * self._excursion_peak
+                  and not self._beyond_ultimate):
+                self._beyond_ultimate = True
+                self.events.append(Event(t, "ultimate_strength", side, x))
+        elif dx < 0.0:
+            self._excursion_peak = 0.0
             self._beyond_ultimate = False
 
         # Hard lingual bone: pushed aside and softened by every push into it

@@ -1,0 +1,17 @@
+"""DVC stage `learn_gmr`: policy, tooth reaction model and ultimate-strength detector."""
+
+import hydra
+
+from toothpbd.config import register_configs
+from toothpbd.pipeline import learn_gmr, run
+
+register_configs()
+
+
+@hydra.main(version_base="1.3", config_path="../conf", config_name="config")
+def main(cfg) -> None:
+    run(learn_gmr, cfg)
+
+
+if __name__ == "__main__":
+    main()
