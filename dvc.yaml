@@ -65,3 +65,28 @@ stages:
     metrics:
       - ${paths.metrics_dir}/transform.json:
           cache: false
+
+  learn_gmr:
+    cmd: python stages/learn_gmr.py dataset=${dataset}
+    deps:
+      - stages/learn_gmr.py
+      - ${paths.processed_dir}/samples.parquet
+      - ${paths.processed_dir}/primitives.parquet
+      - ${paths.raw_root}/${dataset}/truth
+      - src/toothpbd/learn.py
+      - src/toothpbd/gmr.py
+      - src/toothpbd/plots.py
+      - src/toothpbd/pipeline.py
+      - src/toothpbd/config.py
+      - src/toothpbd/io.py
+    params:
+      - conf/config.yaml:
+          - seed
+          - learn
+    outs:
+      - ${paths.models_dir}
+      - ${paths.plots_dir}/learn:
+          cache: false
+    metrics:
+      - ${paths.metrics_dir}/learn.json:
+          cache: false

@@ -75,6 +75,19 @@ transform:
   changepoint_tolerance_s: 1.0
   crack_tolerance_s: 0.3
 
+# The learning of Ch 5-6 (docs/learn.md)
+learn:
+  policy_components: 4
+  reaction_components: 4
+  points_per_primitive: 50
+  reg_covar: 0.0001
+  n_init: 3
+  covariance: total
+  detector_window: 12
+  detector_threshold: 0.0
+  detector_train_fraction: 0.5
+  detector_context: 25
+
 hydra:
   run:
     dir: .

@@ -45,10 +45,17 @@ def test_demonstrate_then_transform_writes_samples_and_qc(tmp_path):
     assert len(primitives) == analysis["totals"]["primitives"] > 0
     assert (tmp_path / "data/processed/changepoints.parquet").exists()
     assert "fig4-4_primitives.png" in {p.name for p in (tmp_path / "plots/transform").iterdir()}
+    r = run_stage("learn_gmr", tmp_path, "dataset=fixture")
+    assert r.returncode == 0, r.stderr
+    learned = json.loads((tmp_path / "metrics/learn.json").read_text())
+    assert set(learned["policy"]) == {"pig_lingual", "pig_buccal", "plastic_lingual",
+                                      "plastic_buccal"}
+    assert (tmp_path / "models/policy_pig_lingual.npz").exists()
+    assert (tmp_path / "models/reaction_plastic_buccal.json").exists()
     figures = sorted(p.name for p in (tmp_path / "plots/demonstrate").iterdir())
     assert "fig5-3_torque_angle_pig.png" in figures and "fig6-5_fz_all.png" in figures
     # Hydra wrote nothing of its own into the working directory
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["data", "metrics", "plots"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["data", "metrics", "models", "plots"]
 
 
 def test_same_config_and_seed_give_identical_bytes(tmp_path):

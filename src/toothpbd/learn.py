@@ -164,10 +164,22 @@ class ReactionModel:
     def cond(self) -> Conditioner:
         return conditioner(self.gmm, [0], [1])
 
-    def shape(self, x01: np.ndarray) -> np.ndarray:
-        """Normalised torque at normalised angles, held constant beyond [0, 1]."""
-        x = np.clip(np.asarray(x01, dtype=np.float64), 0.0, 1.0)
+    def raw_shape(self, x01: np.ndarray) -> np.ndarray:
+        """GMR of the normalised torque on the normalised angle, as learned."""
+        x = np.asarray(x01, dtype=np.float64)
         return gmr(self.cond, x[:, None], None)[0][:, 0]
+
+    def shape(self, x01: np.ndarray) -> np.ndarray:
+        """The learned shape anchored at 0 at rest and 1 at its maximum, held constant
+        beyond [0, 1] (Sec 5-2-1: the tooth is broken for angles never demonstrated)."""
+        x = np.clip(np.asarray(x01, dtype=np.float64), 0.0, 1.0)
+        f0, fmax = self.anchors
+        return (self.raw_shape(x) - f0) / (fmax - f0)
+
+    @property
+    def anchors(self) -> tuple[float, float]:
+        grid = self.raw_shape(np.linspace(0.0, 1.0, 201))
+        return float(grid[0]), float(grid.max())
 
     def torque(self, theta: np.ndarray, slope_Nm_per_rad: float, max_torque_Nm: float
                ) -> np.ndarray:
@@ -243,11 +255,12 @@ def learn_reaction(jaw: str, side: str, segments, prims: pd.DataFrame, cfg: Lear
     X, _ = reaction_data(segments, cfg.points_per_primitive)
     gmm, fit = fit_gmm(X, cfg.reaction_components, seed, reg_covar=cfg.reg_covar,
                        n_init=cfg.n_init, name=f"reaction/{jaw}_{side}")
-    probe = gmr(conditioner(gmm, [0], [1]), np.array([[0.0], [0.1]]), None)[0][:, 0]
-    s0 = float((probe[1] - probe[0]) / 0.1)
     rules = switching_rules(prims, side)
-    return ReactionModel(jaw, side, gmm, s0, rules), {**fit.as_dict(),
-                                                     "initial_slope_normalised": s0}
+    model = ReactionModel(jaw, side, gmm, 1.0, rules)
+    probe = model.shape(np.array([0.0, 0.05]))
+    s0 = float((probe[1] - probe[0]) / 0.05)
+    model = ReactionModel(jaw, side, gmm, s0, rules)
+    return model, {**fit.as_dict(), "initial_slope_normalised": s0}
 
 
 # ------------------------------------------------------------------ detector
@@ -329,8 +342,13 @@ def learn_detector(segments, cfg: LearnConfig, seed: int) -> tuple[Detector, dic
     if len(windows) < 10:
         raise ModelError(f"detector: only {len(windows)} windows after an ultimate strength "
                          "in the training demonstrations")
-    angle_scale = float(np.median(peaks_a))
-    torque_scale = float(np.median(peaks_t))
+    # features in units of a typical training window's extent, so that the density
+    # separates the shape of the window (the torque falling while the angle grows)
+    # rather than how short it is
+    angle_scale = float(np.median([a[-1] - a[0] for a, _ in windows]))
+    torque_scale = float(np.median([abs(t[0] - t[-1]) for _, t in windows]))
+    if angle_scale <= 0 or torque_scale <= 0:
+        raise ModelError("detector: training windows without movement or torque change")
     det = Detector(GMM(np.ones(1), np.zeros((1, 2)), np.eye(2)[None]), angle_scale,
                    torque_scale, cfg.detector_window, cfg.detector_threshold)
     X = np.vstack([det.features(a, t) for a, t in windows])

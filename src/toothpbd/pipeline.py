@@ -150,7 +150,7 @@ def learn_gmr(cfg: Any) -> dict[str, Any]:
     import numpy as np
     import pandas as pd
 
-    from .gmr import save_model
+    from .gmr import ModelError, save_model
     from .learn import (
         evaluate_detector,
         learn_detector,
@@ -192,11 +192,15 @@ def learn_gmr(cfg: Any) -> dict[str, Any]:
     demos = sorted(lingual["demo_id"].unique())
     n_train = max(1, round(lc.detector_train_fraction * len(demos)))
     train, test = demos[:n_train], demos[n_train:]
-    det, m_det = learn_detector(primitive_segments(samples, lingual[lingual.demo_id.isin(train)]),
-                                lc, seeds[2])
     test_segs = list(primitive_segments(samples, lingual[lingual.demo_id.isin(test)]))
-    scores = evaluate_detector(det, test_segs, truths) if truths and test else None
-    models["detector"] = (det.gmm.to_arrays(), det.meta() | {"fit": m_det})
+    try:
+        det, m_det = learn_detector(
+            primitive_segments(samples, lingual[lingual.demo_id.isin(train)]), lc, seeds[2])
+    except ModelError as exc:  # too few ultimate-strength examples: recorded, not fatal
+        det, m_det = None, {"error": str(exc)}
+    scores = evaluate_detector(det, test_segs, truths) if det and truths and test else None
+    if det is not None:
+        models["detector"] = (det.gmm.to_arrays(), det.meta() | {"fit": m_det})
     metrics["detector"] = {"fit": m_det, "train_demos": train, "test_demos": test,
                            "held_out": scores}
     learn_figures(policies, reactions, det, test_segs, Path(c.paths.plots_dir) / "learn")

@@ -391,13 +391,16 @@ def detector_figure(det, segments) -> plt.Figure:
 
 
 def learn_figures(policies, reactions, det, test_segments, out_dir) -> list[Path]:
+    """The figures of the ``learn_gmr`` stage (Fig 5-5, 6-8, 6-9, 6-10, 6-11 equivalents)."""
     out = Path(out_dir)
-    return [
+    paths = [
         save(reaction_figure(reactions), out / "fig5-5_reaction_model.png"),
         save(policy_figure(policies, 1, "normalised angle", "Angle against time (Fig 6-8)"),
              out / "fig6-8_angle_time.png"),
         save(policy_figure(policies, 2, "normalised F_z", "F_z against time (Fig 6-9)"),
              out / "fig6-9_fz_time.png"),
         save(fz_angle_figure(policies), out / "fig6-10_fz_angle.png"),
-        save(detector_figure(det, test_segments), out / "fig6-11_detector.png"),
     ]
+    if det is not None:
+        paths.append(save(detector_figure(det, test_segments), out / "fig6-11_detector.png"))
+    return paths
