@@ -210,8 +210,11 @@ def reaction_data(segments, n: int) -> tuple[np.ndarray, list]:
         tq = sign * s["tx_Nm"].to_numpy()
         k = int(np.argmax(a))
         a, tq = a[: k + 1], tq[: k + 1]
-        m = a >= 0
-        if m.sum() < 5 or a.max() <= 0 or tq[m].max() <= 0:
+        if a.max() <= 0 or tq.max() <= 0:
+            continue
+        # on the goal side and loaded towards it (not the unloading from the other side)
+        m = (a >= 0) & (tq >= -0.05 * tq.max())
+        if m.sum() < 5:
             continue
         a, tq = a[m], tq[m]
         order = np.argsort(a, kind="stable")
