@@ -184,7 +184,7 @@ def _bic(log_likelihood_total: float, K: int, d: int, n: int) -> float:
 
 
 def fit_gmm(X: np.ndarray, n_components: int, seed: int, *, reg_covar: float = 1e-6,
-            n_init: int = 3, max_iter: int = 500, tol: float = 1e-6,
+            n_init: int = 3, max_iter: int = 300, tol: float = 1e-4,
             name: str = "gmm") -> tuple[GMM, FitInfo]:
     """EM fit of a full-covariance GMM with scikit-learn (k-means initialisation).
 

@@ -152,6 +152,7 @@ def learn_gmr(cfg: Any) -> dict[str, Any]:
 
     from .gmr import ModelError, save_model
     from .learn import (
+        compare_dmp_gmr,
         evaluate_detector,
         learn_detector,
         learn_policy,
@@ -170,8 +171,9 @@ def learn_gmr(cfg: Any) -> dict[str, Any]:
     rng = np.random.default_rng(c.seed)
     seeds = [int(s) for s in rng.integers(0, 2**31 - 1, size=16)]
     models: dict[str, tuple[dict, dict]] = {}
-    metrics: dict[str, Any] = {"policy": {}, "reaction": {}, "detector": None}
-    policies, reactions = {}, {}
+    metrics: dict[str, Any] = {"policy": {}, "reaction": {}, "detector": None,
+                               "dmp_vs_gmr": {}}
+    policies, reactions, examples = {}, {}, {}
     for (jaw, side), g in prims.groupby(["jaw", "side"], sort=True):
         segs = list(primitive_segments(samples, g))
         pol, m_pol = learn_policy(jaw, side, segs, lc, seeds[0])
@@ -182,6 +184,8 @@ def learn_gmr(cfg: Any) -> dict[str, Any]:
         models[f"reaction_{jaw}_{side}"] = (rea.gmm.to_arrays(), rea.meta() | {"fit": m_rea})
         metrics["policy"][f"{jaw}_{side}"] = m_pol
         metrics["reaction"][f"{jaw}_{side}"] = m_rea | {"rules": rea.rules}
+        m_cmp, examples[(jaw, side)] = compare_dmp_gmr(pol, segs)
+        metrics["dmp_vs_gmr"][f"{jaw}_{side}"] = m_cmp
 
     dataset_dir = Path(c.paths.raw_root) / c.dataset.name
     truths = {p.stem: json.loads(p.read_text())
@@ -203,7 +207,8 @@ def learn_gmr(cfg: Any) -> dict[str, Any]:
         models["detector"] = (det.gmm.to_arrays(), det.meta() | {"fit": m_det})
     metrics["detector"] = {"fit": m_det, "train_demos": train, "test_demos": test,
                            "held_out": scores}
-    learn_figures(policies, reactions, det, test_segs, Path(c.paths.plots_dir) / "learn")
+    learn_figures(policies, reactions, det, test_segs, examples,
+                  Path(c.paths.plots_dir) / "learn")
     out = Path(c.paths.models_dir)
     for name, (arrays, meta) in models.items():
         save_model(arrays, meta, out / name)

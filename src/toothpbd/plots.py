@@ -390,7 +390,29 @@ def detector_figure(det, segments) -> plt.Figure:
     return fig
 
 
-def learn_figures(policies, reactions, det, test_segments, out_dir) -> list[Path]:
+def dmp_figure(example: dict, title: str) -> plt.Figure:
+    """Fig 6-7: position, speed and acceleration of the DMP against the demonstration."""
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.5))
+    t = example["t"]
+    y = example["demo"]
+    tr, yr, vr, ar = example["dmp"]
+    v = np.gradient(y, t)
+    a = np.gradient(v, t)
+    for ax, demo, dmp, label in zip(axes, (y, v, a), (yr, vr, ar),
+                                    ("normalised angle", "speed [1/s]", "acceleration [1/s²]"),
+                                    strict=True):
+        ax.plot(t, demo, color="tab:red", label="demonstration")
+        ax.plot(tr, dmp, color="tab:blue", label="DMP (10 basis functions)")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(label)
+    axes[0].plot(t, example["gmr"], color="tab:green", ls="--", label="GMR mean")
+    axes[0].legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def learn_figures(policies, reactions, det, test_segments, examples, out_dir) -> list[Path]:
     """The figures of the ``learn_gmr`` stage (Fig 5-5, 6-8, 6-9, 6-10, 6-11 equivalents)."""
     out = Path(out_dir)
     paths = [
@@ -403,4 +425,8 @@ def learn_figures(policies, reactions, det, test_segments, out_dir) -> list[Path
     ]
     if det is not None:
         paths.append(save(detector_figure(det, test_segments), out / "fig6-11_detector.png"))
+    if ("pig", "lingual") in examples:
+        paths.append(save(dmp_figure(examples[("pig", "lingual")],
+                                     "DMP against the demonstration, pig lingual (Fig 6-7)"),
+                          out / "fig6-7_dmp.png"))
     return paths
