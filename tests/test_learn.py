@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -10,12 +12,15 @@ from toothpbd.config import LearnConfig, TransformConfig
 from toothpbd.gmr import ModelError, load_gmm, save_model
 from toothpbd.ingest import ingest_dataset
 from toothpbd.learn import (
+    broken_by_position,
     evaluate_detector,
     fz_with_trend,
+    initial_state,
     learn_detector,
     learn_policy,
     learn_reaction,
     primitive_segments,
+    switch,
 )
 
 
@@ -110,3 +115,22 @@ def test_model_files_round_trip(tmp_path, processed):
     np.testing.assert_array_equal(back.means, model.gmm.means)
     assert meta["fz_range_N"] == [model.fz_min_N, model.fz_max_N]
     assert meta["dims"] == ["t", "angle", "fz"]
+
+
+def test_switching_rules_loosen_the_tooth_until_removal(processed):
+    samples, prims = processed
+    g = prims[(prims.jaw == "pig") & (prims.side == "lingual")]
+    model, _ = learn_reaction("pig", "lingual", list(primitive_segments(samples, g)),
+                              prims[prims.jaw == "pig"], LearnConfig(), seed=0)
+    state = initial_state(model)
+    assert switch(model, state, entered_plastic=False) == state
+    slopes = [state.slope_Nm_per_rad]
+    for _ in range(200):
+        state = switch(model, state, entered_plastic=True)
+        slopes.append(state.slope_Nm_per_rad)
+        if state.removed:
+            break
+    assert state.removed
+    assert all(b < a for a, b in itertools.pairwise(slopes))
+    assert 5 <= len(slopes) <= 60  # primitives until removal, like the demonstrations
+    assert broken_by_position(model, 10.0) and not broken_by_position(model, 0.0)

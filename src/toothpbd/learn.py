@@ -201,6 +201,47 @@ class ReactionModel:
                 "initial_slope_normalised": self.initial_slope_01, "rules": self.rules}
 
 
+@dataclass(frozen=True)
+class ToothState:
+    """State of the learned tooth simulation between primitives (Sec 5-2-2)."""
+
+    slope_Nm_per_rad: float
+    max_torque_Nm: float
+    removed: bool = False
+
+
+def initial_state(model: ReactionModel) -> ToothState:
+    """The tooth at the start: the demonstrations' initial slope and its trend torque."""
+    r = model.rules
+    slope = r["initial_slope_Nm_per_rad"]
+    return ToothState(slope, _trend_torque(r, slope), slope < r["removal_slope_Nm_per_rad"])
+
+
+def _trend_torque(rules: dict, slope: float) -> float:
+    t = rules["max_torque_trend"]
+    return max(t["per_slope_Nm_per_Nm_per_rad"] * slope + t["intercept_Nm"], 1e-6)
+
+
+def switch(model: ReactionModel, state: ToothState, entered_plastic: bool) -> ToothState:
+    """Apply the switching rules at the start of a lingual primitive (Sec 5-2-2).
+
+    After a movement that went into the plastic region the slope falls by the
+    learned proportion, the maximum torque follows the slope–max-torque trend
+    (Fig 5-6), and the tooth counts as removed once the slope is below the
+    learned removal slope.
+    """
+    if state.removed or not entered_plastic:
+        return state
+    r = model.rules
+    slope = state.slope_Nm_per_rad * r["slope_decay_per_primitive"]
+    return ToothState(slope, _trend_torque(r, slope), slope < r["removal_slope_Nm_per_rad"])
+
+
+def broken_by_position(model: ReactionModel, theta: float) -> bool:
+    """Plastic-jaw variant: beyond the largest demonstrated angle the tooth is broken."""
+    return abs(theta) > model.rules["position_threshold_rad"]
+
+
 def reaction_data(segments, n: int) -> tuple[np.ndarray, list]:
     """Outward (angle/goal, torque/peak) of every primitive, ``n`` points each."""
     rows, table = [], []
