@@ -126,6 +126,27 @@ def bench_gmr(n_queries: int = 10_000) -> None:
           f"{n_slow}) -> {t_slow / t_mine:.0f}x (target >= 100x)")
 
 
+def bench_learn() -> None:
+    """The learn_gmr stage body on the default dataset (budget 20 s)."""
+    from toothpbd.pipeline import demonstrate, learn_gmr, transform
+
+    cfg = default_config()
+    root = Path(tempfile.mkdtemp())
+    cfg.paths.raw_root = str(root / "raw")
+    cfg.paths.processed_dir = str(root / "processed")
+    cfg.paths.metrics_dir = str(root / "metrics")
+    cfg.paths.plots_dir = str(root / "plots")
+    cfg.paths.models_dir = str(root / "models")
+    demonstrate(cfg)
+    transform(cfg)
+    t0 = time.perf_counter()
+    learn_gmr(cfg)
+    dt = time.perf_counter() - t0
+    shutil.rmtree(root)
+    print(f"learn_gmr: {dt:.1f} s on the default dataset with its figures; budget 20 s -> "
+          f"{20.0 / dt:.1f}x under budget")
+
+
 def main() -> None:
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}")
@@ -133,6 +154,7 @@ def main() -> None:
     bench_changepoints()
     bench_transform()
     bench_gmr()
+    bench_learn()
 
 
 if __name__ == "__main__":
