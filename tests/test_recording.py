@@ -12,6 +12,7 @@ from rosbags.typesys import Stores, get_typestore
 from scipy.spatial.transform import Rotation
 
 from conftest import edit_setup, small_demo, write_small
+from toothpbd.cli import main as cli
 from toothpbd.recording import (
     POSE_COLUMNS,
     WRENCH_COLUMNS,
@@ -91,6 +92,17 @@ def test_csv_written_by_a_lab_script_is_read(tmp_path):
                                atol=1e-9)
 
 
+def test_parquet_written_by_pandas_is_read(tmp_path):
+    """A lab exporting with plain ``DataFrame.to_parquet`` (pandas metadata, RangeIndex)."""
+    demo = small_demo()
+    d = write_small(tmp_path)
+    demo.pose.to_parquet(d / "pose.parquet")
+    demo.wrench.to_parquet(d / "wrench.parquet", index=False)
+    vd = validate_demo(d)
+    pd.testing.assert_frame_equal(vd.pose, demo.pose)
+    pd.testing.assert_frame_equal(vd.wrench, demo.wrench)
+
+
 def test_csv_full_precision_round_trip(tmp_path):
     demo = small_demo()
     d = write_small(tmp_path, fmt="csv")
@@ -108,6 +120,7 @@ def test_rosbag2_is_read_in_both_storages(tmp_path, storage, name):
     (d / "wrench.parquet").unlink()
     write_rosbag(d / "session_bag", demo.pose, demo.wrench, storage)
     assert detect_format(d) == f"rosbag2-{name}"
+    assert cli(["validate", str(d)]) == 0
     vd = validate_demo(d)
     # header stamps are integer nanoseconds
     np.testing.assert_allclose(vd.pose["t_s"], demo.pose["t_s"], atol=1e-6, rtol=0)
