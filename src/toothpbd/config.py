@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 from hydra.core.config_store import ConfigStore
 
 from .errors import ConfigError
@@ -311,6 +312,43 @@ class LearnConfig:
 
 
 @dataclass
+class SimulateConfig:
+    """The closed-loop simulation of Ch 7-1 (``docs/simulate.md``)."""
+
+    n_trials: int = 200
+    duration_s: float = 300.0
+    dt_s: float = 0.01
+    decision_hz: float = 10.0
+    mass: float = 1.0
+    stiffness_Nm_per_rad: float = 200.0
+    damping_ratio: float = 0.7
+    k_ph: float = 4.0
+    k_vh: float = 0.0
+    k_i: float = 50.0
+    env_stiffness_max_Nm_per_rad: float = 20.0
+    primitive_duration_s: float = 3.0
+    dwell_s: float = 1.0
+    goal_tolerance_rad: float = 0.02
+    max_angle_rad: float = 1.0
+    max_velocity_rad_s: float = 0.6
+    max_fz_N: float = 60.0
+    pig_lingual_goal_start_rad: float = 0.15
+    pig_lingual_goal_growth_rad: float = 0.03
+    pig_buccal_goal_rad: float = -0.25
+    plastic_lingual_goal_rad: float = 0.9
+    plastic_buccal_goal_rad: float = -0.7
+    plastic_half_goal_primitives: int = 2
+    plastic_onset: float = 0.7
+    fz_oscillation_N: float = 20.0
+    fz_trend_min_N: float = -30.0
+    fz_pull_max_N: float = 20.0
+    slope_perturbation: float = 0.1
+    use_detector: bool = True
+    max_abs_theta_rad: float = 3.0
+    max_abs_omega_rad_s: float = 20.0
+
+
+@dataclass
 class Config:
     """Root configuration (``conf/config.yaml``)."""
 
@@ -325,6 +363,7 @@ class Config:
     align: AlignConfig = field(default_factory=AlignConfig)
     transform: TransformConfig = field(default_factory=TransformConfig)
     learn: LearnConfig = field(default_factory=LearnConfig)
+    simulate: SimulateConfig = field(default_factory=SimulateConfig)
 
 
 def register_configs(raw_root: str | Path = "data/raw", conf_dir: str | Path | None = None) -> None:
@@ -393,6 +432,68 @@ def check_config(cfg: Config) -> None:
     check_rig(cfg.rig, cfg.demonstrator)
     check_transform(cfg.transform)
     check_learn(cfg.learn)
+    check_simulate(cfg.simulate)
+
+
+def closed_loop_eigenvalues(s: SimulateConfig, env_stiffness: float) -> np.ndarray:
+    """Eigenvalues of the discrete closed loop (impedance + outer integral controller,
+    a linear tooth of ``env_stiffness``, symplectic Euler at ``dt_s``).
+
+    State [θ, ω, I] with I the integral of the tracking error; reference 0.
+    The outer controller sets the virtual position θ_v = K_ph e + K_vh ė + K_I I
+    (Eq (7-2)); the impedance applies K_p (θ_v − θ) − K_v ω (Eq (7-1), unit mass).
+    """
+    dt, m = s.dt_s, s.mass
+    kp = s.stiffness_Nm_per_rad
+    kv = 2.0 * s.damping_ratio * math.sqrt(kp * m)
+    # e = −θ, ė = −ω
+    # a = (kp (θ_v − θ) − kv ω − k_env θ) / m, θ_v = −K_ph θ − K_vh ω + K_I I
+    a_th = (-kp * s.k_ph - kp - env_stiffness) / m
+    a_om = (-kp * s.k_vh - kv) / m
+    a_i = kp * s.k_i / m
+    # symplectic Euler: ω' = ω + a dt; θ' = θ + ω' dt; I' = I + (−θ) dt
+    A = np.array([
+        [1.0 + a_th * dt * dt, dt + a_om * dt * dt, a_i * dt * dt],
+        [a_th * dt, 1.0 + a_om * dt, a_i * dt],
+        [-dt, 0.0, 1.0],
+    ])
+    return np.linalg.eigvals(A)
+
+
+def check_simulate(s: SimulateConfig) -> None:
+    """Reject simulation settings that cannot be used, naming the keys."""
+    for key in ("duration_s", "dt_s", "decision_hz", "mass", "stiffness_Nm_per_rad",
+                "damping_ratio", "primitive_duration_s", "goal_tolerance_rad", "max_angle_rad",
+                "max_velocity_rad_s", "max_fz_N", "max_abs_theta_rad", "max_abs_omega_rad_s",
+                "env_stiffness_max_Nm_per_rad"):
+        value = getattr(s, key)
+        _require(value > 0, f"simulate.{key}", value, "must be > 0")
+    for key in ("k_ph", "k_vh", "k_i", "dwell_s", "slope_perturbation"):
+        value = getattr(s, key)
+        _require(value >= 0, f"simulate.{key}", value, "must be >= 0")
+    _require(s.n_trials >= 1, "simulate.n_trials", s.n_trials, "must be >= 1")
+    steps = 1.0 / (s.decision_hz * s.dt_s)
+    _require(abs(steps - round(steps)) < 1e-9 and steps >= 1, "simulate.decision_hz",
+             s.decision_hz, f"must divide the step rate 1/dt_s = {1 / s.dt_s:g} Hz")
+    for key in ("pig_lingual_goal_start_rad", "plastic_lingual_goal_rad"):
+        value = getattr(s, key)
+        _require(0 < value <= s.max_angle_rad, f"simulate.{key}", value,
+                 f"must be in (0, simulate.max_angle_rad={s.max_angle_rad}]")
+    for key in ("pig_buccal_goal_rad", "plastic_buccal_goal_rad"):
+        value = getattr(s, key)
+        _require(-s.max_angle_rad <= value < 0, f"simulate.{key}", value,
+                 "must be in [-simulate.max_angle_rad, 0)")
+    _require(abs(s.fz_trend_min_N) + s.fz_oscillation_N <= s.max_fz_N
+             and s.fz_pull_max_N + s.fz_oscillation_N <= s.max_fz_N,
+             "simulate.fz_oscillation_N", s.fz_oscillation_N,
+             f"with the trend it would exceed simulate.max_fz_N={s.max_fz_N}")
+    radius = float(np.max(np.abs(closed_loop_eigenvalues(s, s.env_stiffness_max_Nm_per_rad))))
+    _require(radius < 1.0, "simulate.dt_s", s.dt_s,
+             f"the discrete closed loop with simulate.stiffness_Nm_per_rad="
+             f"{s.stiffness_Nm_per_rad}, damping_ratio={s.damping_ratio}, k_ph={s.k_ph}, "
+             f"k_vh={s.k_vh}, k_i={s.k_i} and a tooth of "
+             f"{s.env_stiffness_max_Nm_per_rad} Nm/rad has spectral radius {radius:.4f} >= 1 "
+             "(unstable); reduce dt_s or the gains")
 
 
 def check_learn(c: LearnConfig) -> None:

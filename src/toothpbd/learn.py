@@ -486,3 +486,30 @@ def compare_dmp_gmr(model: PolicyModel, segments, n_basis: int = 10, max_primiti
     metrics["n_basis"] = n_basis
     metrics["share_dmp_overshoots"] = float((df["overshoot_dmp"] > 0.01).mean())
     return metrics, example
+
+
+# --------------------------------------------------------------------- loading
+
+
+def load_policy(path) -> PolicyModel:
+    from .gmr import load_gmm
+
+    gmm, m = load_gmm(path)
+    return PolicyModel(m["jaw"], m["side"], gmm, m["goal_rad"], m["start_rad"],
+                       m["duration_s"], m["fz_range_N"][0], m["fz_range_N"][1],
+                       m["n_primitives"])
+
+
+def load_reaction(path) -> ReactionModel:
+    from .gmr import load_gmm
+
+    gmm, m = load_gmm(path)
+    return ReactionModel(m["jaw"], m["side"], gmm, m["initial_slope_normalised"], m["rules"])
+
+
+def load_detector(path) -> Detector:
+    from .gmr import load_gmm
+
+    gmm, m = load_gmm(path)
+    return Detector(gmm, m["angle_scale_rad"], m["torque_scale_Nm"], m["window"],
+                    m["threshold"])

@@ -1,0 +1,294 @@
+"""The closed-loop simulation of Ch 7-1: decision, controller, environment, dynamics.
+
+Runs on the *learned* models only (never on the rig), N trials in lock-step as
+arrays with per-trial state machines (masks, no Python branching per trial):
+
+- **Decision level** (Fig 7-2): two primitives, lingual and buccal; the
+  reference of a primitive is the policy's GMR angle shape scaled from its
+  start (the previous goal) to its goal, sent at ``decision_hz`` and held in
+  between, rate-limited and clipped to the safety limits. A primitive ends when
+  its goal is reached and held for ``dwell_s``, or when the ultimate-strength
+  detector fires (lingual). Pig jaw lingual goals: phase 1 grows them until a
+  movement enters the plastic region, phase 2 repeats the goal until the slope
+  has dropped by 10 %, phase 3 grows them again; buccal goals are fixed. Plastic
+  jaw: phase 1 half goals, phase 2 full goals, phase 3 the same and pulling.
+  F_z: the policy's F_z-of-angle shape as an oscillation of ±``fz_oscillation_N``
+  around a trend that presses to ``fz_trend_min_N`` and rises to
+  ``fz_pull_max_N`` once the tooth is loose (Sec 6-3-2).
+- **Controller level** (Eq (7-1), (7-2)): impedance with unit mass, stiffness
+  200 Nm/rad and damping ratio 0.7 (damping 2ζ√(k m), the usual critical
+  damping; Eq (5-1) as printed is not); the outer controller sets the virtual
+  position θ_v = r + K_ph e + K_vh ė + K_I Σe Δt.
+- **Environment level** (Fig 7-4): the learned reaction shape of the side θ is
+  on, rescaled to the current slope and maximum torque of that side; the
+  switching rules of Sec 5-2-2 at the start of every lingual primitive after a
+  movement into the plastic region; removal below the learned slope.
+- **Dynamics** (Eq (7-3)–(7-5)): unit inertia, symplectic Euler, Δt = 0.01 s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .config import SimulateConfig
+from .learn import Detector, PolicyModel, ReactionModel
+
+GRID = np.linspace(0.0, 1.0, 401)
+STOP_RUNNING, STOP_REMOVED, STOP_TIME, STOP_DIVERGED = 0, 1, 2, 3
+STOP_REASONS = {STOP_RUNNING: "running", STOP_REMOVED: "removed", STOP_TIME: "time limit",
+                STOP_DIVERGED: "diverged"}
+
+
+@dataclass(frozen=True)
+class SideTables:
+    """Lookup tables of one side, sampled from the learned GMR means on ``GRID``."""
+
+    reference: np.ndarray      # normalised angle against normalised time
+    fz: np.ndarray             # normalised F_z against normalised angle
+    reaction: np.ndarray       # anchored torque shape against angle / range
+    initial_slope_01: float
+    slope_decay: float
+    trend_a: float
+    trend_b: float
+    initial_slope: float
+    removal_slope: float
+
+
+@dataclass(frozen=True)
+class Models:
+    """What the simulation needs from ``learn_gmr`` for one jaw."""
+
+    jaw: str
+    lingual: SideTables
+    buccal: SideTables
+    detector: Detector | None = None
+
+
+def side_tables(policy: PolicyModel, reaction: ReactionModel) -> SideTables:
+    ref = policy.angle(GRID, cov=False)[0][:, 0]
+    ref = (ref - ref[0]) / (ref[-1] - ref[0])
+    fz = np.clip(policy.fz_of_angle(GRID)[0][:, 0], 0.0, 1.0)
+    r = reaction.rules
+    return SideTables(
+        reference=ref, fz=fz, reaction=reaction.shape(GRID),
+        initial_slope_01=reaction.initial_slope_01,
+        slope_decay=r["slope_decay_per_primitive"],
+        trend_a=r["max_torque_trend"]["per_slope_Nm_per_Nm_per_rad"],
+        trend_b=r["max_torque_trend"]["intercept_Nm"],
+        initial_slope=r["initial_slope_Nm_per_rad"],
+        removal_slope=r["removal_slope_Nm_per_rad"])
+
+
+@dataclass
+class Result:
+    """Per-trial outcomes and, for the first ``keep`` trials, the trajectories."""
+
+    stop: np.ndarray
+    stop_time_s: np.ndarray
+    primitives: np.ndarray
+    detector_fired: np.ndarray
+    sq_error: np.ndarray
+    n_samples: np.ndarray
+    static_error: np.ndarray
+    overshoot: np.ndarray
+    max_ref: np.ndarray
+    max_ref_rate: np.ndarray
+    max_fz: np.ndarray
+    final_slope: np.ndarray
+    traces: dict = field(default_factory=dict)
+
+
+def _trend_torque(a: float, b: float, slope: np.ndarray) -> np.ndarray:
+    return np.maximum(a * slope + b, 1e-6)
+
+
+def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep: int = 4,
+             progress: bool = False) -> Result:
+    """Run ``len(slope_scale)`` trials in lock-step; ``slope_scale`` perturbs each tooth's
+    initial slopes (model perturbation)."""
+    n = len(slope_scale)
+    L, B = models.lingual, models.buccal
+    dt = cfg.dt_s
+    every = round(1.0 / (cfg.decision_hz * dt))
+    dt_dec = every * dt
+    steps = round(cfg.duration_s / dt)
+    kp = cfg.stiffness_Nm_per_rad
+    kv = 2.0 * cfg.damping_ratio * np.sqrt(kp * cfg.mass)
+    plastic = models.jaw == "plastic"
+    det = models.detector if (cfg.use_detector and not plastic) else None
+    w = det.window if det is not None else 1
+
+    theta = np.zeros(n)
+    omega = np.zeros(n)
+    integ = np.zeros(n)
+    ref = np.zeros(n)
+    fz_cmd = np.zeros(n)
+    side = np.ones(n)                       # +1 lingual primitive, −1 buccal
+    start = np.zeros(n)
+    goal = np.full(n, cfg.plastic_lingual_goal_rad / 2 if plastic
+                   else cfg.pig_lingual_goal_start_rad)
+    t_prim = np.zeros(n)
+    dwell = np.zeros(n)
+    phase = np.ones(n)
+    n_prim = np.ones(n, dtype=np.int64)
+    n_lingual = np.ones(n, dtype=np.int64)
+    plastic_entry = np.zeros(n, dtype=bool)
+    slope_l = L.initial_slope * slope_scale
+    slope_b = B.initial_slope * slope_scale
+    slope_l0 = slope_l.copy()
+    tmax_l = _trend_torque(L.trend_a, L.trend_b, slope_l)
+    tmax_b = _trend_torque(B.trend_a, B.trend_b, slope_b)
+    active = np.ones(n, dtype=bool)
+    stop = np.zeros(n, dtype=np.int64)
+    stop_t = np.full(n, cfg.duration_s)
+    fired = np.zeros(n, dtype=np.int64)
+    sq = np.zeros(n)
+    cnt = np.zeros(n)
+    static = np.zeros(n)
+    over = np.zeros(n)
+    max_ref = np.zeros(n)
+    max_rate = np.zeros(n)
+    max_fz = np.zeros(n)
+    buf_th = np.zeros((n, w))
+    buf_tq = np.zeros((n, w))
+    filled = 0
+    tau_env = np.zeros(n)
+    traces = {k: [] for k in ("t", "theta", "ref", "torque", "fz", "side", "fired")}
+    rng_iter = range(steps)
+    if progress:
+        from tqdm import tqdm
+
+        rng_iter = tqdm(rng_iter, desc=f"simulate {models.jaw}", unit="step",
+                        mininterval=1.0)
+
+    for k in rng_iter:
+        if k % every == 0:
+            # ---------------- decision level (10 Hz)
+            lingual = side > 0
+            dur = cfg.primitive_duration_s
+            u = np.minimum(t_prim / dur, 1.0)
+            shape = np.where(lingual, np.interp(u, GRID, L.reference),
+                             np.interp(u, GRID, B.reference))
+            target = start + (goal - start) * shape
+            step_max = cfg.max_velocity_rad_s * dt_dec
+            new_ref = np.clip(np.clip(target, ref - step_max, ref + step_max),
+                              -cfg.max_angle_rad, cfg.max_angle_rad)
+            max_rate = np.where(active, np.maximum(max_rate, np.abs(new_ref - ref) / dt_dec),
+                                max_rate)
+            ref = np.where(active, new_ref, ref)
+            max_ref = np.where(active, np.maximum(max_ref, np.abs(ref)), max_ref)
+            # F_z: oscillation from the angle on a press-then-pull trend
+            a01 = np.clip(np.abs(theta) / np.maximum(np.abs(goal), 1e-9), 0.0, 1.0)
+            osc = np.where(lingual, np.interp(a01, GRID, L.fz), np.interp(a01, GRID, B.fz))
+            loose = slope_l < 0.5 * slope_l0
+            ramp = np.minimum(n_prim / 4.0, 1.0)
+            trend = np.where(loose, cfg.fz_pull_max_N, cfg.fz_trend_min_N * ramp)
+            fz_cmd = np.clip(trend + cfg.fz_oscillation_N * (2.0 * osc - 1.0),
+                             -cfg.max_fz_N, cfg.max_fz_N)
+            max_fz = np.where(active, np.maximum(max_fz, np.abs(fz_cmd)), max_fz)
+            # goal reached and held, or the detector fires
+            reached = (np.abs(theta - goal) < cfg.goal_tolerance_rad) & (t_prim >= dur)
+            dwell = np.where(reached, dwell + dt_dec, dwell)
+            done = dwell >= cfg.dwell_s
+            if det is not None:
+                buf_th = np.roll(buf_th, -1, axis=1)
+                buf_tq = np.roll(buf_tq, -1, axis=1)
+                buf_th[:, -1] = theta
+                buf_tq[:, -1] = tau_env
+                filled += 1
+                if filled >= w:
+                    F = np.stack([(buf_th[:, -1:] - buf_th) / det.angle_scale,
+                                  (buf_tq - buf_tq[:, -1:]) / det.torque_scale], axis=-1)
+                    score = det.gmm.log_pdf(F.reshape(-1, 2)).reshape(n, w).mean(axis=1)
+                    fire = (score > det.threshold) & lingual & (theta > 0) & active & ~done
+                    fired += fire
+                    done = done | fire
+            static = np.where(done & active, np.abs(goal - theta), static)
+            over = np.where(active, np.maximum(over, side * (theta - goal)
+                                               / np.maximum(np.abs(goal - start), 1e-9)), over)
+            # switch primitives (the previous goal becomes the new start)
+            sw = done & active
+            to_lingual = sw & (side < 0)
+            # switching rules of the tooth at the start of a lingual primitive
+            decay = to_lingual & plastic_entry
+            slope_l = np.where(decay, slope_l * L.slope_decay, slope_l)
+            slope_b = np.where(decay, slope_b * B.slope_decay, slope_b)
+            tmax_l = np.where(decay, _trend_torque(L.trend_a, L.trend_b, slope_l), tmax_l)
+            tmax_b = np.where(decay, _trend_torque(B.trend_a, B.trend_b, slope_b), tmax_b)
+            removed = active & (slope_l < L.removal_slope)
+            # phases of the lingual goal
+            if plastic:
+                phase = np.where(to_lingual & (n_lingual >= cfg.plastic_half_goal_primitives),
+                                 np.maximum(phase, 2), phase)
+                phase = np.where(to_lingual & loose, 3, phase)
+                lingual_goal = np.where(phase >= 2, cfg.plastic_lingual_goal_rad,
+                                        cfg.plastic_lingual_goal_rad / 2)
+                buccal_goal = np.where(phase >= 2, cfg.plastic_buccal_goal_rad,
+                                       cfg.plastic_buccal_goal_rad / 2)
+            else:
+                phase = np.where(to_lingual & (phase == 1) & plastic_entry, 2, phase)
+                phase = np.where(to_lingual & (phase == 2) & (slope_l < 0.9 * slope_l0), 3,
+                                 phase)
+                grow = to_lingual & (phase != 2)
+                lingual_goal = np.where(grow, np.minimum(
+                    np.where(side < 0, start, goal) + cfg.pig_lingual_goal_growth_rad,
+                    cfg.max_angle_rad), np.where(side < 0, start, goal))
+                buccal_goal = np.full(n, cfg.pig_buccal_goal_rad)
+            new_goal = np.where(side > 0, buccal_goal, lingual_goal)
+            # a detector stop ends the lingual movement where it is
+            prev_goal = np.where(sw & (side > 0), np.minimum(goal, theta), goal)
+            start = np.where(sw, prev_goal, start)
+            goal = np.where(sw, new_goal, goal)
+            n_lingual = n_lingual + to_lingual
+            plastic_entry = np.where(to_lingual, False, plastic_entry)
+            side = np.where(sw, -side, side)
+            t_prim = np.where(sw, 0.0, t_prim)
+            dwell = np.where(sw, 0.0, dwell)
+            n_prim = n_prim + sw
+            stop = np.where(removed, STOP_REMOVED, stop)
+            stop_t = np.where(removed, k * dt, stop_t)
+            active = active & ~removed
+        # ---------------- controller level (Eq (7-1), (7-2))
+        e = ref - theta
+        integ = integ + e * dt
+        theta_v = ref + cfg.k_ph * e + cfg.k_vh * (-omega) + cfg.k_i * integ
+        tau_robot = kp * (theta_v - theta) - kv * omega
+        # ---------------- environment level (Fig 7-4)
+        on_lingual = theta >= 0.0
+        slope = np.where(on_lingual, slope_l, slope_b)
+        tmax = np.where(on_lingual, tmax_l, tmax_b)
+        s01 = np.where(on_lingual, L.initial_slope_01, B.initial_slope_01)
+        theta_range = s01 * tmax / slope
+        x01 = np.minimum(np.abs(theta) / theta_range, 1.0)
+        shape_t = np.where(on_lingual, np.interp(x01, GRID, L.reaction),
+                           np.interp(x01, GRID, B.reaction))
+        tau_env = np.where(on_lingual, 1.0, -1.0) * tmax * shape_t
+        plastic_entry = plastic_entry | (on_lingual & (x01 > cfg.plastic_onset) & active)
+        # ---------------- dynamics (Eq (7-3)–(7-5))
+        acc = (tau_robot - tau_env) / cfg.mass
+        omega = np.where(active, omega + acc * dt, omega)
+        theta = np.where(active, theta + omega * dt, theta)
+        t_prim = np.where(active, t_prim + dt, t_prim)
+        sq = np.where(active, sq + (ref - theta) ** 2, sq)
+        cnt = cnt + active
+        bad = active & ~(np.isfinite(theta) & np.isfinite(omega)
+                         & (np.abs(theta) <= cfg.max_abs_theta_rad)
+                         & (np.abs(omega) <= cfg.max_abs_omega_rad_s))
+        stop = np.where(bad, STOP_DIVERGED, stop)
+        stop_t = np.where(bad, (k + 1) * dt, stop_t)
+        active = active & ~bad
+        if keep and k % every == 0:
+            traces["t"].append(k * dt)
+            traces["theta"].append(theta[:keep].copy())
+            traces["ref"].append(ref[:keep].copy())
+            traces["torque"].append(tau_env[:keep].copy())
+            traces["fz"].append(fz_cmd[:keep].copy())
+            traces["side"].append(side[:keep].copy())
+            traces["fired"].append(fired[:keep].copy())
+        if not active.any():
+            break
+    stop = np.where(active, STOP_TIME, stop)
+    return Result(stop, stop_t, n_prim, fired, sq, cnt, static, over, max_ref, max_rate,
+                  max_fz, slope_l, {k: np.asarray(v) for k, v in traces.items()})

@@ -1,0 +1,146 @@
+"""A plain-Python, one-trial reference of the closed loop of ``toothpbd.simulate``.
+
+Written independently of the batched code, line by line from Sec 7-1 and the
+module's documented rules, with scalar branching instead of masks; the tests
+compare the two trajectory for trajectory.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from toothpbd.simulate import GRID, STOP_DIVERGED, STOP_REMOVED, STOP_TIME
+
+
+def interp(x: float, table: np.ndarray) -> float:
+    return float(np.interp(x, GRID, table))
+
+
+def trend_torque(tables, slope: float) -> float:
+    return max(tables.trend_a * slope + tables.trend_b, 1e-6)
+
+
+def simulate_one(models, cfg, slope_scale: float) -> dict:
+    L, B = models.lingual, models.buccal
+    dt = cfg.dt_s
+    every = round(1.0 / (cfg.decision_hz * dt))
+    dt_dec = every * dt
+    steps = round(cfg.duration_s / dt)
+    kp = cfg.stiffness_Nm_per_rad
+    kv = 2.0 * cfg.damping_ratio * math.sqrt(kp * cfg.mass)
+    plastic = models.jaw == "plastic"
+    det = models.detector if (cfg.use_detector and not plastic) else None
+    w = det.window if det is not None else 1
+
+    theta = omega = integ = ref = fz = tau_env = 0.0
+    side = 1.0
+    start = 0.0
+    goal = cfg.plastic_lingual_goal_rad / 2 if plastic else cfg.pig_lingual_goal_start_rad
+    t_prim = dwell = 0.0
+    phase = 1
+    n_prim = n_lingual = 1
+    plastic_entry = False
+    slope_l = L.initial_slope * slope_scale
+    slope_b = B.initial_slope * slope_scale
+    slope_l0 = slope_l
+    tmax_l, tmax_b = trend_torque(L, slope_l), trend_torque(B, slope_b)
+    stop, stop_t, fired = STOP_TIME, cfg.duration_s, 0
+    hist_th: list[float] = []
+    hist_tq: list[float] = []
+    out = {"theta": [], "ref": [], "torque": [], "fz": []}
+    for k in range(steps):
+        if k % every == 0:
+            lingual = side > 0
+            dur = cfg.primitive_duration_s
+            u = min(t_prim / dur, 1.0)
+            shape = interp(u, L.reference if lingual else B.reference)
+            target = start + (goal - start) * shape
+            step_max = cfg.max_velocity_rad_s * dt_dec
+            new_ref = min(max(target, ref - step_max), ref + step_max)
+            ref = min(max(new_ref, -cfg.max_angle_rad), cfg.max_angle_rad)
+            a01 = min(max(abs(theta) / max(abs(goal), 1e-9), 0.0), 1.0)
+            osc = interp(a01, L.fz if lingual else B.fz)
+            loose = slope_l < 0.5 * slope_l0
+            trend = cfg.fz_pull_max_N if loose else cfg.fz_trend_min_N * min(n_prim / 4.0, 1.0)
+            fz = min(max(trend + cfg.fz_oscillation_N * (2.0 * osc - 1.0), -cfg.max_fz_N),
+                     cfg.max_fz_N)
+            if abs(theta - goal) < cfg.goal_tolerance_rad and t_prim >= dur:
+                dwell += dt_dec
+            done = dwell >= cfg.dwell_s
+            if det is not None:
+                hist_th = ([*hist_th, theta])[-w:]
+                hist_tq = ([*hist_tq, tau_env])[-w:]
+                if len(hist_th) == w:
+                    th, tq = np.array(hist_th), np.array(hist_tq)
+                    F = np.column_stack([(th[-1] - th) / det.angle_scale,
+                                         (tq - tq[-1]) / det.torque_scale])
+                    score = float(det.gmm.log_pdf(F).mean())
+                    if score > det.threshold and lingual and theta > 0 and not done:
+                        fired += 1
+                        done = True
+            if done:
+                to_lingual = side < 0
+                if to_lingual and plastic_entry:
+                    slope_l *= L.slope_decay
+                    slope_b *= B.slope_decay
+                    tmax_l, tmax_b = trend_torque(L, slope_l), trend_torque(B, slope_b)
+                if plastic:
+                    if to_lingual and n_lingual >= cfg.plastic_half_goal_primitives:
+                        phase = max(phase, 2)
+                    if to_lingual and loose:
+                        phase = 3
+                    lgoal = cfg.plastic_lingual_goal_rad / (1 if phase >= 2 else 2)
+                    bgoal = cfg.plastic_buccal_goal_rad / (1 if phase >= 2 else 2)
+                else:
+                    if to_lingual and phase == 1 and plastic_entry:
+                        phase = 2
+                    if to_lingual and phase == 2 and slope_l < 0.9 * slope_l0:
+                        phase = 3
+                    last = start if side < 0 else goal
+                    if to_lingual and phase != 2:
+                        lgoal = min(last + cfg.pig_lingual_goal_growth_rad, cfg.max_angle_rad)
+                    else:
+                        lgoal = last
+                    bgoal = cfg.pig_buccal_goal_rad
+                new_goal = bgoal if side > 0 else lgoal
+                start = min(goal, theta) if side > 0 else goal
+                goal = new_goal
+                if to_lingual:
+                    n_lingual += 1
+                    plastic_entry = False
+                side = -side
+                t_prim = dwell = 0.0
+                n_prim += 1
+            if slope_l < L.removal_slope:
+                stop, stop_t = STOP_REMOVED, k * dt
+                break
+        e = ref - theta
+        integ = integ + e * dt
+        theta_v = ref + cfg.k_ph * e + cfg.k_vh * (-omega) + cfg.k_i * integ
+        tau_robot = kp * (theta_v - theta) - kv * omega
+        on_l = theta >= 0.0
+        slope = slope_l if on_l else slope_b
+        tmax = tmax_l if on_l else tmax_b
+        theta_range = (L.initial_slope_01 if on_l else B.initial_slope_01) * tmax / slope
+        x01 = min(abs(theta) / theta_range, 1.0)
+        tau_env = (1.0 if on_l else -1.0) * tmax * interp(x01, L.reaction if on_l
+                                                         else B.reaction)
+        if on_l and x01 > cfg.plastic_onset:
+            plastic_entry = True
+        omega = omega + (tau_robot - tau_env) / cfg.mass * dt
+        theta = theta + omega * dt
+        t_prim += dt
+        if k % every == 0:
+            out["theta"].append(theta)
+            out["ref"].append(ref)
+            out["torque"].append(tau_env)
+            out["fz"].append(fz)
+        if not (math.isfinite(theta) and math.isfinite(omega)
+                and abs(theta) <= cfg.max_abs_theta_rad
+                and abs(omega) <= cfg.max_abs_omega_rad_s):
+            stop, stop_t = STOP_DIVERGED, (k + 1) * dt
+            break
+    return {"stop": stop, "stop_time_s": stop_t, "primitives": n_prim, "fired": fired,
+            **{k: np.asarray(v) for k, v in out.items()}}

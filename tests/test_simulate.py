@@ -1,0 +1,105 @@
+"""The batched closed loop against the plain-Python reference, safety limits, stability."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sim_reference import simulate_one
+from toothpbd.config import SimulateConfig, check_simulate, closed_loop_eigenvalues
+from toothpbd.errors import ConfigError
+from toothpbd.gmr import GMM
+from toothpbd.learn import Detector
+from toothpbd.simulate import GRID, STOP_REMOVED, Models, SideTables, simulate
+
+
+def tables(initial_slope: float, decay: float = 0.9) -> SideTables:
+    s = GRID
+    return SideTables(
+        reference=s**3 * (10 - 15 * s + 6 * s * s),            # minimum jerk
+        fz=0.5 + 0.5 * np.sin(np.pi * s),
+        reaction=np.tanh(2.5 * s) / np.tanh(2.5),               # elastic-plastic shape
+        initial_slope_01=2.5 / np.tanh(2.5),
+        slope_decay=decay, trend_a=0.2, trend_b=0.5, initial_slope=initial_slope,
+        removal_slope=5.0)
+
+
+def models(jaw: str, detector: bool = True) -> Models:
+    det = None
+    if detector:
+        gmm = GMM(np.array([0.6, 0.4]), np.array([[0.5, 0.5], [0.2, 0.1]]),
+                  np.array([np.eye(2) * 0.05, np.eye(2) * 0.02]))
+        det = Detector(gmm, 0.02, 0.2, 6, 0.0)
+    return Models(jaw, tables(16.0), tables(13.0, 0.92), det)
+
+
+CFG = replace(SimulateConfig(), duration_s=120.0)
+
+
+@pytest.mark.parametrize("jaw", ["pig", "plastic"])
+def test_batch_equals_scalar_reference_for_each_member(jaw):
+    scales = np.array([1.0, 0.8, 1.25, 0.95])
+    m = models(jaw)
+    batch = simulate(m, CFG, scales, keep=len(scales))
+    for i, s in enumerate(scales):
+        ref = simulate_one(m, CFG, float(s))
+        assert batch.stop[i] == ref["stop"]
+        assert batch.stop_time_s[i] == pytest.approx(ref["stop_time_s"], abs=1e-12)
+        assert batch.primitives[i] == ref["primitives"]
+        assert batch.detector_fired[i] == ref["fired"]
+        n = len(ref["theta"])
+        for key in ("theta", "ref", "torque", "fz"):
+            np.testing.assert_allclose(batch.traces[key][:n, i], ref[key], rtol=0, atol=1e-12,
+                                       err_msg=f"{jaw} trial {i} {key}")
+    single = simulate(m, CFG, scales[:1], keep=1)  # N = 1 (it stops when its trial does)
+    n = len(single.traces["theta"])
+    np.testing.assert_allclose(single.traces["theta"][:, 0], batch.traces["theta"][:n, 0],
+                               rtol=0, atol=1e-12)
+
+
+def test_trials_loosen_and_are_removed():
+    r = simulate(models("pig", detector=False), replace(CFG, duration_s=300.0), np.ones(3))
+    assert (r.stop == STOP_REMOVED).all()
+    assert (r.final_slope < 5.0).all()
+    rmse = np.sqrt(r.sq_error / r.n_samples)
+    assert (rmse < 0.05).all() and (r.static_error < CFG.goal_tolerance_rad).all()
+
+
+def test_unstable_gains_are_rejected_naming_the_keys():
+    with pytest.raises(ConfigError, match="spectral radius") as info:
+        check_simulate(replace(SimulateConfig(), k_i=5000.0))
+    assert "k_i=5000.0" in str(info.value)
+    radius = np.abs(closed_loop_eigenvalues(SimulateConfig(), 20.0)).max()
+    assert radius < 1.0
+
+
+def test_diverging_trial_stops_with_its_reason():
+    cfg = replace(CFG, max_abs_omega_rad_s=0.05)
+    r = simulate(models("pig", detector=False), cfg, np.ones(2))
+    assert (r.stop == 3).all()  # diverged: |ω| beyond the bound
+    assert (r.stop_time_s < cfg.duration_s).all()
+
+
+@settings(max_examples=15, deadline=None)
+@given(max_angle=st.floats(0.3, 1.2), max_velocity=st.floats(0.05, 1.0),
+       fz_osc=st.floats(0.0, 20.0), growth=st.floats(0.0, 0.2), duration=st.floats(0.5, 5.0),
+       scale=st.floats(0.5, 2.0))
+def test_commands_never_exceed_the_safety_limits(max_angle, max_velocity, fz_osc, growth,
+                                                 duration, scale):
+    cfg = replace(SimulateConfig(), duration_s=60.0, max_angle_rad=max_angle,
+                  max_velocity_rad_s=max_velocity, fz_oscillation_N=fz_osc,
+                  pig_lingual_goal_growth_rad=growth, primitive_duration_s=duration,
+                  pig_lingual_goal_start_rad=min(0.15, max_angle),
+                  pig_buccal_goal_rad=-min(0.25, max_angle),
+                  plastic_lingual_goal_rad=min(0.9, max_angle),
+                  plastic_buccal_goal_rad=-min(0.7, max_angle))
+    check_simulate(cfg)
+    for jaw in ("pig", "plastic"):
+        r = simulate(models(jaw), cfg, np.array([scale, 1.0]), keep=0)
+        assert (r.max_ref <= cfg.max_angle_rad + 1e-12).all()
+        assert (r.max_ref_rate <= cfg.max_velocity_rad_s + 1e-9).all()
+        assert (r.max_fz <= cfg.max_fz_N + 1e-12).all()
