@@ -90,3 +90,27 @@ stages:
     metrics:
       - ${paths.metrics_dir}/learn.json:
           cache: false
+
+  simulate:
+    cmd: python stages/simulate.py dataset=${dataset}
+    deps:
+      - stages/simulate.py
+      - ${paths.models_dir}
+      - src/toothpbd/simulate.py
+      - src/toothpbd/learn.py
+      - src/toothpbd/gmr.py
+      - src/toothpbd/plots.py
+      - src/toothpbd/pipeline.py
+      - src/toothpbd/config.py
+      - src/toothpbd/io.py
+    params:
+      - conf/config.yaml:
+          - seed
+          - simulate
+    outs:
+      - ${paths.processed_dir}/simulation
+      - ${paths.plots_dir}/simulate:
+          cache: false
+    metrics:
+      - ${paths.metrics_dir}/simulate.json:
+          cache: false

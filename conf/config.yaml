@@ -88,6 +88,40 @@ learn:
   detector_train_fraction: 0.5
   detector_context: 25
 
+# The closed-loop simulation of Ch 7-1 (docs/simulate.md)
+simulate:
+  n_trials: 200
+  duration_s: 300.0
+  dt_s: 0.01
+  decision_hz: 10.0
+  mass: 1.0
+  stiffness_Nm_per_rad: 200.0
+  damping_ratio: 0.7
+  k_ph: 4.0
+  k_vh: 0.0
+  k_i: 50.0
+  env_stiffness_max_Nm_per_rad: 20.0
+  primitive_duration_s: 3.0
+  dwell_s: 1.0
+  goal_tolerance_rad: 0.02
+  max_angle_rad: 1.0
+  max_velocity_rad_s: 0.6
+  max_fz_N: 60.0
+  pig_lingual_goal_start_rad: 0.15
+  pig_lingual_goal_growth_rad: 0.03
+  pig_buccal_goal_rad: -0.25
+  plastic_lingual_goal_rad: 0.9
+  plastic_buccal_goal_rad: -0.7
+  plastic_half_goal_primitives: 2
+  plastic_onset: 0.7
+  fz_oscillation_N: 20.0
+  fz_trend_min_N: -30.0
+  fz_pull_max_N: 20.0
+  slope_perturbation: 0.1
+  use_detector: true
+  max_abs_theta_rad: 3.0
+  max_abs_omega_rad_s: 20.0
+
 hydra:
   run:
     dir: .

@@ -52,6 +52,14 @@ def test_demonstrate_then_transform_writes_samples_and_qc(tmp_path):
                                       "plastic_buccal"}
     assert (tmp_path / "models/policy_pig_lingual.npz").exists()
     assert (tmp_path / "models/reaction_plastic_buccal.json").exists()
+    r = run_stage("simulate", tmp_path, "dataset=fixture", "simulate.n_trials=8",
+                  "simulate.duration_s=60")
+    assert r.returncode == 0, r.stderr
+    sim = json.loads((tmp_path / "metrics/simulate.json").read_text())
+    assert set(sim) >= {"pig", "plastic"}
+    trials = pd.read_parquet(tmp_path / "data/processed/simulation/pig_trials.parquet")
+    assert len(trials) == 8
+    assert (trials["max_ref_rad"] <= 1.0 + 1e-12).all()
     figures = sorted(p.name for p in (tmp_path / "plots/demonstrate").iterdir())
     assert "fig5-3_torque_angle_pig.png" in figures and "fig6-5_fz_all.png" in figures
     # Hydra wrote nothing of its own into the working directory

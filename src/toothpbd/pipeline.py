@@ -214,3 +214,96 @@ def learn_gmr(cfg: Any) -> dict[str, Any]:
         save_model(arrays, meta, out / name)
     write_json(metrics, Path(c.paths.metrics_dir) / "learn.json")
     return metrics
+
+
+def simulate(cfg: Any) -> dict[str, Any]:
+    """``simulate`` stage: the closed loop of Ch 7-1 on the learned models, per jaw.
+
+    Writes ``<processed_dir>/simulation/<jaw>_trials.parquet`` (one row per
+    trial) and ``<jaw>_traces.parquet`` (the first trials at the decision
+    rate), ``metrics/simulate.json`` and ``plots/simulate/``.
+    """
+    import numpy as np
+    import pandas as pd
+
+    from .learn import load_detector, load_policy, load_reaction
+    from .plots import simulate_figures
+    from .simulate import STOP_REASONS, Models, side_tables
+    from .simulate import simulate as run_trials
+
+    c = _as_config(cfg)
+    check_config(c)
+    s = c.simulate
+    models_dir = Path(c.paths.models_dir)
+    rng = np.random.default_rng(c.seed)
+    metrics: dict[str, Any] = {"config": {"n_trials": s.n_trials, "duration_s": s.duration_s,
+                                          "dt_s": s.dt_s, "decision_hz": s.decision_hz}}
+    tables, results = {}, {}
+    for jaw in ("plastic", "pig"):
+        if not (models_dir / f"policy_{jaw}_lingual.npz").exists():
+            continue
+        sides = {side: side_tables(load_policy(models_dir / f"policy_{jaw}_{side}"),
+                                   load_reaction(models_dir / f"reaction_{jaw}_{side}"))
+                 for side in ("lingual", "buccal")}
+        det_path = models_dir / "detector.npz"
+        det = load_detector(models_dir / "detector") if det_path.exists() else None
+        models = Models(jaw, sides["lingual"], sides["buccal"], det)
+        scale = np.exp(rng.normal(0.0, s.slope_perturbation, s.n_trials))
+        r = run_trials(models, s, scale, keep=min(4, s.n_trials), progress=True)
+        rmse = np.sqrt(r.sq_error / np.maximum(r.n_samples, 1))
+        removed = r.stop == 1
+        metrics[jaw] = {
+            "stop": {STOP_REASONS[k]: int((r.stop == k).sum()) for k in sorted(STOP_REASONS)},
+            "tracking_rmse_rad": {"median": float(np.median(rmse)),
+                                  "p95": float(np.percentile(rmse, 95))},
+            "static_error_rad": {"median": float(np.median(r.static_error)),
+                                 "max": float(np.max(r.static_error))},
+            "overshoot_fraction": {"median": float(np.median(r.overshoot)),
+                                   "max": float(np.max(r.overshoot))},
+            "primitives_until_removal": {
+                "median": float(np.median(r.primitives[removed])) if removed.any() else None,
+                "p25": float(np.percentile(r.primitives[removed], 25)) if removed.any()
+                else None,
+                "p75": float(np.percentile(r.primitives[removed], 75)) if removed.any()
+                else None},
+            "time_until_removal_s": float(np.median(r.stop_time_s[removed]))
+            if removed.any() else None,
+            "detector": {"trials_firing": int((r.detector_fired > 0).sum()),
+                         "firings_per_trial_median": float(np.median(r.detector_fired))},
+            "initial_lingual_slope_Nm_per_rad": sides["lingual"].initial_slope,
+            "removal_slope_Nm_per_rad": sides["lingual"].removal_slope,
+            "final_lingual_slope_Nm_per_rad": {"median": float(np.median(r.final_slope))},
+            "limits": {
+                "max_commanded_angle_rad": float(r.max_ref.max()),
+                "angle_limit_rad": s.max_angle_rad,
+                "max_commanded_velocity_rad_s": float(r.max_ref_rate.max()),
+                "velocity_limit_rad_s": s.max_velocity_rad_s,
+                "max_commanded_fz_N": float(r.max_fz.max()), "fz_limit_N": s.max_fz_N,
+            },
+        }
+        tables[jaw] = pd.DataFrame({
+            "trial": np.arange(s.n_trials), "slope_scale": scale,
+            "stop": [STOP_REASONS[int(k)] for k in r.stop], "stop_time_s": r.stop_time_s,
+            "primitives": r.primitives, "detector_firings": r.detector_fired,
+            "tracking_rmse_rad": rmse, "static_error_rad": r.static_error,
+            "overshoot_fraction": r.overshoot, "final_lingual_slope": r.final_slope,
+            "max_ref_rad": r.max_ref, "max_ref_rate_rad_s": r.max_ref_rate,
+            "max_fz_N": r.max_fz})
+        results[jaw] = r
+    if not results:
+        raise ConfigError("paths.models_dir", c.paths.models_dir,
+                          "holds no policy models; run learn_gmr first")
+    out = Path(c.paths.processed_dir) / "simulation"
+    simulate_figures(results, Path(c.paths.plots_dir) / "simulate")
+    for jaw, df in tables.items():
+        write_parquet(df, out / f"{jaw}_trials.parquet")
+        tr = results[jaw].traces
+        n_keep = tr["theta"].shape[1]
+        traces = pd.DataFrame({
+            "trial": np.repeat(np.arange(n_keep), len(tr["t"])),
+            "t_s": np.tile(tr["t"], n_keep),
+            **{f"{k}": tr[k].T.ravel() for k in ("theta", "ref", "torque", "fz", "side",
+                                                  "fired")}})
+        write_parquet(traces, out / f"{jaw}_traces.parquet")
+    write_json(metrics, Path(c.paths.metrics_dir) / "simulate.json")
+    return metrics

@@ -430,3 +430,54 @@ def learn_figures(policies, reactions, det, test_segments, examples, out_dir) ->
                                      "DMP against the demonstration, pig lingual (Fig 6-7)"),
                           out / "fig6-7_dmp.png"))
     return paths
+
+
+# -------------------------------------------------------------------- simulate
+
+
+def tracking_figure(result, jaw: str, trial: int = 0) -> plt.Figure:
+    """Fig 8-1 / 8-3: the angle tracking its reference; detector firings marked."""
+    tr = result.traces
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    ax.plot(tr["t"], tr["ref"][:, trial], color="tab:red", lw=0.8, label="reference")
+    ax.plot(tr["t"], tr["theta"][:, trial], color="tab:blue", lw=0.8, label="angle")
+    fired = np.flatnonzero(np.diff(tr["fired"][:, trial]) > 0) + 1
+    if len(fired):
+        ax.plot(tr["t"][fired], tr["theta"][fired, trial], "m+", ms=10,
+                label="ultimate strength detected")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("angle [rad]")
+    ax.set_title(f"simulation, {jaw} jaw, trial {trial}")
+    ax.legend(fontsize=7)
+    return fig
+
+
+def sim_contour_figure(result, jaw: str, trial: int = 0) -> plt.Figure:
+    """Fig 8-2 / 8-4: torque against angle, one colour per primitive."""
+    tr = result.traces
+    side = tr["side"][:, trial]
+    prim = np.concatenate([[0], np.cumsum(np.diff(side) != 0)])
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    n = int(prim.max()) + 1
+    cmap = plt.get_cmap("viridis", max(n, 2))
+    for i in range(n):
+        m = prim == i
+        ax.plot(tr["theta"][m, trial], tr["torque"][m, trial], color=cmap(i), lw=0.8)
+    sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(1, n))
+    fig.colorbar(sm, ax=ax, label="primitive")
+    ax.set_xlabel("angle [rad] (+ lingual)")
+    ax.set_ylabel("tooth torque [Nm]")
+    ax.set_title(f"simulated tooth response, {jaw} jaw")
+    return fig
+
+
+def simulate_figures(results: dict, out_dir) -> list[Path]:
+    out = Path(out_dir)
+    paths = []
+    names = {"plastic": ("fig8-1_tracking_plastic.png", "fig8-2_response_plastic.png"),
+             "pig": ("fig8-3_tracking_pig.png", "fig8-4_response_pig.png")}
+    for jaw, r in results.items():
+        a, b = names[jaw]
+        paths.append(save(tracking_figure(r, jaw), out / a))
+        paths.append(save(sim_contour_figure(r, jaw), out / b))
+    return paths
