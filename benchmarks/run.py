@@ -147,6 +147,39 @@ def bench_learn() -> None:
           f"{20.0 / dt:.1f}x under budget")
 
 
+
+
+def bench_simulate(n_trials: int = 1000) -> None:
+    """The closed loop at N = 1,000 against the plain-Python reference (target 10 M steps/s)."""
+    import sys
+    from dataclasses import replace
+
+    import numpy as np
+
+    sys.path.insert(0, str(REPO / "tests"))
+    from sim_reference import simulate_one
+    from test_simulate import models
+    from toothpbd.config import SimulateConfig
+    from toothpbd.simulate import simulate
+
+    for jaw in ("plastic", "pig"):
+        m = models(jaw)
+        cfg = replace(SimulateConfig(), duration_s=300.0, dwell_s=1.0)
+        t0 = time.perf_counter()
+        r = simulate(m, cfg, np.exp(np.random.default_rng(0).normal(0, 0.1, n_trials)),
+                     keep=0)
+        t_batch = time.perf_counter() - t0
+        steps = float(np.sum(np.round(r.stop_time_s / cfg.dt_s)))
+        t0 = time.perf_counter()
+        one = simulate_one(m, cfg, 1.0)
+        t_ref = time.perf_counter() - t0
+        ref_rate = round(one["stop_time_s"] / cfg.dt_s) / t_ref
+        rate = steps / t_batch
+        print(f"simulate {jaw}: N={n_trials}, {steps / 1e6:.1f} M trial-steps in "
+              f"{t_batch:.2f} s = {rate / 1e6:.1f} M trial-steps/s (target 10); scalar "
+              f"reference {ref_rate / 1e3:.0f} k steps/s -> {rate / ref_rate:.0f}x")
+
+
 def main() -> None:
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}")
@@ -155,6 +188,7 @@ def main() -> None:
     bench_transform()
     bench_gmr()
     bench_learn()
+    bench_simulate()
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from toothpbd.simulate import GRID, STOP_DIVERGED, STOP_REMOVED, STOP_TIME
+from toothpbd.simulate import GRID, SIGNED_GRID, STOP_DIVERGED, STOP_REMOVED, STOP_TIME
 
 
 def interp(x: float, table: np.ndarray) -> float:
@@ -38,7 +38,8 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
     side = 1.0
     start = 0.0
     goal = cfg.plastic_lingual_goal_rad / 2 if plastic else cfg.pig_lingual_goal_start_rad
-    t_prim = dwell = 0.0
+    k_prim = 0
+    dwell = 0.0
     phase = 1
     n_prim = n_lingual = 1
     plastic_entry = False
@@ -54,6 +55,7 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
         if k % every == 0:
             lingual = side > 0
             dur = cfg.primitive_duration_s
+            t_prim = k_prim * dt
             u = min(t_prim / dur, 1.0)
             shape = interp(u, L.reference if lingual else B.reference)
             target = start + (goal - start) * shape
@@ -111,36 +113,38 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
                     n_lingual += 1
                     plastic_entry = False
                 side = -side
-                t_prim = dwell = 0.0
+                k_prim = 0
+                dwell = 0.0
                 n_prim += 1
+            ended = False
             if slope_l < L.removal_slope:
-                stop, stop_t = STOP_REMOVED, k * dt
-                break
-        e = ref - theta
-        integ = integ + e * dt
-        theta_v = ref + cfg.k_ph * e + cfg.k_vh * (-omega) + cfg.k_i * integ
-        tau_robot = kp * (theta_v - theta) - kv * omega
-        on_l = theta >= 0.0
-        slope = slope_l if on_l else slope_b
-        tmax = tmax_l if on_l else tmax_b
-        theta_range = (L.initial_slope_01 if on_l else B.initial_slope_01) * tmax / slope
-        x01 = min(abs(theta) / theta_range, 1.0)
-        tau_env = (1.0 if on_l else -1.0) * tmax * interp(x01, L.reaction if on_l
-                                                         else B.reaction)
-        if on_l and x01 > cfg.plastic_onset:
-            plastic_entry = True
-        omega = omega + (tau_robot - tau_env) / cfg.mass * dt
-        theta = theta + omega * dt
-        t_prim += dt
-        if k % every == 0:
+                stop, stop_t, ended = STOP_REMOVED, k * dt, True
+            elif not (math.isfinite(theta) and math.isfinite(omega)
+                      and abs(theta) <= cfg.max_abs_theta_rad
+                      and abs(omega) <= cfg.max_abs_omega_rad_s):
+                stop, stop_t, ended = STOP_DIVERGED, k * dt, True
             out["theta"].append(theta)
             out["ref"].append(ref)
             out["torque"].append(tau_env)
             out["fz"].append(fz)
-        if not (math.isfinite(theta) and math.isfinite(omega)
-                and abs(theta) <= cfg.max_abs_theta_rad
-                and abs(omega) <= cfg.max_abs_omega_rad_s):
-            stop, stop_t = STOP_DIVERGED, (k + 1) * dt
-            break
+            if ended:
+                break
+        e = ref - theta
+        integ = integ + e * dt
+        tau_robot = kp * (ref + cfg.k_ph * e - cfg.k_vh * omega + cfg.k_i * integ - theta) \
+            - kv * omega
+        on_l = theta >= 0.0
+        if on_l:
+            inv_range = slope_l / (L.initial_slope_01 * tmax_l)
+        else:
+            inv_range = slope_b / (B.initial_slope_01 * tmax_b)
+        x = min(max(theta * inv_range, -1.0), 1.0)
+        signed = np.concatenate([-B.reaction[::-1], L.reaction[1:]])
+        tau_env = float(np.interp(x, SIGNED_GRID, signed)) * (tmax_l if on_l else tmax_b)
+        if x > cfg.plastic_onset:
+            plastic_entry = True
+        omega = omega + (tau_robot - tau_env) * (1.0 / cfg.mass) * dt
+        theta = theta + omega * dt
+        k_prim += 1
     return {"stop": stop, "stop_time_s": stop_t, "primitives": n_prim, "fired": fired,
             **{k: np.asarray(v) for k, v in out.items()}}

@@ -36,6 +36,7 @@ from .config import SimulateConfig
 from .learn import Detector, PolicyModel, ReactionModel
 
 GRID = np.linspace(0.0, 1.0, 401)
+SIGNED_GRID = np.concatenate([-GRID[::-1], GRID[1:]])
 STOP_RUNNING, STOP_REMOVED, STOP_TIME, STOP_DIVERGED = 0, 1, 2, 3
 STOP_REASONS = {STOP_RUNNING: "running", STOP_REMOVED: "removed", STOP_TIME: "time limit",
                 STOP_DIVERGED: "diverged"}
@@ -100,6 +101,36 @@ class Result:
     traces: dict = field(default_factory=dict)
 
 
+class _WindowScorer:
+    """Mean log-likelihood of detector windows (Eq (6-1)) in closed form for 2-D GMMs:
+    the same density as ``GMM.log_pdf``, without per-call factorisations."""
+
+    def __init__(self, det: Detector) -> None:
+        g = det.gmm
+        self.det = det
+        inv = np.linalg.inv(g.covariances)
+        self.a, self.b, self.c = inv[:, 0, 0], inv[:, 0, 1], inv[:, 1, 1]
+        self.mx, self.my = g.means[:, 0], g.means[:, 1]
+        self.const = (np.log(g.weights) - 0.5 * np.log(np.linalg.det(g.covariances))
+                      - np.log(2.0 * np.pi))
+
+    def __call__(self, dth: np.ndarray, dtq: np.ndarray) -> np.ndarray:
+        """``dth``, ``dtq``: scaled window features, shape (n, w); returns (n,)."""
+        logs = []
+        for k in range(len(self.const)):
+            x = dth - self.mx[k]
+            y = dtq - self.my[k]
+            q = x * (self.a[k] * x + (2.0 * self.b[k]) * y) + self.c[k] * (y * y)
+            logs.append(self.const[k] - 0.5 * q)
+        if len(logs) == 2:
+            top = np.maximum(logs[0], logs[1])
+            total = np.exp(logs[0] - top) + np.exp(logs[1] - top)
+        else:
+            top = np.maximum.reduce(logs)
+            total = sum(np.exp(v - top) for v in logs)
+        return (top + np.log(total)).mean(axis=1)
+
+
 def _trend_torque(a: float, b: float, slope: np.ndarray) -> np.ndarray:
     return np.maximum(a * slope + b, 1e-6)
 
@@ -116,9 +147,12 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
     steps = round(cfg.duration_s / dt)
     kp = cfg.stiffness_Nm_per_rad
     kv = 2.0 * cfg.damping_ratio * np.sqrt(kp * cfg.mass)
+    k_ph, k_vh, k_i = cfg.k_ph, cfg.k_vh, cfg.k_i
+    reaction = np.concatenate([-B.reaction[::-1], L.reaction[1:]])
     plastic = models.jaw == "plastic"
     det = models.detector if (cfg.use_detector and not plastic) else None
     w = det.window if det is not None else 1
+    scorer = _WindowScorer(det) if det is not None and det.gmm.n_dims == 2 else None
 
     theta = np.zeros(n)
     omega = np.zeros(n)
@@ -129,7 +163,7 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
     start = np.zeros(n)
     goal = np.full(n, cfg.plastic_lingual_goal_rad / 2 if plastic
                    else cfg.pig_lingual_goal_start_rad)
-    t_prim = np.zeros(n)
+    k_start = np.zeros(n, dtype=np.int64)  # step at which the primitive started
     dwell = np.zeros(n)
     phase = np.ones(n)
     n_prim = np.ones(n, dtype=np.int64)
@@ -155,6 +189,9 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
     buf_tq = np.zeros((n, w))
     filled = 0
     tau_env = np.zeros(n)
+    move = np.ones(n) / cfg.mass
+    inv_range_l = slope_l / (L.initial_slope_01 * tmax_l)
+    inv_range_b = slope_b / (B.initial_slope_01 * tmax_b)
     traces = {k: [] for k in ("t", "theta", "ref", "torque", "fz", "side", "fired")}
     rng_iter = range(steps)
     if progress:
@@ -168,6 +205,7 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
             # ---------------- decision level (10 Hz)
             lingual = side > 0
             dur = cfg.primitive_duration_s
+            t_prim = (k - k_start) * dt
             u = np.minimum(t_prim / dur, 1.0)
             shape = np.where(lingual, np.interp(u, GRID, L.reference),
                              np.interp(u, GRID, B.reference))
@@ -193,16 +231,24 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
             dwell = np.where(reached, dwell + dt_dec, dwell)
             done = dwell >= cfg.dwell_s
             if det is not None:
-                buf_th = np.roll(buf_th, -1, axis=1)
-                buf_tq = np.roll(buf_tq, -1, axis=1)
-                buf_th[:, -1] = theta
-                buf_tq[:, -1] = tau_env
+                # ring buffer of the last w decisions; only lingual pushes are scored
+                buf_th[:, filled % w] = theta
+                buf_tq[:, filled % w] = tau_env
                 filled += 1
-                if filled >= w:
-                    F = np.stack([(buf_th[:, -1:] - buf_th) / det.angle_scale,
-                                  (buf_tq - buf_tq[:, -1:]) / det.torque_scale], axis=-1)
-                    score = det.gmm.log_pdf(F.reshape(-1, 2)).reshape(n, w).mean(axis=1)
-                    fire = (score > det.threshold) & lingual & (theta > 0) & active & ~done
+                cand = lingual & (theta > 0) & active & ~done
+                if filled >= w and cand.any():
+                    idx = np.flatnonzero(cand)
+                    th, tq = buf_th[idx], buf_tq[idx]
+                    last = (filled - 1) % w
+                    dth = (th[:, last:last + 1] - th) / det.angle_scale
+                    dtq = (tq - tq[:, last:last + 1]) / det.torque_scale
+                    if scorer is not None:
+                        score = scorer(dth, dtq)
+                    else:
+                        F = np.stack([dth, dtq], axis=-1).reshape(-1, 2)
+                        score = det.gmm.log_pdf(F).reshape(len(idx), w).mean(axis=1)
+                    fire = np.zeros(n, dtype=bool)
+                    fire[idx] = score > det.threshold
                     fired += fire
                     done = done | fire
             static = np.where(done & active, np.abs(goal - theta), static)
@@ -244,51 +290,47 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
             n_lingual = n_lingual + to_lingual
             plastic_entry = np.where(to_lingual, False, plastic_entry)
             side = np.where(sw, -side, side)
-            t_prim = np.where(sw, 0.0, t_prim)
+            k_start = np.where(sw, k, k_start)
             dwell = np.where(sw, 0.0, dwell)
             n_prim = n_prim + sw
             stop = np.where(removed, STOP_REMOVED, stop)
             stop_t = np.where(removed, k * dt, stop_t)
-            active = active & ~removed
+            # divergence (checked at the decision rate): NaN, |θ| or |ω| beyond bounds
+            bad = active & ~removed & ~(np.isfinite(theta) & np.isfinite(omega)
+                                        & (np.abs(theta) <= cfg.max_abs_theta_rad)
+                                        & (np.abs(omega) <= cfg.max_abs_omega_rad_s))
+            stop = np.where(bad, STOP_DIVERGED, stop)
+            stop_t = np.where(bad, k * dt, stop_t)
+            active = active & ~removed & ~bad
+            omega = np.where(active, omega, 0.0)          # stopped trials stay where they are
+            move = active.astype(np.float64) / cfg.mass
+            sq = sq + np.where(active, (ref - theta) ** 2, 0.0)   # tracking error at 10 Hz
+            cnt = cnt + active
+            # the reaction of each side, rescaled to its current slope and maximum torque
+            inv_range_l = slope_l / (L.initial_slope_01 * tmax_l)
+            inv_range_b = slope_b / (B.initial_slope_01 * tmax_b)
+            if keep:
+                traces["t"].append(k * dt)
+                traces["theta"].append(theta[:keep].copy())
+                traces["ref"].append(ref[:keep].copy())
+                traces["torque"].append(tau_env[:keep].copy())
+                traces["fz"].append(fz_cmd[:keep].copy())
+                traces["side"].append(side[:keep].copy())
+                traces["fired"].append(fired[:keep].copy())
+            if not active.any():
+                break
         # ---------------- controller level (Eq (7-1), (7-2))
         e = ref - theta
         integ = integ + e * dt
-        theta_v = ref + cfg.k_ph * e + cfg.k_vh * (-omega) + cfg.k_i * integ
-        tau_robot = kp * (theta_v - theta) - kv * omega
+        tau_robot = kp * (ref + k_ph * e - k_vh * omega + k_i * integ - theta) - kv * omega
         # ---------------- environment level (Fig 7-4)
         on_lingual = theta >= 0.0
-        slope = np.where(on_lingual, slope_l, slope_b)
-        tmax = np.where(on_lingual, tmax_l, tmax_b)
-        s01 = np.where(on_lingual, L.initial_slope_01, B.initial_slope_01)
-        theta_range = s01 * tmax / slope
-        x01 = np.minimum(np.abs(theta) / theta_range, 1.0)
-        shape_t = np.where(on_lingual, np.interp(x01, GRID, L.reaction),
-                           np.interp(x01, GRID, B.reaction))
-        tau_env = np.where(on_lingual, 1.0, -1.0) * tmax * shape_t
-        plastic_entry = plastic_entry | (on_lingual & (x01 > cfg.plastic_onset) & active)
-        # ---------------- dynamics (Eq (7-3)–(7-5))
-        acc = (tau_robot - tau_env) / cfg.mass
-        omega = np.where(active, omega + acc * dt, omega)
-        theta = np.where(active, theta + omega * dt, theta)
-        t_prim = np.where(active, t_prim + dt, t_prim)
-        sq = np.where(active, sq + (ref - theta) ** 2, sq)
-        cnt = cnt + active
-        bad = active & ~(np.isfinite(theta) & np.isfinite(omega)
-                         & (np.abs(theta) <= cfg.max_abs_theta_rad)
-                         & (np.abs(omega) <= cfg.max_abs_omega_rad_s))
-        stop = np.where(bad, STOP_DIVERGED, stop)
-        stop_t = np.where(bad, (k + 1) * dt, stop_t)
-        active = active & ~bad
-        if keep and k % every == 0:
-            traces["t"].append(k * dt)
-            traces["theta"].append(theta[:keep].copy())
-            traces["ref"].append(ref[:keep].copy())
-            traces["torque"].append(tau_env[:keep].copy())
-            traces["fz"].append(fz_cmd[:keep].copy())
-            traces["side"].append(side[:keep].copy())
-            traces["fired"].append(fired[:keep].copy())
-        if not active.any():
-            break
+        x = np.clip(theta * np.where(on_lingual, inv_range_l, inv_range_b), -1.0, 1.0)
+        tau_env = np.interp(x, SIGNED_GRID, reaction) * np.where(on_lingual, tmax_l, tmax_b)
+        plastic_entry |= x > cfg.plastic_onset
+        # ---------------- dynamics (Eq (7-3)–(7-5)), symplectic Euler
+        omega = omega + (tau_robot - tau_env) * move * dt
+        theta = theta + omega * dt
     stop = np.where(active, STOP_TIME, stop)
     return Result(stop, stop_t, n_prim, fired, sq, cnt, static, over, max_ref, max_rate,
                   max_fz, slope_l, {k: np.asarray(v) for k, v in traces.items()})
