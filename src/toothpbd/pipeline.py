@@ -273,6 +273,15 @@ def simulate(cfg: Any) -> dict[str, Any]:
             "initial_lingual_slope_Nm_per_rad": sides["lingual"].initial_slope,
             "removal_slope_Nm_per_rad": sides["lingual"].removal_slope,
             "final_lingual_slope_Nm_per_rad": {"median": float(np.median(r.final_slope))},
+            "lingual_slope_per_primitive_Nm_per_rad": {
+                "median_over_trials": [float(np.nanmedian(col)) if np.isfinite(col).any()
+                                       else None for col in r.slope_per_primitive.T],
+                "trial_0": [None if np.isnan(v) else float(v)
+                            for v in r.slope_per_primitive[0]]},
+            "ultimate_strength_of_model": {
+                "lingual_angle_fraction_of_range": float(
+                    np.linspace(0, 1, len(sides["lingual"].reaction))[
+                        int(np.argmax(sides["lingual"].reaction))])},
             "limits": {
                 "max_commanded_angle_rad": float(r.max_ref.max()),
                 "angle_limit_rad": s.max_angle_rad,

@@ -99,6 +99,7 @@ class Result:
     max_fz: np.ndarray
     final_slope: np.ndarray
     traces: dict = field(default_factory=dict)
+    slope_per_primitive: np.ndarray | None = None
 
 
 class _WindowScorer:
@@ -185,6 +186,7 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
     max_ref = np.zeros(n)
     max_rate = np.zeros(n)
     max_fz = np.zeros(n)
+    slope_log: list = []
     buf_th = np.zeros((n, w))
     buf_tq = np.zeros((n, w))
     filled = 0
@@ -192,7 +194,8 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
     move = np.ones(n) / cfg.mass
     inv_range_l = slope_l / (L.initial_slope_01 * tmax_l)
     inv_range_b = slope_b / (B.initial_slope_01 * tmax_b)
-    traces = {k: [] for k in ("t", "theta", "ref", "torque", "fz", "side", "fired")}
+    traces = {k: [] for k in ("t", "theta", "ref", "torque", "fz", "side", "fired",
+                              "slope")}
     rng_iter = range(steps)
     if progress:
         from tqdm import tqdm
@@ -293,6 +296,9 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
             k_start = np.where(sw, k, k_start)
             dwell = np.where(sw, 0.0, dwell)
             n_prim = n_prim + sw
+            if sw.any():
+                idx = np.flatnonzero(sw)
+                slope_log.append((n_prim[idx].copy(), idx, slope_l[idx].copy()))
             stop = np.where(removed, STOP_REMOVED, stop)
             stop_t = np.where(removed, k * dt, stop_t)
             # divergence (checked at the decision rate): NaN, |θ| or |ω| beyond bounds
@@ -317,6 +323,7 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
                 traces["fz"].append(fz_cmd[:keep].copy())
                 traces["side"].append(side[:keep].copy())
                 traces["fired"].append(fired[:keep].copy())
+                traces["slope"].append(slope_l[:keep].copy())
             if not active.any():
                 break
         # ---------------- controller level (Eq (7-1), (7-2))
@@ -332,5 +339,11 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
         omega = omega + (tau_robot - tau_env) * move * dt
         theta = theta + omega * dt
     stop = np.where(active, STOP_TIME, stop)
+    # lingual slope at the start of every primitive, (n, max primitives), NaN after the end
+    slopes = np.full((n, int(n_prim.max()) + 1), np.nan)
+    slopes[:, 1] = slope_l0
+    for prim, idx, value in slope_log:
+        slopes[idx, prim] = value
     return Result(stop, stop_t, n_prim, fired, sq, cnt, static, over, max_ref, max_rate,
-                  max_fz, slope_l, {k: np.asarray(v) for k, v in traces.items()})
+                  max_fz, slope_l, {k: np.asarray(v) for k, v in traces.items()},
+                  slopes[:, 1:])
