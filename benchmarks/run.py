@@ -169,14 +169,17 @@ def bench_simulate(n_trials: int = 1000) -> None:
         r = simulate(m, cfg, np.exp(np.random.default_rng(0).normal(0, 0.1, n_trials)),
                      keep=0)
         t_batch = time.perf_counter() - t0
-        steps = float(np.sum(np.round(r.stop_time_s / cfg.dt_s)))
+        steps = float(np.sum(np.round(r.stop_time_s / cfg.dt_s)))      # until each stops
+        lockstep = n_trials * float(np.round(r.stop_time_s.max() / cfg.dt_s))
         t0 = time.perf_counter()
         one = simulate_one(m, cfg, 1.0)
         t_ref = time.perf_counter() - t0
         ref_rate = round(one["stop_time_s"] / cfg.dt_s) / t_ref
         rate = steps / t_batch
-        print(f"simulate {jaw}: N={n_trials}, {steps / 1e6:.1f} M trial-steps in "
-              f"{t_batch:.2f} s = {rate / 1e6:.1f} M trial-steps/s (target 10); scalar "
+        print(f"simulate {jaw}: N={n_trials} trials of up to {cfg.duration_s:.0f} s in "
+              f"{t_batch:.2f} s (target: 1,000 300-s extractions in < 3 s); lock-step "
+              f"{lockstep / t_batch / 1e6:.1f} M trial-steps/s (target 10), "
+              f"{rate / 1e6:.1f} M/s counting only the steps before each trial stops; scalar "
               f"reference {ref_rate / 1e3:.0f} k steps/s -> {rate / ref_rate:.0f}x")
 
 

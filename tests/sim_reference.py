@@ -43,6 +43,7 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
     phase = 1
     n_prim = n_lingual = 1
     plastic_entry = False
+    bone = (not plastic) and cfg.pig_bone_pushes >= 1
     slope_l = L.initial_slope * slope_scale
     slope_b = B.initial_slope * slope_scale
     slope_l0 = slope_l
@@ -112,6 +113,7 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
                 if to_lingual:
                     n_lingual += 1
                     plastic_entry = False
+                bone = bone and n_lingual <= cfg.pig_bone_pushes
                 side = -side
                 k_prim = 0
                 dwell = 0.0
@@ -141,7 +143,9 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
         x = min(max(theta * inv_range, -1.0), 1.0)
         signed = np.concatenate([-B.reaction[::-1], L.reaction[1:]])
         tau_env = float(np.interp(x, SIGNED_GRID, signed)) * (tmax_l if on_l else tmax_b)
-        if x > cfg.plastic_onset:
+        if bone and on_l:
+            tau_env = cfg.pig_bone_stiffness_factor * slope_l * theta   # the hard bone
+        elif x > cfg.plastic_onset:
             plastic_entry = True
         omega = omega + (tau_robot - tau_env) * (1.0 / cfg.mass) * dt
         theta = theta + omega * dt

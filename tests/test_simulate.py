@@ -103,3 +103,18 @@ def test_commands_never_exceed_the_safety_limits(max_angle, max_velocity, fz_osc
         assert (r.max_ref <= cfg.max_angle_rad + 1e-12).all()
         assert (r.max_ref_rate <= cfg.max_velocity_rad_s + 1e-9).all()
         assert (r.max_fz <= cfg.max_fz_N + 1e-12).all()
+
+
+def test_pig_bone_phase_answers_the_first_lingual_pushes_elastically():
+    cfg = replace(CFG, pig_bone_pushes=2)
+    r = simulate(models("pig", detector=False), cfg, np.ones(1), keep=1)
+    tr = r.traces
+    side = tr["side"][:, 0]
+    prim = np.concatenate([[0], np.cumsum(np.diff(side) != 0)])
+    first = (prim == 0) & (tr["theta"][:, 0] > 0.05)
+    # the trace holds the torque of the step before the angle it is next to
+    ratio = tr["torque"][first, 0] / tr["theta"][first, 0]
+    np.testing.assert_allclose(ratio, 2.0 * 16.0, rtol=0.08)   # factor × initial slope
+    assert r.slope_per_primitive[0, 4] == r.slope_per_primitive[0, 0]  # no loosening yet
+    later = (prim == 6) & (tr["theta"][:, 0] > 0.05)
+    assert np.all(tr["torque"][later, 0] / tr["theta"][later, 0] < 2.0 * 16.0 * 0.9)

@@ -19,7 +19,10 @@ arrays with per-trial state machines (masks, no Python branching per trial):
   200 Nm/rad and damping ratio 0.7 (damping 2ζ√(k m), the usual critical
   damping; Eq (5-1) as printed is not); the outer controller sets the virtual
   position θ_v = r + K_ph e + K_vh ė + K_I Σe Δt.
-- **Environment level** (Fig 7-4): the learned reaction shape of the side θ is
+- **Environment level** (Fig 7-4): on pig jaws, during the first
+  ``pig_bone_pushes`` lingual primitives the hard bone answers lingual pushes
+  linearly (``pig_bone_stiffness_factor`` × the lingual slope), with no plastic
+  region (phase 1); then the learned reaction shape of the side θ is
   on, rescaled to the current slope and maximum torque of that side; the
   switching rules of Sec 5-2-2 at the start of every lingual primitive after a
   movement into the plastic region; removal below the learned slope.
@@ -170,6 +173,10 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
     n_prim = np.ones(n, dtype=np.int64)
     n_lingual = np.ones(n, dtype=np.int64)
     plastic_entry = np.zeros(n, dtype=bool)
+    # pig jaws, environment phase 1: the hard lingual bone answers the first lingual
+    # pushes elastically, without a plastic region (Sec 7-1-3, Fig 8-4)
+    bone = np.full(n, (not plastic) and cfg.pig_bone_pushes >= 1)
+    kb = cfg.pig_bone_stiffness_factor
     slope_l = L.initial_slope * slope_scale
     slope_b = B.initial_slope * slope_scale
     slope_l0 = slope_l.copy()
@@ -291,6 +298,7 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
             start = np.where(sw, prev_goal, start)
             goal = np.where(sw, new_goal, goal)
             n_lingual = n_lingual + to_lingual
+            bone = bone & (n_lingual <= cfg.pig_bone_pushes)
             plastic_entry = np.where(to_lingual, False, plastic_entry)
             side = np.where(sw, -side, side)
             k_start = np.where(sw, k, k_start)
@@ -334,7 +342,12 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
         on_lingual = theta >= 0.0
         x = np.clip(theta * np.where(on_lingual, inv_range_l, inv_range_b), -1.0, 1.0)
         tau_env = np.interp(x, SIGNED_GRID, reaction) * np.where(on_lingual, tmax_l, tmax_b)
-        plastic_entry |= x > cfg.plastic_onset
+        if not plastic:
+            against_bone = bone & on_lingual
+            tau_env = np.where(against_bone, kb * slope_l * theta, tau_env)
+            plastic_entry |= (x > cfg.plastic_onset) & ~against_bone
+        else:
+            plastic_entry |= x > cfg.plastic_onset
         # ---------------- dynamics (Eq (7-3)–(7-5)), symplectic Euler
         omega = omega + (tau_robot - tau_env) * move * dt
         theta = theta + omega * dt
