@@ -9,7 +9,15 @@ from omegaconf import OmegaConf
 from omegaconf.errors import ConfigKeyError, ValidationError
 
 from conftest import REPO
-from toothpbd.config import Config, ValidationConfig, check_config, register_configs
+from toothpbd.config import (
+    Config,
+    LearnConfig,
+    SimulateConfig,
+    TransformConfig,
+    ValidationConfig,
+    check_config,
+    register_configs,
+)
 from toothpbd.errors import ConfigError
 
 
@@ -25,7 +33,11 @@ def test_default_config_composes_to_the_schema():
     assert isinstance(obj, Config)
     check_config(obj)
     assert obj.dataset.name == "synthetic"
-    assert obj.validation == ValidationConfig()  # conf/ and the schema defaults agree
+    # conf/ spells out every value (so DVC tracks it) and agrees with the schema defaults
+    assert obj.validation == ValidationConfig()
+    assert obj.transform == TransformConfig()
+    assert obj.learn == LearnConfig()
+    assert obj.simulate == SimulateConfig()
 
 
 def test_unknown_key_is_an_error_naming_it():
