@@ -72,7 +72,7 @@ stages:
       - stages/learn_gmr.py
       - ${paths.processed_dir}/samples.parquet
       - ${paths.processed_dir}/primitives.parquet
-      - ${paths.raw_root}/${dataset}/truth
+      - ${paths.raw_root}/${dataset}
       - src/toothpbd/learn.py
       - src/toothpbd/gmr.py
       - src/toothpbd/plots.py
