@@ -115,7 +115,7 @@ simulate:
   plastic_half_goal_primitives: 2
   plastic_onset: 0.7
   pig_bone_pushes: 3
-  pig_bone_stiffness_factor: 2.0
+  pig_bone_stiffness_factor: 1.0
   fz_oscillation_N: 20.0
   fz_trend_min_N: -30.0
   fz_pull_max_N: 20.0

@@ -106,7 +106,7 @@ def test_commands_never_exceed_the_safety_limits(max_angle, max_velocity, fz_osc
 
 
 def test_pig_bone_phase_answers_the_first_lingual_pushes_elastically():
-    cfg = replace(CFG, pig_bone_pushes=2)
+    cfg = replace(CFG, pig_bone_pushes=2, pig_bone_stiffness_factor=2.0)
     r = simulate(models("pig", detector=False), cfg, np.ones(1), keep=1)
     tr = r.traces
     side = tr["side"][:, 0]

@@ -340,7 +340,7 @@ class SimulateConfig:
     plastic_half_goal_primitives: int = 2
     plastic_onset: float = 0.7
     pig_bone_pushes: int = 3
-    pig_bone_stiffness_factor: float = 2.0
+    pig_bone_stiffness_factor: float = 1.0
     fz_oscillation_N: float = 20.0
     fz_trend_min_N: float = -30.0
     fz_pull_max_N: float = 20.0
