@@ -133,7 +133,6 @@ def demonstrate(tooth: Tooth, cfg: DemonstratorConfig, rng: np.random.Generator,
     theta, omega = 0.0, 0.0
     fz_noise, fy_noise = 0.0, 0.0
     shift = 0.0
-    n_lingual = 0
     last_lingual: float | None = None
     slope_first = {"lingual": 0.0, "buccal": 0.0}
     seen = {"lingual": 0, "buccal": 0}
@@ -154,8 +153,6 @@ def demonstrate(tooth: Tooth, cfg: DemonstratorConfig, rng: np.random.Generator,
                     else last_lingual + cfg.lingual_goal_growth_rad) + noise
         else:
             goal = cfg.buccal_goal_rad + noise
-        if side == "lingual":
-            n_lingual += 1
         shift += float(rng.normal(0.0, cfg.primitive_shift_m))
         start = theta
         t_start = t
