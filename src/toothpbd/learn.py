@@ -357,7 +357,8 @@ class Detector:
                              "(torque - torque_last)/torque_scale"]}
 
 
-def _lingual_outward(s: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+def lingual_outward(s: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Angle and torque of a lingual primitive on the way out: up to its largest angle."""
     a = s["ox_rad"].to_numpy()
     tq = s["tx_Nm"].to_numpy()
     k = int(np.argmax(a))
@@ -370,7 +371,7 @@ def learn_detector(segments, cfg: LearnConfig, seed: int) -> tuple[Detector, dic
     """Train on the lingual primitives whose torque drops before the goal (Fig 5-3)."""
     windows, peaks_a, peaks_t = [], [], []
     for _p, s in segments:
-        a, tq = _lingual_outward(s)
+        a, tq = lingual_outward(s)
         if len(a) < cfg.detector_context:
             continue
         k = int(np.argmax(tq))
@@ -417,7 +418,7 @@ def evaluate_detector(det: Detector, segments, truths: dict[str, dict]) -> dict:
             continue
         crossings = [e["t_s"] for e in truth["events"].get("ultimate_strength", [])
                      if e["side"] == "lingual" and p.t_start_s <= e["t_s"] <= p.t_end_s]
-        a, tq = _lingual_outward(s)
+        a, tq = lingual_outward(s)
         i = det.fires(a, tq) if len(a) >= det.window else None
         fired = i is not None
         if crossings and fired:

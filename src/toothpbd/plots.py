@@ -13,7 +13,9 @@ import numpy as np
 import pandas as pd
 
 from .frames import fit_circle
+from .gmr import gmr
 from .io import atomic_path
+from .learn import lingual_outward, policy_data, reaction_data
 from .views import DemoView
 
 PNG_METADATA = {"Software": None}
@@ -295,74 +297,66 @@ def _band(ax, x, mean, var, color, label):
     ax.plot(x, mean, color=color, lw=2, label=label)
 
 
-def policy_figure(policies: dict, which: int, ylabel: str, title: str) -> plt.Figure:
-    """Fig 6-8 (angle), 6-9 (F_z against time): demonstrations and the GMR with ±2σ."""
-    keys = sorted(policies)
+def _side_panels(models: dict):
+    """One panel per (jaw, side) in key order: yields (axis, key, value); returns the figure."""
+    keys = sorted(models)
     fig, axes = plt.subplots(1, len(keys), figsize=(4 * len(keys), 3.5), squeeze=False)
-    t = np.linspace(0, 1, 100)
-    from .learn import policy_data
-
-    for ax, key in zip(axes[0], keys, strict=True):
-        model, segs = policies[key]
-        _X, info = policy_data(segs, 50)
-        for curve in info["curves"]:
-            ax.plot(curve[:, 0], curve[:, which], color="0.6", lw=0.4)
-        fn = model.angle if which == 1 else model.fz_of_time
-        mean, cov = fn(t)
-        _band(ax, t, mean[:, 0], cov[:, 0, 0], "tab:red", "GMR ±2σ")
+    panels = [(ax, key, models[key]) for ax, key in zip(axes[0], keys, strict=True)]
+    for ax, key, _ in panels:
         ax.set_title(f"{key[0]} {key[1]}")
-        ax.set_xlabel("normalised time")
-        ax.set_ylabel(ylabel)
-    axes[0][0].legend(fontsize=7)
+    return fig, panels
+
+
+def _finish(fig: plt.Figure, title: str) -> plt.Figure:
+    fig.axes[0].legend(fontsize=7)
     fig.suptitle(title)
     fig.tight_layout()
     return fig
 
 
+def policy_figure(policies: dict, which: int, ylabel: str, title: str) -> plt.Figure:
+    """Fig 6-8 (angle), 6-9 (F_z against time): demonstrations and the GMR with ±2σ."""
+    fig, panels = _side_panels(policies)
+    t = np.linspace(0, 1, 100)
+    for ax, _key, (model, segs) in panels:
+        _X, info = policy_data(segs, 50)
+        for curve in info["curves"]:
+            ax.plot(curve[:, 0], curve[:, which], color="0.6", lw=0.4)
+        mean, cov = (model.angle if which == 1 else model.fz_of_time)(t)
+        _band(ax, t, mean[:, 0], cov[:, 0, 0], "tab:red", "GMR ±2σ")
+        ax.set_xlabel("normalised time")
+        ax.set_ylabel(ylabel)
+    return _finish(fig, title)
+
+
 def fz_angle_figure(policies: dict) -> plt.Figure:
     """Fig 6-10: F_z against the angle."""
-    keys = sorted(policies)
-    fig, axes = plt.subplots(1, len(keys), figsize=(4 * len(keys), 3.5), squeeze=False)
+    fig, panels = _side_panels(policies)
     a = np.linspace(0, 1, 100)
-    for ax, key in zip(axes[0], keys, strict=True):
-        model, _ = policies[key]
+    for ax, _key, (model, _segs) in panels:
         mean, cov = model.fz_of_angle(a)
         _band(ax, a, mean[:, 0], cov[:, 0, 0], "tab:blue", "GMR ±2σ")
-        ax.set_title(f"{key[0]} {key[1]}")
         ax.set_xlabel("normalised angle")
         ax.set_ylabel("normalised F_z")
-    fig.suptitle("Vertical force against the angle (Fig 6-10)")
-    fig.tight_layout()
-    return fig
+    return _finish(fig, "Vertical force against the angle (Fig 6-10)")
 
 
 def reaction_figure(reactions: dict) -> plt.Figure:
     """Fig 5-5: the learned reaction (normalised torque on normalised angle) per side."""
-    from .learn import reaction_data
-
-    keys = sorted(reactions)
-    fig, axes = plt.subplots(1, len(keys), figsize=(4 * len(keys), 3.5), squeeze=False)
+    fig, panels = _side_panels(reactions)
     x = np.linspace(0, 1, 100)
-    for ax, key in zip(axes[0], keys, strict=True):
-        model, segs = reactions[key]
+    for ax, _key, (model, segs) in panels:
         X, _ = reaction_data(segs, 50)
         ax.plot(X[:, 0], X[:, 1], ".", color="0.6", ms=1)
-        from .gmr import gmr as _gmr
-
-        mean, cov = _gmr(model.cond, x[:, None])
+        mean, cov = gmr(model.cond, x[:, None])
         _band(ax, x, mean[:, 0], cov[:, 0, 0], "tab:green", "GMR ±2σ")
-        ax.set_title(f"{key[0]} {key[1]}")
         ax.set_xlabel("angle / goal")
         ax.set_ylabel("torque / peak")
-    fig.suptitle("Tooth reaction model (Fig 5-5)")
-    fig.tight_layout()
-    return fig
+    return _finish(fig, "Tooth reaction model (Fig 5-5)")
 
 
 def detector_figure(det, segments) -> plt.Figure:
     """Fig 6-11: the detector's density (left) and its firing on held-out primitives (right)."""
-    from .learn import _lingual_outward
-
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
     g = np.linspace(-1.0, 1.0, 120)
     G = np.array(np.meshgrid(g, g)).reshape(2, -1).T
@@ -375,7 +369,7 @@ def detector_figure(det, segments) -> plt.Figure:
     a1.set_title("detector model")
     cmap = plt.get_cmap("viridis", max(len(segments), 2))
     for i, (_p, s) in enumerate(segments):
-        a, tq = _lingual_outward(s)
+        a, tq = lingual_outward(s)
         if len(a) < det.window:
             continue
         a2.plot(a, tq, color=cmap(i), lw=0.8)
