@@ -5,6 +5,7 @@ defaults:
   - dataset: synthetic
   - rig: default
   - demonstrator: default
+  - hypothesis: h1_working_policy
   - override hydra/job_logging: stdout
   - _self_
 
@@ -123,6 +124,47 @@ simulate:
   use_detector: true
   max_abs_theta_rad: 3.0
   max_abs_omega_rad_s: 20.0
+
+# The simulated robot of the FCE (Sec 7-2, App D; docs/robot.md)
+robot:
+  stiffness_Nm_per_rad: 300.0   # Cartesian impedance about the rotation centre (Sec 7-2)
+  damping_ratio: 1.0            # critically damped
+  inertia: 1.0
+  dt_s: 0.01
+  command_hz: 10.0              # the control node's rate (Sec 7-2)
+  fz_lag_s: 0.05                # force overlay response
+  fz_glitch_s: 0.03             # App D: a new force command first switches the force off
+  max_angle_rad: 1.2            # safety limits: never commanded beyond
+  max_velocity_rad_s: 0.6
+  max_fz_N: 40.0
+  approach_s: 3.0
+  retreat_s: 3.0
+  pose_noise_m: 0.0001
+  pose_noise_rad: 0.001
+
+# Factor-Controlled Experiments (docs/fce.md); the hypotheses are conf/hypothesis/*.yaml
+fce:
+  alpha: 0.05
+  loose_slope_ratio: 0.6        # loosened: F_y–angle slope down to this fraction
+  n_jobs: 2                     # trials in parallel processes
+  keep_samples: 3               # analysed trials per arm kept for the report figures
+  out_dir: null                 # null: DVC paths; a sweep writes under its own directory
+  policy:                       # the working policy (Sec 7-3); an arm overrides one factor
+    jaw: plastic
+    tooth: molar
+    shape: pig_buccal           # models/policy_<shape>: the pig jaw's buccal policy
+    lingual_goal_rad: 0.7
+    buccal_goal_rad: 0.9
+    half_goal_primitives: 2     # the first primitives go to half the goals (safety)
+    primitive_duration_s: 4.0
+    dwell_s: 1.0
+    max_primitives: 16
+    fz_mode: periodic           # periodic | constant | none
+    fz_trend_min_N: -30.0       # press (Sec 7-3)
+    fz_trend_max_N: 25.0        # pull once it feels loose
+    fz_oscillation_N: 10.0
+    fz_constant_N: -25.0
+    pull_slope_fraction: 0.5
 
 hydra:
   run:

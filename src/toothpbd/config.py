@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from hydra.core.config_store import ConfigStore
@@ -351,6 +352,110 @@ class SimulateConfig:
 
 
 @dataclass
+class RobotConfig:
+    """The simulated robot of the FCE (Sec 7-2, App D; ``docs/robot.md``)."""
+
+    stiffness_Nm_per_rad: float = 300.0
+    damping_ratio: float = 1.0
+    inertia: float = 1.0
+    dt_s: float = 0.01
+    command_hz: float = 10.0
+    fz_lag_s: float = 0.05
+    fz_glitch_s: float = 0.03
+    max_angle_rad: float = 1.2
+    max_velocity_rad_s: float = 0.6
+    max_fz_N: float = 40.0
+    approach_s: float = 3.0
+    retreat_s: float = 3.0
+    pose_noise_m: float = 0.0001
+    pose_noise_rad: float = 0.001
+
+
+@dataclass
+class FcePolicyConfig:
+    """The working policy of the FCE (Sec 7-3): what a hypothesis arm overrides."""
+
+    jaw: str = "plastic"
+    tooth: str = "molar"
+    shape: str = "pig_buccal"
+    lingual_goal_rad: float = 0.7
+    buccal_goal_rad: float = 0.9
+    half_goal_primitives: int = 2
+    primitive_duration_s: float = 4.0
+    dwell_s: float = 1.0
+    max_primitives: int = 16
+    fz_mode: str = "periodic"
+    fz_trend_min_N: float = -30.0
+    fz_trend_max_N: float = 25.0
+    fz_oscillation_N: float = 10.0
+    fz_constant_N: float = -25.0
+    pull_slope_fraction: float = 0.5
+
+
+@dataclass
+class ArmConfig:
+    """One arm of a hypothesis: a name and overrides of ``fce.policy`` keys."""
+
+    name: str = "working"
+    policy: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class CriterionConfig:
+    """The per-trial outcome a hypothesis counts: a measure, and for a number a threshold."""
+
+    measure: str = "loosened"
+    op: str | None = None
+    threshold: float | None = None
+
+
+@dataclass
+class ThesisResultConfig:
+    """What the thesis found for this hypothesis (Sec 8-2), reported beside ours."""
+
+    result: str = ""
+    verdict: str = ""
+
+
+@dataclass
+class HypothesisConfig:
+    """One hypothesis of the FCE (``conf/hypothesis/<name>.yaml``, ``docs/fce.md``).
+
+    One arm: the rate of trials meeting the criterion is predicted ``above`` or
+    ``below`` ``p0``. Two arms: the rate of the second (treatment) arm is
+    predicted ``above`` or ``below`` that of the first (control) arm.
+    """
+
+    name: str = "h1_working_policy"
+    statement: str = ""
+    section: str = ""
+    factor: str = ""
+    arms: list[ArmConfig] = field(default_factory=lambda: [ArmConfig()])
+    criterion: CriterionConfig = field(default_factory=CriterionConfig)
+    prediction: str = "above"
+    p0: float = 0.5
+    min_effect: float = 0.25
+    trials: int = 20
+    paired: bool = True
+    test: str = "auto"
+    alpha: float | None = None
+    depends_on: list[str] = field(default_factory=list)
+    thesis: ThesisResultConfig = field(default_factory=ThesisResultConfig)
+
+
+@dataclass
+class FceConfig:
+    """Factor-Controlled Experiments (Ch 3, 7-3, 8-2; ``docs/fce.md``)."""
+
+    alpha: float = 0.05
+    loose_slope_ratio: float = 0.6
+    n_jobs: int = 2
+    keep_samples: int = 3
+    out_dir: str | None = None
+    policy: FcePolicyConfig = field(default_factory=FcePolicyConfig)
+
+
+@dataclass
 class Config:
     """Root configuration (``conf/config.yaml``)."""
 
@@ -366,6 +471,9 @@ class Config:
     transform: TransformConfig = field(default_factory=TransformConfig)
     learn: LearnConfig = field(default_factory=LearnConfig)
     simulate: SimulateConfig = field(default_factory=SimulateConfig)
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    fce: FceConfig = field(default_factory=FceConfig)
+    hypothesis: HypothesisConfig = field(default_factory=HypothesisConfig)
 
 
 def register_configs(raw_root: str | Path = "data/raw", conf_dir: str | Path | None = None) -> None:

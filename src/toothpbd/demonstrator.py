@@ -64,7 +64,7 @@ class Trajectory:
 
 
 @dataclass
-class _Buf:
+class TrajectoryBuffer:
     t: list = field(default_factory=list)
     theta: list = field(default_factory=list)
     torque: list = field(default_factory=list)
@@ -92,7 +92,7 @@ def _smoothstep(u: float) -> float:
     return u * u * (3.0 - 2.0 * u)
 
 
-def _min_jerk(u: float) -> float:
+def min_jerk(u: float) -> float:
     u = min(1.0, max(0.0, u))
     return u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
 
@@ -120,13 +120,13 @@ def demonstrate(tooth: Tooth, cfg: DemonstratorConfig, rng: np.random.Generator,
     pull = float(rng.uniform(cfg.fz_pull_N_min, cfg.fz_pull_N_max))
     leak_gain = float(rng.uniform(cfg.sideways_leak_min, cfg.sideways_leak_max)) if leak else 0.0
     osc_lag = float(rng.uniform(0.3, 0.7)) * math.pi
-    buf = _Buf()
+    buf = TrajectoryBuffer()
     t = 0.0
 
     # Approach: the forceps move in to the tooth; nothing touches yet.
     n_app = max(1, round(cfg.approach_s / dt))
     for i in range(n_app):
-        buf.add(t, 0.0, 0.0, 0.0, 0.0, APPROACH, _min_jerk(i / n_app), 0.0, 0.0)
+        buf.add(t, 0.0, 0.0, 0.0, 0.0, APPROACH, min_jerk(i / n_app), 0.0, 0.0)
         t += dt
 
     primitives: list[dict] = []
@@ -246,7 +246,7 @@ def demonstrate(tooth: Tooth, cfg: DemonstratorConfig, rng: np.random.Generator,
     n_ret = max(1, round(cfg.retreat_s / dt))
     lift = cfg.lift_m if tooth.extracted else 0.0
     for i in range(n_ret):
-        s = _min_jerk((i + 1) / n_ret)
+        s = min_jerk((i + 1) / n_ret)
         buf.add(t, theta, 0.0, 0.0, 0.0, RETREAT, 1.0 - s, lift * s, shift)
         t += dt
 

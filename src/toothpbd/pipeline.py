@@ -316,3 +316,63 @@ def simulate(cfg: Any) -> dict[str, Any]:
         write_parquet(traces, out / f"{jaw}_traces.parquet")
     write_json(metrics, Path(c.paths.metrics_dir) / "simulate.json")
     return metrics
+
+
+def _fce_paths(c: Config) -> tuple[Path, Path, Path]:
+    """Raw, processed and metrics paths of one hypothesis run.
+
+    Under ``dvc repro``: ``data/raw/fce/<h>/``, ``data/processed/fce/<h>/`` and
+    ``metrics/fce/<h>.json``. In a Hydra multirun (a sweep), or with
+    ``fce.out_dir`` set, everything goes under that one directory instead
+    (``raw/``, ``processed/``, ``metrics.json``), never over the DVC outputs.
+    """
+    out = c.fce.out_dir
+    if out is None:
+        from hydra.core.hydra_config import HydraConfig
+        from hydra.types import RunMode
+
+        if HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN:
+            out = HydraConfig.get().runtime.output_dir
+    if out is not None:
+        root = Path(out)
+        return root / "raw", root / "processed", root / "metrics.json"
+    name = c.hypothesis.name
+    return (Path(c.paths.raw_root) / "fce" / name, Path(c.paths.processed_dir) / "fce" / name,
+            Path(c.paths.metrics_dir) / "fce" / f"{name}.json")
+
+
+def reproduce(cfg: Any) -> dict[str, Any]:
+    """``reproduce`` stage: one hypothesis's Factor-Controlled Experiment on the rig.
+
+    Checks the hypothesis, runs every trial with the simulated robot, writes the
+    raw recordings, analyses them with the transform code and writes the trial
+    table, the robot's command log, a few analysed trials and the verdict.
+    """
+    import re
+
+    from .fce import run_experiment
+    from .io import write_yaml
+
+    c = _as_config(cfg)
+    check_config(c)
+    name = c.hypothesis.name
+    if not re.fullmatch(r"[A-Za-z0-9_\-]+", name):
+        raise ConfigError("hypothesis.name", name, "must be letters, digits, '_' or '-'")
+    raw, processed, metrics_path = _fce_paths(c)
+    with atomic_directory(raw) as tmp:
+        exp = run_experiment(c, c.paths.models_dir, tmp)
+    exp.metrics["recordings"] = str(raw)
+    with atomic_directory(processed) as tmp:
+        write_parquet(exp.trials, tmp / "trials.parquet")
+        write_parquet(exp.commands, tmp / "commands.parquet")
+        write_parquet(exp.node, tmp / "primitives_commanded.parquet")
+        write_parquet(exp.samples, tmp / "samples.parquet")
+        write_parquet(exp.primitives, tmp / "primitives.parquet")
+    if c.fce.out_dir is not None or metrics_path.name == "metrics.json":
+        from hydra.core.hydra_config import HydraConfig
+
+        if HydraConfig.initialized():
+            write_yaml({"overrides": list(HydraConfig.get().overrides.task)},
+                       metrics_path.parent / "overrides.yaml")
+    write_json(exp.metrics, metrics_path)
+    return exp.metrics

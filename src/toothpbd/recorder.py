@@ -179,7 +179,52 @@ def record(traj: Trajectory, tooth: Tooth, session: Session, rig: RigConfig,
     return pose, wrench
 
 
-def _events_truth(tooth: Tooth, t0: float) -> dict:
+def session_setup(demo_id: str, jaw: str, tooth_type: str, session: Session, rig: RigConfig,
+                  extra: dict | None = None) -> Setup:
+    """The ``setup.yaml`` of one recording made in ``session``."""
+    return Setup(
+        demo_id=demo_id, jaw=jaw, tooth=tooth_type, tooth_positions_m=session.teeth_S,
+        H_r2s=session.H_r2s,
+        rates_hz={"pose": round(session.pose_rate_hz, 3),
+                  "wrench": round(session.wrench_rate_hz, 3)},
+        sensor_range={"force_N": rig.sensor.force_range_N,
+                      "torque_Nm": rig.sensor.torque_range_Nm},
+        clock_offset_s=session.clock_offset_s,
+        extra=dict(extra or {}),
+    )
+
+
+def session_truth(session: Session, root_depth_m: float) -> dict:
+    """The geometry of a session for the truth sidecar."""
+    centre_S = session.R_t2s @ np.array([0.0, 0.0, -root_depth_m]) + session.target_S
+    return {
+        "rotation_centre_sensor_m": centre_S,
+        "rotation_centre_tooth_m": [0.0, 0.0, -root_depth_m],
+        "tooth_row_axis_sensor": session.R_t2s[:, 0],
+        "handle_radius_m": session.handle_radius_m,
+        "handle_tilt_rad": session.handle_tilt_rad,
+        "pose_rate_hz": session.pose_rate_hz,
+        "wrench_rate_hz": session.wrench_rate_hz,
+        "clock_offset_s": session.clock_offset_s,
+        "force_bias_N": session.force_bias_N,
+        "torque_bias_Nm": session.torque_bias_Nm,
+    }
+
+
+def outcome_truth(tooth: Tooth) -> dict:
+    """What really happened to ``tooth``, for the truth sidecar."""
+    return {
+        "loose": tooth.loose, "extracted": tooth.extracted,
+        "gum_damage": tooth.gum_damaged, "root_fracture": tooth.root_fractured,
+        "bone_fracture": not tooth.bone_intact, "final_damage": tooth.damage,
+        "final_lingual_slope_Nm_per_rad": tooth.slope("lingual"),
+        "final_lingual_slope_fraction": tooth.slope("lingual")
+        / tooth.params.lingual.stiffness_Nm_per_rad,
+    }
+
+
+def events_truth(tooth: Tooth, t0: float) -> dict:
+    """The rig's events of ``tooth`` on the pose clock (``t0`` added)."""
     by_kind: dict[str, list] = {}
     for e in tooth.events:
         by_kind.setdefault(e.kind, []).append({"t_s": e.t_s + t0, "side": e.side,
@@ -196,15 +241,7 @@ def record_demo(demo_id: str, jaw: str, tooth_type: str, leak: bool, rig: RigCon
     session = sample_session(tooth_type, rig, demo, rng)
     traj = demonstrate(tooth, demo, rng, leak)
     pose, wrench = record(traj, tooth, session, rig, demo, rng)
-    setup = Setup(
-        demo_id=demo_id, jaw=jaw, tooth=tooth_type, tooth_positions_m=session.teeth_S,
-        H_r2s=session.H_r2s,
-        rates_hz={"pose": round(session.pose_rate_hz, 3),
-                  "wrench": round(session.wrench_rate_hz, 3)},
-        sensor_range={"force_N": rig.sensor.force_range_N,
-                      "torque_Nm": rig.sensor.torque_range_Nm},
-        clock_offset_s=session.clock_offset_s,
-    )
+    setup = session_setup(demo_id, jaw, tooth_type, session, rig)
     t0 = session.t_start_s
 
     def shift(v: float | None) -> float | None:
@@ -213,35 +250,18 @@ def record_demo(demo_id: str, jaw: str, tooth_type: str, leak: bool, rig: RigCon
     primitives = [{**p, "t_start_s": p["t_start_s"] + t0, "t_goal_s": shift(p["t_goal_s"]),
                    "t_end_s": p["t_end_s"] + t0, "change_point_s": shift(p["change_point_s"])}
                   for p in traj.truth["primitives"]]
-    centre_S = session.R_t2s @ np.array([0.0, 0.0, -params.root_depth_m]) + session.target_S
     truth = {
         "generator": "rig",
         "demo_id": demo_id,
         "clock": "pose t_s",
         "tooth": params.to_dict(),
-        "session": {
-            "rotation_centre_sensor_m": centre_S,
-            "rotation_centre_tooth_m": [0.0, 0.0, -params.root_depth_m],
-            "tooth_row_axis_sensor": session.R_t2s[:, 0],
-            "handle_radius_m": session.handle_radius_m,
-            "handle_tilt_rad": session.handle_tilt_rad,
-            "pose_rate_hz": session.pose_rate_hz,
-            "wrench_rate_hz": session.wrench_rate_hz,
-            "clock_offset_s": session.clock_offset_s,
-            "force_bias_N": session.force_bias_N,
-            "torque_bias_Nm": session.torque_bias_Nm,
-        },
+        "session": session_truth(session, params.root_depth_m),
         "demonstrator": {k: v for k, v in traj.truth.items() if k != "primitives"}
         | {"rock_start_s": traj.truth["rock_start_s"] + t0,
            "rock_end_s": traj.truth["rock_end_s"] + t0},
         "primitives": primitives,
-        "events": _events_truth(tooth, t0),
-        "outcome": {
-            "loose": tooth.loose, "extracted": tooth.extracted,
-            "gum_damage": tooth.gum_damaged, "root_fracture": tooth.root_fractured,
-            "bone_fracture": not tooth.bone_intact, "final_damage": tooth.damage,
-            "final_lingual_slope_Nm_per_rad": tooth.slope("lingual"),
-        },
+        "events": events_truth(tooth, t0),
+        "outcome": outcome_truth(tooth),
     }
     return setup, pose, wrench, truth
 

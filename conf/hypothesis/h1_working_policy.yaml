@@ -1,0 +1,19 @@
+# H1 (Sec 7-3, 8-2-1): the working policy, run by the robot, loosens the tooth.
+name: h1_working_policy
+statement: The control policy of Sec 6-3, applied by the robot, loosens the tooth.
+section: 7-3, 8-2-1
+factor: none (the working policy against a reference rate)
+arms:
+  - name: working
+    policy: {}
+criterion:
+  measure: loosened           # F_y–angle slope down to fce.loose_slope_ratio
+prediction: above
+p0: 0.5                       # loosens more often than not
+trials: 20
+depends_on:
+  - "loosened = slope ratio <= fce.loose_slope_ratio (0.6) of the F_y–angle contour"
+  - "rig: plastic_damage_rate, fz_damage_effect (loosening under F_z)"
+thesis:
+  result: 9 of 10 initial runs loosened the tooth (5 extracted, 3 loose with incidents)
+  verdict: supported
