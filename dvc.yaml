@@ -114,3 +114,64 @@ stages:
     metrics:
       - ${paths.metrics_dir}/simulate.json:
           cache: false
+
+  reproduce:
+    matrix:
+      hypothesis: ${hypotheses}
+    cmd: python stages/reproduce.py hypothesis=${item.hypothesis}
+    deps:
+      - stages/reproduce.py
+      - ${paths.models_dir}
+      - src/toothpbd/fce.py
+      - src/toothpbd/robot.py
+      - src/toothpbd/stats.py
+      - src/toothpbd/rig.py
+      - src/toothpbd/demonstrator.py
+      - src/toothpbd/recorder.py
+      - src/toothpbd/ingest.py
+      - src/toothpbd/alignment.py
+      - src/toothpbd/validation.py
+      - src/toothpbd/recording.py
+      - src/toothpbd/frames.py
+      - src/toothpbd/preprocess.py
+      - src/toothpbd/segment.py
+      - src/toothpbd/analysis.py
+      - src/toothpbd/learn.py
+      - src/toothpbd/gmr.py
+      - src/toothpbd/pipeline.py
+      - src/toothpbd/config.py
+      - src/toothpbd/io.py
+    params:
+      - conf/config.yaml:
+          - seed
+          - robot
+          - fce
+          - topics
+          - validation
+          - repair
+          - align
+          - transform
+      - conf/hypothesis/${item.hypothesis}.yaml:
+      - conf/rig/default.yaml:
+      - conf/demonstrator/default.yaml:
+    outs:
+      - ${paths.raw_root}/fce/${item.hypothesis}
+      - ${paths.processed_dir}/fce/${item.hypothesis}
+    metrics:
+      - ${paths.metrics_dir}/fce/${item.hypothesis}.json:
+          cache: false
+
+  report:
+    cmd: python stages/report.py
+    deps:
+      - stages/report.py
+      - src/toothpbd/report.py
+      - src/toothpbd/plots.py
+      - src/toothpbd/pipeline.py
+      - ${paths.metrics_dir}/fce
+      - ${paths.processed_dir}/fce
+    params:
+      - hypotheses
+    outs:
+      - reports:
+          cache: false

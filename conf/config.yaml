@@ -166,6 +166,11 @@ fce:
     fz_constant_N: -25.0
     pull_slope_fraction: 0.5
 
+# The report over the FCE results (reports/fce.md)
+report:
+  hypotheses: []                # empty: the `hypotheses` list of params.yaml
+  out_dir: reports
+
 hydra:
   run:
     dir: .

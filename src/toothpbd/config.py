@@ -456,6 +456,14 @@ class FceConfig:
 
 
 @dataclass
+class ReportConfig:
+    """The ``report`` stage: which hypotheses (empty: ``params.yaml: hypotheses``), where."""
+
+    hypotheses: list[str] = field(default_factory=list)
+    out_dir: str = "reports"
+
+
+@dataclass
 class Config:
     """Root configuration (``conf/config.yaml``)."""
 
@@ -474,6 +482,7 @@ class Config:
     robot: RobotConfig = field(default_factory=RobotConfig)
     fce: FceConfig = field(default_factory=FceConfig)
     hypothesis: HypothesisConfig = field(default_factory=HypothesisConfig)
+    report: ReportConfig = field(default_factory=ReportConfig)
 
 
 def register_configs(raw_root: str | Path = "data/raw", conf_dir: str | Path | None = None) -> None:

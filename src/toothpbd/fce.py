@@ -45,8 +45,8 @@ from .config import (
     RobotConfig,
 )
 from .errors import ConfigError, DatasetError
-from .robot import RobotBackend, SimulatedRobot
 from .rig import Tooth, ToothParams, sample_tooth
+from .robot import RobotBackend, SimulatedRobot
 from .stats import TESTS, TestResult, min_p_value, one_arm, paired, unpaired
 
 GRID = np.linspace(0.0, 1.0, 201)
@@ -606,7 +606,7 @@ def run_experiment(cfg: Config, models_dir: str | Path, raw_dir: Path) -> Experi
             per_arm_kept[arm] = per_arm_kept.get(arm, 0) + 1
             kept_samples.append(a.samples.assign(arm=arm))
     trials = pd.DataFrame(rows)
-    for col in ("met",) + BOOL_MEASURES:
+    for col in ("met", *BOOL_MEASURES):
         if col not in trials:
             trials[col] = False
         trials[col] = trials[col].fillna(False).astype(bool)
@@ -623,7 +623,7 @@ def run_experiment(cfg: Config, models_dir: str | Path, raw_dir: Path) -> Experi
         t = trials[trials["arm"] == arm.name]
         a_ok = t[t["analysed"]]
         summary[arm.name] = {
-            "policy": dict(arm.policy), "trials": len(t), "analysed": int(len(a_ok)),
+            "policy": dict(arm.policy), "trials": len(t), "analysed": len(a_ok),
             "not_analysed": int(len(t) - len(a_ok)),
             "met": int(a_ok["met"].sum()),
             **{k: int(a_ok[k].sum()) for k in BOOL_MEASURES},

@@ -376,3 +376,27 @@ def reproduce(cfg: Any) -> dict[str, Any]:
                        metrics_path.parent / "overrides.yaml")
     write_json(exp.metrics, metrics_path)
     return exp.metrics
+
+
+def report(cfg: Any) -> list[Path]:
+    """``report`` stage: ``reports/fce.md`` and its figures from the FCE results."""
+    import yaml
+
+    from .report import load_results, write_report
+
+    c = _as_config(cfg)
+    names = list(c.report.hypotheses)
+    if not names:
+        params = Path("params.yaml")
+        if params.exists():
+            names = list((yaml.safe_load(params.read_text()) or {}).get("hypotheses", []))
+    metrics_dir = Path(c.paths.metrics_dir) / "fce"
+    if not names:
+        names = sorted(p.stem for p in metrics_dir.glob("*.json"))
+    if not names:
+        raise ConfigError("report.hypotheses", [], "no hypothesis to report (list them in "
+                          "params.yaml `hypotheses` or report.hypotheses)")
+    results = load_results(metrics_dir, Path(c.paths.processed_dir) / "fce", names)
+    with atomic_directory(Path(c.report.out_dir)) as tmp:
+        paths = write_report(results, tmp)
+    return [Path(c.report.out_dir) / p.name for p in paths]

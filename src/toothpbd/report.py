@@ -1,0 +1,253 @@
+"""The FCE report: ``reports/fce.md`` with the verdict table and Fig 8-5 – 8-9.
+
+Reads what the ``reproduce`` stages wrote (``metrics/fce/<h>.json`` and
+``data/processed/fce/<h>/``) and nothing else: the report of a lab's own FCE
+runs is made the same way.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .errors import DatasetError
+from .io import atomic_path
+from .plots import plt, save, trend
+
+
+def load_results(metrics_dir: Path, processed_dir: Path, names: list[str]) -> dict[str, dict]:
+    """Metrics and processed tables of each hypothesis in ``names``."""
+    out = {}
+    for name in names:
+        path = metrics_dir / f"{name}.json"
+        if not path.exists():
+            raise DatasetError(f"{path} does not exist: run `reproduce` for hypothesis "
+                               f"{name!r} first (dvc repro reproduce@{name})")
+        d = processed_dir / name
+        out[name] = {
+            "metrics": json.loads(path.read_text()),
+            "trials": pd.read_parquet(d / "trials.parquet"),
+            "commands": pd.read_parquet(d / "commands.parquet"),
+            "samples": pd.read_parquet(d / "samples.parquet"),
+        }
+    return out
+
+
+def _find_arm(results: dict, want) -> tuple[str, str] | None:
+    """The first (hypothesis, arm) whose arm summary satisfies ``want``."""
+    for name, r in results.items():
+        for arm, s in r["metrics"]["arms"].items():
+            if want(s):
+                return name, arm
+    return None
+
+
+def _first_trial(results: dict, where: tuple[str, str]) -> pd.DataFrame:
+    name, arm = where
+    s = results[name]["samples"]
+    s = s[s["arm"] == arm]
+    return s[s["demo_id"] == s["demo_id"].iloc[0]] if len(s) else s
+
+
+def tracking_figure(results: dict, where: tuple[str, str]) -> plt.Figure:
+    """Fig 8-5: the reference and the robot's angle in one working-policy run."""
+    name, arm = where
+    c = results[name]["commands"]
+    c = c[c["trial_id"] == f"{arm}_00"]
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    t = c["t_s"] - c["t_s"].iloc[0]
+    ax.plot(t, c["theta_ref_rad"], color="tab:red", lw=1.0, label="reference (10 Hz)")
+    ax.plot(t, c["theta_rad"], color="tab:blue", lw=0.8, label="robot")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("angle [rad] (+ lingual)")
+    ax.set_title(f"Fig 8-5: reference tracking, {name} / {arm}, trial 0")
+    ax.legend(loc="upper right")
+    fig.tight_layout()
+    return fig
+
+
+def forces_figure(s: pd.DataFrame, title: str, contour: bool = True) -> plt.Figure:
+    """F_y and F_z over time (with their trends) and, optionally, the F_y–angle contour."""
+    ncols = 2 if contour else 1
+    fig, axes = plt.subplots(1, ncols, figsize=(5.5 * ncols, 3.8), squeeze=False)
+    ax = axes[0, 0]
+    t = s["t_s"].to_numpy() - s["t_s"].iloc[0]
+    for col, color, label in (("fz_N", "tab:red", "F_z"), ("fy_N", "tab:blue", "F_y")):
+        v = s[col].to_numpy()
+        ax.plot(t, v, color=color, lw=0.5, alpha=0.6, label=label)
+        ax.plot(t, trend(t, v, 10.0), color=color, lw=2.0, label=f"{label} trend")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("force [N]")
+    ax.legend(loc="lower right", fontsize=7)
+    if contour:
+        _contour(axes[0, 1], s)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def _contour(ax, s: pd.DataFrame) -> None:
+    prims = s["primitive"].to_numpy()
+    ids = [p for p in np.unique(prims) if p >= 0]
+    cmap = plt.get_cmap("viridis")
+    for i, p in enumerate(ids):
+        m = prims == p
+        ax.plot(s["ox_rad"].to_numpy()[m], s["fy_N"].to_numpy()[m], lw=0.7,
+                color=cmap(i / max(1, len(ids) - 1)))
+    ax.set_xlabel("angle [rad]")
+    ax.set_ylabel("F_y [N]")
+    ax.set_title("F_y–angle, colour: primitive (early → late)", fontsize=9)
+
+
+def with_without_figure(results: dict, name: str, arms: list[str]) -> plt.Figure:
+    """Fig 8-8: the F_y–angle contour of the same tooth under the two arms."""
+    fig, axes = plt.subplots(1, len(arms), figsize=(5.5 * len(arms), 3.8), squeeze=False)
+    for ax, arm in zip(axes[0], arms, strict=True):
+        s = _first_trial(results, (name, arm))
+        if len(s):
+            _contour(ax, s)
+        ax.set_title(f"{arm}", fontsize=9)
+    fig.suptitle(f"Fig 8-8: {name}, the same tooth under both arms", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def rates_figure(results: dict) -> plt.Figure:
+    """Rate of trials meeting each hypothesis's criterion, per arm, with Wilson intervals."""
+    rows = []
+    for name, r in results.items():
+        test = r["metrics"]["test"]
+        for arm, rate in zip(r["metrics"]["arms"], test["rates"], strict=True):
+            rows.append((f"{name}\n{arm}", rate["rate"], rate["low"], rate["high"],
+                         r["metrics"]["verdict"]))
+    fig, ax = plt.subplots(figsize=(7, 0.45 * len(rows) + 1.2))
+    colours = {"supported": "tab:green", "not supported": "tab:red",
+               "inconclusive": "tab:gray"}
+    y = np.arange(len(rows))[::-1]
+    for yi, (_, rate, lo, hi, verdict) in zip(y, rows, strict=True):
+        ax.errorbar(rate, yi, xerr=[[rate - lo], [hi - rate]], fmt="o",
+                    color=colours[verdict], capsize=3)
+    ax.set_yticks(y, [r[0] for r in rows], fontsize=7)
+    ax.set_xlim(-0.02, 1.02)
+    ax.set_xlabel("rate of trials meeting the criterion (Wilson interval)")
+    for v, c in colours.items():
+        ax.plot([], [], "o", color=c, label=v)
+    ax.legend(loc="lower right", fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def _fmt_rate(rate: dict) -> str:
+    return f"{rate['k']}/{rate['n']} ({rate['rate']:.2f}, {rate['low']:.2f}–{rate['high']:.2f})"
+
+
+def _agree(ours: str, theirs: str) -> str:
+    if not theirs:
+        return ""
+    return "yes" if ours == theirs else "no"
+
+
+def markdown(results: dict, figures: list[str]) -> str:
+    """The text of ``reports/fce.md``."""
+    lines = [
+        "# Factor-Controlled Experiments",
+        "",
+        "Each hypothesis changes one factor of the working policy of Sec 7-3 (or tests "
+        "the working policy itself) and is reproduced by the simulated robot on teeth "
+        "sampled from the rig population. The recordings are analysed with the same "
+        "transform code as the demonstrations. Verdicts: *supported* if the exact test "
+        "in the predicted direction rejects at α; *not supported* if the one-sided "
+        "confidence bound on the effect excludes the effect the hypothesis needs; "
+        "otherwise *inconclusive* (`docs/fce.md`).",
+        "",
+        "| hypothesis | criterion | arms: met/n (rate, Wilson interval) | test | p | "
+        "effect (bound) | verdict | thesis | agrees |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, r in results.items():
+        m = r["metrics"]
+        t = m["test"]
+        crit = m["criterion"]
+        c = crit["measure"] if crit["op"] is None else \
+            f"{crit['measure']} {crit['op']} {crit['threshold']:g}"
+        arms = "; ".join(f"{arm}: {_fmt_rate(rate)}"
+                         for arm, rate in zip(m["arms"], t["rates"], strict=True))
+        if m["p0"] is not None:
+            c += f" ({m['prediction']} p0 = {m['p0']:g})"
+        else:
+            c += f" (treatment {m['prediction']} control)"
+        lines.append(
+            f"| {name} | {c} | {arms} | {t['test']} | {t['p_value']:.3g} | "
+            f"{t['effect']:+.2f} ({t['effect_bound']:+.2f}) | **{m['verdict']}** | "
+            f"{m['thesis']['verdict']} | {_agree(m['verdict'], m['thesis']['verdict'])} |")
+    lines += ["", f"α = {next(iter(results.values()))['metrics']['alpha']} for every "
+              "hypothesis unless its file sets its own. The effect is the rate difference "
+              "(two arms) or the rate minus p0 (one arm) in the predicted direction; its "
+              "bound is the one-sided (1 − α) confidence bound.", ""]
+    lines += ["## Figures", ""]
+    lines += [f"![{f}]({f})" for f in figures]
+    lines += ["", "## Each hypothesis", ""]
+    for name, r in results.items():
+        m = r["metrics"]
+        lines += [f"### {name}", "", f"*{m['statement']}* (Sec {m['section']})", "",
+                  f"- factor: {m['factor']}",
+                  f"- trials per arm: {m['trials_per_arm']}"
+                  + (f", paired (the same tooth under both arms; {m['pairs_used']} pairs "
+                     "analysed)" if m["paired"] and len(m["arms"]) == 2 else ""),
+                  f"- verdict: **{m['verdict']}** (p = {m['test']['p_value']:.3g}, "
+                  f"opposite direction p = {m['test']['p_value_opposite']:.3g})",
+                  f"- thesis (Sec 8-2): {m['thesis']['result']} — "
+                  f"{m['thesis']['verdict'] or 'no verdict'}"]
+        for arm, s in m["arms"].items():
+            lines.append(
+                f"- arm `{arm}` ({s['fz_mode']} F_z, overrides {s['policy'] or '{}'}): "
+                f"{s['analysed']}/{s['trials']} analysed; loosened {s['loosened']}, "
+                f"extracted {s['extracted']}, gum damage {s['gum_damage']}, root fracture "
+                f"{s['root_fracture']}; median iterations until loose "
+                f"{_num(s['iterations_until_loose_median'])}, slope ratio "
+                f"{_num(s['slope_ratio_median'])}, F_y/F_z trend ratio "
+                f"{_num(s['fy_trend_ratio_median'])}, residual |F_z| "
+                f"{_num(s['fz_residual_N_median'])} N")
+        if m["depends_on"]:
+            lines.append("- the conclusion depends on: " + "; ".join(m["depends_on"]))
+        lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+def _num(v) -> str:
+    return "–" if v is None else f"{v:.3g}"
+
+
+def write_report(results: dict, out_dir: Path) -> list[Path]:
+    """Write ``fce.md`` and its figures into ``out_dir``."""
+    written: list[tuple[str, plt.Figure]] = []
+    working = _find_arm(results, lambda s: not s["policy"] and s["fz_mode"] == "periodic")
+    if working:
+        written.append(("fig8-5_tracking.png", tracking_figure(results, working)))
+        s = _first_trial(results, working)
+        written.append(("fig8-6_forces_contour.png", forces_figure(
+            s, f"Fig 8-6: F_y and F_z, F_y–angle ({working[0]} / {working[1]})")))
+    none = _find_arm(results, lambda s: s["fz_mode"] == "none")
+    if none:
+        written.append(("fig8-7_without_fz.png", forces_figure(
+            _first_trial(results, none), f"Fig 8-7: without F_z control ({none[0]} / "
+            f"{none[1]})", contour=False)))
+    for name, r in results.items():
+        modes = [s["fz_mode"] for s in r["metrics"]["arms"].values()]
+        if len(modes) == 2 and "none" in modes and "periodic" in modes:
+            written.append(("fig8-8_with_without_fz.png",
+                            with_without_figure(results, name, list(r["metrics"]["arms"]))))
+            break
+    const = _find_arm(results, lambda s: s["fz_mode"] == "constant")
+    if const:
+        written.append(("fig8-9_constant_fz.png", forces_figure(
+            _first_trial(results, const), f"Fig 8-9: constant F_z ({const[0]} / "
+            f"{const[1]})", contour=False)))
+    written.append(("fce_rates.png", rates_figure(results)))
+    paths = [save(fig, out_dir / fname) for fname, fig in written]
+    with atomic_path(out_dir / "fce.md") as tmp:
+        tmp.write_text(markdown(results, [p.name for p in paths]), encoding="utf-8")
+    return [*paths, out_dir / "fce.md"]
