@@ -276,11 +276,13 @@ def trial_measures(primitives: pd.DataFrame, samples: pd.DataFrame,
       slope decrease of the contour); the mean over the sides.
     - ``loosened``: ``slope_ratio ≤ loose_slope_ratio``.
     - ``iterations_until_loose``: the first primitive (1-based) at that ratio.
-    - ``fy_trend_ratio``: |b| of F_y ≈ a T_x + a' |T_x| + b F̄_z + c, with F̄_z the
-      F_z trend (moving mean over one lingual–buccal cycle): the part of F_y that
-      follows F_z's trend, per N of it (Sec 7-3's criterion compares it with 1/3);
-      ``fz_trend_N`` is the range of F̄_z and ``fy_trend_N = fy_trend_ratio ×
-      fz_trend_N``.
+    - ``fy_trend_ratio``: |b| of the least-squares fit F_y ≈ a T_x + a' |T_x| +
+      b F_z + c — the F_y that follows F_z, per N of it, once the rocking (T_x)
+      and the socket's vertical reaction to it (|T_x|) are accounted for; so the
+      F_y trend that F_z's trend causes is ``fy_trend_ratio`` times the F_z trend
+      (Sec 7-3's criterion compares the ratio with 1/3). ``fz_trend_N`` is the
+      range of the F_z trend (moving mean over one lingual–buccal cycle) and
+      ``fy_trend_N = fy_trend_ratio × fz_trend_N``.
     - ``fz_residual_N``: the 95th percentile of |F_z| while rocking (Fig 8-7).
     - ``side_asymmetry``: |ln(first lingual slope / first buccal slope)| of the
       full-goal primitives (0 for "two buccal sides").
@@ -321,7 +323,7 @@ def trial_measures(primitives: pd.DataFrame, samples: pd.DataFrame,
     fz_trend = _moving_mean(fz, round(cycle * rate))
     out["fz_trend_N"] = float(np.ptp(fz_trend)) if len(fz) else nan
     if len(fz) > 10 and out["fz_trend_N"] > 1.0:
-        X = np.column_stack([tx, np.abs(tx), fz_trend, np.ones_like(tx)])
+        X = np.column_stack([tx, np.abs(tx), fz, np.ones_like(tx)])
         coef = np.linalg.lstsq(X, fy, rcond=None)[0]
         out["fy_trend_ratio"] = float(abs(coef[2]))
         out["fy_trend_N"] = out["fy_trend_ratio"] * out["fz_trend_N"]

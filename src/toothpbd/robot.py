@@ -9,9 +9,9 @@ robot (a ROS 2 node driving a KUKA iiwa) implements the same five methods.
 :class:`SimulatedRobot` is the KUKA of Sec 7-2 on the rig: a Cartesian
 impedance about the tooth's rotation centre (300 Nm/rad, critically damped,
 unit inertia) whose reference is held between commands, and the "constant
-force overlay" of App D for F_z — which switches the current force off for
-``fz_glitch_s`` every time it receives a new force command, and follows the
-command with a first-order lag ``fz_lag_s``. It steps a :class:`~toothpbd.rig.Tooth`
+force overlay" of App D for F_z — which switches the current force off at once, for ``fz_glitch_s``,
+every time it receives a new force command, then follows the command with a
+first-order lag ``fz_lag_s``. It steps a :class:`~toothpbd.rig.Tooth`
 with symplectic Euler at ``dt_s`` and keeps the internal trajectory, which
 :func:`~toothpbd.recorder.record` turns into raw recordings exactly as it does
 for a demonstration.
@@ -146,8 +146,10 @@ class SimulatedRobot:
         rng = self.rng
         add = self._buf.add
         for _ in range(self.substeps):
-            target = 0.0 if (self.fz_cmd is None or self.t < self.glitch_until) else self.fz_cmd
-            self.fz_act += (target - self.fz_act) * lag
+            if self.fz_cmd is None or self.t < self.glitch_until:
+                self.fz_act = 0.0                     # switched off at once
+            else:
+                self.fz_act += (self.fz_cmd - self.fz_act) * lag
             torque = tooth.step(self.t, self.theta, self.fz_act, dt, rng)
             fy, fz = tooth.contact_wrench(torque, self.fz_act, 0.0)
             add(self.t, self.theta, torque, fy, fz, ROCK, 1.0, 0.0, 0.0)

@@ -1,0 +1,152 @@
+"""Factor-Controlled Experiments: hypothesis checks, measures against the rig's truth,
+verdicts that follow the rig's mechanisms, calibration in a null world."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import REPO, default_config
+from toothpbd.config import ArmConfig, CriterionConfig
+from toothpbd.errors import ConfigError
+from toothpbd.fce import arm_policies, run_experiment
+from toothpbd.gmr import fit_gmm, save_gmm
+from toothpbd.learn import PolicyModel
+from toothpbd.stats import SUPPORTED
+
+
+@pytest.fixture(scope="session")
+def models_dir(tmp_path_factory) -> Path:
+    """A pig-jaw buccal policy learned from minimum-jerk primitives with a periodic F_z."""
+    out = tmp_path_factory.mktemp("models")
+    rng = np.random.default_rng(0)
+    t = np.tile(np.linspace(0, 1, 100), 10)
+    angle = t**3 * (10 - 15 * t + 6 * t * t) + rng.normal(0, 0.01, t.size)
+    fz = 0.5 + 0.5 * np.sin(np.pi * t) + rng.normal(0, 0.02, t.size)
+    gmm, _ = fit_gmm(np.column_stack([t, angle, fz]), 4, 0)
+    model = PolicyModel("pig", "buccal", gmm, -0.25, 0.0, 4.0, -30.0, 10.0, 10)
+    save_gmm(model.gmm, out / "policy_pig_buccal", model.meta())
+    return out
+
+
+def experiment(tmp_path: Path, models_dir: Path, hypothesis: str, *overrides: str,
+               trials: int = 10):
+    cfg = default_config(f"hypothesis={hypothesis}", f"hypothesis.trials={trials}",
+                         *overrides)
+    raw = tmp_path / f"raw_{hypothesis}_{abs(hash(overrides))}"
+    raw.mkdir()
+    return run_experiment(cfg, models_dir, raw), raw
+
+
+# ------------------------------------------------------------- rejection
+
+
+def _with(h, **kw):
+    cfg = default_config()
+    return replace(cfg, hypothesis=replace(cfg.hypothesis, **kw))
+
+
+@pytest.mark.parametrize("kw,key", [
+    ({"arms": [ArmConfig("a", {"fz_mod": "none"})]}, "hypothesis.arms[0].policy.fz_mod"),
+    ({"arms": [ArmConfig("a", {"lingual_goal_rad": 1.5})]},
+     "hypothesis.arms[0].policy.lingual_goal_rad"),
+    ({"arms": [ArmConfig("a", {"fz_constant_N": -60.0, "fz_mode": "constant"})]},
+     "hypothesis.arms[0].policy.fz_constant_N"),
+    ({"arms": [ArmConfig("a", {"primitive_duration_s": 1.0})]},
+     "hypothesis.arms[0].policy.primitive_duration_s"),
+    ({"arms": [ArmConfig("a", {"fz_mode": 3})]}, "hypothesis.arms[0].policy.fz_mode"),
+    ({"trials": 4}, "hypothesis.trials"),
+    ({"criterion": CriterionConfig("fz_residual_N")}, "hypothesis.criterion.op"),
+    ({"criterion": CriterionConfig("wobble")}, "hypothesis.criterion.measure"),
+    ({"test": "fisher"}, "hypothesis.test"),
+    ({"prediction": "more"}, "hypothesis.prediction"),
+])
+def test_bad_hypotheses_are_rejected_naming_the_key(kw, key):
+    with pytest.raises(ConfigError) as err:
+        arm_policies(_with(None, **kw))
+    assert err.value.key == key
+
+
+def test_a_bad_hypothesis_stops_the_stage_before_any_trial(tmp_path):
+    r = subprocess.run(
+        [sys.executable, str(REPO / "stages" / "reproduce.py"), "hypothesis=h3_fz_crucial",
+         "hypothesis.arms.1.policy.fz_mod=none"],
+        cwd=tmp_path, capture_output=True, text=True, check=False)
+    assert r.returncode == 1
+    assert "hypothesis.arms[1].policy.fz_mod" in r.stderr
+    assert not (tmp_path / "data").exists() and not (tmp_path / "metrics").exists()
+
+
+def test_every_shipped_hypothesis_is_valid():
+    for path in sorted((REPO / "conf" / "hypothesis").glob("*.yaml")):
+        cfg = default_config(f"hypothesis={path.stem}")
+        assert cfg.hypothesis.name == path.stem
+        assert cfg.hypothesis.thesis.verdict in ("supported", "not supported", "inconclusive")
+        arm_policies(cfg)
+
+
+# ------------------------------------------------------- measures vs truth
+
+
+def test_measures_follow_the_truth_of_each_trial(tmp_path, models_dir):
+    exp, raw = experiment(tmp_path, models_dir, "h1_working_policy", trials=6)
+    t = exp.trials.set_index("trial_id")
+    assert t["analysed"].all()
+    for tid, row in t.iterrows():
+        truth = json.loads((raw / "truth" / f"{tid}.json").read_text())
+        # the slope ratio of the F_y–angle contour against the rig's slope fraction
+        assert abs(row["slope_ratio"] - truth["outcome"]["final_lingual_slope_fraction"]) < 0.12
+        # the experimenter's notes are what happened
+        assert row["extracted"] == truth["outcome"]["extracted"]
+        assert row["gum_damage"] == truth["outcome"]["gum_damage"]
+    # F_y per N of F_z trend recovers the rig's natural coupling (0.1)
+    assert np.median(t["fy_trend_ratio"]) == pytest.approx(0.1, abs=0.04)
+
+
+def test_the_fce_recordings_are_raw_recordings(tmp_path, models_dir):
+    from toothpbd.ingest import ingest_dataset
+
+    _, raw = experiment(tmp_path, models_dir, "h1_working_policy", trials=5)
+    ing = ingest_dataset(raw)
+    assert sorted(ing.setups) == [f"working_{i:02d}" for i in range(5)]
+    assert set(ing.setups["working_00"].extra["observations"]) == {
+        "extracted", "gum_damage", "root_fracture", "bone_fracture"}
+
+
+# ------------------------------------------------ verdicts follow the rig
+
+
+@pytest.mark.parametrize("hypothesis,default,mechanism_changed", [
+    ("h3_fz_crucial", "supported", "rig.fz_damage_effect=0.0"),
+    ("h2_fy_natural_reaction", "not supported", "rig.fz_fy_coupling=0.5"),
+    ("h4_residual_fz", "not supported", "rig.rocking_fz_N_per_Nm=0.0"),
+    ("h6_large_goals_gum", "supported", "rig.gum_angle_buccal_rad=1.6"),
+])
+def test_changing_the_mechanism_behind_a_hypothesis_flips_its_verdict(
+        tmp_path, models_dir, hypothesis, default, mechanism_changed):
+    base, _ = experiment(tmp_path, models_dir, hypothesis)
+    changed, _ = experiment(tmp_path, models_dir, hypothesis, mechanism_changed)
+    assert base.metrics["verdict"] == default
+    assert changed.metrics["verdict"] != default
+    if default != SUPPORTED:
+        assert changed.metrics["verdict"] == SUPPORTED
+
+
+def test_in_a_null_world_support_stays_within_alpha(tmp_path, models_dir):
+    """F_z has no effect on the fibres: H3 must not be supported beyond α over seeds."""
+    from scipy.stats import binom
+
+    seeds = 8
+    supported = 0
+    for seed in range(seeds):
+        exp, _ = experiment(tmp_path, models_dir, "h3_fz_crucial", "rig.fz_damage_effect=0.0",
+                            f"seed={seed}", trials=8)
+        supported += exp.metrics["verdict"] == SUPPORTED
+    # at most what a test of size α would give with 99 % probability
+    assert supported <= binom.ppf(0.99, seeds, 0.05)
