@@ -150,3 +150,30 @@ def test_in_a_null_world_support_stays_within_alpha(tmp_path, models_dir):
         supported += exp.metrics["verdict"] == SUPPORTED
     # at most what a test of size α would give with 99 % probability
     assert supported <= binom.ppf(0.99, seeds, 0.05)
+
+
+# ------------------------------------------------------------------ sweeps
+
+
+def test_a_two_job_joblib_multirun_writes_under_the_sweep_dir(tmp_path, models_dir):
+    from toothpbd.cli import main
+
+    r = subprocess.run(
+        [sys.executable, str(REPO / "stages" / "reproduce.py"), "-m", "hydra/launcher=local",
+         "hypothesis=h1_working_policy", "hypothesis.trials=5,6", "fce.n_jobs=1",
+         f"paths.models_dir={models_dir}"],
+        cwd=tmp_path, capture_output=True, text=True, check=False)
+    assert r.returncode == 0, r.stderr
+    assert "Joblib.Parallel" in r.stdout + r.stderr
+    (sweep,) = (tmp_path / "multirun").iterdir()
+    jobs = sorted(p.name for p in sweep.iterdir() if p.is_dir())
+    assert jobs == ["0", "1"]
+    for job, n in (("0", 5), ("1", 6)):
+        m = json.loads((sweep / job / "metrics.json").read_text())
+        assert m["arms"]["working"]["trials"] == n
+        assert len(list((sweep / job / "raw").glob("working_*"))) == n
+    # nothing where `dvc repro` keeps its outputs
+    assert not (tmp_path / "data").exists() and not (tmp_path / "metrics").exists()
+    assert main(["collect", str(sweep)]) == 0
+    table = (sweep / "collected.csv").read_text().splitlines()
+    assert len(table) == 3 and "hypothesis.trials=5" in table[1]

@@ -5,7 +5,7 @@ section: 8-2-2
 factor: policy.fz_mode periodic -> constant
 arms:
   - name: constant_fz
-    policy: {lingual_goal_rad: 0.5, buccal_goal_rad: 0.4, fz_mode: constant}
+    policy: {fz_mode: constant}   # the working policy's goals, F_z held at fz_constant_N
 criterion:
   measure: loosened
 prediction: above

@@ -136,6 +136,24 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_collect(args: argparse.Namespace) -> int:
+    from .errors import ToothpbdError
+    from .fce import collect_sweep
+
+    try:
+        table = collect_sweep(args.sweep_dir)
+    except ToothpbdError as exc:
+        print(f"collect: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.sweep_dir) / "collected.csv"
+    from .io import write_csv
+
+    write_csv(table, out)
+    print(table.to_string(index=False))
+    print(f"\nwritten: {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="toothpbd", description=__doc__.split("\n\n")[0])
     parser.add_argument("--version", action="version", version=f"toothpbd {__version__}")
@@ -155,6 +173,9 @@ def build_parser() -> argparse.ArgumentParser:
     i = sub.add_parser("info", help="summarise demonstrations")
     i.add_argument("paths", nargs="+")
     i.set_defaults(func=cmd_info)
+    c = sub.add_parser("collect", help="collect a reproduce multirun into one table")
+    c.add_argument("sweep_dir", help="the multirun directory (multirun/<date>_<time>)")
+    c.set_defaults(func=cmd_collect)
     return parser
 
 

@@ -27,6 +27,7 @@ around a trend that presses at ``fz_trend_min_N`` and pulls at
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import operator
 from collections.abc import Callable
@@ -664,3 +665,36 @@ def _median(df: pd.DataFrame, col: str) -> float | None:
     v = df[col].to_numpy(dtype=float)
     v = v[np.isfinite(v)]
     return float(np.median(v)) if len(v) else None
+
+
+# ------------------------------------------------------------------ sweeps
+
+
+def collect_sweep(sweep_dir: str | Path) -> pd.DataFrame:
+    """One row per job of a ``reproduce`` multirun: its overrides, the verdict, the rates.
+
+    Each job directory holds the ``metrics.json`` and ``overrides.yaml`` the stage
+    wrote there (``docs/fce.md``, "Sweeps").
+    """
+    import yaml
+
+    root = Path(sweep_dir)
+    jobs = sorted((p.parent for p in root.glob("*/metrics.json")),
+                  key=lambda p: (len(p.name), p.name))
+    if not jobs:
+        raise DatasetError(f"{root} holds no job with a metrics.json (is it the directory "
+                           "of a `stages/reproduce.py -m ...` multirun?)")
+    rows = []
+    for job in jobs:
+        m = json.loads((job / "metrics.json").read_text())
+        ov = job / "overrides.yaml"
+        overrides = (yaml.safe_load(ov.read_text()) or {}).get("overrides", []) \
+            if ov.exists() else []
+        row: dict[str, Any] = {"job": job.name, "overrides": " ".join(overrides),
+                               "hypothesis": m["hypothesis"], "verdict": m["verdict"],
+                               "test": m["test"]["test"], "p_value": m["test"]["p_value"],
+                               "effect": m["test"]["effect"]}
+        for arm, rate in zip(m["arms"], m["test"]["rates"], strict=True):
+            row[f"{arm}_met"] = f"{rate['k']}/{rate['n']}"
+        rows.append(row)
+    return pd.DataFrame(rows)
