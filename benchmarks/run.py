@@ -183,6 +183,63 @@ def bench_simulate(n_trials: int = 1000) -> None:
               f"reference {ref_rate / 1e3:.0f} k steps/s -> {rate / ref_rate:.0f}x")
 
 
+def bench_fce() -> None:
+    """The default FCE: every hypothesis of params.yaml as its stage runs it (budget 60 s),
+    and one hypothesis with 2 processes against 1 in the same process."""
+    import subprocess
+    import sys
+    from dataclasses import replace
+
+    import yaml
+
+    from toothpbd.fce import run_experiment
+
+    models = REPO / "models"
+    if not (models / "policy_pig_buccal.npz").exists():
+        print("fce: skipped (no models/; run `make repro` first)")
+        return
+    names = yaml.safe_load((REPO / "params.yaml").read_text())["hypotheses"]
+    root = Path(tempfile.mkdtemp())
+    trials = 0
+    t0 = time.perf_counter()
+    for name in names:
+        out = root / name
+        subprocess.run([sys.executable, str(REPO / "stages" / "reproduce.py"),
+                        f"hypothesis={name}", f"fce.out_dir={out}"], cwd=REPO, check=True,
+                       capture_output=True)
+        trials += len(list((out / "raw").glob("*_*")))
+    total = time.perf_counter() - t0
+    print(f"fce: {len(names)} hypotheses, {trials} trials (run, recorded, analysed), each "
+          f"stage in its own process: {total:.1f} s; budget 60 s -> {60.0 / total:.1f}x under "
+          "budget")
+    cfg = default_config()
+    cfg.hypothesis = default_config_for(names[0]).hypothesis
+    timings = {}
+    for n_jobs in (1, 2):
+        c = replace(cfg, fce=replace(cfg.fce, n_jobs=n_jobs))
+        d = root / f"jobs{n_jobs}"
+        d.mkdir()
+        t0 = time.perf_counter()
+        run_experiment(c, models, d)
+        timings[n_jobs] = time.perf_counter() - t0
+    print(f"fce {names[0]}: 1 process {timings[1]:.2f} s, 2 processes {timings[2]:.2f} s -> "
+          f"{timings[1] / timings[2]:.2f}x")
+    shutil.rmtree(root)
+    t0 = time.perf_counter()
+    r = subprocess.run([str(Path(sys.executable).parent / "dvc"), "status"], cwd=REPO,
+                       capture_output=True, text=True)
+    dt = time.perf_counter() - t0
+    state = "up to date" if "up to date" in r.stdout else "not up to date"
+    print(f"dvc status on the repository ({state}): {dt:.1f} s; no-op `dvc repro` budget 3 s")
+
+
+def default_config_for(hypothesis: str):
+    register_configs()
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        return OmegaConf.to_object(compose(config_name="config",
+                                           overrides=[f"hypothesis={hypothesis}"]))
+
+
 def main() -> None:
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}")
@@ -192,6 +249,7 @@ def main() -> None:
     bench_gmr()
     bench_learn()
     bench_simulate()
+    bench_fce()
 
 
 if __name__ == "__main__":

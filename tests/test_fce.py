@@ -177,3 +177,20 @@ def test_a_two_job_joblib_multirun_writes_under_the_sweep_dir(tmp_path, models_d
     assert main(["collect", str(sweep)]) == 0
     table = (sweep / "collected.csv").read_text().splitlines()
     assert len(table) == 3 and "hypothesis.trials=5" in table[1]
+
+
+def test_same_config_and_seed_give_byte_identical_files_in_parallel_or_not(tmp_path,
+                                                                            models_dir):
+    from toothpbd.pipeline import reproduce
+
+    outs = []
+    for n_jobs in (1, 2):
+        out = tmp_path / f"jobs{n_jobs}"
+        reproduce(default_config("hypothesis=h6_large_goals_gum", "hypothesis.trials=5",
+                                 f"fce.n_jobs={n_jobs}", f"fce.out_dir={out}",
+                                 f"paths.models_dir={models_dir}"))
+        outs.append(out)
+    files = sorted(p.relative_to(outs[0]) for p in outs[0].rglob("*") if p.is_file())
+    assert len(files) > 20
+    for rel in files:
+        assert (outs[0] / rel).read_bytes() == (outs[1] / rel).read_bytes(), rel

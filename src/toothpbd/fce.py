@@ -534,8 +534,34 @@ class Experiment:
 
 
 def _run_job(job: tuple) -> dict:
-    trial_id, params, policy, cfg, shapes, seed = job
-    return run_trial(trial_id, params, policy, cfg, shapes, seed)
+    """Run one trial, write its recording into ``raw_dir`` and analyse it from there."""
+    from .analysis import analyse_demo
+    from .errors import RecordingError
+    from .ingest import ingest_dataset
+
+    trial_id, arm, k, params, policy, cfg, shapes, seed, raw_dir = job
+    r = run_trial(trial_id, params, policy, cfg, shapes, seed)
+    write_recordings([r], raw_dir)
+    row: dict[str, Any] = {"hypothesis": cfg.hypothesis.name, "arm": arm, "trial": k,
+                           "trial_id": trial_id, "clipped_commands": r["clipped"]}
+    out = {"row": row, "commands": r["commands"], "actual": r["actual"], "node": r["node"],
+           "samples": None, "primitives": None}
+    try:
+        ing = ingest_dataset(raw_dir, cfg.validation, cfg.repair, cfg.align,
+                             {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench},
+                             only=[trial_id])
+        setup = ing.setups[trial_id]
+        a = analyse_demo(trial_id, ing.samples.drop(columns="demo_id"), setup, cfg.transform)
+    except RecordingError as exc:
+        row.update({"analysed": False, "analysis_error": str(exc)})
+        return out
+    obs = setup.extra.get("observations", {})
+    m = trial_measures(a.primitives, a.samples, obs, policy, cfg.fce.loose_slope_ratio)
+    row.update({"analysed": True, "analysis_error": ""}, **m)
+    row["met"] = meets(cfg.hypothesis.criterion, m)
+    out["samples"] = a.samples.assign(arm=arm) if k < cfg.fce.keep_samples else None
+    out["primitives"] = a.primitives
+    return out
 
 
 def run_trials(jobs: list[tuple], n_jobs: int) -> list[dict]:
@@ -543,7 +569,8 @@ def run_trials(jobs: list[tuple], n_jobs: int) -> list[dict]:
     if n_jobs > 1 and len(jobs) > 1:
         from joblib import Parallel, delayed
 
-        return Parallel(n_jobs=n_jobs)(delayed(_run_job)(j) for j in jobs)
+        return Parallel(n_jobs=n_jobs, backend="multiprocessing")(
+            delayed(_run_job)(j) for j in jobs)
     return [_run_job(j) for j in jobs]
 
 
@@ -563,52 +590,21 @@ def write_recordings(results: list[dict], raw_dir: Path) -> None:
 def run_experiment(cfg: Config, models_dir: str | Path, raw_dir: Path) -> Experiment:
     """Run hypothesis ``cfg.hypothesis``: trials, recordings into ``raw_dir``, analysis, test.
 
-    The hypothesis is checked (:func:`arm_policies`) before any trial runs.
+    The hypothesis is checked (:func:`arm_policies`) before any trial runs. Each
+    trial is run, recorded and analysed in one job (``fce.n_jobs`` processes).
     """
-    from .analysis import analyse_demo
-    from .errors import RecordingError
-    from .ingest import ingest_dataset
-
     h = cfg.hypothesis
     policies = arm_policies(cfg)
     alpha = h.alpha if h.alpha is not None else cfg.fce.alpha
     shapes = {p.shape: policy_shapes(models_dir, p.shape) for p in policies}
-    jobs, arm_of = [], {}
+    raw_dir = Path(raw_dir)
+    jobs = []
     for i, (arm, policy) in enumerate(zip(h.arms, policies, strict=True)):
         for k, (params, seed) in enumerate(teeth(cfg, policy, i)):
-            trial_id = f"{arm.name}_{k:02d}"
-            jobs.append((trial_id, params, policy, cfg, shapes[policy.shape], seed))
-            arm_of[trial_id] = (arm.name, k, policy)
+            jobs.append((f"{arm.name}_{k:02d}", arm.name, k, params, policy, cfg,
+                         shapes[policy.shape], seed, raw_dir))
     results = run_trials(jobs, cfg.fce.n_jobs)
-    write_recordings(results, raw_dir)
-
-    ingested = ingest_dataset(raw_dir, cfg.validation, cfg.repair, cfg.align,
-                              {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench})
-    rows, kept_samples, prims_all = [], [], []
-    per_arm_kept: dict[str, int] = {}
-    for r in results:
-        tid = r["trial_id"]
-        arm, k, policy = arm_of[tid]
-        s = ingested.samples[ingested.samples["demo_id"] == tid]
-        row: dict[str, Any] = {"hypothesis": h.name, "arm": arm, "trial": k, "trial_id": tid,
-                               "clipped_commands": r["clipped"]}
-        try:
-            a = analyse_demo(tid, s.drop(columns="demo_id"), ingested.setups[tid],
-                             cfg.transform)
-        except RecordingError as exc:
-            row.update({"analysed": False, "analysis_error": str(exc)})
-            rows.append(row)
-            continue
-        obs = ingested.setups[tid].extra.get("observations", {})
-        m = trial_measures(a.primitives, a.samples, obs, policy, cfg.fce.loose_slope_ratio)
-        row.update({"analysed": True, "analysis_error": ""}, **m)
-        row["met"] = meets(h.criterion, m)
-        rows.append(row)
-        prims_all.append(a.primitives)
-        if per_arm_kept.get(arm, 0) < cfg.fce.keep_samples:
-            per_arm_kept[arm] = per_arm_kept.get(arm, 0) + 1
-            kept_samples.append(a.samples.assign(arm=arm))
-    trials = pd.DataFrame(rows)
+    trials = pd.DataFrame([r["row"] for r in results])
     for col in ("met", *BOOL_MEASURES):
         if col not in trials:
             trials[col] = False
@@ -626,7 +622,7 @@ def run_experiment(cfg: Config, models_dir: str | Path, raw_dir: Path) -> Experi
         t = trials[trials["arm"] == arm.name]
         a_ok = t[t["analysed"]]
         summary[arm.name] = {
-            "policy": dict(arm.policy), "trials": len(t), "analysed": len(a_ok),
+            "policy": dict(arm.policy), "trials": len(t), "analysed": int(len(a_ok)),
             "not_analysed": int(len(t) - len(a_ok)),
             "met": int(a_ok["met"].sum()),
             **{k: int(a_ok[k].sum()) for k in BOOL_MEASURES},
@@ -654,9 +650,11 @@ def run_experiment(cfg: Config, models_dir: str | Path, raw_dir: Path) -> Experi
     commands = pd.merge_asof(commands.sort_values("t_s"), actual.sort_values("t_s"),
                              on="t_s", by="trial_id", direction="nearest")
     commands = commands.sort_values(["trial_id", "t_s"], kind="stable").reset_index(drop=True)
-    samples = pd.concat(kept_samples, ignore_index=True) if kept_samples else pd.DataFrame()
-    prims = pd.concat(prims_all, ignore_index=True) if prims_all else pd.DataFrame()
-    return Experiment(trials, commands, node, samples, prims, metrics)
+    kept = [r["samples"] for r in results if r["samples"] is not None]
+    prims = [r["primitives"] for r in results if r["primitives"] is not None]
+    samples = pd.concat(kept, ignore_index=True) if kept else pd.DataFrame()
+    prims_all = pd.concat(prims, ignore_index=True) if prims else pd.DataFrame()
+    return Experiment(trials, commands, node, samples, prims_all, metrics)
 
 
 def _median(df: pd.DataFrame, col: str) -> float | None:

@@ -35,6 +35,7 @@ def ingest_dataset(
     repair: RepairConfig | None = None,
     align: AlignConfig | None = None,
     topics: dict[str, str] | None = None,
+    only: list[str] | None = None,
 ) -> IngestResult:
     """Read, validate and align every demonstration of ``dataset_dir``.
 
@@ -51,6 +52,8 @@ def ingest_dataset(
         The directory does not exist or holds no demonstration.
     RecordingError
         Any demonstration is invalid; lists every problem of every demonstration.
+
+    ``only`` restricts the run to the demonstrations with these names.
     """
     vcfg = validation or ValidationConfig()
     acfg = align or AlignConfig()
@@ -58,6 +61,8 @@ def ingest_dataset(
     if not dataset_dir.is_dir():
         raise DatasetError(f"dataset directory {dataset_dir} does not exist")
     demos = list_demos(dataset_dir)
+    if only is not None:
+        demos = [d for d in demos if d.name in set(only)]
     if not demos:
         raise DatasetError(f"dataset directory {dataset_dir} holds no demonstration "
                            "(no sub-directory with a setup.yaml)")

@@ -361,7 +361,6 @@ def reproduce(cfg: Any) -> dict[str, Any]:
     raw, processed, metrics_path = _fce_paths(c)
     with atomic_directory(raw) as tmp:
         exp = run_experiment(c, c.paths.models_dir, tmp)
-    exp.metrics["recordings"] = str(raw)
     with atomic_directory(processed) as tmp:
         write_parquet(exp.trials, tmp / "trials.parquet")
         write_parquet(exp.commands, tmp / "commands.parquet")

@@ -217,11 +217,13 @@ class Tooth:
         if self.extracted:
             return 0.0, 0.0
         side = "lingual" if theta >= 0.0 else "buccal"
+        sp = self.side_params(side)
+        return self._reaction(theta, side, sp, self.slope(side), self.ultimate_torque(side))
+
+    def _reaction(self, theta: float, side: str, sp: SideParams, k: float, tu: float
+                  ) -> tuple[float, float]:
         x = abs(theta)
         x_eff = max(0.0, x - self.gap_rad)
-        sp = self.side_params(side)
-        k = self.slope(side)
-        tu = self.ultimate_torque(side)
         if self.root_fractured:
             torque = sp.residual_fraction * tu * math.tanh(k * x_eff / tu)
         else:
@@ -246,10 +248,13 @@ class Tooth:
         ``theta`` (what the forceps apply, Nm).
         """
         cfg = self.cfg
-        torque, bone = self.reaction(theta)
         if self.extracted:
             return 0.0
         side = "lingual" if theta >= 0.0 else "buccal"
+        sp = self.side_params(side)
+        k = self.slope(side)
+        tu = self.ultimate_torque(side)
+        torque, bone = self._reaction(theta, side, sp, k, tu)
         x = abs(theta)
         x_eff = max(0.0, x - self.gap_rad)
         dx = x - self._last_x if (theta >= 0.0) == (self._last_theta_sign >= 0.0) else x
@@ -258,7 +263,8 @@ class Tooth:
 
         # Damage: plastic excursion beyond the yield angle, moving outwards, scaled
         # by the vertical force (Sec 5-1-1: F_z helps tear the fibres).
-        xy = self.yield_angle(side)
+        xy = math.atanh(sp.yield_fraction) * tu / k          # yield_angle(side)
+        damage0 = self.damage
         if dx > 0.0 and x_eff > xy and not self.root_fractured:
             fz_mult = 1.0 - cfg.fz_damage_effect * (1.0 - min(1.0, abs(fz_N) / cfg.fz_reference_N))
             dd = self.params.damage_rate * fz_mult * ((x_eff - xy) / xy) * (dx / xy)
@@ -275,7 +281,9 @@ class Tooth:
         # starts to fall while the tooth is pushed further into the plastic region —
         # past the peak of the static curve, or because the fibres tear faster than
         # the push loads them. Once per outward excursion.
-        xu = self.ultimate_angle(side)
+        if self.damage != damage0:
+            k, tu = self.slope(side), self.ultimate_torque(side)
+        xu = sp.ultimate_ratio * tu / k                      # ultimate_angle(side)
         if dx > 0.0 and x_eff > xy:
             if abs(torque) > self._excursion_peak:
                 self._excursion_peak = abs(torque)
