@@ -622,7 +622,7 @@ def run_experiment(cfg: Config, models_dir: str | Path, raw_dir: Path) -> Experi
         t = trials[trials["arm"] == arm.name]
         a_ok = t[t["analysed"]]
         summary[arm.name] = {
-            "policy": dict(arm.policy), "trials": len(t), "analysed": int(len(a_ok)),
+            "policy": dict(arm.policy), "trials": len(t), "analysed": len(a_ok),
             "not_analysed": int(len(t) - len(a_ok)),
             "met": int(a_ok["met"].sum()),
             **{k: int(a_ok[k].sum()) for k in BOOL_MEASURES},
