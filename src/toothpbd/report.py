@@ -164,7 +164,7 @@ def markdown(results: dict, figures: list[str]) -> str:
         "otherwise *inconclusive* (`docs/fce.md`).",
         "",
         "| hypothesis | criterion | arms: met/n (rate, Wilson interval) | test | p | "
-        "effect (bound) | verdict | thesis | agrees |",
+        "effect (upper bound) | verdict | thesis | agrees |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in results.items():
@@ -183,10 +183,11 @@ def markdown(results: dict, figures: list[str]) -> str:
             f"| {name} | {c} | {arms} | {t['test']} | {t['p_value']:.3g} | "
             f"{t['effect']:+.2f} ({t['effect_bound']:+.2f}) | **{m['verdict']}** | "
             f"{m['thesis']['verdict']} | {_agree(m['verdict'], m['thesis']['verdict'])} |")
-    lines += ["", f"α = {next(iter(results.values()))['metrics']['alpha']} for every "
-              "hypothesis unless its file sets its own. The effect is the rate difference "
-              "(two arms) or the rate minus p0 (one arm) in the predicted direction; its "
-              "bound is the one-sided (1 − α) confidence bound.", ""]
+    alpha = next(iter(results.values()))["metrics"]["alpha"]
+    lines += ["", f"α = {alpha} for every hypothesis unless its file sets its own. The "
+              "effect is the rate difference (two arms) or the rate minus p0 (one arm) in "
+              "the predicted direction; its upper bound is the one-sided (1 − α) confidence "
+              "bound that decides *not supported*.", ""]
     lines += ["## Figures", ""]
     lines += [f"![{f}]({f})" for f in figures]
     lines += ["", "## Each hypothesis", ""]
