@@ -33,6 +33,9 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
     plastic = models.jaw == "plastic"
     det = models.detector if (cfg.use_detector and not plastic) else None
     w = det.window if det is not None else 1
+    every_det = every
+    if det is not None and det.rate_hz > 0:
+        every_det = max(1, round(1.0 / (det.rate_hz * dt)))
 
     theta = omega = integ = ref = fz = tau_env = 0.0
     side = 1.0
@@ -49,10 +52,14 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
     slope_l0 = slope_l
     tmax_l, tmax_b = trend_torque(L, slope_l), trend_torque(B, slope_b)
     stop, stop_t, fired = STOP_TIME, cfg.duration_s, 0
+    first_ult = first_fire = math.nan
     hist_th: list[float] = []
     hist_tq: list[float] = []
     out = {"theta": [], "ref": [], "torque": [], "fz": []}
     for k in range(steps):
+        if det is not None and k % every_det == 0:
+            hist_th = ([*hist_th, theta])[-w:]
+            hist_tq = ([*hist_tq, tau_env])[-w:]
         if k % every == 0:
             lingual = side > 0
             dur = cfg.primitive_duration_s
@@ -73,8 +80,6 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
                 dwell += dt_dec
             done = dwell >= cfg.dwell_s
             if det is not None:
-                hist_th = ([*hist_th, theta])[-w:]
-                hist_tq = ([*hist_tq, tau_env])[-w:]
                 if len(hist_th) == w:
                     th, tq = np.array(hist_th), np.array(hist_tq)
                     F = np.column_stack([(th[-1] - th) / det.angle_scale,
@@ -82,6 +87,8 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
                     score = float(det.gmm.log_pdf(F).mean())
                     if score > det.threshold and lingual and theta > 0 and not done:
                         fired += 1
+                        if math.isnan(first_fire):
+                            first_fire = k * dt
                         done = True
             if done:
                 to_lingual = side < 0
@@ -140,9 +147,19 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
             inv_range = slope_l / (L.initial_slope_01 * tmax_l)
         else:
             inv_range = slope_b / (B.initial_slope_01 * tmax_b)
-        x = min(max(theta * inv_range, -1.0), 1.0)
+        x_raw = theta * inv_range
+        x = min(max(x_raw, -1.0), 1.0)
         signed = np.concatenate([-B.reaction[::-1], L.reaction[1:]])
-        tau_env = float(np.interp(x, SIGNED_GRID, signed)) * (tmax_l if on_l else tmax_b)
+        shape = float(np.interp(x, SIGNED_GRID, signed))
+        if abs(x_raw) > 1.0:
+            t = L if on_l else B
+            if t.drop_slope_01 > 0:
+                end = float(t.reaction[-1])
+                fall = max(min(end, t.floor_01), end - t.drop_slope_01 * (abs(x_raw) - 1.0))
+                shape = math.copysign(fall, x_raw)
+        tau_env = shape * (tmax_l if on_l else tmax_b)
+        if on_l and not bone and x_raw >= 1.0 and math.isnan(first_ult):
+            first_ult = k * dt
         if bone and on_l:
             tau_env = cfg.pig_bone_stiffness_factor * slope_l * theta   # the hard bone
         elif x > cfg.plastic_onset:
@@ -151,4 +168,5 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
         theta = theta + omega * dt
         k_prim += 1
     return {"stop": stop, "stop_time_s": stop_t, "primitives": n_prim, "fired": fired,
+            "first_ultimate_s": first_ult, "first_fired_s": first_fire,
             **{k: np.asarray(v) for k, v in out.items()}}

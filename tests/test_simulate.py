@@ -14,10 +14,10 @@ from toothpbd.config import SimulateConfig, check_simulate, closed_loop_eigenval
 from toothpbd.errors import ConfigError
 from toothpbd.gmr import GMM
 from toothpbd.learn import Detector
-from toothpbd.simulate import GRID, STOP_REMOVED, Models, SideTables, simulate
+from toothpbd.simulate import GRID, STOP_REMOVED, Models, SideTables, beyond_range, simulate
 
 
-def tables(initial_slope: float, decay: float = 0.9) -> SideTables:
+def tables(initial_slope: float, decay: float = 0.9, drop: float = 0.0) -> SideTables:
     s = GRID
     return SideTables(
         reference=s**3 * (10 - 15 * s + 6 * s * s),            # minimum jerk
@@ -25,7 +25,7 @@ def tables(initial_slope: float, decay: float = 0.9) -> SideTables:
         reaction=np.tanh(2.5 * s) / np.tanh(2.5),               # elastic-plastic shape
         initial_slope_01=2.5 / np.tanh(2.5),
         slope_decay=decay, trend_a=0.2, trend_b=0.5, initial_slope=initial_slope,
-        removal_slope=5.0)
+        removal_slope=5.0, drop_slope_01=drop, floor_01=0.3)
 
 
 def models(jaw: str, detector: bool = True) -> Models:
@@ -33,8 +33,8 @@ def models(jaw: str, detector: bool = True) -> Models:
     if detector:
         gmm = GMM(np.array([0.6, 0.4]), np.array([[0.5, 0.5], [0.2, 0.1]]),
                   np.array([np.eye(2) * 0.05, np.eye(2) * 0.02]))
-        det = Detector(gmm, 0.02, 0.2, 6, 0.0)
-    return Models(jaw, tables(16.0), tables(13.0, 0.92), det)
+        det = Detector(gmm, 0.02, 0.2, 6, 0.0, 50.0)
+    return Models(jaw, tables(16.0, drop=1.5), tables(13.0, 0.92), det)
 
 
 CFG = replace(SimulateConfig(), duration_s=120.0)
@@ -51,6 +51,8 @@ def test_batch_equals_scalar_reference_for_each_member(jaw):
         assert batch.stop_time_s[i] == pytest.approx(ref["stop_time_s"], abs=1e-12)
         assert batch.primitives[i] == ref["primitives"]
         assert batch.detector_fired[i] == ref["fired"]
+        for key in ("first_ultimate_s", "first_fired_s"):
+            np.testing.assert_equal(getattr(batch, key)[i], ref[key])
         n = len(ref["theta"])
         for key in ("theta", "ref", "torque", "fz"):
             np.testing.assert_allclose(batch.traces[key][:n, i], ref[key], rtol=0, atol=1e-12,
@@ -59,6 +61,26 @@ def test_batch_equals_scalar_reference_for_each_member(jaw):
     n = len(single.traces["theta"])
     np.testing.assert_allclose(single.traces["theta"][:, 0], batch.traces["theta"][:n, 0],
                                rtol=0, atol=1e-12)
+
+
+def test_beyond_the_demonstrated_range_the_tooth_gives_way_in_both_implementations():
+    """Lingual goals past the learned range: the torque falls, the crossing time of the
+    model's ultimate strength and the detector's first firing agree with the reference."""
+    cfg = replace(CFG, pig_lingual_goal_start_rad=0.55, pig_lingual_goal_growth_rad=0.05)
+    scales = np.array([1.0, 0.9])
+    m = models("pig")
+    batch = simulate(m, cfg, scales, keep=len(scales))
+    assert np.isfinite(batch.first_ultimate_s).all()
+    for i, s in enumerate(scales):
+        ref = simulate_one(m, cfg, float(s))
+        for key in ("first_ultimate_s", "first_fired_s"):
+            np.testing.assert_equal(getattr(batch, key)[i], ref[key])
+        n = len(ref["theta"])
+        np.testing.assert_allclose(batch.traces["torque"][:n, i], ref["torque"], rtol=0,
+                                   atol=1e-12)
+    # the fall itself: linear from the shape's end value down to the floor
+    np.testing.assert_allclose(beyond_range(np.array([1.2, -1.2, 1.5, 3.0]), 1.0, 1.5, 0.3),
+                               [0.7, 0.7, 0.3, 0.3])
 
 
 def test_trials_loosen_and_are_removed():

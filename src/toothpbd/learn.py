@@ -269,6 +269,36 @@ def reaction_data(segments, n: int) -> tuple[np.ndarray, list]:
     return np.vstack(rows), table
 
 
+def post_peak_fall(segments) -> dict:
+    """How the torque falls past the ultimate strength, in the reaction model's units.
+
+    From every outward movement whose torque peaks before its largest angle and
+    then falls by more than 3 %: the slope of torque/peak against angle/largest
+    angle after the peak (positive = falling) and the lowest torque/peak reached.
+    The medians extend the learned shape beyond the demonstrated range
+    (Sec 5-2-1: the tooth is broken past the ultimate strength).
+    """
+    slopes, floors = [], []
+    for p, s in segments:
+        sign = 1.0 if p.side == "lingual" else -1.0
+        a = sign * s["ox_rad"].to_numpy()
+        tq = sign * s["tx_Nm"].to_numpy()
+        k = int(np.argmax(a))
+        a, tq = a[: k + 1], tq[: k + 1]
+        if len(a) < 10 or a.max() <= 0 or tq.max() <= 0:
+            continue
+        j = int(np.argmax(tq))
+        tail_a, tail_t = a[j:] / a.max(), tq[j:] / tq.max()
+        if len(tail_a) < 4 or tail_t.min() > 0.97 or np.ptp(tail_a) <= 0:
+            continue
+        slopes.append(-float(np.polyfit(tail_a, tail_t, 1)[0]))
+        floors.append(float(tail_t.min()))
+    ok = [(sl, f) for sl, f in zip(slopes, floors, strict=True) if sl > 0]
+    return {"post_range_drop_slope_01": float(np.median([o[0] for o in ok])) if ok else 0.0,
+            "post_range_floor_01": float(np.median([o[1] for o in ok])) if ok else 1.0,
+            "post_peak_movements": len(ok)}
+
+
 def switching_rules(prims: pd.DataFrame, side: str) -> dict:
     """Slope decay, slope–max-torque trend (Fig 5-6) and removal threshold (Sec 5-2-2)."""
     p = prims[prims["side"] == side].dropna(subset=["tx_slope_Nm_per_rad"])
@@ -299,7 +329,7 @@ def learn_reaction(jaw: str, side: str, segments, prims: pd.DataFrame, cfg: Lear
     X, _ = reaction_data(segments, cfg.points_per_primitive)
     gmm, fit = fit_gmm(X, cfg.reaction_components, seed, reg_covar=cfg.reg_covar,
                        n_init=cfg.n_init, name=f"reaction/{jaw}_{side}")
-    rules = switching_rules(prims, side)
+    rules = {**switching_rules(prims, side), **post_peak_fall(segments)}
     model = ReactionModel(jaw, side, gmm, 1.0, rules)
     probe = model.shape(np.array([0.0, 0.05]))
     s0 = float((probe[1] - probe[0]) / 0.05)
@@ -319,6 +349,7 @@ class Detector:
     torque_scale: float
     window: int
     threshold: float
+    rate_hz: float = 0.0   # sample rate of the training windows (0: not recorded)
 
     def features(self, angle: np.ndarray, torque: np.ndarray) -> np.ndarray:
         """Window points relative to the last one: (θ_last − θ_i, τ_i − τ_last), scaled."""
@@ -352,7 +383,7 @@ class Detector:
     def meta(self) -> dict:
         return {"kind": "ultimate_strength_detector", "angle_scale_rad": self.angle_scale,
                 "torque_scale_Nm": self.torque_scale, "window": self.window,
-                "threshold": self.threshold,
+                "threshold": self.threshold, "rate_hz": self.rate_hz,
                 "features": ["(angle_last - angle)/angle_scale",
                              "(torque - torque_last)/torque_scale"]}
 
@@ -369,6 +400,7 @@ def lingual_outward(s: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
 
 def learn_detector(segments, cfg: LearnConfig, seed: int) -> tuple[Detector, dict]:
     """Train on the lingual primitives whose torque drops before the goal (Fig 5-3)."""
+    segments = list(segments)
     windows, peaks_a, peaks_t = [], [], []
     for _p, s in segments:
         a, tq = lingual_outward(s)
@@ -399,7 +431,11 @@ def learn_detector(segments, cfg: LearnConfig, seed: int) -> tuple[Detector, dic
     X = np.vstack([det.features(a, t) for a, t in windows])
     gmm, fit = fit_gmm(X, 2, seed, reg_covar=cfg.reg_covar, n_init=cfg.n_init,
                        tol=1e-6, max_iter=1000, name="detector")
-    det = Detector(gmm, angle_scale, torque_scale, cfg.detector_window, cfg.detector_threshold)
+    dts = [float(np.median(np.diff(s["t_s"].to_numpy()))) for _p, s in segments
+           if len(s) > 1]
+    rate = 1.0 / float(np.median(dts)) if dts else 0.0
+    det = Detector(gmm, angle_scale, torque_scale, cfg.detector_window, cfg.detector_threshold,
+                   rate)
     return det, {**fit.as_dict(), "training_windows": len(windows),
                  "training_primitives": len(peaks_a)}
 
@@ -513,4 +549,4 @@ def load_detector(path) -> Detector:
 
     gmm, m = load_gmm(path)
     return Detector(gmm, m["angle_scale_rad"], m["torque_scale_Nm"], m["window"],
-                    m["threshold"])
+                    m["threshold"], m.get("rate_hz", 0.0))

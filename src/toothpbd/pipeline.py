@@ -216,6 +216,37 @@ def learn_gmr(cfg: Any) -> dict[str, Any]:
     return metrics
 
 
+def _detector_metrics(r, used: bool) -> dict[str, Any]:
+    """When the detector fired against when the model's ultimate strength was reached.
+
+    The model's ultimate strength is the end of the demonstrated lingual range
+    (beyond it the learned shape falls, Sec 5-2-1); per trial the first lingual
+    crossing and the first firing, and the delay between them.
+    """
+    import numpy as np
+
+    crossed = np.isfinite(r.first_ultimate_s)
+    fired = np.isfinite(r.first_fired_s)
+    delay = r.first_fired_s - r.first_ultimate_s
+    after = crossed & fired & (delay >= 0)
+
+    def q(v: np.ndarray) -> dict | None:
+        return ({"median": float(np.median(v)), "p25": float(np.percentile(v, 25)),
+                 "p75": float(np.percentile(v, 75))} if len(v) else None)
+
+    return {
+        "used": used,
+        "trials_firing": int((r.detector_fired > 0).sum()),
+        "firings_per_trial_median": float(np.median(r.detector_fired)),
+        "trials_reaching_model_ultimate_strength": int(crossed.sum()),
+        "model_ultimate_strength_time_s": q(r.first_ultimate_s[crossed]),
+        "trials_firing_after_it": int(after.sum()),
+        "trials_firing_before_it": int((fired & (~crossed | (delay < 0))).sum()),
+        "trials_reaching_it_never_firing": int((crossed & ~fired).sum()),
+        "first_firing_delay_s": q(delay[after]),
+    }
+
+
 def simulate(cfg: Any) -> dict[str, Any]:
     """``simulate`` stage: the closed loop of Ch 7-1 on the learned models, per jaw.
 
@@ -268,8 +299,8 @@ def simulate(cfg: Any) -> dict[str, Any]:
                 else None},
             "time_until_removal_s": float(np.median(r.stop_time_s[removed]))
             if removed.any() else None,
-            "detector": {"trials_firing": int((r.detector_fired > 0).sum()),
-                         "firings_per_trial_median": float(np.median(r.detector_fired))},
+            "detector": _detector_metrics(r, det is not None and jaw == "pig"
+                                          and s.use_detector),
             "initial_lingual_slope_Nm_per_rad": sides["lingual"].initial_slope,
             "removal_slope_Nm_per_rad": sides["lingual"].removal_slope,
             "final_lingual_slope_Nm_per_rad": {"median": float(np.median(r.final_slope))},

@@ -58,6 +58,8 @@ class SideTables:
     trend_b: float
     initial_slope: float
     removal_slope: float
+    drop_slope_01: float = 0.0   # fall of the shape per unit of angle/range beyond 1
+    floor_01: float = 1.0        # the shape does not fall below this
 
 
 @dataclass(frozen=True)
@@ -82,7 +84,16 @@ def side_tables(policy: PolicyModel, reaction: ReactionModel) -> SideTables:
         trend_a=r["max_torque_trend"]["per_slope_Nm_per_Nm_per_rad"],
         trend_b=r["max_torque_trend"]["intercept_Nm"],
         initial_slope=r["initial_slope_Nm_per_rad"],
-        removal_slope=r["removal_slope_Nm_per_rad"])
+        removal_slope=r["removal_slope_Nm_per_rad"],
+        drop_slope_01=r.get("post_range_drop_slope_01", 0.0),
+        floor_01=r.get("post_range_floor_01", 1.0))
+
+
+def beyond_range(x: np.ndarray, end: np.ndarray, drop: np.ndarray, floor: np.ndarray
+                 ) -> np.ndarray:
+    """The shape past the demonstrated range, |x| > 1: from its value at 1 it falls
+    by ``drop`` per unit of |x| − 1 down to ``floor`` (the tooth gives way)."""
+    return np.maximum(np.minimum(end, floor), end - drop * (np.abs(x) - 1.0))
 
 
 @dataclass
@@ -103,6 +114,8 @@ class Result:
     final_slope: np.ndarray
     traces: dict = field(default_factory=dict)
     slope_per_primitive: np.ndarray | None = None
+    first_ultimate_s: np.ndarray | None = None
+    first_fired_s: np.ndarray | None = None
 
 
 class _WindowScorer:
@@ -153,10 +166,14 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
     kv = 2.0 * cfg.damping_ratio * np.sqrt(kp * cfg.mass)
     k_ph, k_vh, k_i = cfg.k_ph, cfg.k_vh, cfg.k_i
     reaction = np.concatenate([-B.reaction[::-1], L.reaction[1:]])
+    falls = L.drop_slope_01 > 0 or B.drop_slope_01 > 0
     plastic = models.jaw == "plastic"
     det = models.detector if (cfg.use_detector and not plastic) else None
     w = det.window if det is not None else 1
     scorer = _WindowScorer(det) if det is not None and det.gmm.n_dims == 2 else None
+    # the detector's window is sampled at its training rate (else at the decision rate)
+    every_det = (max(1, round(1.0 / (det.rate_hz * dt))) if det is not None and det.rate_hz > 0
+                 else every)
 
     theta = np.zeros(n)
     omega = np.zeros(n)
@@ -186,6 +203,8 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
     stop = np.zeros(n, dtype=np.int64)
     stop_t = np.full(n, cfg.duration_s)
     fired = np.zeros(n, dtype=np.int64)
+    first_ult = np.full(n, np.nan)
+    first_fire = np.full(n, np.nan)
     sq = np.zeros(n)
     cnt = np.zeros(n)
     static = np.zeros(n)
@@ -211,6 +230,11 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
                         mininterval=1.0)
 
     for k in rng_iter:
+        if det is not None and k % every_det == 0:
+            # ring buffer of the last w samples of angle and torque for the detector
+            buf_th[:, filled % w] = theta
+            buf_tq[:, filled % w] = tau_env
+            filled += 1
         if k % every == 0:
             # ---------------- decision level (10 Hz)
             lingual = side > 0
@@ -241,10 +265,7 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
             dwell = np.where(reached, dwell + dt_dec, dwell)
             done = dwell >= cfg.dwell_s
             if det is not None:
-                # ring buffer of the last w decisions; only lingual pushes are scored
-                buf_th[:, filled % w] = theta
-                buf_tq[:, filled % w] = tau_env
-                filled += 1
+                # only lingual pushes are scored
                 cand = lingual & (theta > 0) & active & ~done
                 if filled >= w and cand.any():
                     idx = np.flatnonzero(cand)
@@ -260,6 +281,7 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
                     fire = np.zeros(n, dtype=bool)
                     fire[idx] = score > det.threshold
                     fired += fire
+                    first_fire = np.where(fire & np.isnan(first_fire), k * dt, first_fire)
                     done = done | fire
             static = np.where(done & active, np.abs(goal - theta), static)
             over = np.where(active, np.maximum(over, side * (theta - goal)
@@ -340,8 +362,20 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
         tau_robot = kp * (ref + k_ph * e - k_vh * omega + k_i * integ - theta) - kv * omega
         # ---------------- environment level (Fig 7-4)
         on_lingual = theta >= 0.0
-        x = np.clip(theta * np.where(on_lingual, inv_range_l, inv_range_b), -1.0, 1.0)
-        tau_env = np.interp(x, SIGNED_GRID, reaction) * np.where(on_lingual, tmax_l, tmax_b)
+        x_raw = theta * np.where(on_lingual, inv_range_l, inv_range_b)
+        x = np.clip(x_raw, -1.0, 1.0)
+        shape = np.interp(x, SIGNED_GRID, reaction)
+        if falls:
+            out = np.abs(x_raw) > 1.0
+            if out.any():
+                fall = beyond_range(x_raw, np.where(on_lingual, L.reaction[-1], B.reaction[-1]),
+                                    np.where(on_lingual, L.drop_slope_01, B.drop_slope_01),
+                                    np.where(on_lingual, L.floor_01, B.floor_01))
+                shape = np.where(out, np.sign(x_raw) * fall, shape)
+        # the model's ultimate strength: the end of the demonstrated lingual range
+        crossed = on_lingual & ~bone & (x_raw >= 1.0) & active & np.isnan(first_ult)
+        first_ult = np.where(crossed, k * dt, first_ult)
+        tau_env = shape * np.where(on_lingual, tmax_l, tmax_b)
         if not plastic:
             against_bone = bone & on_lingual
             tau_env = np.where(against_bone, kb * slope_l * theta, tau_env)
@@ -359,4 +393,4 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
         slopes[idx, prim] = value
     return Result(stop, stop_t, n_prim, fired, sq, cnt, static, over, max_ref, max_rate,
                   max_fz, slope_l, {k: np.asarray(v) for k, v in traces.items()},
-                  slopes[:, 1:])
+                  slopes[:, 1:], first_ult, first_fire)
