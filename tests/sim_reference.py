@@ -151,7 +151,7 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
         x = min(max(x_raw, -1.0), 1.0)
         signed = np.concatenate([-B.reaction[::-1], L.reaction[1:]])
         shape = float(np.interp(x, SIGNED_GRID, signed))
-        if abs(x_raw) > 1.0:
+        if abs(x_raw) >= 1.0:
             t = L if on_l else B
             if t.drop_slope_01 > 0:
                 end = float(t.reaction[-1])

@@ -194,6 +194,7 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
     # pushes elastically, without a plastic region (Sec 7-1-3, Fig 8-4)
     bone = np.full(n, (not plastic) and cfg.pig_bone_pushes >= 1)
     kb = cfg.pig_bone_stiffness_factor
+    bone_any = bool(bone.any())
     slope_l = L.initial_slope * slope_scale
     slope_b = B.initial_slope * slope_scale
     slope_l0 = slope_l.copy()
@@ -213,8 +214,8 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
     max_rate = np.zeros(n)
     max_fz = np.zeros(n)
     slope_log: list = []
-    buf_th = np.zeros((n, w))
-    buf_tq = np.zeros((n, w))
+    buf_th = np.zeros((w, n))   # sample-major: one contiguous row per buffered sample
+    buf_tq = np.zeros((w, n))
     filled = 0
     tau_env = np.zeros(n)
     move = np.ones(n) / cfg.mass
@@ -232,8 +233,8 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
     for k in rng_iter:
         if det is not None and k % every_det == 0:
             # ring buffer of the last w samples of angle and torque for the detector
-            buf_th[:, filled % w] = theta
-            buf_tq[:, filled % w] = tau_env
+            buf_th[filled % w] = theta
+            buf_tq[filled % w] = tau_env
             filled += 1
         if k % every == 0:
             # ---------------- decision level (10 Hz)
@@ -269,7 +270,7 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
                 cand = lingual & (theta > 0) & active & ~done
                 if filled >= w and cand.any():
                     idx = np.flatnonzero(cand)
-                    th, tq = buf_th[idx], buf_tq[idx]
+                    th, tq = buf_th[:, idx].T, buf_tq[:, idx].T
                     last = (filled - 1) % w
                     dth = (th[:, last:last + 1] - th) / det.angle_scale
                     dtq = (tq - tq[:, last:last + 1]) / det.torque_scale
@@ -321,6 +322,7 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
             goal = np.where(sw, new_goal, goal)
             n_lingual = n_lingual + to_lingual
             bone = bone & (n_lingual <= cfg.pig_bone_pushes)
+            bone_any = bool(bone.any())
             plastic_entry = np.where(to_lingual, False, plastic_entry)
             side = np.where(sw, -side, side)
             k_start = np.where(sw, k, k_start)
@@ -363,25 +365,24 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
         # ---------------- environment level (Fig 7-4)
         on_lingual = theta >= 0.0
         x_raw = theta * np.where(on_lingual, inv_range_l, inv_range_b)
-        x = np.clip(x_raw, -1.0, 1.0)
-        shape = np.interp(x, SIGNED_GRID, reaction)
-        if falls:
-            out = np.abs(x_raw) > 1.0
-            if out.any():
+        shape = np.interp(x_raw, SIGNED_GRID, reaction)     # held at the ends of the grid
+        out = np.abs(x_raw) >= 1.0
+        if out.any():
+            if falls:
                 fall = beyond_range(x_raw, np.where(on_lingual, L.reaction[-1], B.reaction[-1]),
                                     np.where(on_lingual, L.drop_slope_01, B.drop_slope_01),
                                     np.where(on_lingual, L.floor_01, B.floor_01))
                 shape = np.where(out, np.sign(x_raw) * fall, shape)
-        # the model's ultimate strength: the end of the demonstrated lingual range
-        crossed = on_lingual & ~bone & (x_raw >= 1.0) & active & np.isnan(first_ult)
-        first_ult = np.where(crossed, k * dt, first_ult)
+            # the model's ultimate strength: the end of the demonstrated lingual range
+            crossed = out & on_lingual & ~bone & active & np.isnan(first_ult)
+            first_ult = np.where(crossed, k * dt, first_ult)
         tau_env = shape * np.where(on_lingual, tmax_l, tmax_b)
-        if not plastic:
+        if bone_any:
             against_bone = bone & on_lingual
             tau_env = np.where(against_bone, kb * slope_l * theta, tau_env)
-            plastic_entry |= (x > cfg.plastic_onset) & ~against_bone
+            plastic_entry |= (x_raw > cfg.plastic_onset) & ~against_bone
         else:
-            plastic_entry |= x > cfg.plastic_onset
+            plastic_entry |= x_raw > cfg.plastic_onset
         # ---------------- dynamics (Eq (7-3)–(7-5)), symplectic Euler
         omega = omega + (tau_robot - tau_env) * move * dt
         theta = theta + omega * dt
