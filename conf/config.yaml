@@ -7,6 +7,7 @@ defaults:
   - demonstrator: default
   - hypothesis: h1_working_policy
   - override hydra/job_logging: stdout
+  - override hydra/launcher: local   # sweeps (-m) run in parallel: conf/hydra/launcher/
   - _self_
 
 seed: 0

@@ -159,12 +159,13 @@ def test_a_two_job_joblib_multirun_writes_under_the_sweep_dir(tmp_path, models_d
     from toothpbd.cli import main
 
     r = subprocess.run(
-        [sys.executable, str(REPO / "stages" / "reproduce.py"), "-m", "hydra/launcher=local",
-         "hypothesis=h1_working_policy", "hypothesis.trials=5,6", "fce.n_jobs=1",
+        [sys.executable, str(REPO / "stages" / "reproduce.py"), "-m",
+         "hypothesis=h1_working_policy", "hypothesis.trials=5,6",
          f"paths.models_dir={models_dir}"],
         cwd=tmp_path, capture_output=True, text=True, check=False)
     assert r.returncode == 0, r.stderr
-    assert "Joblib.Parallel" in r.stdout + r.stderr
+    assert "Joblib.Parallel" in r.stdout + r.stderr   # the default launcher for -m
+    assert "cannot be nested" not in r.stderr             # trials run in turn in each job
     (sweep,) = (tmp_path / "multirun").iterdir()
     jobs = sorted(p.name for p in sweep.iterdir() if p.is_dir())
     assert jobs == ["0", "1"]

@@ -372,6 +372,15 @@ def _fce_paths(c: Config) -> tuple[Path, Path, Path]:
             Path(c.paths.metrics_dir) / "fce" / f"{name}.json")
 
 
+def _in_joblib_sweep() -> bool:
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    if not HydraConfig.initialized() or HydraConfig.get().mode != RunMode.MULTIRUN:
+        return False
+    return "joblib" in str(HydraConfig.get().launcher.get("_target_", ""))
+
+
 def reproduce(cfg: Any) -> dict[str, Any]:
     """``reproduce`` stage: one hypothesis's Factor-Controlled Experiment on the rig.
 
@@ -390,6 +399,9 @@ def reproduce(cfg: Any) -> dict[str, Any]:
     if not re.fullmatch(r"[A-Za-z0-9_\-]+", name):
         raise ConfigError("hypothesis.name", name, "must be letters, digits, '_' or '-'")
     raw, processed, metrics_path = _fce_paths(c)
+    if _in_joblib_sweep():
+        # the launcher already runs one job per core: each job runs its trials in turn
+        c.fce.n_jobs = 1
     with atomic_directory(raw) as tmp:
         exp = run_experiment(c, c.paths.models_dir, tmp)
     with atomic_directory(processed) as tmp:
