@@ -177,8 +177,8 @@ def bench_simulate(n_trials: int = 1000) -> None:
         ref_rate = round(one["stop_time_s"] / cfg.dt_s) / t_ref
         rate = steps / t_batch
         print(f"simulate {jaw}: N={n_trials} trials of up to {cfg.duration_s:.0f} s in "
-              f"{t_batch:.2f} s (target: 1,000 300-s extractions in < 3 s); lock-step "
-              f"{lockstep / t_batch / 1e6:.1f} M trial-steps/s (target 10), "
+              f"{t_batch:.2f} s (target: 1,000 300-s extractions in < 3 s); N x steps of the "
+              f"longest trial: {lockstep / t_batch / 1e6:.1f} M trial-steps/s (target 10), "
               f"{rate / 1e6:.1f} M/s counting only the steps before each trial stops; scalar "
               f"reference {ref_rate / 1e3:.0f} k steps/s -> {rate / ref_rate:.0f}x")
 

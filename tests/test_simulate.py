@@ -140,3 +140,20 @@ def test_pig_bone_phase_answers_the_first_lingual_pushes_elastically():
     assert r.slope_per_primitive[0, 4] == r.slope_per_primitive[0, 0]  # no loosening yet
     later = (prim == 6) & (tr["theta"][:, 0] > 0.05)
     assert np.all(tr["torque"][later, 0] / tr["theta"][later, 0] < 2.0 * 16.0 * 0.9)
+
+
+@pytest.mark.parametrize("jaw", ["pig", "plastic"])
+def test_compacting_finished_trials_changes_no_outcome(jaw):
+    """Trials dropped from the arrays once finished end exactly as when they ride along."""
+    scales = np.exp(np.random.default_rng(1).normal(0.0, 0.3, 40))
+    m = models(jaw)
+    cfg = replace(CFG, duration_s=200.0)
+    a = simulate(m, cfg, scales, keep=2, compact_min=1)
+    b = simulate(m, cfg, scales, keep=2, compact_min=10**9)
+    assert len(np.unique(a.stop_time_s)) > 5          # trials end at different times
+    for key in ("stop", "stop_time_s", "primitives", "detector_fired", "sq_error", "n_samples",
+                "static_error", "overshoot", "max_ref", "max_ref_rate", "max_fz",
+                "final_slope", "slope_per_primitive", "first_ultimate_s", "first_fired_s"):
+        np.testing.assert_array_equal(getattr(a, key), getattr(b, key), err_msg=key)
+    for key in a.traces:
+        np.testing.assert_array_equal(a.traces[key], b.traces[key], err_msg=key)

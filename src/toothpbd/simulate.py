@@ -152,10 +152,19 @@ def _trend_torque(a: float, b: float, slope: np.ndarray) -> np.ndarray:
     return np.maximum(a * slope + b, 1e-6)
 
 
+OUTPUTS = ("stop", "stop_t", "n_prim", "fired", "sq", "cnt", "static", "over", "max_ref",
+           "max_rate", "max_fz", "slope_l", "first_ult", "first_fire")
+
+
 def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep: int = 4,
-             progress: bool = False) -> Result:
+             progress: bool = False, compact_min: int = 64) -> Result:
     """Run ``len(slope_scale)`` trials in lock-step; ``slope_scale`` perturbs each tooth's
-    initial slopes (model perturbation)."""
+    initial slopes (model perturbation).
+
+    Finished trials are compacted out of the arrays (their outcomes kept) once at
+    least ``compact_min`` of them, and half of those still in the arrays, are
+    done; the first ``keep`` trials, whose trajectories are kept, stay.
+    """
     n = len(slope_scale)
     L, B = models.lingual, models.buccal
     dt = cfg.dt_s
@@ -214,6 +223,8 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
     max_rate = np.zeros(n)
     max_fz = np.zeros(n)
     slope_log: list = []
+    ids = np.arange(n)                       # the trial of every row of the state arrays
+    full_slope_l0 = slope_l0.copy()
     buf_th = np.zeros((w, n))   # sample-major: one contiguous row per buffered sample
     buf_tq = np.zeros((w, n))
     filled = 0
@@ -223,6 +234,11 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
     inv_range_b = slope_b / (B.initial_slope_01 * tmax_b)
     traces = {k: [] for k in ("t", "theta", "ref", "torque", "fz", "side", "fired",
                               "slope")}
+    full = {name: v.copy() for name, v in (
+        ("stop", stop), ("stop_t", stop_t), ("n_prim", n_prim), ("fired", fired), ("sq", sq),
+        ("cnt", cnt), ("static", static), ("over", over), ("max_ref", max_ref),
+        ("max_rate", max_rate), ("max_fz", max_fz), ("slope_l", slope_l),
+        ("first_ult", first_ult), ("first_fire", first_fire))}
     rng_iter = range(steps)
     if progress:
         from tqdm import tqdm
@@ -279,7 +295,7 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
                     else:
                         F = np.stack([dth, dtq], axis=-1).reshape(-1, 2)
                         score = det.gmm.log_pdf(F).reshape(len(idx), w).mean(axis=1)
-                    fire = np.zeros(n, dtype=bool)
+                    fire = np.zeros(len(ids), dtype=bool)
                     fire[idx] = score > det.threshold
                     fired += fire
                     first_fire = np.where(fire & np.isnan(first_fire), k * dt, first_fire)
@@ -314,7 +330,7 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
                 lingual_goal = np.where(grow, np.minimum(
                     np.where(side < 0, start, goal) + cfg.pig_lingual_goal_growth_rad,
                     cfg.max_angle_rad), np.where(side < 0, start, goal))
-                buccal_goal = np.full(n, cfg.pig_buccal_goal_rad)
+                buccal_goal = np.full(len(ids), cfg.pig_buccal_goal_rad)
             new_goal = np.where(side > 0, buccal_goal, lingual_goal)
             # a detector stop ends the lingual movement where it is
             prev_goal = np.where(sw & (side > 0), np.minimum(goal, theta), goal)
@@ -330,7 +346,7 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
             n_prim = n_prim + sw
             if sw.any():
                 idx = np.flatnonzero(sw)
-                slope_log.append((n_prim[idx].copy(), idx, slope_l[idx].copy()))
+                slope_log.append((n_prim[idx].copy(), ids[idx], slope_l[idx].copy()))
             stop = np.where(removed, STOP_REMOVED, stop)
             stop_t = np.where(removed, k * dt, stop_t)
             # divergence (checked at the decision rate): NaN, |θ| or |ω| beyond bounds
@@ -358,6 +374,26 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
                 traces["slope"].append(slope_l[:keep].copy())
             if not active.any():
                 break
+            idle = ~active & (ids >= keep)
+            n_idle = int(idle.sum())
+            if n_idle >= compact_min and 2 * n_idle >= len(ids):
+                # compact: write the finished trials' outcomes back, drop their rows
+                outs = (stop, stop_t, n_prim, fired, sq, cnt, static, over, max_ref, max_rate,
+                        max_fz, slope_l, first_ult, first_fire)
+                for name, v in zip(OUTPUTS, outs, strict=True):
+                    full[name][ids[idle]] = v[idle]
+                sel = ~idle
+                state = (theta, omega, integ, ref, fz_cmd, side, start, goal, k_start, dwell,
+                         phase, n_lingual, plastic_entry, bone, slope_b, slope_l0, tmax_l,
+                         tmax_b, active, tau_env, move, inv_range_l, inv_range_b)
+                (theta, omega, integ, ref, fz_cmd, side, start, goal, k_start, dwell, phase,
+                 n_lingual, plastic_entry, bone, slope_b, slope_l0, tmax_l, tmax_b, active,
+                 tau_env, move, inv_range_l, inv_range_b) = (v[sel] for v in state)
+                (stop, stop_t, n_prim, fired, sq, cnt, static, over, max_ref, max_rate, max_fz,
+                 slope_l, first_ult, first_fire) = (v[sel] for v in outs)
+                ids = ids[sel]
+                buf_th, buf_tq = buf_th[:, sel], buf_tq[:, sel]
+                bone_any = bool(bone.any())
         # ---------------- controller level (Eq (7-1), (7-2))
         e = ref - theta
         integ = integ + e * dt
@@ -387,9 +423,15 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
         omega = omega + (tau_robot - tau_env) * move * dt
         theta = theta + omega * dt
     stop = np.where(active, STOP_TIME, stop)
+    outs = (stop, stop_t, n_prim, fired, sq, cnt, static, over, max_ref, max_rate, max_fz,
+            slope_l, first_ult, first_fire)
+    for name, v in zip(OUTPUTS, outs, strict=True):
+        full[name][ids] = v
+    (stop, stop_t, n_prim, fired, sq, cnt, static, over, max_ref, max_rate, max_fz, slope_l,
+     first_ult, first_fire) = (full[name] for name in OUTPUTS)
     # lingual slope at the start of every primitive, (n, max primitives), NaN after the end
     slopes = np.full((n, int(n_prim.max()) + 1), np.nan)
-    slopes[:, 1] = slope_l0
+    slopes[:, 1] = full_slope_l0
     for prim, idx, value in slope_log:
         slopes[idx, prim] = value
     return Result(stop, stop_t, n_prim, fired, sq, cnt, static, over, max_ref, max_rate,
