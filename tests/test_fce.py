@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from conftest import REPO, default_config
-from toothpbd.config import ArmConfig, CriterionConfig
+from toothpbd.config import ArmConfig, CriterionConfig, ThesisResultConfig
 from toothpbd.errors import ConfigError
 from toothpbd.fce import arm_policies, run_experiment
 from toothpbd.gmr import fit_gmm, save_gmm
@@ -66,6 +66,8 @@ def _with(h, **kw):
     ({"criterion": CriterionConfig("wobble")}, "hypothesis.criterion.measure"),
     ({"test": "fisher"}, "hypothesis.test"),
     ({"prediction": "more"}, "hypothesis.prediction"),
+    ({"thesis": ThesisResultConfig(counts=[[3, 5], [1, 5]])}, "hypothesis.thesis.counts"),
+    ({"thesis": ThesisResultConfig(counts=[[6, 5]])}, "hypothesis.thesis.counts"),
 ])
 def test_bad_hypotheses_are_rejected_naming_the_key(kw, key):
     with pytest.raises(ConfigError) as err:
@@ -81,6 +83,20 @@ def test_a_bad_hypothesis_stops_the_stage_before_any_trial(tmp_path):
     assert r.returncode == 1
     assert "hypothesis.arms[1].policy.fz_mod" in r.stderr
     assert not (tmp_path / "data").exists() and not (tmp_path / "metrics").exists()
+
+
+def test_the_thesis_counts_get_the_same_test():
+    """H6 on the thesis's counts (≥ 4/10 gums damaged with large goals, 0/5 with small):
+    Boschloo's one-sided p, as scipy computes it, and so not significant at 0.05."""
+    from scipy.stats import boschloo_exact
+
+    from toothpbd.fce import evaluate_thesis
+
+    cfg = default_config("hypothesis=h6_large_goals_gum")
+    t = evaluate_thesis(cfg.hypothesis, 0.05)
+    p = boschloo_exact([[4, 6], [0, 5]], alternative="greater").pvalue
+    assert t["p_value"] == pytest.approx(p)
+    assert t["verdict"] == "inconclusive"
 
 
 def test_every_shipped_hypothesis_is_valid():

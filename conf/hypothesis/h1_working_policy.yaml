@@ -17,3 +17,4 @@ depends_on:
 thesis:
   result: 9 of 10 initial runs loosened the tooth (5 extracted, 3 loose with incidents)
   verdict: supported
+  counts: [[9, 10]]     # per arm [met, trials], Sec 8-2-3

@@ -20,3 +20,4 @@ depends_on:
 thesis:
   result: with F_z 9 of 10 loosened (initial runs); without F_z and large goals 0 of 5
   verdict: supported
+  counts: [[9, 10], [0, 5]]     # per arm [met, trials], Sec 8-2-3

@@ -17,3 +17,4 @@ depends_on:
 thesis:
   result: 0 of 2 loosened; too few runs to conclude
   verdict: inconclusive
+  counts: [[0, 2]]     # per arm [met, trials], Sec 8-2-3

@@ -19,3 +19,4 @@ depends_on:
 thesis:
   result: large goals damaged at least 4 of 10 gums; small goals 0 of 5
   verdict: supported
+  counts: [[0, 5], [4, 10]]     # per arm [met, trials], Sec 8-2-3

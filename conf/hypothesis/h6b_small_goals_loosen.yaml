@@ -17,3 +17,4 @@ depends_on:
 thesis:
   result: 3 of 5 loosened, gums and roots intact
   verdict: supported
+  counts: [[3, 5]]     # per arm [met, trials], Sec 8-2-3

@@ -411,10 +411,16 @@ class CriterionConfig:
 
 @dataclass
 class ThesisResultConfig:
-    """What the thesis found for this hypothesis (Sec 8-2), reported beside ours."""
+    """What the thesis found for this hypothesis (Sec 8-2), reported beside ours.
+
+    ``counts``: per arm, [trials meeting the criterion, trials] as the thesis
+    reports them (empty when it reports no counts); the same test is then run
+    on them, unpaired (the thesis reports no pairs).
+    """
 
     result: str = ""
     verdict: str = ""
+    counts: list[list[int]] = field(default_factory=list)
 
 
 @dataclass

@@ -479,6 +479,7 @@ def arm_policies(cfg: Config) -> list[FcePolicyConfig]:
         raise ConfigError("hypothesis.min_effect", h.min_effect, "must be in [0, 1]")
     if h.trials < 1:
         raise ConfigError("hypothesis.trials", h.trials, "must be >= 1")
+    evaluate_thesis(h, alpha)
     best = min_p_value(test, h.trials, h.p0, h.prediction)
     if best >= alpha:
         raise ConfigError("hypothesis.trials", h.trials,
@@ -501,6 +502,24 @@ def teeth(cfg: Config, policy: FcePolicyConfig, arm: int) -> list[tuple[ToothPar
         rng = np.random.default_rng(np.random.SeedSequence([*seed, 99]))
         out.append((sample_tooth(policy.jaw, policy.tooth, cfg.rig, rng), seed))
     return out
+
+
+def evaluate_thesis(h: HypothesisConfig, alpha: float) -> dict | None:
+    """The hypothesis's test on the thesis's own counts (``thesis.counts``), or None."""
+    counts = [list(c) for c in h.thesis.counts]
+    if not counts:
+        return None
+    if len(counts) != len(h.arms) or any(len(c) != 2 or not 0 <= c[0] <= c[1] or c[1] < 1
+                                         for c in counts):
+        raise ConfigError("hypothesis.thesis.counts", counts,
+                          f"needs one [met, trials] pair per arm ({len(h.arms)}), "
+                          "0 <= met <= trials, trials >= 1")
+    if len(counts) == 1:
+        r = one_arm(counts[0][0], counts[0][1], h.p0, h.prediction, alpha)
+    else:
+        (kc, nc), (kt, nt) = counts
+        r = unpaired(kc, nc, kt, nt, h.prediction, alpha, h.min_effect, "boschloo")
+    return r.to_dict()
 
 
 def evaluate(h: HypothesisConfig, trials: pd.DataFrame, alpha: float) -> TestResult:
@@ -641,7 +660,8 @@ def run_experiment(cfg: Config, models_dir: str | Path, raw_dir: Path) -> Experi
         "min_effect": h.min_effect, "paired": h.paired, "trials_per_arm": h.trials,
         "alpha": alpha, "loose_slope_ratio": cfg.fce.loose_slope_ratio,
         "arms": summary, "test": result.to_dict(), "verdict": result.verdict,
-        "thesis": dataclasses.asdict(h.thesis), "depends_on": list(h.depends_on),
+        "thesis": dataclasses.asdict(h.thesis) | {"test": evaluate_thesis(h, alpha)},
+        "depends_on": list(h.depends_on),
         "pairs_used": int(len(analysed) // len(h.arms)) if h.paired else None,
     }
     commands = pd.concat([r["commands"] for r in results], ignore_index=True)

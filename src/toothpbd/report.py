@@ -164,8 +164,8 @@ def markdown(results: dict, figures: list[str]) -> str:
         "otherwise *inconclusive* (`docs/fce.md`).",
         "",
         "| hypothesis | criterion | arms: met/n (rate, Wilson interval) | test | p | "
-        "effect (upper bound) | verdict | thesis | agrees |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "effect (upper bound) | verdict | thesis | agrees | thesis's counts, same test |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in results.items():
         m = r["metrics"]
@@ -182,12 +182,15 @@ def markdown(results: dict, figures: list[str]) -> str:
         lines.append(
             f"| {name} | {c} | {arms} | {t['test']} | {t['p_value']:.3g} | "
             f"{t['effect']:+.2f} ({t['effect_bound']:+.2f}) | **{m['verdict']}** | "
-            f"{m['thesis']['verdict']} | {_agree(m['verdict'], m['thesis']['verdict'])} |")
+            f"{m['thesis']['verdict']} | {_agree(m['verdict'], m['thesis']['verdict'])} | "
+            f"{_thesis_test(m['thesis'])} |")
     alpha = next(iter(results.values()))["metrics"]["alpha"]
     lines += ["", f"α = {alpha} for every hypothesis unless its file sets its own. The "
               "effect is the rate difference (two arms) or the rate minus p0 (one arm) in "
               "the predicted direction; its upper bound is the one-sided (1 − α) confidence "
-              "bound that decides *not supported*.", ""]
+              "bound that decides *not supported*. The last column runs the same test on "
+              "the counts the thesis reports (Sec 8-2-3; unpaired, as it reports no pairs): "
+              "what its own experiments support at this α.", ""]
     lines += ["## Figures", ""]
     lines += [f"![{f}]({f})" for f in figures]
     lines += ["", "## Each hypothesis", ""]
@@ -216,6 +219,14 @@ def markdown(results: dict, figures: list[str]) -> str:
             lines.append("- the conclusion depends on: " + "; ".join(m["depends_on"]))
         lines.append("")
     return "\n".join(lines) + "\n"
+
+
+def _thesis_test(thesis: dict) -> str:
+    t = thesis.get("test")
+    if not t:
+        return "no counts"
+    counts = ", ".join(f"{c[0]}/{c[1]}" for c in thesis["counts"])
+    return f"{counts}: {t['verdict']} (p = {t['p_value']:.3g}, {t['test']})"
 
 
 def _num(v) -> str:
