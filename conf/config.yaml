@@ -150,6 +150,7 @@ fce:
   n_jobs: 2                     # trials in parallel processes
   keep_samples: 3               # analysed trials per arm kept for the report figures
   out_dir: null                 # null: DVC paths; a sweep writes under its own directory
+  recordings: null              # a lab's FCE runs (<arm>_<trial>/ recordings): analyse, run nothing
   policy:                       # the working policy (Sec 7-3); an arm overrides one factor
     jaw: plastic
     tooth: molar
@@ -170,6 +171,7 @@ fce:
 # The report over the FCE results (reports/fce.md)
 report:
   hypotheses: []                # empty: the `hypotheses` list of params.yaml
+  results: fce                  # fce: the simulated runs; fce_lab: a lab's own (fce.recordings)
   out_dir: reports
 
 hydra:
@@ -181,3 +183,6 @@ hydra:
   output_subdir: null
   job:
     chdir: false
+  job_logging:
+    root:
+      level: WARNING   # libraries' INFO records (scipy's shgo under Boschloo's test) stay quiet

@@ -14,7 +14,7 @@ import pytest
 
 from conftest import REPO, default_config
 from toothpbd.config import ArmConfig, CriterionConfig, ThesisResultConfig
-from toothpbd.errors import ConfigError
+from toothpbd.errors import ConfigError, DatasetError
 from toothpbd.fce import arm_policies, run_experiment
 from toothpbd.gmr import fit_gmm, save_gmm
 from toothpbd.learn import PolicyModel
@@ -211,3 +211,30 @@ def test_same_config_and_seed_give_byte_identical_files_in_parallel_or_not(tmp_p
     assert len(files) > 20
     for rel in files:
         assert (outs[0] / rel).read_bytes() == (outs[1] / rel).read_bytes(), rel
+
+
+# ------------------------------------------------------- a lab's own runs
+
+
+def test_a_labs_own_fce_recordings_are_analysed_without_running_anything(tmp_path,
+                                                                         models_dir):
+    """Recordings named <arm>_<trial>/ give the same verdict as when the robot ran here."""
+    import shutil
+
+    from toothpbd.pipeline import reproduce
+
+    exp, raw = experiment(tmp_path, models_dir, "h6_large_goals_gum", trials=6)
+    lab = tmp_path / "lab_h6"
+    shutil.copytree(raw, lab, ignore=shutil.ignore_patterns("truth"))
+    m = reproduce(default_config("hypothesis=h6_large_goals_gum", "hypothesis.trials=6",
+                                 f"fce.recordings={lab}", f"paths.processed_dir={tmp_path}/p",
+                                 f"paths.metrics_dir={tmp_path}/m"))
+    assert m["verdict"] == exp.metrics["verdict"]
+    assert m["test"] == exp.metrics["test"]
+    assert (tmp_path / "m" / "fce_lab" / "h6_large_goals_gum.json").exists()
+    (lab / "other_00").mkdir()
+    shutil.copy(lab / "small_goals_00" / "setup.yaml", lab / "other_00" / "setup.yaml")
+    with pytest.raises(DatasetError, match="other_00"):
+        reproduce(default_config("hypothesis=h6_large_goals_gum", f"fce.recordings={lab}",
+                                 f"paths.processed_dir={tmp_path}/p",
+                                 f"paths.metrics_dir={tmp_path}/m"))

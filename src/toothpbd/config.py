@@ -458,14 +458,17 @@ class FceConfig:
     n_jobs: int = 2
     keep_samples: int = 3
     out_dir: str | None = None
+    recordings: str | None = None
     policy: FcePolicyConfig = field(default_factory=FcePolicyConfig)
 
 
 @dataclass
 class ReportConfig:
-    """The ``report`` stage: which hypotheses (empty: ``params.yaml: hypotheses``), where."""
+    """The ``report`` stage: which hypotheses (empty: ``params.yaml: hypotheses``), from
+    which results (``fce``: the simulated runs; ``fce_lab``: a lab's own), where."""
 
     hypotheses: list[str] = field(default_factory=list)
+    results: str = "fce"
     out_dir: str = "reports"
 
 

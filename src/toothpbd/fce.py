@@ -554,17 +554,30 @@ class Experiment:
 
 def _run_job(job: tuple) -> dict:
     """Run one trial, write its recording into ``raw_dir`` and analyse it from there."""
+    trial_id, arm, k, params, policy, cfg, shapes, seed, raw_dir = job
+    r = run_trial(trial_id, params, policy, cfg, shapes, seed)
+    write_recordings([r], raw_dir)
+    out = analyse_trial(trial_id, arm, k, policy, cfg, raw_dir)
+    out["row"]["clipped_commands"] = r["clipped"]
+    out.update(commands=r["commands"], actual=r["actual"], node=r["node"])
+    return out
+
+
+def _analyse_job(job: tuple) -> dict:
+    return analyse_trial(*job)
+
+
+def analyse_trial(trial_id: str, arm: str, k: int, policy: FcePolicyConfig, cfg: Config,
+                  raw_dir: Path) -> dict:
+    """Ingest and analyse the recording ``raw_dir/<trial_id>``; its row of the trial table."""
     from .analysis import analyse_demo
     from .errors import RecordingError
     from .ingest import ingest_dataset
 
-    trial_id, arm, k, params, policy, cfg, shapes, seed, raw_dir = job
-    r = run_trial(trial_id, params, policy, cfg, shapes, seed)
-    write_recordings([r], raw_dir)
     row: dict[str, Any] = {"hypothesis": cfg.hypothesis.name, "arm": arm, "trial": k,
-                           "trial_id": trial_id, "clipped_commands": r["clipped"]}
-    out = {"row": row, "commands": r["commands"], "actual": r["actual"], "node": r["node"],
-           "samples": None, "primitives": None}
+                           "trial_id": trial_id, "clipped_commands": -1}
+    out: dict[str, Any] = {"row": row, "commands": None, "actual": None, "node": None,
+                           "samples": None, "primitives": None}
     try:
         ing = ingest_dataset(raw_dir, cfg.validation, cfg.repair, cfg.align,
                              {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench},
@@ -583,14 +596,47 @@ def _run_job(job: tuple) -> dict:
     return out
 
 
-def run_trials(jobs: list[tuple], n_jobs: int) -> list[dict]:
-    """Run the trials, in parallel processes when ``n_jobs > 1``; results in job order."""
+def recorded_trials(recordings: Path, h: HypothesisConfig) -> list[tuple[str, str, int]]:
+    """(trial_id, arm, k) of every recording ``<arm>_<k>/`` of a lab's FCE directory.
+
+    Raises
+    ------
+    DatasetError
+        A recording that belongs to no arm of the hypothesis, or an arm without any.
+    """
+    import re
+
+    from .recording import list_demos
+
+    if not recordings.is_dir():
+        raise DatasetError(f"fce.recordings: {recordings} is not a directory")
+    names = {a.name for a in h.arms}
+    found, stray = [], []
+    for d in list_demos(recordings):
+        m = re.fullmatch(r"(.+)_(\d+)", d.name)
+        if m and m.group(1) in names:
+            found.append((d.name, m.group(1), int(m.group(2))))
+        else:
+            stray.append(d.name)
+    if stray:
+        raise DatasetError(f"fce.recordings: {recordings} holds recordings of no arm of "
+                           f"{h.name} ({sorted(names)}): {stray}; name them <arm>_<trial>")
+    for a in sorted(names):
+        if not any(f[1] == a for f in found):
+            raise DatasetError(f"fce.recordings: {recordings} has no recording of arm {a!r} "
+                               f"(expected {a}_00/, {a}_01/, ...)")
+    return sorted(found, key=lambda f: ([x.name for x in h.arms].index(f[1]), f[2]))
+
+
+def run_trials(jobs: list[tuple], n_jobs: int, job=_run_job) -> list[dict]:
+    """Run ``job`` on every entry of ``jobs``, in forked processes when ``n_jobs > 1``;
+    results in job order."""
     if n_jobs > 1 and len(jobs) > 1:
         from joblib import Parallel, delayed
 
         return Parallel(n_jobs=n_jobs, backend="multiprocessing")(
-            delayed(_run_job)(j) for j in jobs)
-    return [_run_job(j) for j in jobs]
+            delayed(job)(j) for j in jobs)
+    return [job(j) for j in jobs]
 
 
 def write_recordings(results: list[dict], raw_dir: Path) -> None:
@@ -615,14 +661,21 @@ def run_experiment(cfg: Config, models_dir: str | Path, raw_dir: Path) -> Experi
     h = cfg.hypothesis
     policies = arm_policies(cfg)
     alpha = h.alpha if h.alpha is not None else cfg.fce.alpha
-    shapes = {p.shape: policy_shapes(models_dir, p.shape) for p in policies}
     raw_dir = Path(raw_dir)
-    jobs = []
-    for i, (arm, policy) in enumerate(zip(h.arms, policies, strict=True)):
-        for k, (params, seed) in enumerate(teeth(cfg, policy, i)):
-            jobs.append((f"{arm.name}_{k:02d}", arm.name, k, params, policy, cfg,
-                         shapes[policy.shape], seed, raw_dir))
-    results = run_trials(jobs, cfg.fce.n_jobs)
+    if cfg.fce.recordings is not None:
+        # a lab's own FCE runs: analyse the recordings, run nothing
+        policy_of = {a.name: p for a, p in zip(h.arms, policies, strict=True)}
+        jobs = [(tid, arm, k, policy_of[arm], cfg, raw_dir)
+                for tid, arm, k in recorded_trials(raw_dir, h)]
+        results = run_trials(jobs, cfg.fce.n_jobs, _analyse_job)
+    else:
+        shapes = {p.shape: policy_shapes(models_dir, p.shape) for p in policies}
+        jobs = []
+        for i, (arm, policy) in enumerate(zip(h.arms, policies, strict=True)):
+            for k, (params, seed) in enumerate(teeth(cfg, policy, i)):
+                jobs.append((f"{arm.name}_{k:02d}", arm.name, k, params, policy, cfg,
+                             shapes[policy.shape], seed, raw_dir))
+        results = run_trials(jobs, cfg.fce.n_jobs)
     trials = pd.DataFrame([r["row"] for r in results])
     for col in ("met", *BOOL_MEASURES):
         if col not in trials:
@@ -650,7 +703,8 @@ def run_experiment(cfg: Config, models_dir: str | Path, raw_dir: Path) -> Experi
             "fy_trend_ratio_median": _median(a_ok, "fy_trend_ratio"),
             "fz_trend_N_median": _median(a_ok, "fz_trend_N"),
             "fz_residual_N_median": _median(a_ok, "fz_residual_N"),
-            "clipped_commands": int(t["clipped_commands"].sum()),
+            "clipped_commands": (int(t["clipped_commands"].sum())
+                                 if cfg.fce.recordings is None else None),
             "fz_mode": policy.fz_mode,
         }
     metrics = {
@@ -664,12 +718,18 @@ def run_experiment(cfg: Config, models_dir: str | Path, raw_dir: Path) -> Experi
         "depends_on": list(h.depends_on),
         "pairs_used": int(len(analysed) // len(h.arms)) if h.paired else None,
     }
-    commands = pd.concat([r["commands"] for r in results], ignore_index=True)
-    node = pd.concat([r["node"] for r in results], ignore_index=True)
-    actual = pd.concat([r["actual"] for r in results], ignore_index=True)
-    commands = pd.merge_asof(commands.sort_values("t_s"), actual.sort_values("t_s"),
-                             on="t_s", by="trial_id", direction="nearest")
-    commands = commands.sort_values(["trial_id", "t_s"], kind="stable").reset_index(drop=True)
+    if cfg.fce.recordings is None:
+        commands = pd.concat([r["commands"] for r in results], ignore_index=True)
+        node = pd.concat([r["node"] for r in results], ignore_index=True)
+        actual = pd.concat([r["actual"] for r in results], ignore_index=True)
+        commands = pd.merge_asof(commands.sort_values("t_s"), actual.sort_values("t_s"),
+                                 on="t_s", by="trial_id", direction="nearest")
+        commands = commands.sort_values(["trial_id", "t_s"], kind="stable")
+        commands = commands.reset_index(drop=True)
+    else:   # a lab's runs come without the simulated robot's command log
+        commands = pd.DataFrame(columns=["trial_id", "t_s", "theta_ref_rad", "fz_ref_N",
+                                         "theta_rad", "phase"])
+        node = pd.DataFrame(columns=["trial_id", "index", "side", "goal_rad"])
     kept = [r["samples"] for r in results if r["samples"] is not None]
     prims = [r["primitives"] for r in results if r["primitives"] is not None]
     samples = pd.concat(kept, ignore_index=True) if kept else pd.DataFrame()

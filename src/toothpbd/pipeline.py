@@ -19,6 +19,7 @@ from .ingest import ingest_dataset
 from .io import atomic_directory, write_json, write_parquet
 
 GENERATORS = ("rig", "kinematic")
+LAB_FCE = "fce_lab"   # where a lab's own FCE runs are analysed (processed, metrics)
 
 
 def run(stage: Callable[[Any], Any], cfg: Any) -> None:
@@ -356,6 +357,8 @@ def _fce_paths(c: Config) -> tuple[Path, Path, Path]:
     ``metrics/fce/<h>.json``. In a Hydra multirun (a sweep), or with
     ``fce.out_dir`` set, everything goes under that one directory instead
     (``raw/``, ``processed/``, ``metrics.json``), never over the DVC outputs.
+    A lab's own runs (``fce.recordings``) are analysed into ``fce_lab/`` instead
+    of ``fce/``.
     """
     out = c.fce.out_dir
     if out is None:
@@ -368,8 +371,9 @@ def _fce_paths(c: Config) -> tuple[Path, Path, Path]:
         root = Path(out)
         return root / "raw", root / "processed", root / "metrics.json"
     name = c.hypothesis.name
-    return (Path(c.paths.raw_root) / "fce" / name, Path(c.paths.processed_dir) / "fce" / name,
-            Path(c.paths.metrics_dir) / "fce" / f"{name}.json")
+    group = "fce" if c.fce.recordings is None else LAB_FCE
+    return (Path(c.paths.raw_root) / "fce" / name, Path(c.paths.processed_dir) / group / name,
+            Path(c.paths.metrics_dir) / group / f"{name}.json")
 
 
 def _in_joblib_sweep() -> bool:
@@ -402,8 +406,11 @@ def reproduce(cfg: Any) -> dict[str, Any]:
     if _in_joblib_sweep():
         # the launcher already runs one job per core: each job runs its trials in turn
         c.fce.n_jobs = 1
-    with atomic_directory(raw) as tmp:
-        exp = run_experiment(c, c.paths.models_dir, tmp)
+    if c.fce.recordings is not None:
+        exp = run_experiment(c, c.paths.models_dir, Path(c.fce.recordings))
+    else:
+        with atomic_directory(raw) as tmp:
+            exp = run_experiment(c, c.paths.models_dir, tmp)
     with atomic_directory(processed) as tmp:
         write_parquet(exp.trials, tmp / "trials.parquet")
         write_parquet(exp.commands, tmp / "commands.parquet")
@@ -428,17 +435,17 @@ def report(cfg: Any) -> list[Path]:
 
     c = _as_config(cfg)
     names = list(c.report.hypotheses)
-    if not names:
-        params = Path("params.yaml")
-        if params.exists():
-            names = list((yaml.safe_load(params.read_text()) or {}).get("hypotheses", []))
-    metrics_dir = Path(c.paths.metrics_dir) / "fce"
+    metrics_dir = Path(c.paths.metrics_dir) / c.report.results
+    params = Path("params.yaml")
+    if not names and c.report.results == "fce" and params.exists():
+        # the simulated runs: the hypotheses `dvc repro` ran
+        names = list((yaml.safe_load(params.read_text()) or {}).get("hypotheses", []))
     if not names:
         names = sorted(p.stem for p in metrics_dir.glob("*.json"))
     if not names:
         raise ConfigError("report.hypotheses", [], "no hypothesis to report (list them in "
                           "params.yaml `hypotheses` or report.hypotheses)")
-    results = load_results(metrics_dir, Path(c.paths.processed_dir) / "fce", names)
+    results = load_results(metrics_dir, Path(c.paths.processed_dir) / c.report.results, names)
     with atomic_directory(Path(c.report.out_dir)) as tmp:
         paths = write_report(results, tmp)
     return [Path(c.report.out_dir) / p.name for p in paths]

@@ -238,7 +238,8 @@ def write_report(results: dict, out_dir: Path) -> list[Path]:
     written: list[tuple[str, plt.Figure]] = []
     working = _find_arm(results, lambda s: not s["policy"] and s["fz_mode"] == "periodic")
     if working:
-        written.append(("fig8-5_tracking.png", tracking_figure(results, working)))
+        if len(results[working[0]]["commands"]):   # a lab's runs may come without it
+            written.append(("fig8-5_tracking.png", tracking_figure(results, working)))
         s = _first_trial(results, working)
         written.append(("fig8-6_forces_contour.png", forces_figure(
             s, f"Fig 8-6: F_y and F_z, F_y–angle ({working[0]} / {working[1]})")))
