@@ -13,3 +13,4 @@ hypotheses:
   - h5_constant_fz
   - h6_large_goals_gum
   - h6b_small_goals_loosen
+  - h7_pig_fz_crucial

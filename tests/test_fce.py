@@ -103,7 +103,8 @@ def test_every_shipped_hypothesis_is_valid():
     for path in sorted((REPO / "conf" / "hypothesis").glob("*.yaml")):
         cfg = default_config(f"hypothesis={path.stem}")
         assert cfg.hypothesis.name == path.stem
-        assert cfg.hypothesis.thesis.verdict in ("supported", "not supported", "inconclusive")
+        assert cfg.hypothesis.thesis.verdict in ("supported", "not supported", "inconclusive",
+                                                "")   # "": the thesis did not test it
         arm_policies(cfg)
 
 

@@ -79,3 +79,18 @@ def test_false_support_rate_under_the_null_stays_within_alpha():
     slack = 3.1 * np.sqrt(alpha * (1 - alpha) / reps)
     assert one <= alpha + slack
     assert two <= alpha + slack
+
+
+def test_not_supported_is_rarely_said_of_an_effect_that_is_there():
+    """Coverage of the bound: with a true paired difference of exactly min_effect,
+    'not supported' (bound below min_effect) is said at most α of the time."""
+    rng = np.random.default_rng(2)
+    alpha, reps, n = 0.05, 2000, 20
+    # per pair: predicted way with 0.30, the other way with 0.05 -> difference 0.25
+    u = rng.random((reps, n))
+    treat = u < 0.30
+    ctrl = (u >= 0.30) & (u < 0.35)
+    said = np.mean([paired(c, t, "above", alpha, 0.25).verdict == NOT_SUPPORTED
+                    for c, t in zip(ctrl, treat, strict=True)])
+    slack = 3.1 * np.sqrt(alpha * (1 - alpha) / reps)
+    assert said <= alpha + slack

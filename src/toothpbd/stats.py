@@ -134,9 +134,11 @@ def paired(control: np.ndarray, treatment: np.ndarray, prediction: str, alpha: f
     """Exact McNemar test on paired yes/no outcomes (treatment vs control, same tooth).
 
     The effect is the rate difference ``p_treatment − p_control`` in the predicted
-    direction; its bound is conditional on the observed number of discordant
-    pairs: ``(n_d / n)(2 π_U − 1)`` with π_U the Clopper–Pearson bound of the share
-    of discordant pairs that go the predicted way.
+    direction, i.e. the share of pairs that go the predicted way minus the share
+    that go the other way. It is at most the first share, so its one-sided
+    (1 − α) bound is the Clopper–Pearson bound of that share: valid without
+    conditioning on the number of discordant pairs, and conservative when some
+    pairs go the other way.
     """
     c = np.asarray(control, dtype=bool)
     t = np.asarray(treatment, dtype=bool)
@@ -150,11 +152,10 @@ def paired(control: np.ndarray, treatment: np.ndarray, prediction: str, alpha: f
     if nd:
         p = float(stats.binomtest(b, nd, 0.5, alternative="greater").pvalue)
         p_opp = float(stats.binomtest(b, nd, 0.5, alternative="less").pvalue)
-        ci = stats.binomtest(b, nd).proportion_ci(confidence_level=1 - 2 * alpha,
-                                                  method="exact")
-        bound = nd / n * (2.0 * float(ci.high) - 1.0)
     else:
-        p, p_opp, bound = 1.0, 1.0, 0.0
+        p, p_opp = 1.0, 1.0
+    bound = float(stats.binomtest(b, n).proportion_ci(confidence_level=1 - 2 * alpha,
+                                                      method="exact").high)
     effect = (b - d) / n
     odds = b / d if d else (float("inf") if b else None)
     verdict = (SUPPORTED if p < alpha else NOT_SUPPORTED
