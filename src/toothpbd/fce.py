@@ -346,7 +346,7 @@ def meets(criterion, measures: dict[str, Any]) -> bool:
 # ------------------------------------------------------------- hypothesis
 
 
-def test_name(h: HypothesisConfig) -> str:
+def chosen_test(h: HypothesisConfig) -> str:
     """The test a hypothesis uses (``auto``: binomial, exact McNemar or Boschloo)."""
     if h.test != "auto":
         return h.test
@@ -466,7 +466,7 @@ def arm_policies(cfg: Config) -> list[FcePolicyConfig]:
                           f"must be one of {list(BOOL_MEASURES + FLOAT_MEASURES)}")
     if h.prediction not in ("above", "below"):
         raise ConfigError("hypothesis.prediction", h.prediction, "must be 'above' or 'below'")
-    test = test_name(h)
+    test = chosen_test(h)
     if test not in TESTS:
         raise ConfigError("hypothesis.test", h.test, f"must be 'auto' or one of {list(TESTS)}")
     if (test == "binomial") != (len(h.arms) == 1) or (test == "mcnemar" and not h.paired) \
@@ -524,7 +524,7 @@ def evaluate_thesis(h: HypothesisConfig, alpha: float) -> dict | None:
 
 def evaluate(h: HypothesisConfig, trials: pd.DataFrame, alpha: float) -> TestResult:
     """The test result of ``h`` on the per-trial table (column ``met``)."""
-    test = test_name(h)
+    test = chosen_test(h)
     names = [a.name for a in h.arms]
     if test == "binomial":
         met = trials.loc[trials["arm"] == names[0], "met"].to_numpy(dtype=bool)

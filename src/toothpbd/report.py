@@ -135,7 +135,8 @@ def rates_figure(results: dict) -> plt.Figure:
     ax.set_xlabel("rate of trials meeting the criterion (Wilson interval)")
     for v, c in colours.items():
         ax.plot([], [], "o", color=c, label=v)
-    ax.legend(loc="lower right", fontsize=7)
+    ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3, fontsize=7,
+              frameon=False)
     fig.tight_layout()
     return fig
 
