@@ -225,12 +225,27 @@ def bench_fce() -> None:
     print(f"fce {names[0]}: 1 process {timings[1]:.2f} s, 2 processes {timings[2]:.2f} s -> "
           f"{timings[1] / timings[2]:.2f}x")
     shutil.rmtree(root)
+
+
+def bench_pipeline() -> None:
+    """`dvc repro` of the whole chain in a fresh clone (budget 3 min), then a no-op (3 s)."""
+    import subprocess
+    import sys
+
+    root = Path(tempfile.mkdtemp())
+    repo = root / "clone"
+    subprocess.run(["git", "clone", "-q", str(REPO), str(repo)], check=True)
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}:{os.environ['PATH']}"}
+    dvc = [str(Path(sys.executable).parent / "dvc"), "repro"]
     t0 = time.perf_counter()
-    r = subprocess.run([str(Path(sys.executable).parent / "dvc"), "status"], cwd=REPO,
-                       capture_output=True, text=True)
-    dt = time.perf_counter() - t0
-    state = "up to date" if "up to date" in r.stdout else "not up to date"
-    print(f"dvc status on the repository ({state}): {dt:.1f} s; no-op `dvc repro` budget 3 s")
+    subprocess.run(dvc, cwd=repo, env=env, check=True, capture_output=True)
+    full = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    subprocess.run(dvc, cwd=repo, env=env, check=True, capture_output=True)
+    noop = time.perf_counter() - t0
+    shutil.rmtree(root)
+    print(f"dvc repro in a fresh clone: {full:.0f} s (budget 180 s -> {180 / full:.1f}x under); "
+          f"no-op dvc repro {noop:.1f} s (budget 3 s)")
 
 
 def default_config_for(hypothesis: str):
@@ -250,6 +265,7 @@ def main() -> None:
     bench_learn()
     bench_simulate()
     bench_fce()
+    bench_pipeline()
 
 
 if __name__ == "__main__":
