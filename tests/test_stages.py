@@ -140,3 +140,20 @@ def test_dvc_repro_on_a_fresh_copy_builds_everything_then_is_a_no_op(tmp_path):
     r = subprocess.run([*dvc, "repro"], cwd=repo, env=env, capture_output=True, text=True)
     assert r.returncode == 0
     assert "Running stage" not in r.stdout
+    # the FCE: one verdict per hypothesis of params.yaml, and the report over them
+    import yaml
+
+    names = yaml.safe_load((repo / "params.yaml").read_text())["hypotheses"]
+    for name in names:
+        m = json.loads((repo / "metrics" / "fce" / f"{name}.json").read_text())
+        assert m["verdict"] in ("supported", "not supported", "inconclusive")
+    report = (repo / "reports" / "fce.md").read_text()
+    assert all(f"| {name} |" in report for name in names)
+    # a changed hypothesis file reruns its own experiment and the report, nothing else
+    h = repo / "conf" / "hypothesis" / f"{names[0]}.yaml"
+    h.write_text(h.read_text().replace("trials: 20", "trials: 12"))
+    r = subprocess.run([*dvc, "repro"], cwd=repo, env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    ran = {line.split("'")[1] for line in r.stdout.splitlines()
+           if line.startswith("Running stage")}
+    assert ran == {f"reproduce@{names[0]}", "report"}
