@@ -116,7 +116,7 @@ simulate:
   plastic_buccal_goal_rad: -0.7
   plastic_half_goal_primitives: 2
   plastic_onset: 0.7
-  pig_bone_pushes: 3
+  pig_bone_pushes: null          # null: as learned from the demonstrations (learn.bone_phase)
   pig_bone_stiffness_factor: 1.0
   fz_oscillation_N: 20.0
   fz_trend_min_N: -30.0

@@ -46,7 +46,9 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
     phase = 1
     n_prim = n_lingual = 1
     plastic_entry = False
-    bone = (not plastic) and cfg.pig_bone_pushes >= 1
+    pushes = 0 if plastic else (cfg.pig_bone_pushes if cfg.pig_bone_pushes is not None
+                                else L.bone_pushes)
+    bone = pushes >= 1
     slope_l = L.initial_slope * slope_scale
     slope_b = B.initial_slope * slope_scale
     slope_l0 = slope_l
@@ -120,7 +122,7 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
                 if to_lingual:
                     n_lingual += 1
                     plastic_entry = False
-                bone = bone and n_lingual <= cfg.pig_bone_pushes
+                bone = bone and n_lingual <= pushes
                 side = -side
                 k_prim = 0
                 dwell = 0.0

@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from toothpbd.analysis import analyse_dataset
@@ -134,3 +135,25 @@ def test_switching_rules_loosen_the_tooth_until_removal(processed):
     assert all(b < a for a, b in itertools.pairwise(slopes))
     assert 5 <= len(slopes) <= 60  # primitives until removal, like the demonstrations
     assert broken_by_position(model, 10.0) and not broken_by_position(model, 0.0)
+
+
+def test_the_bone_phase_is_the_leading_pushes_whose_contour_stiffens():
+    """Known truth: in each demonstration the first k lingual pushes stiffen towards the
+    goal (a bone, torque ∝ θ + 8 θ²), the later ones yield (tanh); k = 2, 3, 3, 4."""
+    from collections import namedtuple
+
+    from toothpbd.learn import bone_phase
+
+    P = namedtuple("P", "demo_id side")
+    a = np.linspace(0.0, 0.3, 60)
+    stiff = pd.DataFrame({"ox_rad": a, "tx_Nm": 5 * a + 40 * a**2})
+    yielding = pd.DataFrame({"ox_rad": a, "tx_Nm": 2.0 * np.tanh(12 * a)})
+    buccal = pd.DataFrame({"ox_rad": -a, "tx_Nm": -5 * a})
+    segments = []
+    for d, k in enumerate((2, 3, 3, 4)):
+        for i in range(7):
+            segments.append((P(f"pig_{d}", "lingual"), stiff if i < k else yielding))
+            segments.append((P(f"pig_{d}", "buccal"), buccal))
+    out = bone_phase(segments)
+    assert out["bone_pushes_per_demo"] == [2, 3, 3, 4]
+    assert out["bone_pushes"] == 3

@@ -17,7 +17,8 @@ from toothpbd.learn import Detector
 from toothpbd.simulate import GRID, STOP_REMOVED, Models, SideTables, beyond_range, simulate
 
 
-def tables(initial_slope: float, decay: float = 0.9, drop: float = 0.0) -> SideTables:
+def tables(initial_slope: float, decay: float = 0.9, drop: float = 0.0,
+           bone: int = 0) -> SideTables:
     s = GRID
     return SideTables(
         reference=s**3 * (10 - 15 * s + 6 * s * s),            # minimum jerk
@@ -25,7 +26,7 @@ def tables(initial_slope: float, decay: float = 0.9, drop: float = 0.0) -> SideT
         reaction=np.tanh(2.5 * s) / np.tanh(2.5),               # elastic-plastic shape
         initial_slope_01=2.5 / np.tanh(2.5),
         slope_decay=decay, trend_a=0.2, trend_b=0.5, initial_slope=initial_slope,
-        removal_slope=5.0, drop_slope_01=drop, floor_01=0.3)
+        removal_slope=5.0, drop_slope_01=drop, floor_01=0.3, bone_pushes=bone)
 
 
 def models(jaw: str, detector: bool = True) -> Models:
@@ -34,7 +35,7 @@ def models(jaw: str, detector: bool = True) -> Models:
         gmm = GMM(np.array([0.6, 0.4]), np.array([[0.5, 0.5], [0.2, 0.1]]),
                   np.array([np.eye(2) * 0.05, np.eye(2) * 0.02]))
         det = Detector(gmm, 0.02, 0.2, 6, 0.0, 50.0)
-    return Models(jaw, tables(16.0, drop=1.5), tables(13.0, 0.92), det)
+    return Models(jaw, tables(16.0, drop=1.5, bone=3), tables(13.0, 0.92), det)
 
 
 CFG = replace(SimulateConfig(), duration_s=120.0)

@@ -340,7 +340,7 @@ class SimulateConfig:
     plastic_buccal_goal_rad: float = -0.7
     plastic_half_goal_primitives: int = 2
     plastic_onset: float = 0.7
-    pig_bone_pushes: int = 3
+    pig_bone_pushes: int | None = None
     pig_bone_stiffness_factor: float = 1.0
     fz_oscillation_N: float = 20.0
     fz_trend_min_N: float = -30.0
@@ -596,8 +596,9 @@ def check_simulate(s: SimulateConfig) -> None:
                 "env_stiffness_max_Nm_per_rad"):
         value = getattr(s, key)
         _require(value > 0, f"simulate.{key}", value, "must be > 0")
-    _require(s.pig_bone_pushes >= 0, "simulate.pig_bone_pushes", s.pig_bone_pushes,
-             "must be >= 0 (0: no bone phase)")
+    _require(s.pig_bone_pushes is None or s.pig_bone_pushes >= 0, "simulate.pig_bone_pushes",
+             s.pig_bone_pushes,
+             "must be >= 0 (0: no bone phase) or null (as learned)")
     _require(s.pig_bone_stiffness_factor > 0, "simulate.pig_bone_stiffness_factor",
              s.pig_bone_stiffness_factor, "must be > 0")
     for key in ("k_ph", "k_vh", "k_i", "dwell_s", "slope_perturbation"):

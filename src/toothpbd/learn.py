@@ -299,6 +299,47 @@ def post_peak_fall(segments) -> dict:
             "post_peak_movements": len(ok)}
 
 
+def stiffening_ratio(s: pd.DataFrame) -> float | None:
+    """Late over early slope of a lingual push's torque–angle contour (40–100 % of the
+    way out against 10–40 %): above 1 the tooth stiffens towards the goal (it meets
+    the hard bone, Fig 5-1), below 1 it yields (the plastic region)."""
+    a, tq = lingual_outward(s)
+    if len(a) < 10:
+        return None
+    top = a.max()
+    lo = (a > 0.1 * top) & (a < 0.4 * top)
+    hi = (a > 0.6 * top) & (a <= top)
+    if lo.sum() < 3 or hi.sum() < 3:
+        return None
+    k_lo = np.polyfit(a[lo], tq[lo], 1)[0]
+    k_hi = np.polyfit(a[hi], tq[hi], 1)[0]
+    return float(k_hi / k_lo) if k_lo > 0 else None
+
+
+def bone_phase(segments) -> dict:
+    """How many lingual pushes meet the hard bone before it gives way (pig jaws, Fig 8-4).
+
+    Per demonstration, the leading lingual primitives whose contour stiffens
+    (:func:`stiffening_ratio` ≥ 1); the median over demonstrations with at least
+    three lingual primitives.
+    """
+    by_demo: dict[str, list] = {}
+    for p, s in segments:
+        if p.side == "lingual":
+            by_demo.setdefault(p.demo_id, []).append(stiffening_ratio(s))
+    counts = []
+    for ratios in by_demo.values():
+        known = [r for r in ratios if r is not None]
+        if len(known) < 3:
+            continue
+        n = 0
+        while n < len(known) and known[n] >= 1.0:
+            n += 1
+        counts.append(n)
+    return {"bone_pushes": round(float(np.median(counts))) if counts else 0,
+            "bone_pushes_per_demo": counts}
+
+
 def switching_rules(prims: pd.DataFrame, side: str) -> dict:
     """Slope decay, slope–max-torque trend (Fig 5-6) and removal threshold (Sec 5-2-2)."""
     p = prims[prims["side"] == side].dropna(subset=["tx_slope_Nm_per_rad"])
@@ -329,7 +370,10 @@ def learn_reaction(jaw: str, side: str, segments, prims: pd.DataFrame, cfg: Lear
     X, _ = reaction_data(segments, cfg.points_per_primitive)
     gmm, fit = fit_gmm(X, cfg.reaction_components, seed, reg_covar=cfg.reg_covar,
                        n_init=cfg.n_init, name=f"reaction/{jaw}_{side}")
+    segments = list(segments)
     rules = {**switching_rules(prims, side), **post_peak_fall(segments)}
+    if jaw == "pig" and side == "lingual":
+        rules.update(bone_phase(segments))
     model = ReactionModel(jaw, side, gmm, 1.0, rules)
     probe = model.shape(np.array([0.0, 0.05]))
     s0 = float((probe[1] - probe[0]) / 0.05)

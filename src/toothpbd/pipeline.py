@@ -260,7 +260,7 @@ def simulate(cfg: Any) -> dict[str, Any]:
 
     from .learn import load_detector, load_policy, load_reaction
     from .plots import simulate_figures
-    from .simulate import STOP_REASONS, Models, side_tables
+    from .simulate import STOP_REASONS, Models, bone_pushes, side_tables
     from .simulate import simulate as run_trials
 
     c = _as_config(cfg)
@@ -302,6 +302,9 @@ def simulate(cfg: Any) -> dict[str, Any]:
             if removed.any() else None,
             "detector": _detector_metrics(r, det is not None and jaw == "pig"
                                           and s.use_detector),
+            "bone_pushes": {"used": bone_pushes(models, s),
+                            "source": "config" if s.pig_bone_pushes is not None else
+                            "learned" if jaw == "pig" else "no bone (plastic jaw)"},
             "initial_lingual_slope_Nm_per_rad": sides["lingual"].initial_slope,
             "removal_slope_Nm_per_rad": sides["lingual"].removal_slope,
             "final_lingual_slope_Nm_per_rad": {"median": float(np.median(r.final_slope))},

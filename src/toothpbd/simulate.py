@@ -20,7 +20,8 @@ arrays with per-trial state machines (masks, no Python branching per trial):
   damping; Eq (5-1) as printed is not); the outer controller sets the virtual
   position θ_v = r + K_ph e + K_vh ė + K_I Σe Δt.
 - **Environment level** (Fig 7-4): on pig jaws, during the first
-  ``pig_bone_pushes`` lingual primitives the hard bone answers lingual pushes
+  ``pig_bone_pushes`` (null: as learned, :func:`toothpbd.learn.bone_phase`)
+  lingual primitives the hard bone answers lingual pushes
   linearly (``pig_bone_stiffness_factor`` × the lingual slope), with no plastic
   region (phase 1); then the learned reaction shape of the side θ is
   on, rescaled to the current slope and maximum torque of that side; the
@@ -60,6 +61,7 @@ class SideTables:
     removal_slope: float
     drop_slope_01: float = 0.0   # fall of the shape per unit of angle/range beyond 1
     floor_01: float = 1.0        # the shape does not fall below this
+    bone_pushes: int = 0         # lingual pushes that meet the hard bone (pig jaws)
 
 
 @dataclass(frozen=True)
@@ -86,7 +88,15 @@ def side_tables(policy: PolicyModel, reaction: ReactionModel) -> SideTables:
         initial_slope=r["initial_slope_Nm_per_rad"],
         removal_slope=r["removal_slope_Nm_per_rad"],
         drop_slope_01=r.get("post_range_drop_slope_01", 0.0),
-        floor_01=r.get("post_range_floor_01", 1.0))
+        floor_01=r.get("post_range_floor_01", 1.0),
+        bone_pushes=int(r.get("bone_pushes", 0)))
+
+
+def bone_pushes(models: Models, cfg: SimulateConfig) -> int:
+    """Lingual pushes that meet the bone: the config's, or (null) the learned ones."""
+    if models.jaw == "plastic":
+        return 0
+    return cfg.pig_bone_pushes if cfg.pig_bone_pushes is not None else models.lingual.bone_pushes
 
 
 def beyond_range(x: np.ndarray, end: np.ndarray, drop: np.ndarray, floor: np.ndarray
@@ -201,7 +211,8 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
     plastic_entry = np.zeros(n, dtype=bool)
     # pig jaws, environment phase 1: the hard lingual bone answers the first lingual
     # pushes elastically, without a plastic region (Sec 7-1-3, Fig 8-4)
-    bone = np.full(n, (not plastic) and cfg.pig_bone_pushes >= 1)
+    pushes = bone_pushes(models, cfg)
+    bone = np.full(n, pushes >= 1)
     kb = cfg.pig_bone_stiffness_factor
     bone_any = bool(bone.any())
     slope_l = L.initial_slope * slope_scale
@@ -337,7 +348,7 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray, keep:
             start = np.where(sw, prev_goal, start)
             goal = np.where(sw, new_goal, goal)
             n_lingual = n_lingual + to_lingual
-            bone = bone & (n_lingual <= cfg.pig_bone_pushes)
+            bone = bone & (n_lingual <= pushes)
             bone_any = bool(bone.any())
             plastic_entry = np.where(to_lingual, False, plastic_entry)
             side = np.where(sw, -side, side)
