@@ -99,9 +99,10 @@ def policy_shapes(models_dir: str | Path, name: str) -> PolicyShapes:
 # ------------------------------------------------------------ control node
 
 
-def fz_command(p: FcePolicyConfig, u: float, fz_shape: float, pulling: bool, ramp: float
+def fz_command(p: FcePolicyConfig, fz_shape: float, pulling: bool, ramp: float
                ) -> float | None:
-    """The F_z command (N, + up) at normalised primitive time ``u`` (Sec 6-3-2, 7-3)."""
+    """The F_z command (N, + up; None: overlay off) for the learned F_z shape's value
+    ``fz_shape`` ∈ [0, 1] at this instant of the primitive (Sec 6-3-2, 7-3)."""
     if p.fz_mode == "none":
         return None
     if p.fz_mode == "constant":
@@ -141,7 +142,7 @@ def control_node(robot: RobotBackend, tooth: Tooth, p: FcePolicyConfig, shapes: 
             ref += min(step, max(-step, target - ref))
             ref = min(limits.max_angle_rad, max(-limits.max_angle_rad, ref))
             ramp = min(1.0, elapsed / n_move)
-            fz = fz_command(p, u, f, pulling, ramp)
+            fz = fz_command(p, f, pulling, ramp)
             if fz is not None:
                 fz = min(limits.max_fz_N, max(-limits.max_fz_N, fz))
             robot.command(ref, fz)
