@@ -144,11 +144,14 @@ def test_the_fce_recordings_are_raw_recordings(tmp_path, models_dir):
     ("h2_fy_natural_reaction", "not supported", "rig.fz_fy_coupling=0.5"),
     ("h4_residual_fz", "not supported", "rig.rocking_fz_N_per_Nm=0.0"),
     ("h6_large_goals_gum", "supported", "rig.gum_angle_buccal_rad=1.6"),
+    # a lasting lingual bone on the plastic jaw (one that does not give way at once)
+    ("h1b_two_buccal_sides", "supported", "rig.plastic_bone_stiffness_Nm_per_rad=30.0 "
+     "rig.bone_soften_rate=0.3 rig.bone_recede_rate=0.1"),
 ])
 def test_changing_the_mechanism_behind_a_hypothesis_flips_its_verdict(
         tmp_path, models_dir, hypothesis, default, mechanism_changed):
     base, _ = experiment(tmp_path, models_dir, hypothesis)
-    changed, _ = experiment(tmp_path, models_dir, hypothesis, mechanism_changed)
+    changed, _ = experiment(tmp_path, models_dir, hypothesis, *mechanism_changed.split())
     assert base.metrics["verdict"] == default
     assert changed.metrics["verdict"] != default
     if default != SUPPORTED:

@@ -14,7 +14,7 @@ prediction: above
 p0: 0.5
 trials: 20
 depends_on:
-  - "rig: the plastic jaw has no bone (bone_stiffness applies to pig jaws only)"
+  - "rig: plastic_bone_stiffness_Nm_per_rad (0: plastic jaws have no bone)"
   - "both sides of the plastic jaw are sampled from the same `plastic` side"
 thesis:
   result: the slope decreases over primitives; the contour differs from the pig jaw's

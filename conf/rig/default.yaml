@@ -36,6 +36,7 @@ plastic_gap_per_damage_rad: 0.1
 fz_damage_effect: 0.9
 fz_reference_N: 20.0
 bone_stiffness_Nm_per_rad: 50.0
+plastic_bone_stiffness_Nm_per_rad: 0.0   # plastic jaws: no bone ("two buccal sides", Sec 7-3)
 bone_angle_rad: 0.1
 bone_recede_rate: 0.6
 bone_soften_rate: 3.0

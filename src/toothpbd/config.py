@@ -130,6 +130,7 @@ class RigConfig:
     fz_damage_effect: float = 0.9
     fz_reference_N: float = 20.0
     bone_stiffness_Nm_per_rad: float = 50.0
+    plastic_bone_stiffness_Nm_per_rad: float = 0.0
     bone_angle_rad: float = 0.1
     bone_recede_rate: float = 0.6
     bone_soften_rate: float = 3.0
@@ -693,7 +694,8 @@ def check_rig(rig: RigConfig, demo: DemonstratorConfig) -> None:
                  side.drop_slope_fraction, "must be >= 0")
     nonneg = ("tooth_variation", "plastic_variation", "damage_rate", "plastic_damage_rate",
               "ultimate_torque_damage_exponent", "gap_per_damage_rad",
-              "plastic_gap_per_damage_rad", "bone_stiffness_Nm_per_rad", "bone_recede_rate",
+              "plastic_gap_per_damage_rad", "bone_stiffness_Nm_per_rad",
+              "plastic_bone_stiffness_Nm_per_rad", "bone_recede_rate",
               "bone_soften_rate", "glue_torque_Nm", "gum_angle_sd_rad", "rocking_fz_N_per_Nm",
               "crack_rate_per_s", "crack_torque_drop_Nm", "crack_damage", "extraction_hold_s")
     for key in nonneg:

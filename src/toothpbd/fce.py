@@ -687,8 +687,11 @@ def run_experiment(cfg: Config, models_dir: str | Path, raw_dir: Path) -> Experi
         ok = analysed.groupby("trial")["arm"].nunique()
         analysed = analysed[analysed["trial"].isin(ok[ok == 2].index)]
     if analysed.empty or any((analysed["arm"] == a.name).sum() == 0 for a in h.arms):
+        failed = trials[~trials["analysed"]]
+        reasons = "; ".join(f"{r.trial_id}: {r.analysis_error.splitlines()[-1].strip()}"
+                            for r in failed.head(3).itertuples())
         raise DatasetError(f"hypothesis {h.name}: no trial of some arm could be analysed "
-                           f"(see analysis_error in the trial table)")
+                           f"({len(failed)} of {len(trials)} failed; {reasons})")
     result = evaluate(h, analysed, alpha)
     summary = {}
     for arm, policy in zip(h.arms, policies, strict=True):

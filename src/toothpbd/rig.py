@@ -95,7 +95,8 @@ def sample_tooth(jaw: str, tooth: str, cfg: RigConfig, rng: np.random.Generator)
     else:
         lingual = _side(cfg.plastic, draw[0], draw[1])
         buccal = _side(cfg.plastic, draw[2], draw[3])
-        bone_k, glue, rate, gap = (0.0, cfg.glue_torque_Nm * draw[4], cfg.plastic_damage_rate,
+        bone_k, glue, rate, gap = (cfg.plastic_bone_stiffness_Nm_per_rad * draw[4],
+                                   cfg.glue_torque_Nm * draw[4], cfg.plastic_damage_rate,
                                    cfg.plastic_gap_per_damage_rad)
     sd = cfg.gum_angle_sd_rad
     return ToothParams(
