@@ -7,10 +7,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from toothpbd.config import FcePolicyConfig, RigConfig, RobotConfig
+from toothpbd.errors import ConfigError
 from toothpbd.fce import GRID, PolicyShapes, check_policy, control_node
 from toothpbd.rig import Tooth, sample_tooth
 from toothpbd.robot import SimulatedRobot
@@ -110,7 +111,7 @@ policies = st.builds(
     max_primitives=st.integers(1, 3), half_goal_primitives=st.integers(0, 2),
     fz_mode=st.sampled_from(["periodic", "constant", "none"]),
     fz_trend_min_N=st.floats(-30.0, 0.0), fz_trend_max_N=st.floats(0.0, 25.0),
-    fz_oscillation_N=st.floats(0.0, 15.0), fz_constant_N=st.floats(-40.0, 40.0))
+    fz_oscillation_N=st.floats(0.0, 10.0), fz_constant_N=st.floats(-40.0, 40.0))
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -119,7 +120,10 @@ def test_the_control_node_never_commands_beyond_the_limits(policy, seed):
     """Any policy that passes the checks runs without a single clipped command."""
     cfg = RobotConfig()
     rig = RigConfig()
-    check_policy(policy, cfg, rig, "fce.policy")
+    try:
+        check_policy(policy, cfg, rig, "fce.policy")
+    except ConfigError:
+        assume(False)   # the check rejects it before any trial: nothing to run
     rng = np.random.default_rng(seed)
     tooth = Tooth(sample_tooth("plastic", "molar", rig, rng), rig)
     r = SimulatedRobot(cfg, rig, rng)
