@@ -242,15 +242,21 @@ def broken_by_position(model: ReactionModel, theta: float) -> bool:
     return abs(theta) > model.rules["position_threshold_rad"]
 
 
+def outward(side: str, s: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Angle and torque of a primitive towards its side (both positive on the way out),
+    up to its largest angle."""
+    sign = 1.0 if side == "lingual" else -1.0
+    a = sign * s["ox_rad"].to_numpy()
+    tq = sign * s["tx_Nm"].to_numpy()
+    k = int(np.argmax(a))
+    return a[: k + 1], tq[: k + 1]
+
+
 def reaction_data(segments, n: int) -> tuple[np.ndarray, list]:
     """Outward (angle/goal, torque/peak) of every primitive, ``n`` points each."""
     rows, table = [], []
     for p, s in segments:
-        sign = 1.0 if p.side == "lingual" else -1.0
-        a = sign * s["ox_rad"].to_numpy()
-        tq = sign * s["tx_Nm"].to_numpy()
-        k = int(np.argmax(a))
-        a, tq = a[: k + 1], tq[: k + 1]
+        a, tq = outward(p.side, s)
         if a.max() <= 0 or tq.max() <= 0:
             continue
         # on the goal side and loaded towards it (not the unloading from the other side)
@@ -280,11 +286,7 @@ def post_peak_fall(segments) -> dict:
     """
     slopes, floors = [], []
     for p, s in segments:
-        sign = 1.0 if p.side == "lingual" else -1.0
-        a = sign * s["ox_rad"].to_numpy()
-        tq = sign * s["tx_Nm"].to_numpy()
-        k = int(np.argmax(a))
-        a, tq = a[: k + 1], tq[: k + 1]
+        a, tq = outward(p.side, s)
         if len(a) < 10 or a.max() <= 0 or tq.max() <= 0:
             continue
         j = int(np.argmax(tq))
@@ -433,12 +435,9 @@ class Detector:
 
 
 def lingual_outward(s: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
-    """Angle and torque of a lingual primitive on the way out: up to its largest angle."""
-    a = s["ox_rad"].to_numpy()
-    tq = s["tx_Nm"].to_numpy()
-    k = int(np.argmax(a))
-    m = np.arange(len(a)) <= k
-    m &= a > 0
+    """Angle and torque of a lingual primitive on the way out, on the lingual side."""
+    a, tq = outward("lingual", s)
+    m = a > 0
     return a[m], tq[m]
 
 
