@@ -242,3 +242,41 @@ def test_a_labs_own_fce_recordings_are_analysed_without_running_anything(tmp_pat
         reproduce(default_config("hypothesis=h6_large_goals_gum", f"fce.recordings={lab}",
                                  f"paths.processed_dir={tmp_path}/p",
                                  f"paths.metrics_dir={tmp_path}/m"))
+
+
+def test_an_invalid_lab_recording_is_an_error_naming_file_and_column(tmp_path, models_dir):
+    import shutil
+
+    import pandas as pd
+
+    from toothpbd.errors import RecordingError
+    from toothpbd.pipeline import reproduce
+
+    exp, raw = experiment(tmp_path, models_dir, "h1_working_policy", trials=5)
+    # every row read and every row kept is counted in the metrics
+    rows = sum(len(pd.read_parquet(p)) for p in raw.glob("working_*/pose.parquet"))
+    assert exp.metrics["qc"]["rows_read_pose"] == rows
+    assert exp.metrics["qc"]["rows_aligned"] + exp.metrics["qc"]["rows_dropped_unaligned"] \
+        == rows
+    lab = tmp_path / "lab"
+    shutil.copytree(raw, lab)
+    pose = lab / "working_03" / "pose.parquet"
+    pd.read_parquet(pose).drop(columns="b_rad").to_parquet(pose)
+    out = tmp_path / "out"
+    with pytest.raises(RecordingError) as err:
+        reproduce(default_config("hypothesis=h1_working_policy", "hypothesis.trials=5",
+                                 f"fce.recordings={lab}", f"paths.processed_dir={out}/p",
+                                 f"paths.metrics_dir={out}/m"))
+    assert "working_03" in str(err.value) and "pose.parquet" in str(err.value)
+    assert "b_rad" in str(err.value)
+    assert not out.exists()
+
+
+def test_a_recording_error_survives_a_process_boundary():
+    import pickle
+
+    from toothpbd.errors import Problem, RecordingError
+
+    e = RecordingError([Problem("x/pose.parquet", "missing_column", "column b is missing")])
+    back = pickle.loads(pickle.dumps(e))
+    assert back.problems == e.problems and str(back) == str(e)

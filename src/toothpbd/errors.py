@@ -78,6 +78,10 @@ class RecordingError(ToothpbdError):
         lines += [f"  - {p}" for p in self.problems]
         super().__init__("\n".join(lines))
 
+    def __reduce__(self):
+        # rebuilt from its problems when it crosses a process boundary
+        return (type(self), (self.problems,))
+
     @property
     def codes(self) -> set[str]:
         return {p.code for p in self.problems}

@@ -579,15 +579,28 @@ def analyse_trial(trial_id: str, arm: str, k: int, policy: FcePolicyConfig, cfg:
                            "trial_id": trial_id, "clipped_commands": -1}
     out: dict[str, Any] = {"row": row, "commands": None, "actual": None, "node": None,
                            "samples": None, "primitives": None}
+    # an invalid recording is an error (RecordingError, naming file, column and row);
+    # one the analysis cannot use (e.g. the tooth came out in the first push) is a result
+    ing = ingest_dataset(raw_dir, cfg.validation, cfg.repair, cfg.align,
+                         {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench},
+                         only=[trial_id])
+    setup = ing.setups[trial_id]
+    q = ing.qc["demos"][trial_id]
+    row.update({
+        "rows_read_pose": q["rows_read"]["pose"], "rows_read_wrench": q["rows_read"]["wrench"],
+        "rows_dropped_duplicate": sum(r["duplicate_rows_dropped"]
+                                      for r in q["repairs"].values()),
+        "values_filled": sum(r["values_filled"] for r in q["repairs"].values()),
+        "rows_inserted": sum(r["rows_inserted"] for r in q["repairs"].values()),
+        "rows_dropped_unaligned": q["alignment"]["rows_dropped_outside_overlap"]
+        + q["alignment"]["rows_dropped_in_wrench_gap"],
+        "rows_aligned": q["rows_out"]})
     try:
-        ing = ingest_dataset(raw_dir, cfg.validation, cfg.repair, cfg.align,
-                             {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench},
-                             only=[trial_id])
-        setup = ing.setups[trial_id]
         a = analyse_demo(trial_id, ing.samples.drop(columns="demo_id"), setup, cfg.transform)
     except RecordingError as exc:
         row.update({"analysed": False, "analysis_error": str(exc)})
         return out
+    row.update({"samples_trimmed": a.qc["samples_trimmed"], "samples_out": a.qc["samples_out"]})
     obs = setup.extra.get("observations", {})
     m = trial_measures(a.primitives, a.samples, obs, policy, cfg.fce.loose_slope_ratio)
     row.update({"analysed": True, "analysis_error": ""}, **m)
@@ -665,9 +678,15 @@ def run_experiment(cfg: Config, models_dir: str | Path, raw_dir: Path) -> Experi
     raw_dir = Path(raw_dir)
     if cfg.fce.recordings is not None:
         # a lab's own FCE runs: analyse the recordings, run nothing
+        from .ingest import ingest_dataset
+
         policy_of = {a.name: p for a, p in zip(h.arms, policies, strict=True)}
-        jobs = [(tid, arm, k, policy_of[arm], cfg, raw_dir)
-                for tid, arm, k in recorded_trials(raw_dir, h)]
+        found = recorded_trials(raw_dir, h)
+        # every problem of every recording at once, before any analysis
+        ingest_dataset(raw_dir, cfg.validation, cfg.repair, cfg.align,
+                       {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench},
+                       only=[f[0] for f in found])
+        jobs = [(tid, arm, k, policy_of[arm], cfg, raw_dir) for tid, arm, k in found]
         results = run_trials(jobs, cfg.fce.n_jobs, _analyse_job)
     else:
         shapes = {p.shape: policy_shapes(models_dir, p.shape) for p in policies}
@@ -711,8 +730,14 @@ def run_experiment(cfg: Config, models_dir: str | Path, raw_dir: Path) -> Experi
                                  if cfg.fce.recordings is None else None),
             "fz_mode": policy.fz_mode,
         }
+    counted = ("rows_read_pose", "rows_read_wrench", "rows_dropped_duplicate", "values_filled",
+               "rows_inserted", "rows_dropped_unaligned", "rows_aligned", "samples_trimmed",
+               "samples_out")
+    qc = {k: int(trials[k].fillna(0).sum()) for k in counted if k in trials}
+    qc["trials_not_analysed"] = int((~trials["analysed"]).sum())
     metrics = {
         "hypothesis": h.name, "statement": h.statement, "section": h.section,
+        "qc": qc,
         "factor": h.factor, "criterion": dataclasses.asdict(h.criterion),
         "prediction": h.prediction, "p0": h.p0 if len(h.arms) == 1 else None,
         "min_effect": h.min_effect, "paired": h.paired, "trials_per_arm": h.trials,
