@@ -387,10 +387,8 @@ def check_policy(p: FcePolicyConfig, robot: RobotConfig, rig: RigConfig, key: st
         if not 0.0 < v <= robot.max_angle_rad:
             raise bad(name, v, f"must be in (0, robot.max_angle_rad={robot.max_angle_rad}] "
                       "(a goal is a magnitude on its side)")
-    for name in ("primitive_duration_s",):
-        v = getattr(p, name)
-        if not v > 0:
-            raise bad(name, v, "must be > 0")
+    if not p.primitive_duration_s > 0:
+        raise bad("primitive_duration_s", p.primitive_duration_s, "must be > 0")
     if p.dwell_s < 0:
         raise bad("dwell_s", p.dwell_s, "must be >= 0")
     if p.max_primitives < 1:
