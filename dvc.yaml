@@ -7,17 +7,17 @@ stages:
     cmd: python stages/demonstrate.py dataset=synthetic
     deps:
       - stages/demonstrate.py
-      - src/toothpbd/rig.py
-      - src/toothpbd/demonstrator.py
-      - src/toothpbd/recorder.py
-      - src/toothpbd/synthetic.py
-      - src/toothpbd/frames.py
-      - src/toothpbd/views.py
-      - src/toothpbd/plots.py
+      - src/toothpbd/world/rig.py
+      - src/toothpbd/world/demonstrator.py
+      - src/toothpbd/world/recorder.py
+      - src/toothpbd/world/kinematic.py
+      - src/toothpbd/analysis/frames.py
+      - src/toothpbd/reporting/views.py
+      - src/toothpbd/reporting/figures.py
       - src/toothpbd/pipeline.py
       - src/toothpbd/config.py
       - src/toothpbd/io.py
-      - src/toothpbd/recording.py
+      - src/toothpbd/data/recording.py
     params:
       - conf/config.yaml:
           - seed
@@ -35,16 +35,16 @@ stages:
     deps:
       - stages/transform.py
       - ${paths.raw_root}/${dataset}
-      - src/toothpbd/ingest.py
-      - src/toothpbd/alignment.py
-      - src/toothpbd/validation.py
-      - src/toothpbd/recording.py
-      - src/toothpbd/frames.py
-      - src/toothpbd/preprocess.py
-      - src/toothpbd/segment.py
-      - src/toothpbd/analysis.py
-      - src/toothpbd/control_vars.py
-      - src/toothpbd/plots.py
+      - src/toothpbd/data/ingest.py
+      - src/toothpbd/data/alignment.py
+      - src/toothpbd/data/validation.py
+      - src/toothpbd/data/recording.py
+      - src/toothpbd/analysis/frames.py
+      - src/toothpbd/analysis/preprocess.py
+      - src/toothpbd/analysis/segment.py
+      - src/toothpbd/analysis/analyse.py
+      - src/toothpbd/analysis/control_vars.py
+      - src/toothpbd/reporting/figures.py
       - src/toothpbd/pipeline.py
       - src/toothpbd/config.py
       - src/toothpbd/io.py
@@ -73,9 +73,9 @@ stages:
       - ${paths.processed_dir}/samples.parquet
       - ${paths.processed_dir}/primitives.parquet
       - ${paths.raw_root}/${dataset}
-      - src/toothpbd/learn.py
-      - src/toothpbd/gmr.py
-      - src/toothpbd/plots.py
+      - src/toothpbd/learning/learn.py
+      - src/toothpbd/learning/gmr.py
+      - src/toothpbd/reporting/figures.py
       - src/toothpbd/pipeline.py
       - src/toothpbd/config.py
       - src/toothpbd/io.py
@@ -96,10 +96,10 @@ stages:
     deps:
       - stages/simulate.py
       - ${paths.models_dir}
-      - src/toothpbd/simulate.py
-      - src/toothpbd/learn.py
-      - src/toothpbd/gmr.py
-      - src/toothpbd/plots.py
+      - src/toothpbd/simulation/closed_loop.py
+      - src/toothpbd/learning/learn.py
+      - src/toothpbd/learning/gmr.py
+      - src/toothpbd/reporting/figures.py
       - src/toothpbd/pipeline.py
       - src/toothpbd/config.py
       - src/toothpbd/io.py
@@ -122,22 +122,22 @@ stages:
     deps:
       - stages/reproduce.py
       - ${paths.models_dir}
-      - src/toothpbd/fce.py
-      - src/toothpbd/robot.py
-      - src/toothpbd/stats.py
-      - src/toothpbd/rig.py
-      - src/toothpbd/demonstrator.py
-      - src/toothpbd/recorder.py
-      - src/toothpbd/ingest.py
-      - src/toothpbd/alignment.py
-      - src/toothpbd/validation.py
-      - src/toothpbd/recording.py
-      - src/toothpbd/frames.py
-      - src/toothpbd/preprocess.py
-      - src/toothpbd/segment.py
-      - src/toothpbd/analysis.py
-      - src/toothpbd/learn.py
-      - src/toothpbd/gmr.py
+      - src/toothpbd/experiments/fce.py
+      - src/toothpbd/world/robot.py
+      - src/toothpbd/experiments/stats.py
+      - src/toothpbd/world/rig.py
+      - src/toothpbd/world/demonstrator.py
+      - src/toothpbd/world/recorder.py
+      - src/toothpbd/data/ingest.py
+      - src/toothpbd/data/alignment.py
+      - src/toothpbd/data/validation.py
+      - src/toothpbd/data/recording.py
+      - src/toothpbd/analysis/frames.py
+      - src/toothpbd/analysis/preprocess.py
+      - src/toothpbd/analysis/segment.py
+      - src/toothpbd/analysis/analyse.py
+      - src/toothpbd/learning/learn.py
+      - src/toothpbd/learning/gmr.py
       - src/toothpbd/pipeline.py
       - src/toothpbd/config.py
       - src/toothpbd/io.py
@@ -165,8 +165,8 @@ stages:
     cmd: python stages/report.py
     deps:
       - stages/report.py
-      - src/toothpbd/report.py
-      - src/toothpbd/plots.py
+      - src/toothpbd/reporting/report.py
+      - src/toothpbd/reporting/figures.py
       - src/toothpbd/pipeline.py
       - ${paths.metrics_dir}/fce
       - ${paths.processed_dir}/fce

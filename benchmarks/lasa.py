@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from toothpbd.dmp import fit_dmp
-from toothpbd.gmr import GMR
-from toothpbd.trajectory_metrics import dtw, rmse, swept_error_area
+from toothpbd.learning.dmp import fit_dmp
+from toothpbd.learning.gmr import GMR
+from toothpbd.learning.trajectory_metrics import dtw, rmse, swept_error_area
 
 OUT = Path(__file__).resolve().parent / "results"
 SUBSAMPLE = 4          # fit on every 4th point (250 per demonstration)

@@ -16,7 +16,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from toothpbd.config import register_configs
-from toothpbd.recorder import record_dataset
+from toothpbd.world.recorder import record_dataset
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -48,7 +48,7 @@ def bench_changepoints(repeats: int = 3) -> None:
     """Binary segmentation vs ruptures.Binseg(model="l2", jump=5), 30,000 samples, 80 splits."""
     import ruptures as rpt
 
-    from toothpbd.segment import binseg_l2
+    from toothpbd.analysis.segment import binseg_l2
 
     signal, _ = rpt.pw_constant(30_000, 1, 80, noise_std=1.0, seed=0)
     t0 = time.perf_counter()
@@ -69,8 +69,8 @@ def bench_changepoints(repeats: int = 3) -> None:
 
 def bench_transform() -> None:
     """The transform stage's analysis on the default dataset (budget 15 s)."""
-    from toothpbd.analysis import analyse_dataset
-    from toothpbd.ingest import ingest_dataset
+    from toothpbd.analysis.analyse import analyse_dataset
+    from toothpbd.data.ingest import ingest_dataset
 
     cfg = default_config()
     out = Path(tempfile.mkdtemp())
@@ -94,7 +94,7 @@ def bench_gmr(n_queries: int = 10_000) -> None:
     import gmr as gmr_lib
     import numpy as np
 
-    from toothpbd.gmr import conditioner, fit_gmm, gmr
+    from toothpbd.learning.gmr import conditioner, fit_gmm, gmr
 
     rng = np.random.default_rng(0)
     t = rng.uniform(0, 1, 3000)
@@ -160,7 +160,7 @@ def bench_simulate(n_trials: int = 1000) -> None:
     from sim_reference import simulate_one
     from test_simulate import models
     from toothpbd.config import SimulateConfig
-    from toothpbd.simulate import simulate
+    from toothpbd.simulation.closed_loop import simulate
 
     for jaw in ("plastic", "pig"):
         m = models(jaw)
@@ -192,7 +192,7 @@ def bench_fce() -> None:
 
     import yaml
 
-    from toothpbd.fce import run_experiment
+    from toothpbd.experiments.fce import run_experiment
 
     models = REPO / "models"
     if not (models / "policy_pig_buccal.npz").exists():

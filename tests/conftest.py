@@ -12,8 +12,8 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from toothpbd.config import Config, KinematicConfig, register_configs
-from toothpbd.recorder import record_dataset
-from toothpbd.synthetic import SyntheticDemo, generate_demo, write_demo
+from toothpbd.world.kinematic import SyntheticDemo, generate_demo, write_demo
+from toothpbd.world.recorder import record_dataset
 
 REPO = Path(__file__).resolve().parents[1]
 

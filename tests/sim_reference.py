@@ -1,4 +1,4 @@
-"""A plain-Python, one-trial reference of the closed loop of ``toothpbd.simulate``.
+"""A plain-Python, one-trial reference of the closed loop of ``toothpbd.simulation.closed_loop``.
 
 Written independently of the batched code, line by line from Sec 7-1 and the
 module's documented rules, with scalar branching instead of masks; the tests
@@ -11,7 +11,13 @@ import math
 
 import numpy as np
 
-from toothpbd.simulate import GRID, SIGNED_GRID, STOP_DIVERGED, STOP_REMOVED, STOP_TIME
+from toothpbd.simulation.closed_loop import (
+    GRID,
+    SIGNED_GRID,
+    STOP_DIVERGED,
+    STOP_REMOVED,
+    STOP_TIME,
+)
 
 
 def interp(x: float, table: np.ndarray) -> float:

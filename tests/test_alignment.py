@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from toothpbd.alignment import align_streams
-from toothpbd.recording import POSE_COLUMNS, WRENCH_COLUMNS
+from toothpbd.data.alignment import align_streams
+from toothpbd.data.recording import POSE_COLUMNS, WRENCH_COLUMNS
 
 
 def _pose(t):

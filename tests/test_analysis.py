@@ -8,10 +8,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from toothpbd.analysis import PRIMITIVE_COLUMNS, analyse_dataset, score_against_truth
+from toothpbd.analysis.analyse import PRIMITIVE_COLUMNS, analyse_dataset, score_against_truth
 from toothpbd.config import TransformConfig
+from toothpbd.data.ingest import ingest_dataset
 from toothpbd.errors import RecordingError
-from toothpbd.ingest import ingest_dataset
 
 
 @pytest.fixture(scope="module")

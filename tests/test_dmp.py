@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from toothpbd.dmp import fit_dmp, overshoot
+from toothpbd.learning.dmp import fit_dmp, overshoot
 
 
 def _min_jerk(t):

@@ -15,10 +15,10 @@ import pytest
 from conftest import REPO, default_config
 from toothpbd.config import ArmConfig, CriterionConfig, ThesisResultConfig
 from toothpbd.errors import ConfigError, DatasetError
-from toothpbd.fce import arm_policies, run_experiment
-from toothpbd.gmr import fit_gmm, save_gmm
-from toothpbd.learn import PolicyModel
-from toothpbd.stats import SUPPORTED
+from toothpbd.experiments.fce import arm_policies, run_experiment
+from toothpbd.experiments.stats import SUPPORTED
+from toothpbd.learning.gmr import fit_gmm, save_gmm
+from toothpbd.learning.learn import PolicyModel
 
 
 @pytest.fixture(scope="session")
@@ -90,7 +90,7 @@ def test_the_thesis_counts_get_the_same_test():
     Boschloo's one-sided p, as scipy computes it, and so not significant at 0.05."""
     from scipy.stats import boschloo_exact
 
-    from toothpbd.fce import evaluate_thesis
+    from toothpbd.experiments.fce import evaluate_thesis
 
     cfg = default_config("hypothesis=h6_large_goals_gum")
     t = evaluate_thesis(cfg.hypothesis, 0.05)
@@ -127,7 +127,7 @@ def test_measures_follow_the_truth_of_each_trial(tmp_path, models_dir):
 
 
 def test_the_fce_recordings_are_raw_recordings(tmp_path, models_dir):
-    from toothpbd.ingest import ingest_dataset
+    from toothpbd.data.ingest import ingest_dataset
 
     _, raw = experiment(tmp_path, models_dir, "h1_working_policy", trials=5)
     ing = ingest_dataset(raw)

@@ -8,8 +8,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from conftest import SMALL, small_demo
-from toothpbd.alignment import align_streams
-from toothpbd.frames import (
+from toothpbd.analysis.frames import (
     fit_circle,
     rocking_angles,
     sensor_to_tooth,
@@ -17,7 +16,8 @@ from toothpbd.frames import (
     tooth_row_direction,
     transport_torque,
 )
-from toothpbd.synthetic import angle_profile
+from toothpbd.data.alignment import align_streams
+from toothpbd.world.kinematic import angle_profile
 
 
 def test_tooth_row_along_the_sensor_y_axis():
@@ -68,7 +68,7 @@ def test_kinematic_recording_comes_back_to_its_truth():
 
 def test_orientation_transform_is_a_rotation_product():
     """R_t = R_s2t R_r2s R_r: the rotation angle about x of a handle rotating about x."""
-    from toothpbd.recording import Setup
+    from toothpbd.data.recording import Setup
 
     rng = np.random.default_rng(0)
     H = np.eye(4)

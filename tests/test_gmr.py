@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from toothpbd.gmr import (
+from toothpbd.learning.gmr import (
     GMM,
     GMR,
     ModelError,

@@ -8,11 +8,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from toothpbd.analysis import analyse_dataset
+from toothpbd.analysis.analyse import analyse_dataset
 from toothpbd.config import LearnConfig, TransformConfig
-from toothpbd.gmr import ModelError, load_gmm, save_model
-from toothpbd.ingest import ingest_dataset
-from toothpbd.learn import (
+from toothpbd.data.ingest import ingest_dataset
+from toothpbd.learning.gmr import ModelError, load_gmm, save_model
+from toothpbd.learning.learn import (
     broken_by_position,
     evaluate_detector,
     fz_with_trend,
@@ -142,7 +142,7 @@ def test_the_bone_phase_is_the_leading_pushes_whose_contour_stiffens():
     goal (a bone, torque ∝ θ + 8 θ²), the later ones yield (tanh); k = 2, 3, 3, 4."""
     from collections import namedtuple
 
-    from toothpbd.learn import bone_phase
+    from toothpbd.learning.learn import bone_phase
 
     P = namedtuple("P", "demo_id side")
     a = np.linspace(0.0, 0.3, 60)

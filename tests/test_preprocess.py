@@ -8,8 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import signal as sps
 
-from toothpbd.errors import ToothpbdError
-from toothpbd.preprocess import (
+from toothpbd.analysis.preprocess import (
     correlation_groups,
     derivative,
     lowpass,
@@ -20,6 +19,7 @@ from toothpbd.preprocess import (
     trim_by_correlation,
     zscore,
 )
+from toothpbd.errors import ToothpbdError
 
 
 @pytest.mark.parametrize("dt", [0.01, 0.02, 0.1])

@@ -10,10 +10,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from conftest import write_small
+from toothpbd.data.recording import POSE_COLUMNS, WRENCH_COLUMNS, read_parquet_stream
+from toothpbd.data.validation import validate_demo
 from toothpbd.errors import RecordingError
 from toothpbd.io import write_parquet
-from toothpbd.recording import POSE_COLUMNS, WRENCH_COLUMNS, read_parquet_stream
-from toothpbd.validation import validate_demo
 
 SETTINGS = settings(max_examples=25, deadline=None,
                     suppress_health_check=[HealthCheck.function_scoped_fixture])

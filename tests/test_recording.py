@@ -13,14 +13,14 @@ from scipy.spatial.transform import Rotation
 
 from conftest import edit_setup, small_demo, write_small
 from toothpbd.cli import main as cli
-from toothpbd.recording import (
+from toothpbd.data.recording import (
     POSE_COLUMNS,
     WRENCH_COLUMNS,
     detect_format,
     load_demo,
     parse_setup,
 )
-from toothpbd.validation import validate_demo
+from toothpbd.data.validation import validate_demo
 
 
 def write_rosbag(bag: Path, pose: pd.DataFrame, wrench: pd.DataFrame, storage: StoragePlugin,

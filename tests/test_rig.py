@@ -20,13 +20,13 @@ from toothpbd.config import (
     check_config,
     check_rig,
 )
-from toothpbd.demonstrator import demonstrate
+from toothpbd.data.recording import list_demos
 from toothpbd.errors import ConfigError
-from toothpbd.plots import trend
-from toothpbd.recorder import record_dataset
-from toothpbd.recording import list_demos
-from toothpbd.rig import Tooth, sample_tooth
-from toothpbd.views import DemoView, view_demo
+from toothpbd.reporting.figures import trend
+from toothpbd.reporting.views import DemoView, view_demo
+from toothpbd.world.demonstrator import demonstrate
+from toothpbd.world.recorder import record_dataset
+from toothpbd.world.rig import Tooth, sample_tooth
 
 
 @pytest.fixture(scope="session")

@@ -12,9 +12,9 @@ from hypothesis import strategies as st
 
 from toothpbd.config import FcePolicyConfig, RigConfig, RobotConfig
 from toothpbd.errors import ConfigError
-from toothpbd.fce import GRID, PolicyShapes, check_policy, control_node
-from toothpbd.rig import Tooth, sample_tooth
-from toothpbd.robot import SimulatedRobot
+from toothpbd.experiments.fce import GRID, PolicyShapes, check_policy, control_node
+from toothpbd.world.rig import Tooth, sample_tooth
+from toothpbd.world.robot import SimulatedRobot
 
 
 class Spring:

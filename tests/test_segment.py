@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import ruptures as rpt
 
-from toothpbd.segment import (
+from toothpbd.analysis.segment import (
     binseg_l2,
     change_points,
     cusum_statistic,

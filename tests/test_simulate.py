@@ -12,9 +12,16 @@ from hypothesis import strategies as st
 from sim_reference import simulate_one
 from toothpbd.config import SimulateConfig, check_simulate, closed_loop_eigenvalues
 from toothpbd.errors import ConfigError
-from toothpbd.gmr import GMM
-from toothpbd.learn import Detector
-from toothpbd.simulate import GRID, STOP_REMOVED, Models, SideTables, beyond_range, simulate
+from toothpbd.learning.gmr import GMM
+from toothpbd.learning.learn import Detector
+from toothpbd.simulation.closed_loop import (
+    GRID,
+    STOP_REMOVED,
+    Models,
+    SideTables,
+    beyond_range,
+    simulate,
+)
 
 
 def tables(initial_slope: float, decay: float = 0.9, drop: float = 0.0,

@@ -7,7 +7,7 @@ import pytest
 from statsmodels.stats.contingency_tables import mcnemar
 from statsmodels.stats.proportion import confint_proportions_2indep, proportion_confint
 
-from toothpbd.stats import (
+from toothpbd.experiments.stats import (
     INCONCLUSIVE,
     NOT_SUPPORTED,
     SUPPORTED,

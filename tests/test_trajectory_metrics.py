@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from toothpbd.trajectory_metrics import dtw, rmse, swept_error_area
+from toothpbd.learning.trajectory_metrics import dtw, rmse, swept_error_area
 
 
 def test_rmse_and_area_of_parallel_lines():

@@ -13,9 +13,9 @@ import pytest
 from conftest import edit_setup, write_small
 from toothpbd.cli import main as cli
 from toothpbd.config import RepairConfig
+from toothpbd.data.validation import validate_demo
 from toothpbd.errors import RecordingError
 from toothpbd.io import write_parquet
-from toothpbd.validation import validate_demo
 
 
 def _edit(d: Path, stream: str, fn) -> None:

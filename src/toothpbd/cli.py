@@ -15,10 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .config import RepairConfig, TopicsConfig, ValidationConfig
-from .errors import Problem
-from .recording import (
+from toothpbd import __version__
+from toothpbd.config import RepairConfig, TopicsConfig, ValidationConfig
+from toothpbd.data.recording import (
     SETUP_FILE,
     STREAMS,
     find_rosbag,
@@ -27,7 +26,14 @@ from .recording import (
     read_parquet_stream,
     read_setup,
 )
-from .validation import check_setup, check_time, check_units, check_values, inspect_demo
+from toothpbd.data.validation import (
+    check_setup,
+    check_time,
+    check_units,
+    check_values,
+    inspect_demo,
+)
+from toothpbd.errors import Problem
 
 
 def _demo_dirs(path: Path) -> list[Path] | None:
@@ -137,8 +143,8 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def cmd_collect(args: argparse.Namespace) -> int:
-    from .errors import ToothpbdError
-    from .fce import collect_sweep
+    from toothpbd.errors import ToothpbdError
+    from toothpbd.experiments.fce import collect_sweep
 
     try:
         table = collect_sweep(args.sweep_dir)
@@ -146,7 +152,7 @@ def cmd_collect(args: argparse.Namespace) -> int:
         print(f"collect: {exc}", file=sys.stderr)
         return 2
     out = Path(args.sweep_dir) / "collected.csv"
-    from .io import write_csv
+    from toothpbd.io import write_csv
 
     write_csv(table, out)
     print(table.to_string(index=False))

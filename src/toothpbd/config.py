@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from hydra.core.config_store import ConfigStore
 
-from .errors import ConfigError
+from toothpbd.errors import ConfigError
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 
@@ -43,7 +43,7 @@ class TopicsConfig:
 
 @dataclass
 class KinematicConfig:
-    """Kinematic fixture generator (:mod:`toothpbd.synthetic`).
+    """Kinematic fixture generator (:mod:`toothpbd.world.kinematic`).
 
     A known-truth stand-in for recordings: the handle rocks about a fixed
     rotation centre between two goals and the wrench is a linear spring
@@ -215,8 +215,8 @@ class DatasetConfig:
 
     ``generator`` is the name of the generator that the ``demonstrate`` stage
     runs to produce the dataset (``rig``: the physical rig driven by the human
-    demonstrator, :mod:`toothpbd.demonstrator`; ``kinematic``: the known-truth
-    fixture of :mod:`toothpbd.synthetic`), or ``null`` for recorded data.
+    demonstrator, :mod:`toothpbd.world.demonstrator`; ``kinematic``: the known-truth
+    fixture of :mod:`toothpbd.world.kinematic`), or ``null`` for recorded data.
     ``groups`` lists the demonstrations the rig generator records; the first
     ``leak_free`` of them are by a demonstrator who does not press sideways
     (Fig 3-4: one demonstration of the thesis's set has no F_y trend).

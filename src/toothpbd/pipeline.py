@@ -13,10 +13,10 @@ from typing import Any
 
 from omegaconf import OmegaConf
 
-from .config import Config, check_config
-from .errors import ConfigError, ToothpbdError
-from .ingest import ingest_dataset
-from .io import atomic_directory, write_json, write_parquet
+from toothpbd.config import Config, check_config
+from toothpbd.data.ingest import ingest_dataset
+from toothpbd.errors import ConfigError, ToothpbdError
+from toothpbd.io import atomic_directory, write_json, write_parquet
 
 GENERATORS = ("rig", "kinematic")
 LAB_FCE = "fce_lab"   # where a lab's own FCE runs are analysed (processed, metrics)
@@ -54,20 +54,20 @@ def demonstrate(cfg: Any) -> Path:
     out = Path(c.paths.raw_root) / c.dataset.name
     with atomic_directory(out) as tmp:
         if generator == "rig":
-            from .recorder import record_dataset
+            from toothpbd.world.recorder import record_dataset
 
             if not c.dataset.groups:
                 raise ConfigError("dataset.groups", [], "the rig generator needs at least "
                                   "one group of demonstrations")
             record_dataset(tmp, c.dataset, c.rig, c.demonstrator, c.seed)
             figures = Path(c.paths.plots_dir) / "demonstrate"
-            from .plots import demonstrate_figures
-            from .recording import list_demos
-            from .views import view_demo
+            from toothpbd.data.recording import list_demos
+            from toothpbd.reporting.figures import demonstrate_figures
+            from toothpbd.reporting.views import view_demo
 
             demonstrate_figures([view_demo(d) for d in list_demos(tmp)], figures)
         else:
-            from .synthetic import generate_dataset
+            from toothpbd.world.kinematic import generate_dataset
 
             generate_dataset(tmp, c.dataset.kinematic, c.seed)
     return out
@@ -83,9 +83,9 @@ def transform(cfg: Any) -> dict[str, Any]:
     """
     import json
 
-    from .analysis import analyse_dataset, score_against_truth
-    from .plots import transform_figures
-    from .recording import TRUTH_DIR
+    from toothpbd.analysis.analyse import analyse_dataset, score_against_truth
+    from toothpbd.data.recording import TRUTH_DIR
+    from toothpbd.reporting.figures import transform_figures
 
     c = _as_config(cfg)
     check_config(c)
@@ -151,8 +151,9 @@ def learn_gmr(cfg: Any) -> dict[str, Any]:
     import numpy as np
     import pandas as pd
 
-    from .gmr import ModelError, save_model
-    from .learn import (
+    from toothpbd.data.recording import TRUTH_DIR
+    from toothpbd.learning.gmr import ModelError, save_model
+    from toothpbd.learning.learn import (
         compare_dmp_gmr,
         evaluate_detector,
         learn_detector,
@@ -160,8 +161,7 @@ def learn_gmr(cfg: Any) -> dict[str, Any]:
         learn_reaction,
         primitive_segments,
     )
-    from .plots import learn_figures
-    from .recording import TRUTH_DIR
+    from toothpbd.reporting.figures import learn_figures
 
     c = _as_config(cfg)
     check_config(c)
@@ -258,10 +258,10 @@ def simulate(cfg: Any) -> dict[str, Any]:
     import numpy as np
     import pandas as pd
 
-    from .learn import load_detector, load_policy, load_reaction
-    from .plots import simulate_figures
-    from .simulate import STOP_REASONS, Models, bone_pushes, side_tables
-    from .simulate import simulate as run_trials
+    from toothpbd.learning.learn import load_detector, load_policy, load_reaction
+    from toothpbd.reporting.figures import simulate_figures
+    from toothpbd.simulation.closed_loop import STOP_REASONS, Models, bone_pushes, side_tables
+    from toothpbd.simulation.closed_loop import simulate as run_trials
 
     c = _as_config(cfg)
     check_config(c)
@@ -397,8 +397,8 @@ def reproduce(cfg: Any) -> dict[str, Any]:
     """
     import re
 
-    from .fce import run_experiment
-    from .io import write_yaml
+    from toothpbd.experiments.fce import run_experiment
+    from toothpbd.io import write_yaml
 
     c = _as_config(cfg)
     check_config(c)
@@ -434,7 +434,7 @@ def report(cfg: Any) -> list[Path]:
     """``report`` stage: ``reports/fce.md`` and its figures from the FCE results."""
     import yaml
 
-    from .report import load_results, write_report
+    from toothpbd.reporting.report import load_results, write_report
 
     c = _as_config(cfg)
     names = list(c.report.hypotheses)

@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .errors import DatasetError
-from .io import atomic_path
-from .plots import plt, save, trend
+from toothpbd.errors import DatasetError
+from toothpbd.io import atomic_path
+from toothpbd.reporting.figures import plt, save, trend
 
 
 def load_results(metrics_dir: Path, processed_dir: Path, names: list[str]) -> dict[str, dict]:

@@ -5,12 +5,12 @@ one factor of the working policy of Sec 7-3 in one arm, or tests the working
 policy itself against a reference rate. Each trial samples a tooth from the
 rig population (paired arms share the tooth, like the opposite teeth of
 Sec 8-2-3), runs the control node on the simulated robot
-(:mod:`toothpbd.robot`), records raw recordings in the lab format, and
+(:mod:`toothpbd.world.robot`), records raw recordings in the lab format, and
 analyses them with the same code as the demonstrations
-(:func:`~toothpbd.analysis.analyse_demo`). The experimenter's observations
+(:func:`~toothpbd.analysis.analyse.analyse_demo`). The experimenter's observations
 (extracted, gum damage, root or bone fracture) are noted in each recording's
 ``setup.yaml`` under ``observations``, as a lab would note them. The verdict
-comes from :mod:`toothpbd.stats`.
+comes from :mod:`toothpbd.experiments.stats`.
 
 The control node (Sec 7-2, 6-3): alternating lingual and buccal primitives; the
 reference of each is the learned policy's GMR angle shape (by default the pig
@@ -38,17 +38,17 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from .config import (
+from toothpbd.config import (
     Config,
     FcePolicyConfig,
     HypothesisConfig,
     RigConfig,
     RobotConfig,
 )
-from .errors import ConfigError, DatasetError
-from .rig import Tooth, ToothParams, sample_tooth
-from .robot import RobotBackend, SimulatedRobot
-from .stats import TESTS, TestResult, min_p_value, one_arm, paired, unpaired
+from toothpbd.errors import ConfigError, DatasetError
+from toothpbd.experiments.stats import TESTS, TestResult, min_p_value, one_arm, paired, unpaired
+from toothpbd.world.rig import Tooth, ToothParams, sample_tooth
+from toothpbd.world.robot import RobotBackend, SimulatedRobot
 
 GRID = np.linspace(0.0, 1.0, 201)
 FZ_MODES = ("periodic", "constant", "none")
@@ -80,7 +80,7 @@ class PolicyShapes:
 
 def policy_shapes(models_dir: str | Path, name: str) -> PolicyShapes:
     """The shapes of ``models/policy_<name>`` (e.g. ``pig_buccal``)."""
-    from .learn import load_policy
+    from toothpbd.learning.learn import load_policy
 
     path = Path(models_dir) / f"policy_{name}"
     if not path.with_suffix(".npz").exists():
@@ -184,7 +184,7 @@ def robot_demonstrator(cfg: Config):
 def run_trial(trial_id: str, params: ToothParams, policy: FcePolicyConfig, cfg: Config,
               shapes: PolicyShapes, seed: tuple[int, ...]) -> dict:
     """One trial: the tooth, the robot run, its raw recording, the notebook and the truth."""
-    from .recorder import (
+    from toothpbd.world.recorder import (
         events_truth,
         outcome_truth,
         record,
@@ -205,7 +205,7 @@ def run_trial(trial_id: str, params: ToothParams, policy: FcePolicyConfig, cfg: 
     pose, wrench = record(traj, tooth, session, cfg.rig, demo, rng_session)
     observations = robot.observations()
     setup = session_setup(trial_id, policy.jaw, policy.tooth, session, cfg.rig,
-                          extra={"operator": "robot (simulated, toothpbd.robot)",
+                          extra={"operator": "robot (simulated, toothpbd.world.robot)",
                                  "observations": observations})
     t0 = session.t_start_s
     truth = {
@@ -569,9 +569,9 @@ def _analyse_job(job: tuple) -> dict:
 def analyse_trial(trial_id: str, arm: str, k: int, policy: FcePolicyConfig, cfg: Config,
                   raw_dir: Path) -> dict:
     """Ingest and analyse the recording ``raw_dir/<trial_id>``; its row of the trial table."""
-    from .analysis import analyse_demo
-    from .errors import RecordingError
-    from .ingest import ingest_dataset
+    from toothpbd.analysis.analyse import analyse_demo
+    from toothpbd.data.ingest import ingest_dataset
+    from toothpbd.errors import RecordingError
 
     row: dict[str, Any] = {"hypothesis": cfg.hypothesis.name, "arm": arm, "trial": k,
                            "trial_id": trial_id, "clipped_commands": -1}
@@ -618,7 +618,7 @@ def recorded_trials(recordings: Path, h: HypothesisConfig) -> list[tuple[str, st
     """
     import re
 
-    from .recording import list_demos
+    from toothpbd.data.recording import list_demos
 
     if not recordings.is_dir():
         raise DatasetError(f"fce.recordings: {recordings} is not a directory")
@@ -653,8 +653,8 @@ def run_trials(jobs: list[tuple], n_jobs: int, job=_run_job) -> list[dict]:
 
 def write_recordings(results: list[dict], raw_dir: Path) -> None:
     """Write every trial in the raw format (``docs/recording-format.md``) plus its truth."""
-    from .io import write_json, write_parquet, write_yaml
-    from .recording import TRUTH_DIR
+    from toothpbd.data.recording import TRUTH_DIR
+    from toothpbd.io import write_json, write_parquet, write_yaml
 
     for r in results:
         d = raw_dir / r["trial_id"]
@@ -676,7 +676,7 @@ def run_experiment(cfg: Config, models_dir: str | Path, raw_dir: Path) -> Experi
     raw_dir = Path(raw_dir)
     if cfg.fce.recordings is not None:
         # a lab's own FCE runs: analyse the recordings, run nothing
-        from .ingest import ingest_dataset
+        from toothpbd.data.ingest import ingest_dataset
 
         policy_of = {a.name: p for a, p in zip(h.arms, policies, strict=True)}
         found = recorded_trials(raw_dir, h)

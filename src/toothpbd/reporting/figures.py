@@ -12,11 +12,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from .frames import fit_circle
-from .gmr import gmr
-from .io import atomic_path
-from .learn import lingual_outward, policy_data, reaction_data
-from .views import DemoView
+from toothpbd.analysis.frames import fit_circle
+from toothpbd.io import atomic_path
+from toothpbd.learning.gmr import gmr
+from toothpbd.learning.learn import lingual_outward, policy_data, reaction_data
+from toothpbd.reporting.views import DemoView
 
 PNG_METADATA = {"Software": None}
 

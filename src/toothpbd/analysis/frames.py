@@ -30,7 +30,7 @@ import numpy as np
 import pandas as pd
 from scipy.spatial.transform import Rotation
 
-from .recording import Setup
+from toothpbd.data.recording import Setup
 
 
 def tooth_row_direction(tooth_positions_m: np.ndarray) -> np.ndarray:

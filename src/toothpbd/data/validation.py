@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .config import RepairConfig, ValidationConfig
-from .errors import Problem, RecordingError
-from .recording import Recording, Setup, Stream, load_demo
+from toothpbd.config import RepairConfig, ValidationConfig
+from toothpbd.data.recording import Recording, Setup, Stream, load_demo
+from toothpbd.errors import Problem, RecordingError
 
 
 def _fmt_t(t: float | None) -> str:

@@ -20,7 +20,7 @@ arrays with per-trial state machines (masks, no Python branching per trial):
   damping; Eq (5-1) as printed is not); the outer controller sets the virtual
   position θ_v = r + K_ph e + K_vh ė + K_I Σe Δt.
 - **Environment level** (Fig 7-4): on pig jaws, during the first
-  ``pig_bone_pushes`` (null: as learned, :func:`toothpbd.learn.bone_phase`)
+  ``pig_bone_pushes`` (null: as learned, :func:`toothpbd.learning.learn.bone_phase`)
   lingual primitives the hard bone answers lingual pushes
   linearly (``pig_bone_stiffness_factor`` × the lingual slope), with no plastic
   region (phase 1); then the learned reaction shape of the side θ is
@@ -36,8 +36,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .config import SimulateConfig
-from .learn import Detector, PolicyModel, ReactionModel
+from toothpbd.config import SimulateConfig
+from toothpbd.learning.learn import Detector, PolicyModel, ReactionModel
 
 GRID = np.linspace(0.0, 1.0, 401)
 SIGNED_GRID = np.concatenate([-GRID[::-1], GRID[1:]])

@@ -20,7 +20,7 @@ import math
 import numpy as np
 from scipy import signal as sps
 
-from .errors import ToothpbdError
+from toothpbd.errors import ToothpbdError
 
 
 def resample(t: np.ndarray, values: np.ndarray, rate_hz: float,

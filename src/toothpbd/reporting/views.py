@@ -16,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .alignment import align_streams
-from .frames import fit_circle, rocking_angles, to_tooth_frame, transport_torque
-from .recording import TRUTH_DIR
-from .validation import validate_demo
+from toothpbd.analysis.frames import fit_circle, rocking_angles, to_tooth_frame, transport_torque
+from toothpbd.data.alignment import align_streams
+from toothpbd.data.recording import TRUTH_DIR
+from toothpbd.data.validation import validate_demo
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from .recording import POSE_COLUMNS, WRENCH_COLUMNS
+from toothpbd.data.recording import POSE_COLUMNS, WRENCH_COLUMNS
 
 SAMPLE_COLUMNS: tuple[str, ...] = ("demo_id", *POSE_COLUMNS, *WRENCH_COLUMNS[1:])
 

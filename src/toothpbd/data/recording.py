@@ -25,8 +25,8 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import yaml
 
-from .config import TopicsConfig
-from .errors import Problem
+from toothpbd.config import TopicsConfig
+from toothpbd.errors import Problem
 
 POSE_COLUMNS: tuple[str, ...] = ("t_s", "x_m", "y_m", "z_m", "a_rad", "b_rad", "c_rad")
 WRENCH_COLUMNS: tuple[str, ...] = ("t_s", "fx_N", "fy_N", "fz_N", "tx_Nm", "ty_Nm", "tz_Nm")

@@ -37,8 +37,8 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve, solve_triangular
 from scipy.special import logsumexp
 
-from .errors import ToothpbdError
-from .io import atomic_path, write_json
+from toothpbd.errors import ToothpbdError
+from toothpbd.io import atomic_path, write_json
 
 LOG_2PI = float(np.log(2.0 * np.pi))
 

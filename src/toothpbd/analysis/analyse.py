@@ -10,7 +10,7 @@ on the unfiltered F_y (Fig 4-7).
 
 Per dataset (:func:`analyse_dataset`): the correlation table (Table 4-1) and
 its groups, and the control-variable scores and choice (Sec 4-2, 6-1-2,
-:mod:`toothpbd.control_vars`).
+:mod:`toothpbd.analysis.control_vars`).
 """
 
 from __future__ import annotations
@@ -20,12 +20,18 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from .config import TransformConfig
-from .errors import Problem, RecordingError
-from .frames import fit_circle, rocking_angles, to_tooth_frame, transport_torque
-from .preprocess import correlation_groups, derivative, lowpass, resample, trim_by_correlation
-from .recording import Setup
-from .segment import change_points, detect_cracks, segment_primitives
+from toothpbd.analysis.frames import fit_circle, rocking_angles, to_tooth_frame, transport_torque
+from toothpbd.analysis.preprocess import (
+    correlation_groups,
+    derivative,
+    lowpass,
+    resample,
+    trim_by_correlation,
+)
+from toothpbd.analysis.segment import change_points, detect_cracks, segment_primitives
+from toothpbd.config import TransformConfig
+from toothpbd.data.recording import Setup
+from toothpbd.errors import Problem, RecordingError
 
 VARIABLES: tuple[str, ...] = ("ox_rad", "oy_rad", "oz_rad", "px_m", "py_m", "pz_m",
                               "fx_N", "fy_N", "fz_N", "tx_Nm", "ty_Nm", "tz_Nm")
@@ -354,7 +360,7 @@ def analyse_dataset(samples: pd.DataFrame, setups: dict[str, Setup], cfg: Transf
     channel, over-trimmed) raise one :class:`RecordingError` with all of them,
     or are excluded and counted when ``cfg.exclude_bad_demos`` is true.
     """
-    from .control_vars import choose_control_variables
+    from toothpbd.analysis.control_vars import choose_control_variables
 
     demos: list[DemoAnalysis] = []
     problems: list[Problem] = []

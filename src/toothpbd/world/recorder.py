@@ -1,6 +1,6 @@
 """The recorder: from a demonstration on the rig to raw recordings.
 
-Turns the internal trajectory of :func:`toothpbd.demonstrator.demonstrate` into
+Turns the internal trajectory of :func:`toothpbd.world.demonstrator.demonstrate` into
 what the lab's setup records (``docs/recording-format.md``): the forceps handle
 in the robot frame (KUKA A-B-C angles) at the robot's rate, and the wrench at
 the sensor origin in the sensor frame at the sensor's rate, each with its own
@@ -24,11 +24,11 @@ import numpy as np
 import pandas as pd
 from scipy.spatial.transform import Rotation
 
-from .config import DatasetConfig, DemonstratorConfig, RigConfig
-from .demonstrator import APPROACH, RETREAT, Trajectory, demonstrate
-from .io import write_json, write_parquet, write_yaml
-from .recording import POSE_COLUMNS, TRUTH_DIR, WRENCH_COLUMNS, Setup
-from .rig import Tooth, sample_tooth
+from toothpbd.config import DatasetConfig, DemonstratorConfig, RigConfig
+from toothpbd.data.recording import POSE_COLUMNS, TRUTH_DIR, WRENCH_COLUMNS, Setup
+from toothpbd.io import write_json, write_parquet, write_yaml
+from toothpbd.world.demonstrator import APPROACH, RETREAT, Trajectory, demonstrate
+from toothpbd.world.rig import Tooth, sample_tooth
 
 TOOTH_SPACING_M = {"molar": 0.011, "premolar": 0.008, "canine": 0.008, "incisor": 0.006}
 

@@ -2,7 +2,7 @@
 
 A deliberately simple, fully known stand-in for a recording session, used by
 the tests and as the built-in dataset until the physical rig
-(:mod:`toothpbd.rig`) exists: the forceps handle rocks about a fixed rotation
+(:mod:`toothpbd.world.rig`) exists: the forceps handle rocks about a fixed rotation
 centre near the root between a lingual and a buccal goal (minimum-jerk
 primitives with a dwell at each goal), the tooth reacts like a linear torsion
 spring, and the dentist adds a vertical force with an oscillation and a linear
@@ -26,9 +26,9 @@ import numpy as np
 import pandas as pd
 from scipy.spatial.transform import Rotation
 
-from .config import KinematicConfig
-from .io import write_json, write_parquet, write_yaml
-from .recording import POSE_COLUMNS, TRUTH_DIR, WRENCH_COLUMNS, Setup
+from toothpbd.config import KinematicConfig
+from toothpbd.data.recording import POSE_COLUMNS, TRUTH_DIR, WRENCH_COLUMNS, Setup
+from toothpbd.io import write_json, write_parquet, write_yaml
 
 ROOT_DEPTH_M = 0.015
 TOOTH_SPACING_M = 0.010
@@ -176,7 +176,7 @@ def write_demo(demo: SyntheticDemo, dataset_dir: str | Path, fmt: str = "parquet
         write_parquet(demo.pose, d / "pose.parquet")
         write_parquet(demo.wrench, d / "wrench.parquet")
     elif fmt == "csv":
-        from .io import write_csv
+        from toothpbd.io import write_csv
 
         write_csv(demo.pose, d / "pose.csv")
         write_csv(demo.wrench, d / "wrench.csv")

@@ -23,8 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from .config import LearnConfig
-from .gmr import GMM, Conditioner, ModelError, conditioner, fit_gmm, gmr
+from toothpbd.config import LearnConfig
+from toothpbd.learning.gmr import GMM, Conditioner, ModelError, conditioner, fit_gmm, gmr
 
 POLICY_DIMS = ("t", "angle", "fz")
 
@@ -531,7 +531,7 @@ def compare_dmp_gmr(model: PolicyModel, segments, n_basis: int = 10, max_primiti
 
     Returns the metrics and one example (for the Fig 6-7 figure).
     """
-    from .dmp import fit_dmp, overshoot
+    from toothpbd.learning.dmp import fit_dmp, overshoot
 
     _, info = policy_data(segments, 100)
     curves = info["curves"][:max_primitives]
@@ -572,7 +572,7 @@ def compare_dmp_gmr(model: PolicyModel, segments, n_basis: int = 10, max_primiti
 
 
 def load_policy(path) -> PolicyModel:
-    from .gmr import load_gmm
+    from toothpbd.learning.gmr import load_gmm
 
     gmm, m = load_gmm(path)
     return PolicyModel(m["jaw"], m["side"], gmm, m["goal_rad"], m["start_rad"],
@@ -581,14 +581,14 @@ def load_policy(path) -> PolicyModel:
 
 
 def load_reaction(path) -> ReactionModel:
-    from .gmr import load_gmm
+    from toothpbd.learning.gmr import load_gmm
 
     gmm, m = load_gmm(path)
     return ReactionModel(m["jaw"], m["side"], gmm, m["initial_slope_normalised"], m["rules"])
 
 
 def load_detector(path) -> Detector:
-    from .gmr import load_gmm
+    from toothpbd.learning.gmr import load_gmm
 
     gmm, m = load_gmm(path)
     return Detector(gmm, m["angle_scale_rad"], m["torque_scale_Nm"], m["window"],

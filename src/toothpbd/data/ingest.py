@@ -13,11 +13,11 @@ from typing import Any
 
 import pandas as pd
 
-from .alignment import SAMPLE_COLUMNS, align_streams
-from .config import AlignConfig, RepairConfig, ValidationConfig
-from .errors import DatasetError, Problem, RecordingError
-from .recording import Setup, list_demos
-from .validation import inspect_demo
+from toothpbd.config import AlignConfig, RepairConfig, ValidationConfig
+from toothpbd.data.alignment import SAMPLE_COLUMNS, align_streams
+from toothpbd.data.recording import Setup, list_demos
+from toothpbd.data.validation import inspect_demo
+from toothpbd.errors import DatasetError, Problem, RecordingError
 
 
 @dataclass(frozen=True)
@@ -42,7 +42,7 @@ def ingest_dataset(
     Returns
     -------
     IngestResult
-        ``samples`` has columns :data:`~toothpbd.alignment.SAMPLE_COLUMNS`, one
+        ``samples`` has columns :data:`~toothpbd.data.alignment.SAMPLE_COLUMNS`, one
         row per aligned pose sample, demonstrations in directory order; ``qc``
         holds, per demonstration, the rows read, repaired and dropped.
 

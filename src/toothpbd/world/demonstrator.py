@@ -1,6 +1,6 @@
 """The human demonstrator: a dentist who rocks the tooth on the rig and feels it.
 
-Closed loop on :class:`~toothpbd.rig.Tooth`, like a person who feels the
+Closed loop on :class:`~toothpbd.world.rig.Tooth`, like a person who feels the
 reaction through the forceps (``docs/rig.md``, "Demonstrator"):
 
 - approach to the tooth and retreat after it is out (what Sec 4-1-5 trims);
@@ -17,7 +17,7 @@ reaction through the forceps (``docs/rig.md``, "Demonstrator"):
   in the demonstrations where ``leak`` is on.
 
 The output is the internal trajectory at ``internal_dt_s``; the recorder
-(:mod:`toothpbd.recorder`) turns it into sensor streams.
+(:mod:`toothpbd.world.recorder`) turns it into sensor streams.
 """
 
 from __future__ import annotations
@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .config import DemonstratorConfig
-from .rig import Tooth
+from toothpbd.config import DemonstratorConfig
+from toothpbd.world.rig import Tooth
 
 APPROACH, ROCK, RETREAT = 0, 1, 2
 HUMAN_LAG_S = 0.12

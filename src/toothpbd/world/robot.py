@@ -1,6 +1,6 @@
 """The robot of the Factor-Controlled Experiments: a protocol and a simulated backend.
 
-The control node (:mod:`toothpbd.fce`) talks to a robot through
+The control node (:mod:`toothpbd.experiments.fce`) talks to a robot through
 :class:`RobotBackend` only (``docs/robot.md``): reset on a tooth, command an
 angle reference and a vertical force at ``command_hz`` (10 Hz, Sec 7-2), read
 the pose and the wrench, and ask the experimenter what they saw. A real
@@ -11,9 +11,9 @@ impedance about the tooth's rotation centre (300 Nm/rad, critically damped,
 unit inertia) whose reference is held between commands, and the "constant
 force overlay" of App D for F_z — which switches the current force off at once, for ``fz_glitch_s``,
 every time it receives a new force command, then follows the command with a
-first-order lag ``fz_lag_s``. It steps a :class:`~toothpbd.rig.Tooth`
+first-order lag ``fz_lag_s``. It steps a :class:`~toothpbd.world.rig.Tooth`
 with symplectic Euler at ``dt_s`` and keeps the internal trajectory, which
-:func:`~toothpbd.recorder.record` turns into raw recordings exactly as it does
+:func:`~toothpbd.world.recorder.record` turns into raw recordings exactly as it does
 for a demonstration.
 """
 
@@ -25,9 +25,16 @@ from typing import Protocol
 
 import numpy as np
 
-from .config import RigConfig, RobotConfig
-from .demonstrator import APPROACH, RETREAT, ROCK, Trajectory, TrajectoryBuffer, min_jerk
-from .rig import Tooth
+from toothpbd.config import RigConfig, RobotConfig
+from toothpbd.world.demonstrator import (
+    APPROACH,
+    RETREAT,
+    ROCK,
+    Trajectory,
+    TrajectoryBuffer,
+    min_jerk,
+)
+from toothpbd.world.rig import Tooth
 
 
 @dataclass(frozen=True)
@@ -186,7 +193,7 @@ class SimulatedRobot:
                        self._fy + float(r[0]), self._fz + float(r[1]))
 
     def trajectory(self) -> Trajectory:
-        """The internal trajectory so far, for :func:`toothpbd.recorder.record`."""
+        """The internal trajectory so far, for :func:`toothpbd.world.recorder.record`."""
         arrays = {k: np.asarray(v, dtype=np.float64) for k, v in self._buf.__dict__.items()}
         arrays["phase"] = arrays["phase"].astype(np.int8)
         return Trajectory(**arrays, truth={"rock_start_s": self.t0_rock})
