@@ -20,6 +20,7 @@ test: $(STAMP)  ## run the test suite
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests stages benchmarks
+	$(BIN)/lint-imports
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run.py

@@ -1,3 +1,7 @@
+# The pipeline. Every path comes from `paths:` of conf/config.yaml (vars), which
+# the code reads too; each stage's code deps are the modules it imports
+# (tests/test_dvc_deps.py checks both ways); each stage tracks exactly the conf
+# keys it reads. `execution:` (how many processes) is tracked by none.
 vars:
   - params.yaml
   - conf/config.yaml:paths
@@ -7,21 +11,46 @@ stages:
     cmd: python stages/demonstrate.py dataset=synthetic
     deps:
       - stages/demonstrate.py
-      - src/toothpbd/world/rig.py
-      - src/toothpbd/world/demonstrator.py
-      - src/toothpbd/world/recorder.py
-      - src/toothpbd/world/kinematic.py
-      - src/toothpbd/analysis/frames.py
-      - src/toothpbd/reporting/views.py
-      - src/toothpbd/reporting/figures.py
-      - src/toothpbd/pipeline.py
-      - src/toothpbd/config.py
+      - src/toothpbd/__init__.py
+      - src/toothpbd/errors.py
       - src/toothpbd/io.py
-      - src/toothpbd/data/recording.py
+      - src/toothpbd/analysis/__init__.py
+      - src/toothpbd/analysis/frames.py
+      - src/toothpbd/analysis/params.py
+      - src/toothpbd/config
+      - src/toothpbd/data
+      - src/toothpbd/experiments/__init__.py
+      - src/toothpbd/experiments/params.py
+      - src/toothpbd/learning/__init__.py
+      - src/toothpbd/learning/gmr.py
+      - src/toothpbd/learning/params.py
+      - src/toothpbd/learning/policy.py
+      - src/toothpbd/learning/reaction.py
+      - src/toothpbd/learning/segments.py
+      - src/toothpbd/pipeline/__init__.py
+      - src/toothpbd/pipeline/demonstrate.py
+      - src/toothpbd/pipeline/paths.py
+      - src/toothpbd/reporting/__init__.py
+      - src/toothpbd/reporting/figures.py
+      - src/toothpbd/reporting/params.py
+      - src/toothpbd/reporting/views.py
+      - src/toothpbd/simulation/__init__.py
+      - src/toothpbd/simulation/params.py
+      - src/toothpbd/simulation/stability.py
+      - src/toothpbd/world/__init__.py
+      - src/toothpbd/world/demonstrator.py
+      - src/toothpbd/world/kinematic.py
+      - src/toothpbd/world/params.py
+      - src/toothpbd/world/recorder.py
+      - src/toothpbd/world/rig.py
     params:
       - conf/config.yaml:
           - seed
           - paths.raw_root
+          - topics
+          - validation
+          - repair
+          - align
       - conf/dataset/synthetic.yaml:
       - conf/rig/default.yaml:
       - conf/demonstrator/default.yaml:
@@ -33,21 +62,34 @@ stages:
   transform:
     cmd: python stages/transform.py dataset=${dataset}
     deps:
-      - stages/transform.py
       - ${paths.raw_root}/${dataset}
-      - src/toothpbd/data/ingest.py
-      - src/toothpbd/data/alignment.py
-      - src/toothpbd/data/validation.py
-      - src/toothpbd/data/recording.py
-      - src/toothpbd/analysis/frames.py
-      - src/toothpbd/analysis/preprocess.py
-      - src/toothpbd/analysis/segment.py
-      - src/toothpbd/analysis/analyse.py
-      - src/toothpbd/analysis/control_vars.py
-      - src/toothpbd/reporting/figures.py
-      - src/toothpbd/pipeline.py
-      - src/toothpbd/config.py
+      - stages/transform.py
+      - src/toothpbd/__init__.py
+      - src/toothpbd/errors.py
       - src/toothpbd/io.py
+      - src/toothpbd/analysis
+      - src/toothpbd/config
+      - src/toothpbd/data
+      - src/toothpbd/experiments/__init__.py
+      - src/toothpbd/experiments/params.py
+      - src/toothpbd/learning/__init__.py
+      - src/toothpbd/learning/gmr.py
+      - src/toothpbd/learning/params.py
+      - src/toothpbd/learning/policy.py
+      - src/toothpbd/learning/reaction.py
+      - src/toothpbd/learning/segments.py
+      - src/toothpbd/pipeline/__init__.py
+      - src/toothpbd/pipeline/paths.py
+      - src/toothpbd/pipeline/transform.py
+      - src/toothpbd/reporting/__init__.py
+      - src/toothpbd/reporting/figures.py
+      - src/toothpbd/reporting/params.py
+      - src/toothpbd/reporting/views.py
+      - src/toothpbd/simulation/__init__.py
+      - src/toothpbd/simulation/params.py
+      - src/toothpbd/simulation/stability.py
+      - src/toothpbd/world/__init__.py
+      - src/toothpbd/world/params.py
     params:
       - conf/config.yaml:
           - paths
@@ -57,28 +99,53 @@ stages:
           - align
           - transform
     outs:
-      - ${paths.processed_dir}/samples.parquet
-      - ${paths.processed_dir}/primitives.parquet
-      - ${paths.processed_dir}/changepoints.parquet
+      - ${paths.processed_dir}/${paths.files.samples}
+      - ${paths.processed_dir}/${paths.files.primitives}
+      - ${paths.processed_dir}/${paths.files.changepoints}
       - ${paths.plots_dir}/transform:
           cache: false
     metrics:
-      - ${paths.metrics_dir}/transform.json:
+      - ${paths.metrics_dir}/${paths.files.transform_metrics}:
           cache: false
 
   learn_gmr:
     cmd: python stages/learn_gmr.py dataset=${dataset}
     deps:
-      - stages/learn_gmr.py
-      - ${paths.processed_dir}/samples.parquet
-      - ${paths.processed_dir}/primitives.parquet
+      - ${paths.processed_dir}/${paths.files.samples}
+      - ${paths.processed_dir}/${paths.files.primitives}
       - ${paths.raw_root}/${dataset}
-      - src/toothpbd/learning/learn.py
-      - src/toothpbd/learning/gmr.py
-      - src/toothpbd/reporting/figures.py
-      - src/toothpbd/pipeline.py
-      - src/toothpbd/config.py
+      - stages/learn_gmr.py
+      - src/toothpbd/__init__.py
+      - src/toothpbd/errors.py
       - src/toothpbd/io.py
+      - src/toothpbd/analysis/__init__.py
+      - src/toothpbd/analysis/frames.py
+      - src/toothpbd/analysis/params.py
+      - src/toothpbd/config
+      - src/toothpbd/data
+      - src/toothpbd/experiments/__init__.py
+      - src/toothpbd/experiments/params.py
+      - src/toothpbd/learning/__init__.py
+      - src/toothpbd/learning/comparison.py
+      - src/toothpbd/learning/detector.py
+      - src/toothpbd/learning/dmp.py
+      - src/toothpbd/learning/gmr.py
+      - src/toothpbd/learning/params.py
+      - src/toothpbd/learning/policy.py
+      - src/toothpbd/learning/reaction.py
+      - src/toothpbd/learning/segments.py
+      - src/toothpbd/pipeline/__init__.py
+      - src/toothpbd/pipeline/learn.py
+      - src/toothpbd/pipeline/paths.py
+      - src/toothpbd/reporting/__init__.py
+      - src/toothpbd/reporting/figures.py
+      - src/toothpbd/reporting/params.py
+      - src/toothpbd/reporting/views.py
+      - src/toothpbd/simulation/__init__.py
+      - src/toothpbd/simulation/params.py
+      - src/toothpbd/simulation/stability.py
+      - src/toothpbd/world/__init__.py
+      - src/toothpbd/world/params.py
     params:
       - conf/config.yaml:
           - seed
@@ -88,31 +155,51 @@ stages:
       - ${paths.plots_dir}/learn:
           cache: false
     metrics:
-      - ${paths.metrics_dir}/learn.json:
+      - ${paths.metrics_dir}/${paths.files.learn_metrics}:
           cache: false
 
   simulate:
     cmd: python stages/simulate.py dataset=${dataset}
     deps:
-      - stages/simulate.py
       - ${paths.models_dir}
-      - src/toothpbd/simulation/closed_loop.py
-      - src/toothpbd/learning/learn.py
-      - src/toothpbd/learning/gmr.py
-      - src/toothpbd/reporting/figures.py
-      - src/toothpbd/pipeline.py
-      - src/toothpbd/config.py
+      - stages/simulate.py
+      - src/toothpbd/__init__.py
+      - src/toothpbd/errors.py
       - src/toothpbd/io.py
+      - src/toothpbd/analysis/__init__.py
+      - src/toothpbd/analysis/frames.py
+      - src/toothpbd/analysis/params.py
+      - src/toothpbd/config
+      - src/toothpbd/data
+      - src/toothpbd/experiments/__init__.py
+      - src/toothpbd/experiments/params.py
+      - src/toothpbd/learning/__init__.py
+      - src/toothpbd/learning/detector.py
+      - src/toothpbd/learning/gmr.py
+      - src/toothpbd/learning/params.py
+      - src/toothpbd/learning/policy.py
+      - src/toothpbd/learning/reaction.py
+      - src/toothpbd/learning/segments.py
+      - src/toothpbd/pipeline/__init__.py
+      - src/toothpbd/pipeline/paths.py
+      - src/toothpbd/pipeline/simulate.py
+      - src/toothpbd/reporting/__init__.py
+      - src/toothpbd/reporting/figures.py
+      - src/toothpbd/reporting/params.py
+      - src/toothpbd/reporting/views.py
+      - src/toothpbd/simulation
+      - src/toothpbd/world/__init__.py
+      - src/toothpbd/world/params.py
     params:
       - conf/config.yaml:
           - seed
           - simulate
     outs:
-      - ${paths.processed_dir}/simulation
+      - ${paths.processed_dir}/${paths.files.simulation}
       - ${paths.plots_dir}/simulate:
           cache: false
     metrics:
-      - ${paths.metrics_dir}/simulate.json:
+      - ${paths.metrics_dir}/${paths.files.simulate_metrics}:
           cache: false
 
   reproduce:
@@ -120,27 +207,42 @@ stages:
       hypothesis: ${hypotheses}
     cmd: python stages/reproduce.py hypothesis=${item.hypothesis}
     deps:
-      - stages/reproduce.py
       - ${paths.models_dir}
-      - src/toothpbd/experiments/fce.py
-      - src/toothpbd/world/robot.py
-      - src/toothpbd/experiments/stats.py
-      - src/toothpbd/world/rig.py
-      - src/toothpbd/world/demonstrator.py
-      - src/toothpbd/world/recorder.py
-      - src/toothpbd/data/ingest.py
-      - src/toothpbd/data/alignment.py
-      - src/toothpbd/data/validation.py
-      - src/toothpbd/data/recording.py
-      - src/toothpbd/analysis/frames.py
-      - src/toothpbd/analysis/preprocess.py
-      - src/toothpbd/analysis/segment.py
-      - src/toothpbd/analysis/analyse.py
-      - src/toothpbd/learning/learn.py
-      - src/toothpbd/learning/gmr.py
-      - src/toothpbd/pipeline.py
-      - src/toothpbd/config.py
+      - stages/reproduce.py
+      - src/toothpbd/__init__.py
+      - src/toothpbd/errors.py
       - src/toothpbd/io.py
+      - src/toothpbd/analysis
+      - src/toothpbd/config
+      - src/toothpbd/data
+      - src/toothpbd/experiments/__init__.py
+      - src/toothpbd/experiments/control_node.py
+      - src/toothpbd/experiments/experiment.py
+      - src/toothpbd/experiments/hypothesis.py
+      - src/toothpbd/experiments/measures.py
+      - src/toothpbd/experiments/params.py
+      - src/toothpbd/experiments/stats.py
+      - src/toothpbd/experiments/trials.py
+      - src/toothpbd/experiments/verdict.py
+      - src/toothpbd/learning/__init__.py
+      - src/toothpbd/learning/gmr.py
+      - src/toothpbd/learning/params.py
+      - src/toothpbd/learning/policy.py
+      - src/toothpbd/pipeline/__init__.py
+      - src/toothpbd/pipeline/paths.py
+      - src/toothpbd/pipeline/reproduce.py
+      - src/toothpbd/pipeline/runtime.py
+      - src/toothpbd/reporting/__init__.py
+      - src/toothpbd/reporting/params.py
+      - src/toothpbd/simulation/__init__.py
+      - src/toothpbd/simulation/params.py
+      - src/toothpbd/simulation/stability.py
+      - src/toothpbd/world/__init__.py
+      - src/toothpbd/world/demonstrator.py
+      - src/toothpbd/world/params.py
+      - src/toothpbd/world/recorder.py
+      - src/toothpbd/world/rig.py
+      - src/toothpbd/world/robot.py
     params:
       - conf/config.yaml:
           - seed
@@ -155,23 +257,47 @@ stages:
       - conf/rig/default.yaml:
       - conf/demonstrator/default.yaml:
     outs:
-      - ${paths.raw_root}/fce/${item.hypothesis}
-      - ${paths.processed_dir}/fce/${item.hypothesis}
+      - ${paths.raw_root}/${paths.files.fce}/${item.hypothesis}
+      - ${paths.processed_dir}/${paths.files.fce}/${item.hypothesis}
     metrics:
-      - ${paths.metrics_dir}/fce/${item.hypothesis}.json:
+      - ${paths.metrics_dir}/${paths.files.fce}/${item.hypothesis}.json:
           cache: false
 
   report:
     cmd: python stages/report.py
     deps:
+      - ${paths.metrics_dir}/${paths.files.fce}
+      - ${paths.processed_dir}/${paths.files.fce}
       - stages/report.py
-      - src/toothpbd/reporting/report.py
-      - src/toothpbd/reporting/figures.py
-      - src/toothpbd/pipeline.py
-      - ${paths.metrics_dir}/fce
-      - ${paths.processed_dir}/fce
+      - src/toothpbd/__init__.py
+      - src/toothpbd/errors.py
+      - src/toothpbd/io.py
+      - src/toothpbd/analysis/__init__.py
+      - src/toothpbd/analysis/frames.py
+      - src/toothpbd/analysis/params.py
+      - src/toothpbd/config
+      - src/toothpbd/data
+      - src/toothpbd/experiments/__init__.py
+      - src/toothpbd/experiments/params.py
+      - src/toothpbd/learning/__init__.py
+      - src/toothpbd/learning/gmr.py
+      - src/toothpbd/learning/params.py
+      - src/toothpbd/learning/policy.py
+      - src/toothpbd/learning/reaction.py
+      - src/toothpbd/learning/segments.py
+      - src/toothpbd/pipeline/__init__.py
+      - src/toothpbd/pipeline/paths.py
+      - src/toothpbd/pipeline/report.py
+      - src/toothpbd/reporting
+      - src/toothpbd/simulation/__init__.py
+      - src/toothpbd/simulation/params.py
+      - src/toothpbd/simulation/stability.py
+      - src/toothpbd/world/__init__.py
+      - src/toothpbd/world/params.py
     params:
       - hypotheses
+      - conf/config.yaml:
+          - report
     outs:
-      - reports:
+      - ${paths.reports_dir}:
           cache: false

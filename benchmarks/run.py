@@ -12,19 +12,15 @@ import tempfile
 import time
 from pathlib import Path
 
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
-
-from toothpbd.config import register_configs
+from toothpbd.config import load_config
 from toothpbd.world.recorder import record_dataset
 
 REPO = Path(__file__).resolve().parents[1]
 
 
-def default_config():
-    register_configs()
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        return OmegaConf.to_object(compose(config_name="config"))
+def default_config(*overrides: str):
+    """``conf/`` composed as the stages compose it."""
+    return load_config(*overrides, conf_dir=REPO / "conf")
 
 
 def bench_demonstrate(repeats: int = 3) -> None:
@@ -76,7 +72,8 @@ def bench_transform() -> None:
     out = Path(tempfile.mkdtemp())
     record_dataset(out, cfg.dataset, cfg.rig, cfg.demonstrator, cfg.seed)
     t0 = time.perf_counter()
-    ingested = ingest_dataset(out, cfg.validation, cfg.repair, cfg.align)
+    ingested = ingest_dataset(out, cfg.validation, cfg.repair, cfg.align,
+                              {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench})
     t1 = time.perf_counter()
     analyse_dataset(ingested.samples, ingested.setups, cfg.transform)
     t2 = time.perf_counter()
@@ -128,7 +125,9 @@ def bench_gmr(n_queries: int = 10_000) -> None:
 
 def bench_learn() -> None:
     """The learn_gmr stage body on the default dataset (budget 20 s)."""
-    from toothpbd.pipeline import demonstrate, learn_gmr, transform
+    from toothpbd.pipeline.demonstrate import demonstrate
+    from toothpbd.pipeline.learn import learn_gmr
+    from toothpbd.pipeline.transform import transform
 
     cfg = default_config()
     root = Path(tempfile.mkdtemp())
@@ -159,12 +158,11 @@ def bench_simulate(n_trials: int = 1000) -> None:
     sys.path.insert(0, str(REPO / "tests"))
     from sim_reference import simulate_one
     from test_simulate import models
-    from toothpbd.config import SimulateConfig
     from toothpbd.simulation.closed_loop import simulate
 
     for jaw in ("plastic", "pig"):
         m = models(jaw)
-        cfg = replace(SimulateConfig(), duration_s=300.0, dwell_s=1.0)
+        cfg = replace(default_config().simulate, duration_s=300.0, dwell_s=1.0)
         t0 = time.perf_counter()
         r = simulate(m, cfg, np.exp(np.random.default_rng(0).normal(0, 0.1, n_trials)),
                      keep=0)
@@ -188,11 +186,11 @@ def bench_fce() -> None:
     and one hypothesis with 2 processes against 1 in the same process."""
     import subprocess
     import sys
-    from dataclasses import replace
 
     import yaml
 
-    from toothpbd.experiments.fce import run_experiment
+    from toothpbd.experiments.experiment import run_experiment
+    from toothpbd.pipeline.reproduce import fce_run
 
     models = REPO / "models"
     if not (models / "policy_pig_buccal.npz").exists():
@@ -213,14 +211,13 @@ def bench_fce() -> None:
           f"stage in its own process: {total:.1f} s; budget 60 s -> {60.0 / total:.1f}x under "
           "budget")
     cfg = default_config()
-    cfg.hypothesis = default_config_for(names[0]).hypothesis
+    cfg.hypothesis = default_config(f"hypothesis={names[0]}").hypothesis
     timings = {}
     for n_jobs in (1, 2):
-        c = replace(cfg, fce=replace(cfg.fce, n_jobs=n_jobs))
         d = root / f"jobs{n_jobs}"
         d.mkdir()
         t0 = time.perf_counter()
-        run_experiment(c, models, d)
+        run_experiment(fce_run(cfg, n_jobs), models, d)
         timings[n_jobs] = time.perf_counter() - t0
     print(f"fce {names[0]}: 1 process {timings[1]:.2f} s, 2 processes {timings[2]:.2f} s -> "
           f"{timings[1] / timings[2]:.2f}x")
@@ -246,13 +243,6 @@ def bench_pipeline() -> None:
     shutil.rmtree(root)
     print(f"dvc repro in a fresh clone: {full:.0f} s (budget 180 s -> {180 / full:.1f}x under); "
           f"no-op dvc repro {noop:.1f} s (budget 3 s)")
-
-
-def default_config_for(hypothesis: str):
-    register_configs()
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        return OmegaConf.to_object(compose(config_name="config",
-                                           overrides=[f"hypothesis={hypothesis}"]))
 
 
 def main() -> None:

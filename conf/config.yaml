@@ -1,5 +1,5 @@
 # Root configuration of every stage. Types are checked against the structured
-# config in src/toothpbd/config.py: an unknown key or a wrong type is an error.
+# config in src/toothpbd/config/schema.py: an unknown key or a wrong type is an error.
 defaults:
   - config_schema
   - dataset: synthetic
@@ -12,12 +12,26 @@ defaults:
 
 seed: 0
 
+# Every path a stage reads or writes; dvc.yaml reads this group too (vars), so
+# each output is named once (docs/configuration.md).
 paths:
   raw_root: data/raw
   processed_dir: data/processed
   metrics_dir: metrics
   plots_dir: plots
   models_dir: models
+  reports_dir: reports
+  files:
+    samples: samples.parquet            # in processed_dir
+    primitives: primitives.parquet
+    changepoints: changepoints.parquet
+    simulation: simulation              # the simulate stage's directory in processed_dir
+    transform_metrics: transform.json   # in metrics_dir
+    learn_metrics: learn.json
+    simulate_metrics: simulate.json
+    fce: fce                            # the FCE's directory in raw_root, processed_dir, metrics_dir
+    fce_lab: fce_lab                    # a lab's own FCE runs, analysed (fce.recordings)
+    params: params.yaml                 # the pipeline-level list of hypotheses
 
 # rosbag2 topic names (a demo's setup.yaml `topics` entry takes precedence)
 topics:
@@ -147,7 +161,6 @@ robot:
 fce:
   alpha: 0.05
   loose_slope_ratio: 0.6        # loosened: F_y–angle slope down to this fraction
-  n_jobs: 2                     # trials in parallel processes
   keep_samples: 3               # analysed trials per arm kept for the report figures
   out_dir: null                 # null: DVC paths; a sweep writes under its own directory
   recordings: null              # a lab's FCE runs (<arm>_<trial>/ recordings): analyse, run nothing
@@ -172,7 +185,12 @@ fce:
 report:
   hypotheses: []                # empty: the `hypotheses` list of params.yaml
   results: fce                  # fce: the simulated runs; fce_lab: a lab's own (fce.recordings)
-  out_dir: reports
+  out_dir: ${paths.reports_dir}
+
+# How a run executes, not what it computes: no stage tracks these, so changing
+# them reruns nothing
+execution:
+  n_jobs: 2                     # FCE trials in parallel processes
 
 hydra:
   run:

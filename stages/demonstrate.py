@@ -3,7 +3,8 @@
 import hydra
 
 from toothpbd.config import register_configs
-from toothpbd.pipeline import demonstrate, run
+from toothpbd.pipeline import run
+from toothpbd.pipeline.demonstrate import demonstrate
 
 register_configs()
 

@@ -3,7 +3,8 @@
 import hydra
 
 from toothpbd.config import register_configs
-from toothpbd.pipeline import learn_gmr, run
+from toothpbd.pipeline import run
+from toothpbd.pipeline.learn import learn_gmr
 
 register_configs()
 

@@ -3,7 +3,8 @@
 import hydra
 
 from toothpbd.config import register_configs
-from toothpbd.pipeline import report, run
+from toothpbd.pipeline import run
+from toothpbd.pipeline.report import report
 
 register_configs()
 

@@ -3,7 +3,8 @@
 import hydra
 
 from toothpbd.config import register_configs
-from toothpbd.pipeline import reproduce, run
+from toothpbd.pipeline import run
+from toothpbd.pipeline.reproduce import reproduce
 
 register_configs()
 

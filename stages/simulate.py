@@ -3,7 +3,8 @@
 import hydra
 
 from toothpbd.config import register_configs
-from toothpbd.pipeline import run, simulate
+from toothpbd.pipeline import run
+from toothpbd.pipeline.simulate import simulate
 
 register_configs()
 

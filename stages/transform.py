@@ -3,7 +3,8 @@
 import hydra
 
 from toothpbd.config import register_configs
-from toothpbd.pipeline import run, transform
+from toothpbd.pipeline import run
+from toothpbd.pipeline.transform import transform
 
 register_configs()
 

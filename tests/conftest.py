@@ -8,16 +8,25 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
-from toothpbd.config import Config, KinematicConfig, register_configs
+from toothpbd.config import Config, load_config
 from toothpbd.world.kinematic import SyntheticDemo, generate_demo, write_demo
 from toothpbd.world.recorder import record_dataset
 
 REPO = Path(__file__).resolve().parents[1]
 
-SMALL = KinematicConfig(n_demos=1, duration_s=8.0, pose_rate_hz=80.0, wrench_rate_hz=100.0)
+
+
+def default_config(*overrides: str) -> Config:
+    """The composed, typed configuration of ``conf/`` with ``overrides``."""
+    return load_config(*overrides, conf_dir=REPO / "conf")
+
+
+#: the configuration every test starts from: ``conf/`` as the stages compose it
+CFG = default_config()
+SMALL = replace(default_config("dataset=kinematic").dataset.kinematic, n_demos=1, duration_s=8.0,
+                pose_rate_hz=80.0, wrench_rate_hz=100.0)
+TOPICS = {"pose": CFG.topics.pose, "wrench": CFG.topics.wrench}
 
 
 def small_demo(seed: int = 0, **overrides) -> SyntheticDemo:
@@ -44,15 +53,6 @@ def edit_setup(demo_dir: Path, **changes) -> None:
 @pytest.fixture
 def demo_dir(tmp_path: Path) -> Path:
     return write_small(tmp_path / "ds")
-
-
-def default_config(*overrides: str) -> Config:
-    """The composed, typed configuration of ``conf/`` with ``overrides``."""
-    register_configs()
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        obj = OmegaConf.to_object(compose(config_name="config", overrides=list(overrides)))
-    assert isinstance(obj, Config)
-    return obj
 
 
 @pytest.fixture(scope="session")

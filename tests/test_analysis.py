@@ -8,20 +8,20 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from conftest import CFG, TOPICS
 from toothpbd.analysis.analyse import PRIMITIVE_COLUMNS, analyse_dataset, score_against_truth
-from toothpbd.config import TransformConfig
 from toothpbd.data.ingest import ingest_dataset
 from toothpbd.errors import RecordingError
 
 
 @pytest.fixture(scope="module")
 def ingested(default_dataset):
-    return ingest_dataset(default_dataset)
+    return ingest_dataset(default_dataset, CFG.validation, CFG.repair, CFG.align, TOPICS)
 
 
 @pytest.fixture(scope="module")
 def result(ingested):
-    return analyse_dataset(ingested.samples, ingested.setups, TransformConfig())
+    return analyse_dataset(ingested.samples, ingested.setups, CFG.transform)
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +60,7 @@ def test_feature_groups_of_table_4_1(result):
 
 
 def test_primitive_boundaries_match_the_truth(result, truths):
-    scores = score_against_truth(result, truths, TransformConfig())
+    scores = score_against_truth(result, truths, CFG.transform)
     assert scores["demos_scored"] == len(truths)
     assert scores["total"]["boundaries"]["f1"] >= 0.9
     for demo, s in scores["demos"].items():
@@ -109,7 +109,7 @@ def test_rotation_centres_per_primitive_near_the_truth(result, truths):
 
 
 def test_changepoints_and_cracks_are_reported(result, truths):
-    scores = score_against_truth(result, truths, TransformConfig())
+    scores = score_against_truth(result, truths, CFG.transform)
     cracks = scores["total"]["cracks"]
     assert cracks["hits"] + cracks["misses"] == sum(
         len(t["events"].get("crack", [])) for t in truths.values()) - sum(
@@ -134,7 +134,7 @@ def test_demo_without_rocking_is_rejected_by_name(ingested):
     for c in ("x_m", "y_m", "z_m", "a_rad", "b_rad", "c_rad"):
         still[c] = first[c] + np.random.default_rng(0).normal(0, 1e-6, len(still))
     with pytest.raises(RecordingError) as info:
-        analyse_dataset(still, setups, TransformConfig())
+        analyse_dataset(still, setups, CFG.transform)
     assert info.value.problems[0].file == "pig_03"
     assert info.value.codes & {"no_rocking", "over_trimmed", "too_few_primitives"}
 
@@ -145,7 +145,7 @@ def test_constant_channel_is_rejected_by_name(ingested):
     for c in ("fx_N", "fy_N", "fz_N", "tx_Nm", "ty_Nm", "tz_Nm"):
         s[c] = 0.0
     with pytest.raises(RecordingError) as info:
-        analyse_dataset(s, setups, TransformConfig())
+        analyse_dataset(s, setups, CFG.transform)
     assert "constant_channel" in info.value.codes
     assert "pig_04" in str(info.value) and "fx_N" in str(info.value)
 
@@ -155,11 +155,11 @@ def test_single_primitive_is_rejected_or_excluded(ingested):
     t = s["t_s"].to_numpy()
     one = s[t < t[0] + 5.0].reset_index(drop=True)  # approach + the first push only
     with pytest.raises(RecordingError) as info:
-        analyse_dataset(one, setups, TransformConfig())
+        analyse_dataset(one, setups, CFG.transform)
     assert "pig_05" in str(info.value)
     both = pd.concat([one, _only(ingested, "pig_06")[0]], ignore_index=True)
     setups = {**setups, "pig_06": ingested.setups["pig_06"]}
-    res = analyse_dataset(both, setups, replace(TransformConfig(), exclude_bad_demos=True))
+    res = analyse_dataset(both, setups, replace(CFG.transform, exclude_bad_demos=True))
     assert list(res.excluded) == ["pig_05"]
     assert [d.demo_id for d in res.demos] == ["pig_06"]
 
@@ -167,5 +167,5 @@ def test_single_primitive_is_rejected_or_excluded(ingested):
 def test_over_trimming_is_rejected(ingested):
     s, setups = _only(ingested, "pig_07")
     with pytest.raises(RecordingError) as info:
-        analyse_dataset(s, setups, replace(TransformConfig(), max_trim_fraction=0.01))
+        analyse_dataset(s, setups, replace(CFG.transform, max_trim_fraction=0.01))
     assert "over_trimmed" in info.value.codes

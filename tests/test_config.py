@@ -2,23 +2,20 @@
 
 from __future__ import annotations
 
+import dataclasses
+import typing
+
 import pytest
+import yaml
 from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 from omegaconf.errors import ConfigKeyError, ValidationError
 
 from conftest import REPO
-from toothpbd.config import (
-    Config,
-    LearnConfig,
-    SimulateConfig,
-    TransformConfig,
-    ValidationConfig,
-    check_config,
-    register_configs,
-)
+from toothpbd.config import Config, check_config, register_configs
 from toothpbd.errors import ConfigError
+from toothpbd.experiments.params import HypothesisConfig
 
 
 def _compose(overrides, raw_root="data/raw"):
@@ -33,11 +30,73 @@ def test_default_config_composes_to_the_schema():
     assert isinstance(obj, Config)
     check_config(obj)
     assert obj.dataset.name == "synthetic"
-    # conf/ spells out every value (so DVC tracks it) and agrees with the schema defaults
-    assert obj.validation == ValidationConfig()
-    assert obj.transform == TransformConfig()
-    assert obj.learn == LearnConfig()
-    assert obj.simulate == SimulateConfig()
+
+
+def _schema_classes(cls, seen=None) -> dict[type, str]:
+    """Every dataclass reachable from ``cls``, with the config path of its first use."""
+    seen = {} if seen is None else seen
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        for arg in [hints[f.name], *typing.get_args(hints[f.name])]:
+            for inner in [arg, *typing.get_args(arg)]:
+                if dataclasses.is_dataclass(inner) and inner not in seen:
+                    seen[inner] = f"{seen.get(cls, '')}{f.name}."
+                    _schema_classes(inner, seen)
+    return seen
+
+
+#: keys of a hypothesis file whose absence has a meaning; the schema holds that meaning
+OPTIONAL_KEYS = {
+    "ArmConfig": {"policy"}, "CriterionConfig": {"op", "threshold"},
+    "ThesisResultConfig": {"result", "verdict", "counts"},
+    "HypothesisConfig": {"section", "factor", "p0", "min_effect", "paired", "test", "alpha",
+                         "depends_on", "thesis"},
+}
+
+
+def test_every_setting_has_its_default_in_exactly_one_place():
+    """conf/ holds every value; the schema holds none, except the optional keys of a
+    hypothesis file, which no file repeats with the schema's value."""
+    classes = _schema_classes(Config)
+    assert len(classes) >= 20
+    for cls, where in classes.items():
+        defaulted = {f.name for f in dataclasses.fields(cls)
+                     if f.default is not dataclasses.MISSING
+                     or f.default_factory is not dataclasses.MISSING}
+        assert defaulted == OPTIONAL_KEYS.get(cls.__name__, set()), (cls.__name__, where)
+    schema = {f.name: (f.default if f.default is not dataclasses.MISSING else f.default_factory())
+              for f in dataclasses.fields(HypothesisConfig) if f.name in OPTIONAL_KEYS[
+                  "HypothesisConfig"]}
+    for path in sorted((REPO / "conf" / "hypothesis").glob("*.yaml")):
+        mapping = yaml.safe_load(path.read_text())
+        for key, default in schema.items():
+            if key in mapping:
+                value = mapping[key]
+                if dataclasses.is_dataclass(default):
+                    default = dataclasses.asdict(default)
+                    value = {**default, **value}
+                assert value != default, f"{path.name}: {key} repeats the schema's default"
+
+
+@pytest.mark.parametrize("group", ["dataset", "hypothesis", "rig", "demonstrator"])
+def test_every_option_of_every_group_composes_without_a_missing_value(group):
+    for path in sorted((REPO / "conf" / group).glob("*.yaml")):
+        obj = OmegaConf.to_object(_compose([f"{group}={path.stem}"]))
+        assert isinstance(obj, Config), path
+
+
+def test_every_entry_point_composes_the_same_configuration():
+    """Stage scripts compose conf/ with @hydra.main; the CLI, benchmarks and tests with
+    load_config: the same file, the same schema, the same values."""
+    from toothpbd.config import load_config
+
+    assert load_config() == OmegaConf.to_object(_compose([]))
+    for script in sorted((REPO / "stages").glob("*.py")):
+        text = script.read_text()
+        assert 'config_path="../conf", config_name="config"' in text, script.name
+    for path in [*(REPO / "src" / "toothpbd").rglob("*.py"), *(REPO / "benchmarks").glob("*.py")]:
+        text = path.read_text()
+        assert "initialize_config_dir" not in text or path.name == "store.py", path
 
 
 def test_unknown_key_is_an_error_naming_it():
@@ -56,7 +115,7 @@ def test_unusable_value_is_rejected_by_key():
     cfg = OmegaConf.to_object(_compose(["validation.max_gap_factor=-1"]))
     with pytest.raises(ConfigError, match=r"validation\.max_gap_factor=-1\.0"):
         check_config(cfg)
-    cfg = OmegaConf.to_object(_compose(["dataset.kinematic.pose_rate_hz=0"]))
+    cfg = OmegaConf.to_object(_compose(["dataset=kinematic", "dataset.kinematic.pose_rate_hz=0"]))
     with pytest.raises(ConfigError, match=r"dataset\.kinematic\.pose_rate_hz"):
         check_config(cfg)
 

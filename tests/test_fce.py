@@ -12,13 +12,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import REPO, default_config
-from toothpbd.config import ArmConfig, CriterionConfig, ThesisResultConfig
+from conftest import CFG, REPO, TOPICS, default_config
 from toothpbd.errors import ConfigError, DatasetError
-from toothpbd.experiments.fce import arm_policies, run_experiment
+from toothpbd.experiments.experiment import run_experiment
+from toothpbd.experiments.hypothesis import arm_policies
+from toothpbd.experiments.params import ArmConfig, CriterionConfig, ThesisResultConfig
 from toothpbd.experiments.stats import SUPPORTED
 from toothpbd.learning.gmr import fit_gmm, save_gmm
-from toothpbd.learning.learn import PolicyModel
+from toothpbd.learning.policy import PolicyModel
+from toothpbd.pipeline.reproduce import fce_run
 
 
 @pytest.fixture(scope="session")
@@ -41,7 +43,7 @@ def experiment(tmp_path: Path, models_dir: Path, hypothesis: str, *overrides: st
                          *overrides)
     raw = tmp_path / f"raw_{hypothesis}_{abs(hash(overrides))}"
     raw.mkdir()
-    return run_experiment(cfg, models_dir, raw), raw
+    return run_experiment(fce_run(cfg, cfg.execution.n_jobs), models_dir, raw), raw
 
 
 # ------------------------------------------------------------- rejection
@@ -71,7 +73,7 @@ def _with(h, **kw):
 ])
 def test_bad_hypotheses_are_rejected_naming_the_key(kw, key):
     with pytest.raises(ConfigError) as err:
-        arm_policies(_with(None, **kw))
+        arm_policies(fce_run(_with(None, **kw), 1))
     assert err.value.key == key
 
 
@@ -90,7 +92,7 @@ def test_the_thesis_counts_get_the_same_test():
     Boschloo's one-sided p, as scipy computes it, and so not significant at 0.05."""
     from scipy.stats import boschloo_exact
 
-    from toothpbd.experiments.fce import evaluate_thesis
+    from toothpbd.experiments.verdict import evaluate_thesis
 
     cfg = default_config("hypothesis=h6_large_goals_gum")
     t = evaluate_thesis(cfg.hypothesis, 0.05)
@@ -105,7 +107,7 @@ def test_every_shipped_hypothesis_is_valid():
         assert cfg.hypothesis.name == path.stem
         assert cfg.hypothesis.thesis.verdict in ("supported", "not supported", "inconclusive",
                                                 "")   # "": the thesis did not test it
-        arm_policies(cfg)
+        arm_policies(fce_run(cfg, 1))
 
 
 # ------------------------------------------------------- measures vs truth
@@ -130,7 +132,7 @@ def test_the_fce_recordings_are_raw_recordings(tmp_path, models_dir):
     from toothpbd.data.ingest import ingest_dataset
 
     _, raw = experiment(tmp_path, models_dir, "h1_working_policy", trials=5)
-    ing = ingest_dataset(raw)
+    ing = ingest_dataset(raw, CFG.validation, CFG.repair, CFG.align, TOPICS)
     assert sorted(ing.setups) == [f"working_{i:02d}" for i in range(5)]
     assert set(ing.setups["working_00"].extra["observations"]) == {
         "extracted", "gum_damage", "root_fracture", "bone_fracture"}
@@ -202,13 +204,13 @@ def test_a_two_job_joblib_multirun_writes_under_the_sweep_dir(tmp_path, models_d
 
 def test_same_config_and_seed_give_byte_identical_files_in_parallel_or_not(tmp_path,
                                                                             models_dir):
-    from toothpbd.pipeline import reproduce
+    from toothpbd.pipeline.reproduce import reproduce
 
     outs = []
     for n_jobs in (1, 2):
         out = tmp_path / f"jobs{n_jobs}"
         reproduce(default_config("hypothesis=h6_large_goals_gum", "hypothesis.trials=5",
-                                 f"fce.n_jobs={n_jobs}", f"fce.out_dir={out}",
+                                 f"execution.n_jobs={n_jobs}", f"fce.out_dir={out}",
                                  f"paths.models_dir={models_dir}"))
         outs.append(out)
     files = sorted(p.relative_to(outs[0]) for p in outs[0].rglob("*") if p.is_file())
@@ -225,7 +227,7 @@ def test_a_labs_own_fce_recordings_are_analysed_without_running_anything(tmp_pat
     """Recordings named <arm>_<trial>/ give the same verdict as when the robot ran here."""
     import shutil
 
-    from toothpbd.pipeline import reproduce
+    from toothpbd.pipeline.reproduce import reproduce
 
     exp, raw = experiment(tmp_path, models_dir, "h6_large_goals_gum", trials=6)
     lab = tmp_path / "lab_h6"
@@ -250,7 +252,7 @@ def test_an_invalid_lab_recording_is_an_error_naming_file_and_column(tmp_path, m
     import pandas as pd
 
     from toothpbd.errors import RecordingError
-    from toothpbd.pipeline import reproduce
+    from toothpbd.pipeline.reproduce import reproduce
 
     exp, raw = experiment(tmp_path, models_dir, "h1_working_policy", trials=5)
     # every row read and every row kept is counted in the metrics

@@ -2,33 +2,24 @@
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 import pandas as pd
 import pytest
 
+from conftest import CFG, TOPICS
 from toothpbd.analysis.analyse import analyse_dataset
-from toothpbd.config import LearnConfig, TransformConfig
 from toothpbd.data.ingest import ingest_dataset
+from toothpbd.learning.detector import evaluate_detector, learn_detector
 from toothpbd.learning.gmr import ModelError, load_gmm, save_model
-from toothpbd.learning.learn import (
-    broken_by_position,
-    evaluate_detector,
-    fz_with_trend,
-    initial_state,
-    learn_detector,
-    learn_policy,
-    learn_reaction,
-    primitive_segments,
-    switch,
-)
+from toothpbd.learning.policy import learn_policy
+from toothpbd.learning.reaction import learn_reaction
+from toothpbd.learning.segments import primitive_segments
 
 
 @pytest.fixture(scope="module")
 def processed(default_dataset):
-    ing = ingest_dataset(default_dataset)
-    res = analyse_dataset(ing.samples, ing.setups, TransformConfig())
+    ing = ingest_dataset(default_dataset, CFG.validation, CFG.repair, CFG.align, TOPICS)
+    res = analyse_dataset(ing.samples, ing.setups, CFG.transform)
     return res.samples, res.primitives
 
 
@@ -45,7 +36,7 @@ def truths(default_dataset):
 def test_policy_reproduces_the_primitives(processed, jaw, side):
     samples, prims = processed
     segs = list(primitive_segments(samples, prims[(prims.jaw == jaw) & (prims.side == side)]))
-    model, m = learn_policy(jaw, side, segs, LearnConfig(), seed=0)
+    model, m = learn_policy(jaw, side, segs, CFG.learn, seed=0)
     assert model.gmm.n_components == 4 and m["converged"]
     t = np.linspace(0, 1, 21)
     mean, cov = model.angle(t)
@@ -56,19 +47,11 @@ def test_policy_reproduces_the_primitives(processed, jaw, side):
     assert (model.goal_rad > 0) == (side == "lingual")
 
 
-def test_fz_trend_by_scaling_the_halves():
-    profile = np.array([0.2, 0.5, 1.0, 0.6, 0.0])
-    out = fz_with_trend(profile, start_N=-30.0, peak_N=20.0, end_N=-10.0)
-    assert out[0] == pytest.approx(-30.0) and out[2] == pytest.approx(20.0)
-    assert out[-1] == pytest.approx(-10.0)
-    assert out[1] == pytest.approx(-30.0 + (0.5 - 0.2) / 0.8 * 50.0)
-
-
 def test_reaction_model_rescales_to_a_slope_and_max_torque(processed):
     samples, prims = processed
     g = prims[(prims.jaw == "pig") & (prims.side == "buccal")]
     model, _ = learn_reaction("pig", "buccal", list(primitive_segments(samples, g)),
-                              prims[prims.jaw == "pig"], LearnConfig(), seed=0)
+                              prims[prims.jaw == "pig"], CFG.learn, seed=0)
     theta = -np.linspace(0, 0.6, 601)
     tq = model.torque(theta, slope_Nm_per_rad=12.0, max_torque_Nm=3.0)
     assert (tq <= 1e-9).all()                                  # buccal: negative torque
@@ -90,7 +73,7 @@ def test_detector_on_held_out_demonstrations(processed, truths):
     demos = sorted(ling.demo_id.unique())
     train, test = demos[:6], demos[6:]
     det, info = learn_detector(primitive_segments(samples, ling[ling.demo_id.isin(train)]),
-                               LearnConfig(), seed=0)
+                               CFG.learn, seed=0)
     assert det.gmm.n_components == 2 and info["training_windows"] >= 10
     scores = evaluate_detector(det, list(primitive_segments(
         samples, ling[ling.demo_id.isin(test)])), truths)
@@ -103,14 +86,14 @@ def test_detector_needs_examples(processed):
     samples, prims = processed
     buccal = prims[(prims.jaw == "pig") & (prims.side == "buccal")].head(2)
     with pytest.raises(ModelError, match="detector"):
-        learn_detector(primitive_segments(samples, buccal), LearnConfig(), seed=0)
+        learn_detector(primitive_segments(samples, buccal), CFG.learn, seed=0)
 
 
 def test_model_files_round_trip(tmp_path, processed):
     samples, prims = processed
     g = prims[(prims.jaw == "plastic") & (prims.side == "lingual")]
     model, m = learn_policy("plastic", "lingual", list(primitive_segments(samples, g)),
-                            LearnConfig(), seed=0)
+                            CFG.learn, seed=0)
     save_model(model.gmm.to_arrays(), model.meta() | {"fit": m}, tmp_path / "p")
     back, meta = load_gmm(tmp_path / "p")
     np.testing.assert_array_equal(back.means, model.gmm.means)
@@ -119,22 +102,34 @@ def test_model_files_round_trip(tmp_path, processed):
 
 
 def test_switching_rules_loosen_the_tooth_until_removal(processed):
+    """Sec 5-2-2: each plastic excursion multiplies the slope by the learned decay; the
+    tooth is removed below the removal slope, after as many primitives as demonstrated."""
     samples, prims = processed
     g = prims[(prims.jaw == "pig") & (prims.side == "lingual")]
     model, _ = learn_reaction("pig", "lingual", list(primitive_segments(samples, g)),
-                              prims[prims.jaw == "pig"], LearnConfig(), seed=0)
-    state = initial_state(model)
-    assert switch(model, state, entered_plastic=False) == state
-    slopes = [state.slope_Nm_per_rad]
-    for _ in range(200):
-        state = switch(model, state, entered_plastic=True)
-        slopes.append(state.slope_Nm_per_rad)
-        if state.removed:
-            break
-    assert state.removed
-    assert all(b < a for a, b in itertools.pairwise(slopes))
-    assert 5 <= len(slopes) <= 60  # primitives until removal, like the demonstrations
-    assert broken_by_position(model, 10.0) and not broken_by_position(model, 0.0)
+                              prims[prims.jaw == "pig"], CFG.learn, seed=0)
+    r = model.rules
+    decay, start, end = (r["slope_decay_per_primitive"], r["initial_slope_Nm_per_rad"],
+                         r["removal_slope_Nm_per_rad"])
+    assert 0 < decay < 1 and 0 < end < start
+    until_removal = np.log(end / start) / np.log(decay)
+    demonstrated = g.groupby("demo_id").size()
+    assert demonstrated.min() / 3 <= until_removal <= 3 * demonstrated.max()
+    assert r["position_threshold_rad"] == pytest.approx(np.abs(g["goal_rad"]).max())
+
+
+def test_the_reaction_model_reads_a_generator_of_segments_like_a_list(processed):
+    """primitive_segments returns a generator; the post-peak fall and the bone phase must
+    see every segment of it, not what is left after the shape was fitted."""
+    samples, prims = processed
+    g = prims[(prims.jaw == "pig") & (prims.side == "lingual")]
+    pig = prims[prims.jaw == "pig"]
+    listed, _ = learn_reaction("pig", "lingual", list(primitive_segments(samples, g)), pig,
+                               CFG.learn, seed=0)
+    streamed, _ = learn_reaction("pig", "lingual", primitive_segments(samples, g), pig,
+                                 CFG.learn, seed=0)
+    assert listed.rules["post_peak_movements"] > 0 and listed.rules["bone_pushes"] > 0
+    assert streamed.rules == listed.rules
 
 
 def test_the_bone_phase_is_the_leading_pushes_whose_contour_stiffens():
@@ -142,7 +137,7 @@ def test_the_bone_phase_is_the_leading_pushes_whose_contour_stiffens():
     goal (a bone, torque ∝ θ + 8 θ²), the later ones yield (tanh); k = 2, 3, 3, 4."""
     from collections import namedtuple
 
-    from toothpbd.learning.learn import bone_phase
+    from toothpbd.learning.reaction import bone_phase
 
     P = namedtuple("P", "demo_id side")
     a = np.linspace(0.0, 0.3, 60)

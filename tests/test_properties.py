@@ -9,7 +9,7 @@ import pandas as pd
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import write_small
+from conftest import CFG, TOPICS, write_small
 from toothpbd.data.recording import POSE_COLUMNS, WRENCH_COLUMNS, read_parquet_stream
 from toothpbd.data.validation import validate_demo
 from toothpbd.errors import RecordingError
@@ -30,7 +30,7 @@ def test_a_nan_at_any_index_is_rejected(tmp_path_factory, stream, data):
     df.loc[row, col] = np.nan
     write_parquet(df, path)
     try:
-        validate_demo(d)
+        validate_demo(d, CFG.validation, CFG.repair, TOPICS)
     except RecordingError as exc:
         hits = [p for p in exc.problems if p.code == "nan"]
         assert hits and hits[0].column == col and hits[0].row == row
@@ -54,7 +54,7 @@ def test_shuffled_timestamps_are_rejected(tmp_path_factory, stream, seed, span):
     order[start:start + span] = block
     write_parquet(df.iloc[order].reset_index(drop=True), path)
     try:
-        validate_demo(d)
+        validate_demo(d, CFG.validation, CFG.repair, TOPICS)
     except RecordingError as exc:
         assert "non_monotonic_time" in exc.codes
     else:
@@ -83,7 +83,7 @@ def test_random_valid_recordings_are_accepted_and_round_trip_byte_identical(
         streams[name] = df
     from conftest import edit_setup
     edit_setup(d, rates_hz={"pose": rate, "wrench": rate}, clock_offset_s=0.0)
-    vd = validate_demo(d)
+    vd = validate_demo(d, CFG.validation, CFG.repair, TOPICS)
     pd.testing.assert_frame_equal(vd.pose, streams["pose"])
     pd.testing.assert_frame_equal(vd.wrench, streams["wrench"])
     for name in ("pose", "wrench"):

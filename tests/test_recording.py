@@ -11,7 +11,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 from scipy.spatial.transform import Rotation
 
-from conftest import edit_setup, small_demo, write_small
+from conftest import CFG, TOPICS, edit_setup, small_demo, write_small
 from toothpbd.cli import main as cli
 from toothpbd.data.recording import (
     POSE_COLUMNS,
@@ -66,7 +66,7 @@ def write_rosbag(bag: Path, pose: pd.DataFrame, wrench: pd.DataFrame, storage: S
 def test_parquet_reads_back_what_was_written(tmp_path):
     demo = small_demo()
     d = write_small(tmp_path)
-    vd = validate_demo(d)
+    vd = validate_demo(d, CFG.validation, CFG.repair, TOPICS)
     assert vd.recording.format == "parquet"
     pd.testing.assert_frame_equal(vd.pose, demo.pose)
     pd.testing.assert_frame_equal(vd.wrench, demo.wrench)
@@ -84,7 +84,7 @@ def test_csv_written_by_a_lab_script_is_read(tmp_path):
     demo.pose[list(reversed(POSE_COLUMNS))].to_csv(d / "pose.csv", index=False,
                                                     float_format="%.9g")
     demo.wrench.to_csv(d / "wrench.csv", index=False, float_format="%.9g")
-    vd = validate_demo(d)
+    vd = validate_demo(d, CFG.validation, CFG.repair, TOPICS)
     assert vd.recording.format == "csv"
     assert list(vd.pose.columns) == list(POSE_COLUMNS)
     np.testing.assert_allclose(vd.pose.to_numpy(), demo.pose.to_numpy(), rtol=1e-8, atol=1e-9)
@@ -98,7 +98,7 @@ def test_parquet_written_by_pandas_is_read(tmp_path):
     d = write_small(tmp_path)
     demo.pose.to_parquet(d / "pose.parquet")
     demo.wrench.to_parquet(d / "wrench.parquet", index=False)
-    vd = validate_demo(d)
+    vd = validate_demo(d, CFG.validation, CFG.repair, TOPICS)
     pd.testing.assert_frame_equal(vd.pose, demo.pose)
     pd.testing.assert_frame_equal(vd.wrench, demo.wrench)
 
@@ -106,7 +106,7 @@ def test_parquet_written_by_pandas_is_read(tmp_path):
 def test_csv_full_precision_round_trip(tmp_path):
     demo = small_demo()
     d = write_small(tmp_path, fmt="csv")
-    vd = validate_demo(d)
+    vd = validate_demo(d, CFG.validation, CFG.repair, TOPICS)
     np.testing.assert_array_equal(vd.pose.to_numpy(), demo.pose.to_numpy())
     np.testing.assert_array_equal(vd.wrench.to_numpy(), demo.wrench.to_numpy())
 
@@ -121,7 +121,7 @@ def test_rosbag2_is_read_in_both_storages(tmp_path, storage, name):
     write_rosbag(d / "session_bag", demo.pose, demo.wrench, storage)
     assert detect_format(d) == f"rosbag2-{name}"
     assert cli(["validate", str(d)]) == 0
-    vd = validate_demo(d)
+    vd = validate_demo(d, CFG.validation, CFG.repair, TOPICS)
     # header stamps are integer nanoseconds
     np.testing.assert_allclose(vd.pose["t_s"], demo.pose["t_s"], atol=1e-6, rtol=0)
     np.testing.assert_allclose(vd.wrench["t_s"], demo.wrench["t_s"], atol=1e-6, rtol=0)
@@ -141,15 +141,16 @@ def test_rosbag2_topic_names_come_from_setup(tmp_path):
         (d / f).unlink()
     write_rosbag(d / "bag", demo.pose, demo.wrench, StoragePlugin.MCAP,
                  pose_topic="/iiwa/handle_pose", wrench_topic="/jr3/wrench")
-    _, problems = load_demo(d)
+    _, problems = load_demo(d, TOPICS)
     assert {p.code for p in problems} == {"missing_topic"}
     assert any("/forceps/pose" in p.message for p in problems)
     edit_setup(d, topics={"pose": "/iiwa/handle_pose", "wrench": "/jr3/wrench"})
-    vd = validate_demo(d)
+    vd = validate_demo(d, CFG.validation, CFG.repair, TOPICS)
     assert len(vd.pose) == len(demo.pose)
     # the same topics can also come from the caller (the `topics` config group)
     edit_setup(d, topics=None)
-    vd = validate_demo(d, topics={"pose": "/iiwa/handle_pose", "wrench": "/jr3/wrench"})
+    vd = validate_demo(d, CFG.validation, CFG.repair,
+                       {"pose": "/iiwa/handle_pose", "wrench": "/jr3/wrench"})
     assert len(vd.wrench) == len(demo.wrench)
 
 
@@ -163,6 +164,6 @@ def test_setup_parse_reports_every_missing_key():
 def test_setup_keeps_unknown_keys(tmp_path):
     d = write_small(tmp_path)
     edit_setup(d, operator="dentist A", notes="left mandible")
-    vd = validate_demo(d)
+    vd = validate_demo(d, CFG.validation, CFG.repair, TOPICS)
     assert vd.setup.extra == {"operator": "dentist A", "notes": "left mandible"}
     assert vd.setup.to_dict()["operator"] == "dentist A"

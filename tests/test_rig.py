@@ -13,31 +13,22 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import default_config
-from toothpbd.config import (
-    DemonstratorConfig,
-    RigConfig,
-    check_config,
-    check_rig,
-)
+from conftest import CFG, TOPICS, default_config
+from toothpbd.config import check_config
 from toothpbd.data.recording import list_demos
 from toothpbd.errors import ConfigError
 from toothpbd.reporting.figures import trend
 from toothpbd.reporting.views import DemoView, view_demo
 from toothpbd.world.demonstrator import demonstrate
+from toothpbd.world.params import DemonstratorConfig, RigConfig, check_rig
 from toothpbd.world.recorder import record_dataset
 from toothpbd.world.rig import Tooth, sample_tooth
 
 
 @pytest.fixture(scope="session")
 def analysed(default_dataset) -> dict[str, DemoView]:
-    return {d.name: view_demo(d) for d in list_demos(default_dataset)}
-
-
-def test_conf_holds_the_schema_defaults_of_rig_and_demonstrator():
-    cfg = default_config()
-    assert cfg.rig == RigConfig()
-    assert cfg.demonstrator == DemonstratorConfig()
+    return {d.name: view_demo(d, CFG.validation, CFG.repair, CFG.align, TOPICS)
+            for d in list_demos(default_dataset)}
 
 
 def test_default_dataset_composition(analysed):
@@ -140,7 +131,7 @@ def test_fy_trend_exactly_in_the_leaking_demonstrations(analysed):
     F_z coefficient is the rig's natural coupling (0.1 N/N) where nobody presses
     sideways, and negative (F_y rises while F_z presses down) where one does.
     """
-    coupling = RigConfig().fz_fy_coupling
+    coupling = CFG.rig.fz_fy_coupling
     for name, a in analysed.items():
         fy, fz, tx = (_trend(a["t"], a[c]) for c in ("fy", "fz", "tx"))
         ok = np.isfinite(fy) & np.isfinite(fz) & np.isfinite(tx)
@@ -159,13 +150,13 @@ def test_fy_trend_exactly_in_the_leaking_demonstrations(analysed):
 def _run(rig: RigConfig, seed: int = 3, jaw: str = "pig", demo: DemonstratorConfig | None = None):
     rng = np.random.default_rng(seed)
     tooth = Tooth(sample_tooth(jaw, "molar", rig, rng), rig)
-    traj = demonstrate(tooth, demo or DemonstratorConfig(), rng, leak=True)
+    traj = demonstrate(tooth, demo or CFG.demonstrator, rng, leak=True)
     return tooth, traj
 
 
 def test_damage_rate_zero_means_no_loosening():
-    tooth, _ = _run(replace(RigConfig(), damage_rate=0.0, crack_damage=0.0),
-                    demo=replace(DemonstratorConfig(), max_duration_s=60.0))
+    tooth, _ = _run(replace(CFG.rig, damage_rate=0.0, crack_damage=0.0),
+                    demo=replace(CFG.demonstrator, max_duration_s=60.0))
     assert tooth.damage == 0.0 and not tooth.loose and not tooth.extracted
 
 
@@ -180,15 +171,15 @@ def test_vertical_force_effect_on_damage_can_be_switched_off():
             t += 0.005
         return tooth.damage
 
-    on = replace(RigConfig(), crack_rate_per_s=0.0)
+    on = replace(CFG.rig, crack_rate_per_s=0.0)
     assert rock(on, 0.0) < 0.5 * rock(on, -25.0)
     off = replace(on, fz_damage_effect=0.0)
     assert rock(off, 0.0) == pytest.approx(rock(off, -25.0), rel=1e-12)
 
 
 def test_bone_limits_early_lingual_excursions_and_can_be_removed():
-    _, with_bone = _run(RigConfig())
-    _, no_bone = _run(replace(RigConfig(), bone_stiffness_Nm_per_rad=0.0))
+    _, with_bone = _run(CFG.rig)
+    _, no_bone = _run(replace(CFG.rig, bone_stiffness_Nm_per_rad=0.0))
     stops = [p["stop"] for p in with_bone.truth["primitives"] if p["side"] == "lingual"]
     assert stops[:3] == ["comfort"] * 3
     first = [p for p in no_bone.truth["primitives"] if p["side"] == "lingual"][:3]
@@ -196,23 +187,23 @@ def test_bone_limits_early_lingual_excursions_and_can_be_removed():
 
 
 def test_complications_switch_off():
-    demo = replace(DemonstratorConfig(), plastic_lingual_goal_rad=1.05,
+    demo = replace(CFG.demonstrator, plastic_lingual_goal_rad=1.05,
                    plastic_buccal_goal_rad=-1.0, max_duration_s=60.0)
-    on, _ = _run(RigConfig(), jaw="plastic", demo=demo)
+    on, _ = _run(CFG.rig, jaw="plastic", demo=demo)
     assert on.gum_damaged
-    off, _ = _run(replace(RigConfig(), complications=False), jaw="plastic", demo=demo)
+    off, _ = _run(replace(CFG.rig, complications=False), jaw="plastic", demo=demo)
     assert not off.gum_damaged and not off.root_fractured and off.bone_intact
 
 
 def test_cracks_switch_off():
-    on, _ = _run(replace(RigConfig(), crack_rate_per_s=2.0))
-    off, _ = _run(replace(RigConfig(), crack_rate_per_s=0.0))
+    on, _ = _run(replace(CFG.rig, crack_rate_per_s=2.0))
+    off, _ = _run(replace(CFG.rig, crack_rate_per_s=0.0))
     assert any(e.kind == "crack" for e in on.events)
     assert not any(e.kind == "crack" for e in off.events)
 
 
 def test_rocking_reaction_and_natural_coupling_knobs():
-    rig = RigConfig()
+    rig = CFG.rig
     tooth = Tooth(sample_tooth("pig", "molar", rig, np.random.default_rng(0)), rig)
     fy, fz = tooth.contact_wrench(2.0, -20.0, 0.0)
     assert fz == pytest.approx(-20.0 - rig.rocking_fz_N_per_Nm * 2.0)
@@ -255,5 +246,5 @@ def test_unphysical_config_is_rejected_naming_the_key(override, key):
 
 
 def test_default_rig_config_is_physical():
-    check_rig(RigConfig(), DemonstratorConfig())
+    check_rig(CFG.rig, CFG.demonstrator)
     check_config(default_config())

@@ -10,9 +10,10 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from toothpbd.config import FcePolicyConfig, RigConfig, RobotConfig
+from conftest import CFG
 from toothpbd.errors import ConfigError
-from toothpbd.experiments.fce import GRID, PolicyShapes, check_policy, control_node
+from toothpbd.experiments.control_node import GRID, PolicyShapes, control_node
+from toothpbd.experiments.hypothesis import check_policy
 from toothpbd.world.rig import Tooth, sample_tooth
 from toothpbd.world.robot import SimulatedRobot
 
@@ -35,8 +36,8 @@ class Spring:
 
 
 def robot(**kw) -> SimulatedRobot:
-    rig = replace(RigConfig(), sensor=replace(RigConfig().sensor, force_noise_N=0.0))
-    return SimulatedRobot(replace(RobotConfig(), **kw), rig, np.random.default_rng(0))
+    rig = replace(CFG.rig, sensor=replace(CFG.rig.sensor, force_noise_N=0.0))
+    return SimulatedRobot(replace(CFG.robot, **kw), rig, np.random.default_rng(0))
 
 
 def test_step_response_is_critically_damped_at_300_Nm_per_rad():
@@ -105,7 +106,7 @@ def test_the_robot_clips_and_counts_commands_beyond_its_limits():
 
 
 policies = st.builds(
-    FcePolicyConfig,
+    lambda **kw: replace(CFG.fce.policy, **kw),
     lingual_goal_rad=st.floats(0.1, 1.2), buccal_goal_rad=st.floats(0.1, 1.2),
     primitive_duration_s=st.floats(4.0, 8.0), dwell_s=st.floats(0.0, 1.5),
     max_primitives=st.integers(1, 3), half_goal_primitives=st.integers(0, 2),
@@ -118,8 +119,8 @@ policies = st.builds(
 @given(policy=policies, seed=st.integers(0, 1000))
 def test_the_control_node_never_commands_beyond_the_limits(policy, seed):
     """Any policy that passes the checks runs without a single clipped command."""
-    cfg = RobotConfig()
-    rig = RigConfig()
+    cfg = CFG.robot
+    rig = CFG.rig
     try:
         check_policy(policy, cfg, rig, "fce.policy")
     except ConfigError:

@@ -9,11 +9,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from conftest import CFG
 from sim_reference import simulate_one
-from toothpbd.config import SimulateConfig, check_simulate, closed_loop_eigenvalues
 from toothpbd.errors import ConfigError
+from toothpbd.learning.detector import Detector
 from toothpbd.learning.gmr import GMM
-from toothpbd.learning.learn import Detector
 from toothpbd.simulation.closed_loop import (
     GRID,
     STOP_REMOVED,
@@ -22,6 +22,8 @@ from toothpbd.simulation.closed_loop import (
     beyond_range,
     simulate,
 )
+from toothpbd.simulation.params import check_simulate
+from toothpbd.simulation.stability import closed_loop_eigenvalues
 
 
 def tables(initial_slope: float, decay: float = 0.9, drop: float = 0.0,
@@ -45,16 +47,16 @@ def models(jaw: str, detector: bool = True) -> Models:
     return Models(jaw, tables(16.0, drop=1.5, bone=3), tables(13.0, 0.92), det)
 
 
-CFG = replace(SimulateConfig(), duration_s=120.0)
+SIM = replace(CFG.simulate, duration_s=120.0)
 
 
 @pytest.mark.parametrize("jaw", ["pig", "plastic"])
 def test_batch_equals_scalar_reference_for_each_member(jaw):
     scales = np.array([1.0, 0.8, 1.25, 0.95])
     m = models(jaw)
-    batch = simulate(m, CFG, scales, keep=len(scales))
+    batch = simulate(m, SIM, scales, keep=len(scales))
     for i, s in enumerate(scales):
-        ref = simulate_one(m, CFG, float(s))
+        ref = simulate_one(m, SIM, float(s))
         assert batch.stop[i] == ref["stop"]
         assert batch.stop_time_s[i] == pytest.approx(ref["stop_time_s"], abs=1e-12)
         assert batch.primitives[i] == ref["primitives"]
@@ -65,7 +67,7 @@ def test_batch_equals_scalar_reference_for_each_member(jaw):
         for key in ("theta", "ref", "torque", "fz"):
             np.testing.assert_allclose(batch.traces[key][:n, i], ref[key], rtol=0, atol=1e-12,
                                        err_msg=f"{jaw} trial {i} {key}")
-    single = simulate(m, CFG, scales[:1], keep=1)  # N = 1 (it stops when its trial does)
+    single = simulate(m, SIM, scales[:1], keep=1)  # N = 1 (it stops when its trial does)
     n = len(single.traces["theta"])
     np.testing.assert_allclose(single.traces["theta"][:, 0], batch.traces["theta"][:n, 0],
                                rtol=0, atol=1e-12)
@@ -74,7 +76,7 @@ def test_batch_equals_scalar_reference_for_each_member(jaw):
 def test_beyond_the_demonstrated_range_the_tooth_gives_way_in_both_implementations():
     """Lingual goals past the learned range: the torque falls, the crossing time of the
     model's ultimate strength and the detector's first firing agree with the reference."""
-    cfg = replace(CFG, pig_lingual_goal_start_rad=0.55, pig_lingual_goal_growth_rad=0.05)
+    cfg = replace(SIM, pig_lingual_goal_start_rad=0.55, pig_lingual_goal_growth_rad=0.05)
     scales = np.array([1.0, 0.9])
     m = models("pig")
     batch = simulate(m, cfg, scales, keep=len(scales))
@@ -92,23 +94,23 @@ def test_beyond_the_demonstrated_range_the_tooth_gives_way_in_both_implementatio
 
 
 def test_trials_loosen_and_are_removed():
-    r = simulate(models("pig", detector=False), replace(CFG, duration_s=300.0), np.ones(3))
+    r = simulate(models("pig", detector=False), replace(SIM, duration_s=300.0), np.ones(3))
     assert (r.stop == STOP_REMOVED).all()
     assert (r.final_slope < 5.0).all()
     rmse = np.sqrt(r.sq_error / r.n_samples)
-    assert (rmse < 0.05).all() and (r.static_error < CFG.goal_tolerance_rad).all()
+    assert (rmse < 0.05).all() and (r.static_error < SIM.goal_tolerance_rad).all()
 
 
 def test_unstable_gains_are_rejected_naming_the_keys():
     with pytest.raises(ConfigError, match="spectral radius") as info:
-        check_simulate(replace(SimulateConfig(), k_i=5000.0))
+        check_simulate(replace(CFG.simulate, k_i=5000.0))
     assert "k_i=5000.0" in str(info.value)
-    radius = np.abs(closed_loop_eigenvalues(SimulateConfig(), 20.0)).max()
+    radius = np.abs(closed_loop_eigenvalues(CFG.simulate, 20.0)).max()
     assert radius < 1.0
 
 
 def test_diverging_trial_stops_with_its_reason():
-    cfg = replace(CFG, max_abs_omega_rad_s=0.05)
+    cfg = replace(SIM, max_abs_omega_rad_s=0.05)
     r = simulate(models("pig", detector=False), cfg, np.ones(2))
     assert (r.stop == 3).all()  # diverged: |ω| beyond the bound
     assert (r.stop_time_s < cfg.duration_s).all()
@@ -120,7 +122,7 @@ def test_diverging_trial_stops_with_its_reason():
        scale=st.floats(0.5, 2.0))
 def test_commands_never_exceed_the_safety_limits(max_angle, max_velocity, fz_osc, growth,
                                                  duration, scale):
-    cfg = replace(SimulateConfig(), duration_s=60.0, max_angle_rad=max_angle,
+    cfg = replace(CFG.simulate, duration_s=60.0, max_angle_rad=max_angle,
                   max_velocity_rad_s=max_velocity, fz_oscillation_N=fz_osc,
                   pig_lingual_goal_growth_rad=growth, primitive_duration_s=duration,
                   pig_lingual_goal_start_rad=min(0.15, max_angle),
@@ -136,7 +138,7 @@ def test_commands_never_exceed_the_safety_limits(max_angle, max_velocity, fz_osc
 
 
 def test_pig_bone_phase_answers_the_first_lingual_pushes_elastically():
-    cfg = replace(CFG, pig_bone_pushes=2, pig_bone_stiffness_factor=2.0)
+    cfg = replace(SIM, pig_bone_pushes=2, pig_bone_stiffness_factor=2.0)
     r = simulate(models("pig", detector=False), cfg, np.ones(1), keep=1)
     tr = r.traces
     side = tr["side"][:, 0]
@@ -155,7 +157,7 @@ def test_compacting_finished_trials_changes_no_outcome(jaw):
     """Trials dropped from the arrays once finished end exactly as when they ride along."""
     scales = np.exp(np.random.default_rng(1).normal(0.0, 0.3, 40))
     m = models(jaw)
-    cfg = replace(CFG, duration_s=200.0)
+    cfg = replace(SIM, duration_s=200.0)
     a = simulate(m, cfg, scales, keep=2, compact_min=1)
     b = simulate(m, cfg, scales, keep=2, compact_min=10**9)
     assert len(np.unique(a.stop_time_s)) > 5          # trials end at different times

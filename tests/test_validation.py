@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -10,9 +11,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from conftest import edit_setup, write_small
+from conftest import CFG, TOPICS, edit_setup, write_small
 from toothpbd.cli import main as cli
-from toothpbd.config import RepairConfig
 from toothpbd.data.validation import validate_demo
 from toothpbd.errors import RecordingError
 from toothpbd.io import write_parquet
@@ -193,7 +193,7 @@ def test_bad_case_is_rejected_with_location(tmp_path, capsys, case, mutate, code
     d = write_small(tmp_path / "ds")
     mutate(d)
     with pytest.raises(RecordingError) as info:
-        validate_demo(d)
+        validate_demo(d, CFG.validation, CFG.repair, TOPICS)
     hits = [p for p in info.value.problems if p.code == code]
     assert hits, f"{case}: expected {code}, got {info.value.codes}"
     p = hits[0]
@@ -229,7 +229,7 @@ def test_all_problems_of_a_file_are_reported_at_once(tmp_path):
     _gap(d)
     _set("pose", "a_rad", [5], 400.0)(d)
     with pytest.raises(RecordingError) as info:
-        validate_demo(d)
+        validate_demo(d, CFG.validation, CFG.repair, TOPICS)
     assert {"nan", "out_of_range", "gap", "angle_units"} <= info.value.codes
 
 
@@ -253,9 +253,9 @@ def test_duplicate_rows_are_dropped_only_when_asked_and_counted(tmp_path):
 
     _edit(d, "pose", dup)
     with pytest.raises(RecordingError) as info:
-        validate_demo(d)
+        validate_demo(d, CFG.validation, CFG.repair, TOPICS)
     assert "duplicate_time" in info.value.codes
-    vd = validate_demo(d, repair=RepairConfig(drop_duplicate_rows=True))
+    vd = validate_demo(d, CFG.validation, replace(CFG.repair, drop_duplicate_rows=True), TOPICS)
     assert vd.repairs["pose"].duplicate_rows_dropped == 1
     assert vd.rows_read["pose"] == len(vd.pose) + 1
 
@@ -266,11 +266,11 @@ def test_short_gaps_are_filled_only_when_asked_and_counted(tmp_path):
     _edit(d, "wrench", lambda df: df.drop(index=range(300, 306)).reset_index(drop=True))
     _set("wrench", "fz_N", [500, 501], np.nan)(d)
     with pytest.raises(RecordingError) as info:
-        validate_demo(d)
+        validate_demo(d, CFG.validation, CFG.repair, TOPICS)
     assert {"gap", "nan"} <= info.value.codes
     with pytest.raises(RecordingError):  # a hole of 6 samples is longer than 5
-        validate_demo(d, repair=RepairConfig(fill_gaps_max_samples=5))
-    vd = validate_demo(d, repair=RepairConfig(fill_gaps_max_samples=6))
+        validate_demo(d, CFG.validation, replace(CFG.repair, fill_gaps_max_samples=5), TOPICS)
+    vd = validate_demo(d, CFG.validation, replace(CFG.repair, fill_gaps_max_samples=6), TOPICS)
     counts = vd.repairs["wrench"]
     assert counts.rows_inserted == 6
     assert counts.values_filled == 2

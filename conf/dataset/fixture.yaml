@@ -5,3 +5,4 @@ leak_free: 1
 groups:
   - {jaw: pig, tooth: premolar, count: 1}
   - {jaw: plastic, tooth: molar, count: 1}
+kinematic: null    # the rig generator

@@ -14,9 +14,12 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from hydra.errors import HydraException
+from omegaconf.errors import OmegaConfBaseException
 
 from toothpbd import __version__
-from toothpbd.config import RepairConfig, TopicsConfig, ValidationConfig
+from toothpbd.config import Config, check_config, load_config
+from toothpbd.data.params import ValidationConfig
 from toothpbd.data.recording import (
     SETUP_FILE,
     STREAMS,
@@ -33,7 +36,7 @@ from toothpbd.data.validation import (
     check_values,
     inspect_demo,
 )
-from toothpbd.errors import Problem
+from toothpbd.errors import Problem, ToothpbdError
 
 
 def _demo_dirs(path: Path) -> list[Path] | None:
@@ -68,11 +71,26 @@ def _check_file(path: Path, vcfg: ValidationConfig) -> list[Problem]:
     return problems
 
 
+def _config(args: argparse.Namespace) -> Config:
+    """``conf/`` composed as the stages compose it, with the command's overrides."""
+    overrides = list(getattr(args, "override", None) or [])
+    for flag, key in (("max_gap_factor", "validation.max_gap_factor"),
+                      ("fill_gaps", "repair.fill_gaps_max_samples"),
+                      ("pose_topic", "topics.pose"), ("wrench_topic", "topics.wrench")):
+        value = getattr(args, flag, None)
+        if value is not None:
+            overrides.append(f"{key}={value}")
+    if getattr(args, "drop_duplicate_rows", False):
+        overrides.append("repair.drop_duplicate_rows=true")
+    cfg = load_config(*overrides)
+    check_config(cfg)
+    return cfg
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
-    vcfg = ValidationConfig(max_gap_factor=args.max_gap_factor)
-    rcfg = RepairConfig(drop_duplicate_rows=args.drop_duplicate_rows,
-                        fill_gaps_max_samples=args.fill_gaps)
-    topics = {"pose": args.pose_topic, "wrench": args.wrench_topic}
+    cfg = _config(args)
+    vcfg, rcfg = cfg.validation, cfg.repair
+    topics = {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench}
     report: list[dict] = []
     for raw in args.paths:
         path = Path(raw)
@@ -113,6 +131,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
+    cfg = _config(args)
+    topics = {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench}
     rows = []
     for raw in args.paths:
         path = Path(raw)
@@ -121,7 +141,7 @@ def cmd_info(args: argparse.Namespace) -> int:
             print(f"{raw}: no demonstration found", file=sys.stderr)
             return 2
         for d in demos:
-            rec, problems, rows_read, _ = inspect_demo(d)
+            rec, problems, rows_read, _ = inspect_demo(d, cfg.validation, cfg.repair, topics)
             row = {"demo": str(d), "format": rec.format, "valid": not problems}
             if rec.setup is not None:
                 row.update(jaw=rec.setup.jaw, tooth=rec.setup.tooth,
@@ -143,8 +163,7 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def cmd_collect(args: argparse.Namespace) -> int:
-    from toothpbd.errors import ToothpbdError
-    from toothpbd.experiments.fce import collect_sweep
+    from toothpbd.experiments.sweeps import collect_sweep
 
     try:
         table = collect_sweep(args.sweep_dir)
@@ -167,17 +186,23 @@ def build_parser() -> argparse.ArgumentParser:
     v = sub.add_parser("validate", help="check recordings against the raw-recording format")
     v.add_argument("paths", nargs="+", help="stream file, demonstration or dataset directory")
     v.add_argument("--json", action="store_true", help="print the report as JSON")
-    v.add_argument("--max-gap-factor", type=float, default=ValidationConfig.max_gap_factor,
-                   help="a time step above this many nominal periods is a gap")
+    v.add_argument("--max-gap-factor", type=float, default=None,
+                   help="a time step above this many nominal periods is a gap "
+                   "(validation.max_gap_factor; default: conf/)")
     v.add_argument("--drop-duplicate-rows", action="store_true",
-                   help="drop exact duplicate rows before checking (as the repair config does)")
-    v.add_argument("--fill-gaps", type=int, default=0, metavar="N",
-                   help="fill holes of up to N samples before checking")
-    v.add_argument("--pose-topic", default=TopicsConfig.pose, help="rosbag2 pose topic")
-    v.add_argument("--wrench-topic", default=TopicsConfig.wrench, help="rosbag2 wrench topic")
+                   help="drop exact duplicate rows before checking (repair.drop_duplicate_rows)")
+    v.add_argument("--fill-gaps", type=int, default=None, metavar="N",
+                   help="fill holes of up to N samples before checking "
+                   "(repair.fill_gaps_max_samples)")
+    v.add_argument("--pose-topic", default=None, help="rosbag2 pose topic (topics.pose)")
+    v.add_argument("--wrench-topic", default=None, help="rosbag2 wrench topic (topics.wrench)")
     v.set_defaults(func=cmd_validate)
     i = sub.add_parser("info", help="summarise demonstrations")
     i.add_argument("paths", nargs="+")
+    for p in (v, i):
+        p.add_argument("-o", "--override", action="append", metavar="KEY=VALUE",
+                       help="a setting of conf/, as a stage takes it (e.g. "
+                       "validation.min_rows=100); repeatable")
     i.set_defaults(func=cmd_info)
     c = sub.add_parser("collect", help="collect a reproduce multirun into one table")
     c.add_argument("sweep_dir", help="the multirun directory (multirun/<date>_<time>)")
@@ -187,7 +212,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    return int(args.func(args))
+    try:
+        return int(args.func(args))
+    except ToothpbdError as exc:   # a bad setting, named
+        print(f"{args.command}: {exc}", file=sys.stderr)
+        return 2
+    except (HydraException, OmegaConfBaseException) as exc:   # an unknown key, a wrong type
+        print(f"{args.command}: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -89,3 +89,9 @@ class RecordingError(ToothpbdError):
 
 class DatasetError(ToothpbdError):
     """A dataset directory that cannot be used as a whole (missing, empty)."""
+
+
+def require(cond: bool, key: str, value: object, reason: str) -> None:
+    """Raise :class:`ConfigError` naming ``key`` and ``value`` unless ``cond`` holds."""
+    if not cond:
+        raise ConfigError(key, value, reason)

@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from toothpbd.analysis.frames import fit_circle, rocking_angles, to_tooth_frame, transport_torque
+from toothpbd.analysis.params import TransformConfig
 from toothpbd.analysis.preprocess import (
     correlation_groups,
     derivative,
@@ -29,7 +30,6 @@ from toothpbd.analysis.preprocess import (
     trim_by_correlation,
 )
 from toothpbd.analysis.segment import change_points, detect_cracks, segment_primitives
-from toothpbd.config import TransformConfig
 from toothpbd.data.recording import Setup
 from toothpbd.errors import Problem, RecordingError
 

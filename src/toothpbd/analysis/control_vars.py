@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from toothpbd.config import TransformConfig
+from toothpbd.analysis.params import TransformConfig
 
 CANDIDATES = {"angle": "goal_rad", "torque": "peak_torque_Nm"}
 

@@ -13,8 +13,8 @@ from typing import Any
 
 import pandas as pd
 
-from toothpbd.config import AlignConfig, RepairConfig, ValidationConfig
 from toothpbd.data.alignment import SAMPLE_COLUMNS, align_streams
+from toothpbd.data.params import AlignConfig, RepairConfig, ValidationConfig
 from toothpbd.data.recording import Setup, list_demos
 from toothpbd.data.validation import inspect_demo
 from toothpbd.errors import DatasetError, Problem, RecordingError
@@ -29,12 +29,21 @@ class IngestResult:
     setups: dict[str, Setup] = field(default_factory=dict)
 
 
+def max_interval(align: AlignConfig, validation: ValidationConfig, wrench_rate_hz: float
+                 ) -> float:
+    """The widest wrench interval a pose sample may be interpolated across (s):
+    ``align.max_interval_s``, or ``validation.max_gap_factor`` nominal wrench periods."""
+    if align.max_interval_s is not None:
+        return align.max_interval_s
+    return validation.max_gap_factor / wrench_rate_hz
+
+
 def ingest_dataset(
     dataset_dir: str | Path,
-    validation: ValidationConfig | None = None,
-    repair: RepairConfig | None = None,
-    align: AlignConfig | None = None,
-    topics: dict[str, str] | None = None,
+    validation: ValidationConfig,
+    repair: RepairConfig,
+    align: AlignConfig,
+    topics: dict[str, str],
     only: list[str] | None = None,
 ) -> IngestResult:
     """Read, validate and align every demonstration of ``dataset_dir``.
@@ -55,8 +64,7 @@ def ingest_dataset(
 
     ``only`` restricts the run to the demonstrations with these names.
     """
-    vcfg = validation or ValidationConfig()
-    acfg = align or AlignConfig()
+    vcfg, acfg = validation, align
     dataset_dir = Path(dataset_dir)
     if not dataset_dir.is_dir():
         raise DatasetError(f"dataset directory {dataset_dir} does not exist")
@@ -76,9 +84,7 @@ def ingest_dataset(
             problems += found
             continue
         assert rec.setup is not None and rec.pose is not None and rec.wrench is not None
-        interval = acfg.max_interval_s
-        if interval is None:
-            interval = vcfg.max_gap_factor / rec.setup.rates_hz["wrench"]
+        interval = max_interval(acfg, vcfg, rec.setup.rates_hz["wrench"])
         samples, counts = align_streams(rec.pose.data, rec.wrench.data,
                                         rec.setup.clock_offset_s, interval)
         if len(samples) < vcfg.min_rows:

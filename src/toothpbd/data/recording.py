@@ -13,6 +13,7 @@ problems of a demonstration at once.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,7 +26,6 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import yaml
 
-from toothpbd.config import TopicsConfig
 from toothpbd.errors import Problem
 
 POSE_COLUMNS: tuple[str, ...] = ("t_s", "x_m", "y_m", "z_m", "a_rad", "b_rad", "c_rad")
@@ -462,7 +462,7 @@ def detect_format(demo_dir: Path) -> str | None:
     return None
 
 
-def load_demo(demo_dir: str | Path, topics: dict[str, str] | None = None
+def load_demo(demo_dir: str | Path, topics: dict[str, str]
               ) -> tuple[Recording, list[Problem]]:
     """Read a demonstration directory; return what was read and every problem found.
 
@@ -488,9 +488,7 @@ def load_demo(demo_dir: str | Path, topics: dict[str, str] | None = None
             streams[stream] = s
             problems += p
     else:
-        defaults = TopicsConfig()
-        names = {"pose": defaults.pose, "wrench": defaults.wrench}
-        names.update(topics or {})
+        names = dict(topics)
         if setup is not None:
             names.update({k: v for k, v in setup.topics.items() if v})
         found, p = read_rosbag2(find_rosbag(demo_dir), names)  # type: ignore[arg-type]
@@ -513,3 +511,12 @@ def list_demos(dataset_dir: str | Path) -> list[Path]:
         if p.is_dir() and not p.name.startswith(".") and p.name != TRUTH_DIR
         and (p / SETUP_FILE).exists()
     )
+
+
+def load_truths(dataset_dir: str | Path) -> dict[str, dict]:
+    """The truth sidecars of a generated dataset, ``truth/<demo_id>.json``, by demo id.
+
+    Empty for recorded data (no ``truth/``). Only scoring and tests read them.
+    """
+    truth_dir = Path(dataset_dir) / TRUTH_DIR
+    return {p.stem: json.loads(p.read_text()) for p in sorted(truth_dir.glob("*.json"))}

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from toothpbd.config import RepairConfig, ValidationConfig
+from toothpbd.data.params import RepairConfig, ValidationConfig
 from toothpbd.data.recording import Recording, Setup, Stream, load_demo
 from toothpbd.errors import Problem, RecordingError
 
@@ -355,13 +355,12 @@ class ValidatedDemo:
 
 def inspect_demo(
     demo_dir: str | Path,
-    validation: ValidationConfig | None = None,
-    repair: RepairConfig | None = None,
-    topics: dict[str, str] | None = None,
+    validation: ValidationConfig,
+    repair: RepairConfig,
+    topics: dict[str, str],
 ) -> tuple[Recording, list[Problem], dict[str, int], dict[str, RepairCounts]]:
     """Read, repair (if asked) and check one demonstration; never raises on bad content."""
-    vcfg = validation or ValidationConfig()
-    rcfg = repair or RepairConfig()
+    vcfg, rcfg = validation, repair
     rec, problems = load_demo(demo_dir, topics)
     rows_read: dict[str, int] = {}
     repairs: dict[str, RepairCounts] = {}
@@ -384,9 +383,9 @@ def inspect_demo(
 
 def validate_demo(
     demo_dir: str | Path,
-    validation: ValidationConfig | None = None,
-    repair: RepairConfig | None = None,
-    topics: dict[str, str] | None = None,
+    validation: ValidationConfig,
+    repair: RepairConfig,
+    topics: dict[str, str],
 ) -> ValidatedDemo:
     """Read and validate one demonstration; raise :class:`RecordingError` with every problem."""
     rec, problems, rows_read, repairs = inspect_demo(demo_dir, validation, repair, topics)

@@ -15,7 +15,9 @@ import pandas as pd
 from toothpbd.analysis.frames import fit_circle
 from toothpbd.io import atomic_path
 from toothpbd.learning.gmr import gmr
-from toothpbd.learning.learn import lingual_outward, policy_data, reaction_data
+from toothpbd.learning.policy import policy_data
+from toothpbd.learning.reaction import reaction_data
+from toothpbd.learning.segments import lingual_outward
 from toothpbd.reporting.views import DemoView
 
 PNG_METADATA = {"Software": None}

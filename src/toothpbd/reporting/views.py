@@ -18,6 +18,8 @@ import numpy as np
 
 from toothpbd.analysis.frames import fit_circle, rocking_angles, to_tooth_frame, transport_torque
 from toothpbd.data.alignment import align_streams
+from toothpbd.data.ingest import max_interval
+from toothpbd.data.params import AlignConfig, RepairConfig, ValidationConfig
 from toothpbd.data.recording import TRUTH_DIR
 from toothpbd.data.validation import validate_demo
 
@@ -57,12 +59,15 @@ class DemoView:
         return (self.t >= primitive["t_start_s"]) & (self.t <= end)
 
 
-def view_demo(demo_dir: str | Path, max_interval_s: float = 0.05) -> DemoView:
-    """Build the :class:`DemoView` of ``data/raw/<dataset>/<demo_id>/``."""
+def view_demo(demo_dir: str | Path, validation: ValidationConfig, repair: RepairConfig,
+              align: AlignConfig, topics: dict[str, str]) -> DemoView:
+    """Build the :class:`DemoView` of ``data/raw/<dataset>/<demo_id>/``, checked and
+    aligned with the same settings as the ``transform`` stage."""
     demo_dir = Path(demo_dir)
-    vd = validate_demo(demo_dir)
+    vd = validate_demo(demo_dir, validation, repair, topics)
     truth = json.loads((demo_dir.parent / TRUTH_DIR / f"{demo_dir.name}.json").read_text())
-    s, _ = align_streams(vd.pose, vd.wrench, vd.setup.clock_offset_s, max_interval_s)
+    interval = max_interval(align, validation, vd.setup.rates_hz["wrench"])
+    s, _ = align_streams(vd.pose, vd.wrench, vd.setup.clock_offset_s, interval)
     tf = to_tooth_frame(s, vd.setup)
     t = s["t_s"].to_numpy()
     d = truth["demonstrator"]

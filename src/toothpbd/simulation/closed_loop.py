@@ -36,8 +36,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from toothpbd.config import SimulateConfig
-from toothpbd.learning.learn import Detector, PolicyModel, ReactionModel
+from toothpbd.learning.detector import Detector
+from toothpbd.learning.policy import PolicyModel
+from toothpbd.learning.reaction import ReactionModel
+from toothpbd.simulation.params import SimulateConfig
 
 GRID = np.linspace(0.0, 1.0, 401)
 SIGNED_GRID = np.concatenate([-GRID[::-1], GRID[1:]])

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from toothpbd.config import DemonstratorConfig
+from toothpbd.world.params import DemonstratorConfig
 from toothpbd.world.rig import Tooth
 
 APPROACH, ROCK, RETREAT = 0, 1, 2

@@ -26,9 +26,9 @@ import numpy as np
 import pandas as pd
 from scipy.spatial.transform import Rotation
 
-from toothpbd.config import KinematicConfig
 from toothpbd.data.recording import POSE_COLUMNS, TRUTH_DIR, WRENCH_COLUMNS, Setup
 from toothpbd.io import write_json, write_parquet, write_yaml
+from toothpbd.world.params import KinematicConfig
 
 ROOT_DEPTH_M = 0.015
 TOOTH_SPACING_M = 0.010

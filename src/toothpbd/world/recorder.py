@@ -19,15 +19,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 import pandas as pd
 from scipy.spatial.transform import Rotation
 
-from toothpbd.config import DatasetConfig, DemonstratorConfig, RigConfig
 from toothpbd.data.recording import POSE_COLUMNS, TRUTH_DIR, WRENCH_COLUMNS, Setup
 from toothpbd.io import write_json, write_parquet, write_yaml
 from toothpbd.world.demonstrator import APPROACH, RETREAT, Trajectory, demonstrate
+from toothpbd.world.params import DemoGroupConfig, DemonstratorConfig, RigConfig
 from toothpbd.world.rig import Tooth, sample_tooth
 
 TOOTH_SPACING_M = {"molar": 0.011, "premolar": 0.008, "canine": 0.008, "incisor": 0.006}
@@ -266,7 +267,14 @@ def record_demo(demo_id: str, jaw: str, tooth_type: str, leak: bool, rig: RigCon
     return setup, pose, wrench, truth
 
 
-def demo_plan(dataset: DatasetConfig) -> list[tuple[str, str, str, bool]]:
+class DatasetPlan(Protocol):
+    """What the recorder reads of a dataset definition (``dataset:`` of the config)."""
+
+    groups: list[DemoGroupConfig]
+    leak_free: int
+
+
+def demo_plan(dataset: DatasetPlan) -> list[tuple[str, str, str, bool]]:
     """(demo_id, jaw, tooth, leak) for every demonstration of the dataset, in order."""
     plan = []
     counters: dict[str, int] = {}
@@ -279,7 +287,7 @@ def demo_plan(dataset: DatasetConfig) -> list[tuple[str, str, str, bool]]:
     return plan
 
 
-def record_dataset(out_dir: str | Path, dataset: DatasetConfig, rig: RigConfig,
+def record_dataset(out_dir: str | Path, dataset: DatasetPlan, rig: RigConfig,
                    demo: DemonstratorConfig, seed: int) -> list[str]:
     """Record every demonstration of ``dataset`` into ``out_dir`` (raw format + truth).
 

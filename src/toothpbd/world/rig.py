@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from toothpbd.config import RigConfig, SideConfig
+from toothpbd.world.params import RigConfig, SideConfig
 
 ULTIMATE_DROP = 0.01  # fraction of the excursion's peak torque that marks the ultimate strength
 

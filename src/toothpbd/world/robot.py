@@ -1,6 +1,6 @@
 """The robot of the Factor-Controlled Experiments: a protocol and a simulated backend.
 
-The control node (:mod:`toothpbd.experiments.fce`) talks to a robot through
+The control node (:mod:`toothpbd.experiments.control_node`) talks to a robot through
 :class:`RobotBackend` only (``docs/robot.md``): reset on a tooth, command an
 angle reference and a vertical force at ``command_hz`` (10 Hz, Sec 7-2), read
 the pose and the wrench, and ask the experimenter what they saw. A real
@@ -25,7 +25,6 @@ from typing import Protocol
 
 import numpy as np
 
-from toothpbd.config import RigConfig, RobotConfig
 from toothpbd.world.demonstrator import (
     APPROACH,
     RETREAT,
@@ -34,6 +33,7 @@ from toothpbd.world.demonstrator import (
     TrajectoryBuffer,
     min_jerk,
 )
+from toothpbd.world.params import RigConfig, RobotConfig
 from toothpbd.world.rig import Tooth
 
 

@@ -1,0 +1,67 @@
+"""Parameters of the analysis of Ch 4 (``transform:`` in ``conf/config.yaml``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from toothpbd.errors import require
+
+
+@dataclass
+class TransformConfig:
+    """The analysis of Ch 4 (``docs/transform.md``)."""
+
+    resample_hz: float
+    filter_tau_s: float
+    filter_mode: str
+    derivative: str
+    small_variance_fraction: float
+    correlation_threshold: float
+    representative_priority: list[str]
+    trim_window_s: float
+    trim_iterations: int
+    max_trim_fraction: float
+    exclude_bad_demos: bool
+    min_speed_rad_per_s: float
+    min_primitive_amplitude_rad: float
+    min_primitives: int
+    changepoint_splits_per_primitive: int
+    changepoint_min_distance_s: float
+    crack_threshold: float
+    crack_min_separation_s: float
+    convergence_cv: float
+    monotonic_threshold: float
+    independence_threshold: float
+    boundary_tolerance_s: float
+    changepoint_tolerance_s: float
+    crack_tolerance_s: float
+
+
+
+def check_transform(t: TransformConfig) -> None:
+    """Reject transform settings that cannot be used, naming the key."""
+    for key in ("resample_hz", "filter_tau_s", "trim_window_s", "min_speed_rad_per_s",
+                "min_primitive_amplitude_rad", "changepoint_min_distance_s", "crack_threshold",
+                "crack_min_separation_s", "convergence_cv", "boundary_tolerance_s",
+                "changepoint_tolerance_s", "crack_tolerance_s"):
+        value = getattr(t, key)
+        require(value > 0, f"transform.{key}", value, "must be > 0")
+    require(t.filter_mode in ("zero_phase", "causal"), "transform.filter_mode", t.filter_mode,
+             "must be 'zero_phase' or 'causal'")
+    require(t.derivative in ("forward", "central"), "transform.derivative", t.derivative,
+             "must be 'forward' or 'central'")
+    for key in ("small_variance_fraction", "correlation_threshold", "max_trim_fraction",
+                "monotonic_threshold", "independence_threshold"):
+        value = getattr(t, key)
+        require(0 < value < 1 or (key == "max_trim_fraction" and value == 1), f"transform.{key}",
+                 value, "must be in (0, 1)")
+    kinds = {"orientation", "position", "torque", "force"}
+    require(set(t.representative_priority) <= kinds, "transform.representative_priority",
+             list(t.representative_priority), f"entries must be among {sorted(kinds)}")
+    require(t.trim_iterations >= 1, "transform.trim_iterations", t.trim_iterations,
+             "must be >= 1")
+    require(t.min_primitives >= 2, "transform.min_primitives", t.min_primitives,
+             "must be >= 2")
+    require(t.changepoint_splits_per_primitive >= 1, "transform.changepoint_splits_per_primitive",
+             t.changepoint_splits_per_primitive, "must be >= 1")
+

@@ -1,0 +1,75 @@
+"""Parameters of the data layer: rosbag2 topics, recording checks, repairs, alignment.
+
+Small dataclasses the readers, checks and alignment take as arguments; the
+values live in ``conf/config.yaml`` (``topics``, ``validation``, ``repair``,
+``align``), and :mod:`toothpbd.config` composes them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from toothpbd.errors import require
+
+
+@dataclass
+class TopicsConfig:
+    """rosbag2 topic names; a demo's ``setup.yaml`` ``topics`` entry takes precedence."""
+
+    pose: str
+    wrench: str
+
+
+@dataclass
+class ValidationConfig:
+    """Thresholds of the recording checks (``docs/recording-format.md``)."""
+
+    max_gap_factor: float
+    min_duration_s: float
+    min_rows: int
+    min_overlap_s: float
+    max_angle_rad: float
+    max_position_m: float
+    saturation_fraction: float
+    saturation_run: int
+    rate_tolerance: float
+    rigid_tolerance: float
+    min_tooth_spacing_m: float
+
+
+@dataclass
+class RepairConfig:
+    """Repairs applied before validation; each is off unless asked for."""
+
+    drop_duplicate_rows: bool
+    fill_gaps_max_samples: int
+
+
+@dataclass
+class AlignConfig:
+    """Stream alignment: the wrench is interpolated onto the pose time stamps.
+
+    A pose sample is kept only if the two wrench samples around it are at most
+    ``max_interval_s`` apart (``null``: ``ValidationConfig.max_gap_factor``
+    wrench periods), so nothing is interpolated across a gap.
+    """
+
+    max_interval_s: float | None
+
+
+
+def check_data_params(v: ValidationConfig, r: RepairConfig, a: AlignConfig) -> None:
+    """Reject recording-check, repair and alignment settings that cannot be used."""
+    for key in ("max_gap_factor", "min_duration_s", "min_overlap_s", "max_angle_rad",
+                "max_position_m", "rigid_tolerance", "min_tooth_spacing_m", "rate_tolerance"):
+        value = getattr(v, key)
+        require(value > 0, f"validation.{key}", value, "must be > 0")
+    require(v.min_rows >= 2, "validation.min_rows", v.min_rows, "must be >= 2")
+    require(0 < v.saturation_fraction <= 1, "validation.saturation_fraction",
+            v.saturation_fraction, "must be in (0, 1]")
+    require(v.saturation_run >= 2, "validation.saturation_run", v.saturation_run, "must be >= 2")
+    require(r.fill_gaps_max_samples >= 0, "repair.fill_gaps_max_samples",
+            r.fill_gaps_max_samples, "must be >= 0")
+    if a.max_interval_s is not None:
+        require(a.max_interval_s > 0, "align.max_interval_s",
+                 a.max_interval_s, "must be > 0 or null")

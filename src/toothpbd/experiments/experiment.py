@@ -1,0 +1,156 @@
+"""One hypothesis's Factor-Controlled Experiment (Ch 3, Sec 7-2, 7-3, 8-2), end to end.
+
+The hypothesis is checked, every trial is run, recorded and analysed
+(:mod:`toothpbd.experiments.trials`), and the verdict comes from
+:mod:`toothpbd.experiments.verdict`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from toothpbd.data.ingest import ingest_dataset
+from toothpbd.errors import DatasetError
+from toothpbd.experiments.control_node import policy_shapes
+from toothpbd.experiments.hypothesis import arm_policies
+from toothpbd.experiments.measures import BOOL_MEASURES, OBSERVATIONS
+from toothpbd.experiments.params import FceRun
+from toothpbd.experiments.trials import _analyse_job, recorded_trials, run_trials, teeth
+from toothpbd.experiments.verdict import evaluate, evaluate_thesis
+
+
+@dataclass
+class Experiment:
+    """Everything one hypothesis produced: the trial table, logs, analysis, verdict."""
+
+    trials: pd.DataFrame
+    commands: pd.DataFrame
+    node: pd.DataFrame
+    samples: pd.DataFrame
+    primitives: pd.DataFrame
+    metrics: dict
+
+
+
+def run_experiment(cfg: FceRun, models_dir: str | Path, raw_dir: Path) -> Experiment:
+    """Run hypothesis ``cfg.hypothesis``: trials, recordings into ``raw_dir``, analysis, test.
+
+    The hypothesis is checked (:func:`arm_policies`) before any trial runs. Each
+    trial is run, recorded and analysed in one job (``n_jobs`` processes, ``execution.n_jobs``).
+    """
+    h = cfg.hypothesis
+    policies = arm_policies(cfg)
+    alpha = h.alpha if h.alpha is not None else cfg.fce.alpha
+    raw_dir = Path(raw_dir)
+    if cfg.fce.recordings is not None:
+        # a lab's own FCE runs: analyse the recordings, run nothing
+        policy_of = {a.name: p for a, p in zip(h.arms, policies, strict=True)}
+        found = recorded_trials(raw_dir, h)
+        # every problem of every recording at once, before any analysis
+        ingest_dataset(raw_dir, cfg.validation, cfg.repair, cfg.align,
+                       {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench},
+                       only=[f[0] for f in found])
+        jobs = [(tid, arm, k, policy_of[arm], cfg, raw_dir) for tid, arm, k in found]
+        results = run_trials(jobs, cfg.n_jobs, _analyse_job)
+    else:
+        shapes = {p.shape: policy_shapes(models_dir, p.shape) for p in policies}
+        jobs = []
+        for i, (arm, policy) in enumerate(zip(h.arms, policies, strict=True)):
+            for k, (params, seed) in enumerate(teeth(cfg, policy, i)):
+                jobs.append((f"{arm.name}_{k:02d}", arm.name, k, params, policy, cfg,
+                             shapes[policy.shape], seed, raw_dir))
+        results = run_trials(jobs, cfg.n_jobs)
+    trials = pd.DataFrame([r["row"] for r in results])
+    for col in ("met", *BOOL_MEASURES):
+        if col not in trials:
+            trials[col] = None
+    for col in OBSERVATIONS:
+        trials[col] = trials[col].fillna(False).astype(bool)
+    # outcomes that may be not measured: nullable (a missing value is not a "no")
+    for col in ("met", *(m for m in BOOL_MEASURES if m not in OBSERVATIONS)):
+        trials[col] = trials[col].astype("boolean")
+    trials["measured"] = trials["analysed"] & trials["met"].notna()
+    analysed = trials[trials["measured"]]
+    if len(h.arms) == 2 and h.paired:
+        ok = analysed.groupby("trial")["arm"].nunique()
+        analysed = analysed[analysed["trial"].isin(ok[ok == 2].index)]
+    if analysed.empty or any((analysed["arm"] == a.name).sum() == 0 for a in h.arms):
+        failed = trials[~trials["analysed"]]
+        reasons = "; ".join(f"{r.trial_id}: {r.analysis_error.splitlines()[-1].strip()}"
+                            for r in failed.head(3).itertuples())
+        unmeasured = int((trials["analysed"] & ~trials["measured"]).sum())
+        raise DatasetError(f"hypothesis {h.name}: no trial of some arm could be analysed "
+                           f"and measured ({len(failed)} of {len(trials)} not analysed"
+                           f"{'; ' + reasons if reasons else ''}; {unmeasured} without "
+                           f"{h.criterion.measure!r} measured)")
+    result = evaluate(h, analysed, alpha)
+    summary = {}
+    for arm, policy in zip(h.arms, policies, strict=True):
+        t = trials[trials["arm"] == arm.name]
+        a_ok = t[t["analysed"]]
+        measured = a_ok[a_ok["measured"]]
+        summary[arm.name] = {
+            "policy": dict(arm.policy), "trials": len(t), "analysed": len(a_ok),
+            "not_analysed": int(len(t) - len(a_ok)),
+            "not_measured": int(len(a_ok) - len(measured)),
+            "met": int(measured["met"].sum()),
+            **{k: int(a_ok[k].fillna(False).sum()) for k in BOOL_MEASURES},
+            "iterations_until_loose_median": _median(a_ok, "iterations_until_loose"),
+            "slope_ratio_median": _median(a_ok, "slope_ratio"),
+            "fy_trend_ratio_median": _median(a_ok, "fy_trend_ratio"),
+            "fz_trend_N_median": _median(a_ok, "fz_trend_N"),
+            "fz_residual_N_median": _median(a_ok, "fz_residual_N"),
+            "clipped_commands": (int(t["clipped_commands"].sum())
+                                 if cfg.fce.recordings is None else None),
+            "fz_mode": policy.fz_mode,
+        }
+    counted = ("rows_read_pose", "rows_read_wrench", "rows_dropped_duplicate", "values_filled",
+               "rows_inserted", "rows_dropped_unaligned", "rows_aligned", "samples_trimmed",
+               "samples_out")
+    qc = {k: int(trials[k].fillna(0).sum()) for k in counted if k in trials}
+    qc["trials_not_analysed"] = int((~trials["analysed"]).sum())
+    qc["trials_not_measured"] = int((trials["analysed"] & ~trials["measured"]).sum())
+    metrics = {
+        "hypothesis": h.name, "statement": h.statement, "section": h.section,
+        "qc": qc,
+        "factor": h.factor, "criterion": dataclasses.asdict(h.criterion),
+        "prediction": h.prediction, "p0": h.p0 if len(h.arms) == 1 else None,
+        "min_effect": h.min_effect, "paired": h.paired, "trials_per_arm": h.trials,
+        "alpha": alpha, "loose_slope_ratio": cfg.fce.loose_slope_ratio,
+        "arms": summary, "test": result.to_dict(), "verdict": result.verdict,
+        "thesis": dataclasses.asdict(h.thesis) | {"test": evaluate_thesis(h, alpha)},
+        "depends_on": list(h.depends_on),
+        "pairs_used": int(len(analysed) // 2) if len(h.arms) == 2 and h.paired else None,
+    }
+    if cfg.fce.recordings is None:
+        commands = pd.concat([r["commands"] for r in results], ignore_index=True)
+        node = pd.concat([r["node"] for r in results], ignore_index=True)
+        actual = pd.concat([r["actual"] for r in results], ignore_index=True)
+        commands = pd.merge_asof(commands.sort_values("t_s"), actual.sort_values("t_s"),
+                                 on="t_s", by="trial_id", direction="nearest")
+        commands = commands.sort_values(["trial_id", "t_s"], kind="stable")
+        commands = commands.reset_index(drop=True)
+    else:   # a lab's runs come without the simulated robot's command log
+        commands = pd.DataFrame(columns=["trial_id", "t_s", "theta_ref_rad", "fz_ref_N",
+                                         "theta_rad", "phase"])
+        node = pd.DataFrame(columns=["trial_id", "index", "side", "goal_rad"])
+    kept = [r["samples"] for r in results if r["samples"] is not None]
+    prims = [r["primitives"] for r in results if r["primitives"] is not None]
+    samples = pd.concat(kept, ignore_index=True) if kept else pd.DataFrame()
+    prims_all = pd.concat(prims, ignore_index=True) if prims else pd.DataFrame()
+    return Experiment(trials, commands, node, samples, prims_all, metrics)
+
+
+
+def _median(df: pd.DataFrame, col: str) -> float | None:
+    if col not in df:
+        return None
+    v = df[col].to_numpy(dtype=float)
+    v = v[np.isfinite(v)]
+    return float(np.median(v)) if len(v) else None
+

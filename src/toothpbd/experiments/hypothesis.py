@@ -1,0 +1,160 @@
+"""Checking a hypothesis file before any trial runs, and the policy of each of its arms.
+
+A hypothesis (``conf/hypothesis/<name>.yaml``, ``docs/fce.md``) changes exactly
+one factor of the working policy of Sec 7-3 in one arm, or tests the working
+policy itself against a reference rate.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+from toothpbd.errors import ConfigError
+from toothpbd.experiments.control_node import FZ_MODES
+from toothpbd.experiments.measures import BOOL_MEASURES, FLOAT_MEASURES, OPS
+from toothpbd.experiments.params import FcePolicyConfig, FceRun
+from toothpbd.experiments.stats import TESTS, min_p_value
+from toothpbd.experiments.verdict import chosen_test, evaluate_thesis
+from toothpbd.world.params import RigConfig, RobotConfig
+
+
+def _coerce(key: str, value: Any, default: Any) -> Any:
+    if isinstance(default, bool) or isinstance(default, str):
+        if type(value) is not type(default):
+            raise ConfigError(key, value, f"must be a {type(default).__name__}")
+        return value
+    if isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(key, value, "must be an integer")
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(key, value, "must be a number")
+    return float(value)
+
+
+
+def check_policy(p: FcePolicyConfig, robot: RobotConfig, rig: RigConfig, key: str) -> None:
+    """Reject a policy that the robot must not run, naming the key."""
+
+    def bad(name: str, value: Any, reason: str) -> ConfigError:
+        return ConfigError(f"{key}.{name}", value, reason)
+
+    if p.jaw not in ("plastic", "pig"):
+        raise bad("jaw", p.jaw, "must be 'plastic' or 'pig'")
+    if p.tooth not in rig.tooth_strength:
+        raise bad("tooth", p.tooth, f"must be one of {sorted(rig.tooth_strength)}")
+    if p.fz_mode not in FZ_MODES:
+        raise bad("fz_mode", p.fz_mode, f"must be one of {list(FZ_MODES)}")
+    for name in ("lingual_goal_rad", "buccal_goal_rad"):
+        v = getattr(p, name)
+        if not 0.0 < v <= robot.max_angle_rad:
+            raise bad(name, v, f"must be in (0, robot.max_angle_rad={robot.max_angle_rad}] "
+                      "(a goal is a magnitude on its side)")
+    if not p.primitive_duration_s > 0:
+        raise bad("primitive_duration_s", p.primitive_duration_s, "must be > 0")
+    if p.dwell_s < 0:
+        raise bad("dwell_s", p.dwell_s, "must be >= 0")
+    if p.max_primitives < 1:
+        raise bad("max_primitives", p.max_primitives, "must be >= 1")
+    if p.half_goal_primitives < 0:
+        raise bad("half_goal_primitives", p.half_goal_primitives, "must be >= 0")
+    speed = (p.lingual_goal_rad + p.buccal_goal_rad) / p.primitive_duration_s
+    if speed > robot.max_velocity_rad_s:
+        raise bad("primitive_duration_s", p.primitive_duration_s,
+                  f"moving {p.lingual_goal_rad + p.buccal_goal_rad:g} rad from goal to goal in "
+                  f"it needs {speed:.3g} rad/s on average, above robot.max_velocity_rad_s="
+                  f"{robot.max_velocity_rad_s}")
+    peak = {"periodic": max(abs(p.fz_trend_min_N), abs(p.fz_trend_max_N)) + p.fz_oscillation_N,
+            "constant": abs(p.fz_constant_N), "none": 0.0}[p.fz_mode]
+    if peak > robot.max_fz_N:
+        name = "fz_constant_N" if p.fz_mode == "constant" else "fz_oscillation_N"
+        raise bad(name, getattr(p, name), f"F_z would reach {peak:g} N, above "
+                  f"robot.max_fz_N={robot.max_fz_N}")
+    if p.fz_oscillation_N < 0:
+        raise bad("fz_oscillation_N", p.fz_oscillation_N, "must be >= 0")
+    if not 0 < p.pull_slope_fraction < 1:
+        raise bad("pull_slope_fraction", p.pull_slope_fraction, "must be in (0, 1)")
+
+
+
+def arm_policies(cfg: FceRun) -> list[FcePolicyConfig]:
+    """The policy of every arm of ``cfg.hypothesis``: ``fce.policy`` with the arm's factor.
+
+    Raises
+    ------
+    ConfigError
+        An unknown factor, a value of the wrong type or outside the robot's or
+        rig's limits, an unknown measure or test, or too few trials for the test
+        to ever reach α; the key is named.
+    """
+    h = cfg.hypothesis
+    alpha = h.alpha if h.alpha is not None else cfg.fce.alpha
+    if not 0 < alpha < 0.5:
+        raise ConfigError("hypothesis.alpha", alpha, "must be in (0, 0.5)")
+    if len(h.arms) not in (1, 2):
+        raise ConfigError("hypothesis.arms", len(h.arms),
+                          "needs 1 arm (against p0) or 2 arms (control, treatment)")
+    names = [a.name for a in h.arms]
+    if len(set(names)) != len(names):
+        raise ConfigError("hypothesis.arms", names, "arm names must differ")
+    known = {f.name: getattr(cfg.fce.policy, f.name)
+             for f in dataclasses.fields(FcePolicyConfig)}
+    policies = []
+    for i, arm in enumerate(h.arms):
+        values = {}
+        for k, v in dict(arm.policy).items():
+            key = f"hypothesis.arms[{i}].policy.{k}"
+            if k not in known:
+                raise ConfigError(key, v, f"unknown factor; the policy's factors are "
+                                  f"{sorted(known)}")
+            values[k] = _coerce(key, v, known[k])
+        base = dataclasses.replace(cfg.fce.policy)
+        p = dataclasses.replace(base, **values)
+        check_policy(p, cfg.robot, cfg.rig, f"hypothesis.arms[{i}].policy" if values
+                     else "fce.policy")
+        policies.append(p)
+    c = h.criterion
+    if c.measure in BOOL_MEASURES:
+        if c.op is not None or c.threshold is not None:
+            raise ConfigError("hypothesis.criterion.op", c.op,
+                              f"{c.measure!r} is a yes/no outcome; give no op or threshold")
+    elif c.measure in FLOAT_MEASURES:
+        if c.op not in OPS:
+            raise ConfigError("hypothesis.criterion.op", c.op,
+                              f"{c.measure!r} is a number; op must be one of {list(OPS)}")
+        if c.threshold is None or not math.isfinite(c.threshold):
+            raise ConfigError("hypothesis.criterion.threshold", c.threshold,
+                              f"{c.measure!r} needs a finite threshold")
+    else:
+        raise ConfigError("hypothesis.criterion.measure", c.measure,
+                          f"must be one of {list(BOOL_MEASURES + FLOAT_MEASURES)}")
+    if h.prediction not in ("above", "below"):
+        raise ConfigError("hypothesis.prediction", h.prediction, "must be 'above' or 'below'")
+    if len(h.arms) == 2:
+        if h.paired is None:
+            raise ConfigError("hypothesis.paired", None, "a two-arm hypothesis must say "
+                              "whether its arms share their teeth (true or false)")
+        if h.min_effect is None or not 0 <= h.min_effect <= 1:
+            raise ConfigError("hypothesis.min_effect", h.min_effect,
+                              "a two-arm hypothesis needs min_effect in [0, 1]")
+    test = chosen_test(h)
+    if test not in TESTS:
+        raise ConfigError("hypothesis.test", h.test, f"must be 'auto' or one of {list(TESTS)}")
+    if (test == "binomial") != (len(h.arms) == 1) or (test == "mcnemar" and not h.paired) \
+            or (test in ("fisher", "boschloo") and h.paired):
+        raise ConfigError("hypothesis.test", test,
+                          f"does not fit {len(h.arms)} arm(s) with paired={h.paired}")
+    if len(h.arms) == 1 and (h.p0 is None or not 0 < h.p0 < 1):
+        raise ConfigError("hypothesis.p0", h.p0, "a one-arm hypothesis needs p0 in (0, 1)")
+    if h.trials < 1:
+        raise ConfigError("hypothesis.trials", h.trials, "must be >= 1")
+    evaluate_thesis(h, alpha)
+    best = min_p_value(test, h.trials, h.p0 if h.p0 is not None else 0.5, h.prediction)
+    if best >= alpha:
+        raise ConfigError("hypothesis.trials", h.trials,
+                          f"too few for the {test} test: even the most extreme outcome gives "
+                          f"p = {best:.3g} >= alpha = {alpha}")
+    return policies
+

@@ -1,0 +1,217 @@
+"""The trials of an FCE: teeth, robot runs, their raw recordings and their analysis.
+
+Each trial samples a tooth from the rig population (paired arms share the
+tooth, like the opposite teeth of Sec 8-2-3), runs the control node on the
+simulated robot (:mod:`toothpbd.world.robot`), records raw recordings in the lab
+format, and analyses them with the same code as the demonstrations
+(:func:`~toothpbd.analysis.analyse.analyse_demo`). The experimenter's
+observations (extracted, gum damage, root or bone fracture) are noted in each
+recording's ``setup.yaml`` under ``observations``, as a lab would note them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from toothpbd.analysis.analyse import analyse_demo
+from toothpbd.data.ingest import ingest_dataset
+from toothpbd.data.recording import TRUTH_DIR, list_demos
+from toothpbd.errors import DatasetError, RecordingError
+from toothpbd.experiments.control_node import PolicyShapes, control_node
+from toothpbd.experiments.measures import meets, trial_measures
+from toothpbd.experiments.params import FcePolicyConfig, FceRun, HypothesisConfig
+from toothpbd.io import write_json, write_parquet, write_yaml
+from toothpbd.world.recorder import (
+    events_truth,
+    outcome_truth,
+    record,
+    sample_session,
+    session_setup,
+    session_truth,
+)
+from toothpbd.world.rig import Tooth, ToothParams, sample_tooth
+from toothpbd.world.robot import SimulatedRobot
+
+
+def robot_demonstrator(cfg: FceRun):
+    """The recorder's view of the robot: no hand tremor, only the robot's pose noise."""
+    return dataclasses.replace(cfg.demonstrator, tremor_position_m=cfg.robot.pose_noise_m,
+                               tremor_angle_rad=cfg.robot.pose_noise_rad)
+
+
+
+def run_trial(trial_id: str, params: ToothParams, policy: FcePolicyConfig, cfg: FceRun,
+              shapes: PolicyShapes, seed: tuple[int, ...]) -> dict:
+    """One trial: the tooth, the robot run, its raw recording, the notebook and the truth."""
+
+    ss = np.random.SeedSequence(list(seed))
+    rng_robot, rng_session = (np.random.default_rng(s) for s in ss.spawn(2))
+    tooth = Tooth(params, cfg.rig)
+    robot = SimulatedRobot(cfg.robot, cfg.rig, rng_robot)
+    prims = control_node(robot, tooth, policy, shapes, cfg.robot)
+    traj = robot.trajectory()
+    demo = robot_demonstrator(cfg)
+    session = sample_session(policy.tooth, cfg.rig, demo, rng_session)
+    session = dataclasses.replace(session, approach_rotvec=np.zeros(3))
+    pose, wrench = record(traj, tooth, session, cfg.rig, demo, rng_session)
+    observations = robot.observations()
+    setup = session_setup(trial_id, policy.jaw, policy.tooth, session, cfg.rig,
+                          extra={"operator": "robot (simulated, toothpbd.world.robot)",
+                                 "observations": observations})
+    t0 = session.t_start_s
+    truth = {
+        "generator": "robot",
+        "demo_id": trial_id,
+        "clock": "pose t_s",
+        "tooth": params.to_dict(),
+        "session": session_truth(session, params.root_depth_m),
+        "events": events_truth(tooth, t0),
+        "outcome": outcome_truth(tooth),
+    }
+    log = robot.log
+    commands = pd.DataFrame({"trial_id": trial_id, "t_s": np.asarray(log.t_s) + t0,
+                             "theta_ref_rad": log.theta_ref_rad, "fz_ref_N": log.fz_ref_N})
+    actual = pd.DataFrame({"trial_id": trial_id, "t_s": traj.t + t0, "theta_rad": traj.theta,
+                           "phase": traj.phase})
+    node = pd.DataFrame(prims)
+    node.insert(0, "trial_id", trial_id)
+    node[["t_start_s", "t_end_s"]] += t0
+    return {"trial_id": trial_id, "setup": setup, "pose": pose, "wrench": wrench,
+            "truth": truth, "commands": commands, "actual": actual[::10], "node": node,
+            "clipped": log.clipped}
+
+
+
+def teeth(cfg: FceRun, policy: FcePolicyConfig, arm: int) -> list[tuple[ToothParams, tuple]]:
+    """The sampled tooth and the trial seed of every trial of one arm.
+
+    Paired arms share their teeth and seeds (the same tooth under both arms);
+    unpaired arms draw their own.
+    """
+    h = cfg.hypothesis
+    stream = 0 if h.paired or len(h.arms) == 1 else arm + 1
+    out = []
+    for i in range(h.trials):
+        seed = (cfg.seed, stream, i)
+        rng = np.random.default_rng(np.random.SeedSequence([*seed, 99]))
+        out.append((sample_tooth(policy.jaw, policy.tooth, cfg.rig, rng), seed))
+    return out
+
+
+
+def _run_job(job: tuple) -> dict:
+    """Run one trial, write its recording into ``raw_dir`` and analyse it from there."""
+    trial_id, arm, k, params, policy, cfg, shapes, seed, raw_dir = job
+    r = run_trial(trial_id, params, policy, cfg, shapes, seed)
+    write_recordings([r], raw_dir)
+    out = analyse_trial(trial_id, arm, k, policy, cfg, raw_dir)
+    out["row"]["clipped_commands"] = r["clipped"]
+    out.update(commands=r["commands"], actual=r["actual"], node=r["node"])
+    return out
+
+
+
+def _analyse_job(job: tuple) -> dict:
+    return analyse_trial(*job)
+
+
+
+def analyse_trial(trial_id: str, arm: str, k: int, policy: FcePolicyConfig, cfg: FceRun,
+                  raw_dir: Path) -> dict:
+    """Ingest and analyse the recording ``raw_dir/<trial_id>``; its row of the trial table."""
+
+    row: dict[str, Any] = {"hypothesis": cfg.hypothesis.name, "arm": arm, "trial": k,
+                           "trial_id": trial_id, "clipped_commands": -1}
+    out: dict[str, Any] = {"row": row, "commands": None, "actual": None, "node": None,
+                           "samples": None, "primitives": None}
+    # an invalid recording is an error (RecordingError, naming file, column and row);
+    # one the analysis cannot use (e.g. the tooth came out in the first push) is a result
+    ing = ingest_dataset(raw_dir, cfg.validation, cfg.repair, cfg.align,
+                         {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench},
+                         only=[trial_id])
+    setup = ing.setups[trial_id]
+    q = ing.qc["demos"][trial_id]
+    row.update({
+        "rows_read_pose": q["rows_read"]["pose"], "rows_read_wrench": q["rows_read"]["wrench"],
+        "rows_dropped_duplicate": sum(r["duplicate_rows_dropped"]
+                                      for r in q["repairs"].values()),
+        "values_filled": sum(r["values_filled"] for r in q["repairs"].values()),
+        "rows_inserted": sum(r["rows_inserted"] for r in q["repairs"].values()),
+        "rows_dropped_unaligned": q["alignment"]["rows_dropped_outside_overlap"]
+        + q["alignment"]["rows_dropped_in_wrench_gap"],
+        "rows_aligned": q["rows_out"]})
+    try:
+        a = analyse_demo(trial_id, ing.samples.drop(columns="demo_id"), setup, cfg.transform)
+    except RecordingError as exc:
+        row.update({"analysed": False, "analysis_error": str(exc)})
+        return out
+    row.update({"samples_trimmed": a.qc["samples_trimmed"], "samples_out": a.qc["samples_out"]})
+    obs = setup.extra.get("observations", {})
+    m = trial_measures(a.primitives, a.samples, obs, policy, cfg.fce.loose_slope_ratio)
+    row.update({"analysed": True, "analysis_error": ""}, **m)
+    row["met"] = meets(cfg.hypothesis.criterion, m)
+    out["samples"] = a.samples.assign(arm=arm) if k < cfg.fce.keep_samples else None
+    out["primitives"] = a.primitives
+    return out
+
+
+
+def recorded_trials(recordings: Path, h: HypothesisConfig) -> list[tuple[str, str, int]]:
+    """(trial_id, arm, k) of every recording ``<arm>_<k>/`` of a lab's FCE directory.
+
+    Raises
+    ------
+    DatasetError
+        A recording that belongs to no arm of the hypothesis, or an arm without any.
+    """
+
+
+    if not recordings.is_dir():
+        raise DatasetError(f"fce.recordings: {recordings} is not a directory")
+    names = {a.name for a in h.arms}
+    found, stray = [], []
+    for d in list_demos(recordings):
+        m = re.fullmatch(r"(.+)_(\d+)", d.name)
+        if m and m.group(1) in names:
+            found.append((d.name, m.group(1), int(m.group(2))))
+        else:
+            stray.append(d.name)
+    if stray:
+        raise DatasetError(f"fce.recordings: {recordings} holds recordings of no arm of "
+                           f"{h.name} ({sorted(names)}): {stray}; name them <arm>_<trial>")
+    for a in sorted(names):
+        if not any(f[1] == a for f in found):
+            raise DatasetError(f"fce.recordings: {recordings} has no recording of arm {a!r} "
+                               f"(expected {a}_00/, {a}_01/, ...)")
+    return sorted(found, key=lambda f: ([x.name for x in h.arms].index(f[1]), f[2]))
+
+
+
+def run_trials(jobs: list[tuple], n_jobs: int, job=_run_job) -> list[dict]:
+    """Run ``job`` on every entry of ``jobs``, in forked processes when ``n_jobs > 1``;
+    results in job order."""
+    if n_jobs > 1 and len(jobs) > 1:
+        from joblib import Parallel, delayed
+
+        return Parallel(n_jobs=n_jobs, backend="multiprocessing")(
+            delayed(job)(j) for j in jobs)
+    return [job(j) for j in jobs]
+
+
+
+def write_recordings(results: list[dict], raw_dir: Path) -> None:
+    """Write every trial in the raw format (``docs/recording-format.md``) plus its truth."""
+
+    for r in results:
+        d = raw_dir / r["trial_id"]
+        write_parquet(r["pose"], d / "pose.parquet")
+        write_parquet(r["wrench"], d / "wrench.parquet")
+        write_yaml(r["setup"].to_dict(), d / "setup.yaml")
+        write_json(r["truth"], raw_dir / TRUTH_DIR / f"{r['trial_id']}.json")
+

@@ -1,0 +1,54 @@
+"""The statistics of a hypothesis: which test, on which counts (Sec 3-1-2, 8-2-3)."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from toothpbd.errors import ConfigError
+from toothpbd.experiments.params import HypothesisConfig
+from toothpbd.experiments.stats import TestResult, one_arm, paired, unpaired
+
+
+def chosen_test(h: HypothesisConfig) -> str:
+    """The test a hypothesis uses (``auto``: binomial, exact McNemar or Boschloo)."""
+    if h.test != "auto":
+        return h.test
+    if len(h.arms) == 1:
+        return "binomial"
+    return "mcnemar" if h.paired else "boschloo"
+
+
+
+def evaluate_thesis(h: HypothesisConfig, alpha: float) -> dict | None:
+    """The hypothesis's test on the thesis's own counts (``thesis.counts``), or None."""
+    counts = [list(c) for c in h.thesis.counts]
+    if not counts:
+        return None
+    if len(counts) != len(h.arms) or any(len(c) != 2 or not 0 <= c[0] <= c[1] or c[1] < 1
+                                         for c in counts):
+        raise ConfigError("hypothesis.thesis.counts", counts,
+                          f"needs one [met, trials] pair per arm ({len(h.arms)}), "
+                          "0 <= met <= trials, trials >= 1")
+    if len(counts) == 1:
+        r = one_arm(counts[0][0], counts[0][1], h.p0, h.prediction, alpha)
+    else:
+        (kc, nc), (kt, nt) = counts
+        r = unpaired(kc, nc, kt, nt, h.prediction, alpha, h.min_effect, "boschloo")
+    return r.to_dict()
+
+
+
+def evaluate(h: HypothesisConfig, trials: pd.DataFrame, alpha: float) -> TestResult:
+    """The test result of ``h`` on the per-trial table (column ``met``)."""
+    test = chosen_test(h)
+    names = [a.name for a in h.arms]
+    if test == "binomial":
+        met = trials.loc[trials["arm"] == names[0], "met"].to_numpy(dtype=bool)
+        return one_arm(int(met.sum()), len(met), h.p0, h.prediction, alpha)
+    c = trials[trials["arm"] == names[0]].sort_values("trial")["met"].to_numpy(dtype=bool)
+    t = trials[trials["arm"] == names[1]].sort_values("trial")["met"].to_numpy(dtype=bool)
+    if test == "mcnemar":
+        return paired(c, t, h.prediction, alpha, h.min_effect)
+    return unpaired(int(c.sum()), len(c), int(t.sum()), len(t), h.prediction, alpha,
+                    h.min_effect, test)
+

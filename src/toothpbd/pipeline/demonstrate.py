@@ -1,0 +1,48 @@
+"""The ``demonstrate`` stage: raw recordings (and their truth) from the dataset's generator."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from toothpbd.config import as_config, check_config
+from toothpbd.data.recording import list_demos
+from toothpbd.errors import ConfigError
+from toothpbd.io import atomic_directory
+from toothpbd.pipeline import paths
+from toothpbd.reporting.figures import demonstrate_figures
+from toothpbd.reporting.views import view_demo
+from toothpbd.world.kinematic import generate_dataset
+from toothpbd.world.recorder import record_dataset
+
+GENERATORS = ("rig", "kinematic")
+
+
+def demonstrate(cfg: Any) -> Path:
+    """Generate ``<raw_root>/<dataset>/``; for the rig, also ``plots/demonstrate/``."""
+    c = as_config(cfg)
+    check_config(c)
+    generator = c.dataset.generator
+    if generator is None:
+        raise ConfigError("dataset.generator", None,
+                          f"dataset {c.dataset.name!r} is recorded data; there is nothing to "
+                          "generate (choose a dataset with a generator, e.g. dataset=synthetic)")
+    if generator not in GENERATORS:
+        raise ConfigError("dataset.generator", generator, f"must be one of {list(GENERATORS)}")
+    out = paths.dataset_dir(c.paths, c.dataset.name)
+    with atomic_directory(out) as tmp:
+        if generator == "rig":
+            if not c.dataset.groups:
+                raise ConfigError("dataset.groups", [], "the rig generator needs at least "
+                                  "one group of demonstrations")
+            record_dataset(tmp, c.dataset, c.rig, c.demonstrator, c.seed)
+            views = [view_demo(d, c.validation, c.repair, c.align,
+                               {"pose": c.topics.pose, "wrench": c.topics.wrench})
+                     for d in list_demos(tmp)]
+            demonstrate_figures(views, paths.plots(c.paths, "demonstrate"))
+        else:
+            if c.dataset.kinematic is None:
+                raise ConfigError("dataset.kinematic", None,
+                                  "the kinematic generator needs its parameters")
+            generate_dataset(tmp, c.dataset.kinematic, c.seed)
+    return out

@@ -1,0 +1,79 @@
+"""The ``learn_gmr`` stage: policy, reaction model and detector from the processed data."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from toothpbd.config import as_config, check_config
+from toothpbd.data.recording import load_truths
+from toothpbd.io import write_json
+from toothpbd.learning.comparison import compare_dmp_gmr
+from toothpbd.learning.detector import (
+    detector_primitives,
+    evaluate_detector,
+    learn_detector,
+    split_demos,
+)
+from toothpbd.learning.gmr import ModelError, save_model
+from toothpbd.learning.policy import learn_policy
+from toothpbd.learning.reaction import learn_reaction
+from toothpbd.learning.segments import primitive_segments
+from toothpbd.pipeline import paths
+from toothpbd.reporting.figures import learn_figures
+
+
+def learn_gmr(cfg: Any) -> dict[str, Any]:
+    """Fit, per jaw and side, the policy and the reaction model; the detector; the DMPs.
+
+    Writes the models (npz + JSON, with the normalisation ranges) under
+    ``paths.models_dir``, the stage's metrics and ``plots/learn/``. The truth
+    sidecar, where it exists, is read only to score the detector on held-out
+    demonstrations.
+    """
+    c = as_config(cfg)
+    check_config(c)
+    samples = pd.read_parquet(paths.samples(c.paths))
+    prims = pd.read_parquet(paths.primitives(c.paths))
+    lc = c.learn
+    rng = np.random.default_rng(c.seed)
+    seeds = [int(s) for s in rng.integers(0, 2**31 - 1, size=16)]
+    models: dict[str, tuple[dict, dict]] = {}
+    metrics: dict[str, Any] = {"policy": {}, "reaction": {}, "detector": None,
+                               "dmp_vs_gmr": {}}
+    policies, reactions, examples = {}, {}, {}
+    for (jaw, side), g in prims.groupby(["jaw", "side"], sort=True):
+        segs = list(primitive_segments(samples, g))
+        pol, m_pol = learn_policy(jaw, side, segs, lc, seeds[0])
+        rea, m_rea = learn_reaction(jaw, side, segs, prims[prims["jaw"] == jaw], lc, seeds[1])
+        policies[(jaw, side)] = (pol, segs)
+        reactions[(jaw, side)] = (rea, segs)
+        models[f"policy_{jaw}_{side}"] = (pol.gmm.to_arrays(), pol.meta() | {"fit": m_pol})
+        models[f"reaction_{jaw}_{side}"] = (rea.gmm.to_arrays(), rea.meta() | {"fit": m_rea})
+        metrics["policy"][f"{jaw}_{side}"] = m_pol
+        metrics["reaction"][f"{jaw}_{side}"] = m_rea | {"rules": rea.rules}
+        m_cmp, examples[(jaw, side)] = compare_dmp_gmr(pol, segs)
+        metrics["dmp_vs_gmr"][f"{jaw}_{side}"] = m_cmp
+
+    truths = load_truths(paths.dataset_dir(c.paths, c.dataset.name))
+    lingual = detector_primitives(prims)
+    train, test = split_demos(prims, lc.detector_train_fraction)
+    test_segs = list(primitive_segments(samples, lingual[lingual.demo_id.isin(test)]))
+    try:
+        det, m_det = learn_detector(
+            primitive_segments(samples, lingual[lingual.demo_id.isin(train)]), lc, seeds[2])
+    except ModelError as exc:  # too few ultimate-strength examples: recorded, not fatal
+        det, m_det = None, {"error": str(exc)}
+    scores = evaluate_detector(det, test_segs, truths) if det and truths and test else None
+    if det is not None:
+        models["detector"] = (det.gmm.to_arrays(), det.meta() | {"fit": m_det})
+    metrics["detector"] = {"fit": m_det, "train_demos": train, "test_demos": test,
+                           "held_out": scores}
+    learn_figures(policies, reactions, det, test_segs, examples, paths.plots(c.paths, "learn"))
+    out = paths.models(c.paths)
+    for name, (arrays, meta) in models.items():
+        save_model(arrays, meta, out / name)
+    write_json(metrics, paths.metrics(c.paths, "learn"))
+    return metrics

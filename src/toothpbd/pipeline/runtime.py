@@ -1,0 +1,25 @@
+"""What a stage needs to know of the Hydra run it is in (single run or sweep job)."""
+
+from __future__ import annotations
+
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
+
+
+def sweep_job_dir() -> str | None:
+    """The output directory of this job when it runs in a multirun (sweep), else None."""
+    if HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN:
+        return str(HydraConfig.get().runtime.output_dir)
+    return None
+
+
+def in_joblib_sweep() -> bool:
+    """Whether this job runs under the joblib launcher (which already uses every core)."""
+    if sweep_job_dir() is None:
+        return False
+    return "joblib" in str(HydraConfig.get().launcher.get("_target_", ""))
+
+
+def task_overrides() -> list[str] | None:
+    """The command-line overrides of this Hydra job, or None outside Hydra."""
+    return list(HydraConfig.get().overrides.task) if HydraConfig.initialized() else None

@@ -1,0 +1,70 @@
+"""The ``simulate`` stage: the closed loop of Ch 7-1 on the learned models, per jaw."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from toothpbd.config import as_config, check_config
+from toothpbd.errors import ConfigError
+from toothpbd.io import write_json, write_parquet
+from toothpbd.learning.detector import load_detector
+from toothpbd.learning.policy import load_policy
+from toothpbd.learning.reaction import load_reaction
+from toothpbd.pipeline import paths
+from toothpbd.reporting.figures import simulate_figures
+from toothpbd.simulation.closed_loop import Models, side_tables
+from toothpbd.simulation.closed_loop import simulate as run_trials
+from toothpbd.simulation.metrics import jaw_metrics, traces_table, trials_table
+
+JAWS = ("plastic", "pig")
+
+
+def jaw_generators(seed: int) -> dict[str, np.random.Generator]:
+    """One generator per jaw, spawned from ``seed``: a jaw's trials do not depend on
+    whether the other jaw's models exist."""
+    children = np.random.SeedSequence(seed).spawn(len(JAWS))
+    return {jaw: np.random.default_rng(s) for jaw, s in zip(JAWS, children, strict=True)}
+
+
+def simulate(cfg: Any) -> dict[str, Any]:
+    """Run ``simulate.n_trials`` trials per jaw with learned models.
+
+    Writes ``<simulation>/<jaw>_trials.parquet`` (one row per trial) and
+    ``<jaw>_traces.parquet`` (the first trials at the decision rate) under
+    ``paths.processed_dir``, the stage's metrics and ``plots/simulate/``.
+    """
+    c = as_config(cfg)
+    check_config(c)
+    s = c.simulate
+    models_dir = paths.models(c.paths)
+    rngs = jaw_generators(c.seed)
+    metrics: dict[str, Any] = {"config": {"n_trials": s.n_trials, "duration_s": s.duration_s,
+                                          "dt_s": s.dt_s, "decision_hz": s.decision_hz}}
+    tables, results = {}, {}
+    for jaw in JAWS:
+        if not (models_dir / f"policy_{jaw}_lingual.npz").exists():
+            continue
+        sides = {side: side_tables(load_policy(models_dir / f"policy_{jaw}_{side}"),
+                                   load_reaction(models_dir / f"reaction_{jaw}_{side}"))
+                 for side in ("lingual", "buccal")}
+        det_path = models_dir / "detector.npz"
+        det = load_detector(models_dir / "detector") if det_path.exists() else None
+        models = Models(jaw, sides["lingual"], sides["buccal"], det)
+        scale = np.exp(rngs[jaw].normal(0.0, s.slope_perturbation, s.n_trials))
+        r = run_trials(models, s, scale, keep=min(4, s.n_trials), progress=True)
+        used = det is not None and jaw == "pig" and s.use_detector
+        metrics[jaw] = jaw_metrics(r, models, s, used)
+        tables[jaw] = trials_table(r, scale, s)
+        results[jaw] = r
+    if not results:
+        raise ConfigError("paths.models_dir", c.paths.models_dir,
+                          "holds no policy models; run learn_gmr first")
+    out = paths.simulation_dir(c.paths)
+    simulate_figures(results, paths.plots(c.paths, "simulate"))
+    for jaw, df in tables.items():
+        write_parquet(df, out / f"{jaw}_trials.parquet")
+        write_parquet(traces_table(results[jaw]), out / f"{jaw}_traces.parquet")
+    write_json(metrics, paths.metrics(c.paths, "simulate"))
+    return metrics

@@ -1,0 +1,100 @@
+"""dvc.yaml's code deps of each stage cover exactly the modules the stage imports.
+
+A stage's code is its script, the stage body it calls and everything that body
+imports (statically, function-level imports included, via grimp). Each such
+module must lie under one of the stage's ``deps`` (so changing it reruns the
+stage), and each code dep must hold a module the stage imports (so changing
+unrelated code reruns nothing).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import grimp
+import pytest
+import yaml
+
+from conftest import REPO
+
+SRC = REPO / "src"
+BODIES = {"demonstrate": "demonstrate", "transform": "transform", "learn_gmr": "learn",
+          "simulate": "simulate", "reproduce": "reproduce", "report": "report"}
+
+
+@pytest.fixture(scope="module")
+def graph():
+    return grimp.build_graph("toothpbd", include_external_packages=False)
+
+
+def module_file(name: str) -> Path:
+    base = SRC / Path(*name.split("."))
+    return (base / "__init__.py") if base.is_dir() else base.with_suffix(".py")
+
+
+def closure(graph, stage: str) -> set[Path]:
+    body = f"toothpbd.pipeline.{BODIES[stage]}"
+    names = {body, *graph.find_upstream_modules(body)}
+    # a module's import also runs the __init__ of every package above it
+    for n in list(names):
+        parts = n.split(".")
+        names.update(".".join(parts[:i]) for i in range(1, len(parts)))
+    return {module_file(n).relative_to(REPO) for n in names}
+
+
+def code_deps(stage: str) -> list[Path]:
+    spec = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"][stage]
+    return [Path(d) for d in spec["deps"] if str(d).startswith(("src/", "stages/"))]
+
+
+def covered(module: Path, dep: Path) -> bool:
+    return module == dep or dep in module.parents
+
+
+@pytest.mark.parametrize("stage", sorted(BODIES))
+def test_every_module_a_stage_imports_is_a_dep(graph, stage):
+    deps = code_deps(stage)
+    missing = sorted(str(m) for m in closure(graph, stage)
+                     if not any(covered(m, d) for d in deps))
+    assert not missing, f"{stage}: imports but does not list {missing}"
+    assert Path("stages") / f"{stage}.py" in deps
+
+
+@pytest.mark.parametrize("stage", sorted(BODIES))
+def test_every_code_dep_of_a_stage_is_imported_by_it(graph, stage):
+    modules = closure(graph, stage)
+    unused = [str(d) for d in code_deps(stage)
+              if d.parts[0] == "src" and not any(covered(m, d) for m in modules)]
+    assert not unused, f"{stage}: lists {unused} but imports nothing from them"
+
+
+def test_a_directory_dep_is_listed_only_when_all_of_it_is_imported(graph):
+    """A subpackage is a directory dep when the stage imports every module of it, else
+    its modules are listed one by one (so editing, say, the FCE does not rerun transform)."""
+    for stage in BODIES:
+        modules = closure(graph, stage)
+        for d in code_deps(stage):
+            if (REPO / d).is_dir():
+                files = [p.relative_to(REPO) for p in (REPO / d).rglob("*.py")]
+                used = [f for f in files if f in modules]
+                assert len(used) == len(files), (stage, str(d), len(used), len(files))
+
+
+def suggested_deps(graph, stage: str) -> list[str]:
+    """The code deps these tests ask for (how dvc.yaml's are written)."""
+    modules = closure(graph, stage)
+    out = [f"stages/{stage}.py"]
+    pkg = SRC / "toothpbd"
+    for m in sorted(modules):
+        if m.parent == pkg.relative_to(REPO):
+            out.append(str(m))
+    for sub in sorted(p for p in pkg.iterdir() if p.is_dir() and (p / "__init__.py").exists()):
+        files = [p.relative_to(REPO) for p in sub.rglob("*.py")]
+        used = [f for f in files if f in modules]
+        if not used:
+            continue
+        if len(used) == len(files):
+            out.append(str(sub.relative_to(REPO)))
+        else:
+            out += [str(f) for f in sorted(used)]
+    return out
