@@ -97,6 +97,13 @@ stages:
       - stages/simulate.py
       - ${paths.models_dir}
       - src/toothpbd/simulation/closed_loop.py
+      - src/toothpbd/simulation/state.py
+      - src/toothpbd/simulation/models.py
+      - src/toothpbd/simulation/decision.py
+      - src/toothpbd/simulation/detector.py
+      - src/toothpbd/simulation/controller.py
+      - src/toothpbd/simulation/environment.py
+      - src/toothpbd/simulation/dynamics.py
       - src/toothpbd/learning/learn.py
       - src/toothpbd/learning/gmr.py
       - src/toothpbd/reporting/figures.py

@@ -125,6 +125,15 @@ simulate:
   use_detector: true
   max_abs_theta_rad: 3.0
   max_abs_omega_rad_s: 20.0
+  loose_slope_ratio: 0.5         # loose: the lingual slope < this × initial (F_z pulls, phase 3)
+  pig_phase3_slope_ratio: 0.9    # pig phase 2 → 3: lingual slope < this × initial (a 10 % drop)
+  fz_press_ramp_primitives: 4    # the F_z press trend reaches fz_trend_min_N over these primitives
+  plastic_phase1_goal_fraction: 0.5  # plastic phase 1: this fraction of the goals (Sec 6-3-1: half)
+  goal_floor_rad: 1.0e-9         # |goal|, |goal − start| at least this as divisors (F_z, overshoot)
+  max_torque_floor_Nm: 1.0e-6    # the slope–max-torque trend (Fig 5-6) is at least this
+  compact_min_trials: 64         # finished trials leave the arrays once at least this many ...
+  compact_idle_fraction: 0.5     # ... and this fraction of the rows are done (outcomes unchanged)
+  trace_trials: 4                # trajectories kept for the first this many trials
 
 # The simulated robot of the FCE (Sec 7-2, App D; docs/robot.md)
 robot:

@@ -24,8 +24,8 @@ def interp(x: float, table: np.ndarray) -> float:
     return float(np.interp(x, GRID, table))
 
 
-def trend_torque(tables, slope: float) -> float:
-    return max(tables.trend_a * slope + tables.trend_b, 1e-6)
+def trend_torque(tables, slope: float, floor: float) -> float:
+    return max(tables.trend_a * slope + tables.trend_b, floor)
 
 
 def simulate_one(models, cfg, slope_scale: float) -> dict:
@@ -46,7 +46,8 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
     theta = omega = integ = ref = fz = tau_env = 0.0
     side = 1.0
     start = 0.0
-    goal = cfg.plastic_lingual_goal_rad / 2 if plastic else cfg.pig_lingual_goal_start_rad
+    half = cfg.plastic_phase1_goal_fraction
+    goal = half * cfg.plastic_lingual_goal_rad if plastic else cfg.pig_lingual_goal_start_rad
     k_prim = 0
     dwell = 0.0
     phase = 1
@@ -58,7 +59,8 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
     slope_l = L.initial_slope * slope_scale
     slope_b = B.initial_slope * slope_scale
     slope_l0 = slope_l
-    tmax_l, tmax_b = trend_torque(L, slope_l), trend_torque(B, slope_b)
+    floor = cfg.max_torque_floor_Nm
+    tmax_l, tmax_b = trend_torque(L, slope_l, floor), trend_torque(B, slope_b, floor)
     stop, stop_t, fired = STOP_TIME, cfg.duration_s, 0
     first_ult = first_fire = math.nan
     hist_th: list[float] = []
@@ -78,10 +80,11 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
             step_max = cfg.max_velocity_rad_s * dt_dec
             new_ref = min(max(target, ref - step_max), ref + step_max)
             ref = min(max(new_ref, -cfg.max_angle_rad), cfg.max_angle_rad)
-            a01 = min(max(abs(theta) / max(abs(goal), 1e-9), 0.0), 1.0)
+            a01 = min(max(abs(theta) / max(abs(goal), cfg.goal_floor_rad), 0.0), 1.0)
             osc = interp(a01, L.fz if lingual else B.fz)
-            loose = slope_l < 0.5 * slope_l0
-            trend = cfg.fz_pull_max_N if loose else cfg.fz_trend_min_N * min(n_prim / 4.0, 1.0)
+            loose = slope_l < cfg.loose_slope_ratio * slope_l0
+            ramp = min(n_prim / cfg.fz_press_ramp_primitives, 1.0)
+            trend = cfg.fz_pull_max_N if loose else cfg.fz_trend_min_N * ramp
             fz = min(max(trend + cfg.fz_oscillation_N * (2.0 * osc - 1.0), -cfg.max_fz_N),
                      cfg.max_fz_N)
             if abs(theta - goal) < cfg.goal_tolerance_rad and t_prim >= dur:
@@ -103,18 +106,20 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
                 if to_lingual and plastic_entry:
                     slope_l *= L.slope_decay
                     slope_b *= B.slope_decay
-                    tmax_l, tmax_b = trend_torque(L, slope_l), trend_torque(B, slope_b)
+                    tmax_l = trend_torque(L, slope_l, floor)
+                    tmax_b = trend_torque(B, slope_b, floor)
                 if plastic:
                     if to_lingual and n_lingual >= cfg.plastic_half_goal_primitives:
                         phase = max(phase, 2)
                     if to_lingual and loose:
                         phase = 3
-                    lgoal = cfg.plastic_lingual_goal_rad / (1 if phase >= 2 else 2)
-                    bgoal = cfg.plastic_buccal_goal_rad / (1 if phase >= 2 else 2)
+                    lgoal = cfg.plastic_lingual_goal_rad * (1 if phase >= 2 else half)
+                    bgoal = cfg.plastic_buccal_goal_rad * (1 if phase >= 2 else half)
                 else:
                     if to_lingual and phase == 1 and plastic_entry:
                         phase = 2
-                    if to_lingual and phase == 2 and slope_l < 0.9 * slope_l0:
+                    dropped = slope_l < cfg.pig_phase3_slope_ratio * slope_l0
+                    if to_lingual and phase == 2 and dropped:
                         phase = 3
                     last = start if side < 0 else goal
                     if to_lingual and phase != 2:

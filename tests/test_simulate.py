@@ -71,6 +71,29 @@ def test_batch_equals_scalar_reference_for_each_member(jaw):
                                rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("jaw", ["pig", "plastic"])
+def test_the_named_rules_act_alike_in_both_implementations(jaw):
+    """The loose and phase-3 slope ratios, the F_z press ramp and the plastic phase-1
+    goal fraction, away from their defaults, change both implementations alike."""
+    cfg = replace(CFG, loose_slope_ratio=0.8, pig_phase3_slope_ratio=0.97,
+                  fz_press_ramp_primitives=2, plastic_phase1_goal_fraction=0.6)
+    check_simulate(cfg)
+    scales = np.array([1.0, 0.9])
+    m = models(jaw)
+    batch = simulate(m, cfg, scales, keep=len(scales))
+    default = simulate(m, CFG, scales, keep=len(scales))
+    assert not np.array_equal(batch.traces["fz"], default.traces["fz"])
+    for i, s in enumerate(scales):
+        ref = simulate_one(m, cfg, float(s))
+        assert batch.primitives[i] == ref["primitives"]
+        n = len(ref["theta"])
+        for key in ("theta", "ref", "fz"):
+            np.testing.assert_allclose(batch.traces[key][:n, i], ref[key], rtol=0, atol=1e-12,
+                                       err_msg=f"{jaw} trial {i} {key}")
+    with pytest.raises(ConfigError, match="loose_slope_ratio"):
+        check_simulate(replace(cfg, loose_slope_ratio=1.5))
+
+
 def test_beyond_the_demonstrated_range_the_tooth_gives_way_in_both_implementations():
     """Lingual goals past the learned range: the torque falls, the crossing time of the
     model's ultimate strength and the detector's first firing agree with the reference."""

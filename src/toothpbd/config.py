@@ -350,6 +350,24 @@ class SimulateConfig:
     use_detector: bool = True
     max_abs_theta_rad: float = 3.0
     max_abs_omega_rad_s: float = 20.0
+    # loose: lingual slope below this × its initial value (F_z pulls; plastic phase 3)
+    loose_slope_ratio: float = 0.5
+    # pig phase 2 → 3 once the lingual slope is below this × its initial value (a 10 % drop)
+    pig_phase3_slope_ratio: float = 0.9
+    # F_z press trend in primitive n: min(n / this, 1) × fz_trend_min_N
+    fz_press_ramp_primitives: int = 4
+    # plastic phase 1: this fraction of the lingual and buccal goals (Sec 6-3-1: half)
+    plastic_phase1_goal_fraction: float = 0.5
+    # |goal| and |goal − start| count as at least this in the F_z angle fraction and overshoot
+    goal_floor_rad: float = 1e-9
+    # the slope–max-torque trend (Fig 5-6) is at least this: positive, the range finite
+    max_torque_floor_Nm: float = 1e-6
+    # finished trials leave the arrays once at least this many ...
+    compact_min_trials: int = 64
+    # ... and this fraction of those in the arrays are done (outcomes unchanged)
+    compact_idle_fraction: float = 0.5
+    # trajectories kept at the decision rate for the first this many trials
+    trace_trials: int = 4
 
 
 @dataclass
@@ -602,10 +620,21 @@ def check_simulate(s: SimulateConfig) -> None:
              "must be >= 0 (0: no bone phase) or null (as learned)")
     _require(s.pig_bone_stiffness_factor > 0, "simulate.pig_bone_stiffness_factor",
              s.pig_bone_stiffness_factor, "must be > 0")
-    for key in ("k_ph", "k_vh", "k_i", "dwell_s", "slope_perturbation"):
+    for key in ("k_ph", "k_vh", "k_i", "dwell_s", "slope_perturbation", "trace_trials"):
         value = getattr(s, key)
         _require(value >= 0, f"simulate.{key}", value, "must be >= 0")
     _require(s.n_trials >= 1, "simulate.n_trials", s.n_trials, "must be >= 1")
+    for key in ("goal_floor_rad", "max_torque_floor_Nm"):
+        value = getattr(s, key)
+        _require(value > 0, f"simulate.{key}", value, "must be > 0")
+    for key in ("loose_slope_ratio", "pig_phase3_slope_ratio", "plastic_phase1_goal_fraction"):
+        value = getattr(s, key)
+        _require(0 < value <= 1, f"simulate.{key}", value, "must be in (0, 1]")
+    for key in ("fz_press_ramp_primitives", "compact_min_trials"):
+        value = getattr(s, key)
+        _require(value >= 1, f"simulate.{key}", value, "must be >= 1")
+    _require(0 <= s.compact_idle_fraction <= 1, "simulate.compact_idle_fraction",
+             s.compact_idle_fraction, "must be in [0, 1]")
     steps = 1.0 / (s.decision_hz * s.dt_s)
     _require(abs(steps - round(steps)) < 1e-9 and steps >= 1, "simulate.decision_hz",
              s.decision_hz, f"must divide the step rate 1/dt_s = {1 / s.dt_s:g} Hz")

@@ -281,7 +281,7 @@ def simulate(cfg: Any) -> dict[str, Any]:
         det = load_detector(models_dir / "detector") if det_path.exists() else None
         models = Models(jaw, sides["lingual"], sides["buccal"], det)
         scale = np.exp(rng.normal(0.0, s.slope_perturbation, s.n_trials))
-        r = run_trials(models, s, scale, keep=min(4, s.n_trials), progress=True)
+        r = run_trials(models, s, scale, progress=True)   # traces: simulate.trace_trials
         rmse = np.sqrt(r.sq_error / np.maximum(r.n_samples, 1))
         removed = r.stop == 1
         metrics[jaw] = {

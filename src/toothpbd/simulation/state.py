@@ -1,0 +1,282 @@
+"""The state of N trials as a struct of arrays, and the record of their outcomes.
+
+Every per-trial quantity is an array whose last axis is the trial (shape ``(n,)``,
+the detector's window ``(w, n)``), grouped by the level of Ch 7-1 that owns it:
+:class:`Motion` (dynamics and controller), :class:`Plan` (decision level),
+:class:`Tooth` (environment level) and :class:`Outcome` (what a trial reports).
+:meth:`Batch.select` keeps a subset of trials in all of them at once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, replace
+from typing import Self
+
+import numpy as np
+
+from toothpbd.config import SimulateConfig
+from toothpbd.learning.learn import Detector
+
+STOP_RUNNING, STOP_REMOVED, STOP_TIME, STOP_DIVERGED = 0, 1, 2, 3
+STOP_REASONS = {STOP_RUNNING: "running", STOP_REMOVED: "removed", STOP_TIME: "time limit",
+                STOP_DIVERGED: "diverged"}
+TRACES = ("t", "theta", "ref", "torque", "fz", "side", "fired", "slope")
+
+
+@dataclass(frozen=True)
+class Clock:
+    """Step counts of the loop: integration at ``dt``, decisions every ``every`` steps.
+
+    Attributes
+    ----------
+    dt : float
+        Integration step Δt, s (Eq (7-4), (7-5)).
+    every : int
+        Integration steps per decision (``1 / (decision_hz Δt)``).
+    dt_dec : float
+        Decision period, s.
+    steps : int
+        Integration steps of ``duration_s``.
+    every_det : int
+        Integration steps per sample of the detector's window: its training rate
+        ``Detector.rate_hz``, else the decision rate.
+    """
+
+    dt: float
+    every: int
+    dt_dec: float
+    steps: int
+    every_det: int
+
+    @classmethod
+    def of(cls, cfg: SimulateConfig, det: Detector | None) -> Clock:
+        dt = cfg.dt_s
+        every = round(1.0 / (cfg.decision_hz * dt))
+        every_det = (max(1, round(1.0 / (det.rate_hz * dt))) if det is not None and det.rate_hz > 0
+                     else every)
+        return cls(dt, every, every * dt, round(cfg.duration_s / dt), every_det)
+
+
+class Batch:
+    """Arrays of trials (trial on the last axis), nested batches and scalars."""
+
+    __slots__ = ()
+
+    def select(self, mask: np.ndarray) -> Self:
+        """The trials where ``mask`` (shape ``(n,)``, bool) holds, as copies; scalars kept."""
+        def part(v):
+            if isinstance(v, Batch):
+                return v.select(mask)
+            return v[..., mask] if isinstance(v, np.ndarray) else v
+        return replace(self, **{f.name: part(getattr(self, f.name)) for f in fields(self)})
+
+    def put(self, rows: np.ndarray, part: Self) -> None:
+        """Write the trials of ``part`` into rows ``rows`` (integer, shape ``(len(part),)``)."""
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, Batch):
+                v.put(rows, getattr(part, f.name))
+            elif isinstance(v, np.ndarray):
+                v[..., rows] = getattr(part, f.name)
+
+
+@dataclass(slots=True)
+class Motion(Batch):
+    """Angle θ (rad), velocity ω (rad/s), the outer controller's Σ e Δt (rad s), the
+    tooth's torque τ_env (Nm) and ``move`` = 1/inertia while running, 0 once stopped."""
+
+    theta: np.ndarray
+    omega: np.ndarray
+    integral: np.ndarray
+    tau_env: np.ndarray
+    move: np.ndarray
+
+    @classmethod
+    def at_rest(cls, n: int, mass: float) -> Motion:
+        return cls(theta=np.zeros(n), omega=np.zeros(n), integral=np.zeros(n),
+                   tau_env=np.zeros(n), move=np.ones(n) / mass)
+
+
+@dataclass(slots=True)
+class Plan(Batch):
+    """The decision level's primitive of every trial (Fig 7-2).
+
+    ``ref`` (rad) and ``fz`` (N): the commands held between decisions; ``side``:
+    +1 lingual, −1 buccal; ``start``, ``goal`` (rad); ``k_start``: step at which
+    the primitive began; ``dwell`` (s) at the goal; ``phase`` of the lingual goals
+    (1, 2, 3; Sec 6-3-1); ``n_prim``: primitives so far; ``n_lingual``: lingual
+    primitives so far.
+    """
+
+    ref: np.ndarray
+    fz: np.ndarray
+    side: np.ndarray
+    start: np.ndarray
+    goal: np.ndarray
+    k_start: np.ndarray
+    dwell: np.ndarray
+    phase: np.ndarray
+    n_prim: np.ndarray
+    n_lingual: np.ndarray
+
+
+@dataclass(slots=True)
+class Tooth(Batch):
+    """The learned tooth of every trial (Sec 5-2).
+
+    Slopes (Nm/rad) and maximum torques (Nm) of the lingual (``_l``) and buccal
+    (``_b``) models, the initial lingual slope ``slope_l0``, the reciprocal of each
+    side's range (1/rad) that maps θ onto the reaction's shape, ``plastic_entry``
+    (the current movement went beyond ``plastic_onset`` of the range) and
+    ``bone`` (the hard lingual bone still answers, pig jaws).
+    """
+
+    slope_l: np.ndarray
+    slope_b: np.ndarray
+    slope_l0: np.ndarray
+    tmax_l: np.ndarray
+    tmax_b: np.ndarray
+    inv_range_l: np.ndarray
+    inv_range_b: np.ndarray
+    plastic_entry: np.ndarray
+    bone: np.ndarray
+
+
+@dataclass(slots=True)
+class Outcome(Batch):
+    """What every trial reports: ``active`` (still running), stop reason and time (s),
+    detector firings and the first firing (s), the first crossing of the model's
+    ultimate strength (s), Σ (r − θ)² (rad²) and its count at the decision rate, the
+    static error of the last finished primitive (rad), the largest overshoot beyond a
+    goal (fraction of the movement), and the largest |r| (rad), |Δr|/Δt (rad/s) and
+    |F_z| (N) commanded."""
+
+    active: np.ndarray
+    stop: np.ndarray
+    stop_t: np.ndarray
+    fired: np.ndarray
+    first_fire: np.ndarray
+    first_ult: np.ndarray
+    sq: np.ndarray
+    cnt: np.ndarray
+    static: np.ndarray
+    over: np.ndarray
+    max_ref: np.ndarray
+    max_rate: np.ndarray
+    max_fz: np.ndarray
+
+    @classmethod
+    def start(cls, n: int, duration_s: float) -> Outcome:
+        z = np.zeros
+        return cls(active=np.ones(n, dtype=bool), stop=z(n, dtype=np.int64),
+                   stop_t=np.full(n, duration_s), fired=z(n, dtype=np.int64),
+                   first_fire=np.full(n, np.nan), first_ult=np.full(n, np.nan), sq=z(n),
+                   cnt=z(n), static=z(n), over=z(n), max_ref=z(n), max_rate=z(n), max_fz=z(n))
+
+
+@dataclass(slots=True)
+class Window(Batch):
+    """Ring buffer of the last ``w`` samples of θ and τ_env for the detector, ``(w, n)``
+    (sample-major: one contiguous row per sample); ``filled``: samples pushed so far."""
+
+    th: np.ndarray
+    tq: np.ndarray
+    filled: int = 0
+
+    @classmethod
+    def empty(cls, w: int, n: int) -> Window:
+        return cls(np.zeros((w, n)), np.zeros((w, n)))
+
+    def push(self, theta: np.ndarray, tau: np.ndarray) -> None:
+        w = len(self.th)
+        self.th[self.filled % w] = theta
+        self.tq[self.filled % w] = tau
+        self.filled += 1
+
+
+@dataclass(slots=True)
+class Trials(Batch):
+    """All trials still in the arrays; ``ids``: the trial of every row."""
+
+    motion: Motion
+    plan: Plan
+    tooth: Tooth
+    out: Outcome
+    window: Window
+    ids: np.ndarray
+
+
+@dataclass
+class Result:
+    """Per-trial outcomes and, for the first ``keep`` trials, the trajectories."""
+
+    stop: np.ndarray
+    stop_time_s: np.ndarray
+    primitives: np.ndarray
+    detector_fired: np.ndarray
+    sq_error: np.ndarray
+    n_samples: np.ndarray
+    static_error: np.ndarray
+    overshoot: np.ndarray
+    max_ref: np.ndarray
+    max_ref_rate: np.ndarray
+    max_fz: np.ndarray
+    final_slope: np.ndarray
+    traces: dict = field(default_factory=dict)
+    slope_per_primitive: np.ndarray | None = None
+    first_ultimate_s: np.ndarray | None = None
+    first_fired_s: np.ndarray | None = None
+
+
+class Recorder:
+    """The outcomes of all ``n`` trials, filled in as trials leave the arrays.
+
+    Also the lingual slope at the start of every primitive and, for the first
+    ``keep`` trials, the trajectories at the decision rate.
+    """
+
+    def __init__(self, trials: Trials, keep: int) -> None:
+        self.full = trials.select(np.ones(len(trials.ids), dtype=bool))
+        self.keep = keep
+        self.slope_log: list = []
+        self.traces: dict[str, list] = {name: [] for name in TRACES}
+
+    def switches(self, trials: Trials, sw: np.ndarray) -> None:
+        """Log the lingual slope of the trials that have just begun a primitive."""
+        if sw.any():
+            idx = np.flatnonzero(sw)
+            self.slope_log.append((trials.plan.n_prim[idx].copy(), trials.ids[idx],
+                                   trials.tooth.slope_l[idx].copy()))
+
+    def trace(self, t: float, trials: Trials) -> None:
+        """Append the kept trials' state at time ``t`` (s)."""
+        if not self.keep:
+            return
+        m, p, keep = trials.motion, trials.plan, self.keep
+        for name, v in (("theta", m.theta), ("ref", p.ref), ("torque", m.tau_env),
+                        ("fz", p.fz), ("side", p.side), ("fired", trials.out.fired),
+                        ("slope", trials.tooth.slope_l)):
+            self.traces[name].append(v[:keep].copy())
+        self.traces["t"].append(t)
+
+    def store(self, trials: Trials, rows: np.ndarray | None = None) -> None:
+        """Write back the trials of the boolean mask ``rows`` (all if None)."""
+        part = trials if rows is None else trials.select(rows)
+        self.full.put(part.ids, part)
+
+    def result(self) -> Result:
+        """The outcomes of every trial; the lingual slope per primitive is
+        ``(n, max primitives)``, NaN after a trial's end."""
+        f = self.full
+        slopes = np.full((len(f.ids), int(f.plan.n_prim.max()) + 1), np.nan)
+        slopes[:, 1] = f.tooth.slope_l0
+        for prim, idx, value in self.slope_log:
+            slopes[idx, prim] = value
+        o = f.out
+        return Result(stop=o.stop, stop_time_s=o.stop_t, primitives=f.plan.n_prim,
+                      detector_fired=o.fired, sq_error=o.sq, n_samples=o.cnt,
+                      static_error=o.static, overshoot=o.over, max_ref=o.max_ref,
+                      max_ref_rate=o.max_rate, max_fz=o.max_fz, final_slope=f.tooth.slope_l,
+                      traces={k: np.asarray(v) for k, v in self.traces.items()},
+                      slope_per_primitive=slopes[:, 1:], first_ultimate_s=o.first_ult,
+                      first_fired_s=o.first_fire)
