@@ -53,7 +53,7 @@ def simulate(cfg: Any) -> dict[str, Any]:
         det = load_detector(models_dir / "detector") if det_path.exists() else None
         models = Models(jaw, sides["lingual"], sides["buccal"], det)
         scale = np.exp(rngs[jaw].normal(0.0, s.slope_perturbation, s.n_trials))
-        r = run_trials(models, s, scale, keep=min(4, s.n_trials), progress=True)
+        r = run_trials(models, s, scale, progress=True)   # traces: simulate.trace_trials
         used = det is not None and jaw == "pig" and s.use_detector
         metrics[jaw] = jaw_metrics(r, models, s, used)
         tables[jaw] = trials_table(r, scale, s)
