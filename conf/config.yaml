@@ -76,6 +76,17 @@ transform:
   boundary_tolerance_s: 0.5
   changepoint_tolerance_s: 1.0
   crack_tolerance_s: 0.3
+  trim_partner_r: 0.5           # trimming: positions with overall |r| >= this with O_x
+  rest_fraction: 0.05           # angle zero: |T_x|, |F_y| within this fraction of their extremes
+  rest_min_samples: 5           # ... in at least this many samples (else the first angle)
+  min_rocking_amplitudes: 2.0   # O_x must vary by this many min_primitive_amplitude_rad
+  circle_refits: 3              # rotation centre: outlier refits of the circle fit (App B)
+  circle_outlier_mads: 3.0      # ... leaving out samples this many robust spreads off
+  circle_min_tolerance_m: 0.002 # ... but never closer than this
+  circle_min_samples: 10        # ... and stopping when fewer samples would be left
+  slope_from_goal_fraction: 0.2 # contour slopes on the outward samples from this fraction
+  slope_to_goal_fraction: 0.8   # ... to this fraction of the goal
+  profile_points: 50            # points of each primitive's profile (control variables)
 
 # The learning of Ch 5-6 (docs/learn.md)
 learn:
@@ -142,6 +153,7 @@ robot:
   retreat_s: 3.0
   pose_noise_m: 0.0001
   pose_noise_rad: 0.001
+  lift_m: 0.01                  # the tooth, once out, is lifted this far during the retreat
 
 # Factor-Controlled Experiments (docs/fce.md); the hypotheses are conf/hypothesis/*.yaml
 fce:

@@ -11,6 +11,7 @@ import pytest
 from toothpbd.analysis.analyse import PRIMITIVE_COLUMNS, analyse_dataset, score_against_truth
 from toothpbd.config import TransformConfig
 from toothpbd.data.ingest import ingest_dataset
+from toothpbd.data.recording import load_truths
 from toothpbd.errors import RecordingError
 
 
@@ -26,10 +27,7 @@ def result(ingested):
 
 @pytest.fixture(scope="module")
 def truths(default_dataset):
-    import json
-
-    return {p.stem: json.loads(p.read_text())
-            for p in sorted((default_dataset / "truth").glob("*.json"))}
+    return load_truths(default_dataset)
 
 
 def test_control_variables_are_chosen_as_in_the_thesis(result):

@@ -14,6 +14,7 @@ import pytest
 
 from conftest import REPO, default_config
 from toothpbd.config import ArmConfig, CriterionConfig, ThesisResultConfig
+from toothpbd.data.recording import load_truth
 from toothpbd.errors import ConfigError, DatasetError
 from toothpbd.experiments.fce import arm_policies, run_experiment
 from toothpbd.experiments.stats import SUPPORTED
@@ -116,7 +117,7 @@ def test_measures_follow_the_truth_of_each_trial(tmp_path, models_dir):
     t = exp.trials.set_index("trial_id")
     assert t["analysed"].all()
     for tid, row in t.iterrows():
-        truth = json.loads((raw / "truth" / f"{tid}.json").read_text())
+        truth = load_truth(raw, tid)
         # the slope ratio of the F_y–angle contour against the rig's slope fraction
         assert abs(row["slope_ratio"] - truth["outcome"]["final_lingual_slope_fraction"]) < 0.12
         # the experimenter's notes are what happened

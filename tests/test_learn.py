@@ -11,6 +11,7 @@ import pytest
 from toothpbd.analysis.analyse import analyse_dataset
 from toothpbd.config import LearnConfig, TransformConfig
 from toothpbd.data.ingest import ingest_dataset
+from toothpbd.data.recording import load_truths
 from toothpbd.learning.gmr import ModelError, load_gmm, save_model
 from toothpbd.learning.learn import (
     broken_by_position,
@@ -34,10 +35,7 @@ def processed(default_dataset):
 
 @pytest.fixture(scope="module")
 def truths(default_dataset):
-    import json
-
-    return {p.stem: json.loads(p.read_text())
-            for p in sorted((default_dataset / "truth").glob("*.json"))}
+    return load_truths(default_dataset)
 
 
 @pytest.mark.parametrize(("jaw", "side"), [("pig", "lingual"), ("pig", "buccal"),

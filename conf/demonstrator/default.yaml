@@ -40,3 +40,16 @@ handle_tilt_rad_max: 1.0
 lift_m: 0.04
 max_duration_s: 300.0
 internal_dt_s: 0.005
+hand_lag_s: 0.12               # first-order lag of the hand's angular velocity
+slope_probe_rad: 0.02          # angle step over which the hand feels the slope
+plateau_min_torque_fraction: 0.25  # a plateau counts only above this fraction of the peak torque
+goal_tolerance_rad: 0.001      # the goal is reached within this angle
+expected_speed_fraction: 0.6   # mean over peak speed: paces the F_z wave over a primitive
+dwell_log_sd_fraction: 0.5     # log-normal sd of the dwell = this × dwell_variation
+loose_feel_primitives: 2       # the first primitives per side whose slope is the "intact" feel
+fz_phase_min_pi: 0.3           # phase lag of the F_z sinusoid, in units of π ...
+fz_phase_max_pi: 0.7           # ... drawn per demonstration
+fz_wave_fade: 0.7              # fraction of the F_z oscillation that fades while pulling
+hand_noise_tau_s: 0.5          # correlation time of the hand's force noise
+fz_noise_N_per_sqrt_s: 1.5     # intensity of the hand's F_z noise
+fy_noise_N_per_sqrt_s: 0.8     # intensity of the hand's F_y noise

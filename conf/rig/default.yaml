@@ -71,3 +71,9 @@ sensor:
   torque_bias_Nm: 0.05
   force_range_N: 660.0
   torque_range_Nm: 60.0
+max_damage: 0.95             # damage never reaches 1: the fibres keep a remnant of their slope
+crack_heal_rate_per_s: 0.5   # a crack's torque step closes at this many steps per s (~2 s)
+glue_ramp_fraction: 0.3      # the glue torque builds up over this fraction of glue_break_angle_rad
+ultimate_drop_fraction: 0.01 # ultimate strength: a fall by this fraction below the excursion's peak
+root_depth_variation: 0.1    # log-normal sd of root_depth_m per tooth
+force_height_variation: 0.05 # log-normal sd of force_height_m per tooth

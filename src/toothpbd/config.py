@@ -153,6 +153,12 @@ class RigConfig:
     root_depth_m: float = 0.015
     force_height_m: float = 0.08
     sensor: SensorConfig = field(default_factory=SensorConfig)
+    max_damage: float = 0.95
+    crack_heal_rate_per_s: float = 0.5
+    glue_ramp_fraction: float = 0.3
+    ultimate_drop_fraction: float = 0.01
+    root_depth_variation: float = 0.1
+    force_height_variation: float = 0.05
 
 
 @dataclass
@@ -198,6 +204,19 @@ class DemonstratorConfig:
     lift_m: float = 0.04
     max_duration_s: float = 300.0
     internal_dt_s: float = 0.005
+    hand_lag_s: float = 0.12
+    slope_probe_rad: float = 0.02
+    plateau_min_torque_fraction: float = 0.25
+    goal_tolerance_rad: float = 0.001
+    expected_speed_fraction: float = 0.6
+    dwell_log_sd_fraction: float = 0.5
+    loose_feel_primitives: int = 2
+    fz_phase_min_pi: float = 0.3
+    fz_phase_max_pi: float = 0.7
+    fz_wave_fade: float = 0.7
+    hand_noise_tau_s: float = 0.5
+    fz_noise_N_per_sqrt_s: float = 1.5
+    fy_noise_N_per_sqrt_s: float = 0.8
 
 
 @dataclass
@@ -295,6 +314,17 @@ class TransformConfig:
     boundary_tolerance_s: float = 0.5
     changepoint_tolerance_s: float = 1.0
     crack_tolerance_s: float = 0.3
+    trim_partner_r: float = 0.5
+    rest_fraction: float = 0.05
+    rest_min_samples: int = 5
+    min_rocking_amplitudes: float = 2.0
+    circle_refits: int = 3
+    circle_outlier_mads: float = 3.0
+    circle_min_tolerance_m: float = 0.002
+    circle_min_samples: int = 10
+    slope_from_goal_fraction: float = 0.2
+    slope_to_goal_fraction: float = 0.8
+    profile_points: int = 50
 
 
 @dataclass
@@ -370,6 +400,7 @@ class RobotConfig:
     retreat_s: float = 3.0
     pose_noise_m: float = 0.0001
     pose_noise_rad: float = 0.001
+    lift_m: float = 0.01
 
 
 @dataclass
@@ -651,7 +682,8 @@ def check_transform(t: TransformConfig) -> None:
     for key in ("resample_hz", "filter_tau_s", "trim_window_s", "min_speed_rad_per_s",
                 "min_primitive_amplitude_rad", "changepoint_min_distance_s", "crack_threshold",
                 "crack_min_separation_s", "convergence_cv", "boundary_tolerance_s",
-                "changepoint_tolerance_s", "crack_tolerance_s"):
+                "changepoint_tolerance_s", "crack_tolerance_s", "min_rocking_amplitudes",
+                "circle_outlier_mads", "circle_min_tolerance_m"):
         value = getattr(t, key)
         _require(value > 0, f"transform.{key}", value, "must be > 0")
     _require(t.filter_mode in ("zero_phase", "causal"), "transform.filter_mode", t.filter_mode,
@@ -659,7 +691,8 @@ def check_transform(t: TransformConfig) -> None:
     _require(t.derivative in ("forward", "central"), "transform.derivative", t.derivative,
              "must be 'forward' or 'central'")
     for key in ("small_variance_fraction", "correlation_threshold", "max_trim_fraction",
-                "monotonic_threshold", "independence_threshold"):
+                "monotonic_threshold", "independence_threshold", "trim_partner_r",
+                "rest_fraction"):
         value = getattr(t, key)
         _require(0 < value < 1 or (key == "max_trim_fraction" and value == 1), f"transform.{key}",
                  value, "must be in (0, 1)")
@@ -672,6 +705,16 @@ def check_transform(t: TransformConfig) -> None:
              "must be >= 2")
     _require(t.changepoint_splits_per_primitive >= 1, "transform.changepoint_splits_per_primitive",
              t.changepoint_splits_per_primitive, "must be >= 1")
+    for key in ("rest_min_samples", "circle_min_samples"):
+        _require(getattr(t, key) >= 1, f"transform.{key}", getattr(t, key), "must be >= 1")
+    _require(t.circle_refits >= 0, "transform.circle_refits", t.circle_refits, "must be >= 0")
+    _require(t.profile_points >= 2, "transform.profile_points", t.profile_points,
+             "must be >= 2")
+    _require(0 <= t.slope_from_goal_fraction < t.slope_to_goal_fraction,
+             "transform.slope_from_goal_fraction", t.slope_from_goal_fraction,
+             f"must be in [0, transform.slope_to_goal_fraction={t.slope_to_goal_fraction})")
+    _require(t.slope_to_goal_fraction <= 1, "transform.slope_to_goal_fraction",
+             t.slope_to_goal_fraction, "must be <= 1")
 
 
 def _fracture_angle(side: SideConfig, margin: float) -> float:
@@ -697,14 +740,15 @@ def check_rig(rig: RigConfig, demo: DemonstratorConfig) -> None:
               "plastic_gap_per_damage_rad", "bone_stiffness_Nm_per_rad",
               "plastic_bone_stiffness_Nm_per_rad", "bone_recede_rate",
               "bone_soften_rate", "glue_torque_Nm", "gum_angle_sd_rad", "rocking_fz_N_per_Nm",
-              "crack_rate_per_s", "crack_torque_drop_Nm", "crack_damage", "extraction_hold_s")
+              "crack_rate_per_s", "crack_torque_drop_Nm", "crack_damage", "extraction_hold_s",
+              "crack_heal_rate_per_s", "root_depth_variation", "force_height_variation")
     for key in nonneg:
         value = getattr(rig, key)
         _require(value >= 0, f"rig.{key}", value, "must be >= 0 (0 switches it off)")
     positive = ("fz_reference_N", "bone_angle_rad", "bone_fracture_torque_Nm",
                 "glue_break_angle_rad", "gum_angle_lingual_rad", "gum_angle_buccal_rad",
                 "root_fracture_torque_Nm", "root_depth_m", "force_height_m",
-                "extraction_pull_N")
+                "extraction_pull_N", "glue_ramp_fraction")
     for key in positive:
         value = getattr(rig, key)
         _require(value > 0, f"rig.{key}", value, "must be > 0")
@@ -712,6 +756,9 @@ def check_rig(rig: RigConfig, demo: DemonstratorConfig) -> None:
              "must be in [0, 1]")
     _require(0 < rig.loose_slope_fraction < 1, "rig.loose_slope_fraction",
              rig.loose_slope_fraction, "must be in (0, 1)")
+    _require(0 < rig.max_damage < 1, "rig.max_damage", rig.max_damage, "must be in (0, 1)")
+    _require(0 <= rig.ultimate_drop_fraction < 1, "rig.ultimate_drop_fraction",
+             rig.ultimate_drop_fraction, "must be in [0, 1)")
     for strength_type, value in rig.tooth_strength.items():
         _require(value > 0, f"rig.tooth_strength.{strength_type}", value, "must be > 0")
     s = rig.sensor
@@ -734,14 +781,17 @@ def check_rig(rig: RigConfig, demo: DemonstratorConfig) -> None:
     positive = ("approach_s", "retreat_s", "peak_speed_rad_per_s", "acceleration_rad_per_s2",
                 "comfort_torque_Nm", "slow_factor", "handle_radius_m", "max_duration_s",
                 "internal_dt_s", "tremor_hz", "fz_press_ramp_s", "lingual_goal_start_rad",
-                "plastic_lingual_goal_rad")
+                "plastic_lingual_goal_rad", "hand_lag_s", "slope_probe_rad",
+                "expected_speed_fraction", "hand_noise_tau_s")
     for key in positive:
         value = getattr(d, key)
         _require(value > 0, f"demonstrator.{key}", value, "must be > 0")
     for key in ("approach_distance_m", "speed_variation", "lingual_goal_growth_rad",
                 "goal_noise_rad", "dwell_s", "dwell_variation", "tremor_position_m",
                 "tremor_angle_rad", "primitive_shift_m", "lift_m", "drop_fraction",
-                "sideways_leak_min", "sideways_leak_max", "fz_oscillation_N_min"):
+                "sideways_leak_min", "sideways_leak_max", "fz_oscillation_N_min",
+                "plateau_min_torque_fraction", "goal_tolerance_rad", "dwell_log_sd_fraction",
+                "fz_noise_N_per_sqrt_s", "fy_noise_N_per_sqrt_s"):
         value = getattr(d, key)
         _require(value >= 0, f"demonstrator.{key}", value, "must be >= 0")
     for key in ("buccal_goal_rad", "plastic_buccal_goal_rad"):
@@ -751,12 +801,17 @@ def check_rig(rig: RigConfig, demo: DemonstratorConfig) -> None:
              "must be in (0, 1)")
     _require(0 < d.loose_feel_fraction < 1, "demonstrator.loose_feel_fraction",
              d.loose_feel_fraction, "must be in (0, 1)")
+    _require(0 <= d.fz_wave_fade <= 1, "demonstrator.fz_wave_fade", d.fz_wave_fade,
+             "must be in [0, 1]")
+    _require(d.loose_feel_primitives >= 1, "demonstrator.loose_feel_primitives",
+             d.loose_feel_primitives, "must be >= 1")
     _require(d.internal_dt_s <= 0.02, "demonstrator.internal_dt_s", d.internal_dt_s,
              "must be <= 0.02 s to resolve the hand's motion")
     for lo, hi in (("fz_oscillation_N_min", "fz_oscillation_N_max"),
                    ("fz_press_N_min", "fz_press_N_max"), ("fz_pull_N_min", "fz_pull_N_max"),
                    ("sideways_leak_min", "sideways_leak_max"),
-                   ("handle_tilt_rad_min", "handle_tilt_rad_max")):
+                   ("handle_tilt_rad_min", "handle_tilt_rad_max"),
+                   ("fz_phase_min_pi", "fz_phase_max_pi")):
         _require(getattr(d, lo) <= getattr(d, hi), f"demonstrator.{lo}", getattr(d, lo),
                  f"must be <= demonstrator.{hi}={getattr(d, hi)}")
     _require(d.fz_press_N_max <= 0, "demonstrator.fz_press_N_max", d.fz_press_N_max,

@@ -81,10 +81,8 @@ def transform(cfg: Any) -> dict[str, Any]:
     and the figures under ``plots/transform/``. Everything is computed before
     the first file is written.
     """
-    import json
-
     from toothpbd.analysis.analyse import analyse_dataset, score_against_truth
-    from toothpbd.data.recording import TRUTH_DIR
+    from toothpbd.data.recording import load_truths
     from toothpbd.reporting.figures import transform_figures
 
     c = _as_config(cfg)
@@ -94,8 +92,7 @@ def transform(cfg: Any) -> dict[str, Any]:
                               {"pose": c.topics.pose, "wrench": c.topics.wrench})
     t = c.transform
     result = analyse_dataset(ingested.samples, ingested.setups, t)
-    truth_dir = dataset_dir / TRUTH_DIR
-    truths = {p.stem: json.loads(p.read_text()) for p in sorted(truth_dir.glob("*.json"))}
+    truths = load_truths(dataset_dir)
     features = result.features
     names = features["variables"]
     metrics = {
@@ -146,12 +143,10 @@ def learn_gmr(cfg: Any) -> dict[str, Any]:
     ``metrics/learn.json`` and ``plots/learn/``. The truth sidecar, where it
     exists, is read only to score the detector on held-out demonstrations.
     """
-    import json
-
     import numpy as np
     import pandas as pd
 
-    from toothpbd.data.recording import TRUTH_DIR
+    from toothpbd.data.recording import load_truths
     from toothpbd.learning.gmr import ModelError, save_model
     from toothpbd.learning.learn import (
         compare_dmp_gmr,
@@ -189,8 +184,7 @@ def learn_gmr(cfg: Any) -> dict[str, Any]:
         metrics["dmp_vs_gmr"][f"{jaw}_{side}"] = m_cmp
 
     dataset_dir = Path(c.paths.raw_root) / c.dataset.name
-    truths = {p.stem: json.loads(p.read_text())
-              for p in sorted((dataset_dir / TRUTH_DIR).glob("*.json"))}
+    truths = load_truths(dataset_dir)
     lingual = prims[(prims["jaw"] == "pig") & (prims["side"] == "lingual")]
     if lingual.empty:
         lingual = prims[prims["side"] == "lingual"]

@@ -2,11 +2,14 @@
 
 Per demonstration (:func:`analyse_demo`): tooth frame (Eq (4-1)–(4-5)) →
 uniform resampling → low-pass filter (Eq (4-7)) → trimming by sliding-window
-correlation (Sec 4-1-5) → angle re-zeroed at the first kept sample →
+correlation (Sec 4-1-5) → angle re-zeroed at the rest position →
 velocity/acceleration (Eq (4-6)) → primitives at direction changes (Sec 4-3)
-→ rotation centre per primitive by the circle fit (App B) and the torque
-moved there → the primitive table → change points (Eq (4-11), Alg 1) → cracks
-on the unfiltered F_y (Fig 4-7).
+→ rotation centre per primitive and over all moving samples by the circle fit
+(App B), the torque moved to the latter → the primitive table → change points
+(Eq (4-11), Alg 1) → cracks on the unfiltered F_y (Fig 4-7). The tables of the
+12 tooth-frame variables have the columns :data:`VARIABLES`, addressed by name
+through :data:`COLUMN` and :func:`block`; the thresholds are ``transform:``
+settings (``docs/transform.md``).
 
 Per dataset (:func:`analyse_dataset`): the correlation table (Table 4-1) and
 its groups, and the control-variable scores and choice (Sec 4-2, 6-1-2,
@@ -26,6 +29,7 @@ from toothpbd.analysis.preprocess import (
     derivative,
     lowpass,
     resample,
+    robust_spread,
     trim_by_correlation,
 )
 from toothpbd.analysis.segment import change_points, detect_cracks, segment_primitives
@@ -33,13 +37,15 @@ from toothpbd.config import TransformConfig
 from toothpbd.data.recording import Setup
 from toothpbd.errors import Problem, RecordingError
 
-VARIABLES: tuple[str, ...] = ("ox_rad", "oy_rad", "oz_rad", "px_m", "py_m", "pz_m",
-                              "fx_N", "fy_N", "fz_N", "tx_Nm", "ty_Nm", "tz_Nm")
+ORIENTATION: tuple[str, ...] = ("ox_rad", "oy_rad", "oz_rad")
+POSITION: tuple[str, ...] = ("px_m", "py_m", "pz_m")
+FORCE: tuple[str, ...] = ("fx_N", "fy_N", "fz_N")
+TORQUE: tuple[str, ...] = ("tx_Nm", "ty_Nm", "tz_Nm")
+VARIABLES: tuple[str, ...] = (*ORIENTATION, *POSITION, *FORCE, *TORQUE)
+COLUMN: dict[str, int] = {name: j for j, name in enumerate(VARIABLES)}
 KINDS: dict[str, str] = {
-    "ox_rad": "orientation", "oy_rad": "orientation", "oz_rad": "orientation",
-    "px_m": "position", "py_m": "position", "pz_m": "position",
-    "fx_N": "force", "fy_N": "force", "fz_N": "force",
-    "tx_Nm": "torque", "ty_Nm": "torque", "tz_Nm": "torque",
+    **dict.fromkeys(ORIENTATION, "orientation"), **dict.fromkeys(POSITION, "position"),
+    **dict.fromkeys(FORCE, "force"), **dict.fromkeys(TORQUE, "torque"),
 }
 SAMPLE_COLUMNS: tuple[str, ...] = ("demo_id", "t_s", *VARIABLES, "ox_vel_rad_s",
                                    "ox_acc_rad_s2", "fy_raw_N", "primitive")
@@ -48,11 +54,26 @@ PRIMITIVE_COLUMNS: tuple[str, ...] = (
     "goal_rad", "start_rad", "peak_torque_Nm", "peak_fy_N", "fy_slope_N_per_rad",
     "tx_slope_Nm_per_rad", "duration_s", "mean_speed_rad_s", "peak_speed_rad_s",
     "centre_y_m", "centre_z_m", "radius_m")
+R_MAX = 0.999999   # |r| is clipped here before artanh (Fisher z), which is infinite at ±1
+
+
+def block(names: tuple[str, ...]) -> slice:
+    """The columns of ``names`` (consecutive in :data:`VARIABLES`, in order) in a table of
+    the tooth-frame variables, e.g. ``values[:, block(TORQUE)]``."""
+    first = COLUMN[names[0]]
+    if VARIABLES[first:first + len(names)] != tuple(names):
+        raise ValueError(f"{names} are not consecutive in {VARIABLES}")
+    return slice(first, first + len(names))
 
 
 @dataclass
 class DemoAnalysis:
-    """Everything the analysis found in one demonstration."""
+    """Everything the analysis found in one demonstration.
+
+    ``raw`` holds the recorded tooth-frame table (``t``, ``values`` with the
+    :data:`VARIABLES` columns), the kept time span (``trim``) and the filtered
+    table before trimming (``filtered_untrimmed``).
+    """
 
     demo_id: str
     jaw: str
@@ -65,16 +86,128 @@ class DemoAnalysis:
     raw: dict = field(default_factory=dict)
 
 
+@dataclass(frozen=True)
+class Trim:
+    """Where trimming (Sec 4-1-5) cuts: samples ``first … last − 1`` are kept.
+
+    ``partners`` are the positions the angle is correlated with, ``overall_r``
+    their overall |r| with the angle before trimming.
+    """
+
+    first: int
+    last: int
+    partners: list[str]
+    overall_r: list[float]
+
+
 def _bad(demo_id: str, code: str, message: str) -> RecordingError:
     return RecordingError([Problem(demo_id, code, message)])
 
 
 def _tooth_frame_table(samples: pd.DataFrame, setup: Setup) -> tuple[np.ndarray, np.ndarray]:
-    """Time and the 12 tooth-frame variables (torque about the target tooth), unfiltered."""
+    """Time and the 12 tooth-frame variables (torque about the target tooth), unfiltered.
+
+    The columns of the table are :data:`VARIABLES` (Eq (4-1)–(4-5)).
+    """
     tf = to_tooth_frame(samples, setup)
     o = rocking_angles(tf.rotation)
     values = np.column_stack([o, tf.position, tf.force, tf.torque])
     return samples["t_s"].to_numpy(), values
+
+
+def _check_channels(demo_id: str, values: np.ndarray) -> None:
+    """A recording with a constant channel is an error naming it."""
+    for name in VARIABLES:
+        column = values[:, COLUMN[name]]
+        if np.ptp(column) == 0.0:
+            raise _bad(demo_id, "constant_channel",
+                       f"channel {name} is constant ({column[0]:g}) over the whole recording")
+
+
+def _resample_and_filter(t_raw: np.ndarray, values: np.ndarray, cfg: TransformConfig
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Uniform resampling at ``resample_hz`` (Sec 4-1-6) and the low-pass filter of Eq (4-7).
+
+    Returns the time grid, the resampled and the filtered tables.
+    """
+    t, v = resample(t_raw, values, cfg.resample_hz)
+    filt = lowpass(v, cfg.filter_tau_s, 1.0 / cfg.resample_hz,
+                   zero_phase=cfg.filter_mode == "zero_phase")
+    return t, v, filt
+
+
+def trim(demo_id: str, filt: np.ndarray, cfg: TransformConfig) -> Trim:
+    """Trimming (Sec 4-1-5) of the filtered table ``filt``.
+
+    The rotation is correlated with every position it moves with (overall
+    |r| ≥ ``trim_partner_r``; the best one if none is); a window is kept only
+    where all of them hold (:func:`trim_by_correlation`). The overall
+    coefficient is recomputed on what is kept until the cut settles, at most
+    ``trim_iterations`` times: the approach and retreat themselves lower the
+    first one.
+
+    Raises
+    ------
+    RecordingError
+        Trimming would cut more than ``max_trim_fraction`` of the samples.
+    """
+    ox = filt[:, COLUMN["ox_rad"]]
+    pos = {name: filt[:, COLUMN[name]] for name in POSITION}
+    r_pos = {name: abs(np.corrcoef(ox, p)[0, 1]) for name, p in pos.items()}
+    partners = [name for name in POSITION if r_pos[name] >= cfg.trim_partner_r] \
+        or [POSITION[int(np.argmax([r_pos[name] for name in POSITION]))]]
+    window = max(3, round(cfg.trim_window_s * cfg.resample_hz))
+    n = len(ox)
+    first, last = 0, n
+    for _ in range(cfg.trim_iterations):
+        f_new, l_new = first, last
+        for name in partners:
+            a, b = ox[first:last], pos[name][first:last]
+            overall = abs(np.corrcoef(a, b)[0, 1])
+            f_k, l_k, _ = trim_by_correlation(a, b, window, float(overall))
+            f_new, l_new = max(f_new, first + f_k), min(l_new, first + l_k)
+        if (f_new, l_new) == (first, last) or l_new - f_new < window:
+            break
+        first, last = f_new, l_new
+    kept = last - first
+    trimmed = n - kept
+    if kept <= 0 or trimmed > cfg.max_trim_fraction * n:
+        raise _bad(demo_id, "over_trimmed",
+                   f"trimming would drop {trimmed} of {n} samples ({trimmed / n:.0%}), more "
+                   f"than transform.max_trim_fraction={cfg.max_trim_fraction:g}")
+    return Trim(first, last, partners, [float(r_pos[name]) for name in partners])
+
+
+def rest_angle(filt: np.ndarray, cfg: TransformConfig) -> float:
+    """The angle where the tooth is unloaded, rad: θ = 0 of the analysis.
+
+    The median angle of the samples whose T_x and F_y are both within
+    ``rest_fraction`` of their extremes of zero; the first angle if fewer than
+    ``rest_min_samples`` are.
+    """
+    ox = filt[:, COLUMN["ox_rad"]]
+    tx, fy = np.abs(filt[:, COLUMN["tx_Nm"]]), np.abs(filt[:, COLUMN["fy_N"]])
+    rest = (tx < cfg.rest_fraction * tx.max()) & (fy < cfg.rest_fraction * fy.max())
+    return float(np.median(ox[rest])) if rest.sum() >= cfg.rest_min_samples else float(ox[0])
+
+
+def _check_rocking(demo_id: str, ox: np.ndarray, cfg: TransformConfig) -> None:
+    """The angle must vary by ``min_rocking_amplitudes`` primitive amplitudes at least."""
+    if np.ptp(ox) < cfg.min_rocking_amplitudes * cfg.min_primitive_amplitude_rad:
+        raise _bad(demo_id, "no_rocking",
+                   f"the angle O_x varies by only {np.ptp(ox):.3g} rad after trimming: no "
+                   "rocking movement")
+
+
+def _primitives(demo_id: str, ox: np.ndarray, vel: np.ndarray, cfg: TransformConfig) -> list:
+    """Primitives at direction changes (Sec 4-3); at least ``min_primitives`` of them."""
+    prims = segment_primitives(ox, vel, cfg.min_speed_rad_per_s,
+                               cfg.min_primitive_amplitude_rad)
+    if len(prims) < cfg.min_primitives:
+        raise _bad(demo_id, "too_few_primitives",
+                   f"found {len(prims)} primitive(s), at least "
+                   f"transform.min_primitives={cfg.min_primitives} are needed")
+    return prims
 
 
 def prim_span(prims, n: int) -> np.ndarray:
@@ -84,35 +217,154 @@ def prim_span(prims, n: int) -> np.ndarray:
     return m
 
 
+def primitive_index(prims, n: int) -> np.ndarray:
+    """The primitive of every one of ``n`` samples (−1 outside all of them)."""
+    index = np.full(n, -1, dtype=np.int64)
+    for i, p in enumerate(prims):
+        index[p.start:p.end] = i
+    return index
+
+
 def _robust_circle(u: np.ndarray, v: np.ndarray, mask: np.ndarray,
-                   start: tuple[np.ndarray, float]) -> tuple[np.ndarray, float]:
-    """App B circle fit on the masked samples close to the ``start`` circle, refitted twice.
+                   start: tuple[np.ndarray, float], cfg: TransformConfig
+                   ) -> tuple[np.ndarray, float]:
+    """App B circle fit on the masked samples close to the ``start`` circle, refitted.
 
     ``start`` is the median of the per-primitive fits, which a remnant of the
-    approach or the retreat cannot move; samples more than 3 MADs (at least
-    2 mm) off the current circle are left out of the next fit.
+    approach or the retreat cannot move. ``circle_refits`` times, samples more
+    than ``circle_outlier_mads`` robust spreads (:func:`robust_spread`; at least
+    ``circle_min_tolerance_m``) off the current circle are left out of the next
+    fit; the refitting stops when fewer than ``circle_min_samples`` are left.
     """
     u, v = u[mask], v[mask]
     centre, radius = start
-    for _ in range(3):
+    for _ in range(cfg.circle_refits):
         resid = np.hypot(u - centre[0], v - centre[1]) - radius
-        mad = 1.4826 * float(np.median(np.abs(resid - np.median(resid))))
-        ok = np.abs(resid - np.median(resid)) <= max(3.0 * mad, 0.002)
-        if ok.sum() < 10:
+        spread = robust_spread(resid)
+        ok = np.abs(resid - np.median(resid)) <= max(cfg.circle_outlier_mads * spread,
+                                                     cfg.circle_min_tolerance_m)
+        if ok.sum() < cfg.circle_min_samples:
             break
         centre, radius = fit_circle(u[ok], v[ok])
     return centre, radius
 
 
+def rotation_centres(unfilt: np.ndarray, prims: list, vel: np.ndarray, cfg: TransformConfig
+                     ) -> tuple[list[tuple[np.ndarray, float]], np.ndarray, float]:
+    """Rotation centre (App B) on the unfiltered positions in the tooth y-z plane.
+
+    Fitted per primitive (the shifts of Fig 3-3, in the primitive table) and
+    over all moving samples together (:func:`_robust_circle`); the torque is
+    moved to the latter, since one primitive's arc (~0.5 rad) leaves its
+    centre uncertain by millimetres.
+
+    Returns
+    -------
+    fits : list of (centre, radius)
+        Per primitive.
+    centre : ndarray, shape (2,)
+        Over all moving samples, (y, z), m.
+    radius : float
+        Over all moving samples, m.
+    """
+    py, pz = unfilt[:, COLUMN["py_m"]], unfilt[:, COLUMN["pz_m"]]
+    fits = [fit_circle(py[p.start:p.end], pz[p.start:p.end]) for p in prims]
+    start = (np.median([f[0] for f in fits], axis=0), float(np.median([f[1] for f in fits])))
+    moving = prim_span(prims, len(vel)) & (np.abs(vel) > cfg.min_speed_rad_per_s)
+    centre, radius = _robust_circle(py, pz, moving, start, cfg)
+    return fits, centre, radius
+
+
 def _slope(x: np.ndarray, y: np.ndarray) -> float:
+    """Least-squares slope of ``y`` on ``x``; NaN with fewer than three samples or no spread."""
     if len(x) < 3 or np.ptp(x) == 0:
         return float("nan")
     return float(np.polyfit(x, y, 1)[0])
 
 
+def primitive_row(p, index: int, t: np.ndarray, ox: np.ndarray, vel: np.ndarray,
+                  fy: np.ndarray, tx: np.ndarray, fit: tuple[np.ndarray, float],
+                  cfg: TransformConfig) -> dict:
+    """One row of the primitive table (without ``demo_id``, ``jaw``, ``tooth``).
+
+    Side = sign of the extreme angle (+ lingual); peaks on the goal side; the
+    slopes of the F_y–angle and T_x–angle contours on the outward samples
+    between ``slope_from_goal_fraction`` and ``slope_to_goal_fraction`` of the
+    goal (the loosening signal of Sec 5-1-1).
+    """
+    m = slice(p.start, p.end)
+    a = ox[m]
+    goal = float(a.max() if p.direction > 0 else a.min())
+    side = "lingual" if goal > 0 else "buccal"
+    s = 1.0 if side == "lingual" else -1.0
+    outward = (s * a > cfg.slope_from_goal_fraction * abs(goal)) \
+        & (s * a < cfg.slope_to_goal_fraction * abs(goal)) & (s * vel[m] > 0)
+    moving = np.abs(vel[m]) > cfg.min_speed_rad_per_s
+    goal_side = s * a > 0
+    centre, radius = fit
+    return {
+        "index": index, "side": side, "direction": p.direction,
+        "t_start_s": float(t[p.start]), "t_end_s": float(t[p.end - 1]),
+        "goal_rad": goal, "start_rad": float(a[0]),
+        "peak_torque_Nm": float(np.max(np.abs(tx[m][goal_side]))) if goal_side.any()
+        else 0.0,
+        "peak_fy_N": float(np.max(np.abs(fy[m][goal_side]))) if goal_side.any() else 0.0,
+        "fy_slope_N_per_rad": _slope(a[outward], fy[m][outward]),
+        "tx_slope_Nm_per_rad": _slope(a[outward], tx[m][outward]),
+        "duration_s": float(t[p.end - 1] - t[p.start]),
+        "mean_speed_rad_s": float(np.mean(np.abs(vel[m][moving]))) if moving.any() else 0.0,
+        "peak_speed_rad_s": float(np.max(np.abs(vel[m]))),
+        "centre_y_m": float(centre[0]), "centre_z_m": float(centre[1]), "radius_m": radius,
+    }
+
+
+def _change_points(demo_id: str, t: np.ndarray, ox: np.ndarray, n_prims: int,
+                   prim_index: np.ndarray, cfg: TransformConfig):
+    """Change points of the filtered angle (Eq (4-11), Alg 1): the table and the search."""
+    cp = change_points(ox, n_prims, max(1, int(cfg.changepoint_min_distance_s
+                                               * cfg.resample_hz)),
+                       cfg.changepoint_splits_per_primitive)
+    table = pd.DataFrame({
+        "demo_id": demo_id,
+        "kind": "movement",
+        "t_s": t[cp.points],
+        "primitive": prim_index[cp.points],
+        "score": cp.scores[np.isin(cp.candidates, cp.points)],
+    })
+    return table, cp
+
+
+def _cracks(demo_id: str, t_raw: np.ndarray, raw: np.ndarray, t: np.ndarray, ox: np.ndarray,
+            vel: np.ndarray, prim_index: np.ndarray, cfg: TransformConfig
+            ) -> tuple[pd.DataFrame, np.ndarray]:
+    """Cracks (Fig 4-7) on the unfiltered F_y at the recorded rate, inside the kept window,
+    while the tooth moves outward: the table and the crack times."""
+    in_window = (t_raw >= t[0]) & (t_raw <= t[-1])
+    tr = t_raw[in_window]
+    fy_rec = raw[:, COLUMN["fy_N"]][in_window]
+    ox_rec = np.interp(tr, t, ox)
+    vel_rec = np.interp(tr, t, vel)
+    moving_out = (np.sign(vel_rec) == np.sign(ox_rec)) & (np.abs(vel_rec)
+                                                          > cfg.min_speed_rad_per_s)
+    crack_idx = detect_cracks(tr, fy_rec, moving_out, cfg.crack_threshold,
+                              cfg.crack_min_separation_s)
+    t_crack = tr[crack_idx]
+    crack_prim = prim_index[np.clip(np.searchsorted(t, t_crack), 0, len(t) - 1)]
+    table = pd.DataFrame({"demo_id": demo_id, "kind": "crack", "t_s": t_crack,
+                          "primitive": crack_prim, "score": np.full(len(crack_idx), np.nan)})
+    return table, t_crack
+
+
 def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: TransformConfig
                  ) -> DemoAnalysis:
     """Run the per-demonstration analysis of Ch 4 on aligned samples of one demonstration.
+
+    Tooth frame (:func:`_tooth_frame_table`) → resampling and filter
+    (:func:`_resample_and_filter`) → trimming (:func:`trim`) → angle zero
+    (:func:`rest_angle`) → derivatives → primitives (:func:`_primitives`) →
+    rotation centres (:func:`rotation_centres`) and the torque moved there →
+    primitive table (:func:`primitive_row`) → change points
+    (:func:`_change_points`) → cracks (:func:`_cracks`).
 
     Raises
     ------
@@ -122,157 +374,58 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
         than ``max_trim_fraction``; the message names the demonstration.
     """
     t_raw, raw = _tooth_frame_table(samples, setup)
-    for j, name in enumerate(VARIABLES):
-        if np.ptp(raw[:, j]) == 0.0:
-            raise _bad(demo_id, "constant_channel",
-                       f"channel {name} is constant ({raw[0, j]:g}) over the whole recording")
-    dt = 1.0 / cfg.resample_hz
-    t, v = resample(t_raw, raw, cfg.resample_hz)
-    filt = lowpass(v, cfg.filter_tau_s, dt, zero_phase=cfg.filter_mode == "zero_phase")
+    _check_channels(demo_id, raw)
+    t, resampled, filt = _resample_and_filter(t_raw, raw, cfg)
     untrimmed = filt.copy()
-    fy_raw = v[:, VARIABLES.index("fy_N")]
-
-    # Trimming (Sec 4-1-5): the rotation against every position it moves with
-    # (|r| ≥ 0.5 overall); a window is kept only where all of them hold.
-    ox = filt[:, 0]
-    pos = filt[:, 3:6]
-    r_pos = np.array([abs(np.corrcoef(ox, pos[:, k])[0, 1]) for k in range(3)])
-    partners = [int(k) for k in np.flatnonzero(r_pos >= 0.5)] or [int(np.argmax(r_pos))]
-    # The overall coefficient is recomputed on what is kept until the cut settles:
-    # the approach and retreat themselves lower the first one.
-    window = max(3, round(cfg.trim_window_s * cfg.resample_hz))
-    first, last = 0, len(t)
-    for _ in range(cfg.trim_iterations):
-        f_new, l_new = first, last
-        for k in partners:
-            overall_k = abs(np.corrcoef(ox[first:last], pos[first:last, k])[0, 1])
-            f_k, l_k, _ = trim_by_correlation(ox[first:last], pos[first:last, k], window,
-                                              float(overall_k))
-            f_new, l_new = max(f_new, first + f_k), min(l_new, first + l_k)
-        if (f_new, l_new) == (first, last) or l_new - f_new < window:
-            break
-        first, last = f_new, l_new
     n = len(t)
-    kept = last - first
-    trimmed = n - kept
-    if kept <= 0 or trimmed > cfg.max_trim_fraction * n:
-        raise _bad(demo_id, "over_trimmed",
-                   f"trimming would drop {trimmed} of {n} samples ({trimmed / n:.0%}), more "
-                   f"than transform.max_trim_fraction={cfg.max_trim_fraction:g}")
-    sl = slice(first, last)
-    t, filt, fy_raw, unfilt = t[sl], filt[sl].copy(), fy_raw[sl], v[sl]
-    # θ = 0 where the tooth is unloaded: the median angle of the samples whose
-    # torque and F_y are within 5 % of their extremes of zero (the rest position)
-    tx_t, fy_t = np.abs(filt[:, 9]), np.abs(filt[:, 7])
-    rest = (tx_t < 0.05 * tx_t.max()) & (fy_t < 0.05 * fy_t.max())
-    theta_rest = float(np.median(filt[rest, 0])) if rest.sum() >= 5 else float(filt[0, 0])
-    filt[:, 0] -= theta_rest
-    ox = filt[:, 0]
+    cut = trim(demo_id, filt, cfg)
+    kept = slice(cut.first, cut.last)
+    t, filt, unfilt = t[kept], filt[kept].copy(), resampled[kept]
+    theta_rest = rest_angle(filt, cfg)
+    filt[:, COLUMN["ox_rad"]] -= theta_rest
+    ox = filt[:, COLUMN["ox_rad"]]
+    dt = 1.0 / cfg.resample_hz
     vel = derivative(ox, dt, cfg.derivative)
     acc = derivative(vel, dt, cfg.derivative)
-    if np.ptp(ox) < 2 * cfg.min_primitive_amplitude_rad:
-        raise _bad(demo_id, "no_rocking",
-                   f"the angle O_x varies by only {np.ptp(ox):.3g} rad after trimming: no "
-                   "rocking movement")
+    _check_rocking(demo_id, ox, cfg)
+    prims = _primitives(demo_id, ox, vel, cfg)
 
-    prims = segment_primitives(ox, vel, cfg.min_speed_rad_per_s,
-                               cfg.min_primitive_amplitude_rad)
-    if len(prims) < cfg.min_primitives:
-        raise _bad(demo_id, "too_few_primitives",
-                   f"found {len(prims)} primitive(s), at least "
-                   f"transform.min_primitives={cfg.min_primitives} are needed")
-
-    # Rotation centre (App B, on the unfiltered positions): fitted per primitive (the
-    # shifts of Fig 3-3, in the table) and over all moving samples together; the
-    # torque is moved to the latter, since one primitive's arc (~0.5 rad) leaves its
-    # centre uncertain by millimetres.
-    prim_index = np.full(len(t), -1, dtype=np.int64)
-    rows = []
-    fits = [fit_circle(unfilt[p.start:p.end, 4], unfilt[p.start:p.end, 5]) for p in prims]
-    start = (np.median([f[0] for f in fits], axis=0), float(np.median([f[1] for f in fits])))
-    moving = prim_span(prims, len(t)) & (np.abs(vel) > cfg.min_speed_rad_per_s)
-    c_all, r_all = _robust_circle(unfilt[:, 4], unfilt[:, 5], moving, start)
-    tq = transport_torque(filt[:, 9:12], filt[:, 6:9], np.array([0.0, *c_all]))
-    for i, p in enumerate(prims):
-        m = slice(p.start, p.end)
-        prim_index[m] = i
-        c, radius = fits[i]
-        a = ox[m]
-        goal = float(a.max() if p.direction > 0 else a.min())
-        side = "lingual" if goal > 0 else "buccal"
-        s = 1.0 if side == "lingual" else -1.0
-        outward = (s * a > 0.2 * abs(goal)) & (s * a < 0.8 * abs(goal)) \
-            & (s * vel[m] > 0)
-        moving = np.abs(vel[m]) > cfg.min_speed_rad_per_s
-        goal_side = s * a > 0
-        rows.append({
-            "demo_id": demo_id, "jaw": setup.jaw, "tooth": setup.tooth, "index": i,
-            "side": side, "direction": p.direction,
-            "t_start_s": float(t[p.start]), "t_end_s": float(t[p.end - 1]),
-            "goal_rad": goal, "start_rad": float(a[0]),
-            "peak_torque_Nm": float(np.max(np.abs(tq[m, 0][goal_side]))) if goal_side.any()
-            else 0.0,
-            "peak_fy_N": float(np.max(np.abs(filt[m, 7][goal_side]))) if goal_side.any()
-            else 0.0,
-            "fy_slope_N_per_rad": _slope(a[outward], filt[m, 7][outward]),
-            "tx_slope_Nm_per_rad": _slope(a[outward], tq[m, 0][outward]),
-            "duration_s": float(t[p.end - 1] - t[p.start]),
-            "mean_speed_rad_s": float(np.mean(np.abs(vel[m][moving]))) if moving.any() else 0.0,
-            "peak_speed_rad_s": float(np.max(np.abs(vel[m]))),
-            "centre_y_m": float(c[0]), "centre_z_m": float(c[1]), "radius_m": radius,
-        })
-    filt[:, 9:12] = tq
+    fits, c_all, r_all = rotation_centres(unfilt, prims, vel, cfg)
+    tq = transport_torque(filt[:, block(TORQUE)], filt[:, block(FORCE)],
+                          np.array([0.0, *c_all]))
+    prim_index = primitive_index(prims, len(t))
+    fy, tx = filt[:, COLUMN["fy_N"]], tq[:, TORQUE.index("tx_Nm")]
+    rows = [{"demo_id": demo_id, "jaw": setup.jaw, "tooth": setup.tooth}
+            | primitive_row(p, i, t, ox, vel, fy, tx, fits[i], cfg)
+            for i, p in enumerate(prims)]
+    filt[:, block(TORQUE)] = tq
     primitives = pd.DataFrame(rows, columns=list(PRIMITIVE_COLUMNS))
 
-    # Change points (Alg 1) on the filtered angle; cracks on the unfiltered F_y.
-    cp = change_points(ox, len(prims), max(1, int(cfg.changepoint_min_distance_s
-                                               * cfg.resample_hz)),
-                       cfg.changepoint_splits_per_primitive)
-    cp_prim = prim_index[cp.points]
-    changepoints = pd.DataFrame({
-        "demo_id": demo_id,
-        "kind": "movement",
-        "t_s": t[cp.points],
-        "primitive": cp_prim,
-        "score": cp.scores[np.isin(cp.candidates, cp.points)],
-    })
-    # Cracks on the unfiltered F_y at the recorded rate, inside the kept window.
-    in_window = (t_raw >= t[0]) & (t_raw <= t[-1])
-    tr = t_raw[in_window]
-    fy_rec = raw[in_window, VARIABLES.index("fy_N")]
-    ox_rec = np.interp(tr, t, ox)
-    vel_rec = np.interp(tr, t, vel)
-    moving_out = (np.sign(vel_rec) == np.sign(ox_rec)) & (np.abs(vel_rec)
-                                                          > cfg.min_speed_rad_per_s)
-    crack_idx = detect_cracks(tr, fy_rec, moving_out, cfg.crack_threshold,
-                              cfg.crack_min_separation_s)
-    t_crack = tr[crack_idx]
-    crack_prim = prim_index[np.clip(np.searchsorted(t, t_crack), 0, len(t) - 1)]
-    cracks = pd.DataFrame({"demo_id": demo_id, "kind": "crack", "t_s": t_crack,
-                           "primitive": crack_prim, "score": np.full(len(crack_idx), np.nan)})
-    changepoints = pd.concat([changepoints, cracks], ignore_index=True)
+    movement, cp = _change_points(demo_id, t, ox, len(prims), prim_index, cfg)
+    cracks, t_crack = _cracks(demo_id, t_raw, raw, t, ox, vel, prim_index, cfg)
+    changepoints = pd.concat([movement, cracks], ignore_index=True)
 
     out = pd.DataFrame(filt, columns=list(VARIABLES))
     out.insert(0, "t_s", t)
     out.insert(0, "demo_id", demo_id)
     out["ox_vel_rad_s"] = vel
     out["ox_acc_rad_s2"] = acc
-    out["fy_raw_N"] = fy_raw
+    out["fy_raw_N"] = unfilt[:, COLUMN["fy_N"]]
     out["primitive"] = prim_index
     qc = {
         "samples_resampled": n,
-        "samples_trimmed_start": first,
-        "samples_trimmed_end": n - last,
-        "samples_trimmed": trimmed,
-        "samples_out": kept,
-        "trim_partners": [VARIABLES[3 + k] for k in partners],
+        "samples_trimmed_start": cut.first,
+        "samples_trimmed_end": n - cut.last,
+        "samples_trimmed": n - (cut.last - cut.first),
+        "samples_out": cut.last - cut.first,
+        "trim_partners": cut.partners,
         "rest_angle_rad": theta_rest,
-        "trim_overall_r": [float(r_pos[k]) for k in partners],
+        "trim_overall_r": cut.overall_r,
         "primitives": len(prims),
         "changepoint_passes": cp.passes,
         "changepoint_candidates": len(cp.candidates),
         "changepoints": len(cp.points),
-        "cracks": len(crack_idx),
+        "cracks": len(t_crack),
         "rotation_centre": {"centre_y_m": float(c_all[0]), "centre_z_m": float(c_all[1]),
                             "radius_m": r_all},
         "rotation_centres_per_primitive": [
@@ -285,18 +438,19 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
                              "filtered_untrimmed": untrimmed})
 
 
-def correlation_table(frames: list[np.ndarray]) -> np.ndarray:
-    """Table 4-1 over several demonstrations: Fisher-z average of per-demonstration r.
+def fisher_mean(r, axis: int = 0) -> np.ndarray:
+    """Average of correlation coefficients in Fisher z = artanh(r), then tanh back.
 
-    Averaging in z = artanh(r) (then tanh back) keeps demonstrations with
-    different offsets from diluting the correlation, which pooling the samples
-    would do.
+    Averaging in z keeps demonstrations with different offsets from diluting
+    the correlation, which pooling the samples would do; |r| is clipped at
+    :data:`R_MAX` first.
     """
-    zs = []
-    for values in frames:
-        r = np.corrcoef(values, rowvar=False)
-        zs.append(np.arctanh(np.clip(r, -0.999999, 0.999999)))
-    return np.tanh(np.mean(zs, axis=0))
+    return np.tanh(np.mean(np.arctanh(np.clip(np.asarray(r), -R_MAX, R_MAX)), axis=axis))
+
+
+def correlation_table(frames: list[np.ndarray]) -> np.ndarray:
+    """Table 4-1 over several demonstrations: :func:`fisher_mean` of per-demonstration r."""
+    return fisher_mean([np.corrcoef(values, rowvar=False) for values in frames])
 
 
 def select_features(frames: list[np.ndarray], cfg: TransformConfig) -> dict:
@@ -305,7 +459,7 @@ def select_features(frames: list[np.ndarray], cfg: TransformConfig) -> dict:
     Parameters
     ----------
     frames : list of ndarray, shape (n_i, 12)
-        Filtered, untrimmed tooth-frame variables of each demonstration, in
+        Filtered tooth-frame variables of each demonstration, in
         :data:`VARIABLES` order.
     """
     r = correlation_table(frames)
@@ -347,7 +501,8 @@ class DatasetAnalysis:
     demos: list[DemoAnalysis]
 
 
-def _profile(values: np.ndarray, n: int = 50) -> np.ndarray:
+def _profile(values: np.ndarray, n: int) -> np.ndarray:
+    """``values`` interpolated onto ``n`` points evenly spread over their duration."""
     x = np.linspace(0.0, 1.0, len(values))
     return np.interp(np.linspace(0.0, 1.0, n), x, values)
 
@@ -390,19 +545,16 @@ def analyse_dataset(samples: pd.DataFrame, setups: dict[str, Setup], cfg: Transf
             m = (s["primitive"] == p.index).to_numpy()
             sign = 1.0 if p.side == "lingual" else -1.0
             entry = profiles.setdefault((d.jaw, p.side), {"angle": [], "torque": []})
-            entry["angle"].append(_profile(sign * s["ox_rad"].to_numpy()[m]))
-            entry["torque"].append(_profile(sign * s["tx_Nm"].to_numpy()[m]))
+            for key, name in (("angle", "ox_rad"), ("torque", "tx_Nm")):
+                entry[key].append(_profile(sign * s[name].to_numpy()[m], cfg.profile_points))
     fz_stats = {}
-    fi = VARIABLES.index("fz_N")
-    force_idx = [VARIABLES.index(v) for v in ("fx_N", "fy_N", "fz_N")]
     for jaw in sorted({d.jaw for d in demos}):
         ds = [d for d in demos if d.jaw == jaw]
         rs = [np.corrcoef(d.samples["ox_rad"], d.samples["fz_N"])[0, 1] for d in ds]
-        stds = np.median([np.std(d.samples[["fx_N", "fy_N", "fz_N"]].to_numpy(), axis=0)
-                          for d in ds], axis=0)
-        fz_stats[jaw] = {"relative_std": float(stds[force_idx.index(fi)] / stds.max()),
-                         "r_with_angle": float(np.tanh(np.mean(np.arctanh(np.clip(
-                             rs, -0.999999, 0.999999)))))}
+        stds = np.median([np.std(d.samples[list(FORCE)].to_numpy(), axis=0) for d in ds],
+                         axis=0)
+        fz_stats[jaw] = {"relative_std": float(stds[FORCE.index("fz_N")] / stds.max()),
+                         "r_with_angle": float(fisher_mean(rs))}
     control = choose_control_variables(prims, profiles, fz_stats, cfg)
     qc = {d.demo_id: d.qc for d in demos}
     return DatasetAnalysis(

@@ -22,6 +22,8 @@ from scipy import signal as sps
 
 from toothpbd.errors import ToothpbdError
 
+MAD_TO_SD = 1.4826   # 1 / Φ⁻¹(3/4): the MAD of normal data times this is its standard deviation
+
 
 def resample(t: np.ndarray, values: np.ndarray, rate_hz: float,
              t0: float | None = None, t1: float | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -102,6 +104,16 @@ def zscore(v: np.ndarray) -> np.ndarray:
     if sd == 0.0:
         raise ToothpbdError("z-score of a constant signal")
     return (v - np.mean(v)) / sd
+
+
+def robust_spread(x: np.ndarray) -> float:
+    """Robust spread of ``x``: the median absolute deviation scaled to a standard deviation.
+
+    ``MAD_TO_SD · median(|x − median(x)|)`` (:data:`MAD_TO_SD` = 1.4826), which
+    equals the standard deviation for normal data and ignores a minority of
+    outliers (Sec 4-1-5's remnants of the approach, the cracks of Fig 4-7).
+    """
+    return MAD_TO_SD * float(np.median(np.abs(x - np.median(x))))
 
 
 def pearson(a: np.ndarray, b: np.ndarray) -> float:

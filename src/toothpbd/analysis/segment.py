@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from toothpbd.analysis.preprocess import robust_spread
+
 
 def _prefix(signal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     y = np.asarray(signal, dtype=np.float64)
@@ -235,7 +237,8 @@ def detect_cracks(t: np.ndarray, force: np.ndarray, moving_out: np.ndarray, thre
     is pushed outward; rocking changes it smoothly (even where the slope
     changes, e.g. at bone contact). Each step ``d_k = F[k] − F[k−1]`` is
     compared with the local trend, the median of the ``half_window`` steps on
-    either side; the residual, in units of its robust spread (1.4826 · MAD),
+    either side; the residual, in units of its robust spread
+    (:func:`~toothpbd.analysis.preprocess.robust_spread`, 1.4826 · MAD),
     marks a crack where it exceeds ``threshold``, the step goes towards zero
     and ``moving_out[k]`` holds. Detections closer than ``min_separation_s``
     keep the strongest.
@@ -256,7 +259,7 @@ def detect_cracks(t: np.ndarray, force: np.ndarray, moving_out: np.ndarray, thre
     win = sliding_window_view(np.pad(d, w, mode="edge"), 2 * w + 1)
     neighbours = np.delete(win, w, axis=1)
     resid = d - np.median(neighbours, axis=1)
-    spread = 1.4826 * float(np.median(np.abs(resid - np.median(resid)))) or 1e-12
+    spread = robust_spread(resid) or 1e-12
     z = np.abs(resid) / spread
     towards_zero = np.sign(d) == -np.sign(f[:-1])
     cand = np.flatnonzero((z > threshold) & towards_zero & np.asarray(moving_out)[1:])

@@ -13,6 +13,7 @@ problems of a demonstration at once.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -513,3 +514,30 @@ def list_demos(dataset_dir: str | Path) -> list[Path]:
         if p.is_dir() and not p.name.startswith(".") and p.name != TRUTH_DIR
         and (p / SETUP_FILE).exists()
     )
+
+
+def truth_path(dataset_dir: str | Path, demo_id: str) -> Path:
+    """Path of the truth sidecar of ``demo_id``: ``<dataset_dir>/truth/<demo_id>.json``.
+
+    The sidecar's content is described in ``docs/rig.md`` ("Truth sidecar").
+    """
+    return Path(dataset_dir) / TRUTH_DIR / f"{demo_id}.json"
+
+
+def load_truth(dataset_dir: str | Path, demo_id: str) -> dict:
+    """The truth sidecar of one demonstration of a generated dataset (rig or kinematic).
+
+    Only tests, scoring metrics and figures read it; the analysis never does.
+
+    Raises
+    ------
+    FileNotFoundError
+        ``demo_id`` has no truth sidecar (recorded data has none).
+    """
+    return json.loads(truth_path(dataset_dir, demo_id).read_text())
+
+
+def load_truths(dataset_dir: str | Path) -> dict[str, dict]:
+    """Every truth sidecar of a dataset, by demo_id in sorted order (empty for recorded data)."""
+    return {p.stem: load_truth(dataset_dir, p.stem)
+            for p in sorted((Path(dataset_dir) / TRUTH_DIR).glob("*.json"))}

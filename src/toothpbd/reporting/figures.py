@@ -12,6 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from toothpbd.analysis.analyse import COLUMN
 from toothpbd.analysis.frames import fit_circle
 from toothpbd.io import atomic_path
 from toothpbd.learning.gmr import gmr
@@ -170,7 +171,8 @@ def trimming_figure(d, resample_hz: float) -> plt.Figure:
     fig, ax = plt.subplots(figsize=(8, 3.5))
     full = d.raw["filtered_untrimmed"]
     t = d.raw["t"][0] + np.arange(len(full)) / resample_hz
-    ax.plot(t - t[0], full[:, 5], color="tab:blue", lw=0.8, label="p_z, whole recording")
+    ax.plot(t - t[0], full[:, COLUMN["pz_m"]], color="tab:blue", lw=0.8,
+            label="p_z, whole recording")
     kept = d.samples
     ax.plot(kept["t_s"] - t[0], kept["pz_m"], "x", color="tab:red", ms=2, label="kept")
     ax.set_xlabel("time [s]")
@@ -222,7 +224,7 @@ def cracks_figure(d) -> plt.Figure:
     t_raw = d.raw["t"]
     lo, hi = d.raw["trim"]
     m = (t_raw >= lo) & (t_raw <= hi)
-    fy = d.raw["values"][m, 7]
+    fy = d.raw["values"][m, COLUMN["fy_N"]]
     ax.plot(t_raw[m] - lo, fy, lw=0.5, label="F_y (unfiltered)")
     tc = d.changepoints[d.changepoints["kind"] == "crack"]["t_s"].to_numpy()
     ax.plot(tc - lo, np.interp(tc, t_raw[m], fy), "rv", label="crack")

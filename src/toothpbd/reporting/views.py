@@ -10,7 +10,6 @@ itself).
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,7 +17,7 @@ import numpy as np
 
 from toothpbd.analysis.frames import fit_circle, rocking_angles, to_tooth_frame, transport_torque
 from toothpbd.data.alignment import align_streams
-from toothpbd.data.recording import TRUTH_DIR
+from toothpbd.data.recording import load_truth
 from toothpbd.data.validation import validate_demo
 
 
@@ -61,7 +60,7 @@ def view_demo(demo_dir: str | Path, max_interval_s: float = 0.05) -> DemoView:
     """Build the :class:`DemoView` of ``data/raw/<dataset>/<demo_id>/``."""
     demo_dir = Path(demo_dir)
     vd = validate_demo(demo_dir)
-    truth = json.loads((demo_dir.parent / TRUTH_DIR / f"{demo_dir.name}.json").read_text())
+    truth = load_truth(demo_dir.parent, demo_dir.name)
     s, _ = align_streams(vd.pose, vd.wrench, vd.setup.clock_offset_s, max_interval_s)
     tf = to_tooth_frame(s, vd.setup)
     t = s["t_s"].to_numpy()

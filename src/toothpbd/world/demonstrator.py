@@ -31,8 +31,6 @@ from toothpbd.config import DemonstratorConfig
 from toothpbd.world.rig import Tooth
 
 APPROACH, ROCK, RETREAT = 0, 1, 2
-HUMAN_LAG_S = 0.12
-SLOPE_PROBE_RAD = 0.02
 
 
 @dataclass
@@ -65,6 +63,8 @@ class Trajectory:
 
 @dataclass
 class TrajectoryBuffer:
+    """A :class:`Trajectory` under construction, one sample at a time."""
+
     t: list = field(default_factory=list)
     theta: list = field(default_factory=list)
     torque: list = field(default_factory=list)
@@ -86,6 +86,12 @@ class TrajectoryBuffer:
         self.lift.append(lift)
         self.shift_x.append(shift_x)
 
+    def trajectory(self, truth: dict) -> Trajectory:
+        """The samples so far as a :class:`Trajectory` (float64 arrays, ``phase`` int8)."""
+        arrays = {k: np.asarray(v, dtype=np.float64) for k, v in self.__dict__.items()}
+        arrays["phase"] = arrays["phase"].astype(np.int8)
+        return Trajectory(**arrays, truth=truth)
+
 
 def _smoothstep(u: float) -> float:
     u = min(1.0, max(0.0, u))
@@ -93,13 +99,333 @@ def _smoothstep(u: float) -> float:
 
 
 def min_jerk(u: float) -> float:
+    """Minimum-jerk blend 10 u³ − 15 u⁴ + 6 u⁵ on u ∈ [0, 1] (clipped outside)."""
     u = min(1.0, max(0.0, u))
     return u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
+
+
+def approach(buf: TrajectoryBuffer, t: float, duration_s: float, dt: float) -> float:
+    """The forceps move in to the tooth over ``duration_s``; nothing touches yet.
+
+    Adds ``max(1, round(duration_s / dt))`` samples of phase ``APPROACH`` at the
+    rest angle, the blend rising along a minimum-jerk profile from 0 (the
+    approach path of the recorder, Fig 4-3) towards 1 (at the tooth). Used by
+    the demonstrator and by the simulated robot.
+
+    Returns
+    -------
+    float
+        The clock after the approach, s.
+    """
+    n = max(1, round(duration_s / dt))
+    for i in range(n):
+        buf.add(t, 0.0, 0.0, 0.0, 0.0, APPROACH, min_jerk(i / n), 0.0, 0.0)
+        t += dt
+    return t
+
+
+def retreat(buf: TrajectoryBuffer, t: float, theta: float, lift_m: float, shift_m: float,
+            duration_s: float, dt: float) -> float:
+    """The forceps move away without rocking over ``duration_s``, lifting the tooth by ``lift_m``.
+
+    Adds ``max(1, round(duration_s / dt))`` samples of phase ``RETREAT`` at the
+    last angle ``theta`` and rotation-centre shift ``shift_m``, unloaded; the
+    blend falls and the lift rises along a minimum-jerk profile (Fig 4-3). Used
+    by the demonstrator and by the simulated robot.
+
+    Returns
+    -------
+    float
+        The clock after the retreat, s.
+    """
+    n = max(1, round(duration_s / dt))
+    for i in range(n):
+        s = min_jerk((i + 1) / n)
+        buf.add(t, theta, 0.0, 0.0, 0.0, RETREAT, 1.0 - s, lift_m * s, shift_m)
+        t += dt
+    return t
+
+
+@dataclass(frozen=True)
+class Traits:
+    """What one demonstrator does throughout a demonstration (drawn once).
+
+    Attributes
+    ----------
+    speed_rad_per_s : peak angular speed of the hand
+    fz_style : ``peaks`` or ``sinusoid`` (Fig 6-5)
+    fz_oscillation_N : amplitude of the F_z oscillation
+    fz_press_N : press level of the F_z trend (< 0)
+    fz_pull_N : pull level of the F_z trend once the tooth feels loose (> 0)
+    leak_gain : N of sideways F_y per N of press (0: no leak, Fig 3-4)
+    fz_phase_rad : phase lag of the F_z sinusoid
+    """
+
+    speed_rad_per_s: float
+    fz_style: str
+    fz_oscillation_N: float
+    fz_press_N: float
+    fz_pull_N: float
+    leak_gain: float
+    fz_phase_rad: float
+
+
+def draw_traits(cfg: DemonstratorConfig, rng: np.random.Generator, leak: bool) -> Traits:
+    """Draw the demonstrator's speed and F_z style and magnitudes (Sec 6-1-1, Fig 6-5)."""
+    speed = cfg.peak_speed_rad_per_s * math.exp(rng.normal(0.0, cfg.speed_variation))
+    style = str(cfg.fz_styles[int(rng.integers(len(cfg.fz_styles)))])
+    osc = float(rng.uniform(cfg.fz_oscillation_N_min, cfg.fz_oscillation_N_max))
+    press = float(rng.uniform(cfg.fz_press_N_min, cfg.fz_press_N_max))
+    pull = float(rng.uniform(cfg.fz_pull_N_min, cfg.fz_pull_N_max))
+    leak_gain = float(rng.uniform(cfg.sideways_leak_min, cfg.sideways_leak_max)) if leak else 0.0
+    phase = float(rng.uniform(cfg.fz_phase_min_pi, cfg.fz_phase_max_pi)) * math.pi
+    return Traits(speed, style, osc, press, pull, leak_gain, phase)
+
+
+@dataclass
+class Hand:
+    """The hand on the forceps: clock (s), angle (rad), angular velocity (rad/s), the
+    correlated noise of its forces (N) and the shift of the rotation centre (m)."""
+
+    t: float
+    theta: float = 0.0
+    omega: float = 0.0
+    fz_noise: float = 0.0
+    fy_noise: float = 0.0
+    shift: float = 0.0
+
+
+@dataclass
+class LooseFeel:
+    """How loose the tooth feels: each primitive's felt slope against the first ones.
+
+    ``ratio`` is the lowest ratio of a primitive's felt slope to the largest of
+    the first ``loose_feel_primitives`` of its side, 1 for an intact tooth.
+    """
+
+    first_slope: dict = field(default_factory=lambda: {"lingual": 0.0, "buccal": 0.0})
+    seen: dict = field(default_factory=lambda: {"lingual": 0, "buccal": 0})
+    ratio: float = 1.0
+
+    def update(self, side: str, slope: float, cfg: DemonstratorConfig) -> None:
+        """Take in the felt slope (Nm/rad) of a finished primitive on ``side``."""
+        if slope > 0.0:
+            if self.seen[side] < cfg.loose_feel_primitives:
+                self.first_slope[side] = max(self.first_slope[side], slope)
+            self.seen[side] += 1
+            self.ratio = min(self.ratio, slope / self.first_slope[side])
+
+    def progress(self, cfg: DemonstratorConfig) -> float:
+        """0 for an intact tooth → 1 once its slope feels ``loose_feel_fraction`` of the first."""
+        return _smoothstep((1.0 - self.ratio) / (1.0 - cfg.loose_feel_fraction))
+
+
+@dataclass
+class OutwardFeel:
+    """What the hand feels on a primitive's way out: peak torque, slope, plateau.
+
+    The slope is probed over steps of ``slope_probe_rad``; ``k_ref`` is the
+    largest probed slope. The hand slows down (``t_slow``, the change point of
+    Fig 4-6) once a probed slope is below ``plateau_fraction`` of ``k_ref``
+    with the torque above ``plateau_min_torque_fraction`` of the peak.
+    """
+
+    probe_theta: float
+    probe_torque: float = 0.0
+    peak: float = 0.0
+    k_ref: float = 0.0
+    slowed: bool = False
+    t_slow: float | None = None
+
+    def feel(self, a: float, torque: float, t: float, cfg: DemonstratorConfig) -> None:
+        """Take in the excursion ``a`` (rad) and torque (Nm, ≥ 0) felt at time ``t``."""
+        self.peak = max(self.peak, torque)
+        if a - self.probe_theta >= cfg.slope_probe_rad:
+            local = (torque - self.probe_torque) / (a - self.probe_theta)
+            self.k_ref = max(self.k_ref, local)
+            if (not self.slowed and self.k_ref > 0 and local < cfg.plateau_fraction * self.k_ref
+                    and torque > cfg.plateau_min_torque_fraction * self.peak):
+                self.slowed, self.t_slow = True, t
+            self.probe_theta, self.probe_torque = a, torque
+
+    def stop(self, torque: float, remaining: float, cfg: DemonstratorConfig) -> str | None:
+        """Why the hand stops now, or ``None``: the torque is uncomfortable (``comfort``), it
+        gives way after the plateau (``give``, the ultimate strength), or the goal is
+        ``remaining`` ≤ ``goal_tolerance_rad`` away (``goal``)."""
+        if torque > cfg.comfort_torque_Nm:
+            return "comfort"
+        if self.slowed and torque < (1.0 - cfg.drop_fraction) * self.peak:
+            return "give"
+        if remaining <= cfg.goal_tolerance_rad:
+            return "goal"
+        return None
+
+
+def choose_goal(side: str, jaw: str, last_lingual: float | None, cfg: DemonstratorConfig,
+                rng: np.random.Generator) -> float:
+    """The goal angle (rad) a primitive on ``side`` aims for (Fig 6-2, Sec 6-1-1).
+
+    Plastic jaws: fixed goals. Pig jaws: exploratory lingual goals, a little
+    further than the last reached lingual angle ``last_lingual`` (the hand
+    stops earlier where the tooth gives way or the bone blocks it), and
+    near-fixed buccal goals. Each with ``goal_noise_rad`` of noise.
+    """
+    noise = float(rng.normal(0.0, cfg.goal_noise_rad))
+    if jaw == "plastic":
+        return (cfg.plastic_lingual_goal_rad if side == "lingual"
+                else cfg.plastic_buccal_goal_rad) + noise
+    if side == "lingual":
+        return (cfg.lingual_goal_start_rad if last_lingual is None
+                else last_lingual + cfg.lingual_goal_growth_rad) + noise
+    return cfg.buccal_goal_rad + noise
+
+
+def move_hand(hand: Hand, direction: float, goal: float, cap: float,
+              cfg: DemonstratorConfig) -> None:
+    """One step of the hand towards ``goal``: as fast as ``cap`` (rad/s) and the
+    deceleration to stop there allow, through the hand's lag ``hand_lag_s``."""
+    dt = cfg.internal_dt_s
+    remaining = direction * (goal - hand.theta)
+    v_des = direction * min(cap, math.sqrt(2.0 * cfg.acceleration_rad_per_s2
+                                           * max(remaining, 0.0)))
+    hand.omega += (v_des - hand.omega) * dt / cfg.hand_lag_s
+    hand.theta += hand.omega * dt
+
+
+def fz_wave(traits: Traits, index: int, u: float) -> float:
+    """The F_z oscillation (N) at progress ``u`` through primitive ``index`` (Fig 6-5).
+
+    Periodic presses, one per primitive (zero mean, so the trend is the
+    press/pull level), or a sinusoid of half a period per primitive.
+    """
+    if traits.fz_style == "peaks":
+        return -traits.fz_oscillation_N * (abs(math.sin(math.pi * u)) - 2.0 / math.pi)
+    return traits.fz_oscillation_N * math.sin(math.pi * (index + u) + traits.fz_phase_rad)
+
+
+def hand_forces(hand: Hand, traits: Traits, progress: float, index: int, u: float,
+                t_rock: float, cfg: DemonstratorConfig, rng: np.random.Generator
+                ) -> tuple[float, float]:
+    """The vertical force and the sideways leak of the hand (F_z, F_y), N.
+
+    F_z: a press that ramps in over ``fz_press_ramp_s`` of rocking (``t_rock``)
+    and turns into a pull as the tooth feels loose (``progress``, Sec 6-1-1),
+    plus the oscillation of :func:`fz_wave` (fading by ``fz_wave_fade`` while
+    pulling, when the shape becomes irregular) and correlated noise. F_y: the
+    leak of the press (Fig 3-4) plus its own noise.
+    """
+    dt = cfg.internal_dt_s
+    ramp = min(1.0, t_rock / cfg.fz_press_ramp_s)
+    trend = traits.fz_press_N * ramp * (1.0 - progress) + traits.fz_pull_N * progress
+    wave = fz_wave(traits, index, u)
+    wave *= 1.0 - cfg.fz_wave_fade * progress
+    tau = cfg.hand_noise_tau_s
+    hand.fz_noise += ((-hand.fz_noise * dt / tau)
+                      + cfg.fz_noise_N_per_sqrt_s * math.sqrt(dt) * float(rng.normal()))
+    hand.fy_noise += ((-hand.fy_noise * dt / tau)
+                      + cfg.fy_noise_N_per_sqrt_s * math.sqrt(dt) * float(rng.normal()))
+    fz_hand = trend + wave + hand.fz_noise
+    fy_hand = traits.leak_gain * max(0.0, -trend) + hand.fy_noise
+    return fz_hand, fy_hand
+
+
+def _ended(tooth: Tooth, hand: Hand, cfg: DemonstratorConfig) -> bool:
+    return tooth.extracted or tooth.root_fractured or hand.t >= cfg.max_duration_s
+
+
+def rock_primitive(tooth: Tooth, hand: Hand, traits: Traits, loose: LooseFeel, index: int,
+                   goal: float, t_rock0: float, cfg: DemonstratorConfig,
+                   rng: np.random.Generator, buf: TrajectoryBuffer) -> tuple[dict, float]:
+    """One primitive towards ``goal``: move out, feel, stop, dwell (Fig 4-5, 4-6, 6-1).
+
+    Returns
+    -------
+    record : dict
+        The primitive's truth entry (times on the rig clock).
+    slope : float
+        The slope the hand felt on the way out, Nm/rad (0 if none).
+    """
+    dt = cfg.internal_dt_s
+    side = "lingual" if index % 2 == 0 else "buccal"
+    direction = 1.0 if side == "lingual" else -1.0
+    hand.shift += float(rng.normal(0.0, cfg.primitive_shift_m))
+    start, t_start = hand.theta, hand.t
+    expected = abs(goal - start) / (cfg.expected_speed_fraction * traits.speed_rad_per_s) \
+        + cfg.dwell_s
+    out = OutwardFeel(abs(hand.theta))
+    stop_reason: str | None = "goal"
+    slope_at_start = tooth.slope("lingual")
+    damage_at_start = tooth.damage
+    moving = True
+    dwell = cfg.dwell_s * math.exp(rng.normal(0.0, cfg.dwell_variation
+                                              * cfg.dwell_log_sd_fraction))
+    progress = loose.progress(cfg)
+    t_goal, goal_reached = None, hand.theta
+    while True:
+        if moving:
+            cap = traits.speed_rad_per_s * (cfg.slow_factor if out.slowed else 1.0)
+            move_hand(hand, direction, goal, cap, cfg)
+        t = hand.t
+        fz_hand, fy_hand = hand_forces(hand, traits, progress, index,
+                                       (t - t_start) / max(expected, 1e-6), t - t_rock0, cfg,
+                                       rng)
+        torque = tooth.step(t, hand.theta, fz_hand, dt, rng)
+        fy, fz = tooth.contact_wrench(torque, fz_hand, fy_hand)
+        buf.add(t, hand.theta, torque, fy, fz, ROCK, 1.0, 0.0, hand.shift)
+        hand.t = t + dt
+        if moving and direction * hand.theta > 0.0:
+            out.feel(abs(hand.theta), abs(torque), hand.t, cfg)
+            stop_reason = out.stop(abs(torque), direction * (goal - hand.theta), cfg)
+            if stop_reason is not None:
+                moving, hand.omega, t_goal = False, 0.0, hand.t
+                goal_reached = hand.theta
+        if _ended(tooth, hand, cfg):
+            if t_goal is None:
+                t_goal, goal_reached = hand.t, hand.theta
+                stop_reason = "ended"
+            break
+        if not moving and hand.t - t_goal >= dwell:
+            break
+    record = {
+        "index": index, "side": side, "t_start_s": t_start, "t_goal_s": t_goal,
+        "t_end_s": hand.t, "start_rad": start, "planned_goal_rad": goal,
+        "goal_rad": goal_reached, "stop": stop_reason, "change_point_s": out.t_slow,
+        "peak_torque_Nm": out.peak, "lingual_slope_Nm_per_rad": slope_at_start,
+        "damage": damage_at_start,
+    }
+    return record, out.k_ref
+
+
+def rock(tooth: Tooth, hand: Hand, traits: Traits, cfg: DemonstratorConfig,
+         rng: np.random.Generator, buf: TrajectoryBuffer) -> list[dict]:
+    """Alternate lingual and buccal primitives (lingual first) until the tooth is out, its
+    root fractures or ``max_duration_s`` is reached; the primitives' truth entries."""
+    jaw = tooth.params.jaw
+    t_rock0 = hand.t
+    loose = LooseFeel()
+    last_lingual: float | None = None
+    primitives: list[dict] = []
+    index = 0
+    while not _ended(tooth, hand, cfg):
+        side = "lingual" if index % 2 == 0 else "buccal"
+        goal = choose_goal(side, jaw, last_lingual, cfg, rng)
+        record, slope = rock_primitive(tooth, hand, traits, loose, index, goal, t_rock0, cfg,
+                                       rng, buf)
+        loose.update(side, slope, cfg)
+        if side == "lingual" and jaw == "pig":
+            last_lingual = abs(record["goal_rad"])
+        primitives.append(record)
+        index += 1
+    return primitives
 
 
 def demonstrate(tooth: Tooth, cfg: DemonstratorConfig, rng: np.random.Generator,
                 leak: bool) -> Trajectory:
     """Extract ``tooth`` like a dentist; return the trajectory and the truth of what happened.
+
+    The steps: the demonstrator's traits (:func:`draw_traits`), the approach
+    (:func:`approach`), the rocking primitives (:func:`rock`), the retreat
+    lifting the tooth if it is out (:func:`retreat`).
 
     Parameters
     ----------
@@ -111,157 +437,23 @@ def demonstrate(tooth: Tooth, cfg: DemonstratorConfig, rng: np.random.Generator,
         Whether this demonstrator presses sideways while pressing down (Fig 3-4).
     """
     dt = cfg.internal_dt_s
-    jaw = tooth.params.jaw
-    speed = cfg.peak_speed_rad_per_s * math.exp(rng.normal(0.0, cfg.speed_variation))
-    accel = cfg.acceleration_rad_per_s2
-    style = str(cfg.fz_styles[int(rng.integers(len(cfg.fz_styles)))])
-    osc = float(rng.uniform(cfg.fz_oscillation_N_min, cfg.fz_oscillation_N_max))
-    press = float(rng.uniform(cfg.fz_press_N_min, cfg.fz_press_N_max))
-    pull = float(rng.uniform(cfg.fz_pull_N_min, cfg.fz_pull_N_max))
-    leak_gain = float(rng.uniform(cfg.sideways_leak_min, cfg.sideways_leak_max)) if leak else 0.0
-    osc_lag = float(rng.uniform(0.3, 0.7)) * math.pi
+    traits = draw_traits(cfg, rng, leak)
     buf = TrajectoryBuffer()
-    t = 0.0
-
-    # Approach: the forceps move in to the tooth; nothing touches yet.
-    n_app = max(1, round(cfg.approach_s / dt))
-    for i in range(n_app):
-        buf.add(t, 0.0, 0.0, 0.0, 0.0, APPROACH, min_jerk(i / n_app), 0.0, 0.0)
-        t += dt
-
-    primitives: list[dict] = []
-    theta, omega = 0.0, 0.0
-    fz_noise, fy_noise = 0.0, 0.0
-    shift = 0.0
-    last_lingual: float | None = None
-    slope_first = {"lingual": 0.0, "buccal": 0.0}
-    seen = {"lingual": 0, "buccal": 0}
-    felt_ratio = 1.0
-    t_rock0 = t
-    index = 0
-    while not tooth.extracted and not tooth.root_fractured and t < cfg.max_duration_s:
-        side = "lingual" if index % 2 == 0 else "buccal"
-        direction = 1.0 if side == "lingual" else -1.0
-        noise = float(rng.normal(0.0, cfg.goal_noise_rad))
-        if jaw == "plastic":
-            goal = (cfg.plastic_lingual_goal_rad if side == "lingual"
-                    else cfg.plastic_buccal_goal_rad) + noise
-        elif side == "lingual":
-            # exploratory: a little further than last time; the hand stops earlier
-            # where the tooth gives way (the ultimate strength) or the bone blocks it
-            goal = (cfg.lingual_goal_start_rad if last_lingual is None
-                    else last_lingual + cfg.lingual_goal_growth_rad) + noise
-        else:
-            goal = cfg.buccal_goal_rad + noise
-        shift += float(rng.normal(0.0, cfg.primitive_shift_m))
-        start = theta
-        t_start = t
-        expected = abs(goal - start) / (0.6 * speed) + cfg.dwell_s
-        slowed, t_slow = False, None
-        peak, k_ref = 0.0, 0.0
-        probe_theta, probe_torque = abs(theta), 0.0
-        stop_reason = "goal"
-        slope_at_start = tooth.slope("lingual")
-        damage_at_start = tooth.damage
-        moving = True
-        dwell = cfg.dwell_s * math.exp(rng.normal(0.0, cfg.dwell_variation * 0.5))
-        t_goal = None
-        while True:
-            # Decision: how fast to move now (or hold at the goal).
-            if moving:
-                remaining = direction * (goal - theta)
-                cap = speed * (cfg.slow_factor if slowed else 1.0)
-                v_des = direction * min(cap, math.sqrt(2.0 * accel * max(remaining, 0.0)))
-                omega += (v_des - omega) * dt / HUMAN_LAG_S
-                theta += omega * dt
-            # Vertical force and sideways leak of the hand.
-            progress = _smoothstep((1.0 - felt_ratio) / (1.0 - cfg.loose_feel_fraction))
-            ramp = min(1.0, (t - t_rock0) / cfg.fz_press_ramp_s)
-            trend = press * ramp * (1.0 - progress) + pull * progress
-            u = (t - t_start) / max(expected, 1e-6)
-            # Periodic presses (zero mean, so the trend is the press/pull level) or
-            # a sinusoid; both fade while pulling, when the shape becomes irregular.
-            if style == "peaks":
-                wave = -osc * (abs(math.sin(math.pi * u)) - 2.0 / math.pi)
-            else:
-                wave = osc * math.sin(math.pi * (index + u) + osc_lag)
-            wave *= 1.0 - 0.7 * progress
-            fz_noise += (-fz_noise * dt / 0.5) + 1.5 * math.sqrt(dt) * float(rng.normal())
-            fy_noise += (-fy_noise * dt / 0.5) + 0.8 * math.sqrt(dt) * float(rng.normal())
-            fz_hand = trend + wave + fz_noise
-            fy_hand = leak_gain * max(0.0, -trend) + fy_noise
-            torque = tooth.step(t, theta, fz_hand, dt, rng)
-            fy, fz = tooth.contact_wrench(torque, fz_hand, fy_hand)
-            buf.add(t, theta, torque, fy, fz, ROCK, 1.0, 0.0, shift)
-            t += dt
-
-            if moving and direction * theta > 0.0:
-                # What the hand feels on the way out: slope, plateau, give, comfort.
-                a = abs(theta)
-                T = abs(torque)
-                peak = max(peak, T)
-                if a - probe_theta >= SLOPE_PROBE_RAD:
-                    local = (T - probe_torque) / (a - probe_theta)
-                    k_ref = max(k_ref, local)
-                    if (not slowed and k_ref > 0 and local < cfg.plateau_fraction * k_ref
-                            and T > 0.25 * peak):
-                        slowed, t_slow = True, t
-                    probe_theta, probe_torque = a, T
-                if T > cfg.comfort_torque_Nm:
-                    stop_reason = "comfort"
-                elif slowed and T < (1.0 - cfg.drop_fraction) * peak:
-                    stop_reason = "give"
-                elif direction * (goal - theta) <= 1e-3:
-                    stop_reason = "goal"
-                else:
-                    stop_reason = None
-                if stop_reason is not None:
-                    moving, omega, t_goal = False, 0.0, t
-                    goal_reached = theta
-            if tooth.extracted or tooth.root_fractured or t >= cfg.max_duration_s:
-                if t_goal is None:
-                    t_goal, goal_reached = t, theta
-                    stop_reason = "ended"
-                break
-            if not moving and t - t_goal >= dwell:
-                break
-        # How loose the tooth feels: this primitive's slope against the first ones.
-        if k_ref > 0.0:
-            if seen[side] < 2:
-                slope_first[side] = max(slope_first[side], k_ref)
-            seen[side] += 1
-            felt_ratio = min(felt_ratio, k_ref / slope_first[side])
-        if side == "lingual" and jaw == "pig":
-            last_lingual = abs(goal_reached)
-        primitives.append({
-            "index": index, "side": side, "t_start_s": t_start, "t_goal_s": t_goal,
-            "t_end_s": t, "start_rad": start, "planned_goal_rad": goal,
-            "goal_rad": goal_reached, "stop": stop_reason, "change_point_s": t_slow,
-            "peak_torque_Nm": peak, "lingual_slope_Nm_per_rad": slope_at_start,
-            "damage": damage_at_start,
-        })
-        index += 1
-
-    # Retreat: lift the tooth (if out) and move the forceps away without rocking.
-    n_ret = max(1, round(cfg.retreat_s / dt))
+    hand = Hand(t=approach(buf, 0.0, cfg.approach_s, dt))
+    t_rock0 = hand.t
+    primitives = rock(tooth, hand, traits, cfg, rng, buf)
     lift = cfg.lift_m if tooth.extracted else 0.0
-    for i in range(n_ret):
-        s = min_jerk((i + 1) / n_ret)
-        buf.add(t, theta, 0.0, 0.0, 0.0, RETREAT, 1.0 - s, lift * s, shift)
-        t += dt
-
+    retreat(buf, hand.t, hand.theta, lift, hand.shift, cfg.retreat_s, dt)
     truth = {
-        "fz_style": style,
-        "fz_oscillation_N": osc,
-        "fz_press_N": press,
-        "fz_pull_N": pull,
+        "fz_style": traits.fz_style,
+        "fz_oscillation_N": traits.fz_oscillation_N,
+        "fz_press_N": traits.fz_press_N,
+        "fz_pull_N": traits.fz_pull_N,
         "sideways_leak": leak,
-        "sideways_leak_gain": leak_gain,
-        "peak_speed_rad_per_s": speed,
+        "sideways_leak_gain": traits.leak_gain,
+        "peak_speed_rad_per_s": traits.speed_rad_per_s,
         "primitives": primitives,
         "rock_start_s": t_rock0,
         "rock_end_s": primitives[-1]["t_end_s"] if primitives else t_rock0,
     }
-    arrays = {k: np.asarray(v, dtype=np.float64) for k, v in buf.__dict__.items()}
-    arrays["phase"] = arrays["phase"].astype(np.int8)
-    return Trajectory(**arrays, truth=truth)
+    return buf.trajectory(truth)

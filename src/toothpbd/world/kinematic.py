@@ -27,7 +27,7 @@ import pandas as pd
 from scipy.spatial.transform import Rotation
 
 from toothpbd.config import KinematicConfig
-from toothpbd.data.recording import POSE_COLUMNS, TRUTH_DIR, WRENCH_COLUMNS, Setup
+from toothpbd.data.recording import POSE_COLUMNS, WRENCH_COLUMNS, Setup, truth_path
 from toothpbd.io import write_json, write_parquet, write_yaml
 
 ROOT_DEPTH_M = 0.015
@@ -183,7 +183,7 @@ def write_demo(demo: SyntheticDemo, dataset_dir: str | Path, fmt: str = "parquet
     else:
         raise ValueError(f"unknown format {fmt!r}; expected 'parquet' or 'csv'")
     write_yaml(demo.setup.to_dict(), d / "setup.yaml")
-    write_json(demo.truth, Path(dataset_dir) / TRUTH_DIR / f"{demo.setup.demo_id}.json")
+    write_json(demo.truth, truth_path(dataset_dir, demo.setup.demo_id))
     return d
 
 

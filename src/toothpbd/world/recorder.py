@@ -25,7 +25,7 @@ import pandas as pd
 from scipy.spatial.transform import Rotation
 
 from toothpbd.config import DatasetConfig, DemonstratorConfig, RigConfig
-from toothpbd.data.recording import POSE_COLUMNS, TRUTH_DIR, WRENCH_COLUMNS, Setup
+from toothpbd.data.recording import POSE_COLUMNS, WRENCH_COLUMNS, Setup, truth_path
 from toothpbd.io import write_json, write_parquet, write_yaml
 from toothpbd.world.demonstrator import APPROACH, RETREAT, Trajectory, demonstrate
 from toothpbd.world.rig import Tooth, sample_tooth
@@ -296,5 +296,5 @@ def record_dataset(out_dir: str | Path, dataset: DatasetConfig, rig: RigConfig,
         write_parquet(pose, d / "pose.parquet")
         write_parquet(wrench, d / "wrench.parquet")
         write_yaml(setup.to_dict(), d / "setup.yaml")
-        write_json(truth, out / TRUTH_DIR / f"{demo_id}.json")
+        write_json(truth, truth_path(out, demo_id))
     return [p[0] for p in plan]

@@ -25,8 +25,6 @@ import numpy as np
 
 from toothpbd.config import RigConfig, SideConfig
 
-ULTIMATE_DROP = 0.01  # fraction of the excursion's peak torque that marks the ultimate strength
-
 
 @dataclass(frozen=True)
 class SideParams:
@@ -80,7 +78,9 @@ def sample_tooth(jaw: str, tooth: str, cfg: RigConfig, rng: np.random.Generator)
 
     Strength scales with the tooth type (``tooth_strength``) and, like the
     stiffness, varies log-normally from tooth to tooth (``tooth_variation``;
-    ``plastic_variation`` for the manufactured plastic jaws).
+    ``plastic_variation`` for the manufactured plastic jaws). The depth of the
+    rotation centre and the height of the rocking force vary log-normally by
+    ``root_depth_variation`` and ``force_height_variation``.
     """
     if tooth not in cfg.tooth_strength:
         raise KeyError(tooth)
@@ -113,8 +113,9 @@ def sample_tooth(jaw: str, tooth: str, cfg: RigConfig, rng: np.random.Generator)
         gum_angle_lingual_rad=cfg.gum_angle_lingual_rad + float(rng.normal(0.0, sd)),
         gum_angle_buccal_rad=cfg.gum_angle_buccal_rad + float(rng.normal(0.0, sd)),
         root_fracture_torque_Nm=cfg.root_fracture_torque_Nm * float(np.exp(rng.normal(0.0, v))),
-        root_depth_m=cfg.root_depth_m * float(np.exp(rng.normal(0.0, 0.1))),
-        force_height_m=cfg.force_height_m * float(np.exp(rng.normal(0.0, 0.05))),
+        root_depth_m=cfg.root_depth_m * float(np.exp(rng.normal(0.0, cfg.root_depth_variation))),
+        force_height_m=cfg.force_height_m * float(np.exp(rng.normal(0.0,
+                                                                    cfg.force_height_variation))),
     )
 
 
@@ -223,6 +224,12 @@ class Tooth:
 
     def _reaction(self, theta: float, side: str, sp: SideParams, k: float, tu: float
                   ) -> tuple[float, float]:
+        """Fibre reaction (Fig 5-2) less the open cracks, plus bone and glue; and the bone part.
+
+        ``k`` and ``tu`` are the current slope and ultimate torque of ``side``.
+        The glue bond adds ``glue_torque_Nm tanh(x / (glue_ramp_fraction
+        glue_break_angle_rad))`` until it breaks.
+        """
         x = abs(theta)
         x_eff = max(0.0, x - self.gap_rad)
         if self.root_fractured:
@@ -237,7 +244,8 @@ class Tooth:
                 0.0, x - self.bone_angle_rad)
         if self.glue_intact:
             g = self.params.glue_torque_Nm
-            torque += g * math.tanh(x / (0.3 * self.cfg.glue_break_angle_rad))
+            torque += g * math.tanh(x / (self.cfg.glue_ramp_fraction
+                                         * self.cfg.glue_break_angle_rad))
         total = torque + bone
         return (total if theta >= 0.0 else -total), bone
 
@@ -245,50 +253,108 @@ class Tooth:
              rng: np.random.Generator) -> float:
         """Advance the tooth state by ``dt`` with the angle ``theta`` and vertical force ``fz_N``.
 
-        Returns the torque about the rotation centre that holds the tooth at
-        ``theta`` (what the forceps apply, Nm).
+        The steps, in order: the reaction at ``theta`` with the state of the
+        previous step (:meth:`_reaction`); fibre tearing and cracks
+        (:meth:`_tear_fibres`), crack healing (:meth:`_heal_cracks`); the
+        ultimate-strength crossing (:meth:`_track_ultimate_strength`); the hard
+        lingual bone (:meth:`_push_bone`); the glue bond (:meth:`_break_glue`);
+        gum damage and root fracture (:meth:`_complications`); loosening
+        (:meth:`_loosen`); extraction (:meth:`_extract`).
+
+        Parameters
+        ----------
+        t : float
+            Rig clock, s (the time stamp of the events).
+        theta : float
+            Imposed angle, rad (+ lingual).
+        fz_N : float
+            Vertical force applied to the tooth, N (+ pulls up).
+        dt : float
+            Step, s.
+        rng : numpy.random.Generator
+            Draws the cracks.
+
+        Returns
+        -------
+        float
+            The torque about the rotation centre that holds the tooth at
+            ``theta`` (what the forceps apply), Nm.
         """
-        cfg = self.cfg
         if self.extracted:
             return 0.0
         side = "lingual" if theta >= 0.0 else "buccal"
         sp = self.side_params(side)
-        k = self.slope(side)
-        tu = self.ultimate_torque(side)
-        torque, bone = self._reaction(theta, side, sp, k, tu)
+        torque, bone = self._reaction(theta, side, sp, self.slope(side),
+                                      self.ultimate_torque(side))
         x = abs(theta)
         x_eff = max(0.0, x - self.gap_rad)
+        dx = self._excursion_change(theta, x)
+        xy = self.yield_angle(side)
+        plastic = x_eff > xy
+        if dx > 0.0 and plastic and not self.root_fractured:
+            self._tear_fibres(t, side, x_eff, xy, dx, fz_N, dt, rng)
+        self._heal_cracks(dt)
+        self._track_ultimate_strength(t, side, abs(torque), x, dx, plastic)
+        if bone > 0.0:
+            self._push_bone(t, side, x, bone, dt)
+        self._break_glue(t, side, x)
+        if self.cfg.complications:
+            self._complications(t, side, x, x_eff, abs(torque))
+        self.max_excursion[side] = max(self.max_excursion[side], x)
+        self._loosen(t)
+        self._extract(t, fz_N, dt)
+        return torque
+
+    def _excursion_change(self, theta: float, x: float) -> float:
+        """Change of the excursion ``x = |theta|`` since the last step, rad (> 0: outward).
+
+        On crossing the rest position the whole new excursion counts as outward.
+        """
         dx = x - self._last_x if (theta >= 0.0) == (self._last_theta_sign >= 0.0) else x
         self._last_x = x
         self._last_theta_sign = theta
+        return dx
 
-        # Damage: plastic excursion beyond the yield angle, moving outwards, scaled
-        # by the vertical force (Sec 5-1-1: F_z helps tear the fibres).
-        xy = math.atanh(sp.yield_fraction) * tu / k          # yield_angle(side)
-        damage0 = self.damage
-        if dx > 0.0 and x_eff > xy and not self.root_fractured:
-            fz_mult = 1.0 - cfg.fz_damage_effect * (1.0 - min(1.0, abs(fz_N) / cfg.fz_reference_N))
-            dd = self.params.damage_rate * fz_mult * ((x_eff - xy) / xy) * (dx / xy)
-            self.damage = min(0.95, self.damage + dd * (1.0 - self.damage))
-            if cfg.crack_rate_per_s > 0.0 and rng.random() < cfg.crack_rate_per_s * dt:
-                self.crack_offset_Nm += cfg.crack_torque_drop_Nm
-                self.damage = min(0.95, self.damage + cfg.crack_damage)
-                self.events.append(Event(t, "crack", side, cfg.crack_torque_drop_Nm))
-        if self.crack_offset_Nm > 0.0:  # cracks are transient steps that heal back in ~2 s
-            self.crack_offset_Nm = max(0.0, self.crack_offset_Nm - 0.5 * cfg.crack_torque_drop_Nm
-                                       * dt)
+    def _tear_fibres(self, t: float, side: str, x_eff: float, xy: float, dx: float,
+                     fz_N: float, dt: float, rng: np.random.Generator) -> None:
+        """Damage of an outward step ``dx`` beyond the yield angle ``xy``, and cracks.
 
-        # Ultimate strength (truth for the detector of Fig 6-11): the holding torque
-        # starts to fall while the tooth is pushed further into the plastic region —
-        # past the peak of the static curve, or because the fibres tear faster than
-        # the push loads them. Once per outward excursion.
-        if self.damage != damage0:
-            k, tu = self.slope(side), self.ultimate_torque(side)
-        xu = sp.ultimate_ratio * tu / k                      # ultimate_angle(side)
-        if dx > 0.0 and x_eff > xy:
-            if abs(torque) > self._excursion_peak:
-                self._excursion_peak = abs(torque)
-            elif (abs(torque) < (1.0 - ULTIMATE_DROP) * self._excursion_peak
+        The damage grows with the plastic excursion, scaled by the vertical force
+        (Sec 5-1-1: F_z helps tear the fibres), up to ``max_damage``. Cracks
+        happen at ``crack_rate_per_s`` (Fig 4-7): a torque step of
+        ``crack_torque_drop_Nm`` and ``crack_damage`` more damage.
+        """
+        cfg = self.cfg
+        fz_mult = 1.0 - cfg.fz_damage_effect * (1.0 - min(1.0, abs(fz_N) / cfg.fz_reference_N))
+        dd = self.params.damage_rate * fz_mult * ((x_eff - xy) / xy) * (dx / xy)
+        self.damage = min(cfg.max_damage, self.damage + dd * (1.0 - self.damage))
+        if cfg.crack_rate_per_s > 0.0 and rng.random() < cfg.crack_rate_per_s * dt:
+            self.crack_offset_Nm += cfg.crack_torque_drop_Nm
+            self.damage = min(cfg.max_damage, self.damage + cfg.crack_damage)
+            self.events.append(Event(t, "crack", side, cfg.crack_torque_drop_Nm))
+
+    def _heal_cracks(self, dt: float) -> None:
+        """Cracks are transient steps: the open offset closes by ``crack_heal_rate_per_s``
+        crack steps (``crack_torque_drop_Nm``) per second, one step in ~2 s."""
+        if self.crack_offset_Nm > 0.0:
+            cfg = self.cfg
+            self.crack_offset_Nm = max(0.0, self.crack_offset_Nm - cfg.crack_heal_rate_per_s
+                                       * cfg.crack_torque_drop_Nm * dt)
+
+    def _track_ultimate_strength(self, t: float, side: str, torque: float, x: float,
+                                 dx: float, plastic: bool) -> None:
+        """The ultimate-strength event (truth for the detector of Fig 6-11).
+
+        The holding torque ``torque`` (Nm, ≥ 0) starts to fall while the tooth
+        is pushed further into the plastic region — past the peak of the static
+        curve, or because the fibres tear faster than the push loads them: a
+        fall below ``1 − ultimate_drop_fraction`` of the excursion's peak. Once
+        per outward excursion; moving back resets it.
+        """
+        if dx > 0.0 and plastic:
+            if torque > self._excursion_peak:
+                self._excursion_peak = torque
+            elif (torque < (1.0 - self.cfg.ultimate_drop_fraction) * self._excursion_peak
                   and not self._beyond_ultimate):
                 self._beyond_ultimate = True
                 self.events.append(Event(t, "ultimate_strength", side, x))
@@ -296,39 +362,54 @@ class Tooth:
             self._excursion_peak = 0.0
             self._beyond_ultimate = False
 
-        # Hard lingual bone: pushed aside and softened by every push into it
-        # (the abrupt F_y climb of Fig 5-1 fades); breaks above its strength.
-        if bone > 0.0:
-            pen = x - self.bone_angle_rad
-            self.bone_angle_rad += cfg.bone_recede_rate * pen * dt
-            self.bone_strength = max(0.0, self.bone_strength - cfg.bone_soften_rate * pen * dt)
-            if bone > self.params.bone_fracture_torque_Nm and cfg.complications:
-                self.bone_intact = False
-                self.events.append(Event(t, "bone_fracture", side, bone))
+    def _push_bone(self, t: float, side: str, x: float, bone: float, dt: float) -> None:
+        """The hard lingual bone under a push of ``bone`` Nm (pig jaws).
 
-        if self.glue_intact and x > cfg.glue_break_angle_rad:
+        It is pushed aside (``bone_recede_rate``) and softened
+        (``bone_soften_rate``) by every push into it, so the abrupt F_y climb of
+        Fig 5-1 fades; it breaks above ``bone_fracture_torque_Nm`` (a
+        complication).
+        """
+        cfg = self.cfg
+        pen = x - self.bone_angle_rad
+        self.bone_angle_rad += cfg.bone_recede_rate * pen * dt
+        self.bone_strength = max(0.0, self.bone_strength - cfg.bone_soften_rate * pen * dt)
+        if bone > self.params.bone_fracture_torque_Nm and cfg.complications:
+            self.bone_intact = False
+            self.events.append(Event(t, "bone_fracture", side, bone))
+
+    def _break_glue(self, t: float, side: str, x: float) -> None:
+        """The glue bond of a plastic jaw breaks beyond ``glue_break_angle_rad``."""
+        if self.glue_intact and x > self.cfg.glue_break_angle_rad:
             self.glue_intact = False
             self.events.append(Event(t, "glue_break", side, x))
 
-        if cfg.complications:
-            gum = (self.params.gum_angle_lingual_rad if side == "lingual"
-                   else self.params.gum_angle_buccal_rad)
-            if x > gum and not self.gum_damaged:
-                self.gum_damaged = True
-                self.events.append(Event(t, "gum_damage", side, x))
-            if not self.root_fractured and (
-                    abs(torque) > self.params.root_fracture_torque_Nm
-                    or x_eff > xu + cfg.root_fracture_margin_rad):
-                self.root_fractured = True
-                self.events.append(Event(t, "root_fracture", side, abs(torque)))
+    def _complications(self, t: float, side: str, x: float, x_eff: float,
+                       torque: float) -> None:
+        """Gum damage beyond the side's gum angle; root fracture above the root's strength
+        ``torque`` (Nm, ≥ 0) or ``root_fracture_margin_rad`` beyond the ultimate angle."""
+        gum = (self.params.gum_angle_lingual_rad if side == "lingual"
+               else self.params.gum_angle_buccal_rad)
+        if x > gum and not self.gum_damaged:
+            self.gum_damaged = True
+            self.events.append(Event(t, "gum_damage", side, x))
+        if not self.root_fractured and (
+                torque > self.params.root_fracture_torque_Nm
+                or x_eff > self.ultimate_angle(side) + self.cfg.root_fracture_margin_rad):
+            self.root_fractured = True
+            self.events.append(Event(t, "root_fracture", side, torque))
 
-        self.max_excursion[side] = max(self.max_excursion[side], x)
-        if not self.loose and self.slope("lingual") < cfg.loose_slope_fraction * \
+    def _loosen(self, t: float) -> None:
+        """Loose once the lingual slope is below ``loose_slope_fraction`` of its intact value."""
+        if not self.loose and self.slope("lingual") < self.cfg.loose_slope_fraction * \
                 self.params.lingual.stiffness_Nm_per_rad:
             self.loose = True
             self.events.append(Event(t, "loose", None, self.damage))
 
-        # Extraction: loose and pulled upward long enough.
+    def _extract(self, t: float, fz_N: float, dt: float) -> None:
+        """Out once loose (or root-fractured) and pulled up above ``extraction_pull_N``
+        for ``extraction_hold_s``."""
+        cfg = self.cfg
         if (self.loose or self.root_fractured) and fz_N > cfg.extraction_pull_N:
             self.pull_time_s += dt
             if self.pull_time_s >= cfg.extraction_hold_s:
@@ -336,7 +417,6 @@ class Tooth:
                 self.events.append(Event(t, "extracted", None, fz_N))
         else:
             self.pull_time_s = 0.0
-        return torque
 
     def contact_wrench(self, torque_Nm: float, fz_applied_N: float,
                        fy_applied_N: float) -> tuple[float, float]:

@@ -26,14 +26,7 @@ from typing import Protocol
 import numpy as np
 
 from toothpbd.config import RigConfig, RobotConfig
-from toothpbd.world.demonstrator import (
-    APPROACH,
-    RETREAT,
-    ROCK,
-    Trajectory,
-    TrajectoryBuffer,
-    min_jerk,
-)
+from toothpbd.world.demonstrator import ROCK, Trajectory, TrajectoryBuffer, approach, retreat
 from toothpbd.world.rig import Tooth
 
 
@@ -114,10 +107,7 @@ class SimulatedRobot:
         self._torque = 0.0
         self._fy = 0.0
         self._fz = 0.0
-        n = max(1, round(c.approach_s / c.dt_s))
-        for i in range(n):
-            self._buf.add(self.t, 0.0, 0.0, 0.0, 0.0, APPROACH, min_jerk(i / n), 0.0, 0.0)
-            self.t += c.dt_s
+        self.t = approach(self._buf, self.t, c.approach_s, c.dt_s)
         self.t0_rock = self.t
         return self._reading()
 
@@ -177,12 +167,8 @@ class SimulatedRobot:
         c = self.cfg
         tooth = self.tooth
         assert tooth is not None, "reset() first"
-        n = max(1, round(c.retreat_s / c.dt_s))
-        lift = 0.01 if tooth.extracted else 0.0
-        for i in range(n):
-            s = min_jerk((i + 1) / n)
-            self._buf.add(self.t, self.theta, 0.0, 0.0, 0.0, RETREAT, 1.0 - s, lift * s, 0.0)
-            self.t += c.dt_s
+        lift = c.lift_m if tooth.extracted else 0.0
+        self.t = retreat(self._buf, self.t, self.theta, lift, 0.0, c.retreat_s, c.dt_s)
 
     # ------------------------------------------------------------- helpers
 
@@ -194,6 +180,4 @@ class SimulatedRobot:
 
     def trajectory(self) -> Trajectory:
         """The internal trajectory so far, for :func:`toothpbd.world.recorder.record`."""
-        arrays = {k: np.asarray(v, dtype=np.float64) for k, v in self._buf.__dict__.items()}
-        arrays["phase"] = arrays["phase"].astype(np.int8)
-        return Trajectory(**arrays, truth={"rock_start_s": self.t0_rock})
+        return self._buf.trajectory({"rock_start_s": self.t0_rock})
