@@ -14,9 +14,7 @@ stages:
       - src/toothpbd/__init__.py
       - src/toothpbd/errors.py
       - src/toothpbd/io.py
-      - src/toothpbd/analysis/__init__.py
-      - src/toothpbd/analysis/frames.py
-      - src/toothpbd/analysis/params.py
+      - src/toothpbd/analysis
       - src/toothpbd/config
       - src/toothpbd/data
       - src/toothpbd/experiments/__init__.py
@@ -118,9 +116,7 @@ stages:
       - src/toothpbd/__init__.py
       - src/toothpbd/errors.py
       - src/toothpbd/io.py
-      - src/toothpbd/analysis/__init__.py
-      - src/toothpbd/analysis/frames.py
-      - src/toothpbd/analysis/params.py
+      - src/toothpbd/analysis
       - src/toothpbd/config
       - src/toothpbd/data
       - src/toothpbd/experiments/__init__.py
@@ -166,9 +162,7 @@ stages:
       - src/toothpbd/__init__.py
       - src/toothpbd/errors.py
       - src/toothpbd/io.py
-      - src/toothpbd/analysis/__init__.py
-      - src/toothpbd/analysis/frames.py
-      - src/toothpbd/analysis/params.py
+      - src/toothpbd/analysis
       - src/toothpbd/config
       - src/toothpbd/data
       - src/toothpbd/experiments/__init__.py
@@ -272,9 +266,7 @@ stages:
       - src/toothpbd/__init__.py
       - src/toothpbd/errors.py
       - src/toothpbd/io.py
-      - src/toothpbd/analysis/__init__.py
-      - src/toothpbd/analysis/frames.py
-      - src/toothpbd/analysis/params.py
+      - src/toothpbd/analysis
       - src/toothpbd/config
       - src/toothpbd/data
       - src/toothpbd/experiments/__init__.py

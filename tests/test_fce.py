@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from conftest import CFG, REPO, TOPICS, default_config
+from toothpbd.data.recording import load_truth
 from toothpbd.errors import ConfigError, DatasetError
 from toothpbd.experiments.experiment import run_experiment
 from toothpbd.experiments.hypothesis import arm_policies
@@ -118,7 +119,7 @@ def test_measures_follow_the_truth_of_each_trial(tmp_path, models_dir):
     t = exp.trials.set_index("trial_id")
     assert t["analysed"].all()
     for tid, row in t.iterrows():
-        truth = json.loads((raw / "truth" / f"{tid}.json").read_text())
+        truth = load_truth(raw, tid)
         # the slope ratio of the F_y–angle contour against the rig's slope fraction
         assert abs(row["slope_ratio"] - truth["outcome"]["final_lingual_slope_fraction"]) < 0.12
         # the experimenter's notes are what happened

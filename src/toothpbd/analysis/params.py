@@ -35,6 +35,17 @@ class TransformConfig:
     boundary_tolerance_s: float
     changepoint_tolerance_s: float
     crack_tolerance_s: float
+    trim_partner_r: float
+    rest_fraction: float
+    rest_min_samples: int
+    min_rocking_amplitudes: float
+    circle_refits: int
+    circle_outlier_mads: float
+    circle_min_tolerance_m: float
+    circle_min_samples: int
+    slope_from_goal_fraction: float
+    slope_to_goal_fraction: float
+    profile_points: int
 
 
 
@@ -43,7 +54,8 @@ def check_transform(t: TransformConfig) -> None:
     for key in ("resample_hz", "filter_tau_s", "trim_window_s", "min_speed_rad_per_s",
                 "min_primitive_amplitude_rad", "changepoint_min_distance_s", "crack_threshold",
                 "crack_min_separation_s", "convergence_cv", "boundary_tolerance_s",
-                "changepoint_tolerance_s", "crack_tolerance_s"):
+                "changepoint_tolerance_s", "crack_tolerance_s", "min_rocking_amplitudes",
+                "circle_outlier_mads", "circle_min_tolerance_m"):
         value = getattr(t, key)
         require(value > 0, f"transform.{key}", value, "must be > 0")
     require(t.filter_mode in ("zero_phase", "causal"), "transform.filter_mode", t.filter_mode,
@@ -51,7 +63,8 @@ def check_transform(t: TransformConfig) -> None:
     require(t.derivative in ("forward", "central"), "transform.derivative", t.derivative,
              "must be 'forward' or 'central'")
     for key in ("small_variance_fraction", "correlation_threshold", "max_trim_fraction",
-                "monotonic_threshold", "independence_threshold"):
+                "monotonic_threshold", "independence_threshold", "trim_partner_r",
+                "rest_fraction"):
         value = getattr(t, key)
         require(0 < value < 1 or (key == "max_trim_fraction" and value == 1), f"transform.{key}",
                  value, "must be in (0, 1)")
@@ -64,4 +77,13 @@ def check_transform(t: TransformConfig) -> None:
              "must be >= 2")
     require(t.changepoint_splits_per_primitive >= 1, "transform.changepoint_splits_per_primitive",
              t.changepoint_splits_per_primitive, "must be >= 1")
-
+    for key in ("rest_min_samples", "circle_min_samples"):
+        require(getattr(t, key) >= 1, f"transform.{key}", getattr(t, key), "must be >= 1")
+    require(t.circle_refits >= 0, "transform.circle_refits", t.circle_refits, "must be >= 0")
+    require(t.profile_points >= 2, "transform.profile_points", t.profile_points,
+            "must be >= 2")
+    require(0 <= t.slope_from_goal_fraction < t.slope_to_goal_fraction,
+            "transform.slope_from_goal_fraction", t.slope_from_goal_fraction,
+            f"must be in [0, transform.slope_to_goal_fraction={t.slope_to_goal_fraction})")
+    require(t.slope_to_goal_fraction <= 1, "transform.slope_to_goal_fraction",
+            t.slope_to_goal_fraction, "must be <= 1")

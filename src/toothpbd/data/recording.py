@@ -513,10 +513,28 @@ def list_demos(dataset_dir: str | Path) -> list[Path]:
     )
 
 
-def load_truths(dataset_dir: str | Path) -> dict[str, dict]:
-    """The truth sidecars of a generated dataset, ``truth/<demo_id>.json``, by demo id.
+def truth_path(dataset_dir: str | Path, demo_id: str) -> Path:
+    """Path of the truth sidecar of ``demo_id``: ``<dataset_dir>/truth/<demo_id>.json``.
 
-    Empty for recorded data (no ``truth/``). Only scoring and tests read them.
+    The sidecar's content is described in ``docs/rig.md`` ("Truth sidecar").
     """
-    truth_dir = Path(dataset_dir) / TRUTH_DIR
-    return {p.stem: json.loads(p.read_text()) for p in sorted(truth_dir.glob("*.json"))}
+    return Path(dataset_dir) / TRUTH_DIR / f"{demo_id}.json"
+
+
+def load_truth(dataset_dir: str | Path, demo_id: str) -> dict:
+    """The truth sidecar of one demonstration of a generated dataset (rig or kinematic).
+
+    Only tests, scoring metrics and figures read it; the analysis never does.
+
+    Raises
+    ------
+    FileNotFoundError
+        ``demo_id`` has no truth sidecar (recorded data has none).
+    """
+    return json.loads(truth_path(dataset_dir, demo_id).read_text())
+
+
+def load_truths(dataset_dir: str | Path) -> dict[str, dict]:
+    """Every truth sidecar of a dataset, by demo_id in sorted order (empty for recorded data)."""
+    return {p.stem: load_truth(dataset_dir, p.stem)
+            for p in sorted((Path(dataset_dir) / TRUTH_DIR).glob("*.json"))}

@@ -21,7 +21,7 @@ import pandas as pd
 
 from toothpbd.analysis.analyse import analyse_demo
 from toothpbd.data.ingest import ingest_dataset
-from toothpbd.data.recording import TRUTH_DIR, list_demos
+from toothpbd.data.recording import list_demos, truth_path
 from toothpbd.errors import DatasetError, RecordingError
 from toothpbd.experiments.control_node import PolicyShapes, control_node
 from toothpbd.experiments.measures import meets, trial_measures
@@ -213,5 +213,5 @@ def write_recordings(results: list[dict], raw_dir: Path) -> None:
         write_parquet(r["pose"], d / "pose.parquet")
         write_parquet(r["wrench"], d / "wrench.parquet")
         write_yaml(r["setup"].to_dict(), d / "setup.yaml")
-        write_json(r["truth"], raw_dir / TRUTH_DIR / f"{r['trial_id']}.json")
+        write_json(r["truth"], truth_path(raw_dir, r["trial_id"]))
 

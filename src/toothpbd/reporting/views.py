@@ -10,7 +10,6 @@ itself).
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,7 +19,7 @@ from toothpbd.analysis.frames import fit_circle, rocking_angles, to_tooth_frame,
 from toothpbd.data.alignment import align_streams
 from toothpbd.data.ingest import max_interval
 from toothpbd.data.params import AlignConfig, RepairConfig, ValidationConfig
-from toothpbd.data.recording import TRUTH_DIR
+from toothpbd.data.recording import load_truth
 from toothpbd.data.validation import validate_demo
 
 
@@ -65,7 +64,7 @@ def view_demo(demo_dir: str | Path, validation: ValidationConfig, repair: Repair
     aligned with the same settings as the ``transform`` stage."""
     demo_dir = Path(demo_dir)
     vd = validate_demo(demo_dir, validation, repair, topics)
-    truth = json.loads((demo_dir.parent / TRUTH_DIR / f"{demo_dir.name}.json").read_text())
+    truth = load_truth(demo_dir.parent, demo_dir.name)
     interval = max_interval(align, validation, vd.setup.rates_hz["wrench"])
     s, _ = align_streams(vd.pose, vd.wrench, vd.setup.clock_offset_s, interval)
     tf = to_tooth_frame(s, vd.setup)

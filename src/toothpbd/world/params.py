@@ -123,6 +123,12 @@ class RigConfig:
     root_depth_m: float
     force_height_m: float
     sensor: SensorConfig
+    max_damage: float
+    crack_heal_rate_per_s: float
+    glue_ramp_fraction: float
+    ultimate_drop_fraction: float
+    root_depth_variation: float
+    force_height_variation: float
 
 
 @dataclass
@@ -168,6 +174,19 @@ class DemonstratorConfig:
     lift_m: float
     max_duration_s: float
     internal_dt_s: float
+    hand_lag_s: float
+    slope_probe_rad: float
+    plateau_min_torque_fraction: float
+    goal_tolerance_rad: float
+    expected_speed_fraction: float
+    dwell_log_sd_fraction: float
+    loose_feel_primitives: int
+    fz_phase_min_pi: float
+    fz_phase_max_pi: float
+    fz_wave_fade: float
+    hand_noise_tau_s: float
+    fz_noise_N_per_sqrt_s: float
+    fy_noise_N_per_sqrt_s: float
 
 
 @dataclass
@@ -197,6 +216,7 @@ class RobotConfig:
     retreat_s: float
     pose_noise_m: float
     pose_noise_rad: float
+    lift_m: float
 
 
 
@@ -224,14 +244,15 @@ def check_rig(rig: RigConfig, demo: DemonstratorConfig) -> None:
               "plastic_gap_per_damage_rad", "bone_stiffness_Nm_per_rad",
               "plastic_bone_stiffness_Nm_per_rad", "bone_recede_rate",
               "bone_soften_rate", "glue_torque_Nm", "gum_angle_sd_rad", "rocking_fz_N_per_Nm",
-              "crack_rate_per_s", "crack_torque_drop_Nm", "crack_damage", "extraction_hold_s")
+              "crack_rate_per_s", "crack_torque_drop_Nm", "crack_damage", "extraction_hold_s",
+              "crack_heal_rate_per_s", "root_depth_variation", "force_height_variation")
     for key in nonneg:
         value = getattr(rig, key)
         require(value >= 0, f"rig.{key}", value, "must be >= 0 (0 switches it off)")
     positive = ("fz_reference_N", "bone_angle_rad", "bone_fracture_torque_Nm",
                 "glue_break_angle_rad", "gum_angle_lingual_rad", "gum_angle_buccal_rad",
                 "root_fracture_torque_Nm", "root_depth_m", "force_height_m",
-                "extraction_pull_N")
+                "extraction_pull_N", "glue_ramp_fraction")
     for key in positive:
         value = getattr(rig, key)
         require(value > 0, f"rig.{key}", value, "must be > 0")
@@ -239,6 +260,9 @@ def check_rig(rig: RigConfig, demo: DemonstratorConfig) -> None:
              "must be in [0, 1]")
     require(0 < rig.loose_slope_fraction < 1, "rig.loose_slope_fraction",
              rig.loose_slope_fraction, "must be in (0, 1)")
+    require(0 < rig.max_damage < 1, "rig.max_damage", rig.max_damage, "must be in (0, 1)")
+    require(0 <= rig.ultimate_drop_fraction < 1, "rig.ultimate_drop_fraction",
+            rig.ultimate_drop_fraction, "must be in [0, 1)")
     for strength_type, value in rig.tooth_strength.items():
         require(value > 0, f"rig.tooth_strength.{strength_type}", value, "must be > 0")
     s = rig.sensor
@@ -261,14 +285,17 @@ def check_rig(rig: RigConfig, demo: DemonstratorConfig) -> None:
     positive = ("approach_s", "retreat_s", "peak_speed_rad_per_s", "acceleration_rad_per_s2",
                 "comfort_torque_Nm", "slow_factor", "handle_radius_m", "max_duration_s",
                 "internal_dt_s", "tremor_hz", "fz_press_ramp_s", "lingual_goal_start_rad",
-                "plastic_lingual_goal_rad")
+                "plastic_lingual_goal_rad", "hand_lag_s", "slope_probe_rad",
+                "expected_speed_fraction", "hand_noise_tau_s")
     for key in positive:
         value = getattr(d, key)
         require(value > 0, f"demonstrator.{key}", value, "must be > 0")
     for key in ("approach_distance_m", "speed_variation", "lingual_goal_growth_rad",
                 "goal_noise_rad", "dwell_s", "dwell_variation", "tremor_position_m",
                 "tremor_angle_rad", "primitive_shift_m", "lift_m", "drop_fraction",
-                "sideways_leak_min", "sideways_leak_max", "fz_oscillation_N_min"):
+                "sideways_leak_min", "sideways_leak_max", "fz_oscillation_N_min",
+                "plateau_min_torque_fraction", "goal_tolerance_rad", "dwell_log_sd_fraction",
+                "fz_noise_N_per_sqrt_s", "fy_noise_N_per_sqrt_s"):
         value = getattr(d, key)
         require(value >= 0, f"demonstrator.{key}", value, "must be >= 0")
     for key in ("buccal_goal_rad", "plastic_buccal_goal_rad"):
@@ -278,12 +305,17 @@ def check_rig(rig: RigConfig, demo: DemonstratorConfig) -> None:
              "must be in (0, 1)")
     require(0 < d.loose_feel_fraction < 1, "demonstrator.loose_feel_fraction",
              d.loose_feel_fraction, "must be in (0, 1)")
+    require(0 <= d.fz_wave_fade <= 1, "demonstrator.fz_wave_fade", d.fz_wave_fade,
+            "must be in [0, 1]")
+    require(d.loose_feel_primitives >= 1, "demonstrator.loose_feel_primitives",
+            d.loose_feel_primitives, "must be >= 1")
     require(d.internal_dt_s <= 0.02, "demonstrator.internal_dt_s", d.internal_dt_s,
              "must be <= 0.02 s to resolve the hand's motion")
     for lo, hi in (("fz_oscillation_N_min", "fz_oscillation_N_max"),
                    ("fz_press_N_min", "fz_press_N_max"), ("fz_pull_N_min", "fz_pull_N_max"),
                    ("sideways_leak_min", "sideways_leak_max"),
-                   ("handle_tilt_rad_min", "handle_tilt_rad_max")):
+                   ("handle_tilt_rad_min", "handle_tilt_rad_max"),
+                   ("fz_phase_min_pi", "fz_phase_max_pi")):
         require(getattr(d, lo) <= getattr(d, hi), f"demonstrator.{lo}", getattr(d, lo),
                  f"must be <= demonstrator.{hi}={getattr(d, hi)}")
     require(d.fz_press_N_max <= 0, "demonstrator.fz_press_N_max", d.fz_press_N_max,
