@@ -45,26 +45,35 @@ def bench_demonstrate(repeats: int = 3) -> None:
 
 
 def bench_changepoints(repeats: int = 3) -> None:
-    """Binary segmentation vs ruptures.Binseg(model="l2", jump=5), 30,000 samples, 80 splits."""
+    """Alg 1 (``change_points``, 20 primitives, sparse distance 25 samples) on 6,000 samples
+    vs the same breadth-first search with ``ruptures.Binseg(model="l2", jump=1)``'s split."""
+    import itertools
+
     import ruptures as rpt
 
-    from toothpbd.analysis.segment import binseg_l2
+    from toothpbd.analysis.segment import change_points
 
-    signal, _ = rpt.pw_constant(30_000, 1, 80, noise_std=1.0, seed=0)
-    t0 = time.perf_counter()
-    reference = rpt.Binseg(model="l2", jump=5).fit(signal).predict(n_bkps=80)
-    t_ref = time.perf_counter() - t0
+    signal = rpt.pw_constant(6_000, 1, 20, noise_std=1.0, seed=0)[0][:, 0]
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        mine = binseg_l2(signal, 80, jump=5)
+        mine = change_points(signal, 20, 25)
         times.append(time.perf_counter() - t0)
-    same = mine == reference
+    t0 = time.perf_counter()
+    algo = rpt.Binseg(model="l2", min_size=25, jump=1).fit(signal)
+    p = [0, len(signal)]
+    for _ in range(mine.passes):
+        new = [k for a, b in itertools.pairwise(p) if (k := algo.single_bkp(a, b)[0]) is not None]
+        if not new:
+            break
+        p = sorted(p + new)
+    t_ref = time.perf_counter() - t0
+    same = mine.candidates.tolist() == p[1:-1]
     best = min(times)
-    print(f"change points: binseg_l2 {best * 1e3:.1f} ms, ruptures Binseg {t_ref:.2f} s -> "
-          f"{t_ref / best:.0f}x faster (target 200x); identical breakpoints: {same}")
+    print(f"change points: Alg 1 {best * 1e3:.1f} ms, the same search with ruptures' l2 split "
+          f"{t_ref:.2f} s -> {t_ref / best:.0f}x faster; identical points: {same}")
     if not same:
-        raise SystemExit("breakpoints differ from ruptures")
+        raise SystemExit("change points differ from ruptures")
 
 
 def bench_transform() -> None:

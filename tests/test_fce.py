@@ -75,6 +75,14 @@ def test_bad_hypotheses_are_rejected_naming_the_key(kw, key):
     assert err.value.key == key
 
 
+@pytest.mark.parametrize("test", ["fisher", "boschloo"])
+def test_an_unpaired_hypothesis_predicting_below_is_accepted(test):
+    """H3 unpaired: 20 trials per arm are plenty for either test in either direction."""
+    cfg = default_config("hypothesis=h3_fz_crucial", "hypothesis.paired=false")
+    assert cfg.hypothesis.prediction == "below"
+    assert len(arm_policies(replace(cfg, hypothesis=replace(cfg.hypothesis, test=test)))) == 2
+
+
 def test_a_bad_hypothesis_stops_the_stage_before_any_trial(tmp_path):
     r = subprocess.run(
         [sys.executable, str(REPO / "stages" / "reproduce.py"), "hypothesis=h3_fz_crucial",
@@ -87,14 +95,15 @@ def test_a_bad_hypothesis_stops_the_stage_before_any_trial(tmp_path):
 
 def test_the_thesis_counts_get_the_same_test():
     """H6 on the thesis's counts (≥ 4/10 gums damaged with large goals, 0/5 with small):
-    Boschloo's one-sided p, as scipy computes it, and so not significant at 0.05."""
+    Boschloo's one-sided p, as scipy computes it with the two arms as the columns (its
+    binomial samples), and so not significant at 0.05."""
     from scipy.stats import boschloo_exact
 
     from toothpbd.experiments.fce import evaluate_thesis
 
     cfg = default_config("hypothesis=h6_large_goals_gum")
     t = evaluate_thesis(cfg.hypothesis, 0.05)
-    p = boschloo_exact([[4, 6], [0, 5]], alternative="greater").pvalue
+    p = boschloo_exact([[4, 0], [6, 5]], alternative="greater").pvalue
     assert t["p_value"] == pytest.approx(p)
     assert t["verdict"] == "inconclusive"
 
@@ -159,17 +168,47 @@ def test_changing_the_mechanism_behind_a_hypothesis_flips_its_verdict(
 
 
 def test_in_a_null_world_support_stays_within_alpha(tmp_path, models_dir):
-    """F_z has no effect on the fibres: H3 must not be supported beyond α over seeds."""
+    """Calibration in a world without any effect: two arms with the same (working) policy,
+    each on its own independently drawn teeth, met when the slope ratio after 8 primitives
+    is at most 0.61 (about half the trials). Neither "above" nor "below" may be supported
+    beyond α.
+
+    Each of 36 seeds is an experiment of 3 trials per arm (Boschloo's test; its smallest
+    p-value, 4⁻³ ≈ 0.016, is below α). Its own verdict is the "above" one; "below" is the
+    same trials evaluated the other way. With a test of size at most α, the number of
+    seeds supported in one direction is at most Binomial(36, 0.05), which exceeds its 99 %
+    quantile (5) with probability < 1 %. A test whose true size is 0.25 exceeds it with
+    probability 0.92 (``binom.sf(5, 36, 0.25)``): the check fails for it with probability
+    ≥ 0.9 in either direction.
+
+    H3 with ``rig.fz_damage_effect=0`` is no such check: every trial loosens in both arms
+    (slope ratios of about 0.2–0.5 against the 0.6 of ``loosened``), so no pair is
+    discordant and p = 1 whatever the test.
+    """
     from scipy.stats import binom
 
-    seeds = 8
-    supported = 0
+    from toothpbd.experiments.fce import evaluate
+
+    seeds, alpha = 36, 0.05
+    limit = binom.ppf(0.99, seeds, alpha)
+    assert limit == 5 and binom.sf(limit, seeds, 0.25) >= 0.9
+    cfg = default_config("hypothesis=h3_fz_crucial", "fce.n_jobs=1",
+                         "fce.policy.max_primitives=8")
+    h = replace(cfg.hypothesis, arms=[ArmConfig("control", {}), ArmConfig("same", {})],
+                paired=False, prediction="above", trials=3, thesis=ThesisResultConfig(),
+                criterion=CriterionConfig("slope_ratio", "<=", 0.61))
+    cfg = replace(cfg, hypothesis=h)
+    supported = {"above": 0, "below": 0}
     for seed in range(seeds):
-        exp, _ = experiment(tmp_path, models_dir, "h3_fz_crucial", "rig.fz_damage_effect=0.0",
-                            f"seed={seed}", trials=8)
-        supported += exp.metrics["verdict"] == SUPPORTED
-    # at most what a test of size α would give with 99 % probability
-    assert supported <= binom.ppf(0.99, seeds, 0.05)
+        raw = tmp_path / f"null_{seed}"
+        raw.mkdir()
+        exp = run_experiment(replace(cfg, seed=seed), models_dir, raw)
+        assert exp.metrics["test"]["test"] == "boschloo"
+        assert exp.trials["analysed"].all()
+        supported["above"] += exp.metrics["verdict"] == SUPPORTED
+        below = evaluate(replace(h, prediction="below"), exp.trials, alpha)
+        supported["below"] += below.verdict == SUPPORTED
+    assert supported["above"] <= limit and supported["below"] <= limit, supported
 
 
 # ------------------------------------------------------------------ sweeps

@@ -1,4 +1,4 @@
-"""Filter, derivatives, resampling, normalisation, correlation, trimming."""
+"""Filter, derivatives, resampling, correlation groups, trimming."""
 
 from __future__ import annotations
 
@@ -13,13 +13,9 @@ from toothpbd.analysis.preprocess import (
     derivative,
     lowpass,
     lowpass_coefficients,
-    minmax,
-    pearson,
     resample,
     trim_by_correlation,
-    zscore,
 )
-from toothpbd.errors import ToothpbdError
 
 
 @pytest.mark.parametrize("dt", [0.01, 0.02, 0.1])
@@ -51,9 +47,41 @@ def test_zero_phase_filter_does_not_delay_a_slow_sine():
     assert peak_c > peak_x  # the causal one lags
 
 
-def test_corner_is_5_rad_per_s():
-    _w, h = sps.freqs([1.0], [0.2, 1.0], worN=[5.0])
-    assert abs(abs(h[0]) - 1 / np.sqrt(2)) < 1e-12
+def _measured_response(omega: float, dt: float, zero_phase: bool) -> tuple[float, float]:
+    """Gain and phase of :func:`lowpass` (τ = 0.2 s) on a unit sine at ``omega`` rad/s,
+    by least squares on sin/cos over the steady state (10 τ cut from either end)."""
+    tau = 0.2
+    t = np.arange(0.0, max(40 * 2 * np.pi / omega, 12.0) + 20 * tau, dt)
+    y = lowpass(np.sin(omega * t), tau, dt, zero_phase=zero_phase)
+    m = (t > 10 * tau) & (t < t[-1] - 10 * tau)
+    basis = np.column_stack([np.sin(omega * t[m]), np.cos(omega * t[m])])
+    (a, b), *_ = np.linalg.lstsq(basis, y[m], rcond=None)
+    return float(np.hypot(a, b)), float(np.arctan2(b, a))
+
+
+@pytest.mark.parametrize("dt", [0.01, 0.02])
+@pytest.mark.parametrize("omega", [0.5, 5.0, 15.0])
+def test_measured_gain_is_that_of_one_over_tau_s_plus_one(omega, dt):
+    """The project's filter on sines, against |H(jω)| = 1 / sqrt(1 + (τω)²) of Eq (4-7).
+
+    At the corner (5 rad/s) the causal filter passes 1/sqrt(2) and the zero-phase one,
+    which applies it twice, 1/2. Below, at and above the corner the measured gain is
+    within 1 % of the closed form (the exact ZOH discretisation differs from it by
+    (ωΔt)²/24, < 0.8 % here), and the phase is −atan(τω) minus the half sample of the
+    ZOH (causal) or zero. A τ wrong by 2x is off by ≥ 1.5 % in gain (at 0.5 rad/s) and
+    by 37 % at the corner.
+    """
+    tau = 0.2
+    h = 1.0 / np.sqrt(1.0 + (tau * omega) ** 2)
+    gain, phase = _measured_response(omega, dt, zero_phase=False)
+    assert gain == pytest.approx(h, rel=0.01)
+    assert abs(phase + np.arctan(tau * omega) + omega * dt / 2) < 0.01
+    gain2, phase2 = _measured_response(omega, dt, zero_phase=True)
+    assert gain2 == pytest.approx(h**2, rel=0.01)
+    assert abs(phase2) < 1e-4
+    if omega == 5.0:
+        assert gain == pytest.approx(1 / np.sqrt(2), rel=0.01)
+        assert gain2 == pytest.approx(0.5, rel=0.01)
 
 
 @settings(max_examples=40, deadline=None)
@@ -79,24 +107,11 @@ def test_derivatives_of_a_line_and_a_parabola():
         derivative(t, dt, "backward")
 
 
-def test_normalisations():
-    v = np.array([2.0, 4.0, 6.0])
-    np.testing.assert_allclose(minmax(v), [0.0, 0.5, 1.0])
-    np.testing.assert_allclose(minmax(v, -1, 1), [-1.0, 0.0, 1.0])
-    z = zscore(v)
-    assert abs(z.mean()) < 1e-12 and abs(z.std() - 1) < 1e-12
-    with pytest.raises(ToothpbdError):
-        minmax(np.ones(4))
-    with pytest.raises(ToothpbdError):
-        zscore(np.ones(4))
-
-
-def test_pearson_matches_numpy_and_groups_are_connected_components():
+def test_correlation_groups_are_connected_components():
     rng = np.random.default_rng(0)
     a = rng.normal(size=500)
     b = -a + 0.01 * rng.normal(size=500)
     c = rng.normal(size=500)
-    assert pearson(a, b) == pytest.approx(np.corrcoef(a, b)[0, 1], abs=1e-12)
     r = np.corrcoef(np.vstack([a, b, c, b + 0.01 * rng.normal(size=500)]))
     assert correlation_groups(["a", "b", "c", "d"], r, 0.95) == [["a", "b", "d"], ["c"]]
 

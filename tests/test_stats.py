@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy import stats
 from statsmodels.stats.contingency_tables import mcnemar
 from statsmodels.stats.proportion import confint_proportions_2indep, proportion_confint
 
@@ -11,6 +12,7 @@ from toothpbd.experiments.stats import (
     INCONCLUSIVE,
     NOT_SUPPORTED,
     SUPPORTED,
+    TESTS,
     min_p_value,
     one_arm,
     paired,
@@ -64,6 +66,152 @@ def test_min_p_value_is_the_most_extreme_outcome():
     assert min_p_value("binomial", 5) == pytest.approx(0.03125)
     assert min_p_value("mcnemar", 5) == pytest.approx(0.03125)
     assert min_p_value("fisher", 3) == pytest.approx(1 / 20)
+    assert min_p_value("fisher", 3, prediction="below") == pytest.approx(1 / 20)
+
+
+def _one_sided(prediction: str) -> str:
+    return "greater" if prediction == "above" else "less"
+
+
+def _reference_min_p(test: str, n: int, p0: float, prediction: str) -> float:
+    """The reference library's one-sided p-value of the most extreme outcome of ``n`` trials
+    (per arm) in the predicted direction: every trial (pair, treatment trial) meets the
+    criterion and no control trial does for ``above``, the reverse for ``below``."""
+    up = prediction == "above"
+    if test == "binomial":
+        return stats.binomtest(n if up else 0, n, p0, alternative=_one_sided(prediction)).pvalue
+    if test == "mcnemar":
+        # statsmodels' layout: [[c & t, c & ~t], [~c & t, ~c & ~t]]; its exact two-sided
+        # p-value is twice the one-sided one (unclipped for n >= 2)
+        table = [[0, 0], [n, 0]] if up else [[0, n], [0, 0]]
+        return mcnemar(table, exact=True).pvalue / 2
+    k_t, k_c = (n, 0) if up else (0, n)
+    if test == "fisher":  # rows are the arms; the one-sided test is symmetric in that
+        return stats.fisher_exact([[k_t, n - k_t], [k_c, n - k_c]],
+                                  alternative=_one_sided(prediction)).pvalue
+    # scipy's Boschloo test takes each column as one binomial sample (arm)
+    return stats.boschloo_exact([[k_t, k_c], [n - k_t, n - k_c]],
+                                alternative=_one_sided(prediction)).pvalue
+
+
+def _extreme_result(test: str, n: int, p0: float, prediction: str):
+    """The project's test on the same most extreme outcome."""
+    up = prediction == "above"
+    if test == "binomial":
+        return one_arm(n if up else 0, n, p0, prediction, 0.05)
+    if test == "mcnemar":
+        met, not_met = np.ones(n, bool), np.zeros(n, bool)
+        control, treatment = (not_met, met) if up else (met, not_met)
+        return paired(control, treatment, prediction, 0.05, 0.25)
+    k_t, k_c = (n, 0) if up else (0, n)
+    return unpaired(k_c, n, k_t, n, prediction, 0.05, 0.25, test)
+
+
+@pytest.mark.parametrize("prediction", ["above", "below"])
+@pytest.mark.parametrize("test", TESTS)
+def test_min_p_value_is_the_reference_p_value_of_the_most_extreme_outcome(test, prediction):
+    """For every test and both predictions, min_p_value is the p-value scipy/statsmodels
+    give on the most extreme outcome in the predicted direction, equals what the project's
+    own test returns on that outcome, and falls strictly with the number of trials."""
+    ns = range(2, 13)
+    for p0 in ((0.3, 0.5, 0.8) if test == "binomial" else (0.5,)):
+        best = [min_p_value(test, n, p0, prediction) for n in ns]
+        for n, p in zip(ns, best, strict=True):
+            assert p == pytest.approx(_reference_min_p(test, n, p0, prediction), rel=1e-9)
+            assert p == pytest.approx(_extreme_result(test, n, p0, prediction).p_value,
+                                      rel=1e-9)
+        assert np.all(np.diff(best) < 0)
+    # a large enough design can support the hypothesis in either direction
+    assert min_p_value(test, 12, 0.5, prediction) < 0.05
+
+
+@pytest.mark.parametrize("prediction", ["above", "below"])
+@pytest.mark.parametrize(("k", "n", "p0"), [(0, 10, 0.5), (3, 10, 0.5), (9, 12, 0.6),
+                                            (15, 20, 0.5), (2, 25, 0.2), (30, 30, 0.9)])
+def test_one_arm_matches_scipy_and_statsmodels(k, n, p0, prediction):
+    alpha = 0.05
+    r = one_arm(k, n, p0, prediction, alpha)
+    opposite = "less" if prediction == "above" else "greater"
+    assert r.p_value == pytest.approx(
+        stats.binomtest(k, n, p0, alternative=_one_sided(prediction)).pvalue, rel=1e-12)
+    assert r.p_value_opposite == pytest.approx(
+        stats.binomtest(k, n, p0, alternative=opposite).pvalue, rel=1e-12)
+    # the one-sided (1 - alpha) Clopper-Pearson bound is one end of the 1 - 2 alpha interval
+    lo, hi = proportion_confint(k, n, alpha=2 * alpha, method="beta")
+    sign = 1.0 if prediction == "above" else -1.0
+    assert r.effect == pytest.approx(sign * (k / n - p0), abs=1e-12)
+    assert r.effect_bound == pytest.approx(hi - p0 if prediction == "above" else p0 - lo,
+                                           abs=1e-9)
+
+
+@pytest.mark.parametrize("prediction", ["above", "below"])
+@pytest.mark.parametrize("seed", range(6))
+def test_paired_matches_scipy_and_statsmodels_in_both_directions(seed, prediction):
+    rng = np.random.default_rng(10 + seed)
+    n = 24
+    c = rng.random(n) < rng.uniform(0.2, 0.8)
+    t = rng.random(n) < rng.uniform(0.2, 0.8)
+    alpha = 0.05
+    r = paired(c, t, prediction, alpha, 0.25)
+    up, down = int(np.sum(t & ~c)), int(np.sum(c & ~t))
+    b, d = (up, down) if prediction == "above" else (down, up)
+    assert r.discordant == (b, d)
+    if b + d:
+        assert r.p_value == pytest.approx(
+            stats.binomtest(b, b + d, 0.5, alternative="greater").pvalue, rel=1e-12)
+        assert r.p_value_opposite == pytest.approx(
+            stats.binomtest(b, b + d, 0.5, alternative="less").pvalue, rel=1e-12)
+    table = [[np.sum(c & t), np.sum(c & ~t)], [np.sum(~c & t), np.sum(~c & ~t)]]
+    two_sided = mcnemar(table, exact=True).pvalue
+    assert min(1.0, 2 * min(r.p_value, r.p_value_opposite)) == pytest.approx(two_sided,
+                                                                             abs=1e-12)
+    _, hi = proportion_confint(b, n, alpha=2 * alpha, method="beta")
+    assert r.effect_bound == pytest.approx(hi, abs=1e-9)
+    assert r.effect == pytest.approx((b - d) / n, abs=1e-12)
+
+
+@pytest.mark.parametrize("prediction", ["above", "below"])
+@pytest.mark.parametrize("test", ["fisher", "boschloo"])
+@pytest.mark.parametrize(("k_c", "n_c", "k_t", "n_t"), [
+    (1, 6, 7, 9), (5, 6, 1, 9), (6, 10, 2, 7), (3, 12, 9, 12), (4, 8, 4, 8),
+])
+def test_unpaired_matches_scipy_and_statsmodels_in_both_directions(k_c, n_c, k_t, n_t, test,
+                                                                   prediction):
+    alpha = 0.05
+    r = unpaired(k_c, n_c, k_t, n_t, prediction, alpha, 0.25, test)
+    opposite = "less" if prediction == "above" else "greater"
+    for alt, p in ((_one_sided(prediction), r.p_value), (opposite, r.p_value_opposite)):
+        if test == "fisher":
+            ref = stats.fisher_exact([[k_t, n_t - k_t], [k_c, n_c - k_c]], alternative=alt)
+        else:  # columns are the two binomial samples (scipy's convention)
+            ref = stats.boschloo_exact([[k_t, k_c], [n_t - k_t, n_c - k_c]], alternative=alt)
+        assert p == pytest.approx(ref.pvalue, rel=1e-6)
+    lo, hi = confint_proportions_2indep(k_t, n_t, k_c, n_c, method="newcomb", compare="diff",
+                                        alpha=2 * alpha)
+    assert r.effect_bound == pytest.approx(hi if prediction == "above" else -lo, abs=1e-9)
+
+
+def _boschloo_by_definition(k_t: int, n_t: int, k_c: int, n_c: int, alternative: str) -> float:
+    """Boschloo's p-value from its definition: the largest probability, over the common
+    rate π of two independent binomial arms, of a Fisher p-value at most the observed one
+    (π on a grid of 1/400, which gives it to better than 1e-4 here)."""
+    fisher = np.array([[stats.fisher_exact([[a, n_t - a], [b, n_c - b]],
+                                           alternative=alternative).pvalue
+                        for b in range(n_c + 1)] for a in range(n_t + 1)])
+    extreme = fisher <= fisher[k_t, k_c] * (1 + 1e-7)
+    return max(float(np.outer(stats.binom.pmf(np.arange(n_t + 1), n_t, pi),
+                              stats.binom.pmf(np.arange(n_c + 1), n_c, pi))[extreme].sum())
+               for pi in np.linspace(0.0, 1.0, 401))
+
+
+@pytest.mark.parametrize(("k_c", "n_c", "k_t", "n_t", "prediction"), [
+    (1, 6, 7, 9, "above"), (6, 9, 2, 9, "below"),
+])
+def test_boschloo_conditions_on_the_arm_sizes(k_c, n_c, k_t, n_t, prediction):
+    """The arms are the two binomial samples: their sizes are fixed, not the number met."""
+    r = unpaired(k_c, n_c, k_t, n_t, prediction, 0.05, 0.25, "boschloo")
+    truth = _boschloo_by_definition(k_t, n_t, k_c, n_c, _one_sided(prediction))
+    assert r.p_value == pytest.approx(truth, abs=1e-4)
 
 
 def test_false_support_rate_under_the_null_stays_within_alpha():

@@ -28,7 +28,12 @@ from toothpbd.analysis.preprocess import (
     resample,
     trim_by_correlation,
 )
-from toothpbd.analysis.segment import change_points, detect_cracks, segment_primitives
+from toothpbd.analysis.segment import (
+    ChangePoints,
+    change_points,
+    detect_cracks,
+    segment_primitives,
+)
 from toothpbd.config import TransformConfig
 from toothpbd.data.recording import Setup
 from toothpbd.errors import Problem, RecordingError
@@ -108,6 +113,18 @@ def _slope(x: np.ndarray, y: np.ndarray) -> float:
     if len(x) < 3 or np.ptp(x) == 0:
         return float("nan")
     return float(np.polyfit(x, y, 1)[0])
+
+
+def movement_change_points(angle: np.ndarray, n_primitives: int, cfg: TransformConfig
+                           ) -> ChangePoints:
+    """Alg 1 on the filtered angle with the configured sparse condition and splits.
+
+    The sparse condition is ``changepoint_min_distance_s`` on the resampled grid
+    (at least one sample); ``changepoint_splits_per_primitive`` sets the passes.
+    """
+    min_distance = max(1, int(cfg.changepoint_min_distance_s * cfg.resample_hz))
+    return change_points(angle, n_primitives, min_distance,
+                         cfg.changepoint_splits_per_primitive)
 
 
 def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: TransformConfig
@@ -225,9 +242,7 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
     primitives = pd.DataFrame(rows, columns=list(PRIMITIVE_COLUMNS))
 
     # Change points (Alg 1) on the filtered angle; cracks on the unfiltered F_y.
-    cp = change_points(ox, len(prims), max(1, int(cfg.changepoint_min_distance_s
-                                               * cfg.resample_hz)),
-                       cfg.changepoint_splits_per_primitive)
+    cp = movement_change_points(ox, len(prims), cfg)
     cp_prim = prim_index[cp.points]
     changepoints = pd.DataFrame({
         "demo_id": demo_id,

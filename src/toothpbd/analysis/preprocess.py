@@ -1,5 +1,5 @@
 """Preprocessing of Sec 4-1: resampling, derivatives, the low-pass filter,
-correlation check and feature grouping, trimming, normalisation.
+correlation check and feature grouping, trimming.
 
 The filter of Eq (4-7), T(s) = 1 / (τ s + 1) with τ = 0.2 s, has its corner at
 1/τ = 5 rad/s ≈ 0.8 Hz (the thesis text says "5 Hz"; 5 rad/s is what the
@@ -19,8 +19,6 @@ import math
 
 import numpy as np
 from scipy import signal as sps
-
-from toothpbd.errors import ToothpbdError
 
 
 def resample(t: np.ndarray, values: np.ndarray, rate_hz: float,
@@ -82,34 +80,6 @@ def derivative(x: np.ndarray, dt_s: float, method: str = "forward") -> np.ndarra
     if method == "central":
         return np.gradient(x, dt_s, axis=0)
     raise ValueError(f"unknown derivative method {method!r}; expected 'forward' or 'central'")
-
-
-def minmax(v: np.ndarray, lo: float = 0.0, hi: float = 1.0,
-           vmin: float | None = None, vmax: float | None = None) -> np.ndarray:
-    """Min-Max normalisation (Eq (4-9)) to [lo, hi]."""
-    v = np.asarray(v, dtype=np.float64)
-    mn = float(np.min(v)) if vmin is None else vmin
-    mx = float(np.max(v)) if vmax is None else vmax
-    if mx == mn:
-        raise ToothpbdError(f"min-max normalisation of a constant signal (value {mn:g})")
-    return (v - mn) / (mx - mn) * (hi - lo) + lo
-
-
-def zscore(v: np.ndarray) -> np.ndarray:
-    """Z-score normalisation (Eq (4-10))."""
-    v = np.asarray(v, dtype=np.float64)
-    sd = float(np.std(v))
-    if sd == 0.0:
-        raise ToothpbdError("z-score of a constant signal")
-    return (v - np.mean(v)) / sd
-
-
-def pearson(a: np.ndarray, b: np.ndarray) -> float:
-    """Pearson's r (Eq (4-8))."""
-    a = np.asarray(a, dtype=np.float64) - np.mean(a)
-    b = np.asarray(b, dtype=np.float64) - np.mean(b)
-    den = math.sqrt(float(a @ a) * float(b @ b))
-    return float(a @ b) / den if den > 0 else float("nan")
 
 
 def correlation_groups(names: list[str], r: np.ndarray, threshold: float) -> list[list[str]]:

@@ -1,5 +1,6 @@
-"""Segmentation: primitives at direction changes (Sec 4-3), CUSUM binary
-segmentation and change points (Eq (4-11), Alg 1), crack detection (Fig 4-7).
+"""Segmentation: primitives at direction changes (Sec 4-3), change points by
+binary segmentation with the CUSUM statistic (Eq (4-11), Alg 1), crack detection
+(Fig 4-7).
 
 The CUSUM statistic of Eq (4-11) for a split after ``t`` of ``n`` samples is
 
@@ -7,7 +8,8 @@ The CUSUM statistic of Eq (4-11) for a split after ``t`` of ``n`` samples is
 
 (the two square-root weights of Eq (4-11) multiplied out), and ``S_t²`` is the
 reduction of the sum of squared deviations from the segment means — the
-"l2" gain of binary segmentation. Every pass here is O(n) with prefix sums.
+"l2" gain of binary segmentation (``ruptures.costs.CostL2``). Every pass here
+is O(n) with prefix sums.
 
 Eq (4-11) also divides by the segment mean, which is a constant within a
 segment (it does not move the best split) but is unstable for angles that
@@ -17,7 +19,6 @@ are divided by the standard deviation of the whole signal instead.
 
 from __future__ import annotations
 
-import heapq
 import itertools
 import math
 from dataclasses import dataclass
@@ -25,92 +26,26 @@ from dataclasses import dataclass
 import numpy as np
 
 
-def _prefix(signal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    y = np.asarray(signal, dtype=np.float64)
-    if y.ndim == 1:
-        y = y[:, None]
-    zero = np.zeros((1, y.shape[1]))
-    return np.vstack([zero, np.cumsum(y, axis=0)]), np.vstack([zero, np.cumsum(y * y, axis=0)])
+def _best_split(s: np.ndarray, start: int, end: int, min_size: int) -> int | None:
+    """The split of ``y[start:end]`` with the largest CUSUM statistic, or None.
 
-
-def cusum_statistic(y: np.ndarray) -> np.ndarray:
-    """``S_t`` for every split t = 1 … n−1 of a 1-D signal, shape (n − 1,) (Eq (4-11))."""
-    y = np.asarray(y, dtype=np.float64)
-    n = len(y)
-    t = np.arange(1, n, dtype=np.float64)
-    c = np.cumsum(y)[:-1]
-    total = c[-1] + y[-1] if n else 0.0
-    mean_l = c / t
-    mean_r = (total - c) / (n - t)
-    return np.sqrt(t * (n - t) / n) * np.abs(mean_l - mean_r)
-
-
-def _best_split(S: np.ndarray, start: int, end: int, min_size: int, jump: int
-                ) -> tuple[int | None, float]:
-    """Best l2 split of [start, end) on ruptures' grid: candidates start, start+jump, …
-
-    ``S`` holds the prefix sums of the signal, shape (n + 1, d).
+    Candidates are ``start + min_size … end − min_size``; among equal statistics
+    the largest index wins (as in ``ruptures.Binseg.single_bkp``). ``s`` holds the
+    prefix sums of the signal with a leading zero, shape (n + 1,).
     """
-    first = start + max(min_size, 0)
-    first = start + ((first - start + jump - 1) // jump) * jump
-    last = end - min_size
+    first, last = start + min_size, end - min_size
     if first > last:
-        return None, 0.0
-    ks = np.arange(first, last + 1, jump)
-    n = end - start
+        return None
+    ks = np.arange(first, last + 1)
     nl = (ks - start).astype(np.float64)
     nr = (end - ks).astype(np.float64)
-    if S.shape[1] == 1:
-        s = S[:, 0]
-        left = s[ks] - s[start]
-        total = s[end] - s[start]
-        right = total - left
-        # gain = Σ_L²/n_L + Σ_R²/n_R − Σ²/n  (= t(n−t)/n (m_L − m_R)²)
-        gain = left * left / nl + right * right / nr - total * total / n
-    else:
-        left = S[ks] - S[start]
-        total = S[end] - S[start]
-        right = total - left
-        gain = (left**2 / nl[:, None] + right**2 / nr[:, None] - total**2 / n).sum(axis=1)
-    best = gain.max()
-    # ruptures takes max((gain, bkp)): among equal gains the largest bkp
-    i = len(gain) - 1 - int(np.argmax(gain[::-1] == best))
-    return int(ks[i]), float(best)
-
-
-def binseg_l2(signal: np.ndarray, n_bkps: int, min_size: int = 2, jump: int = 1) -> list[int]:
-    """Greedy binary segmentation with the l2 cost, as ``ruptures.Binseg(model="l2")``.
-
-    Each step splits, among all current segments, the one whose best split has
-    the largest gain (the leftmost segment among equal gains). Returns the
-    sorted breakpoints followed by ``n_samples``, like ruptures'
-    ``predict(n_bkps=...)``. Each step evaluates only the two new segments, in
-    O(segment length) with prefix sums, and keeps the candidates in a heap.
-
-    Parameters
-    ----------
-    signal : ndarray, shape (n,) or (n, d)
-    n_bkps : int
-    min_size, jump : int
-        Minimum segment length and grid step, as in ruptures.
-    """
-    S, _ = _prefix(signal)
-    n = S.shape[0] - 1
-    heap: list[tuple[float, int, int, int]] = []
-
-    def push(start: int, end: int) -> None:
-        k, g = _best_split(S, start, end, min_size, jump)
-        if k is not None:
-            heapq.heappush(heap, (-g, start, end, k))
-
-    push(0, n)
-    bkps = [n]
-    while len(bkps) - 1 < n_bkps and heap:
-        _, start, end, k = heapq.heappop(heap)
-        bkps.append(k)
-        push(start, k)
-        push(k, end)
-    return sorted(bkps)
+    left = s[ks] - s[start]
+    total = s[end] - s[start]
+    right = total - left
+    # S_t² = Σ_L²/n_L + Σ_R²/n_R − Σ²/n  (= t(n−t)/n (m_L − m_R)²)
+    gain = left * left / nl + right * right / nr - total * total / (end - start)
+    i = len(gain) - 1 - int(np.argmax(gain[::-1] == gain.max()))
+    return int(ks[i])
 
 
 @dataclass(frozen=True)
@@ -127,33 +62,54 @@ def change_points(y: np.ndarray, n_primitives: int, min_distance: int,
                   splits_per_primitive: int = 4) -> ChangePoints:
     """Change points of a (filtered) position or angle signal by Alg 1.
 
-    Splits every current segment once per pass at its CUSUM maximum, for
-    ``ceil(log2(splits_per_primitive · n_primitives))`` passes (≥ 80 points in
-    7 passes for 20 primitives); a split closer than ``min_distance`` samples
-    to an existing point is not added (the sparse condition). Each interior
-    point is then scored in the interval between its neighbours, and the points
-    whose score exceeds both neighbours' are the change points.
+    Splits every current segment once per pass, for
+    ``ceil(log2(splits_per_primitive · n_primitives + 1))`` passes (≥ 80 points
+    in 7 passes for 20 primitives). The split is the CUSUM maximum among the
+    points the sparse condition admits: those at least ``min_distance`` samples
+    (and at least 2) from every existing point, i.e. from the segment's ends. A
+    segment too short to hold one is not split. (Taking the maximum first and
+    then dropping it when it is too close, as Alg 1 reads literally, leaves a
+    segment whose maximum sits near one of its ends unsplit for good, however
+    long it is and whatever change it holds; on noise the CUSUM maximum often
+    sits near an end.) Each pass is therefore ``ruptures.Binseg(model="l2", min_size=max(2,
+    min_distance), jump=1).single_bkp`` on every segment. Each interior point is
+    then scored in the interval between its neighbours, and the points whose
+    score exceeds both neighbours' are the change points.
+
+    Parameters
+    ----------
+    y : ndarray, shape (n,)
+        The signal.
+    n_primitives : int
+        Number of primitives in the signal; sets the number of passes.
+    min_distance : int
+        The sparse condition, in samples.
+    splits_per_primitive : int
+        Points sought per primitive (4 in Sec 4-4).
 
     Returns
     -------
     ChangePoints
         ``candidates`` (sample indices, sorted), their ``scores`` (divided by
         the signal's standard deviation) and the final ``points``.
+
+    Notes
+    -----
+    The number of passes is fixed, so a change that binary segmentation reaches
+    only deeper than that is not among the points, and unbalanced splits leave
+    fewer than ``splits_per_primitive · n_primitives`` points; of two changes
+    that are neighbours among the points only the higher-scored one is final.
     """
     y = np.asarray(y, dtype=np.float64)
     n = len(y)
-    S, _ = _prefix(y)
+    s = np.concatenate([[0.0], np.cumsum(y)])
     target = max(1, splits_per_primitive * max(n_primitives, 1))
     passes = max(1, math.ceil(math.log2(target + 1)))
+    min_size = max(2, min_distance)
     p = [0, n]
     for _ in range(passes):
-        new = []
-        for start, end in itertools.pairwise(p):
-            k, _ = _best_split(S, start, end, 2, 1)
-            if k is None:
-                continue
-            if min(abs(k - q) for q in p) >= min_distance:
-                new.append(k)
+        new = [k for start, end in itertools.pairwise(p)
+               if (k := _best_split(s, start, end, min_size)) is not None]
         if not new:
             break
         p = sorted(p + new)
@@ -164,8 +120,8 @@ def change_points(y: np.ndarray, n_primitives: int, min_distance: int,
         lo, hi = p[i], p[i + 2]
         m = hi - lo
         t = k - lo
-        mean_l = (S[k, 0] - S[lo, 0]) / t
-        mean_r = (S[hi, 0] - S[k, 0]) / (m - t)
+        mean_l = (s[k] - s[lo]) / t
+        mean_r = (s[hi] - s[k]) / (m - t)
         scores[i] = math.sqrt(t * (m - t) / m) * abs(mean_l - mean_r) / scale
     left = np.concatenate([[-np.inf], scores[:-1]])
     right = np.concatenate([scores[1:], [-np.inf]])

@@ -90,15 +90,21 @@ def min_p_value(test: str, n: int, p0: float = 0.5, prediction: str = "above") -
     if test == "mcnemar":
         return 0.5 ** n
     table = _table(n, 0, n, n) if prediction == "above" else _table(0, n, n, n)
-    return _unpaired_p(test, table, "greater")
+    return _unpaired_p(test, table, _one_sided(prediction))
 
 
 def _table(k_t: int, k_c: int, n_t: int, n_c: int) -> np.ndarray:
-    """2×2 table, rows treatment/control, columns met/not met."""
-    return np.array([[k_t, n_t - k_t], [k_c, n_c - k_c]])
+    """2×2 table, columns treatment/control (the two binomial samples), rows met/not met.
+
+    This is the layout of ``scipy.stats.boschloo_exact``, whose columns are the
+    samples of fixed size and whose ``"greater"`` is p_treatment > p_control.
+    Fisher's test conditions on both margins, so it is the same either way round.
+    """
+    return np.array([[k_t, k_c], [n_t - k_t, n_c - k_c]])
 
 
 def _unpaired_p(test: str, table: np.ndarray, alternative: str) -> float:
+    """One-sided p-value of ``test`` on a table laid out by :func:`_table`."""
     if test == "fisher":
         return float(stats.fisher_exact(table, alternative=alternative).pvalue)
     return float(stats.boschloo_exact(table, alternative=alternative).pvalue)
