@@ -64,6 +64,21 @@ def test_demonstrate_then_transform_writes_samples_and_qc(tmp_path):
     assert "fig5-3_torque_angle_pig.png" in figures and "fig6-5_fz_all.png" in figures
     # Hydra wrote nothing of its own into the working directory
     assert sorted(p.name for p in tmp_path.iterdir()) == ["data", "metrics", "models", "plots"]
+    # each jaw has its own generator: the pig trials do not depend on the plastic models
+    pig_only = tmp_path / "pig_only"
+    pig_only.mkdir()
+    for f in (tmp_path / "models").iterdir():
+        if "plastic" not in f.name:
+            shutil.copy(f, pig_only / f.name)
+    r = run_stage("simulate", tmp_path, "dataset=fixture", "simulate.n_trials=8",
+                  "simulate.duration_s=60", f"paths.models_dir={pig_only}",
+                  f"paths.processed_dir={tmp_path / 'alone'}",
+                  f"paths.metrics_dir={tmp_path / 'alone'}",
+                  f"paths.plots_dir={tmp_path / 'alone'}")
+    assert r.returncode == 0, r.stderr
+    alone = pd.read_parquet(tmp_path / "alone/simulation/pig_trials.parquet")
+    assert not (tmp_path / "alone/simulation/plastic_trials.parquet").exists()
+    pd.testing.assert_frame_equal(alone, trials)
 
 
 def test_same_config_and_seed_give_identical_bytes(tmp_path):

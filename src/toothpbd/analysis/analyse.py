@@ -33,7 +33,12 @@ from toothpbd.analysis.preprocess import (
     robust_spread,
     trim_by_correlation,
 )
-from toothpbd.analysis.segment import change_points, detect_cracks, segment_primitives
+from toothpbd.analysis.segment import (
+    ChangePoints,
+    change_points,
+    detect_cracks,
+    segment_primitives,
+)
 from toothpbd.data.recording import Setup
 from toothpbd.errors import Problem, RecordingError
 
@@ -318,12 +323,22 @@ def primitive_row(p, index: int, t: np.ndarray, ox: np.ndarray, vel: np.ndarray,
     }
 
 
+def movement_change_points(angle: np.ndarray, n_primitives: int, cfg: TransformConfig
+                           ) -> ChangePoints:
+    """Alg 1 on the filtered angle with the configured sparse condition and splits.
+
+    The sparse condition is ``changepoint_min_distance_s`` on the resampled grid
+    (at least one sample); ``changepoint_splits_per_primitive`` sets the passes.
+    """
+    min_distance = max(1, int(cfg.changepoint_min_distance_s * cfg.resample_hz))
+    return change_points(angle, n_primitives, min_distance,
+                         cfg.changepoint_splits_per_primitive)
+
+
 def _change_points(demo_id: str, t: np.ndarray, ox: np.ndarray, n_prims: int,
                    prim_index: np.ndarray, cfg: TransformConfig):
     """Change points of the filtered angle (Eq (4-11), Alg 1): the table and the search."""
-    cp = change_points(ox, n_prims, max(1, int(cfg.changepoint_min_distance_s
-                                               * cfg.resample_hz)),
-                       cfg.changepoint_splits_per_primitive)
+    cp = movement_change_points(ox, n_prims, cfg)
     table = pd.DataFrame({
         "demo_id": demo_id,
         "kind": "movement",
