@@ -20,6 +20,7 @@ import numpy as np
 
 from toothpbd.errors import ConfigError
 from toothpbd.experiments.params import FcePolicyConfig
+from toothpbd.learning.policy import fz_command as policy_fz
 from toothpbd.learning.policy import load_policy
 from toothpbd.world.params import RobotConfig
 from toothpbd.world.rig import Tooth
@@ -72,8 +73,8 @@ def fz_command(p: FcePolicyConfig, fz_shape: float, pulling: bool, ramp: float
         return None
     if p.fz_mode == "constant":
         return p.fz_constant_N
-    trend = p.fz_trend_max_N if pulling else p.fz_trend_min_N * ramp
-    return trend + p.fz_oscillation_N * (2.0 * fz_shape - 1.0)
+    return policy_fz(fz_shape, pulling, ramp, p.fz_trend_min_N, p.fz_trend_max_N,
+                     p.fz_oscillation_N)
 
 
 

@@ -118,3 +118,18 @@ def load_policy(path) -> PolicyModel:
                        m["duration_s"], m["fz_range_N"][0], m["fz_range_N"][1],
                        m["n_primitives"])
 
+
+
+def fz_command(shape01, pulling, ramp, trend_min_N: float, pull_N: float,
+               oscillation_N: float):
+    """The policy's periodic F_z command, N (+ up; Sec 6-3-2, 7-3).
+
+    The learned F_z shape ``shape01`` ∈ [0, 1] at this instant of the primitive
+    as ±``oscillation_N`` around a trend: pressing at ``trend_min_N × ramp``
+    (``ramp`` ∈ [0, 1] grows over the first primitives) until the tooth feels
+    loose, then pulling at ``pull_N`` (``pulling``). Scalars or arrays of one
+    shape (one entry per trial); the caller clips to its force limit.
+    """
+    trend = np.where(pulling, pull_N, trend_min_N * ramp)
+    out = trend + oscillation_N * (2.0 * np.asarray(shape01, dtype=np.float64) - 1.0)
+    return float(out) if np.ndim(out) == 0 else out

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from toothpbd.learning.detector import Detector
+from toothpbd.learning.policy import fz_command
 from toothpbd.simulation.detector import WindowScorer, fires
 from toothpbd.simulation.environment import Environment, apply_switching_rules, removed
 from toothpbd.simulation.models import GRID, Models, SideTables
@@ -93,9 +94,9 @@ def command_force(d: Decision, plan: Plan, out: Outcome, theta: np.ndarray,
     osc = np.where(plan.side > 0, np.interp(a01, GRID, d.lingual.fz),
                    np.interp(a01, GRID, d.buccal.fz))
     ramp = np.minimum(plan.n_prim / cfg.fz_press_ramp_primitives, 1.0)
-    trend = np.where(loose, cfg.fz_pull_max_N, cfg.fz_trend_min_N * ramp)
-    plan.fz = np.clip(trend + cfg.fz_oscillation_N * (2.0 * osc - 1.0), -cfg.max_fz_N,
-                      cfg.max_fz_N)
+    fz = fz_command(osc, loose, ramp, cfg.fz_trend_min_N, cfg.fz_pull_max_N,
+                    cfg.fz_oscillation_N)
+    plan.fz = np.clip(fz, -cfg.max_fz_N, cfg.max_fz_N)
     out.max_fz = np.where(out.active, np.maximum(out.max_fz, np.abs(plan.fz)), out.max_fz)
 
 
