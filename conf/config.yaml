@@ -32,6 +32,12 @@ paths:
     fce: fce                            # the FCE's directory in raw_root, processed_dir, metrics_dir
     fce_lab: fce_lab                    # a lab's own FCE runs, analysed (fce.recordings)
     params: params.yaml                 # the pipeline-level list of hypotheses
+    fce_tables:                         # in processed_dir/fce/<h>/: what reproduce writes
+      trials: trials.parquet            # one row per trial: measures, outcome, QC
+      commands: commands.parquet        # the robot's command log
+      node: primitives_commanded.parquet  # what the control node did per primitive
+      samples: samples.parquet          # a few analysed trials per arm (report figures)
+      primitives: primitives.parquet    # the primitives of every analysed trial
 
 # rosbag2 topic names (a demo's setup.yaml `topics` entry takes precedence)
 topics:

@@ -98,3 +98,29 @@ def suggested_deps(graph, stage: str) -> list[str]:
         else:
             out += [str(f) for f in sorted(used)]
     return out
+
+
+def test_every_output_path_of_dvc_yaml_comes_from_the_paths_group():
+    """dvc.yaml names no output path of its own: each out, metric and data dep is built
+    from ``paths:`` of conf/config.yaml (``vars``), which the stage bodies read too."""
+    stages = yaml.safe_load((REPO / "dvc.yaml").read_text())["stages"]
+    for name, spec in stages.items():
+        entries = [*spec.get("outs", []), *spec.get("metrics", []),
+                   *(d for d in spec["deps"] if not str(d).startswith(("src/", "stages/")))]
+        for entry in entries:
+            path = next(iter(entry)) if isinstance(entry, dict) else entry
+            assert str(path).startswith("${paths."), (name, path)
+
+
+def test_no_stage_body_writes_a_path_of_the_paths_group_literally():
+    """The file names of ``paths.files`` appear in conf/config.yaml only, never in code."""
+    from toothpbd.config import load_config
+
+    files = dict(vars(load_config().paths.files))
+    files.update(files.pop("fce_tables"))
+    assert len(files) > 10
+    for path in (SRC / "toothpbd").rglob("*.py"):
+        text = path.read_text()
+        for key, name in files.items():
+            if "." in name:   # file names; bare directory names are too common a word
+                assert f'"{name}"' not in text, (str(path), key, name)

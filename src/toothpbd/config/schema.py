@@ -41,6 +41,8 @@ class FilesConfig:
 
     ``dvc.yaml`` reads them (``vars: conf/config.yaml:paths``) and so does the
     code (:mod:`toothpbd.pipeline.paths`): each output is named once.
+    ``fce_tables`` names the tables of one hypothesis's results
+    (``trials``, ``commands``, ``node``, ``samples``, ``primitives``).
     """
 
     samples: str
@@ -53,6 +55,7 @@ class FilesConfig:
     fce: str
     fce_lab: str
     params: str
+    fce_tables: dict[str, str]
 
 
 @dataclass

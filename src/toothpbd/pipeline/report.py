@@ -28,7 +28,7 @@ def report(cfg: Any) -> list[Path]:
     if not names:
         raise ConfigError("report.hypotheses", [], "no hypothesis to report (list them in "
                           f"{params} `hypotheses` or report.hypotheses)")
-    results = load_results(metrics_dir, processed_dir, names)
+    results = load_results(metrics_dir, processed_dir, names, c.paths.files.fce_tables)
     with atomic_directory(Path(c.report.out_dir)) as tmp:
         paths_written = write_report(results, tmp)
     return [Path(c.report.out_dir) / p.name for p in paths_written]

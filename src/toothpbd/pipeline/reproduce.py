@@ -54,12 +54,10 @@ def reproduce(cfg: Any) -> dict[str, Any]:
     else:
         with atomic_directory(raw) as tmp:
             exp = run_experiment(run, c.paths.models_dir, tmp)
+    tables = c.paths.files.fce_tables
     with atomic_directory(processed) as tmp:
-        write_parquet(exp.trials, tmp / "trials.parquet")
-        write_parquet(exp.commands, tmp / "commands.parquet")
-        write_parquet(exp.node, tmp / "primitives_commanded.parquet")
-        write_parquet(exp.samples, tmp / "samples.parquet")
-        write_parquet(exp.primitives, tmp / "primitives.parquet")
+        for key in ("trials", "commands", "node", "samples", "primitives"):
+            write_parquet(getattr(exp, key), tmp / tables[key])
     overrides = runtime.task_overrides()
     if (c.fce.out_dir is not None or metrics_path.name == "metrics.json") and \
             overrides is not None:

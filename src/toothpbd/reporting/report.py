@@ -18,8 +18,10 @@ from toothpbd.io import atomic_path
 from toothpbd.reporting.figures import plt, save, trend
 
 
-def load_results(metrics_dir: Path, processed_dir: Path, names: list[str]) -> dict[str, dict]:
-    """Metrics and processed tables of each hypothesis in ``names``."""
+def load_results(metrics_dir: Path, processed_dir: Path, names: list[str],
+                 tables: dict[str, str]) -> dict[str, dict]:
+    """Metrics and processed tables of each hypothesis in ``names``; ``tables`` maps
+    ``trials``, ``commands`` and ``samples`` to their file names (``paths.files``)."""
     out = {}
     for name in names:
         path = metrics_dir / f"{name}.json"
@@ -29,9 +31,8 @@ def load_results(metrics_dir: Path, processed_dir: Path, names: list[str]) -> di
         d = processed_dir / name
         out[name] = {
             "metrics": json.loads(path.read_text()),
-            "trials": pd.read_parquet(d / "trials.parquet"),
-            "commands": pd.read_parquet(d / "commands.parquet"),
-            "samples": pd.read_parquet(d / "samples.parquet"),
+            **{key: pd.read_parquet(d / tables[key]) for key in ("trials", "commands",
+                                                                 "samples")},
         }
     return out
 
