@@ -50,7 +50,18 @@ validation:
   saturation_run: 5           # ... for this many samples in a row is saturation
   rate_tolerance: 0.5         # median rate may differ from rates_hz by this fraction
   rigid_tolerance: 1.0e-06    # H_r2s: max |RᵀR − I|, |det R − 1|
-  min_tooth_spacing_m: 0.002
+  min_tooth_spacing_m: 0.002  # in the x-y plane of the sensor, where the tooth row is fitted
+  strict: false               # true: every warning below (and unread files) is an error
+  # plausibility: physical evidence that a valid recording is also right (warnings)
+  min_peak_force_N: 2.0       # peak |F| of a demonstration below this: forces in kN?
+  contact_fraction: 0.1       # in contact: |T_x| above this fraction of its peak
+  max_pivot_distance_m: 0.05  # fitted rotation centre at most this far from the target tooth
+  max_clock_lag_s: 0.5        # pose–torque cross-correlation peak at most this far from 0 ...
+  clock_lag_search_s: 5.0     # ... searched over ± this lag
+  lag_resolution_s: 0.02      # ... on a grid of this step
+  min_lag_correlation: 0.3    # ... and judged only if the peak correlation reaches this
+  first_side: lingual         # the first rocking movement goes this way (null: not checked)
+  first_side_amplitude_rad: 0.05  # ... judged where the angle first leaves its start by this
 
 # Repairs, each off unless asked for; every repaired row is counted in metrics
 repair:

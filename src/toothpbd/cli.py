@@ -28,12 +28,15 @@ from toothpbd.data.recording import (
     read_csv_stream,
     read_parquet_stream,
     read_setup,
+    survey_dataset,
 )
 from toothpbd.data.validation import (
+    apply_strict,
     check_setup,
     check_time,
     check_units,
     check_values,
+    errors,
     inspect_demo,
 )
 from toothpbd.errors import Problem, ToothpbdError
@@ -106,27 +109,36 @@ def cmd_validate(args: argparse.Namespace) -> int:
                                      "no demonstration (no sub-directory with setup.yaml)")])]
         else:
             items = []
+            if not (path / SETUP_FILE).exists():
+                surveyed = apply_strict(survey_dataset(path), vcfg)
+                if surveyed:
+                    items.append((path, surveyed))
             for d in demos:
                 _, problems, _, _ = inspect_demo(d, vcfg, rcfg, topics)
                 items.append((d, problems))
         for p, problems in items:
-            report.append({"path": str(p), "valid": not problems,
+            report.append({"path": str(p), "valid": not errors(problems),
                            "problems": [dict(q.__dict__) for q in problems]})
     if args.json:
         print(json.dumps(report, indent=2))
     else:
         for item in report:
+            n_err = sum(q.get("severity", "error") == "error" for q in item["problems"])
+            n_warn = len(item["problems"]) - n_err
+            note = f"  ({n_warn} warning(s))" if n_warn else ""
             if item["valid"]:
-                print(f"OK       {item['path']}")
+                print(f"OK       {item['path']}{note}")
             else:
-                print(f"INVALID  {item['path']}  ({len(item['problems'])} problem(s))")
-                for q in item["problems"]:
-                    where = q.get("file", item["path"])
-                    col = f": column {q['column']}" if q.get("column") else ""
-                    print(f"  - {where}{col}: {q['message']} [{q['code']}]")
+                print(f"INVALID  {item['path']}  ({n_err} problem(s)){note}")
+            for q in item["problems"]:
+                where = q.get("file", item["path"])
+                col = f": column {q['column']}" if q.get("column") else ""
+                mark = "warning: " if q.get("severity") == "warning" else ""
+                print(f"  - {where}{col}: {mark}{q['message']} [{q['code']}]")
     n_bad = sum(not i["valid"] for i in report)
+    n_warn = sum(q.get("severity") == "warning" for i in report for q in i["problems"])
     if not args.json:
-        print(f"{len(report) - n_bad} valid, {n_bad} invalid")
+        print(f"{len(report) - n_bad} valid, {n_bad} invalid, {n_warn} warning(s)")
     return 1 if n_bad else 0
 
 
@@ -142,7 +154,8 @@ def cmd_info(args: argparse.Namespace) -> int:
             return 2
         for d in demos:
             rec, problems, rows_read, _ = inspect_demo(d, cfg.validation, cfg.repair, topics)
-            row = {"demo": str(d), "format": rec.format, "valid": not problems}
+            row = {"demo": str(d), "format": rec.format, "valid": not errors(problems),
+                   "warnings": len(problems) - len(errors(problems))}
             if rec.setup is not None:
                 row.update(jaw=rec.setup.jaw, tooth=rec.setup.tooth,
                            clock_offset_s=rec.setup.clock_offset_s)

@@ -8,7 +8,8 @@ run reports everything that is wrong with a file.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, fields, is_dataclass
 
 
 class ToothpbdError(Exception):
@@ -44,6 +45,10 @@ class Problem:
         The first offending row (0-based, in file order).
     t_s : float or None
         The time stamp of that row.
+    severity : {"error", "warning"}
+        An error makes the recording invalid; a warning (a file that is not
+        read, a recording that is valid but physically implausible) is listed
+        and counted, and becomes an error under ``validation.strict``.
     """
 
     file: str
@@ -52,13 +57,19 @@ class Problem:
     column: str | None = None
     row: int | None = None
     t_s: float | None = None
+    severity: str = "error"
 
     def __str__(self) -> str:
         where = [self.file]
         if self.column is not None:
             where.append(f"column {self.column}")
         head = ": ".join(where)
-        return f"{head}: {self.message} [{self.code}]"
+        mark = "warning: " if self.severity == "warning" else ""
+        return f"{head}: {mark}{self.message} [{self.code}]"
+
+    @property
+    def is_error(self) -> bool:
+        return self.severity == "error"
 
 
 class RecordingError(ToothpbdError):
@@ -95,3 +106,26 @@ def require(cond: bool, key: str, value: object, reason: str) -> None:
     """Raise :class:`ConfigError` naming ``key`` and ``value`` unless ``cond`` holds."""
     if not cond:
         raise ConfigError(key, value, reason)
+
+
+def require_finite(obj: object, key: str) -> None:
+    """Raise :class:`ConfigError` for the first NaN or ±inf anywhere in ``obj``.
+
+    ``obj`` is a number, a dataclass, a mapping or a list, walked recursively;
+    the error names the dotted key of the value (``robot.dt_s``,
+    ``hypothesis.arms[1].policy.dwell_s``). Range checks compare with ``<`` and
+    ``>``, which a NaN passes, so this runs before them.
+    """
+    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
+        return
+    if isinstance(obj, float):
+        require(math.isfinite(obj), key, obj, "must be a finite number")
+    elif is_dataclass(obj) and not isinstance(obj, type):
+        for f in fields(obj):
+            require_finite(getattr(obj, f.name), f"{key}.{f.name}" if key else f.name)
+    elif isinstance(obj, dict):
+        for k, v in obj.items():
+            require_finite(v, f"{key}.{k}" if key else str(k))
+    elif isinstance(obj, list | tuple):
+        for i, v in enumerate(obj):
+            require_finite(v, f"{key}[{i}]")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from toothpbd.errors import require
+from toothpbd.errors import require, require_finite
 
 
 @dataclass
@@ -49,8 +49,17 @@ class TransformConfig:
 
 
 
+#: the highest resampling rate accepted, Hz: twice the fastest stream of the recording
+#: format (wrench up to 500 Hz, ``docs/recording-format.md``); above it a grid only costs
+#: memory (``1e9`` would allocate hundreds of GiB)
+MAX_RESAMPLE_HZ = 1000.0
+
+
 def check_transform(t: TransformConfig) -> None:
     """Reject transform settings that cannot be used, naming the key."""
+    require_finite(t, "transform")
+    require(t.resample_hz <= MAX_RESAMPLE_HZ, "transform.resample_hz", t.resample_hz,
+            f"must be <= {MAX_RESAMPLE_HZ:g} Hz (twice the fastest stream rate of the format)")
     for key in ("resample_hz", "filter_tau_s", "trim_window_s", "min_speed_rad_per_s",
                 "min_primitive_amplitude_rad", "changepoint_min_distance_s", "crack_threshold",
                 "crack_min_separation_s", "convergence_cv", "boundary_tolerance_s",

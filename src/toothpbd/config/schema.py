@@ -9,7 +9,7 @@ this schema, so a typo or a value of the wrong type is an error naming the key;
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from toothpbd.analysis.params import TransformConfig, check_transform
 from toothpbd.data.params import (
@@ -19,7 +19,7 @@ from toothpbd.data.params import (
     ValidationConfig,
     check_data_params,
 )
-from toothpbd.errors import require
+from toothpbd.errors import require, require_finite
 from toothpbd.experiments.params import FceConfig, HypothesisConfig
 from toothpbd.learning.params import LearnConfig, check_learn
 from toothpbd.reporting.params import ReportConfig
@@ -150,8 +150,27 @@ def check_kinematic(s: KinematicConfig) -> None:
             "must be below a quarter of the shortest sample period")
 
 
+def check_paths(p: PathsConfig) -> None:
+    """Directories are non-empty relative paths; file names are plain names."""
+    for key in ("raw_root", "processed_dir", "metrics_dir", "plots_dir", "models_dir",
+                "reports_dir"):
+        value = getattr(p, key)
+        require(value.strip() != "" and not value.startswith("/") and "\0" not in value,
+                f"paths.{key}", value, "must be a non-empty path relative to the repository")
+    for f in fields(p.files):
+        value = getattr(p.files, f.name)
+        require(value.strip() not in ("", ".", "..") and "/" not in value and "\0" not in value,
+                f"paths.files.{f.name}", value, "must be a plain file or directory name")
+
+
 def check_config(cfg: Config) -> None:
-    """Reject values that type-check but cannot be used, naming the key."""
+    """Reject values that type-check but cannot be used, naming the key.
+
+    First every number of every group must be finite (a NaN passes ``<`` and
+    ``>`` checks); then each package's own range checks run.
+    """
+    require_finite(cfg, "")
+    check_paths(cfg.paths)
     check_data_params(cfg.validation, cfg.repair, cfg.align)
     check_dataset(cfg.dataset, cfg.rig)
     check_rig(cfg.rig, cfg.demonstrator)

@@ -8,6 +8,7 @@ which composes the same ``conf/`` with the same schema.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -15,9 +16,10 @@ import yaml
 from hydra import compose, initialize_config_dir
 from hydra.core.config_store import ConfigStore
 from hydra.core.global_hydra import GlobalHydra
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from toothpbd.config.schema import Config
+from toothpbd.errors import ConfigError
 
 CONF_DIR = Path(__file__).resolve().parents[3] / "conf"
 RECORDED_DATASET = {"generator": None, "groups": [], "leak_free": 0, "kinematic": None}
@@ -50,10 +52,45 @@ def register_configs(raw_root: str | Path | None = None,
                 cs.store(group="dataset", name=d.name, node={"name": d.name, **RECORDED_DATASET})
 
 
+def unknown_keys(node: Any, key: str = "") -> list[str]:
+    """Dotted keys of ``node`` that its schema dataclass does not declare.
+
+    Hydra's struct mode rejects an unknown key in an override (``robot.foo=1``),
+    but ``+robot.foo=1`` adds it, and ``OmegaConf.to_object`` then drops it
+    without a word; a value the user meant would be ignored.
+    """
+    found: list[str] = []
+    if isinstance(node, DictConfig):
+        schema = OmegaConf.get_type(node)
+        declared = ({f.name for f in dataclasses.fields(schema)}
+                    if schema is not None and dataclasses.is_dataclass(schema) else None)
+        for k in node.keys():
+            name = f"{key}.{k}" if key else str(k)
+            if declared is not None and k not in declared:
+                found.append(name)
+            elif not OmegaConf.is_missing(node, k):
+                found += unknown_keys(node._get_node(k), name)
+    elif isinstance(node, ListConfig):
+        for i in range(len(node)):
+            found += unknown_keys(node._get_node(i), f"{key}[{i}]")
+    return found
+
+
 def as_config(cfg: Any) -> Config:
-    """The typed config object of a Hydra ``DictConfig`` (or a ``Config`` as is)."""
+    """The typed config object of a Hydra ``DictConfig`` (or a ``Config`` as is).
+
+    Raises
+    ------
+    ConfigError
+        ``cfg`` holds a key the schema does not know (added with ``+key=value``).
+    """
     if isinstance(cfg, Config):
         return cfg
+    extra = [k for k in unknown_keys(cfg) if k != "hydra" and not k.startswith("hydra.")]
+    if extra:
+        raise ConfigError(extra[0], OmegaConf.select(cfg, extra[0]),
+                          "is not a setting of the schema (src/toothpbd/config/schema.py); "
+                          f"unknown key(s): {', '.join(extra)}")
     obj = OmegaConf.to_object(cfg)
     assert isinstance(obj, Config)
     return obj

@@ -15,9 +15,12 @@ import pandas as pd
 
 from toothpbd.data.alignment import SAMPLE_COLUMNS, align_streams
 from toothpbd.data.params import AlignConfig, RepairConfig, ValidationConfig
-from toothpbd.data.recording import Setup, list_demos
-from toothpbd.data.validation import inspect_demo
+from toothpbd.data.recording import Setup, list_demos, survey_dataset
+from toothpbd.data.validation import apply_strict, errors, inspect_demo, warnings
 from toothpbd.errors import DatasetError, Problem, RecordingError
+
+#: the warning codes of entries that no reader opens
+UNREAD_CODES = ("unread_file", "unread_directory")
 
 
 @dataclass(frozen=True)
@@ -53,7 +56,8 @@ def ingest_dataset(
     IngestResult
         ``samples`` has columns :data:`~toothpbd.data.alignment.SAMPLE_COLUMNS`, one
         row per aligned pose sample, demonstrations in directory order; ``qc``
-        holds, per demonstration, the rows read, repaired and dropped.
+        holds, per demonstration, the rows read, repaired and dropped, and the
+        warnings (unread files, plausibility) of the dataset, listed and counted.
 
     Raises
     ------
@@ -74,14 +78,17 @@ def ingest_dataset(
     if not demos:
         raise DatasetError(f"dataset directory {dataset_dir} holds no demonstration "
                            "(no sub-directory with a setup.yaml)")
-    problems: list[Problem] = []
+    surveyed = apply_strict(survey_dataset(dataset_dir), vcfg)
+    problems: list[Problem] = errors(surveyed)
+    noted: list[Problem] = warnings(surveyed)
     frames: list[pd.DataFrame] = []
     per_demo: dict[str, Any] = {}
     setups: dict[str, Setup] = {}
     for demo_dir in demos:
         rec, found, rows_read, repairs = inspect_demo(demo_dir, vcfg, repair, topics)
-        if found:
-            problems += found
+        noted += warnings(found)
+        if errors(found):
+            problems += errors(found)
             continue
         assert rec.setup is not None and rec.pose is not None and rec.wrench is not None
         interval = max_interval(acfg, vcfg, rec.setup.rates_hz["wrench"])
@@ -121,5 +128,9 @@ def ingest_dataset(
                                       + d["alignment"]["rows_dropped_in_wrench_gap"]
                                       for d in per_demo.values()),
         "rows_out": len(samples),
+        "warnings": len(noted),
+        "unread_entries": sum(p.code in UNREAD_CODES for p in noted),
     }
-    return IngestResult(samples, {"totals": totals, "demos": per_demo}, setups)
+    listed = [{"file": p.file, "code": p.code, "message": p.message} for p in noted]
+    return IngestResult(samples, {"totals": totals, "demos": per_demo, "warnings": listed},
+                        setups)

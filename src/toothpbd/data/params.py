@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from toothpbd.errors import require
+from toothpbd.errors import require, require_finite
 
 
 @dataclass
@@ -22,7 +22,12 @@ class TopicsConfig:
 
 @dataclass
 class ValidationConfig:
-    """Thresholds of the recording checks (``docs/recording-format.md``)."""
+    """Thresholds of the recording checks (``docs/recording-format.md``).
+
+    ``strict`` turns every warning (a file that is not read, a plausibility
+    check that fails) into an error; the fields after it parameterise the
+    plausibility checks of :mod:`toothpbd.data.plausibility`.
+    """
 
     max_gap_factor: float
     min_duration_s: float
@@ -35,6 +40,16 @@ class ValidationConfig:
     rate_tolerance: float
     rigid_tolerance: float
     min_tooth_spacing_m: float
+    strict: bool
+    min_peak_force_N: float
+    contact_fraction: float
+    max_pivot_distance_m: float
+    max_clock_lag_s: float
+    clock_lag_search_s: float
+    lag_resolution_s: float
+    min_lag_correlation: float
+    first_side: str | None
+    first_side_amplitude_rad: float
 
 
 @dataclass
@@ -57,13 +72,26 @@ class AlignConfig:
     max_interval_s: float | None
 
 
-
 def check_data_params(v: ValidationConfig, r: RepairConfig, a: AlignConfig) -> None:
     """Reject recording-check, repair and alignment settings that cannot be used."""
+    require_finite(v, "validation")
+    require_finite(a, "align")
     for key in ("max_gap_factor", "min_duration_s", "min_overlap_s", "max_angle_rad",
-                "max_position_m", "rigid_tolerance", "min_tooth_spacing_m", "rate_tolerance"):
+                "max_position_m", "rigid_tolerance", "min_tooth_spacing_m", "rate_tolerance",
+                "min_peak_force_N", "max_pivot_distance_m", "max_clock_lag_s",
+                "lag_resolution_s", "first_side_amplitude_rad"):
         value = getattr(v, key)
         require(value > 0, f"validation.{key}", value, "must be > 0")
+    for key in ("contact_fraction", "min_lag_correlation"):
+        value = getattr(v, key)
+        require(0 < value < 1, f"validation.{key}", value, "must be in (0, 1)")
+    require(v.clock_lag_search_s > v.max_clock_lag_s, "validation.clock_lag_search_s",
+            v.clock_lag_search_s, f"must exceed validation.max_clock_lag_s={v.max_clock_lag_s}")
+    require(v.clock_lag_search_s <= 1000 * v.lag_resolution_s, "validation.clock_lag_search_s",
+            v.clock_lag_search_s, "must be at most 1000 validation.lag_resolution_s steps "
+            f"({1000 * v.lag_resolution_s:g} s)")
+    require(v.first_side in (None, "lingual", "buccal"), "validation.first_side", v.first_side,
+            "must be 'lingual', 'buccal' or null")
     require(v.min_rows >= 2, "validation.min_rows", v.min_rows, "must be >= 2")
     require(0 < v.saturation_fraction <= 1, "validation.saturation_fraction",
             v.saturation_fraction, "must be in (0, 1]")

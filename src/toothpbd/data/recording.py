@@ -133,7 +133,13 @@ class Recording:
 
 
 def _is_number(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool)
+    """A finite int or float (not a bool, not NaN, not ±inf, not an int beyond float range)."""
+    if not isinstance(v, int | float) or isinstance(v, bool):
+        return False
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:
+        return False
 
 
 def _number_list(v: Any, n: int) -> bool:
@@ -174,14 +180,15 @@ def parse_setup(mapping: Any, file: str) -> tuple[Setup | None, list[Problem]]:
         for i, k in enumerate(TOOTH_KEYS):
             v = teeth.get(k)
             if not _number_list(v, 3):
-                bad(f"tooth_positions_m.{k}", f"expected [x, y, z] in m, got {v!r}")
+                bad(f"tooth_positions_m.{k}", f"expected [x, y, z] in m (finite numbers), "
+                    f"got {v!r}")
             else:
                 positions[i] = np.asarray(v, dtype=float)
 
     H = mapping["H_r2s"]
     H_arr = np.full((4, 4), np.nan)
     if not (isinstance(H, list) and len(H) == 4 and all(_number_list(r, 4) for r in H)):
-        bad("H_r2s", "expected a 4x4 nested list of numbers")
+        bad("H_r2s", f"expected a 4x4 nested list of finite numbers, got {H!r}")
     else:
         H_arr = np.asarray(H, dtype=float)
 
@@ -189,7 +196,7 @@ def parse_setup(mapping: Any, file: str) -> tuple[Setup | None, list[Problem]]:
     r = mapping["rates_hz"]
     for k in STREAMS:
         v = r.get(k) if isinstance(r, dict) else None
-        if not _is_number(v) or not math.isfinite(v) or v <= 0:
+        if not _is_number(v) or v <= 0:
             bad(f"rates_hz.{k}", f"expected a positive rate in Hz, got {v!r}")
         else:
             rates[k] = float(v)
@@ -198,13 +205,13 @@ def parse_setup(mapping: Any, file: str) -> tuple[Setup | None, list[Problem]]:
     s = mapping["sensor_range"]
     for k in ("force_N", "torque_Nm"):
         v = s.get(k) if isinstance(s, dict) else None
-        if not _is_number(v) or not math.isfinite(v) or v <= 0:
+        if not _is_number(v) or v <= 0:
             bad(f"sensor_range.{k}", f"expected a positive range, got {v!r}")
         else:
             sensor[k] = float(v)
 
     offset = mapping.get("clock_offset_s", 0.0)
-    if not _is_number(offset) or not math.isfinite(offset):
+    if not _is_number(offset):
         bad("clock_offset_s", f"expected a number of seconds, got {offset!r}")
         offset = 0.0
 
@@ -240,12 +247,32 @@ def read_setup(path: str | Path) -> tuple[Setup | None, list[Problem]]:
     """Read and parse ``setup.yaml``."""
     path = Path(path)
     try:
-        mapping = yaml.safe_load(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         return None, [Problem(str(path), "missing_file", "setup.yaml not found")]
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-        return None, [Problem(str(path), "unreadable", f"cannot parse YAML: {exc}")]
+    except (OSError, UnicodeDecodeError) as exc:
+        return None, [Problem(str(path), "unreadable", f"cannot read as UTF-8 text: {exc}")]
+    mapping, problem = load_yaml_text(text, str(path))
+    if problem is not None:
+        return None, [problem]
     return parse_setup(mapping, str(path))
+
+
+def load_yaml_text(text: str, file: str) -> tuple[Any, Problem | None]:
+    """``yaml.safe_load`` of ``text``; any failure becomes an ``unreadable`` problem.
+
+    Besides :class:`yaml.YAMLError`, PyYAML's constructors raise ``ValueError``
+    (an impossible date such as ``2016-02-30``, ``!!int x``), ``AttributeError``
+    (``!!timestamp x``), ``TypeError`` and ``RecursionError`` (deep nesting), so
+    every exception of the parser is mapped, with its type in the message.
+    """
+    try:
+        return yaml.safe_load(text), None
+    except Exception as exc:  # PyYAML's constructors raise many types
+        line = getattr(getattr(exc, "problem_mark", None), "line", None)
+        where = f" (line {line + 1})" if line is not None else ""
+        return None, Problem(file, "unreadable",
+                             f"cannot parse YAML{where}: {type(exc).__name__}: {exc}")
 
 
 # ------------------------------------------------------------------------ streams
@@ -355,10 +382,21 @@ def find_rosbag(demo_dir: Path) -> Path | None:
 
 
 def _rosbag_storage(bag: Path) -> str:
+    """``storage_identifier`` of the bag's ``metadata.yaml``, or ``unknown``.
+
+    An unreadable ``metadata.yaml`` is reported by :func:`read_rosbag2`, whose
+    reader parses it again.
+    """
     try:
-        meta = yaml.safe_load((bag / "metadata.yaml").read_text(encoding="utf-8"))
+        text = (bag / "metadata.yaml").read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return "unknown"
+    meta, problem = load_yaml_text(text, str(bag))
+    if problem is not None:
+        return "unknown"
+    try:
         return str(meta["rosbag2_bagfile_information"]["storage_identifier"])
-    except (OSError, KeyError, TypeError, yaml.YAMLError):
+    except (KeyError, TypeError, IndexError):
         return "unknown"
 
 
@@ -494,6 +532,9 @@ def load_demo(demo_dir: str | Path, topics: dict[str, str]
         found, p = read_rosbag2(find_rosbag(demo_dir), names)  # type: ignore[arg-type]
         problems += p
         streams.update(found)
+    problems += [Problem(str(p), "unread_file" if p.is_file() else "unread_directory",
+                         f"not read: {_unread_reason(p, fmt)}", severity="warning")
+                 for p in unread_entries(demo_dir, fmt)]
     if setup is not None and setup.demo_id != demo_dir.name:
         problems.append(Problem(str(demo_dir / SETUP_FILE), "setup_invalid",
                                 f"demo_id {setup.demo_id!r} differs from the directory name "
@@ -501,6 +542,78 @@ def load_demo(demo_dir: str | Path, topics: dict[str, str]
     rec = Recording(demo_dir.name, demo_dir, fmt or "unknown", setup,
                     streams["pose"], streams["wrench"])
     return rec, problems
+
+
+ROSBAG_SUFFIXES: tuple[str, ...] = (".db3", ".db3-shm", ".db3-wal", ".mcap")
+
+
+def unread_entries(demo_dir: Path, fmt: str | None) -> list[Path]:
+    """Entries of a demonstration directory that no reader opens, sorted.
+
+    Read are ``setup.yaml`` and the two stream files of the detected format; for
+    a rosbag2, the bag directory (``metadata.yaml`` and its storage files when
+    the bag is the demonstration directory itself). Hidden entries (a leading
+    dot) are never listed.
+    """
+    read = {SETUP_FILE}
+    if fmt in ("parquet", "csv"):
+        read |= {f"{s}.{fmt}" for s in STREAMS}
+    elif fmt is not None and fmt.startswith("rosbag2"):
+        bag = find_rosbag(demo_dir)
+        if bag == demo_dir:
+            read |= {p.name for p in demo_dir.iterdir()
+                     if p.name == "metadata.yaml" or p.suffix in ROSBAG_SUFFIXES}
+        elif bag is not None:
+            read.add(bag.name)
+    return sorted(p for p in demo_dir.iterdir()
+                  if not p.name.startswith(".") and p.name not in read)
+
+
+def _unread_reason(p: Path, fmt: str | None) -> str:
+    if p.is_dir():
+        return "a directory inside a demonstration (only a rosbag2 directory is read)"
+    stem, suffix = p.stem, p.suffix
+    if stem.lower() in STREAMS and suffix.lower() in (".parquet", ".csv", ".pq") and \
+            p.name not in {f"{s}.{e}" for s in STREAMS for e in ("parquet", "csv")}:
+        return f"looks like a stream file, but only {', '.join(f'{s}.parquet' for s in STREAMS)} "\
+               f"or {', '.join(f'{s}.csv' for s in STREAMS)} (lower case) are read"
+    if stem.lower() == "setup":
+        return "only setup.yaml is read as the metadata"
+    if p.name in {f"{s}.{e}" for s in STREAMS for e in ("parquet", "csv")}:
+        return f"the demonstration is read as {fmt} (one format per demonstration)"
+    return "not part of the recording format"
+
+
+def survey_dataset(dataset_dir: str | Path) -> list[Problem]:
+    """Warnings for every entry of a dataset directory that is not read, sorted.
+
+    Files beside the demonstrations, directories without ``setup.yaml`` (naming
+    a metadata file of another name such as ``setup.yml``), and files in
+    ``truth/`` that are not ``<demo_id>.json``. Hidden entries are not listed.
+    """
+    dataset_dir = Path(dataset_dir)
+    problems: list[Problem] = []
+    for p in sorted(dataset_dir.iterdir()):
+        if p.name.startswith("."):
+            continue
+        if p.name == TRUTH_DIR and p.is_dir():
+            problems += [Problem(str(q), "unread_file", "not read: the truth directory holds "
+                                 "only <demo_id>.json files", severity="warning")
+                         for q in sorted(p.iterdir()) if not q.name.startswith(".")
+                         and not (q.is_file() and q.suffix == ".json")]
+        elif p.is_file():
+            problems.append(Problem(str(p), "unread_file",
+                                    "not read: a dataset holds demonstration directories only",
+                                    severity="warning"))
+        elif not (p / SETUP_FILE).exists():
+            near = sorted(q.name for q in p.iterdir()
+                          if q.is_file() and q.stem.lower() == "setup" and q.name != SETUP_FILE)
+            hint = (f"; it holds {', '.join(near)}: the metadata file must be named setup.yaml"
+                    if near else "")
+            problems.append(Problem(str(p), "unread_directory",
+                                    f"not read as a demonstration: no setup.yaml{hint}",
+                                    severity="warning"))
+    return problems
 
 
 def list_demos(dataset_dir: str | Path) -> list[Path]:

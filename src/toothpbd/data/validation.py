@@ -8,13 +8,14 @@ in ``docs/recording-format.md``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from toothpbd.data.params import RepairConfig, ValidationConfig
+from toothpbd.data.plausibility import check_plausibility
 from toothpbd.data.recording import Recording, Setup, Stream, load_demo
 from toothpbd.errors import Problem, RecordingError
 
@@ -199,13 +200,22 @@ def check_setup(setup: Setup, file: str, cfg: ValidationConfig) -> list[Problem]
     names = ("previous", "target", "next")
     for i in range(3):
         for j in range(i + 1, 3):
-            d = float(np.linalg.norm(P[i] - P[j]))
+            # the tooth row is fitted in the sensor's x-y plane (Eq (4-1)): teeth that
+            # differ only in z define no row
+            d = float(np.linalg.norm(P[i, :2] - P[j, :2]))
             if d < cfg.min_tooth_spacing_m:
                 problems.append(Problem(
                     file, "degenerate_tooth_positions",
-                    f"{names[i]} and {names[j]} are {d * 1000:.3g} mm apart (minimum "
-                    f"{cfg.min_tooth_spacing_m * 1000:g} mm): the tooth row direction of "
-                    "Eq (4-1) is undefined", column="tooth_positions_m"))
+                    f"{names[i]} and {names[j]} are {d * 1000:.3g} mm apart in the sensor's "
+                    f"x-y plane (minimum {cfg.min_tooth_spacing_m * 1000:g} mm): the tooth row "
+                    "direction of Eq (4-1) is undefined", column="tooth_positions_m"))
+    chord = P[2, :2] - P[0, :2]
+    if np.linalg.norm(chord) >= cfg.min_tooth_spacing_m and \
+            np.dot(P[1, :2] - P[0, :2], chord) * np.dot(P[2, :2] - P[1, :2], chord) <= 0:
+        problems.append(Problem(
+            file, "degenerate_tooth_positions",
+            "the target tooth does not lie between the previous and the next tooth along the "
+            "tooth row", column="tooth_positions_m"))
     return problems
 
 
@@ -351,6 +361,7 @@ class ValidatedDemo:
     wrench: pd.DataFrame
     rows_read: dict[str, int]
     repairs: dict[str, RepairCounts] = field(default_factory=dict)
+    warnings: list[Problem] = field(default_factory=list)
 
 
 def inspect_demo(
@@ -359,7 +370,13 @@ def inspect_demo(
     repair: RepairConfig,
     topics: dict[str, str],
 ) -> tuple[Recording, list[Problem], dict[str, int], dict[str, RepairCounts]]:
-    """Read, repair (if asked) and check one demonstration; never raises on bad content."""
+    """Read, repair (if asked) and check one demonstration; never raises on bad content.
+
+    The problems returned are errors and warnings (:attr:`Problem.severity`):
+    files of the demonstration that are not read, and, for a recording without
+    errors, the plausibility checks of :mod:`toothpbd.data.plausibility`. Under
+    ``validation.strict`` every warning is an error.
+    """
     vcfg, rcfg = validation, repair
     rec, problems = load_demo(demo_dir, topics)
     rows_read: dict[str, int] = {}
@@ -378,7 +395,28 @@ def inspect_demo(
         problems += check_time(stream, rate, vcfg)
         problems += check_units(stream, setup, vcfg)
     problems += check_overlap(rec, vcfg)
-    return rec, problems, rows_read, repairs
+    if not any(p.is_error for p in problems):
+        assert setup is not None and rec.pose is not None and rec.wrench is not None
+        problems += check_plausibility(setup, rec.pose.data, rec.wrench.data, vcfg,
+                                       str(Path(demo_dir)))
+    return rec, apply_strict(problems, vcfg), rows_read, repairs
+
+
+def apply_strict(problems: list[Problem], cfg: ValidationConfig) -> list[Problem]:
+    """``problems`` with every warning made an error when ``validation.strict`` is set."""
+    if not cfg.strict:
+        return problems
+    return [replace(p, severity="error") for p in problems]
+
+
+def errors(problems: list[Problem]) -> list[Problem]:
+    """The problems that make a recording invalid."""
+    return [p for p in problems if p.is_error]
+
+
+def warnings(problems: list[Problem]) -> list[Problem]:
+    """The problems that are listed and counted but do not make a recording invalid."""
+    return [p for p in problems if not p.is_error]
 
 
 def validate_demo(
@@ -389,8 +427,9 @@ def validate_demo(
 ) -> ValidatedDemo:
     """Read and validate one demonstration; raise :class:`RecordingError` with every problem."""
     rec, problems, rows_read, repairs = inspect_demo(demo_dir, validation, repair, topics)
-    if problems:
-        raise RecordingError(problems)
-    # No problems means the setup and both streams were read with every column.
+    if errors(problems):
+        raise RecordingError(errors(problems))
+    # No errors means the setup and both streams were read with every column.
     assert rec.setup is not None and rec.pose is not None and rec.wrench is not None
-    return ValidatedDemo(rec, rec.setup, rec.pose.data, rec.wrench.data, rows_read, repairs)
+    return ValidatedDemo(rec, rec.setup, rec.pose.data, rec.wrench.data, rows_read, repairs,
+                         warnings(problems))

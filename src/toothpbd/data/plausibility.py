@@ -1,0 +1,208 @@
+"""Plausibility checks: physical evidence that a valid recording is also a right one.
+
+A recording can pass every check of :mod:`toothpbd.data.validation` and still be
+wrong: ``H_r2s`` given the wrong way round, the clock offset off by seconds, the
+forces in kN, the previous and next tooth swapped. Each of these leaves a trace
+in the streams themselves, which these checks look for. They work in the sensor
+frame on the raw streams (before the analysis of Ch 4), with the tooth-row
+direction ``x`` taken as the chord from the previous to the next tooth in the
+sensor's x-y plane, ``z`` up and ``y = z × x`` (lingual), as in Eq (4-1):
+
+- **force units**: the peak force of an extraction is tens of newtons; a peak
+  below ``min_peak_force_N`` means the forces are not in N (kN, say).
+- **rotation centre**: the handle rocks the tooth about a centre near its root
+  (Sec 4-2, App B), so the pivot point fitted to the pose stream in the sensor
+  frame (``c = p(t) + R(t) r`` for a fixed handle offset ``r``, least squares
+  over the samples in contact) lies within ``max_pivot_distance_m`` of the
+  target tooth across the tooth row. A pivot far away means ``H_r2s`` or the
+  tooth positions are not in the frames they claim; the check says whether the
+  inverse of ``H_r2s`` would fit.
+- **clock offset**: the torque about the tooth row follows the rocking angle
+  (the tooth is a spring, Sec 5-2), so their cross-correlation, after
+  ``clock_offset_s``, peaks within ``max_clock_lag_s`` of zero lag.
+- **rocking side**: a demonstration starts with a movement to
+  ``first_side`` (lingual: the rig's demonstrator, ``docs/rig.md``, and the
+  reproduction of Sec 6-3 move lingual, then buccal); a first movement
+  to the other side (θ about the previous → next row) means the previous and
+  next tooth are swapped, which flips every side.
+
+Every finding is a :class:`~toothpbd.errors.Problem` of severity ``warning``
+naming the likely cause; ``validation.strict`` makes it an error.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from scipy.signal import correlate
+from scipy.spatial.transform import Rotation
+
+from toothpbd.data.params import ValidationConfig
+from toothpbd.data.recording import Setup
+from toothpbd.errors import Problem
+
+#: the fewest samples in contact the rotation-centre, lag and side checks work on
+MIN_CONTACT_SAMPLES = 20
+
+
+def row_frame(setup: Setup) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unit vectors ``x`` (previous → next in the sensor x-y plane), ``y = z × x``, ``z``.
+
+    Returns
+    -------
+    x, y, z : ndarray, shape (3,)
+    """
+    chord = setup.tooth_positions_m[2] - setup.tooth_positions_m[0]
+    x = np.array([chord[0], chord[1], 0.0])
+    x /= np.linalg.norm(x)
+    z = np.array([0.0, 0.0, 1.0])
+    return x, np.cross(z, x), z
+
+
+def fit_pivot(position: np.ndarray, rotation: Rotation) -> np.ndarray:
+    """Least-squares fixed point ``c`` of a rigid body: ``c = p(t) + R(t) r`` for all t.
+
+    Parameters
+    ----------
+    position : ndarray, shape (n, 3)
+        Handle positions, m.
+    rotation : Rotation, n rotations
+        Handle orientations in the same frame.
+
+    Returns
+    -------
+    c : ndarray, shape (3,)
+        The pivot, m. Along a rotation axis that never changes, ``c`` is not
+        determined; ``lstsq``'s minimum-norm solution is returned, so only its
+        distance across that axis is meaningful.
+    """
+    n = len(position)
+    A = np.hstack([np.tile(np.eye(3), (n, 1)), -rotation.as_matrix().reshape(3 * n, 3)])
+    sol = np.linalg.lstsq(A, position.reshape(-1), rcond=None)[0]
+    return sol[:3]
+
+
+def _pivot_distance(setup: Setup, H: np.ndarray, pose: pd.DataFrame, contact: np.ndarray,
+                    y: np.ndarray, z: np.ndarray) -> float:
+    p_r = pose[["x_m", "y_m", "z_m"]].to_numpy()[contact]
+    R_r = Rotation.from_euler("ZYX", pose[["a_rad", "b_rad", "c_rad"]].to_numpy()[contact])
+    c = fit_pivot(p_r @ H[:3, :3].T + H[:3, 3], Rotation.from_matrix(H[:3, :3]) * R_r)
+    d = c - setup.tooth_positions_m[1]
+    return float(np.hypot(d @ y, d @ z))
+
+
+def peak_lag(a: np.ndarray, b: np.ndarray, max_lag: int) -> tuple[int, float]:
+    """Lag (samples) in ``[-max_lag, max_lag]`` maximising the correlation of ``a[i]``
+    with ``b[i + lag]``, and that correlation (normalised by the full-length norms).
+
+    Parameters
+    ----------
+    a, b : ndarray, shape (n,)
+        Signals on one uniform grid.
+    """
+    a = a - a.mean()
+    b = b - b.mean()
+    norm = float(np.sqrt(np.dot(a, a) * np.dot(b, b)))
+    if norm == 0.0:
+        return 0, 0.0
+    full = correlate(b, a, mode="full", method="auto") / norm   # index n-1 is lag 0
+    n = len(a)
+    lo, hi = max(0, n - 1 - max_lag), min(len(full), n + max_lag)
+    i = int(np.argmax(full[lo:hi]))
+    return lo + i - (n - 1), float(full[lo + i])
+
+
+def check_plausibility(setup: Setup, pose: pd.DataFrame, wrench: pd.DataFrame,
+                       cfg: ValidationConfig, file: str) -> list[Problem]:
+    """The plausibility checks of a recording that passed validation (module notes).
+
+    Parameters
+    ----------
+    setup : Setup
+    pose : DataFrame, the pose columns, strictly increasing ``t_s`` (robot frame)
+    wrench : DataFrame, the wrench columns, strictly increasing ``t_s`` (sensor frame)
+    cfg : ValidationConfig
+    file : str
+        The demonstration directory, for the problems' ``file``.
+
+    Returns
+    -------
+    list of Problem
+        Warnings (``force_units``, ``rotation_centre_far``, ``clock_offset_suspect``,
+        ``first_side``).
+    """
+    problems: list[Problem] = []
+
+    def warn(code: str, message: str, column: str | None = None) -> None:
+        problems.append(Problem(file, code, message, column=column, severity="warning"))
+
+    F = wrench[["fx_N", "fy_N", "fz_N"]].to_numpy()
+    tau = wrench[["tx_Nm", "ty_Nm", "tz_Nm"]].to_numpy()
+    peak_force = float(np.linalg.norm(F, axis=1).max())
+    if peak_force < cfg.min_peak_force_N:
+        warn("force_units", f"the largest force of the whole demonstration is {peak_force:.3g} N, "
+             f"below validation.min_peak_force_N={cfg.min_peak_force_N:g} N; an extraction needs "
+             "tens of N: are the forces (and torques) in kN rather than N?", column="fx_N")
+        return problems
+
+    x, y, z = row_frame(setup)
+    target = setup.tooth_positions_m[1]
+    tp = pose["t_s"].to_numpy()
+    tw = wrench["t_s"].to_numpy() - setup.clock_offset_s
+    torque_x = (tau - np.cross(target, F)) @ x
+    inside = (tp >= tw[0]) & (tp <= tw[-1])
+    torque_at_pose = np.interp(tp, tw, torque_x)
+    peak = float(np.abs(torque_at_pose[inside]).max()) if inside.any() else 0.0
+    contact = inside & (np.abs(torque_at_pose) > cfg.contact_fraction * peak)
+    if contact.sum() < MIN_CONTACT_SAMPLES or peak == 0.0:
+        return problems
+
+    H = setup.H_r2s
+    distance = _pivot_distance(setup, H, pose, contact, y, z)
+    if distance > cfg.max_pivot_distance_m:
+        inverse = _pivot_distance(setup, np.linalg.inv(H), pose, contact, y, z)
+        cause = (f"with the inverse of H_r2s it would be {inverse * 1000:.3g} mm: H_r2s looks "
+                 "inverted (sensor → robot given instead of robot → sensor)"
+                 if inverse <= cfg.max_pivot_distance_m else
+                 "H_r2s or tooth_positions_m may be in other frames or units than setup.yaml says")
+        warn("rotation_centre_far",
+             f"the rotation centre fitted to the handle motion lies {distance * 1000:.3g} mm from "
+             f"the target tooth across the tooth row (at most validation.max_pivot_distance_m="
+             f"{cfg.max_pivot_distance_m * 1000:g} mm expected, near the root); {cause}",
+             column="H_r2s")
+        return problems
+
+    R_r = Rotation.from_euler("ZYX", pose[["a_rad", "b_rad", "c_rad"]].to_numpy())
+    R_s = Rotation.from_matrix(H[:3, :3]) * R_r
+    theta = (R_s * R_s[contact].mean().inv()).as_rotvec() @ x
+
+    step = cfg.lag_resolution_s
+    lo, hi = max(tp[0], tw[0]), min(tp[-1], tw[-1])
+    grid = lo + step * np.arange(int(np.floor((hi - lo) / step)) + 1)
+    max_lag = round(cfg.clock_lag_search_s / step)
+    if len(grid) > 2 * max_lag + 2:
+        lag, r = peak_lag(np.interp(grid, tp, theta), np.interp(grid, tw, torque_x), max_lag)
+        lag_s = lag * step
+        if r >= cfg.min_lag_correlation and abs(lag_s) > cfg.max_clock_lag_s:
+            warn("clock_offset_suspect",
+                 f"the torque about the tooth row follows the rocking angle best at a lag of "
+                 f"{lag_s:+.3g} s (correlation {r:.2f}), beyond ±validation.max_clock_lag_s="
+                 f"{cfg.max_clock_lag_s:g} s: clock_offset_s={setup.clock_offset_s:g} looks off by "
+                 f"{lag_s:+.3g} s (clock_offset_s={setup.clock_offset_s + lag_s:.4g} would "
+                 "align the streams)", column="clock_offset_s")
+            return problems
+
+    if cfg.first_side is not None:
+        first = int(np.flatnonzero(contact)[0])
+        moved = np.flatnonzero(np.abs(theta[first:] - theta[first]) > cfg.first_side_amplitude_rad)
+        if len(moved):
+            i = first + int(moved[0])
+            side = "lingual" if theta[i] > theta[first] else "buccal"
+            if side != cfg.first_side:
+                warn("first_side",
+                     f"the first rocking movement (at t_s={tp[i]:.6g}) goes {side} (θ about the "
+                     f"row previous → next {'rises' if side == 'lingual' else 'falls'}), but "
+                     f"demonstrations start {cfg.first_side} (validation.first_side): the "
+                     "previous and next tooth in tooth_positions_m look swapped, which flips "
+                     "every side", column="tooth_positions_m")
+    return problems
