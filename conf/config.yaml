@@ -62,6 +62,7 @@ validation:
   min_lag_correlation: 0.3    # ... and judged only if the peak correlation reaches this
   first_side: lingual         # the first rocking movement goes this way (null: not checked)
   first_side_amplitude_rad: 0.05  # ... judged where the angle first leaves its start by this
+  max_window_fraction: 0.5    # transform.trim_window_s above this fraction of a demonstration: no trimming
 
 # Repairs, each off unless asked for; every repaired row is counted in metrics
 repair:

@@ -1,10 +1,22 @@
 """Atomic, deterministic file output.
 
 Every artifact of the pipeline is written through this module: to a temporary
-file in the target directory, then moved into place with :func:`os.replace`, so a
-failing stage never leaves a half-written file behind. Parquet files carry a
-fixed column order, no index and no pandas metadata, so the same data gives the
-same bytes (with the pinned pyarrow).
+file in the target directory (``.<name>.<random>.tmp``), flushed to disk with
+``fsync``, then moved into place with :func:`os.replace`, so a failing or killed
+stage never leaves a half-written file behind. Temporary files that a killed
+run left are removed the next time the same target is written (and are ignored
+by git: ``.gitignore`` lists ``.*.tmp``).
+
+A stage whose outputs are several files and directories writes them as one
+:func:`output_set`: all are written to temporary paths first; then a journal
+(``.<first target>.set.json``) lists the moves, the moves are made, and the
+journal is removed. A run killed before the journal exists leaves the old set;
+one killed after it is rolled forward to the new set when the next run (or
+:func:`recover_output_set`) finds the journal, so a stage's outputs are the old
+set or the new one, never a mix.
+
+Parquet files carry a fixed column order, no index and no pandas metadata, so
+the same data gives the same bytes (with the pinned pyarrow).
 """
 
 from __future__ import annotations
@@ -29,20 +41,127 @@ PARQUET_COMPRESSION = "zstd"
 PARQUET_COMPRESSION_LEVEL = 3
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _temp_file(target: Path) -> Path:
+    """An empty ``.<name>.<random>.tmp`` beside ``target``, with the umask's permissions
+    (as a plain ``open`` would give, not ``mkstemp``'s 0600)."""
+    fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    os.close(fd)
+    os.chmod(name, 0o666 & ~_umask())
+    return Path(name)
+
+
+def _temp_dir(target: Path) -> Path:
+    """An empty ``.<name>.<random>.tmp`` directory beside ``target`` (umask permissions)."""
+    name = tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    os.chmod(name, 0o777 & ~_umask())
+    return Path(name)
+
+
+def _fsync_file(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _fsync_dir(path: Path) -> None:
+    """Make the directory entries of ``path`` (created, renamed files) durable."""
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _fsync_tree(path: Path) -> None:
+    """``fsync`` a file, or every file and directory under a directory."""
+    if path.is_dir():
+        for root, _dirs, files in os.walk(path):
+            for name in files:
+                _fsync_file(Path(root) / name)
+            _fsync_dir(Path(root))
+    else:
+        _fsync_file(path)
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path, ignore_errors=True)
+    else:
+        path.unlink(missing_ok=True)
+
+
+def stale_temporaries(target: str | os.PathLike[str]) -> list[Path]:
+    """Temporary files and directories a killed write of ``target`` left beside it.
+
+    ``.<name>.<random>.tmp`` (a write in progress) and ``.<name>.old`` (a
+    directory being replaced), sorted.
+    """
+    target = Path(target)
+    if not target.parent.is_dir():
+        return []
+    found = set(target.parent.glob(f".{glob_escape(target.name)}.*.tmp"))
+    old = target.with_name(f".{target.name}.old")
+    if old.exists():
+        found.add(old)
+    return sorted(found)
+
+
+def glob_escape(name: str) -> str:
+    """``name`` with the glob metacharacters ``*?[`` matched literally."""
+    return "".join(f"[{c}]" if c in "*?[" else c for c in name)
+
+
+def clean_stale(target: str | os.PathLike[str]) -> int:
+    """Remove what :func:`stale_temporaries` finds; return how many entries."""
+    stale = stale_temporaries(target)
+    for p in stale:
+        _remove(p)
+    return len(stale)
+
+
+def _replace_dir(tmp: Path, target: Path) -> None:
+    """Move directory ``tmp`` onto ``target`` (an existing one goes via ``.<name>.old``)."""
+    old = None
+    if target.exists():
+        old = target.with_name(f".{target.name}.old")
+        if old.exists():
+            shutil.rmtree(old)
+        os.replace(target, old)
+    os.replace(tmp, target)
+    if old is not None:
+        shutil.rmtree(old)
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; move it onto ``path`` on success.
 
-    On an exception the temporary file is removed and ``path`` is untouched.
+    The file is flushed to disk before the move. On an exception the temporary
+    file is removed and ``path`` is untouched; temporary files of earlier,
+    killed writes of ``path`` are removed first.
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
+    clean_stale(target)
+    tmp = _temp_file(target)
     try:
         yield tmp
+        _fsync_file(tmp)
         os.replace(tmp, target)
+        _fsync_dir(target.parent)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
@@ -52,26 +171,100 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
 def atomic_directory(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary directory beside ``path``; it replaces ``path`` on success.
 
-    Used for outputs that are whole directories (a generated dataset). On an
-    exception the temporary directory is removed and ``path`` is untouched.
+    Used for outputs that are whole directories (a generated dataset). Its
+    files are flushed to disk before the swap. On an exception the temporary
+    directory is removed and ``path`` is untouched.
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
+    clean_stale(target)
+    tmp = _temp_dir(target)
     try:
         yield tmp
-        old = None
-        if target.exists():
-            old = target.with_name(f".{target.name}.old")
-            if old.exists():
-                shutil.rmtree(old)
-            os.replace(target, old)
-        os.replace(tmp, target)
-        if old is not None:
-            shutil.rmtree(old)
+        _fsync_tree(tmp)
+        _replace_dir(tmp, target)
+        _fsync_dir(target.parent)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+def journal_path(targets: list[Path]) -> Path:
+    """The journal of an output set: ``.<first target>.set.json`` beside the first target."""
+    first = targets[0]
+    return first.with_name(f".{first.name}.set.json")
+
+
+def recover_output_set(targets: list[str | os.PathLike[str]]) -> str:
+    """Finish or discard a killed :func:`output_set` write of ``targets``.
+
+    A journal means every new output was complete on disk: its moves are made
+    (roll forward). Then every temporary file a killed write left is removed.
+
+    Returns
+    -------
+    str
+        ``"rolled_forward"``, ``"cleaned"`` (temporary files removed) or ``"clean"``.
+    """
+    paths = [Path(t) for t in targets]
+    journal = journal_path(paths)
+    state = "clean"
+    if journal.exists():
+        try:
+            moves = json.loads(journal.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            moves = []  # a journal is written atomically; an unreadable one was never committed
+        for tmp_name, target_name, kind in moves:
+            tmp, target = journal.parent / tmp_name, journal.parent / target_name
+            if tmp.exists():
+                if kind == "dir":
+                    _replace_dir(tmp, target)
+                else:
+                    os.replace(tmp, target)
+        journal.unlink(missing_ok=True)
+        _fsync_dir(journal.parent)
+        state = "rolled_forward"
+    removed = sum(clean_stale(p) for p in [*paths, journal])
+    if removed and state == "clean":
+        state = "cleaned"
+    return state
+
+
+@contextlib.contextmanager
+def output_set(files: list[str | os.PathLike[str]],
+               dirs: list[str | os.PathLike[str]] = ()) -> Iterator[dict[Path, Path]]:
+    """Write several outputs so that they appear together or not at all.
+
+    Yields a mapping from each target (file in ``files``, directory in ``dirs``)
+    to the temporary path to write it to (an empty directory for ``dirs``).
+    When the block ends, everything is flushed to disk, a journal of the moves
+    is written, the moves are made and the journal is removed; see the module
+    notes for what a killed run leaves. On an exception every temporary path is
+    removed and the old outputs are untouched.
+    """
+    targets = [Path(f) for f in files] + [Path(d) for d in dirs]
+    if not targets:
+        raise ValueError("output_set needs at least one target")
+    recover_output_set(targets)
+    kinds = ["file"] * len(files) + ["dir"] * len(dirs)
+    temps: dict[Path, Path] = {}
+    try:
+        for target, kind in zip(targets, kinds, strict=True):
+            target.parent.mkdir(parents=True, exist_ok=True)
+            temps[target] = _temp_dir(target) if kind == "dir" else _temp_file(target)
+        yield dict(temps)
+        for tmp in temps.values():
+            _fsync_tree(tmp)
+        journal = journal_path(targets)
+        moves = [[os.path.relpath(temps[t], journal.parent), os.path.relpath(t, journal.parent), k]
+                 for t, k in zip(targets, kinds, strict=True)]
+        with atomic_path(journal) as tmp_journal:
+            tmp_journal.write_text(json.dumps(moves), encoding="utf-8")
+    except BaseException:
+        for tmp in temps.values():
+            _remove(tmp)
+        raise
+    recover_output_set(targets)
 
 
 def table_from_frame(df: pd.DataFrame) -> pa.Table:

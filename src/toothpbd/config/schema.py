@@ -151,12 +151,12 @@ def check_kinematic(s: KinematicConfig) -> None:
 
 
 def check_paths(p: PathsConfig) -> None:
-    """Directories are non-empty relative paths; file names are plain names."""
+    """Directories are non-empty paths; file names are plain names (no ``/``)."""
     for key in ("raw_root", "processed_dir", "metrics_dir", "plots_dir", "models_dir",
                 "reports_dir"):
         value = getattr(p, key)
-        require(value.strip() != "" and not value.startswith("/") and "\0" not in value,
-                f"paths.{key}", value, "must be a non-empty path relative to the repository")
+        require(value.strip() != "" and "\0" not in value, f"paths.{key}", value,
+                "must be a non-empty path")
     for f in fields(p.files):
         value = getattr(p.files, f.name)
         require(value.strip() not in ("", ".", "..") and "/" not in value and "\0" not in value,

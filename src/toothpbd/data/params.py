@@ -50,6 +50,7 @@ class ValidationConfig:
     min_lag_correlation: float
     first_side: str | None
     first_side_amplitude_rad: float
+    max_window_fraction: float
 
 
 @dataclass
@@ -82,7 +83,7 @@ def check_data_params(v: ValidationConfig, r: RepairConfig, a: AlignConfig) -> N
                 "lag_resolution_s", "first_side_amplitude_rad"):
         value = getattr(v, key)
         require(value > 0, f"validation.{key}", value, "must be > 0")
-    for key in ("contact_fraction", "min_lag_correlation"):
+    for key in ("contact_fraction", "min_lag_correlation", "max_window_fraction"):
         value = getattr(v, key)
         require(0 < value < 1, f"validation.{key}", value, "must be in (0, 1)")
     require(v.clock_lag_search_s > v.max_clock_lag_s, "validation.clock_lag_search_s",

@@ -206,3 +206,33 @@ def check_plausibility(setup: Setup, pose: pd.DataFrame, wrench: pd.DataFrame,
                      "previous and next tooth in tooth_positions_m look swapped, which flips "
                      "every side", column="tooth_positions_m")
     return problems
+
+
+def check_window(key: str, window_s: float, durations: dict[str, float],
+                 cfg: ValidationConfig) -> list[Problem]:
+    """A sliding-window setting that cannot slide over the demonstrations it is used on.
+
+    Trimming (Sec 4-1-5) slides a window of ``transform.trim_window_s`` along a
+    demonstration; a window of ``max_window_fraction`` of the demonstration or
+    more cannot tell the approach and retreat from the rocking, and trimming
+    is in effect off without an error.
+
+    Parameters
+    ----------
+    key : str
+        The setting, for the message (``transform.trim_window_s``).
+    window_s : float
+        Its value, s.
+    durations : dict
+        Duration of each demonstration after alignment, s, by demo_id.
+    """
+    too_long = {d: t for d, t in durations.items() if window_s >= cfg.max_window_fraction * t}
+    if not too_long:
+        return []
+    shortest = min(too_long, key=too_long.__getitem__)
+    return [Problem(
+        "config", "window_too_long",
+        f"{key}={window_s:g} s is at least validation.max_window_fraction="
+        f"{cfg.max_window_fraction:g} of {len(too_long)} demonstration(s) (shortest {shortest}: "
+        f"{too_long[shortest]:.3g} s): the window cannot slide, trimming is in effect off",
+        column=key, severity="warning")]

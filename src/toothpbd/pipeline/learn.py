@@ -9,7 +9,7 @@ import pandas as pd
 
 from toothpbd.config import as_config, check_config
 from toothpbd.data.recording import load_truths
-from toothpbd.io import write_json
+from toothpbd.io import output_set, write_json
 from toothpbd.learning.comparison import compare_dmp_gmr
 from toothpbd.learning.detector import (
     detector_primitives,
@@ -71,9 +71,12 @@ def learn_gmr(cfg: Any) -> dict[str, Any]:
         models["detector"] = (det.gmm.to_arrays(), det.meta() | {"fit": m_det})
     metrics["detector"] = {"fit": m_det, "train_demos": train, "test_demos": test,
                            "held_out": scores}
-    learn_figures(policies, reactions, det, test_segs, examples, paths.plots(c.paths, "learn"))
     out = paths.models(c.paths)
-    for name, (arrays, meta) in models.items():
-        save_model(arrays, meta, out / name)
-    write_json(metrics, paths.metrics(c.paths, "learn"))
+    plots = paths.plots(c.paths, "learn")
+    metrics_file = paths.metrics(c.paths, "learn")
+    with output_set([metrics_file], [out, plots]) as tmp:   # together or not at all
+        learn_figures(policies, reactions, det, test_segs, examples, tmp[plots])
+        for name, (arrays, meta) in models.items():
+            save_model(arrays, meta, tmp[out] / name)
+        write_json(metrics, tmp[metrics_file])
     return metrics

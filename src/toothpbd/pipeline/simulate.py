@@ -8,7 +8,7 @@ import numpy as np
 
 from toothpbd.config import as_config, check_config
 from toothpbd.errors import ConfigError
-from toothpbd.io import write_json, write_parquet
+from toothpbd.io import output_set, write_json, write_parquet
 from toothpbd.learning.detector import load_detector
 from toothpbd.learning.policy import load_policy
 from toothpbd.learning.reaction import load_reaction
@@ -62,9 +62,12 @@ def simulate(cfg: Any) -> dict[str, Any]:
         raise ConfigError("paths.models_dir", c.paths.models_dir,
                           "holds no policy models; run learn_gmr first")
     out = paths.simulation_dir(c.paths)
-    simulate_figures(results, paths.plots(c.paths, "simulate"))
-    for jaw, df in tables.items():
-        write_parquet(df, out / f"{jaw}_trials.parquet")
-        write_parquet(traces_table(results[jaw]), out / f"{jaw}_traces.parquet")
-    write_json(metrics, paths.metrics(c.paths, "simulate"))
+    plots = paths.plots(c.paths, "simulate")
+    metrics_file = paths.metrics(c.paths, "simulate")
+    with output_set([metrics_file], [out, plots]) as tmp:   # together or not at all
+        simulate_figures(results, tmp[plots])
+        for jaw, df in tables.items():
+            write_parquet(df, tmp[out] / f"{jaw}_trials.parquet")
+            write_parquet(traces_table(results[jaw]), tmp[out] / f"{jaw}_traces.parquet")
+        write_json(metrics, tmp[metrics_file])
     return metrics

@@ -8,8 +8,11 @@ from typing import Any
 from toothpbd.analysis.analyse import analyse_dataset, score_against_truth
 from toothpbd.config import as_config, check_config
 from toothpbd.data.ingest import ingest_dataset
+from toothpbd.data.plausibility import check_window
 from toothpbd.data.recording import load_truths
-from toothpbd.io import write_json, write_parquet
+from toothpbd.data.validation import apply_strict, errors
+from toothpbd.errors import RecordingError
+from toothpbd.io import output_set, write_json, write_parquet
 from toothpbd.pipeline import paths
 from toothpbd.reporting.figures import transform_figures
 
@@ -28,6 +31,15 @@ def transform(cfg: Any) -> dict[str, Any]:
     ingested = ingest_dataset(dataset_dir, c.validation, c.repair, c.align,
                               {"pose": c.topics.pose, "wrench": c.topics.wrench})
     t = c.transform
+    span = ingested.samples.groupby("demo_id", sort=True)["t_s"].agg(["min", "max"])
+    window = apply_strict(check_window("transform.trim_window_s", t.trim_window_s,
+                                       (span["max"] - span["min"]).to_dict(), c.validation),
+                          c.validation)
+    if errors(window):
+        raise RecordingError(window)
+    qc = ingested.qc
+    qc["warnings"] += [{"file": p.file, "code": p.code, "message": p.message} for p in window]
+    qc["totals"]["warnings"] += len(window)
     result = analyse_dataset(ingested.samples, ingested.setups, t)
     truths = load_truths(dataset_dir)
     features = result.features
@@ -63,9 +75,13 @@ def transform(cfg: Any) -> dict[str, Any]:
                    "mode": t.filter_mode, "discretisation": "exact zero-order hold"},
         "truth_scores": score_against_truth(result, truths, t) if truths else None,
     }
-    transform_figures(result, ingested.samples, t.resample_hz, paths.plots(c.paths, "transform"))
-    write_parquet(result.samples, paths.samples(c.paths))
-    write_parquet(result.primitives, paths.primitives(c.paths))
-    write_parquet(result.changepoints, paths.changepoints(c.paths))
-    write_json(metrics, paths.metrics(c.paths, "transform"))
+    files = [paths.samples(c.paths), paths.primitives(c.paths), paths.changepoints(c.paths),
+             paths.metrics(c.paths, "transform")]
+    plots = paths.plots(c.paths, "transform")
+    with output_set(files, [plots]) as tmp:   # the outputs appear together or not at all
+        transform_figures(result, ingested.samples, t.resample_hz, tmp[plots])
+        write_parquet(result.samples, tmp[files[0]])
+        write_parquet(result.primitives, tmp[files[1]])
+        write_parquet(result.changepoints, tmp[files[2]])
+        write_json(metrics, tmp[files[3]])
     return metrics
