@@ -60,3 +60,222 @@ def test_nan_is_kept_as_nan_not_null(tmp_path):
 def test_json_writes_non_finite_as_null(tmp_path):
     write_json({"a": np.float64(np.nan), "b": np.int64(3), "c": np.arange(2)}, tmp_path / "m.json")
     assert json.loads((tmp_path / "m.json").read_text()) == {"a": None, "b": 3, "c": [0, 1]}
+
+
+# ----------------------------------------------------------------- output sets
+
+KILLER = r'''
+import os, signal, sys
+from pathlib import Path
+from toothpbd import io
+
+root, kill_at, version = Path(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
+files = [root / "a.parquet", root / "sub" / "b.json", root / "c.txt"]
+dirs = [root / "figures"]
+real_replace = os.replace
+count = [0]
+
+
+def replace(src, dst):
+    # the commit's moves onto the targets, and the journal's, are counted
+    name = Path(dst).name
+    if name.endswith(".set.json") or not name.startswith("."):
+        count[0] += 1
+        if count[0] == kill_at:
+            os.kill(os.getpid(), signal.SIGKILL)
+    return real_replace(src, dst)
+
+
+os.replace = replace
+with io.output_set(files, dirs) as tmp:
+    for i, f in enumerate(files):
+        tmp[f].write_text(f"{version} {i}")
+        if kill_at == 0 and i == 1:        # killed while writing the set
+            os.kill(os.getpid(), signal.SIGKILL)
+    (tmp[dirs[0]] / "fig.png").write_text(f"{version} fig")
+'''
+
+
+def _set_state(root):
+    """``old``, ``new`` or a description of the mix, from the content of the set."""
+    texts = [(root / "a.parquet").read_text(), (root / "sub" / "b.json").read_text(),
+             (root / "c.txt").read_text(), (root / "figures" / "fig.png").read_text()]
+    versions = {t.split()[0] for t in texts}
+    return versions.pop() if len(versions) == 1 else f"mixed {texts}"
+
+
+def _git_untracked(root, gitignore):
+    import subprocess
+
+    subprocess.run(["git", "init", "-q", str(root)], check=True)
+    (root / ".gitignore").write_text(gitignore)
+    out = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all"], cwd=root,
+                         capture_output=True, text=True, check=True).stdout
+    return sorted(line[3:] for line in out.splitlines() if line.startswith("??"))
+
+
+@pytest.mark.parametrize("kill_at", [0, 1, 2, 3, 4, 5, 6])
+def test_a_killed_output_set_is_the_old_or_the_new_set(tmp_path, kill_at):
+    """SIGKILL while writing (0), at the journal's move (1) and before each of the four
+    moves onto the targets (2-5), and after all (6 = no kill): before the journal is in
+    place the old set stays; after it, the next run rolls the new set forward. What a
+    killed run leaves is ignored by git, and removed by the next run."""
+    import subprocess
+    import sys
+
+    from conftest import REPO
+    from toothpbd.io import output_set, recover_output_set
+
+    root = tmp_path / "repo"
+    files = [root / "a.parquet", root / "sub" / "b.json", root / "c.txt"]
+    with output_set(files, [root / "figures"]) as tmp:
+        for i, f in enumerate(files):
+            tmp[f].write_text(f"old {i}")
+        (tmp[root / "figures"] / "fig.png").write_text("old fig")
+    r = subprocess.run([sys.executable, "-c", KILLER, str(root), str(kill_at), "new"],
+                       capture_output=True, text=True, check=False)
+    assert r.returncode == (0 if kill_at == 6 else -9), r.stderr
+    outputs = ["a.parquet", "c.txt", "figures/fig.png", "sub/b.json"]
+    rule = (REPO / ".gitignore").read_text()
+    # nothing but outputs is visible (a directory target is absent for the instant
+    # between its two moves, kill_at=5; the journal brings it back)
+    visible = _git_untracked(root, rule)
+    assert set(visible) <= {".gitignore", *outputs}
+    assert len(visible) == 1 + len(outputs) - (kill_at == 5)
+    state = recover_output_set([*files, root / "figures"])   # what the next run does first
+    assert _set_state(root) == ("old" if kill_at <= 1 else "new")
+    assert state == {0: "cleaned", 1: "cleaned", 6: "clean"}.get(kill_at, "rolled_forward")
+    leftovers = sorted(str(p.relative_to(root)) for p in root.rglob("*")
+                       if p.is_file() and ".git" not in p.parts)
+    assert leftovers == sorted([".gitignore", *outputs])
+
+
+def test_a_failing_output_set_leaves_the_old_set_and_no_temporaries(tmp_path):
+    from toothpbd.io import output_set
+
+    files = [tmp_path / "a.txt", tmp_path / "b.txt"]
+    for f in files:
+        f.write_text("old")
+    with pytest.raises(RuntimeError), output_set(files, [tmp_path / "d"]) as tmp:
+        tmp[files[0]].write_text("new")
+        raise RuntimeError("stage failed")
+    assert [f.read_text() for f in files] == ["old", "old"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b.txt"]
+
+
+def test_stale_temporaries_are_removed_by_the_next_write(tmp_path):
+    stale = [tmp_path / ".out.parquet.k1ll3d.tmp", tmp_path / ".out.parquet.old"]
+    stale[0].write_bytes(b"half")
+    stale[1].mkdir()
+    other = tmp_path / ".other.parquet.abc.tmp"
+    other.write_bytes(b"not ours")
+    write_parquet(pd.DataFrame({"x": [1.0]}), tmp_path / "out.parquet")
+    assert not any(p.exists() for p in stale)
+    assert other.exists()
+
+
+def test_files_are_flushed_to_disk_before_they_are_moved_into_place(tmp_path, monkeypatch):
+    import os
+
+    from toothpbd import io
+
+    events = []
+    real_fsync, real_replace = os.fsync, os.replace
+
+    def fsync(fd):
+        events.append(("fsync", os.readlink(f"/proc/self/fd/{fd}")))
+        return real_fsync(fd)
+
+    def replace(src, dst):
+        events.append(("replace", str(src)))
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(io.os, "fsync", fsync)
+    monkeypatch.setattr(io.os, "replace", replace)
+    write_json({"a": 1}, tmp_path / "m.json")
+    moved = [e[1] for e in events if e[0] == "replace"]
+    assert len(moved) == 1
+    synced = [i for i, e in enumerate(events) if e == ("fsync", moved[0])]
+    assert synced and synced[0] < events.index(("replace", moved[0]))
+    assert ("fsync", str(tmp_path)) in events[events.index(("replace", moved[0])):]
+
+
+STAGE_KILLER = r'''
+import os, runpy, signal, sys
+from pathlib import Path
+
+stage, kill_at = sys.argv[1], int(sys.argv[2])
+real_replace = os.replace
+count = [0]
+
+
+def replace(src, dst):
+    # moves of the commit: the journal's and those onto the stage's targets
+    dst = Path(dst)
+    if not any(part.endswith(".tmp") for part in dst.parts) and (
+            dst.name.endswith(".set.json") or not dst.name.startswith(".")):
+        count[0] += 1
+        if count[0] == kill_at:
+            os.kill(os.getpid(), signal.SIGKILL)
+    return real_replace(src, dst)
+
+
+os.replace = replace
+sys.argv = [stage, *sys.argv[3:]]
+runpy.run_path(stage, run_name="__main__")
+'''
+
+
+def test_a_killed_transform_stage_leaves_the_old_or_the_new_outputs(tmp_path):
+    """The transform stage killed with SIGKILL after its first output moved into place
+    (samples new, the rest old) is rolled forward to the new set by the next run's first
+    step; killed before its commit, it leaves the old set and only git-ignored
+    temporaries, which the next run removes."""
+    import json
+    import subprocess
+    import sys
+    from dataclasses import replace
+
+    from conftest import REPO, default_config
+    from toothpbd.io import recover_output_set
+    from toothpbd.pipeline import paths
+    from toothpbd.world.kinematic import generate_dataset
+
+    cfg = default_config("dataset=kinematic")
+    generate_dataset(tmp_path / "data/raw/kinematic", replace(cfg.dataset.kinematic, n_demos=2),
+                     cfg.seed)
+    stage = str(REPO / "stages" / "transform.py")
+    p = cfg.paths
+    files = [tmp_path / f for f in (paths.samples(p), paths.primitives(p),
+                                   paths.changepoints(p), paths.metrics(p, "transform"))]
+    targets = [*files, tmp_path / paths.plots(p, "transform")]
+
+    def run(kill_at, *overrides):
+        return subprocess.run([sys.executable, "-c", STAGE_KILLER, stage, str(kill_at),
+                               "dataset=kinematic", *overrides], cwd=tmp_path,
+                              capture_output=True, text=True, check=False)
+
+    r = run(0)
+    assert r.returncode == 0, r.stderr
+    old = [f.read_bytes() for f in files]
+
+    def tau():
+        return json.loads(files[3].read_text())["filter"]["tau_s"]
+
+    r = run(3, "transform.filter_tau_s=0.25")   # 1: journal, 2: samples, killed before 3
+    assert r.returncode == -9, r.stderr
+    now = [f.read_bytes() for f in files]
+    assert now[0] != old[0] and now[1:] == old[1:]    # on disk: a mix, and its journal
+    assert recover_output_set(targets) == "rolled_forward"
+    assert all(f.read_bytes() != o for f, o in zip(files, old, strict=True))
+    assert tau() == 0.25
+    old = [f.read_bytes() for f in files]
+
+    r = run(1, "transform.filter_tau_s=0.3")    # killed at the journal's move
+    assert r.returncode == -9, r.stderr
+    assert [f.read_bytes() for f in files] == old
+    left = [q for q in tmp_path.rglob(".*") if q.name.endswith((".tmp", ".set.json"))]
+    assert left
+    assert recover_output_set(targets) == "cleaned"
+    assert [f.read_bytes() for f in files] == old and tau() == 0.25
+    assert not [q for q in tmp_path.rglob("*") if ".tmp" in q.name or ".set.json" in q.name]

@@ -11,7 +11,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from conftest import CFG, TOPICS, edit_setup, write_small
+from conftest import CFG, TOPICS, default_config, edit_setup, write_small
 from toothpbd.cli import main as cli
 from toothpbd.data.validation import validate_demo
 from toothpbd.errors import RecordingError
@@ -155,8 +155,45 @@ def _csv_text(d):
     df.to_csv(d / "pose.csv", index=False)
 
 
+def _nan_in_h(d):
+    import yaml
+
+    H = yaml.safe_load((d / "setup.yaml").read_text())["H_r2s"]
+    H[1][3] = float("nan")
+    edit_setup(d, H_r2s=H)
+
+
+def _inf_tooth(d):
+    import yaml
+
+    teeth = yaml.safe_load((d / "setup.yaml").read_text())["tooth_positions_m"]
+    teeth["target"][2] = float("inf")
+    edit_setup(d, tooth_positions_m=teeth)
+
+
+def _impossible_date(d):
+    with open(d / "setup.yaml", "a") as fh:
+        fh.write("recorded: 2016-02-30\n")
+
+
+def _teeth_in_z_only(d):
+    import yaml
+
+    teeth = yaml.safe_load((d / "setup.yaml").read_text())["tooth_positions_m"]
+    x, y, z = teeth["target"]
+    teeth["previous"] = [x, y, z + 0.005]
+    teeth["next"] = [x + 0.0005, y, z - 0.005]
+    edit_setup(d, tooth_positions_m=teeth)
+
+
 # (case, mutation, code, file, column, row)
 CASES = [
+    ("NaN in H_r2s", _nan_in_h, "setup_invalid", "setup.yaml", "H_r2s", None),
+    ("inf tooth position", _inf_tooth, "setup_invalid", "setup.yaml", "tooth_positions_m.target",
+     None),
+    ("impossible date", _impossible_date, "unreadable", "setup.yaml", None, None),
+    ("teeth apart only in z", _teeth_in_z_only, "degenerate_tooth_positions", "setup.yaml",
+     "tooth_positions_m", None),
     ("truncated file", _truncate, "unreadable", "wrench.parquet", None, None),
     ("missing column", _missing_column, "missing_column", "wrench.parquet", "ty_Nm", None),
     ("extra column", _extra_column, "extra_column", "pose.parquet", "temperature_C", None),
@@ -290,3 +327,176 @@ def test_info_summarises_every_demonstration(tmp_path, capsys):
     assert rows[0]["pose"]["median_rate_hz"] == pytest.approx(80.0, rel=0.01)
     assert rows[0]["wrench"]["rows"] == 801
     assert cli(["info", str(tmp_path / "missing")]) == 2
+
+
+# ------------------------------------------------- plausibility: valid but wrong
+
+def _copy_demo(src: Path, root: Path) -> Path:
+    import shutil
+
+    out = root / src.name
+    shutil.copytree(src, out)
+    return out
+
+
+def _offset_off(d):
+    import yaml
+
+    edit_setup(d, clock_offset_s=yaml.safe_load((d / "setup.yaml").read_text())
+               ["clock_offset_s"] + 2.0)
+
+
+def _h_inverted(d):
+    import yaml
+
+    H = np.asarray(yaml.safe_load((d / "setup.yaml").read_text())["H_r2s"])
+    edit_setup(d, H_r2s=np.linalg.inv(H).tolist())
+
+
+def _kilonewtons(d):
+    def fn(df):
+        for c in df.columns[1:]:
+            df[c] = df[c] / 1000.0
+        return df
+    _edit(d, "wrench", fn)
+
+
+def _neighbours_swapped(d):
+    import yaml
+
+    teeth = yaml.safe_load((d / "setup.yaml").read_text())["tooth_positions_m"]
+    teeth["previous"], teeth["next"] = teeth["next"], teeth["previous"]
+    edit_setup(d, tooth_positions_m=teeth)
+
+
+# (case, mutation, code, words of the likely cause in the message)
+WRONG_BUT_VALID = [
+    ("clock offset off by 2 s", _offset_off, "clock_offset_suspect", "off by -2"),
+    ("H_r2s inverted", _h_inverted, "rotation_centre_far", "H_r2s looks inverted"),
+    ("forces in kN", _kilonewtons, "force_units", "kN"),
+    ("previous and next swapped", _neighbours_swapped, "first_side", "swapped"),
+]
+
+
+def _warnings(d, validation=CFG.validation):
+    from toothpbd.data.validation import inspect_demo
+
+    _, problems, _, _ = inspect_demo(d, validation, CFG.repair, TOPICS)
+    assert not [p for p in problems if p.is_error], problems
+    return problems
+
+
+@pytest.mark.parametrize("demo", ["pig_03", "plastic_02"])
+@pytest.mark.parametrize(("case", "mutate", "code", "cause"), WRONG_BUT_VALID,
+                         ids=[c[0] for c in WRONG_BUT_VALID])
+def test_a_valid_but_wrong_recording_is_flagged_with_its_likely_cause(
+        default_dataset, tmp_path, demo, case, mutate, code, cause):
+    d = _copy_demo(default_dataset / demo, tmp_path)
+    assert _warnings(d) == []
+    mutate(d)
+    found = _warnings(d)
+    assert [p.code for p in found] == [code], found
+    assert cause in found[0].message and found[0].severity == "warning"
+    # validation.strict makes it an error
+    with pytest.raises(RecordingError) as info:
+        validate_demo(d, replace(CFG.validation, strict=True), CFG.repair, TOPICS)
+    assert info.value.codes == {code}
+
+
+def test_no_false_alarm_on_the_built_in_and_generated_datasets(default_dataset, tmp_path):
+    from toothpbd.data.ingest import ingest_dataset
+    from toothpbd.world.kinematic import generate_dataset
+
+    kinematic = default_config("dataset=kinematic").dataset.kinematic
+    datasets = [default_dataset]
+    for seed in (0, 1):
+        generate_dataset(tmp_path / f"kinematic_{seed}", kinematic, seed)
+        datasets.append(tmp_path / f"kinematic_{seed}")
+    write_small(tmp_path / "small")
+    datasets.append(tmp_path / "small")
+    for ds in datasets:
+        qc = ingest_dataset(ds, CFG.validation, CFG.repair, CFG.align, TOPICS).qc
+        assert qc["totals"]["warnings"] == 0, (ds, qc["warnings"])
+    strict = replace(CFG.validation, strict=True)
+    ingest_dataset(default_dataset, strict, CFG.repair, CFG.align, TOPICS)
+
+
+def test_trim_window_longer_than_the_demonstrations_is_flagged():
+    from toothpbd.data.plausibility import check_window
+
+    durations = {"a": 60.0, "b": 20.0}
+    assert check_window("transform.trim_window_s", 1.5, durations, CFG.validation) == []
+    found = check_window("transform.trim_window_s", 15.0, durations, CFG.validation)
+    assert [p.code for p in found] == ["window_too_long"]
+    assert "b" in found[0].message and "1 demonstration" in found[0].message
+    assert len(check_window("transform.trim_window_s", 1e4, durations, CFG.validation)) == 1
+
+
+# ------------------------------------------------------ nothing dropped silently
+
+def test_files_that_are_not_read_are_listed_counted_and_strict_rejects_them(tmp_path, capsys):
+    from toothpbd.data.ingest import ingest_dataset
+
+    ds = tmp_path / "ds"
+    d = write_small(ds)
+    (d / "notes.txt").write_text("operator A")
+    (d / "pose.PARQUET").write_bytes((d / "pose.parquet").read_bytes())
+    other = write_small(tmp_path / "tmp2", seed=3)
+    other.rename(ds / "demo_01")
+    (ds / "demo_01" / "setup.yaml").rename(ds / "demo_01" / "setup.yml")
+    (ds / "readme.md").write_text("lab notes")
+    (ds / ".hidden").mkdir()
+    qc = ingest_dataset(ds, CFG.validation, CFG.repair, CFG.align, TOPICS).qc
+    assert qc["totals"]["unread_entries"] == qc["totals"]["warnings"] == 4
+    assert sorted(Path(w["file"]).name for w in qc["warnings"]) == \
+        ["demo_01", "notes.txt", "pose.PARQUET", "readme.md"]
+    yml = next(w for w in qc["warnings"] if w["file"].endswith("demo_01"))
+    assert "setup.yml" in yml["message"] and yml["code"] == "unread_directory"
+    assert cli(["validate", str(ds)]) == 0
+    out = capsys.readouterr().out
+    assert out.count("warning: not read") == 4 and "4 warning(s)" in out
+    assert cli(["validate", str(ds), "-o", "validation.strict=true"]) == 1
+    with pytest.raises(RecordingError) as info:
+        ingest_dataset(ds, replace(CFG.validation, strict=True), CFG.repair, CFG.align, TOPICS)
+    assert info.value.codes == {"unread_file", "unread_directory"}
+
+
+# ------------------------------------------------------- every setting checked
+
+@pytest.mark.parametrize(("override", "key"), [
+    ("robot.dt_s=0", "robot.dt_s"),
+    ("robot.inertia=-1", "robot.inertia"),
+    ("robot.stiffness_Nm_per_rad=1e12", "robot.stiffness_Nm_per_rad"),
+    ("robot.command_hz=-10", "robot.command_hz"),
+    ("transform.resample_hz=inf", "transform.resample_hz"),
+    ("transform.resample_hz=1e9", "transform.resample_hz"),
+    ("simulate.dt_s=nan", "simulate.dt_s"),
+    ("fce.alpha=nan", "fce.alpha"),
+    ("rig.sensor.force_range_N=inf", "rig.sensor.force_range_N"),
+    ("validation.max_pivot_distance_m=-1", "validation.max_pivot_distance_m"),
+    ("validation.first_side=left", "validation.first_side"),
+    ("paths.files.samples=''", "paths.files.samples"),
+    ("+robot.gain=3", "robot.gain"),
+    ("+surprise=1", "surprise"),
+])
+def test_every_setting_is_checked_naming_key_and_value(override, key):
+    from toothpbd.config import check_config
+    from toothpbd.errors import ConfigError
+
+    with pytest.raises(ConfigError) as info:
+        check_config(default_config(override))
+    assert info.value.key == key
+
+
+def test_a_stage_rejects_a_key_added_with_plus(tmp_path):
+    import subprocess
+    import sys
+
+    from conftest import REPO
+
+    r = subprocess.run([sys.executable, str(REPO / "stages" / "transform.py"),
+                        "+transform.trim_windw_s=3"], cwd=tmp_path, capture_output=True,
+                       text=True, check=False)
+    assert r.returncode == 1
+    assert "transform.trim_windw_s" in r.stderr and "Traceback" not in r.stderr
+    assert list(tmp_path.iterdir()) == []
