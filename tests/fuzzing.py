@@ -120,7 +120,7 @@ def run_case(seed_dir: Path, work: Path, target: str, mutations: list[Mutation])
     path.write_bytes(data)
     try:
         read_setup(work / "setup.yaml")
-        _, problems, _, _ = inspect_demo(work, CFG.validation, CFG.repair, TOPICS)
+        inspect_demo(work, CFG.validation, CFG.repair, TOPICS)
         validate_demo(work, CFG.validation, CFG.repair, TOPICS)
     except ToothpbdError as exc:
         return Outcome("rejected", type(exc).__name__)

@@ -167,3 +167,46 @@ def test_setup_keeps_unknown_keys(tmp_path):
     vd = validate_demo(d, CFG.validation, CFG.repair, TOPICS)
     assert vd.setup.extra == {"operator": "dentist A", "notes": "left mandible"}
     assert vd.setup.to_dict()["operator"] == "dentist A"
+
+
+@pytest.mark.parametrize("storage", [StoragePlugin.SQLITE3, StoragePlugin.MCAP])
+def test_a_bag_whose_metadata_is_not_utf8_is_unreadable_not_a_traceback(tmp_path, capsys,
+                                                                          storage):
+    demo = small_demo()
+    d = write_small(tmp_path)
+    for f in ("pose.parquet", "wrench.parquet"):
+        (d / f).unlink()
+    write_rosbag(d / "bag", demo.pose, demo.wrench, storage)
+    meta = d / "bag" / "metadata.yaml"
+    meta.write_bytes(b"\xff\xfe" + meta.read_bytes()[2:])
+    _, problems = load_demo(d, TOPICS)
+    assert [p.code for p in problems] == ["unreadable"]
+    assert problems[0].file.endswith("bag")
+    assert cli(["validate", str(d)]) == 1
+    assert cli(["info", str(d)]) == 0
+    assert "[unreadable]" in capsys.readouterr().out
+
+
+def test_files_beside_a_bag_are_listed_and_the_bag_itself_is_read(tmp_path):
+    demo = small_demo()
+    d = write_small(tmp_path)
+    for f in ("pose.parquet", "wrench.parquet"):
+        (d / f).unlink()
+    write_rosbag(d / "bag", demo.pose, demo.wrench, StoragePlugin.SQLITE3)
+    (d / "bag" / "notes.txt").write_text("not part of the bag")   # inside the bag: read as bag
+    (d / "old_bag").mkdir()
+    (d / "pose.csv.bak").write_text("t_s\n")
+    _, problems = load_demo(d, TOPICS)
+    unread = sorted((Path(p.file).name, p.code, p.severity) for p in problems)
+    assert unread == [("old_bag", "unread_directory", "warning"),
+                      ("pose.csv.bak", "unread_file", "warning")]
+
+
+def test_an_impossible_date_in_setup_is_a_typed_error_for_every_command(tmp_path, capsys):
+    d = write_small(tmp_path / "ds")
+    with open(d / "setup.yaml", "a") as fh:
+        fh.write("recorded: 2016-13-45\n")
+    assert cli(["validate", str(d)]) == 1
+    assert "cannot parse YAML" in capsys.readouterr().out
+    assert cli(["info", str(d)]) == 0
+    assert '"valid": false' in capsys.readouterr().out
