@@ -9,7 +9,7 @@ import pandas as pd
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import CFG, TOPICS, write_small
+from conftest import CFG, SMALL, TOPICS, write_small
 from toothpbd.data.recording import POSE_COLUMNS, WRENCH_COLUMNS, read_parquet_stream
 from toothpbd.data.validation import validate_demo
 from toothpbd.errors import RecordingError
@@ -93,3 +93,46 @@ def test_random_valid_recordings_are_accepted_and_round_trip_byte_identical(
         again = Path(root) / f"again_{name}.parquet"
         write_parquet(stream.data, again)
         assert again.read_bytes() == first
+
+
+def _number_keys(mapping, prefix=""):
+    """Dotted keys (``H_r2s[1][3]``, ``tooth_positions_m.next[2]``) of every number."""
+    if isinstance(mapping, dict):
+        for k, v in mapping.items():
+            yield from _number_keys(v, f"{prefix}.{k}" if prefix else k)
+    elif isinstance(mapping, list):
+        for i, v in enumerate(mapping):
+            yield from _number_keys(v, f"{prefix}[{i}]")
+    elif isinstance(mapping, float):
+        yield prefix
+
+
+def _set_key(mapping, key, value):
+    import re
+
+    parts = re.findall(r"[^.\[\]]+", key)
+    node = mapping
+    for p in parts[:-1]:
+        node = node[int(p)] if isinstance(node, list) else node[p]
+    last = parts[-1]
+    node[int(last) if isinstance(node, list) else last] = value
+
+
+@settings(max_examples=60, deadline=None)
+@given(data=st.data(), value=st.sampled_from([float("nan"), float("inf"), -float("inf"),
+                                              10**400, "1.0", None, True]))
+def test_a_non_finite_or_non_number_anywhere_in_setup_is_named(data, value):
+    import copy
+
+    from toothpbd.data.recording import parse_setup
+    from toothpbd.world.kinematic import generate_demo
+
+    base = generate_demo("demo_00", SMALL, np.random.default_rng(0)).setup.to_dict()
+    key = data.draw(st.sampled_from(sorted(_number_keys(base))))
+    mapping = copy.deepcopy(base)
+    _set_key(mapping, key, value)
+    setup, problems = parse_setup(mapping, "setup.yaml")
+    assert setup is None, f"{key}={value!r} was accepted"
+    named = {p.column for p in problems}
+    assert any(key == c or key.startswith(f"{c}.") or key.startswith(f"{c}[") for c in named), \
+        (key, named)
