@@ -210,3 +210,13 @@ def test_an_impossible_date_in_setup_is_a_typed_error_for_every_command(tmp_path
     assert "cannot parse YAML" in capsys.readouterr().out
     assert cli(["info", str(d)]) == 0
     assert '"valid": false' in capsys.readouterr().out
+
+
+def test_a_corrupt_truth_sidecar_is_a_typed_error_naming_the_file(tmp_path):
+    from toothpbd.data.recording import load_truths
+    from toothpbd.errors import DatasetError
+
+    (tmp_path / "truth").mkdir()
+    (tmp_path / "truth" / "demo_00.json").write_bytes(b'{"demonstrator": \xff}')
+    with pytest.raises(DatasetError, match=r"demo_00\.json"):
+        load_truths(tmp_path)

@@ -26,7 +26,7 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import yaml
 
-from toothpbd.errors import Problem
+from toothpbd.errors import DatasetError, Problem
 
 POSE_COLUMNS: tuple[str, ...] = ("t_s", "x_m", "y_m", "z_m", "a_rad", "b_rad", "c_rad")
 WRENCH_COLUMNS: tuple[str, ...] = ("t_s", "fx_N", "fy_N", "fz_N", "tx_Nm", "ty_Nm", "tz_Nm")
@@ -643,8 +643,16 @@ def load_truth(dataset_dir: str | Path, demo_id: str) -> dict:
     ------
     FileNotFoundError
         ``demo_id`` has no truth sidecar (recorded data has none).
+    DatasetError
+        The sidecar is not UTF-8 JSON (the file is named).
     """
-    return json.loads(truth_path(dataset_dir, demo_id).read_text())
+    path = truth_path(dataset_dir, demo_id)
+    raw = path.read_bytes()
+    try:
+        return json.loads(raw.decode("utf-8"))
+    except ValueError as exc:   # UnicodeDecodeError and JSONDecodeError
+        raise DatasetError(f"truth sidecar {path}: not valid JSON: {exc}") from exc
+        raise DatasetError(f"truth sidecar {path}: not valid JSON: {exc}") from exc
 
 
 def load_truths(dataset_dir: str | Path) -> dict[str, dict]:

@@ -8,7 +8,7 @@ from typing import Any
 from toothpbd.config import as_config, check_config
 from toothpbd.data.recording import list_demos
 from toothpbd.errors import ConfigError
-from toothpbd.io import atomic_directory
+from toothpbd.io import atomic_directory, output_set
 from toothpbd.pipeline import paths
 from toothpbd.reporting.figures import demonstrate_figures
 from toothpbd.reporting.views import view_demo
@@ -30,19 +30,21 @@ def demonstrate(cfg: Any) -> Path:
     if generator not in GENERATORS:
         raise ConfigError("dataset.generator", generator, f"must be one of {list(GENERATORS)}")
     out = paths.dataset_dir(c.paths, c.dataset.name)
-    with atomic_directory(out) as tmp:
-        if generator == "rig":
-            if not c.dataset.groups:
-                raise ConfigError("dataset.groups", [], "the rig generator needs at least "
-                                  "one group of demonstrations")
-            record_dataset(tmp, c.dataset, c.rig, c.demonstrator, c.seed)
-            views = [view_demo(d, c.validation, c.repair, c.align,
-                               {"pose": c.topics.pose, "wrench": c.topics.wrench})
-                     for d in list_demos(tmp)]
-            demonstrate_figures(views, paths.plots(c.paths, "demonstrate"))
-        else:
-            if c.dataset.kinematic is None:
-                raise ConfigError("dataset.kinematic", None,
-                                  "the kinematic generator needs its parameters")
+    if generator == "kinematic":
+        if c.dataset.kinematic is None:
+            raise ConfigError("dataset.kinematic", None,
+                              "the kinematic generator needs its parameters")
+        with atomic_directory(out) as tmp:
             generate_dataset(tmp, c.dataset.kinematic, c.seed)
+        return out
+    if not c.dataset.groups:
+        raise ConfigError("dataset.groups", [], "the rig generator needs at least "
+                          "one group of demonstrations")
+    plots = paths.plots(c.paths, "demonstrate")
+    with output_set([], [out, plots]) as tmp:   # the dataset and its figures together
+        record_dataset(tmp[out], c.dataset, c.rig, c.demonstrator, c.seed)
+        views = [view_demo(d, c.validation, c.repair, c.align,
+                           {"pose": c.topics.pose, "wrench": c.topics.wrench})
+                 for d in list_demos(tmp[out])]
+        demonstrate_figures(views, tmp[plots])
     return out

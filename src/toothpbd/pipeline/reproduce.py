@@ -10,7 +10,7 @@ from toothpbd.config import Config, as_config, check_config
 from toothpbd.errors import ConfigError
 from toothpbd.experiments.experiment import run_experiment
 from toothpbd.experiments.params import FceRun
-from toothpbd.io import atomic_directory, write_json, write_parquet, write_yaml
+from toothpbd.io import output_set, write_json, write_parquet, write_yaml
 from toothpbd.pipeline import paths, runtime
 
 
@@ -49,20 +49,22 @@ def reproduce(cfg: Any) -> dict[str, Any]:
     raw, processed, metrics_path = fce_paths(c)
     # under the joblib launcher one job already runs per core: its trials run in turn
     run = fce_run(c, 1 if runtime.in_joblib_sweep() else c.execution.n_jobs)
-    if c.fce.recordings is not None:
-        exp = run_experiment(run, c.paths.models_dir, Path(c.fce.recordings))
-    else:
-        with atomic_directory(raw) as tmp:
-            exp = run_experiment(run, c.paths.models_dir, tmp)
-    with atomic_directory(processed) as tmp:
-        write_parquet(exp.trials, tmp / "trials.parquet")
-        write_parquet(exp.commands, tmp / "commands.parquet")
-        write_parquet(exp.node, tmp / "primitives_commanded.parquet")
-        write_parquet(exp.samples, tmp / "samples.parquet")
-        write_parquet(exp.primitives, tmp / "primitives.parquet")
     overrides = runtime.task_overrides()
+    files = [metrics_path]
     if (c.fce.out_dir is not None or metrics_path.name == "metrics.json") and \
             overrides is not None:
-        write_yaml({"overrides": overrides}, metrics_path.parent / "overrides.yaml")
-    write_json(exp.metrics, metrics_path)
+        files.append(metrics_path.parent / "overrides.yaml")
+    lab = c.fce.recordings is not None
+    dirs = [processed] if lab else [raw, processed]
+    with output_set(files, dirs) as tmp:   # recordings, tables and metrics together
+        exp = run_experiment(run, c.paths.models_dir,
+                             Path(c.fce.recordings) if lab else tmp[raw])
+        write_parquet(exp.trials, tmp[processed] / "trials.parquet")
+        write_parquet(exp.commands, tmp[processed] / "commands.parquet")
+        write_parquet(exp.node, tmp[processed] / "primitives_commanded.parquet")
+        write_parquet(exp.samples, tmp[processed] / "samples.parquet")
+        write_parquet(exp.primitives, tmp[processed] / "primitives.parquet")
+        if len(files) > 1:
+            write_yaml({"overrides": overrides}, tmp[files[1]])
+        write_json(exp.metrics, tmp[metrics_path])
     return exp.metrics
