@@ -5,7 +5,7 @@ in sqlite3 and MCAP storage; a stream file, ``setup.yaml`` or the bag's
 ``metadata.yaml``) with 1-3 byte edits drawn from ``numpy.random.default_rng(seed)``
 and runs the readers and checks (``tests/fuzzing.py``, the same mutations as
 ``tests/test_fuzz.py``). The goal is 0 untyped exceptions in at least 20,000
-executions. Run with::
+executions. Warnings are errors, as under pytest. Run with::
 
     python benchmarks/fuzz.py [--executions 20000] [--seed 0]
 
@@ -21,6 +21,7 @@ import collections
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -36,6 +37,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--executions", type=int, default=20_000)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
+    # as under pytest (pyproject: filterwarnings = error): a warning is a finding too
+    warnings.simplefilter("error")
     rng = np.random.default_rng(args.seed)
     cases = [(fmt, target) for fmt, targets in TARGETS.items() for target in targets]
     outcomes: collections.Counter[tuple[str, str, str]] = collections.Counter()

@@ -69,8 +69,9 @@ def _check_file(path: Path, vcfg: ValidationConfig) -> list[Problem]:
         problems += setup_problems
     if stream is not None:
         rate = setup.rates_hz.get(stream_name) if setup is not None else None
-        problems += check_values(stream) + check_time(stream, rate, vcfg)
-        problems += check_units(stream, setup, vcfg)
+        with np.errstate(all="ignore"):   # bad values are reported, not warned about
+            problems += check_values(stream) + check_time(stream, rate, vcfg)
+            problems += check_units(stream, setup, vcfg)
     return problems
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -468,15 +469,25 @@ def read_rosbag2(
         arr = np.asarray(rows[stream], dtype=np.float64).reshape(-1, 4 if stream == "pose" else 7)
         if stream == "pose":
             q = np.asarray(quats, dtype=np.float64).reshape(-1, 4)
-            norms = np.linalg.norm(q, axis=1)
+            finite = np.isfinite(q).all(axis=1)
+            norms = np.zeros(len(q))
+            # scaled before squaring, so that no finite quaternion overflows
+            scale = np.where(finite, np.abs(np.where(finite[:, None], q, 0.0)).max(axis=1), 0.0)
+            unit = np.divide(np.where(finite[:, None], q, 0.0), scale[:, None],
+                             out=np.zeros_like(q), where=scale[:, None] > 0)
+            norms[finite] = scale[finite] * np.linalg.norm(unit[finite], axis=1)
             abc = np.full((len(q), 3), np.nan)
-            ok = norms > 1e-9
+            ok = finite & (norms > 1e-9)
             if ok.any():
-                abc[ok] = Rotation.from_quat(q[ok]).as_euler("ZYX")
+                with warnings.catch_warnings():
+                    # a pitch of ±90°: scipy sets the third angle to zero, as the format allows
+                    warnings.simplefilter("ignore", UserWarning)
+                    abc[ok] = Rotation.from_quat(unit[ok]).as_euler("ZYX")
             if not ok.all():
                 row = int(np.flatnonzero(~ok)[0])
-                problems.append(Problem(file, "nan", f"{int((~ok).sum())} zero quaternion(s) "
-                                        f"(first at message {row})", column="a_rad", row=row))
+                problems.append(Problem(file, "nan", f"{int((~ok).sum())} zero or non-finite "
+                                        f"quaternion(s) (first at message {row})",
+                                        column="a_rad", row=row))
             arr = np.hstack([arr, abc])
         data = pd.DataFrame(arr, columns=list(STREAM_COLUMNS[stream]))
         out[stream] = Stream(stream, f"{file}:{topics[stream]}", data,

@@ -377,6 +377,18 @@ def inspect_demo(
     errors, the plausibility checks of :mod:`toothpbd.data.plausibility`. Under
     ``validation.strict`` every warning is an error.
     """
+    # the values are checked and reported explicitly (NaN, ±inf, signalling NaNs from a
+    # corrupt file): numpy's floating-point warnings about them say nothing more
+    with np.errstate(all="ignore"):
+        return _inspect_demo(demo_dir, validation, repair, topics)
+
+
+def _inspect_demo(
+    demo_dir: str | Path,
+    validation: ValidationConfig,
+    repair: RepairConfig,
+    topics: dict[str, str],
+) -> tuple[Recording, list[Problem], dict[str, int], dict[str, RepairCounts]]:
     vcfg, rcfg = validation, repair
     rec, problems = load_demo(demo_dir, topics)
     rows_read: dict[str, int] = {}
