@@ -369,8 +369,17 @@ def _neighbours_swapped(d):
     edit_setup(d, tooth_positions_m=teeth)
 
 
+def _wrench_sign_reversed(d):
+    def fn(df):
+        for c in df.columns[1:]:
+            df[c] = -df[c]
+        return df
+    _edit(d, "wrench", fn)
+
+
 # (case, mutation, code, words of the likely cause in the message)
 WRONG_BUT_VALID = [
+    ("wrench sign reversed", _wrench_sign_reversed, "torque_sign", "opposite sign convention"),
     ("clock offset off by 2 s", _offset_off, "clock_offset_suspect", "off by -2"),
     ("H_r2s inverted", _h_inverted, "rotation_centre_far", "H_r2s looks inverted"),
     ("forces in kN", _kilonewtons, "force_units", "kN"),

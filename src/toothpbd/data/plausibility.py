@@ -17,9 +17,11 @@ sensor's x-y plane, ``z`` up and ``y = z × x`` (lingual), as in Eq (4-1):
   target tooth across the tooth row. A pivot far away means ``H_r2s`` or the
   tooth positions are not in the frames they claim; the check says whether the
   inverse of ``H_r2s`` would fit.
-- **clock offset**: the torque about the tooth row follows the rocking angle
-  (the tooth is a spring, Sec 5-2), so their cross-correlation, after
-  ``clock_offset_s``, peaks within ``max_clock_lag_s`` of zero lag.
+- **torque sign and clock offset**: the torque about the tooth row follows the
+  rocking angle (the tooth is a spring, Sec 5-2), so their cross-correlation,
+  after ``clock_offset_s``, peaks positive within ``max_clock_lag_s`` of zero
+  lag. A stronger negative correlation near zero lag means a reversed sign
+  convention of the wrench; a positive peak further away, a wrong offset.
 - **rocking side**: a demonstration starts with a movement to
   ``first_side`` (lingual: the rig's demonstrator, ``docs/rig.md``, and the
   reproduction of Sec 6-3 move lingual, then buccal); a first movement
@@ -91,25 +93,30 @@ def _pivot_distance(setup: Setup, H: np.ndarray, pose: pd.DataFrame, contact: np
     return float(np.hypot(d @ y, d @ z))
 
 
-def peak_lag(a: np.ndarray, b: np.ndarray, max_lag: int) -> tuple[int, float]:
-    """Lag (samples) in ``[-max_lag, max_lag]`` maximising the correlation of ``a[i]``
-    with ``b[i + lag]``, and that correlation (normalised by the full-length norms).
+def lag_correlation(a: np.ndarray, b: np.ndarray, max_lag: int) -> tuple[np.ndarray, np.ndarray]:
+    """Correlation of ``a[i]`` with ``b[i + lag]`` for every lag in ``[-max_lag, max_lag]``.
 
     Parameters
     ----------
     a, b : ndarray, shape (n,)
-        Signals on one uniform grid.
+        Signals on one uniform grid, ``n > 2 max_lag``.
+
+    Returns
+    -------
+    lags : ndarray of int, shape (2 max_lag + 1,)
+        In samples.
+    r : ndarray, shape (2 max_lag + 1,)
+        Correlations, normalised by the full-length norms (so a lag that leaves
+        less overlap scores less).
     """
     a = a - a.mean()
     b = b - b.mean()
+    lags = np.arange(-max_lag, max_lag + 1)
     norm = float(np.sqrt(np.dot(a, a) * np.dot(b, b)))
     if norm == 0.0:
-        return 0, 0.0
+        return lags, np.zeros(len(lags))
     full = correlate(b, a, mode="full", method="auto") / norm   # index n-1 is lag 0
-    n = len(a)
-    lo, hi = max(0, n - 1 - max_lag), min(len(full), n + max_lag)
-    i = int(np.argmax(full[lo:hi]))
-    return lo + i - (n - 1), float(full[lo + i])
+    return lags, full[len(a) - 1 + lags]
 
 
 def check_plausibility(setup: Setup, pose: pd.DataFrame, wrench: pd.DataFrame,
@@ -128,8 +135,8 @@ def check_plausibility(setup: Setup, pose: pd.DataFrame, wrench: pd.DataFrame,
     Returns
     -------
     list of Problem
-        Warnings (``force_units``, ``rotation_centre_far``, ``clock_offset_suspect``,
-        ``first_side``).
+        Warnings (``force_units``, ``rotation_centre_far``, ``torque_sign``,
+        ``clock_offset_suspect``, ``first_side``).
     """
     problems: list[Problem] = []
 
@@ -181,8 +188,20 @@ def check_plausibility(setup: Setup, pose: pd.DataFrame, wrench: pd.DataFrame,
     grid = lo + step * np.arange(int(np.floor((hi - lo) / step)) + 1)
     max_lag = round(cfg.clock_lag_search_s / step)
     if len(grid) > 2 * max_lag + 2:
-        lag, r = peak_lag(np.interp(grid, tp, theta), np.interp(grid, tw, torque_x), max_lag)
-        lag_s = lag * step
+        lags, corr = lag_correlation(np.interp(grid, tp, theta), np.interp(grid, tw, torque_x),
+                                     max_lag)
+        near = np.abs(lags * step) <= cfg.max_clock_lag_s
+        best = int(np.argmax(corr))
+        lag_s, r = float(lags[best] * step), float(corr[best])
+        reversed_r = float(-corr[near].min())
+        if reversed_r >= cfg.min_lag_correlation and reversed_r > r:
+            warn("torque_sign",
+                 f"the torque about the tooth row falls as the rocking angle rises (correlation "
+                 f"{-reversed_r:.2f} near zero lag, stronger than any positive one): the wrench "
+                 "has the opposite sign convention (the load on the sensor, not on the tooth), "
+                 "or the sensor frame is rotated against the frame of the tooth positions",
+                 column="tx_Nm")
+            return problems
         if r >= cfg.min_lag_correlation and abs(lag_s) > cfg.max_clock_lag_s:
             warn("clock_offset_suspect",
                  f"the torque about the tooth row follows the rocking angle best at a lag of "
