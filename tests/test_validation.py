@@ -481,6 +481,8 @@ def test_files_that_are_not_read_are_listed_counted_and_strict_rejects_them(tmp_
     ("transform.resample_hz=1e9", "transform.resample_hz"),
     ("simulate.dt_s=nan", "simulate.dt_s"),
     ("fce.alpha=nan", "fce.alpha"),
+    ("fce.loose_slope_ratio=1.5", "fce.loose_slope_ratio"),
+    ("fce.keep_samples=-1", "fce.keep_samples"),
     ("rig.sensor.force_range_N=inf", "rig.sensor.force_range_N"),
     ("validation.max_pivot_distance_m=-1", "validation.max_pivot_distance_m"),
     ("validation.first_side=left", "validation.first_side"),

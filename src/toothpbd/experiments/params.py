@@ -13,6 +13,7 @@ from typing import Any
 
 from toothpbd.analysis.params import TransformConfig
 from toothpbd.data.params import AlignConfig, RepairConfig, TopicsConfig, ValidationConfig
+from toothpbd.errors import require, require_finite
 from toothpbd.world.params import DemonstratorConfig, RigConfig, RobotConfig
 
 
@@ -132,3 +133,16 @@ class FceRun:
     topics: TopicsConfig
     transform: TransformConfig
     n_jobs: int
+
+
+def check_fce(f: FceConfig) -> None:
+    """Reject FCE settings that cannot be used, naming the key and value.
+
+    The policy's own limits depend on the robot and are checked with each arm
+    (:func:`toothpbd.experiments.hypothesis.arm_policies`).
+    """
+    require_finite(f, "fce")
+    require(0 < f.alpha < 0.5, "fce.alpha", f.alpha, "must be in (0, 0.5)")
+    require(0 < f.loose_slope_ratio < 1, "fce.loose_slope_ratio", f.loose_slope_ratio,
+            "must be in (0, 1)")
+    require(f.keep_samples >= 0, "fce.keep_samples", f.keep_samples, "must be >= 0")
