@@ -161,6 +161,9 @@ def test_a_failing_output_set_leaves_the_old_set_and_no_temporaries(tmp_path):
         raise RuntimeError("stage failed")
     assert [f.read_text() for f in files] == ["old", "old"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b.txt"]
+    with pytest.raises(RuntimeError), output_set([tmp_path / "new" / "m" / "x.json"]):
+        raise RuntimeError("stage failed")
+    assert not (tmp_path / "new").exists()   # no directory made for nothing
 
 
 def test_stale_temporaries_are_removed_by_the_next_write(tmp_path):

@@ -239,8 +239,9 @@ def output_set(files: list[str | os.PathLike[str]],
     to the temporary path to write it to (an empty directory for ``dirs``).
     When the block ends, everything is flushed to disk, a journal of the moves
     is written, the moves are made and the journal is removed; see the module
-    notes for what a killed run leaves. On an exception every temporary path is
-    removed and the old outputs are untouched.
+    notes for what a killed run leaves. On an exception every temporary path
+    (and every directory made for one) is removed and the old outputs are
+    untouched.
     """
     targets = [Path(f) for f in files] + [Path(d) for d in dirs]
     if not targets:
@@ -248,9 +249,12 @@ def output_set(files: list[str | os.PathLike[str]],
     recover_output_set(targets)
     kinds = ["file"] * len(files) + ["dir"] * len(dirs)
     temps: dict[Path, Path] = {}
+    created: list[Path] = []   # parent directories made here, removed again on failure
     try:
         for target, kind in zip(targets, kinds, strict=True):
+            missing = [p for p in (target.parent, *target.parent.parents) if not p.exists()]
             target.parent.mkdir(parents=True, exist_ok=True)
+            created += missing
             temps[target] = _temp_dir(target) if kind == "dir" else _temp_file(target)
         yield dict(temps)
         for tmp in temps.values():
@@ -263,6 +267,9 @@ def output_set(files: list[str | os.PathLike[str]],
     except BaseException:
         for tmp in temps.values():
             _remove(tmp)
+        for d in sorted(created, key=lambda p: len(p.parts), reverse=True):
+            with contextlib.suppress(OSError):   # not empty: something else is there
+                d.rmdir()
         raise
     recover_output_set(targets)
 
