@@ -9,7 +9,7 @@ this schema, so a typo or a value of the wrong type is an error naming the key;
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from toothpbd.analysis.params import TransformConfig, check_transform
 from toothpbd.data.params import (
@@ -19,8 +19,8 @@ from toothpbd.data.params import (
     ValidationConfig,
     check_data_params,
 )
-from toothpbd.errors import require
-from toothpbd.experiments.params import FceConfig, HypothesisConfig
+from toothpbd.errors import require, require_finite
+from toothpbd.experiments.params import FceConfig, HypothesisConfig, check_fce
 from toothpbd.learning.params import LearnConfig, check_learn
 from toothpbd.reporting.params import ReportConfig
 from toothpbd.simulation.params import SimulateConfig, check_simulate
@@ -153,8 +153,29 @@ def check_kinematic(s: KinematicConfig) -> None:
             "must be below a quarter of the shortest sample period")
 
 
+def check_paths(p: PathsConfig) -> None:
+    """Directories are non-empty paths; file names are plain names (no ``/``)."""
+    for key in ("raw_root", "processed_dir", "metrics_dir", "plots_dir", "models_dir",
+                "reports_dir"):
+        value = getattr(p, key)
+        require(value.strip() != "" and "\0" not in value, f"paths.{key}", value,
+                "must be a non-empty path")
+    names = {f"paths.files.{f.name}": getattr(p.files, f.name) for f in fields(p.files)
+             if f.name != "fce_tables"}
+    names.update({f"paths.files.fce_tables.{k}": v for k, v in p.files.fce_tables.items()})
+    for key, value in names.items():
+        require(value.strip() not in ("", ".", "..") and "/" not in value and "\0" not in value,
+                key, value, "must be a plain file or directory name")
+
+
 def check_config(cfg: Config) -> None:
-    """Reject values that type-check but cannot be used, naming the key."""
+    """Reject values that type-check but cannot be used, naming the key.
+
+    First every number of every group must be finite (a NaN passes ``<`` and
+    ``>`` checks); then each package's own range checks run.
+    """
+    require_finite(cfg, "")
+    check_paths(cfg.paths)
     check_data_params(cfg.validation, cfg.repair, cfg.align)
     check_dataset(cfg.dataset, cfg.rig)
     check_rig(cfg.rig, cfg.demonstrator)
@@ -162,4 +183,5 @@ def check_config(cfg: Config) -> None:
     check_transform(cfg.transform)
     check_learn(cfg.learn)
     check_simulate(cfg.simulate)
+    check_fce(cfg.fce)
     require(cfg.execution.n_jobs >= 1, "execution.n_jobs", cfg.execution.n_jobs, "must be >= 1")
