@@ -208,6 +208,11 @@ report:
   results: fce                  # fce: the simulated runs; fce_lab: a lab's own (fce.recordings)
   out_dir: ${paths.reports_dir}
 
+# The interactive viewer (docs/viewer.md): `toothpbd view` and reports/fce.html
+viewer:
+  max_points: 6000              # samples of one stream on a page (decimated for display only)
+  out_dir: views                # where `toothpbd view` writes unless --out says (not a DVC output)
+
 # How a run executes, not what it computes: no stage tracks these, so changing
 # them reruns nothing
 execution:

@@ -3,6 +3,8 @@
 ``toothpbd validate PATH...`` checks recordings against the raw-recording
 format (``docs/recording-format.md``); PATH is a stream file, a demonstration
 directory or a dataset directory. ``toothpbd info PATH`` summarises them.
+``toothpbd view PATH`` writes the interactive viewer's pages of a demonstration,
+a dataset or an experiment (``docs/viewer.md``).
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ from toothpbd.data.validation import (
     check_values,
     inspect_demo,
 )
-from toothpbd.errors import Problem, ToothpbdError
+from toothpbd.errors import DatasetError, Problem, ToothpbdError
 
 
 def _demo_dirs(path: Path) -> list[Path] | None:
@@ -179,6 +181,77 @@ def cmd_collect(args: argparse.Namespace) -> int:
     return 0
 
 
+def _view_target(path: Path, cfg: Config) -> tuple[str, str]:
+    """What ``toothpbd view`` was given: (``demo`` | ``dataset`` | ``experiment``, name).
+
+    An experiment is named by its metrics file (``<metrics_dir>/fce/<h>.json``), its
+    processed directory (``<processed_dir>/fce/<h>/``) or its recordings
+    (``<raw_root>/fce/<h>/``); ``fce_lab`` in place of ``fce`` for a lab's own runs.
+    """
+    p = cfg.paths
+    groups = (p.files.fce, p.files.fce_lab)
+    parent = path.resolve().parent
+    if path.suffix == ".json" and parent.name in groups and \
+            parent.parent == Path(p.metrics_dir).resolve():
+        return "experiment", f"{parent.name}/{path.stem}"
+    for root in (Path(p.processed_dir), Path(p.raw_root)):
+        if path.is_dir() and parent.name in groups and parent.parent == root.resolve():
+            return "experiment", f"{parent.name}/{path.name}"
+    if (path / SETUP_FILE).exists():
+        return "demo", path.name
+    if path.is_dir() and list_demos(path):
+        return "dataset", path.name
+    raise DatasetError(f"{path}: not a demonstration (no {SETUP_FILE}), a dataset (no "
+                       "sub-directory with one) or an experiment's results "
+                       f"({p.metrics_dir}/{p.files.fce}/<h>.json)")
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    from toothpbd.pipeline import paths
+    from toothpbd.reporting.site import (
+        ProcessedFiles,
+        ReadSettings,
+        view_dataset,
+        view_demo,
+        view_experiment,
+    )
+
+    cfg = _config(args)
+    path = Path(args.path)
+    if not path.exists():
+        print(f"view: {path} does not exist", file=sys.stderr)
+        return 2
+    kind, name = _view_target(path, cfg)
+    s = ReadSettings(cfg.validation, cfg.repair, cfg.align,
+                     {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench}, cfg.transform,
+                     cfg.viewer)
+    p = cfg.paths
+    out = Path(args.out) if args.out else Path(cfg.viewer.out_dir) / name.replace("/", "_")
+    transform_files = ProcessedFiles(paths.samples(p), paths.primitives(p), paths.changepoints(p),
+                                     str(p.processed_dir))
+    if kind == "experiment":
+        group, h = name.split("/")
+        lab = group == p.files.fce_lab
+        raw, processed, metrics = paths.fce(p, h, lab=lab)
+        if lab:
+            raw = Path(cfg.fce.recordings) if cfg.fce.recordings else None
+        written = view_experiment(metrics, processed, raw, s, out)
+    elif kind == "dataset":
+        written = view_dataset(path, s, out, transform_files, paths.metrics(p, "transform"))
+    else:
+        dataset = path.resolve().parent
+        fce_root = (Path(p.raw_root) / p.files.fce).resolve()
+        if dataset.parent == fce_root:   # one trial of an experiment
+            _, processed, _ = paths.fce(p, dataset.name)
+            files = ProcessedFiles(processed / p.files.samples, processed / p.files.primitives,
+                                   None, str(processed))
+        else:
+            files = transform_files
+        written = view_demo(path, s, out, files)
+    print(f"written: {written}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="toothpbd", description=__doc__.split("\n\n")[0])
     parser.add_argument("--version", action="version", version=f"toothpbd {__version__}")
@@ -207,6 +280,17 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("collect", help="collect a reproduce multirun into one table")
     c.add_argument("sweep_dir", help="the multirun directory (multirun/<date>_<time>)")
     c.set_defaults(func=cmd_collect)
+    w = sub.add_parser("view", help="write the interactive viewer's HTML pages "
+                       "(docs/viewer.md)")
+    w.add_argument("path", help="a demonstration directory, a dataset directory, or an "
+                   "experiment's results (metrics/fce/<h>.json, data/processed/fce/<h>/ or "
+                   "data/raw/fce/<h>/)")
+    w.add_argument("--out", default=None, help="output directory (default: "
+                   "viewer.out_dir/<name>)")
+    w.add_argument("-o", "--override", action="append", metavar="KEY=VALUE",
+                   help="a setting of conf/, as a stage takes it (e.g. "
+                   "paths.processed_dir=/elsewhere/processed); repeatable")
+    w.set_defaults(func=cmd_view)
     return parser
 
 

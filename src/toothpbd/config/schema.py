@@ -22,7 +22,7 @@ from toothpbd.data.params import (
 from toothpbd.errors import require
 from toothpbd.experiments.params import FceConfig, HypothesisConfig
 from toothpbd.learning.params import LearnConfig, check_learn
-from toothpbd.reporting.params import ReportConfig
+from toothpbd.reporting.params import ReportConfig, ViewerConfig, check_viewer
 from toothpbd.simulation.params import SimulateConfig, check_simulate
 from toothpbd.world.params import (
     DemoGroupConfig,
@@ -116,6 +116,7 @@ class Config:
     fce: FceConfig
     hypothesis: HypothesisConfig
     report: ReportConfig
+    viewer: ViewerConfig
     execution: ExecutionConfig
 
 
@@ -159,4 +160,5 @@ def check_config(cfg: Config) -> None:
     check_transform(cfg.transform)
     check_learn(cfg.learn)
     check_simulate(cfg.simulate)
+    check_viewer(cfg.viewer)
     require(cfg.execution.n_jobs >= 1, "execution.n_jobs", cfg.execution.n_jobs, "must be >= 1")

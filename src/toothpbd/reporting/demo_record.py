@@ -265,6 +265,15 @@ def select_processed(samples: pd.DataFrame | None, primitives: pd.DataFrame | No
                      source)
 
 
+def median_rate(df: pd.DataFrame | None) -> float:
+    """Median sample rate of a stream as read, Hz (NaN with fewer than two times)."""
+    if df is None or "t_s" not in df or len(df) < 2:
+        return float("nan")
+    dt = np.diff(np.sort(df["t_s"].dropna().to_numpy()))
+    dt = dt[dt > 0]
+    return float(1.0 / np.median(dt)) if len(dt) else float("nan")
+
+
 def mark_counts(marks: pd.DataFrame) -> dict[str, int]:
     """Number of marks of each kind (trimming: number of cut spans)."""
     return {k: int((marks["kind"] == k).sum()) for k in MARK_KINDS}

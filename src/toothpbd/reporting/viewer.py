@@ -32,7 +32,7 @@ from bokeh.plotting import figure
 
 from toothpbd.data.recording import POSE_COLUMNS, WRENCH_COLUMNS
 from toothpbd.reporting.decimate import minmax_indices
-from toothpbd.reporting.demo_record import MARK_KINDS, DemoRecord, mark_counts
+from toothpbd.reporting.demo_record import MARK_KINDS, DemoRecord, mark_counts, median_rate
 from toothpbd.reporting.page import esc, fmt, render_page, table
 
 TIME_WIDTH = 880
@@ -258,10 +258,20 @@ if (el) el.textContent = readout.join("  |  ");
 """
 
 PAGE_JS = """
+const toothpbdHidden = new Set();
 function toothpbdLayer(key, on) {
+  if (on) toothpbdHidden.delete(key); else toothpbdHidden.add(key);
   for (const doc of Bokeh.documents) {
-    for (const m of doc.all_models) {
-      if (m.tags && m.tags.includes("layer:" + key)) m.visible = on;
+    for (const kind of ["lines", "strips"]) {
+      const all = doc.get_model_by_name("marks:" + kind + "_all");
+      const shown = doc.get_model_by_name("marks:" + kind);
+      if (!all || !shown) continue;
+      const keep = all.data.layer.map((l) => !toothpbdHidden.has(l));
+      const data = {};
+      for (const [name, column] of Object.entries(all.data)) {
+        data[name] = Array.from(column).filter((_, i) => keep[i]);
+      }
+      shown.data = data;
     }
   }
 }
@@ -297,12 +307,9 @@ def demo_layout(r: DemoRecord, max_points: int):
     pad = max(hi - lo, 1e-6) * 0.01
     x_range = Range1d(lo - pad, hi + pad, bounds=(lo - 10 * pad, hi + 10 * pad))
     layers = _layers(r)
-    layer_sources = {}
-    for layer in layers:
-        data = {"x0": layer.x0}
-        if layer.shape == "span":
-            data["x1"] = layer.x1
-        layer_sources[layer.key] = ColumnDataSource(data)
+    marks = _mark_sources(layers)
+    lines, strips = (ColumnDataSource(dict(m.data), name=f"marks:{k}")
+                     for k, m in (("lines", marks[0]), ("strips", marks[1])))
 
     figs, spans, dots, srcs = [], [], [], []
     for k, spec in enumerate(PANELS):
@@ -316,16 +323,10 @@ def demo_layout(r: DemoRecord, max_points: int):
             f.xaxis.major_label_text_font_size = "0px"
         else:
             f.xaxis.axis_label = "t [s] (pose clock)"
-        for layer in layers:
-            src = layer_sources[layer.key]
-            if layer.shape == "span":
-                rr = f.vstrip("x0", "x1", source=src, fill_color=layer.colour,
-                              fill_alpha=layer.alpha, line_alpha=0, hatch_pattern=layer.hatch,
-                              hatch_color=layer.colour, hatch_alpha=0.5)
-            else:
-                rr = f.vspan("x0", source=src, line_color=layer.colour, line_alpha=layer.alpha,
-                             line_dash=layer.dash, line_width=1)
-            rr.tags = [f"layer:{layer.key}"]
+        f.vstrip("x0", "x1", source=strips, fill_color="colour", fill_alpha="alpha",
+                 line_alpha=0, hatch_pattern="hatch", hatch_color="colour", hatch_alpha=0.5)
+        f.vspan("x0", source=lines, line_color="colour", line_alpha="alpha", line_dash="dash",
+                line_width=1)
         src = sources[spec.stream]
         for col, label, colour in zip(spec.columns, spec.labels, spec.colours, strict=True):
             f.line("t", col, source=src, line_color=colour, line_width=1.0, legend_label=label)
@@ -362,11 +363,35 @@ def demo_layout(r: DemoRecord, max_points: int):
             "cols": [list(s.columns) for s in PANELS], "labels": [list(s.labels) for s in PANELS],
             "titles": [s.title for s in PANELS], "units": [s.unit for s in PANELS],
             "names": [s.name for s in PANELS], "contour": contour, "contour_src": proc,
-            "contour_dot": contour_dot, "prims": prim_src}
+            "contour_dot": contour_dot, "prims": prim_src, "marks_all": list(marks)}
+    grid = gridplot([[f] for f in figs], merge_tools=True, toolbar_location="right")
     for k, f in enumerate([*figs, contour]):
         f.js_on_event("mousemove", CustomJS(args={**args, "active": k}, code=CURSOR_JS))
-    grid = gridplot([[f] for f in figs], merge_tools=True, toolbar_location="right")
     return row(grid, contour, name="viewer"), shown, layers
+
+
+def _mark_sources(layers: list[Layer]) -> tuple[ColumnDataSource, ColumnDataSource]:
+    """Every mark in two tables (lines, spans), with the layer each belongs to.
+
+    These are the full sets (named ``marks:lines_all``, ``marks:strips_all``); the
+    panels draw copies that the page's key filters by layer.
+    """
+    lines = {"x0": [], "colour": [], "alpha": [], "dash": [], "layer": []}
+    strips = {"x0": [], "x1": [], "colour": [], "alpha": [], "hatch": [], "layer": []}
+    for layer in layers:
+        n = len(layer.x0)
+        target = strips if layer.shape == "span" else lines
+        target["x0"] += [float(x) for x in layer.x0]
+        if layer.shape == "span":
+            target["x1"] += [float(x) for x in layer.x1]
+            target["hatch"] += [layer.hatch] * n
+        else:
+            target["dash"] += [layer.dash] * n
+        target["colour"] += [layer.colour] * n
+        target["alpha"] += [layer.alpha] * n
+        target["layer"] += [layer.key] * n
+    return (ColumnDataSource(lines, name="marks:lines_all"),
+            ColumnDataSource(strips, name="marks:strips_all"))
 
 
 def _primitive_columns(r: DemoRecord) -> dict:
@@ -417,14 +442,6 @@ def _key_html(layers: list[Layer]) -> str:
     return '<p class="key">' + " ".join(items) + "</p>" if items else ""
 
 
-def _rate(df: pd.DataFrame | None) -> float:
-    if df is None or "t_s" not in df or len(df) < 2:
-        return float("nan")
-    dt = np.diff(np.sort(df["t_s"].dropna().to_numpy()))
-    dt = dt[dt > 0]
-    return float(1.0 / np.median(dt)) if len(dt) else float("nan")
-
-
 def header_html(r: DemoRecord, shown: dict, max_points: int, links: dict | None = None) -> str:
     """The page's text: what the recording is, its QC counts, problems and notes."""
     s = r.setup
@@ -435,9 +452,9 @@ def header_html(r: DemoRecord, shown: dict, max_points: int, links: dict | None 
     meta = [("jaw", s.jaw if s else None), ("tooth", s.tooth if s else None),
             ("format", r.fmt), ("duration [s]", r.duration_s),
             ("pose rate [Hz] nominal / measured",
-             f"{fmt(s.rates_hz.get('pose') if s else None)} / {fmt(_rate(r.pose))}"),
+             f"{fmt(s.rates_hz.get('pose') if s else None)} / {fmt(median_rate(r.pose))}"),
             ("wrench rate [Hz] nominal / measured",
-             f"{fmt(s.rates_hz.get('wrench') if s else None)} / {fmt(_rate(r.wrench))}"),
+             f"{fmt(s.rates_hz.get('wrench') if s else None)} / {fmt(median_rate(r.wrench))}"),
             ("clock offset (wrench − pose) [s]", r.clock_offset_s),
             ("analysed signals", r.processed.source if r.processed else "none"),
             ("truth sidecar", "yes (rig truth overlaid)" if r.truth else "no")]
