@@ -280,7 +280,16 @@ stages:
       - src/toothpbd/pipeline/__init__.py
       - src/toothpbd/pipeline/paths.py
       - src/toothpbd/pipeline/report.py
-      - src/toothpbd/reporting
+      - src/toothpbd/reporting/__init__.py
+      - src/toothpbd/reporting/decimate.py
+      - src/toothpbd/reporting/demo_record.py
+      - src/toothpbd/reporting/figures.py
+      - src/toothpbd/reporting/indexes.py
+      - src/toothpbd/reporting/page.py
+      - src/toothpbd/reporting/params.py
+      - src/toothpbd/reporting/report.py
+      - src/toothpbd/reporting/report_html.py
+      - src/toothpbd/reporting/views.py
       - src/toothpbd/simulation/__init__.py
       - src/toothpbd/simulation/params.py
       - src/toothpbd/simulation/stability.py
@@ -290,6 +299,7 @@ stages:
       - hypotheses
       - conf/config.yaml:
           - report
+          - viewer
     outs:
       - ${paths.reports_dir}:
           cache: false

@@ -12,6 +12,7 @@ from toothpbd.errors import ConfigError
 from toothpbd.io import atomic_directory
 from toothpbd.pipeline import paths
 from toothpbd.reporting.report import load_results, write_report
+from toothpbd.reporting.report_html import write_report_html
 
 
 def report(cfg: Any) -> list[Path]:
@@ -31,4 +32,5 @@ def report(cfg: Any) -> list[Path]:
     results = load_results(metrics_dir, processed_dir, names)
     with atomic_directory(Path(c.report.out_dir)) as tmp:
         paths_written = write_report(results, tmp)
+        paths_written.append(write_report_html(results, tmp, c.viewer.max_points))
     return [Path(c.report.out_dir) / p.name for p in paths_written]

@@ -139,7 +139,7 @@ def dataset_page(name: str, rows: Sequence[dict], totals: dict | None = None,
     return render_page(f"{name} — toothpbd viewer", html_parts)
 
 
-def _rates_figure(metrics: dict) -> figure | None:
+def rates_figure(metrics: dict) -> figure | None:
     test = metrics.get("test") or {}
     rates = test.get("rates") or []
     arms = list(metrics.get("arms", {}))
@@ -161,7 +161,7 @@ def _rates_figure(metrics: dict) -> figure | None:
     return f
 
 
-def _trials_figure(trials: pd.DataFrame, measure: str, hrefs: dict[str, str]) -> figure:
+def trials_figure(trials: pd.DataFrame, measure: str, hrefs: dict[str, str]) -> figure:
     """Each trial's measure per arm; hover for the trial's numbers, click to open it."""
     arms = list(dict.fromkeys(trials["arm"].astype(str)))
     f = figure(width=640, height=330, x_range=arms, tools="pan,wheel_zoom,reset,tap,save",
@@ -194,7 +194,7 @@ def _trials_figure(trials: pd.DataFrame, measure: str, hrefs: dict[str, str]) ->
     return f
 
 
-def _measure(metrics: dict, trials: pd.DataFrame) -> str:
+def measure_to_plot(metrics: dict, trials: pd.DataFrame) -> str:
     """The continuous measure to plot: the criterion's own if numeric, else the slope ratio."""
     m = (metrics.get("criterion") or {}).get("measure", "")
     if m in trials and trials[m].dtype.kind == "f":
@@ -232,8 +232,8 @@ def experiment_page(metrics: dict, trials: pd.DataFrame, hrefs: dict[str, str],
         c += f" {crit['op']} {crit.get('threshold')}"
     parts = [f"<h1>Experiment {esc(name)}</h1>",
              f'<p class="note">{esc(note)}</p>' if note else "",
-             f"<p><i>{esc(metrics.get('statement', ''))}</i> (Sec {esc(metrics.get('section', ''))})"
-             "</p>"]
+             f"<p><i>{esc(metrics.get('statement', ''))}</i> "
+             f"(Sec {esc(metrics.get('section', ''))})</p>"]
     info = [("factor", metrics.get("factor")), ("criterion", c),
             ("prediction", metrics.get("prediction")), ("p0", metrics.get("p0")),
             ("paired", metrics.get("paired")), ("trials per arm", metrics.get("trials_per_arm")),
@@ -258,11 +258,11 @@ def experiment_page(metrics: dict, trials: pd.DataFrame, hrefs: dict[str, str],
     parts.append(table(["arm", "F_z", "policy overrides", *keys], arm_rows,
                        numeric=[False, False, False, *[True] * len(keys)]))
     html_parts: list[tuple] = [("html", "\n".join(parts))]
-    rates = _rates_figure(metrics)
+    rates = rates_figure(metrics)
     if rates is not None:
         html_parts.append(("bokeh", rates))
     if len(trials):
-        html_parts.append(("bokeh", _trials_figure(trials, _measure(metrics, trials), hrefs)))
+        html_parts.append(("bokeh", trials_figure(trials, measure_to_plot(metrics, trials), hrefs)))
     cols = [c for c in TRIAL_COLUMNS if c in trials]
     rows, warn = [], []
     for rec in trials.to_dict("records"):

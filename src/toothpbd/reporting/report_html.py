@@ -1,0 +1,181 @@
+"""``reports/fce.html``: the FCE report as one self-contained HTML page.
+
+The text is ``fce.md`` itself, rendered from Markdown (markdown-it-py, CommonMark
+with tables), so the two never disagree. The static figures are embedded as PNG
+data; the rates figure is replaced by an interactive one (hover for k/n and the
+Wilson interval), and each hypothesis's section gets interactive figures: the
+criterion's measure per trial, and per arm the F_y and F_z of the first kept trial
+over time (hover for values; zooming one arm zooms the others) beside its
+F_y–angle contour.
+"""
+
+from __future__ import annotations
+
+import base64
+import re
+from pathlib import Path
+
+from bokeh.layouts import column, gridplot
+from bokeh.models import ColumnDataSource, CrosshairTool, HoverTool, Range1d, Span
+from bokeh.plotting import figure
+from markdown_it import MarkdownIt
+
+from toothpbd.reporting.decimate import minmax_indices
+from toothpbd.reporting.indexes import measure_to_plot, rates_figure, trials_figure
+from toothpbd.reporting.page import esc, render_page, write_page
+
+RATES_FIGURE = "fce_rates.png"
+_IMG = re.compile(r'<img src="([^"]+)" alt="([^"]*)" />')
+
+
+def markdown_html(text: str) -> str:
+    """``text`` (CommonMark with tables) as HTML; raw HTML in it is escaped."""
+    return MarkdownIt("commonmark", {"html": False}).enable("table").render(text)
+
+
+def _forces_panel(name: str, r: dict, max_points: int):
+    """Per arm: F_y and F_z of the first kept trial over time, and its F_y–angle contour."""
+    s = r["samples"]
+    if not len(s):
+        return None
+    arms = list(r["metrics"]["arms"])
+    x_range = None
+    cross = Span(dimension="height", line_color="#555555", line_dash="dashed")
+    rows = []
+    for arm in arms:
+        a = s[s["arm"] == arm]
+        if not len(a):
+            continue
+        trial = a["demo_id"].iloc[0]
+        a = a[a["demo_id"] == trial]
+        t = a["t_s"].to_numpy() - a["t_s"].iloc[0]
+        idx = minmax_indices(t, a[["fy_N", "fz_N", "ox_rad"]].to_numpy(), max_points)
+        src = ColumnDataSource({"t": t[idx], "fy": a["fy_N"].to_numpy()[idx],
+                                "fz": a["fz_N"].to_numpy()[idx],
+                                "ox": a["ox_rad"].to_numpy()[idx]})
+        if x_range is None:
+            x_range = Range1d(float(t[0]), float(t[-1]))
+        f = figure(width=620, height=220, x_range=x_range, tools="xpan,xwheel_zoom,reset,save",
+                   title=f"{name} / {arm}: {trial}, F_y and F_z", name=f"panel:{name}:{arm}",
+                   output_backend="canvas")
+        f.line("t", "fz", source=src, line_color="#d62728", legend_label="F_z")
+        f.line("t", "fy", source=src, line_color="#1f77b4", legend_label="F_y")
+        f.add_tools(HoverTool(tooltips=[("t", "@t{0.00} s"), ("F_z", "@fz{0.0} N"),
+                                        ("F_y", "@fy{0.0} N"), ("θ", "@ox{0.000} rad")],
+                              mode="vline"), CrosshairTool(overlay=cross))
+        f.xaxis.axis_label = "t [s] from the trial's first analysed sample"
+        f.yaxis.axis_label = "N"
+        f.legend.location = "top_left"
+        f.legend.click_policy = "hide"
+        c = figure(width=300, height=220, tools="pan,wheel_zoom,reset,save",
+                   title="F_y–angle", name=f"panel:{name}:{arm}:contour",
+                   output_backend="canvas")
+        c.line("ox", "fy", source=src, line_color="#555555", line_width=0.8)
+        c.add_tools(HoverTool(tooltips=[("t", "@t{0.00} s"), ("θ", "@ox{0.000} rad"),
+                                        ("F_y", "@fy{0.0} N")]))
+        c.xaxis.axis_label = "θ [rad]"
+        c.yaxis.axis_label = "F_y [N]"
+        rows.append([f, c])
+    if not rows:
+        return None
+    return gridplot(rows, merge_tools=False)
+
+
+def _hypothesis_figures(name: str, r: dict, max_points: int):
+    trials = r["trials"]
+    figs = []
+    rates = rates_figure(r["metrics"])
+    if rates is not None:
+        rates.name = f"panel:{name}:rates"
+        figs.append(rates)
+    if len(trials):
+        t = trials_figure(trials, measure_to_plot(r["metrics"], trials), {})
+        t.name = f"panel:{name}:trials"
+        figs.append(t)
+    forces = _forces_panel(name, r, max_points)
+    if forces is not None:
+        figs.append(forces)
+    return column(*figs, name=f"hypothesis:{name}") if figs else None
+
+
+def _rates_all(results: dict):
+    """All hypotheses' arms with their rates (the interactive ``fce_rates.png``)."""
+    labels, rate, low, high, k, n, verdict = [], [], [], [], [], [], []
+    for name, r in results.items():
+        m = r["metrics"]
+        for arm, q in zip(m["arms"], m["test"]["rates"], strict=True):
+            labels.append(f"{name} / {arm}")
+            rate.append(q["rate"])
+            low.append(q["low"])
+            high.append(q["high"])
+            k.append(q["k"])
+            n.append(q["n"])
+            verdict.append(m["verdict"])
+    colours = {"supported": "#33a02c", "not supported": "#e31a1c", "inconclusive": "#7f7f7f"}
+    src = ColumnDataSource({"label": labels, "rate": rate, "low": low, "high": high, "k": k,
+                            "n": n, "verdict": verdict,
+                            "colour": [colours.get(v, "#1f78b4") for v in verdict]})
+    f = figure(width=760, height=60 + 24 * len(labels), y_range=labels[::-1],
+               x_range=(-0.02, 1.02), tools="save", name="panel:rates_all",
+               title="rate of trials meeting each hypothesis's criterion (Wilson interval); "
+                     "colour: verdict", output_backend="canvas")
+    f.segment("low", "label", "high", "label", source=src, line_color="colour", line_width=2)
+    f.scatter("rate", "label", source=src, size=9, fill_color="colour", line_color="#222222")
+    f.add_tools(HoverTool(tooltips=[("", "@label"), ("met", "@k/@n"),
+                                    ("rate", "@rate{0.00} (@low{0.00}–@high{0.00})"),
+                                    ("verdict", "@verdict")]))
+    f.xaxis.axis_label = "rate"
+    return f
+
+
+def report_page(results: dict, markdown: str, figures_dir: Path, max_points: int) -> str:
+    """The HTML report: ``markdown`` (the text of ``fce.md``) with interactive figures.
+
+    Parameters
+    ----------
+    results : dict
+        :func:`toothpbd.reporting.report.load_results` of the reported hypotheses.
+    markdown : str
+        The text of ``fce.md``.
+    figures_dir : path
+        Where the PNG figures ``fce.md`` names are (embedded as data).
+    max_points : int
+        Display budget per trace (``viewer.max_points``).
+    """
+    body = markdown_html(markdown)
+    parts: list[tuple] = []
+    pos = 0
+    for m in _IMG.finditer(body):
+        parts.append(("html", body[pos:m.start()]))
+        src, alt = m.group(1), m.group(2)
+        if src == RATES_FIGURE:   # a block inside the figures' paragraph
+            parts += [("html", "</p>"), ("bokeh", _rates_all(results)), ("html", "<p>")]
+        else:
+            png = base64.b64encode((figures_dir / src).read_bytes()).decode("ascii")
+            parts.append(("html", f'<img src="data:image/png;base64,{png}" '
+                                  f'alt="{esc(alt)}" title="{esc(src)}"><br>'))
+        pos = m.end()
+    rest = body[pos:]
+    # the interactive figures of each hypothesis follow its section
+    heads = [(rest.find(f"<h3>{esc(name)}</h3>"), name) for name in results]
+    heads = sorted((i, n) for i, n in heads if i >= 0)
+    cuts = [i for i, _ in heads[1:]] + [len(rest)]
+    start = 0
+    for (i, name), end in zip(heads, cuts, strict=True):
+        parts.append(("html", rest[start:end]))
+        figs = _hypothesis_figures(name, results[name], max_points)
+        if figs is not None:
+            parts.append(("html", f'<p class="note">Interactive: {esc(name)} (hover for values; '
+                                  "the F_y/F_z panels zoom together).</p>"))
+            parts.append(("bokeh", figs))
+        start = end
+    parts.append(("html", rest[start:]))
+    return render_page("Factor-Controlled Experiments — toothpbd", parts)
+
+
+def write_report_html(results: dict, out_dir: Path, max_points: int) -> Path:
+    """Write ``fce.html`` beside ``fce.md`` (and its figures) in ``out_dir``."""
+    markdown = (out_dir / "fce.md").read_text(encoding="utf-8")
+    return write_page(report_page(results, markdown, out_dir, max_points),
+                      out_dir / "fce.html")
+
