@@ -186,7 +186,9 @@ def _view_target(path: Path, cfg: Config) -> tuple[str, str]:
 
     An experiment is named by its metrics file (``<metrics_dir>/fce/<h>.json``), its
     processed directory (``<processed_dir>/fce/<h>/``) or its recordings
-    (``<raw_root>/fce/<h>/``); ``fce_lab`` in place of ``fce`` for a lab's own runs.
+    (``<raw_root>/fce/<h>/``); ``fce_lab`` in place of ``fce`` for a lab's own runs;
+    or by the directory of one run (``fce.out_dir``, a sweep job: ``metrics.json``,
+    ``processed/``, ``raw/``).
     """
     p = cfg.paths
     groups = (p.files.fce, p.files.fce_lab)
@@ -197,6 +199,8 @@ def _view_target(path: Path, cfg: Config) -> tuple[str, str]:
     for root in (Path(p.processed_dir), Path(p.raw_root)):
         if path.is_dir() and parent.name in groups and parent.parent == root.resolve():
             return "experiment", f"{parent.name}/{path.name}"
+    if path.is_dir() and (path / "metrics.json").exists() and (path / "processed").is_dir():
+        return "experiment", f"run/{path.name}"   # fce.out_dir or a sweep job's directory
     if (path / SETUP_FILE).exists():
         return "demo", path.name
     if path.is_dir() and list_demos(path):
@@ -231,10 +235,13 @@ def cmd_view(args: argparse.Namespace) -> int:
                                      str(p.processed_dir))
     if kind == "experiment":
         group, h = name.split("/")
-        lab = group == p.files.fce_lab
-        raw, processed, metrics = paths.fce(p, h, lab=lab)
-        if lab:
-            raw = Path(cfg.fce.recordings) if cfg.fce.recordings else None
+        if group == "run":
+            raw, processed, metrics = path / "raw", path / "processed", path / "metrics.json"
+        else:
+            lab = group == p.files.fce_lab
+            raw, processed, metrics = paths.fce(p, h, lab=lab)
+            if lab:
+                raw = Path(cfg.fce.recordings) if cfg.fce.recordings else None
         written = view_experiment(metrics, processed, raw, s, out)
     elif kind == "dataset":
         written = view_dataset(path, s, out, transform_files, paths.metrics(p, "transform"))

@@ -161,7 +161,7 @@ def report_page(results: dict, markdown: str, figures_dir: Path, max_points: int
     heads = sorted((i, n) for i, n in heads if i >= 0)
     cuts = [i for i, _ in heads[1:]] + [len(rest)]
     start = 0
-    for (i, name), end in zip(heads, cuts, strict=True):
+    for (_, name), end in zip(heads, cuts, strict=True):
         parts.append(("html", rest[start:end]))
         figs = _hypothesis_figures(name, results[name], max_points)
         if figs is not None:

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 from bokeh.layouts import gridplot, row
-from bokeh.models import ColumnDataSource, CustomJS, Range1d, Span
+from bokeh.models import ColumnDataSource, CustomJS, Range1d, Span, WheelZoomTool
 from bokeh.plotting import figure
 
 from toothpbd.data.recording import POSE_COLUMNS, WRENCH_COLUMNS
@@ -316,6 +316,7 @@ def demo_layout(r: DemoRecord, max_points: int):
         f = figure(width=TIME_WIDTH, height=TIME_HEIGHT, x_range=x_range, tools=TOOLS,
                    title=f"{spec.title} [{spec.unit}]", name=f"panel:{spec.name}",
                    output_backend="canvas")
+        f.toolbar.active_scroll = f.select_one({"type": WheelZoomTool})
         f.title.text_font_size = "11px"
         f.yaxis.axis_label = spec.unit
         f.min_border_left = 60
