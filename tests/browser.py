@@ -113,10 +113,20 @@ def canvases(page: Page) -> list[dict]:
 def model(page: Page, name: str, attr: str):
     """An attribute of the Bokeh model called ``name`` (first document that has it)."""
     return page.evaluate(
-        """([name, attr]) => { for (const d of Bokeh.documents) { const m = d.get_model_by_name(name);
-             if (m) { const v = m[attr]; return (v && v.constructor === Object) ?
-               JSON.parse(JSON.stringify(v, (k, x) => ArrayBuffer.isView(x) ? Array.from(x) : x))
-               : v; } } return null; }""", [name, attr])
+        """([name, attr]) => { for (const d of Bokeh.documents) {
+             const m = d.get_model_by_name(name);
+             if (m) { let v = m; for (const a of attr.split(".")) v = v[a];
+               return (v && v.constructor === Object) ? JSON.parse(JSON.stringify(v,
+                 (k, x) => ArrayBuffer.isView(x) ? Array.from(x) : x)) : v; } }
+             return null; }""", [name, attr])
+
+
+def panel_names(page: Page) -> list[str]:
+    """Names of the plots on the page that the viewer calls panels (``panel:…``)."""
+    return page.evaluate("""() => { const out = [];
+      for (const d of Bokeh.documents) for (const m of d.all_models)
+        if (m.name && m.name.startsWith("panel:")) out.push(m.name);
+      return out.sort(); }""")
 
 
 _VIEW_JS = """(name) => { for (const d of Bokeh.documents) { const m = d.get_model_by_name(name);

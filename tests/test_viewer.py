@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import CFG, REPO, TOPICS, default_config
+from conftest import CFG, TOPICS, default_config
 from toothpbd.analysis.analyse import analyse_dataset
 from toothpbd.cli import main
 from toothpbd.data.ingest import ingest_dataset

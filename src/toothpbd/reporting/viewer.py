@@ -21,7 +21,6 @@ the page says so.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -436,8 +435,8 @@ def _key_html(layers: list[Layer]) -> str:
             border = {"solid": "solid", "dashed": "dashed", "dotted": "dotted",
                       "dotdash": "dashed", "dashdot": "dashed"}[layer.dash]
             style = f"border-top:2px {border} {layer.colour};height:0"
-        items.append(f'<label><input type="checkbox" checked '
-                     f'onchange="toothpbdLayer({json.dumps(layer.key)}, this.checked)">'
+        items.append(f'<label><input type="checkbox" checked data-layer="{esc(layer.key)}" '
+                     'onchange="toothpbdLayer(this.dataset.layer, this.checked)">'
                      f'<span class="sw" style="{style}"></span>{esc(layer.label)} '
                      f'({len(layer.x0)})</label>')
     return '<p class="key">' + " ".join(items) + "</p>" if items else ""
