@@ -171,3 +171,22 @@ def screenshot(page: Page, clip: dict | None = None) -> np.ndarray:
 def is_blank(image: np.ndarray) -> bool:
     """True if the image is one flat colour (nothing drawn)."""
     return bool(image.reshape(-1, 3).std(axis=0).max() < 1.0)
+
+
+_SET_DATA_VISIBLE_JS = """([name, on]) => { for (const d of Bokeh.documents) {
+  const m = d.get_model_by_name(name);
+  if (m) for (const r of m.renderers) if ("data_source" in r) r.visible = on; } }"""
+
+
+def data_ink(page: Page, name: str) -> int:
+    """Pixels of the plot called ``name`` that its data draws: those that change when
+    every renderer with a data source is hidden (axes, grid, title and toolbar stay)."""
+    clip = box(page, name)
+    with_data = screenshot(page, clip)
+    page.evaluate(_SET_DATA_VISIBLE_JS, [name, False])
+    page.wait_for_timeout(250)
+    without = screenshot(page, clip)
+    page.evaluate(_SET_DATA_VISIBLE_JS, [name, True])
+    page.wait_for_timeout(250)
+    diff = np.abs(with_data.astype(int) - without.astype(int)).sum(axis=2)
+    return int((diff > 30).sum())

@@ -67,8 +67,8 @@ def test_page_loads_offline_and_draws_every_panel(pages, ctx, kind):
     names = b.panel_names(page)
     assert EXPECTED_PANELS[kind] <= set(names), names
     for name in names:
-        image = b.screenshot(page, b.box(page, name))
-        assert not b.is_blank(image), name
+        assert not b.is_blank(b.screenshot(page, b.box(page, name))), name
+        assert b.data_ink(page, name) > 20, f"{name}: its data draws nothing"
     inked = [c for c in b.canvases(page) if c["inked"] > 50]
     assert len(inked) >= len(names)
     assert not b.is_blank(b.screenshot(page))
