@@ -26,7 +26,6 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))
 
 import browser  # noqa: E402  (tests/browser.py: the browser tests' driver)
-
 from toothpbd.config import load_config  # noqa: E402
 from toothpbd.reporting.demo_record import read_record  # noqa: E402
 from toothpbd.reporting.indexes import dataset_page, summary_row  # noqa: E402
