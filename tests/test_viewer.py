@@ -27,7 +27,7 @@ from toothpbd.reporting.demo_record import mark_counts, read_record, select_proc
 from toothpbd.reporting.page import canonical_ids
 from toothpbd.reporting.viewer import demo_layout, demo_page
 from toothpbd.world.kinematic import generate_demo, write_demo
-from toothpbd.world.recorder import record_dataset
+from viewer_pages import rig_dataset as build_rig_dataset
 
 MB = 1024 * 1024
 
@@ -45,10 +45,7 @@ def kinematic_demo(root: Path, demo_id: str = "demo_00", seed: int = 0, **overri
 @pytest.fixture(scope="module")
 def rig_dataset(tmp_path_factory) -> Path:
     """Two rig demonstrations (pig, plastic) with their truth sidecars."""
-    cfg = default_config("dataset=fixture")
-    out = tmp_path_factory.mktemp("rig") / "fixture"
-    record_dataset(out, cfg.dataset, cfg.rig, cfg.demonstrator, cfg.seed)
-    return out
+    return build_rig_dataset(tmp_path_factory)
 
 
 # ----------------------------------------------------------------- decimation
@@ -190,6 +187,28 @@ def test_a_recording_missing_from_the_processed_tables_is_analysed_for_its_page(
     res = analyse_dataset(ing.samples, ing.setups, CFG.transform)
     assert np.array_equal(r.processed.samples["ox_rad"].to_numpy(),
                           res.samples["ox_rad"].to_numpy())
+
+
+def test_change_points_are_drawn_per_kind_and_method(rig_dataset):
+    """A change-point table with more kinds and a ``method`` column (a baseline beside a
+    new method) gets one layer of marks per kind and method."""
+    ing = ingest_dataset(rig_dataset, CFG.validation, CFG.repair, CFG.align, TOPICS,
+                         only=["pig_00"])
+    res = analyse_dataset(ing.samples, ing.setups, CFG.transform)
+    cp = res.changepoints.copy()
+    cp["method"] = np.where(np.arange(len(cp)) % 2 == 0, "alg1", "pelt")
+    extra = cp.iloc[:2].assign(kind="yield", method="pelt")
+    cp = pd.concat([cp, extra], ignore_index=True)
+    proc = select_processed(res.samples, res.primitives, cp, "pig_00", "processed")
+    _, _, layers = demo_layout(record(rig_dataset / "pig_00", processed=proc),
+                               CFG.viewer.max_points)
+    found = {layer.key: layer for layer in layers if layer.key.startswith("changepoint_")}
+    for (kind, method), g in cp.groupby(["kind", "method"]):
+        assert np.array_equal(np.sort(found[f"changepoint_{kind}_{method}"].x0),
+                              np.sort(g["t_s"].to_numpy()))
+    assert len(found) == cp.groupby(["kind", "method"]).ngroups
+    assert len({found[k].colour for k in found if "yield" in k} | {
+        found[k].colour for k in found if "movement" in k}) == 2
 
 
 # ------------------------------------------------------- size and determinism

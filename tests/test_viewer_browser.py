@@ -32,15 +32,15 @@ def _o(overrides: list[str]) -> list[str]:
 @pytest.fixture(scope="module")
 def pages(tmp_path_factory, models_dir) -> dict[str, Path]:  # noqa: F811
     root = tmp_path_factory.mktemp("pages")
-    dataset = rig_dataset(root)
+    dataset = rig_dataset(tmp_path_factory)
     assert main(["view", str(dataset), "--out", str(root / "ds")]) == 0
-    overrides = fce_with_report(root / "fce", models_dir)
-    metrics = root / "fce" / "metrics" / "fce" / f"{HYPOTHESIS}.json"
+    fce, overrides = fce_with_report(tmp_path_factory, models_dir)
+    metrics = fce / "metrics" / "fce" / f"{HYPOTHESIS}.json"
     assert main(["view", str(metrics), "--out", str(root / "exp"), *_o(overrides)]) == 0
     trial = sorted((root / "exp" / "trials").glob("*.html"))[0]
     return {"demonstration": root / "ds" / "demos" / "plastic_00.html",
             "dataset": root / "ds" / "index.html", "experiment": root / "exp" / "index.html",
-            "trial": trial, "report": root / "fce" / "reports" / "fce.html"}
+            "trial": trial, "report": fce / "reports" / "fce.html"}
 
 
 @pytest.fixture(scope="module")

@@ -18,8 +18,7 @@ from viewer_pages import HYPOTHESIS, TRIALS, fce_with_report
 
 @pytest.fixture(scope="module")
 def fce_root(tmp_path_factory, models_dir) -> tuple[Path, list[str]]:  # noqa: F811
-    root = tmp_path_factory.mktemp("fce")
-    return root, fce_with_report(root, models_dir)
+    return fce_with_report(tmp_path_factory, models_dir)
 
 
 def _o(overrides: list[str]) -> list[str]:
@@ -45,6 +44,19 @@ def test_view_of_an_experiment_links_every_trial_to_its_recording(fce_root, tmp_
         assert f'href="trials/{tid}.html"' in page
         trial = (out / "trials" / f"{tid}.html").read_text(encoding="utf-8")
         assert "FCE trial" in trial and 'href="../index.html"' in trial
+
+
+def test_view_of_one_trial_shows_its_row_of_the_trial_table(fce_root, tmp_path):
+    root, overrides = fce_root
+    trials = pd.read_parquet(root / "processed" / "fce" / HYPOTHESIS / "trials.parquet")
+    tid = str(trials["trial_id"].iloc[-1])
+    out = tmp_path / "v"
+    assert main(["view", str(root / "raw" / "fce" / HYPOTHESIS / tid), "--out", str(out),
+                 *_o(overrides)]) == 0
+    page = (out / f"{tid}.html").read_text(encoding="utf-8")
+    row = trials.iloc[-1]
+    assert "FCE trial" in page and f"<td>{row['arm']}</td>" in page
+    assert f"<td>{row['slope_ratio']:.4g}</td>" in page
 
 
 def test_view_of_a_run_directory(fce_root, tmp_path, models_dir):  # noqa: F811

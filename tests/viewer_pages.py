@@ -1,4 +1,5 @@
-"""Inputs the viewer's tests build once: a rig dataset, a small FCE with its report."""
+"""Inputs the viewer's tests build once per test session: a rig dataset, a small FCE
+with its report (the test modules share them: each is built on first use)."""
 
 from __future__ import annotations
 
@@ -11,14 +12,17 @@ from toothpbd.world.recorder import record_dataset
 
 HYPOTHESIS = "h3_fz_crucial"
 TRIALS = 5
+_BUILT: dict[str, object] = {}
 
 
-def rig_dataset(root: Path) -> Path:
-    """Two rig demonstrations (pig, plastic) with their truth sidecars: ``root/fixture``."""
-    cfg = default_config("dataset=fixture")
-    out = root / "fixture"
-    record_dataset(out, cfg.dataset, cfg.rig, cfg.demonstrator, cfg.seed)
-    return out
+def rig_dataset(tmp_path_factory) -> Path:
+    """Two rig demonstrations (pig, plastic) with their truth sidecars (``.../fixture``)."""
+    if "rig" not in _BUILT:
+        cfg = default_config("dataset=fixture")
+        out = tmp_path_factory.mktemp("rig") / "fixture"
+        record_dataset(out, cfg.dataset, cfg.rig, cfg.demonstrator, cfg.seed)
+        _BUILT["rig"] = out
+    return _BUILT["rig"]
 
 
 def fce_overrides(root: Path, models_dir: Path) -> list[str]:
@@ -28,12 +32,15 @@ def fce_overrides(root: Path, models_dir: Path) -> list[str]:
             f"report.out_dir={root / 'reports'}", f"report.hypotheses=[{HYPOTHESIS}]"]
 
 
-def fce_with_report(root: Path, models_dir: Path) -> list[str]:
+def fce_with_report(tmp_path_factory, models_dir: Path) -> tuple[Path, list[str]]:
     """Run ``reproduce`` for :data:`HYPOTHESIS` with :data:`TRIALS` trials per arm and
-    ``report`` over it, under ``root``; return the configuration overrides used."""
-    overrides = fce_overrides(root, models_dir)
-    cfg = default_config(f"hypothesis={HYPOTHESIS}", f"hypothesis.trials={TRIALS}",
-                         "execution.n_jobs=1", *overrides)
-    reproduce(cfg)
-    report(cfg)
-    return overrides
+    ``report`` over it; return the run's root and the configuration overrides used."""
+    if "fce" not in _BUILT:
+        root = tmp_path_factory.mktemp("fce")
+        overrides = fce_overrides(root, models_dir)
+        cfg = default_config(f"hypothesis={HYPOTHESIS}", f"hypothesis.trials={TRIALS}",
+                             "execution.n_jobs=1", *overrides)
+        reproduce(cfg)
+        report(cfg)
+        _BUILT["fce"] = (root, overrides)
+    return _BUILT["fce"]

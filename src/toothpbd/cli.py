@@ -218,6 +218,7 @@ def cmd_view(args: argparse.Namespace) -> int:
         view_dataset,
         view_demo,
         view_experiment,
+        view_trial,
     )
 
     cfg = _config(args)
@@ -247,14 +248,10 @@ def cmd_view(args: argparse.Namespace) -> int:
         written = view_dataset(path, s, out, transform_files, paths.metrics(p, "transform"))
     else:
         dataset = path.resolve().parent
-        fce_root = (Path(p.raw_root) / p.files.fce).resolve()
-        if dataset.parent == fce_root:   # one trial of an experiment
-            _, processed, _ = paths.fce(p, dataset.name)
-            files = ProcessedFiles(processed / p.files.samples, processed / p.files.primitives,
-                                   None, str(processed))
+        if dataset.parent == (Path(p.raw_root) / p.files.fce).resolve():   # an FCE trial
+            written = view_trial(path, paths.fce(p, dataset.name)[1], s, out)
         else:
-            files = transform_files
-        written = view_demo(path, s, out, files)
+            written = view_demo(path, s, out, transform_files, paths.metrics(p, "transform"))
     print(f"written: {written}")
     return 0
 

@@ -129,33 +129,33 @@ def _stream_data(rec, name: str) -> pd.DataFrame | None:
 
 def _repair_marks(name: str, before: pd.DataFrame, after: pd.DataFrame, shift: float
                   ) -> list[tuple]:
-    """Rows dropped, inserted and values filled by the repairs of one stream."""
-    if "t_s" not in before or "t_s" not in after:
+    """Rows dropped, inserted and values filled by the repairs of one stream.
+
+    ``before`` is the stream as read, ``after`` as repaired; times are compared
+    exactly (a repair keeps the time stamps it does not drop). ``shift`` moves the
+    stream's clock onto the pose clock.
+    """
+    if "t_s" not in before or "t_s" not in after or not len(before):
         return []
     tb, ta = before["t_s"].to_numpy(), after["t_s"].to_numpy()
-    marks = []
-    ub, cb = np.unique(tb[np.isfinite(tb)], return_counts=True)
-    ua, ca = np.unique(ta[np.isfinite(ta)], return_counts=True)
-    kept = np.zeros(len(ub), dtype=np.int64)
-    pos = np.searchsorted(ua, ub)
-    ok = (pos < len(ua)) & (ua[np.clip(pos, 0, len(ua) - 1)] == ub)
-    kept[ok] = ca[pos[ok]]
-    for t, k in zip(ub, cb - kept, strict=True):
-        marks += [(name, "duplicate_dropped", t - shift, np.nan, "", "")] * int(max(k, 0))
-    inserted = ~np.isin(ta, tb)
-    marks += [(name, "row_inserted", t - shift, np.nan, "", "") for t in ta[inserted]]
-    _, first = np.unique(tb, return_index=True)
-    row_of = dict(zip(tb[first], first, strict=True))
-    common = [(i, row_of[t]) for i, t in enumerate(ta) if not inserted[i] and t in row_of]
-    if common:
-        ia, ib = (np.array(x) for x in zip(*common, strict=True))
-        for col in after.columns:
-            if col == "t_s" or col not in before:
-                continue
-            filled = ~np.isfinite(before[col].to_numpy()[ib]) & np.isfinite(
-                after[col].to_numpy()[ia])
-            marks += [(name, "value_filled", t - shift, np.nan, col, "")
-                      for t in ta[ia[filled]]]
+    ub, first, cb = np.unique(tb, return_index=True, return_counts=True)
+    ua, ca = np.unique(ta, return_counts=True)
+    pos = np.clip(np.searchsorted(ua, ub), 0, max(len(ua) - 1, 0))
+    kept = np.where((len(ua) > 0) & (ua[pos] == ub), ca[pos] if len(ua) else 0, 0)
+    dropped = np.repeat(ub, np.maximum(cb - kept, 0))
+    marks = [(name, "duplicate_dropped", t - shift, np.nan, "", "") for t in dropped]
+    at = np.clip(np.searchsorted(ub, ta), 0, len(ub) - 1)
+    old = ub[at] == ta
+    new = ~old & np.isfinite(ta)   # rows without a time are a validation problem
+    marks += [(name, "row_inserted", t - shift, np.nan, "", "") for t in ta[new]]
+    # rows in both: a value missing as read and present after the repair was filled
+    ia = np.flatnonzero(old)
+    ib = first[at[old]]
+    for col in after.columns:
+        if col == "t_s" or col not in before:
+            continue
+        filled = ~np.isfinite(before[col].to_numpy()[ib]) & np.isfinite(after[col].to_numpy()[ia])
+        marks += [(name, "value_filled", t - shift, np.nan, col, "") for t in ta[ia[filled]]]
     return marks
 
 

@@ -71,11 +71,27 @@ def _record(demo_dir: Path, s: ReadSettings, tables, label: str, kind: str = "de
                        kind=kind, info=info)
 
 
+def _transform_outputs(dataset: str, processed: ProcessedFiles | None, metrics: Path | None
+                       ) -> tuple[tuple | None, dict]:
+    """The processed tables and ``metrics/transform.json`` if these are of ``dataset``
+    (the metrics name the dataset they were computed on); else (None, {})."""
+    if metrics is None or not metrics.exists():
+        return None, {}
+    m = json.loads(metrics.read_text())
+    if m.get("dataset") != dataset:
+        return None, {}
+    return (processed.load() if processed is not None else None), m
+
+
 def view_demo(demo_dir: str | Path, s: ReadSettings, out_dir: str | Path,
-              processed: ProcessedFiles | None = None) -> Path:
-    """Write ``<out_dir>/<demo_id>.html`` for one recording; return its path."""
+              processed: ProcessedFiles | None = None, metrics: Path | None = None) -> Path:
+    """Write ``<out_dir>/<demo_id>.html`` for one recording; return its path.
+
+    ``processed`` (the ``transform`` stage's tables) is used when ``metrics``
+    (``metrics/transform.json``) names the recording's dataset and the tables hold it.
+    """
     demo_dir = Path(demo_dir)
-    tables = processed.load() if processed is not None else None
+    tables, _ = _transform_outputs(demo_dir.resolve().parent.name, processed, metrics)
     r = _record(demo_dir, s, tables, processed.label if processed else "")
     return write_page(demo_page(r, s.viewer.max_points), Path(out_dir) / f"{r.demo_id}.html")
 
@@ -87,23 +103,20 @@ def view_dataset(dataset_dir: str | Path, s: ReadSettings, out_dir: str | Path,
 
     ``processed`` and ``metrics`` (``metrics/transform.json``) are used when the
     metrics name this dataset; recordings not in the processed tables are analysed
-    for their page.
+    for their page. A recording the stage excluded (``transform.exclude_bad_demos``)
+    says why in its row's warnings.
     """
     dataset_dir = Path(dataset_dir)
     demos = list_demos(dataset_dir) if dataset_dir.is_dir() else []
     if not demos:
         raise DatasetError(f"{dataset_dir} holds no demonstration (no sub-directory with a "
                            "setup.yaml)")
-    totals = None
-    tables = None
-    note = "every recording analysed for its page with the transform code and settings"
-    if metrics is not None and metrics.exists():
-        m = json.loads(metrics.read_text())
-        if m.get("dataset") == dataset_dir.name:
-            totals = (m.get("qc") or {}).get("totals")
-            if processed is not None:
-                tables = processed.load()
-                note = f"analysed signals from {processed.label} (transform stage)"
+    tables, m = _transform_outputs(dataset_dir.resolve().name, processed, metrics)
+    totals = (m.get("qc") or {}).get("totals")
+    excluded = (m.get("analysis") or {}).get("excluded") or {}
+    held = tables is not None and tables[0] is not None
+    note = (f"analysed signals from {processed.label} (transform stage)" if held else
+            "every recording analysed for its page with the transform code and settings")
     out_dir = Path(out_dir)
     rows = []
     for d in demos:
@@ -111,8 +124,37 @@ def view_dataset(dataset_dir: str | Path, s: ReadSettings, out_dir: str | Path,
         href = f"demos/{r.demo_id}.html"
         write_page(demo_page(r, s.viewer.max_points, {"dataset index": "../index.html"}),
                    out_dir / href)
-        rows.append(summary_row(r, href))
+        row = summary_row(r, href)
+        if r.demo_id in excluded:
+            row["warnings"] = "; ".join(x for x in (
+                f"excluded by transform: {excluded[r.demo_id]}", row["warnings"]) if x)
+        rows.append(row)
     return write_page(dataset_page(dataset_dir.name, rows, totals, note), out_dir / "index.html")
+
+
+def _trials(processed_dir: Path) -> pd.DataFrame:
+    path = processed_dir / "trials.parquet"
+    return pd.read_parquet(path) if path.exists() else pd.DataFrame({"trial_id": [], "arm": []})
+
+
+def _trial_page(trial_dir: Path, trials: pd.DataFrame, s: ReadSettings, out: Path,
+                links: dict[str, str]) -> Path:
+    """An FCE trial's page. ``reproduce`` keeps the samples of a few trials only and no
+    change-point table, so every trial is analysed for its page, as ``reproduce`` did."""
+    row = next((r for r in trials.to_dict("records") if str(r["trial_id"]) == trial_dir.name),
+               {})
+    info = {k: row[k] for k in TRIAL_INFO if k in row}
+    r = _record(trial_dir, s, None, "", kind="FCE trial", info=info)
+    return write_page(demo_page(r, s.viewer.max_points, links), out)
+
+
+def view_trial(trial_dir: str | Path, processed_dir: Path, s: ReadSettings,
+               out_dir: str | Path) -> Path:
+    """Write ``<out_dir>/<trial_id>.html`` for one FCE trial's recording, with its row of
+    ``<processed_dir>/trials.parquet``; return its path."""
+    trial_dir = Path(trial_dir)
+    return _trial_page(trial_dir, _trials(processed_dir), s,
+                       Path(out_dir) / f"{trial_dir.name}.html", {})
 
 
 def view_experiment(metrics: Path, processed_dir: Path, raw_dir: Path | None,
@@ -133,25 +175,14 @@ def view_experiment(metrics: Path, processed_dir: Path, raw_dir: Path | None,
         raise DatasetError(f"{metrics} does not exist: run `reproduce` for this hypothesis "
                            "first")
     m = json.loads(metrics.read_text())
-    trials_path = processed_dir / "trials.parquet"
-    trials = pd.read_parquet(trials_path) if trials_path.exists() else pd.DataFrame(
-        {"trial_id": [], "arm": []})
+    trials = _trials(processed_dir)
     out_dir = Path(out_dir)
     hrefs: dict[str, str] = {}
     if raw_dir is not None and raw_dir.is_dir():
-        files = ProcessedFiles(processed_dir / "samples.parquet",
-                               processed_dir / "primitives.parquet",
-                               processed_dir / "changepoints.parquet", str(processed_dir))
-        tables = files.load()
-        by_id = {str(r["trial_id"]): r for r in trials.to_dict("records")}
         for d in list_demos(raw_dir):
-            row = by_id.get(d.name, {})
-            info = {k: row[k] for k in TRIAL_INFO if k in row}
-            r = _record(d, s, tables, files.label, kind="FCE trial", info=info)
-            href = f"trials/{r.demo_id}.html"
-            write_page(demo_page(r, s.viewer.max_points, {"experiment": "../index.html"}),
-                       out_dir / href)
-            hrefs[r.demo_id] = href
+            href = f"trials/{d.name}.html"
+            _trial_page(d, trials, s, out_dir / href, {"experiment": "../index.html"})
+            hrefs[d.name] = href
     note = f"from {metrics} and {processed_dir}" + (f"; recordings in {raw_dir}"
                                                      if hrefs else "; no recordings found")
     return write_page(experiment_page(m, trials, hrefs, note), out_dir / "index.html")

@@ -41,6 +41,7 @@ TOOLS = "xpan,xwheel_zoom,xbox_zoom,reset,save"
 CHANNEL_COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c")
 SIDE_COLOURS = {"lingual": "#9ecae1", "buccal": "#fdd0a2"}
 CHANGEPOINT_COLOURS = {"movement": "#7b3294", "crack": "#e66101"}
+OTHER_COLOURS = ("#008837", "#b2182b", "#2166ac", "#8c510a", "#01665e", "#762a83")
 
 
 @dataclass(frozen=True)
@@ -127,7 +128,9 @@ def _layers(r: DemoRecord) -> list[Layer]:
         cp = p.changepoints
         methods = sorted(cp["method"].astype(str).unique()) if "method" in cp else [""]
         dashes = ("solid", "dashdot", "dotted", "dashed")
+        others = iter(OTHER_COLOURS)
         for kind in sorted(cp["kind"].astype(str).unique()):
+            colour = CHANGEPOINT_COLOURS.get(kind) or next(others, "#444444")
             for j, method in enumerate(methods):
                 g = cp[(cp["kind"] == kind)
                        & ((cp["method"].astype(str) == method) if method else True)]
@@ -136,7 +139,7 @@ def _layers(r: DemoRecord) -> list[Layer]:
                 name = kind + (f", {method}" if method else "")
                 label = f"{'crack' if kind == 'crack' else 'change point: ' + name} (found)"
                 out.append(Layer(f"changepoint_{kind}_{method}".rstrip("_"), label,
-                                 CHANGEPOINT_COLOURS.get(kind, "#008837"), "line",
+                                 colour, "line",
                                  g["t_s"].to_numpy(dtype=float), dash=dashes[j % 4],
                                  alpha=0.9))
     m = r.marks
