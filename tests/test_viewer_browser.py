@@ -59,7 +59,7 @@ EXPECTED_PANELS = {
 
 
 @pytest.mark.parametrize("kind", list(EXPECTED_PANELS))
-def test_page_loads_offline_and_draws_every_panel(pages, ctx, kind):
+def test_page_loads_offline_and_draws_every_panel(ctx, pages, kind):
     loaded = b.open_page(ctx, pages[kind])
     page = loaded.page
     assert loaded.errors == []
@@ -76,7 +76,7 @@ def test_page_loads_offline_and_draws_every_panel(pages, ctx, kind):
 
 
 @pytest.fixture(scope="module")
-def demo(pages, ctx):
+def demo(ctx, pages):
     loaded = b.open_page(ctx, pages["demonstration"])
     assert loaded.errors == []
     yield loaded.page

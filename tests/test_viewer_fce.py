@@ -46,6 +46,17 @@ def test_view_of_an_experiment_links_every_trial_to_its_recording(fce_root, tmp_
         assert "FCE trial" in trial and 'href="../index.html"' in trial
 
 
+def test_view_of_every_experiment_indexes_them(fce_root, tmp_path):
+    root, overrides = fce_root
+    out = tmp_path / "v"
+    assert main(["view", str(root / "metrics" / "fce"), "--out", str(out), *_o(overrides)]) == 0
+    index = (out / "index.html").read_text(encoding="utf-8")
+    m = json.loads((root / "metrics" / "fce" / f"{HYPOTHESIS}.json").read_text())
+    assert f'href="{HYPOTHESIS}/index.html"' in index and f"<b>{m['verdict']}</b>" in index
+    assert (out / HYPOTHESIS / "index.html").exists()
+    assert len(list((out / HYPOTHESIS / "trials").glob("*.html"))) == 2 * TRIALS
+
+
 def test_view_of_one_trial_shows_its_row_of_the_trial_table(fce_root, tmp_path):
     root, overrides = fce_root
     trials = pd.read_parquet(root / "processed" / "fce" / HYPOTHESIS / "trials.parquet")
@@ -57,6 +68,10 @@ def test_view_of_one_trial_shows_its_row_of_the_trial_table(fce_root, tmp_path):
     row = trials.iloc[-1]
     assert "FCE trial" in page and f"<td>{row['arm']}</td>" in page
     assert f"<td>{row['slope_ratio']:.4g}</td>" in page
+    # the same inputs, the same bytes
+    assert main(["view", str(root / "raw" / "fce" / HYPOTHESIS / tid), "--out",
+                 str(tmp_path / "again"), *_o(overrides)]) == 0
+    assert (tmp_path / "again" / f"{tid}.html").read_bytes() == page.encode()
 
 
 def test_view_of_a_run_directory(fce_root, tmp_path, models_dir):  # noqa: F811
@@ -86,3 +101,13 @@ def test_the_html_report_has_the_text_of_fce_md_and_its_figures(fce_root):
     assert '"panel:rates_all"' in html and f'"hypothesis:{HYPOTHESIS}"' in html
     # nothing is read from beside the page
     assert not re.search(r'<img src="(?!data:)', html)
+
+
+def test_the_html_report_is_the_same_bytes_when_made_again(fce_root, tmp_path):
+    from conftest import default_config
+    from toothpbd.pipeline.report import report
+
+    root, overrides = fce_root
+    report(default_config(*overrides, f"report.out_dir={tmp_path / 'again'}"))
+    for name in ("fce.md", "fce.html"):
+        assert (tmp_path / "again" / name).read_bytes() == (root / "reports" / name).read_bytes()

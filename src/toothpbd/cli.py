@@ -182,17 +182,22 @@ def cmd_collect(args: argparse.Namespace) -> int:
 
 
 def _view_target(path: Path, cfg: Config) -> tuple[str, str]:
-    """What ``toothpbd view`` was given: (``demo`` | ``dataset`` | ``experiment``, name).
+    """What ``toothpbd view`` was given: (``demo`` | ``dataset`` | ``experiment`` |
+    ``experiments``, name).
 
     An experiment is named by its metrics file (``<metrics_dir>/fce/<h>.json``), its
     processed directory (``<processed_dir>/fce/<h>/``) or its recordings
     (``<raw_root>/fce/<h>/``); ``fce_lab`` in place of ``fce`` for a lab's own runs;
+    every experiment by ``<metrics_dir>/fce/``;
     or by the directory of one run (``fce.out_dir``, a sweep job: ``metrics.json``,
     ``processed/``, ``raw/``).
     """
     p = cfg.paths
     groups = (p.files.fce, p.files.fce_lab)
     parent = path.resolve().parent
+    if path.is_dir() and path.resolve().name in groups and \
+            parent == Path(p.metrics_dir).resolve():
+        return "experiments", path.resolve().name
     if path.suffix == ".json" and parent.name in groups and \
             parent.parent == Path(p.metrics_dir).resolve():
         return "experiment", f"{parent.name}/{path.stem}"
@@ -218,6 +223,7 @@ def cmd_view(args: argparse.Namespace) -> int:
         view_dataset,
         view_demo,
         view_experiment,
+        view_experiments,
         view_trial,
     )
 
@@ -234,7 +240,18 @@ def cmd_view(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path(cfg.viewer.out_dir) / name.replace("/", "_")
     transform_files = ProcessedFiles(paths.samples(p), paths.primitives(p), paths.changepoints(p),
                                      str(p.processed_dir))
-    if kind == "experiment":
+    if kind == "experiments":
+        lab = name == p.files.fce_lab
+        runs = {}
+        for m in sorted(path.glob("*.json")):
+            raw, processed, metrics = paths.fce(p, m.stem, lab=lab)
+            if lab:
+                raw = Path(cfg.fce.recordings) if cfg.fce.recordings else None
+            runs[m.stem] = (metrics, processed, raw)
+        if not runs:
+            raise DatasetError(f"{path} holds no experiment's metrics (<h>.json)")
+        written = view_experiments(runs, s, out, f"from {path}")
+    elif kind == "experiment":
         group, h = name.split("/")
         if group == "run":
             raw, processed, metrics = path / "raw", path / "processed", path / "metrics.json"
@@ -286,9 +303,9 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(func=cmd_collect)
     w = sub.add_parser("view", help="write the interactive viewer's HTML pages "
                        "(docs/viewer.md)")
-    w.add_argument("path", help="a demonstration directory, a dataset directory, or an "
+    w.add_argument("path", help="a demonstration directory, a dataset directory, an "
                    "experiment's results (metrics/fce/<h>.json, data/processed/fce/<h>/ or "
-                   "data/raw/fce/<h>/)")
+                   "data/raw/fce/<h>/), or every experiment (metrics/fce/)")
     w.add_argument("--out", default=None, help="output directory (default: "
                    "viewer.out_dir/<name>)")
     w.add_argument("-o", "--override", action="append", metavar="KEY=VALUE",

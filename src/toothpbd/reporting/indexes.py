@@ -275,3 +275,51 @@ def experiment_page(metrics: dict, trials: pd.DataFrame, hrefs: dict[str, str],
                            trials[k].dtype.kind in "if" for k in cols]], row_class=warn,
                            raw=[True] * (len(cols) + 1))))
     return render_page(f"{name} — toothpbd viewer", html_parts)
+
+
+def rates_all_figure(metrics: dict[str, dict]) -> figure:
+    """Every hypothesis's arms with their rates and Wilson intervals, coloured by verdict
+    (``metrics``: ``metrics/fce/<h>.json`` by name; the interactive ``fce_rates.png``)."""
+    labels, rate, low, high, k, n, verdict = [], [], [], [], [], [], []
+    for name, m in metrics.items():
+        for arm, q in zip(m["arms"], m["test"]["rates"], strict=True):
+            labels.append(f"{name} / {arm}")
+            rate.append(q["rate"])
+            low.append(q["low"])
+            high.append(q["high"])
+            k.append(q["k"])
+            n.append(q["n"])
+            verdict.append(m["verdict"])
+    colours = {"supported": "#33a02c", "not supported": "#e31a1c", "inconclusive": "#7f7f7f"}
+    src = ColumnDataSource({"label": labels, "rate": rate, "low": low, "high": high, "k": k,
+                            "n": n, "verdict": verdict,
+                            "colour": [colours.get(v, "#1f78b4") for v in verdict]})
+    f = figure(width=760, height=60 + 24 * len(labels), y_range=labels[::-1],
+               x_range=(-0.02, 1.02), tools="save", name="panel:rates_all",
+               title="rate of trials meeting each hypothesis's criterion (Wilson interval); "
+                     "colour: verdict", output_backend="canvas")
+    f.segment("low", "label", "high", "label", source=src, line_color="colour", line_width=2)
+    f.scatter("rate", "label", source=src, size=9, fill_color="colour", line_color="#222222")
+    f.add_tools(HoverTool(tooltips=[("", "@label"), ("met", "@k/@n"),
+                                    ("rate", "@rate{0.00} (@low{0.00}–@high{0.00})"),
+                                    ("verdict", "@verdict")]))
+    f.xaxis.axis_label = "rate"
+    return f
+
+
+def experiments_page(metrics: dict[str, dict], hrefs: dict[str, str], note: str = "") -> str:
+    """An index of experiments: one row per hypothesis (statement, test, p, verdict, the
+    thesis's verdict) linking to its page, and every arm's rate."""
+    rows = []
+    for name, m in metrics.items():
+        t = m.get("test") or {}
+        link = f'<a href="{esc(hrefs[name])}">{esc(name)}</a>' if name in hrefs else esc(name)
+        rows.append([link, esc(m.get("statement", "")), esc(fmt(t.get("test"))),
+                     esc(fmt(t.get("p_value"))), f"<b>{esc(m.get('verdict', ''))}</b>",
+                     esc(fmt((m.get("thesis") or {}).get("verdict") or None))])
+    head = [f"<h1>Factor-Controlled Experiments ({len(metrics)})</h1>",
+            f'<p class="note">{esc(note)}</p>' if note else "",
+            table(["hypothesis", "statement", "test", "p", "verdict", "thesis"], rows,
+                  raw=[True] * 6)]
+    return render_page("Experiments — toothpbd viewer",
+                       [("html", "\n".join(head)), ("bokeh", rates_all_figure(metrics))])

@@ -21,7 +21,12 @@ from bokeh.plotting import figure
 from markdown_it import MarkdownIt
 
 from toothpbd.reporting.decimate import minmax_indices
-from toothpbd.reporting.indexes import measure_to_plot, rates_figure, trials_figure
+from toothpbd.reporting.indexes import (
+    measure_to_plot,
+    rates_all_figure,
+    rates_figure,
+    trials_figure,
+)
 from toothpbd.reporting.page import esc, render_page, write_page
 
 RATES_FIGURE = "fce_rates.png"
@@ -98,36 +103,6 @@ def _hypothesis_figures(name: str, r: dict, max_points: int):
     return column(*figs, name=f"hypothesis:{name}") if figs else None
 
 
-def _rates_all(results: dict):
-    """All hypotheses' arms with their rates (the interactive ``fce_rates.png``)."""
-    labels, rate, low, high, k, n, verdict = [], [], [], [], [], [], []
-    for name, r in results.items():
-        m = r["metrics"]
-        for arm, q in zip(m["arms"], m["test"]["rates"], strict=True):
-            labels.append(f"{name} / {arm}")
-            rate.append(q["rate"])
-            low.append(q["low"])
-            high.append(q["high"])
-            k.append(q["k"])
-            n.append(q["n"])
-            verdict.append(m["verdict"])
-    colours = {"supported": "#33a02c", "not supported": "#e31a1c", "inconclusive": "#7f7f7f"}
-    src = ColumnDataSource({"label": labels, "rate": rate, "low": low, "high": high, "k": k,
-                            "n": n, "verdict": verdict,
-                            "colour": [colours.get(v, "#1f78b4") for v in verdict]})
-    f = figure(width=760, height=60 + 24 * len(labels), y_range=labels[::-1],
-               x_range=(-0.02, 1.02), tools="save", name="panel:rates_all",
-               title="rate of trials meeting each hypothesis's criterion (Wilson interval); "
-                     "colour: verdict", output_backend="canvas")
-    f.segment("low", "label", "high", "label", source=src, line_color="colour", line_width=2)
-    f.scatter("rate", "label", source=src, size=9, fill_color="colour", line_color="#222222")
-    f.add_tools(HoverTool(tooltips=[("", "@label"), ("met", "@k/@n"),
-                                    ("rate", "@rate{0.00} (@low{0.00}–@high{0.00})"),
-                                    ("verdict", "@verdict")]))
-    f.xaxis.axis_label = "rate"
-    return f
-
-
 def report_page(results: dict, markdown: str, figures_dir: Path, max_points: int) -> str:
     """The HTML report: ``markdown`` (the text of ``fce.md``) with interactive figures.
 
@@ -149,7 +124,8 @@ def report_page(results: dict, markdown: str, figures_dir: Path, max_points: int
         parts.append(("html", body[pos:m.start()]))
         src, alt = m.group(1), m.group(2)
         if src == RATES_FIGURE:   # a block inside the figures' paragraph
-            parts += [("html", "</p>"), ("bokeh", _rates_all(results)), ("html", "<p>")]
+            parts += [("html", "</p>"), ("bokeh", rates_all_figure(
+                {n: r["metrics"] for n, r in results.items()})), ("html", "<p>")]
         else:
             png = base64.b64encode((figures_dir / src).read_bytes()).decode("ascii")
             parts.append(("html", f'<img src="data:image/png;base64,{png}" '

@@ -1,7 +1,8 @@
 """The viewer's pages written to a directory: one recording, a dataset, an experiment.
 
 ``toothpbd view`` resolves its argument to explicit paths (from ``conf/``) and
-calls one of :func:`view_demo`, :func:`view_dataset`, :func:`view_experiment`.
+calls one of :func:`view_demo`, :func:`view_trial`, :func:`view_dataset`,
+:func:`view_experiment`, :func:`view_experiments`.
 Pages link to each other with relative URLs, so a written directory can be moved
 or copied and opened offline.
 
@@ -10,6 +11,7 @@ Layout of a written directory::
     <out>/<demo_id>.html                 one recording
     <out>/index.html, <out>/demos/*.html a dataset and its recordings
     <out>/index.html, <out>/trials/*.html an experiment and its trials
+    <out>/index.html, <out>/<h>/...       every experiment of a metrics directory
 """
 
 from __future__ import annotations
@@ -25,7 +27,12 @@ from toothpbd.data.params import AlignConfig, RepairConfig, ValidationConfig
 from toothpbd.data.recording import list_demos
 from toothpbd.errors import DatasetError
 from toothpbd.reporting.demo_record import read_record, select_processed
-from toothpbd.reporting.indexes import dataset_page, experiment_page, summary_row
+from toothpbd.reporting.indexes import (
+    dataset_page,
+    experiment_page,
+    experiments_page,
+    summary_row,
+)
 from toothpbd.reporting.page import write_page
 from toothpbd.reporting.params import ViewerConfig
 from toothpbd.reporting.viewer import demo_page
@@ -186,3 +193,17 @@ def view_experiment(metrics: Path, processed_dir: Path, raw_dir: Path | None,
     note = f"from {metrics} and {processed_dir}" + (f"; recordings in {raw_dir}"
                                                      if hrefs else "; no recordings found")
     return write_page(experiment_page(m, trials, hrefs, note), out_dir / "index.html")
+
+
+def view_experiments(runs: dict[str, tuple[Path, Path, Path | None]], s: ReadSettings,
+                     out_dir: str | Path, note: str = "") -> Path:
+    """Write every experiment of ``runs`` (name → metrics file, processed directory,
+    recordings) under ``<out_dir>/<name>/`` and an index of them in
+    ``<out_dir>/index.html``; return the index's path."""
+    out_dir = Path(out_dir)
+    metrics, hrefs = {}, {}
+    for name, (m, processed, raw) in runs.items():
+        view_experiment(m, processed, raw, s, out_dir / name)
+        metrics[name] = json.loads(m.read_text())
+        hrefs[name] = f"{name}/index.html"
+    return write_page(experiments_page(metrics, hrefs, note), out_dir / "index.html")
