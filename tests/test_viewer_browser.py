@@ -105,6 +105,11 @@ def test_hover_on_one_panel_moves_the_cursor_on_all_others(demo):
         assert dots["x"] and np.allclose(dots["x"], dots["x"][0])
         assert abs(dots["x"][0] - t) < 0.5
         assert set(dots["colour"]) == {"#00c000" if p == "angle" else "#e00000"}
+    # each panel shows its dots' values (App A: in the title; here in the corner)
+    for p, labels in (("position", ("x ", "y ", "z ")), ("angle", ("θ ",)),
+                      ("tooth_force", ("F_z ", "F_y "))):
+        text = b.model(page, f"values:{p}", "text")
+        assert all(label in text for label in labels), text
     contour = b.model(page, "dots:contour", "data")
     assert len(contour["x"]) == 1 and contour["colour"] == ["#e00000"]
     angle_dot = b.model(page, "dots:angle", "data")

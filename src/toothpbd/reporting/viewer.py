@@ -6,7 +6,7 @@ wrench (forces and torques, sensor frame), the tooth-frame angle θ, the torque
 T_x at the rotation centre and the forces F_z, F_y, beside the torque–angle
 contour. As in the tool of App A, every panel carries a dot that follows the
 mouse: the dot of the panel under the mouse is green, the others are red and
-move to the same time, and each panel's title shows its dots' values; the
+move to the same time, and each panel shows its dots' values in its corner; the
 contour shows the same time as a point, and moving over the contour moves the
 time cursor to the nearest sample. Zooming or panning one time panel zooms all.
 
@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 from bokeh.layouts import gridplot, row
-from bokeh.models import ColumnDataSource, CustomJS, Range1d, Span, WheelZoomTool
+from bokeh.models import ColumnDataSource, CustomJS, Label, Range1d, Span, WheelZoomTool
 from bokeh.plotting import figure
 
 from toothpbd.data.recording import POSE_COLUMNS, WRENCH_COLUMNS
@@ -241,15 +241,18 @@ for (let k = 0; k < N; k++) {
     parts.push(`${labels[k][j]} ${show(v)}`);
   }
   dots[k].data = {x: x, y: y, colour: col};
-  const text = `${titles[k]} [${units[k]}]: ${parts.join(", ")}`;
-  figs[k].title.text = text;
+  values[k].x = figs[k].x_range.start;
+  values[k].y = figs[k].y_range.end;
+  values[k].text = parts.join(", ");
   readout.push(`${names[k]}: ${parts.join(" ")}`);
 }
 if (ci < 0) ci = nearest(c.t, t);
 if (ci >= 0) {
   contour_dot.data = {x: [c.ox_rad[ci]], y: [c.tx_Nm[ci]],
                       colour: [active === N ? "#00c000" : "#e00000"]};
-  contour.title.text = `contour T_x–θ: θ ${show(c.ox_rad[ci])} rad, T_x ${show(c.tx_Nm[ci])} Nm`;
+  contour_value.x = contour.x_range.start;
+  contour_value.y = contour.y_range.end;
+  contour_value.text = `θ ${show(c.ox_rad[ci])} rad, T_x ${show(c.tx_Nm[ci])} Nm`;
 }
 const p = prims.data;
 for (let i = 0; i < p.x0.length; i++) {
@@ -313,7 +316,7 @@ def demo_layout(r: DemoRecord, max_points: int):
     lines, strips = (ColumnDataSource(dict(m.data), name=f"marks:{k}")
                      for k, m in (("lines", marks[0]), ("strips", marks[1])))
 
-    figs, spans, dots, srcs = [], [], [], []
+    figs, spans, dots, srcs, values = [], [], [], [], []
     for k, spec in enumerate(PANELS):
         f = figure(width=TIME_WIDTH, height=TIME_HEIGHT, x_range=x_range, tools=TOOLS,
                    title=f"{spec.title} [{spec.unit}]", name=f"panel:{spec.name}",
@@ -333,17 +336,23 @@ def demo_layout(r: DemoRecord, max_points: int):
         src = sources[spec.stream]
         for col, label, colour in zip(spec.columns, spec.labels, spec.colours, strict=True):
             f.line("t", col, source=src, line_color=colour, line_width=1.0, legend_label=label)
-        f.legend.location = "top_left"
+        f.legend.location = "top_right"
         f.legend.orientation = "horizontal"
         f.legend.label_text_font_size = "9px"
         f.legend.padding = 2
         f.legend.background_fill_alpha = 0.6
         f.legend.click_policy = "hide"
+        # cursor and dots on the overlay level: moving them repaints only that layer
         span = Span(location=None, dimension="height", line_color="#e00000", line_width=1,
+                    level="overlay",
                     name=f"cursor:{spec.name}")
         f.add_layout(span)
+        value = _value_label(f"values:{spec.name}")
+        f.add_layout(value)
+        values.append(value)
         dot = ColumnDataSource({"x": [], "y": [], "colour": []}, name=f"dots:{spec.name}")
-        f.scatter("x", "y", source=dot, size=7, fill_color="colour", line_color="#ffffff")
+        f.scatter("x", "y", source=dot, size=7, fill_color="colour", line_color="#ffffff",
+                  level="overlay")
         figs.append(f)
         spans.append(span)
         dots.append(dot)
@@ -359,18 +368,29 @@ def demo_layout(r: DemoRecord, max_points: int):
     contour.multi_line("xs", "ys", source=_contour_segments(r, proc), line_color="colour",
                        line_width=1.0)
     contour_dot = ColumnDataSource({"x": [], "y": [], "colour": []}, name="dots:contour")
-    contour.scatter("x", "y", source=contour_dot, size=10, fill_color="colour",
+    contour_value = _value_label("values:contour")
+    contour.add_layout(contour_value)
+    contour.scatter("x", "y", source=contour_dot, size=10, fill_color="colour", level="overlay",
                     line_color="#ffffff")
     prim_src = ColumnDataSource(_primitive_columns(r))
     args = {"figs": figs, "spans": spans, "dots": dots, "srcs": srcs,
             "cols": [list(s.columns) for s in PANELS], "labels": [list(s.labels) for s in PANELS],
-            "titles": [s.title for s in PANELS], "units": [s.unit for s in PANELS],
             "names": [s.name for s in PANELS], "contour": contour, "contour_src": proc,
-            "contour_dot": contour_dot, "prims": prim_src, "marks_all": list(marks)}
+            "contour_dot": contour_dot, "prims": prim_src, "marks_all": list(marks),
+            "values": values, "contour_value": contour_value}
     grid = gridplot([[f] for f in figs], merge_tools=True, toolbar_location="right")
     for k, f in enumerate([*figs, contour]):
         f.js_on_event("mousemove", CustomJS(args={**args, "active": k}, code=CURSOR_JS))
     return row(grid, contour, name="viewer"), shown, layers
+
+
+def _value_label(name: str) -> Label:
+    """The values at the cursor, in the panel's top left corner (App A: "the title of
+    each subplot is displaying the value of its own dot"); drawn on the overlay level,
+    so updating it repaints no signal and changes no layout."""
+    return Label(x=0.0, y=0.0, text="", name=name, level="overlay", x_offset=4, y_offset=-3,
+                 text_font_size="10px", text_baseline="top", text_color="#a00000",
+                 background_fill_color="#ffffff", background_fill_alpha=0.8)
 
 
 def _mark_sources(layers: list[Layer]) -> tuple[ColumnDataSource, ColumnDataSource]:
