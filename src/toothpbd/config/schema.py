@@ -22,7 +22,7 @@ from toothpbd.data.params import (
 from toothpbd.errors import require, require_finite
 from toothpbd.experiments.params import FceConfig, HypothesisConfig, check_fce
 from toothpbd.learning.params import LearnConfig, check_learn
-from toothpbd.reporting.params import ReportConfig
+from toothpbd.reporting.params import ReportConfig, ViewerConfig, check_viewer
 from toothpbd.simulation.params import SimulateConfig, check_simulate
 from toothpbd.world.params import (
     DemoGroupConfig,
@@ -119,6 +119,7 @@ class Config:
     fce: FceConfig
     hypothesis: HypothesisConfig
     report: ReportConfig
+    viewer: ViewerConfig
     execution: ExecutionConfig
 
 
@@ -184,4 +185,5 @@ def check_config(cfg: Config) -> None:
     check_learn(cfg.learn)
     check_simulate(cfg.simulate)
     check_fce(cfg.fce)
+    check_viewer(cfg.viewer)
     require(cfg.execution.n_jobs >= 1, "execution.n_jobs", cfg.execution.n_jobs, "must be >= 1")
