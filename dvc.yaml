@@ -2,13 +2,21 @@
 # the code reads too; each stage's code deps are the modules it imports
 # (tests/test_dvc_deps.py checks both ways); each stage tracks exactly the conf
 # keys it reads. `execution:` (how many processes) is tracked by none.
+#
+# Every command runs through stages/python, which finds the project's interpreter
+# (.venv/bin/python, or $TOOTHPBD_PYTHON), so no virtual environment needs to be
+# activated. Every output is cached, so the run cache restores a stage whose
+# params and deps come back to an earlier state, except the small flat metrics
+# and plot series under ${paths.metrics_dir}/${paths.files.summary}/, which are
+# committed to git (cache: false) so that `dvc metrics diff`, `dvc exp show` and
+# `dvc plots diff` compare any two revisions (docs/configuration.md).
 vars:
   - params.yaml
   - conf/config.yaml:paths
 
 stages:
   demonstrate:
-    cmd: python stages/demonstrate.py dataset=synthetic
+    cmd: stages/python stages/demonstrate.py dataset=synthetic
     deps:
       - stages/demonstrate.py
       - src/toothpbd/__init__.py
@@ -54,11 +62,10 @@ stages:
       - conf/demonstrator/default.yaml:
     outs:
       - ${paths.raw_root}/synthetic
-      - ${paths.plots_dir}/demonstrate:
-          cache: false
+      - ${paths.plots_dir}/demonstrate
 
   transform:
-    cmd: python stages/transform.py dataset=${dataset}
+    cmd: stages/python stages/transform.py dataset=${dataset}
     deps:
       - ${paths.raw_root}/${dataset}
       - stages/transform.py
@@ -78,6 +85,8 @@ stages:
       - src/toothpbd/learning/segments.py
       - src/toothpbd/pipeline/__init__.py
       - src/toothpbd/pipeline/paths.py
+      - src/toothpbd/pipeline/provenance.py
+      - src/toothpbd/pipeline/summary.py
       - src/toothpbd/pipeline/transform.py
       - src/toothpbd/reporting/__init__.py
       - src/toothpbd/reporting/figures.py
@@ -100,17 +109,21 @@ stages:
       - ${paths.processed_dir}/${paths.files.samples}
       - ${paths.processed_dir}/${paths.files.primitives}
       - ${paths.processed_dir}/${paths.files.changepoints}
-      - ${paths.plots_dir}/transform:
+      - ${paths.processed_dir}/${paths.files.provenance}
+      - ${paths.metrics_dir}/${paths.files.transform_metrics}
+      - ${paths.plots_dir}/transform
+      - ${paths.metrics_dir}/${paths.files.summary}/transform_slope.csv:
           cache: false
     metrics:
-      - ${paths.metrics_dir}/${paths.files.transform_metrics}:
+      - ${paths.metrics_dir}/${paths.files.summary}/${paths.files.transform_metrics}:
           cache: false
 
   learn_gmr:
-    cmd: python stages/learn_gmr.py dataset=${dataset}
+    cmd: stages/python stages/learn_gmr.py dataset=${dataset}
     deps:
       - ${paths.processed_dir}/${paths.files.samples}
       - ${paths.processed_dir}/${paths.files.primitives}
+      - ${paths.processed_dir}/${paths.files.provenance}
       - ${paths.raw_root}/${dataset}
       - stages/learn_gmr.py
       - src/toothpbd/__init__.py
@@ -133,6 +146,8 @@ stages:
       - src/toothpbd/pipeline/__init__.py
       - src/toothpbd/pipeline/learn.py
       - src/toothpbd/pipeline/paths.py
+      - src/toothpbd/pipeline/provenance.py
+      - src/toothpbd/pipeline/summary.py
       - src/toothpbd/reporting/__init__.py
       - src/toothpbd/reporting/figures.py
       - src/toothpbd/reporting/params.py
@@ -148,14 +163,14 @@ stages:
           - learn
     outs:
       - ${paths.models_dir}
-      - ${paths.plots_dir}/learn:
-          cache: false
+      - ${paths.metrics_dir}/${paths.files.learn_metrics}
+      - ${paths.plots_dir}/learn
     metrics:
-      - ${paths.metrics_dir}/${paths.files.learn_metrics}:
+      - ${paths.metrics_dir}/${paths.files.summary}/${paths.files.learn_metrics}:
           cache: false
 
   simulate:
-    cmd: python stages/simulate.py dataset=${dataset}
+    cmd: stages/python stages/simulate.py dataset=${dataset}
     deps:
       - ${paths.models_dir}
       - stages/simulate.py
@@ -176,7 +191,9 @@ stages:
       - src/toothpbd/learning/segments.py
       - src/toothpbd/pipeline/__init__.py
       - src/toothpbd/pipeline/paths.py
+      - src/toothpbd/pipeline/provenance.py
       - src/toothpbd/pipeline/simulate.py
+      - src/toothpbd/pipeline/summary.py
       - src/toothpbd/reporting/__init__.py
       - src/toothpbd/reporting/figures.py
       - src/toothpbd/reporting/params.py
@@ -190,16 +207,20 @@ stages:
           - simulate
     outs:
       - ${paths.processed_dir}/${paths.files.simulation}
-      - ${paths.plots_dir}/simulate:
+      - ${paths.metrics_dir}/${paths.files.simulate_metrics}
+      - ${paths.plots_dir}/simulate
+      - ${paths.metrics_dir}/${paths.files.summary}/simulate_tracking.csv:
+          cache: false
+      - ${paths.metrics_dir}/${paths.files.summary}/simulate_slope.csv:
           cache: false
     metrics:
-      - ${paths.metrics_dir}/${paths.files.simulate_metrics}:
+      - ${paths.metrics_dir}/${paths.files.summary}/${paths.files.simulate_metrics}:
           cache: false
 
   reproduce:
     matrix:
       hypothesis: ${hypotheses}
-    cmd: python stages/reproduce.py hypothesis=${item.hypothesis}
+    cmd: stages/python stages/reproduce.py dataset=${dataset} hypothesis=${item.hypothesis}
     deps:
       - ${paths.models_dir}
       - stages/reproduce.py
@@ -224,8 +245,10 @@ stages:
       - src/toothpbd/learning/policy.py
       - src/toothpbd/pipeline/__init__.py
       - src/toothpbd/pipeline/paths.py
+      - src/toothpbd/pipeline/provenance.py
       - src/toothpbd/pipeline/reproduce.py
       - src/toothpbd/pipeline/runtime.py
+      - src/toothpbd/pipeline/summary.py
       - src/toothpbd/reporting/__init__.py
       - src/toothpbd/reporting/params.py
       - src/toothpbd/simulation/__init__.py
@@ -253,12 +276,13 @@ stages:
     outs:
       - ${paths.raw_root}/${paths.files.fce}/${item.hypothesis}
       - ${paths.processed_dir}/${paths.files.fce}/${item.hypothesis}
+      - ${paths.metrics_dir}/${paths.files.fce}/${item.hypothesis}.json
     metrics:
-      - ${paths.metrics_dir}/${paths.files.fce}/${item.hypothesis}.json:
+      - ${paths.metrics_dir}/${paths.files.summary}/${paths.files.fce}/${item.hypothesis}.json:
           cache: false
 
   report:
-    cmd: python stages/report.py
+    cmd: stages/python stages/report.py dataset=${dataset}
     deps:
       - ${paths.metrics_dir}/${paths.files.fce}
       - ${paths.processed_dir}/${paths.files.fce}
@@ -280,6 +304,7 @@ stages:
       - src/toothpbd/pipeline/__init__.py
       - src/toothpbd/pipeline/paths.py
       - src/toothpbd/pipeline/report.py
+      - src/toothpbd/pipeline/summary.py
       - src/toothpbd/reporting
       - src/toothpbd/simulation/__init__.py
       - src/toothpbd/simulation/params.py
@@ -291,5 +316,47 @@ stages:
       - conf/config.yaml:
           - report
     outs:
-      - ${paths.reports_dir}:
+      - ${paths.reports_dir}
+    plots:
+      - ${paths.metrics_dir}/${paths.files.summary}/${paths.files.fce}_rates.csv:
           cache: false
+          template: bar_horizontal
+          x: rate
+          y: hypothesis_arm
+          title: FCE - rate of trials meeting the criterion, per hypothesis and arm
+          x_label: rate
+          y_label: hypothesis / arm
+
+# `dvc plots show` / `dvc plots diff <rev>`: the figures of every stage (PNG), and
+# the data series of the summary (CSV, rendered by DVC's own templates).
+plots:
+  - ${paths.plots_dir}/demonstrate
+  - ${paths.plots_dir}/transform
+  - ${paths.plots_dir}/learn
+  - ${paths.plots_dir}/simulate
+  - ${paths.reports_dir}
+  - tracking:
+      title: Tracking of the reference, simulation trial 0 (Fig 8-1, 8-3)
+      template: linear
+      x: t_s
+      y:
+        ${paths.metrics_dir}/${paths.files.summary}/simulate_tracking.csv:
+          - pig_reference_rad
+          - pig_angle_rad
+          - plastic_reference_rad
+          - plastic_angle_rad
+      x_label: t [s]
+      y_label: angle [rad] (+ lingual)
+  - slope_per_primitive:
+      title: Lingual T_x-angle slope per primitive, demonstrations and simulation (Fig 5-1)
+      template: linear
+      x: primitive
+      y:
+        ${paths.metrics_dir}/${paths.files.summary}/transform_slope.csv:
+          - pig_tx_slope_Nm_per_rad
+          - plastic_tx_slope_Nm_per_rad
+        ${paths.metrics_dir}/${paths.files.summary}/simulate_slope.csv:
+          - pig_slope_Nm_per_rad
+          - plastic_slope_Nm_per_rad
+      x_label: lingual primitive
+      y_label: T_x-angle slope [Nm/rad]

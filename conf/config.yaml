@@ -6,7 +6,8 @@ defaults:
   - rig: default
   - demonstrator: default
   - hypothesis: h1_working_policy
-  - override hydra/job_logging: stdout
+  - override hydra/job_logging: toothpbd   # one line per stage on stdout
+  - override hydra/output: toothpbd   # run in place, sweeps under multirun/
   - override hydra/launcher: local   # sweeps (-m) run in parallel: conf/hydra/launcher/
   - _self_
 
@@ -21,6 +22,7 @@ paths:
   plots_dir: plots
   models_dir: models
   reports_dir: reports
+  runs_root: runs         # a stage run by hand on another dataset than params.yaml's writes here
   files:
     samples: samples.parquet            # in processed_dir
     primitives: primitives.parquet
@@ -32,6 +34,9 @@ paths:
     fce: fce                            # the FCE's directory in raw_root, processed_dir, metrics_dir
     fce_lab: fce_lab                    # a lab's own FCE runs, analysed (fce.recordings)
     params: params.yaml                 # the pipeline-level list of hypotheses
+    summary: summary                    # in metrics_dir: the small flat metrics and plot series
+                                        # that DVC compares across revisions (committed to git)
+    provenance: provenance.json         # in processed_dir and models_dir: the dataset they are from
 
 # rosbag2 topic names (a demo's setup.yaml `topics` entry takes precedence)
 topics:
@@ -206,22 +211,10 @@ fce:
 report:
   hypotheses: []                # empty: the `hypotheses` list of params.yaml
   results: fce                  # fce: the simulated runs; fce_lab: a lab's own (fce.recordings)
-  out_dir: ${paths.reports_dir}
+  out_dir: null                 # null: paths.reports_dir
 
 # How a run executes, not what it computes: no stage tracks these, so changing
 # them reruns nothing
 execution:
   n_jobs: 2                     # FCE trials in parallel processes
 
-hydra:
-  run:
-    dir: .
-  sweep:
-    dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra.job.num}
-  output_subdir: null
-  job:
-    chdir: false
-  job_logging:
-    root:
-      level: WARNING   # libraries' INFO records (scipy's shgo under Boschloo's test) stay quiet

@@ -53,6 +53,8 @@ class FilesConfig:
     fce: str
     fce_lab: str
     params: str
+    summary: str
+    provenance: str
 
 
 @dataclass
@@ -65,6 +67,7 @@ class PathsConfig:
     plots_dir: str
     models_dir: str
     reports_dir: str
+    runs_root: str
     files: FilesConfig
 
 
@@ -150,8 +153,21 @@ def check_kinematic(s: KinematicConfig) -> None:
             "must be below a quarter of the shortest sample period")
 
 
+def check_paths(p: PathsConfig) -> None:
+    """Reject paths that cannot be used: empty ones, and file names that are not one name."""
+    for key in ("raw_root", "processed_dir", "metrics_dir", "plots_dir", "models_dir",
+                "reports_dir", "runs_root"):
+        value = getattr(p, key)
+        require(bool(value), f"paths.{key}", value, "must not be empty")
+    for key in ("summary", "provenance"):
+        value = getattr(p.files, key)
+        require(bool(value) and "/" not in value and value not in (".", ".."),
+                f"paths.files.{key}", value, "must be one file or directory name")
+
+
 def check_config(cfg: Config) -> None:
     """Reject values that type-check but cannot be used, naming the key."""
+    check_paths(cfg.paths)
     check_data_params(cfg.validation, cfg.repair, cfg.align)
     check_dataset(cfg.dataset, cfg.rig)
     check_rig(cfg.rig, cfg.demonstrator)

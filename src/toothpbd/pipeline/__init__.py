@@ -7,15 +7,22 @@ One module per DVC stage (:mod:`~toothpbd.pipeline.demonstrate`,
 comes from :mod:`toothpbd.pipeline.paths`, i.e. from ``paths:`` of the config,
 which ``dvc.yaml`` reads too — turn the configuration into the parameters of
 the library's algorithms, and write the stage's metrics.
+
+Each stage logs one line when it succeeds (logger ``toothpbd.pipeline``, on
+stdout under Hydra: ``conf/hydra/job_logging/toothpbd.yaml``): what it wrote and
+its key numbers.
 """
 
 from __future__ import annotations
 
+import logging
 import sys
 from collections.abc import Callable
 from typing import Any
 
 from toothpbd.errors import ToothpbdError
+
+LOG = logging.getLogger("toothpbd.pipeline")
 
 
 def run(stage: Callable[[Any], Any], cfg: Any) -> None:

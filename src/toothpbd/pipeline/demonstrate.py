@@ -9,7 +9,7 @@ from toothpbd.config import as_config, check_config
 from toothpbd.data.recording import list_demos
 from toothpbd.errors import ConfigError
 from toothpbd.io import atomic_directory
-from toothpbd.pipeline import paths
+from toothpbd.pipeline import LOG, paths
 from toothpbd.reporting.figures import demonstrate_figures
 from toothpbd.reporting.views import view_demo
 from toothpbd.world.kinematic import generate_dataset
@@ -30,6 +30,8 @@ def demonstrate(cfg: Any) -> Path:
     if generator not in GENERATORS:
         raise ConfigError("dataset.generator", generator, f"must be one of {list(GENERATORS)}")
     out = paths.dataset_dir(c.paths, c.dataset.name)
+    p = paths.for_run(c.paths, c.dataset.name)
+    figures: list[Path] = []
     with atomic_directory(out) as tmp:
         if generator == "rig":
             if not c.dataset.groups:
@@ -39,10 +41,14 @@ def demonstrate(cfg: Any) -> Path:
             views = [view_demo(d, c.validation, c.repair, c.align,
                                {"pose": c.topics.pose, "wrench": c.topics.wrench})
                      for d in list_demos(tmp)]
-            demonstrate_figures(views, paths.plots(c.paths, "demonstrate"))
+            figures = demonstrate_figures(views, paths.plots(p, "demonstrate"))
         else:
             if c.dataset.kinematic is None:
                 raise ConfigError("dataset.kinematic", None,
                                   "the kinematic generator needs its parameters")
             generate_dataset(tmp, c.dataset.kinematic, c.seed)
+    LOG.info("demonstrate: %s: %d demonstrations recorded by the %s generator -> %s/, "
+             "%d figures in %s/%s", c.dataset.name, len(list_demos(out)), generator,
+             out, len(figures), paths.plots(p, "demonstrate"),
+             paths.scope_note(c.paths, p, c.dataset.name))
     return out

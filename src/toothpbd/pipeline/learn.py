@@ -21,7 +21,8 @@ from toothpbd.learning.gmr import ModelError, save_model
 from toothpbd.learning.policy import learn_policy
 from toothpbd.learning.reaction import learn_reaction
 from toothpbd.learning.segments import primitive_segments
-from toothpbd.pipeline import paths
+from toothpbd.pipeline import LOG, paths, summary
+from toothpbd.pipeline.provenance import check_provenance, write_provenance
 from toothpbd.reporting.figures import learn_figures
 
 
@@ -31,12 +32,16 @@ def learn_gmr(cfg: Any) -> dict[str, Any]:
     Writes the models (npz + JSON, with the normalisation ranges) under
     ``paths.models_dir``, the stage's metrics and ``plots/learn/``. The truth
     sidecar, where it exists, is read only to score the detector on held-out
-    demonstrations.
+    demonstrations. Processed data of another dataset than ``dataset`` is an
+    error naming both.
     """
     c = as_config(cfg)
     check_config(c)
-    samples = pd.read_parquet(paths.samples(c.paths))
-    prims = pd.read_parquet(paths.primitives(c.paths))
+    out_paths = paths.for_run(c.paths, c.dataset.name)
+    check_provenance(out_paths.processed_dir, out_paths, c.dataset.name, "the processed data",
+                     f"run transform dataset={c.dataset.name} first")
+    samples = pd.read_parquet(paths.samples(out_paths))
+    prims = pd.read_parquet(paths.primitives(out_paths))
     lc = c.learn
     rng = np.random.default_rng(c.seed)
     seeds = [int(s) for s in rng.integers(0, 2**31 - 1, size=16)]
@@ -71,9 +76,19 @@ def learn_gmr(cfg: Any) -> dict[str, Any]:
         models["detector"] = (det.gmm.to_arrays(), det.meta() | {"fit": m_det})
     metrics["detector"] = {"fit": m_det, "train_demos": train, "test_demos": test,
                            "held_out": scores}
-    learn_figures(policies, reactions, det, test_segs, examples, paths.plots(c.paths, "learn"))
-    out = paths.models(c.paths)
+    figures = learn_figures(policies, reactions, det, test_segs, examples,
+                            paths.plots(out_paths, "learn"))
+    out = paths.models(out_paths)
     for name, (arrays, meta) in models.items():
         save_model(arrays, meta, out / name)
-    write_json(metrics, paths.metrics(c.paths, "learn"))
+    write_provenance(out, out_paths, c.dataset.name)
+    write_json(metrics, paths.metrics(out_paths, "learn"))
+    flat = summary.learn_summary(metrics)
+    summary.write_summary(flat, paths.summary(out_paths, "learn"))
+    LOG.info("learn_gmr: %s: %d models (%s) -> %s/, detector held out: precision %s, "
+             "recall %s -> %s, %d figures in %s/%s", c.dataset.name, len(models),
+             ", ".join(sorted(models)), out, flat["detector_precision"],
+             flat["detector_recall"], paths.metrics(out_paths, "learn"), len(figures),
+             paths.plots(out_paths, "learn"), paths.scope_note(c.paths, out_paths,
+                                                               c.dataset.name))
     return metrics

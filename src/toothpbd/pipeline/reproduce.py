@@ -2,16 +2,28 @@
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import json
 import re
 from pathlib import Path
 from typing import Any
 
-from toothpbd.config import Config, as_config, check_config
+import yaml
+
+from toothpbd.config import CONF_DIR, Config, as_config, check_config
+from toothpbd.config.schema import PathsConfig
 from toothpbd.errors import ConfigError
 from toothpbd.experiments.experiment import run_experiment
 from toothpbd.experiments.params import FceRun
 from toothpbd.io import atomic_directory, write_json, write_parquet, write_yaml
-from toothpbd.pipeline import paths, runtime
+from toothpbd.pipeline import LOG, paths, runtime, summary
+from toothpbd.pipeline.provenance import check_provenance
+
+#: what an FCE result depends on, besides its hypothesis: the groups hashed into
+#: ``run.config_sha256`` of its metrics (paths and process counts excluded)
+RESULT_GROUPS = ("seed", "dataset", "rig", "demonstrator", "robot", "fce", "topics",
+                 "validation", "repair", "align", "transform", "learn", "hypothesis")
 
 
 def fce_run(c: Config, n_jobs: int) -> FceRun:
@@ -21,48 +33,111 @@ def fce_run(c: Config, n_jobs: int) -> FceRun:
                   align=c.align, topics=c.topics, transform=c.transform, n_jobs=n_jobs)
 
 
-def fce_paths(c: Config) -> tuple[Path, Path, Path]:
+def config_sha256(c: Config) -> str:
+    """SHA-256 of the settings an FCE result depends on (:data:`RESULT_GROUPS`), as
+    canonical JSON; where its output goes (``fce.out_dir``, ``fce.recordings``) and
+    how many processes run it are left out."""
+    values = {g: getattr(c, g) for g in RESULT_GROUPS}
+    values = {g: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v
+              for g, v in values.items()}
+    values["fce"] = {k: v for k, v in values["fce"].items() if k not in ("out_dir",
+                                                                          "recordings")}
+    text = json.dumps(values, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def fce_paths(c: Config, p: PathsConfig | None = None) -> tuple[Path, Path, Path]:
     """Raw, processed and metrics paths of one hypothesis run.
 
-    Under ``dvc repro``: :func:`toothpbd.pipeline.paths.fce`. In a Hydra
-    multirun (a sweep), or with ``fce.out_dir`` set, everything goes under that
-    one directory instead (``raw/``, ``processed/``, ``metrics.json``), never
-    over the DVC outputs. A lab's own runs (``fce.recordings``) are analysed
-    into ``fce_lab/`` instead of ``fce/``.
+    Under ``dvc repro``: :func:`toothpbd.pipeline.paths.fce` (of ``p``, the run's
+    paths). In a Hydra multirun (a sweep), or with ``fce.out_dir`` set, everything
+    goes under that one directory instead (``raw/``, ``processed/``,
+    ``metrics.json``), never over the DVC outputs. A lab's own runs
+    (``fce.recordings``) are analysed into ``fce_lab/`` instead of ``fce/``.
     """
     out = c.fce.out_dir if c.fce.out_dir is not None else runtime.sweep_job_dir()
     if out is not None:
         root = Path(out)
         return root / "raw", root / "processed", root / "metrics.json"
-    return paths.fce(c.paths, c.hypothesis.name, lab=c.fce.recordings is not None)
+    return paths.fce(p or c.paths, c.hypothesis.name, lab=c.fce.recordings is not None)
+
+
+def check_hypothesis_file(c: Config, choice: str | None,
+                          conf_dir: str | Path = CONF_DIR) -> None:
+    """Reject a hypothesis whose ``name`` is not its file's name (it would write over
+    the outputs of the hypothesis it names), and a ``thesis:`` block copied from
+    another hypothesis file (the thesis's result belongs to one hypothesis).
+
+    ``choice`` is the ``hypothesis=`` option the configuration was composed with
+    (None outside Hydra: only the thesis block is checked).
+    """
+    name = c.hypothesis.name
+    if not re.fullmatch(r"[A-Za-z0-9_\-]+", name):
+        raise ConfigError("hypothesis.name", name, "must be letters, digits, '_' or '-'")
+    folder = Path(conf_dir) / "hypothesis"
+    if choice is not None and name != choice:
+        raise ConfigError("hypothesis.name", name,
+                          f"must equal its file's name: {folder / (choice + '.yaml')} names "
+                          f"itself {name!r} (its outputs would go to those of {name!r}); "
+                          f"set `name: {choice}`")
+    thesis = dataclasses.asdict(c.hypothesis.thesis)
+    if not any(thesis.values()):
+        return
+    own = choice or name
+    for path in sorted(folder.glob("*.yaml")):
+        if path.stem == own:
+            continue
+        other = (yaml.safe_load(path.read_text()) or {}).get("thesis")
+        if isinstance(other, dict) and other.get("result") == thesis["result"] \
+                and other.get("counts", []) == thesis["counts"]:
+            raise ConfigError("hypothesis.thesis.result", thesis["result"],
+                              f"{folder / (own + '.yaml')} repeats the thesis block of "
+                              f"{path}: the thesis's result belongs to that hypothesis; "
+                              "remove the block from the new file (no thesis result)")
 
 
 def reproduce(cfg: Any) -> dict[str, Any]:
     """Check the hypothesis, run every trial with the simulated robot, write the raw
     recordings, analyse them with the transform code and write the trial table, the
-    robot's command log, a few analysed trials and the verdict."""
+    robot's command log, a few analysed trials and the verdict (with its flat
+    summary for DVC). Models learned from another dataset than ``dataset`` are an
+    error naming both."""
     c = as_config(cfg)
     check_config(c)
+    check_hypothesis_file(c, runtime.config_choice("hypothesis"))
     name = c.hypothesis.name
-    if not re.fullmatch(r"[A-Za-z0-9_\-]+", name):
-        raise ConfigError("hypothesis.name", name, "must be letters, digits, '_' or '-'")
-    raw, processed, metrics_path = fce_paths(c)
+    p = paths.for_run(c.paths, c.dataset.name)
+    check_provenance(p.models_dir, p, c.dataset.name, "the models",
+                     f"run learn_gmr dataset={c.dataset.name} first")
+    raw, processed, metrics_path = fce_paths(c, p)
     # under the joblib launcher one job already runs per core: its trials run in turn
     run = fce_run(c, 1 if runtime.in_joblib_sweep() else c.execution.n_jobs)
     if c.fce.recordings is not None:
-        exp = run_experiment(run, c.paths.models_dir, Path(c.fce.recordings))
+        exp = run_experiment(run, p.models_dir, Path(c.fce.recordings))
     else:
         with atomic_directory(raw) as tmp:
-            exp = run_experiment(run, c.paths.models_dir, tmp)
+            exp = run_experiment(run, p.models_dir, tmp)
     with atomic_directory(processed) as tmp:
         write_parquet(exp.trials, tmp / "trials.parquet")
         write_parquet(exp.commands, tmp / "commands.parquet")
         write_parquet(exp.node, tmp / "primitives_commanded.parquet")
         write_parquet(exp.samples, tmp / "samples.parquet")
         write_parquet(exp.primitives, tmp / "primitives.parquet")
+    in_sweep = c.fce.out_dir is not None or metrics_path.name == "metrics.json"
     overrides = runtime.task_overrides()
-    if (c.fce.out_dir is not None or metrics_path.name == "metrics.json") and \
-            overrides is not None:
+    if in_sweep and overrides is not None:
         write_yaml({"overrides": overrides}, metrics_path.parent / "overrides.yaml")
-    write_json(exp.metrics, metrics_path)
-    return exp.metrics
+    metrics = exp.metrics | {"run": {"dataset": c.dataset.name, "seed": c.seed,
+                                     "config_sha256": config_sha256(c)}}
+    write_json(metrics, metrics_path)
+    flat = summary.fce_summary(metrics)
+    if not in_sweep:
+        summary.write_summary(flat, paths.fce_summary(p, name,
+                                                      lab=c.fce.recordings is not None))
+    rates = ", ".join(f"{arm} {flat[f'{arm}_met']}/{flat[f'{arm}_analysed']}"
+                      for arm in metrics["arms"])
+    LOG.info("reproduce %s: %s (%s, p = %s; %s) -> %s, %s/, %s/%s", name, flat["verdict"],
+             flat["test"], flat["p_value"], rates, metrics_path, processed,
+             raw if c.fce.recordings is None else c.fce.recordings,
+             paths.scope_note(c.paths, p, c.dataset.name))
+    return metrics

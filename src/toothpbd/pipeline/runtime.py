@@ -23,3 +23,12 @@ def in_joblib_sweep() -> bool:
 def task_overrides() -> list[str] | None:
     """The command-line overrides of this Hydra job, or None outside Hydra."""
     return list(HydraConfig.get().overrides.task) if HydraConfig.initialized() else None
+
+
+def config_choice(group: str) -> str | None:
+    """The option of config group ``group`` this Hydra job was composed with (e.g. the
+    ``hypothesis=`` file), or None outside Hydra."""
+    if not HydraConfig.initialized():
+        return None
+    value = HydraConfig.get().runtime.choices.get(group)
+    return None if value is None else str(value)

@@ -12,7 +12,8 @@ from toothpbd.io import write_json, write_parquet
 from toothpbd.learning.detector import load_detector
 from toothpbd.learning.policy import load_policy
 from toothpbd.learning.reaction import load_reaction
-from toothpbd.pipeline import paths
+from toothpbd.pipeline import LOG, paths, summary
+from toothpbd.pipeline.provenance import check_provenance
 from toothpbd.reporting.figures import simulate_figures
 from toothpbd.simulation.closed_loop import Models, side_tables
 from toothpbd.simulation.closed_loop import simulate as run_trials
@@ -33,12 +34,18 @@ def simulate(cfg: Any) -> dict[str, Any]:
 
     Writes ``<simulation>/<jaw>_trials.parquet`` (one row per trial) and
     ``<jaw>_traces.parquet`` (the first trials at the decision rate) under
-    ``paths.processed_dir``, the stage's metrics and ``plots/simulate/``.
+    ``paths.processed_dir``, the stage's metrics (with their flat summary, the
+    tracking of trial 0 and the slope per primitive for DVC) and
+    ``plots/simulate/``. Models learned from another dataset than ``dataset`` are
+    an error naming both.
     """
     c = as_config(cfg)
     check_config(c)
     s = c.simulate
-    models_dir = paths.models(c.paths)
+    p = paths.for_run(c.paths, c.dataset.name)
+    models_dir = paths.models(p)
+    check_provenance(models_dir, p, c.dataset.name, "the models",
+                     f"run learn_gmr dataset={c.dataset.name} first")
     rngs = jaw_generators(c.seed)
     metrics: dict[str, Any] = {"config": {"n_trials": s.n_trials, "duration_s": s.duration_s,
                                           "dt_s": s.dt_s, "decision_hz": s.decision_hz}}
@@ -59,12 +66,28 @@ def simulate(cfg: Any) -> dict[str, Any]:
         tables[jaw] = trials_table(r, scale, s)
         results[jaw] = r
     if not results:
-        raise ConfigError("paths.models_dir", c.paths.models_dir,
+        raise ConfigError("paths.models_dir", str(models_dir),
                           "holds no policy models; run learn_gmr first")
-    out = paths.simulation_dir(c.paths)
-    simulate_figures(results, paths.plots(c.paths, "simulate"))
+    out = paths.simulation_dir(p)
+    figures = simulate_figures(results, paths.plots(p, "simulate"))
+    traces = {}
     for jaw, df in tables.items():
+        traces[jaw] = traces_table(results[jaw])
         write_parquet(df, out / f"{jaw}_trials.parquet")
-        write_parquet(traces_table(results[jaw]), out / f"{jaw}_traces.parquet")
-    write_json(metrics, paths.metrics(c.paths, "simulate"))
+        write_parquet(traces[jaw], out / f"{jaw}_traces.parquet")
+    write_json(metrics, paths.metrics(p, "simulate"))
+    flat = summary.simulate_summary(metrics)
+    summary.write_summary(flat, paths.summary(p, "simulate"))
+    summary.write_series(summary.tracking_series(traces), paths.series(p, "simulate_tracking"))
+    slopes = {jaw: metrics[jaw]["lingual_slope_per_primitive_Nm_per_rad"]["median_over_trials"]
+              for jaw in results}
+    summary.write_series(summary.slope_series(slopes, "slope_Nm_per_rad"),
+                         paths.series(p, "simulate_slope"))
+    per_jaw = "; ".join(
+        f"{jaw}: {metrics[jaw]['stop'].get('removed', 0)}/{s.n_trials} removed after "
+        f"{flat[f'{jaw}_primitives_until_removal']} primitives (median), tracking RMSE "
+        f"{flat[f'{jaw}_tracking_rmse_rad']} rad" for jaw in results)
+    LOG.info("simulate: %s: %s -> %s/, %s, %d figures in %s/%s", c.dataset.name, per_jaw, out,
+             paths.metrics(p, "simulate"), len(figures), paths.plots(p, "simulate"),
+             paths.scope_note(c.paths, p, c.dataset.name))
     return metrics

@@ -10,7 +10,8 @@ from toothpbd.config import as_config, check_config
 from toothpbd.data.ingest import ingest_dataset
 from toothpbd.data.recording import load_truths
 from toothpbd.io import write_json, write_parquet
-from toothpbd.pipeline import paths
+from toothpbd.pipeline import LOG, paths, summary
+from toothpbd.pipeline.provenance import write_provenance
 from toothpbd.reporting.figures import transform_figures
 
 
@@ -18,12 +19,16 @@ def transform(cfg: Any) -> dict[str, Any]:
     """``transform`` stage: the analysis of Ch 4 on ``data/raw/<dataset>/``.
 
     Writes the samples, primitives and change points (``paths.files``) under
-    ``paths.processed_dir``, the stage's metrics under ``paths.metrics_dir`` and
-    the figures under ``plots/transform/``. Everything is computed before
-    the first file is written.
+    ``paths.processed_dir`` with their provenance, the stage's metrics under
+    ``paths.metrics_dir`` (and their flat summary and the demonstrations' slope
+    per primitive for DVC) and the figures under ``plots/transform/``; for a dataset
+    other than ``params.yaml``'s, all of it under ``paths.runs_root``
+    (:func:`toothpbd.pipeline.paths.for_run`). Everything is computed before the
+    first file is written.
     """
     c = as_config(cfg)
     check_config(c)
+    out = paths.for_run(c.paths, c.dataset.name)
     dataset_dir = paths.dataset_dir(c.paths, c.dataset.name)
     ingested = ingest_dataset(dataset_dir, c.validation, c.repair, c.align,
                               {"pose": c.topics.pose, "wrench": c.topics.wrench})
@@ -63,9 +68,23 @@ def transform(cfg: Any) -> dict[str, Any]:
                    "mode": t.filter_mode, "discretisation": "exact zero-order hold"},
         "truth_scores": score_against_truth(result, truths, t) if truths else None,
     }
-    transform_figures(result, ingested.samples, t.resample_hz, paths.plots(c.paths, "transform"))
-    write_parquet(result.samples, paths.samples(c.paths))
-    write_parquet(result.primitives, paths.primitives(c.paths))
-    write_parquet(result.changepoints, paths.changepoints(c.paths))
-    write_json(metrics, paths.metrics(c.paths, "transform"))
+    figures = transform_figures(result, ingested.samples, t.resample_hz,
+                                paths.plots(out, "transform"))
+    write_parquet(result.samples, paths.samples(out))
+    write_parquet(result.primitives, paths.primitives(out))
+    write_parquet(result.changepoints, paths.changepoints(out))
+    write_provenance(out.processed_dir, out, c.dataset.name)
+    write_json(metrics, paths.metrics(out, "transform"))
+    flat = summary.transform_summary(metrics)
+    summary.write_summary(flat, paths.summary(out, "transform"))
+    summary.write_series(summary.slope_series(summary.demo_slopes(result.primitives),
+                                              "tx_slope_Nm_per_rad"),
+                         paths.series(out, "transform_slope"))
+    LOG.info("transform: %s: %d demonstrations (%d excluded), %d samples out, %d rows "
+             "dropped, %d samples trimmed, %d primitives, r(F_y, T_x) = %s -> %s/, "
+             "%s, %d figures in %s/%s", c.dataset.name, flat["demos"], flat["demos_excluded"],
+             flat["samples_out"], flat["rows_dropped"], flat["samples_trimmed"],
+             flat["primitives"], flat["r_fy_tx"], out.processed_dir,
+             paths.metrics(out, "transform"), len(figures), paths.plots(out, "transform"),
+             paths.scope_note(c.paths, out, c.dataset.name))
     return metrics

@@ -151,11 +151,25 @@ def _agree(ours: str, theirs: str) -> str:
     return "yes" if ours == theirs else "no"
 
 
-def markdown(results: dict, figures: list[str]) -> str:
-    """The text of ``reports/fce.md``."""
-    lines = [
-        "# Factor-Controlled Experiments",
-        "",
+def _given(thesis: dict) -> bool:
+    """Whether the hypothesis file gives a thesis result (a ``thesis:`` block)."""
+    return bool(thesis.get("result") or thesis.get("verdict") or thesis.get("counts"))
+
+
+def markdown(results: dict, figures: list[str], header: dict[str, str] | None = None) -> str:
+    """The text of ``reports/fce.md``.
+
+    ``header``: ``dataset``, ``commit``, ``seed`` and ``config`` (a hash of the
+    settings the results depend on), shown first.
+    """
+    lines = ["# Factor-Controlled Experiments", ""]
+    if header:
+        lines += [f"- dataset: {header['dataset']}", f"- commit: {header['commit']}",
+                  f"- seed: {header['seed']}",
+                  f"- config: {header['config']} (SHA-256 over each hypothesis's "
+                  "`run.config_sha256` in metrics/fce/<h>.json: the settings its result "
+                  "depends on)", ""]
+    lines += [
         "Each hypothesis changes one factor of the working policy of Sec 7-3 (or tests "
         "the working policy itself) and is reproduced by the simulated robot on teeth "
         "sampled from the rig population. The recordings are analysed with the same "
@@ -180,11 +194,14 @@ def markdown(results: dict, figures: list[str]) -> str:
             c += f" ({m['prediction']} p0 = {m['p0']:g})"
         else:
             c += f" (treatment {m['prediction']} control)"
+        th = m["thesis"]
+        thesis_cells = (f"{th['verdict'] or 'no verdict'} | "
+                        f"{_agree(m['verdict'], th['verdict'])} | {_thesis_test(th)}"
+                        if _given(th) else "– | | –")
         lines.append(
             f"| {name} | {c} | {arms} | {t['test']} | {t['p_value']:.3g} | "
             f"{t['effect']:+.2f} ({t['effect_bound']:+.2f}) | **{m['verdict']}** | "
-            f"{m['thesis']['verdict']} | {_agree(m['verdict'], m['thesis']['verdict'])} | "
-            f"{_thesis_test(m['thesis'])} |")
+            f"{thesis_cells} |")
     alpha = next(iter(results.values()))["metrics"]["alpha"]
     lines += ["", f"α = {alpha} for every hypothesis unless its file sets its own. The "
               "effect is the rate difference (two arms) or the rate minus p0 (one arm) in "
@@ -203,9 +220,14 @@ def markdown(results: dict, figures: list[str]) -> str:
                   + (f", paired (the same tooth under both arms; {m['pairs_used']} pairs "
                      "analysed)" if m["paired"] and len(m["arms"]) == 2 else ""),
                   f"- verdict: **{m['verdict']}** (p = {m['test']['p_value']:.3g}, "
-                  f"opposite direction p = {m['test']['p_value_opposite']:.3g})",
-                  f"- thesis (Sec 8-2): {m['thesis']['result']} — "
-                  f"{m['thesis']['verdict'] or 'no verdict'}"]
+                  f"opposite direction p = {m['test']['p_value_opposite']:.3g})"]
+        if _given(m["thesis"]):
+            lines.append(f"- thesis (Sec 8-2): {m['thesis']['result']} — "
+                         f"{m['thesis']['verdict'] or 'no verdict'}")
+        run = m.get("run")
+        if run:
+            lines.append(f"- run: dataset {run['dataset']}, seed {run['seed']}, config "
+                         f"{run['config_sha256'][:12]}")
         for arm, s in m["arms"].items():
             lines.append(
                 f"- arm `{arm}` ({s['fz_mode']} F_z, overrides {s['policy'] or '{}'}): "
@@ -234,8 +256,10 @@ def _num(v) -> str:
     return "–" if v is None else f"{v:.3g}"
 
 
-def write_report(results: dict, out_dir: Path) -> list[Path]:
-    """Write ``fce.md`` and its figures into ``out_dir``."""
+def write_report(results: dict, out_dir: Path, header: dict[str, str] | None = None
+                 ) -> list[Path]:
+    """Write ``fce.md`` (opening with ``header``, see :func:`markdown`) and its figures
+    into ``out_dir``."""
     written: list[tuple[str, plt.Figure]] = []
     working = _find_arm(results, lambda s: not s["policy"] and s["fz_mode"] == "periodic")
     if working:
@@ -263,5 +287,5 @@ def write_report(results: dict, out_dir: Path) -> list[Path]:
     written.append(("fce_rates.png", rates_figure(results)))
     paths = [save(fig, out_dir / fname) for fname, fig in written]
     with atomic_path(out_dir / "fce.md") as tmp:
-        tmp.write_text(markdown(results, [p.name for p in paths]), encoding="utf-8")
+        tmp.write_text(markdown(results, [p.name for p in paths], header), encoding="utf-8")
     return [*paths, out_dir / "fce.md"]
