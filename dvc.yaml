@@ -334,7 +334,7 @@ plots:
   - ${paths.plots_dir}/transform
   - ${paths.plots_dir}/learn
   - ${paths.plots_dir}/simulate
-  - ${paths.reports_dir}
+  - ${paths.reports_dir}/${paths.files.report_figures}
   - tracking:
       title: Tracking of the reference, simulation trial 0 (Fig 8-1, 8-3)
       template: linear

@@ -37,6 +37,7 @@ paths:
     summary: summary                    # in metrics_dir: the small flat metrics and plot series
                                         # that DVC compares across revisions (committed to git)
     provenance: provenance.json         # in processed_dir and models_dir: the dataset they are from
+    report_figures: figures             # in reports_dir: the report's figures
 
 # rosbag2 topic names (a demo's setup.yaml `topics` entry takes precedence)
 topics:
@@ -218,3 +219,11 @@ report:
 execution:
   n_jobs: 2                     # FCE trials in parallel processes
 
+# Hydra writes nothing of its own into the repository on `dvc repro`: no .hydra/
+# directory, no change of directory. Where runs and sweeps go is in
+# conf/hydra/output/toothpbd.yaml, how stages log in conf/hydra/job_logging/toothpbd.yaml
+# (group files: `dvc exp run -S` rewrites this file, which holds no interpolation).
+hydra:
+  output_subdir: null
+  job:
+    chdir: false

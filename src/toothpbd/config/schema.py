@@ -55,6 +55,7 @@ class FilesConfig:
     params: str
     summary: str
     provenance: str
+    report_figures: str
 
 
 @dataclass
@@ -159,7 +160,7 @@ def check_paths(p: PathsConfig) -> None:
                 "reports_dir", "runs_root"):
         value = getattr(p, key)
         require(bool(value), f"paths.{key}", value, "must not be empty")
-    for key in ("summary", "provenance"):
+    for key in ("summary", "provenance", "report_figures"):
         value = getattr(p.files, key)
         require(bool(value) and "/" not in value and value not in (".", ".."),
                 f"paths.files.{key}", value, "must be one file or directory name")

@@ -74,7 +74,7 @@ def report(cfg: Any) -> list[Path]:
     header = run_header(results, c.dataset.name)
     out_dir = Path(c.report.out_dir if c.report.out_dir is not None else p.reports_dir)
     with atomic_directory(out_dir) as tmp:
-        written = write_report(results, tmp, header)
+        written = write_report(results, tmp, header, c.paths.files.report_figures)
     summary.write_series(summary.rates_series(results),
                          paths.series(p, f"{c.report.results}_rates"))
     verdicts = [r["metrics"]["verdict"] for r in results.values()]

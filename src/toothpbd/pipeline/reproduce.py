@@ -134,8 +134,8 @@ def reproduce(cfg: Any) -> dict[str, Any]:
     if not in_sweep:
         summary.write_summary(flat, paths.fce_summary(p, name,
                                                       lab=c.fce.recordings is not None))
-    rates = ", ".join(f"{arm} {flat[f'{arm}_met']}/{flat[f'{arm}_analysed']}"
-                      for arm in metrics["arms"])
+    rates = ", ".join(f"{arm} {flat[f'arm{i}_met']}/{flat[f'arm{i}_analysed']}"
+                      for i, arm in enumerate(metrics["arms"], start=1))
     LOG.info("reproduce %s: %s (%s, p = %s; %s) -> %s, %s/, %s/%s", name, flat["verdict"],
              flat["test"], flat["p_value"], rates, metrics_path, processed,
              raw if c.fce.recordings is None else c.fce.recordings,

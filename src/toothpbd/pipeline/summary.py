@@ -113,15 +113,20 @@ def simulate_summary(m: dict[str, Any]) -> Flat:
 
 
 def fce_summary(m: dict[str, Any]) -> Flat:
-    """The key numbers of ``metrics/fce/<h>.json``: the verdict, the test, each arm's rate."""
+    """The key numbers of ``metrics/fce/<h>.json``: the verdict, the test, each arm's rate.
+
+    The arms are ``arm1`` (the control, or the only arm) and ``arm2`` (the treatment),
+    their names in ``arms``, so that every hypothesis has the same keys and
+    ``dvc metrics show`` lines them up.
+    """
     t = m["test"]
     out: Flat = {"verdict": m["verdict"], "test": t["test"], "p_value": _num(t["p_value"]),
                  "effect": _num(t["effect"]), "effect_bound": _num(t["effect_bound"]),
-                 "trials_per_arm": m["trials_per_arm"]}
-    for arm, rate in zip(m["arms"], t["rates"], strict=True):
-        out[f"{arm}_met"] = rate["k"]
-        out[f"{arm}_analysed"] = rate["n"]
-        out[f"{arm}_rate"] = _num(rate["rate"])
+                 "trials_per_arm": m["trials_per_arm"], "arms": " / ".join(m["arms"])}
+    for i, rate in enumerate(t["rates"], start=1):
+        out[f"arm{i}_met"] = rate["k"]
+        out[f"arm{i}_analysed"] = rate["n"]
+        out[f"arm{i}_rate"] = _num(rate["rate"])
     return out
 
 

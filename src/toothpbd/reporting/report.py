@@ -210,7 +210,7 @@ def markdown(results: dict, figures: list[str], header: dict[str, str] | None = 
               "the counts the thesis reports (Sec 8-2-3; unpaired, as it reports no pairs): "
               "what its own experiments support at this α.", ""]
     lines += ["## Figures", ""]
-    lines += [f"![{f}]({f})" for f in figures]
+    lines += [f"![{Path(f).stem}]({f})" for f in figures]
     lines += ["", "## Each hypothesis", ""]
     for name, r in results.items():
         m = r["metrics"]
@@ -256,10 +256,10 @@ def _num(v) -> str:
     return "–" if v is None else f"{v:.3g}"
 
 
-def write_report(results: dict, out_dir: Path, header: dict[str, str] | None = None
-                 ) -> list[Path]:
-    """Write ``fce.md`` (opening with ``header``, see :func:`markdown`) and its figures
-    into ``out_dir``."""
+def write_report(results: dict, out_dir: Path, header: dict[str, str] | None,
+                 figures_dir: str) -> list[Path]:
+    """Write ``fce.md`` (opening with ``header``, see :func:`markdown`) into ``out_dir``
+    and its figures into ``out_dir/<figures_dir>/``."""
     written: list[tuple[str, plt.Figure]] = []
     working = _find_arm(results, lambda s: not s["policy"] and s["fz_mode"] == "periodic")
     if working:
@@ -285,7 +285,8 @@ def write_report(results: dict, out_dir: Path, header: dict[str, str] | None = N
             _first_trial(results, const), f"Fig 8-9: constant F_z ({const[0]} / "
             f"{const[1]})", contour=False)))
     written.append(("fce_rates.png", rates_figure(results)))
-    paths = [save(fig, out_dir / fname) for fname, fig in written]
+    paths = [save(fig, out_dir / figures_dir / fname) for fname, fig in written]
     with atomic_path(out_dir / "fce.md") as tmp:
-        tmp.write_text(markdown(results, [p.name for p in paths], header), encoding="utf-8")
+        tmp.write_text(markdown(results, [f"{figures_dir}/{p.name}" for p in paths], header),
+                       encoding="utf-8")
     return [*paths, out_dir / "fce.md"]
