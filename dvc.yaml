@@ -9,7 +9,9 @@
 # params and deps come back to an earlier state, except the small flat metrics
 # and plot series under ${paths.metrics_dir}/${paths.files.summary}/, which are
 # committed to git (cache: false) so that `dvc metrics diff`, `dvc exp show` and
-# `dvc plots diff` compare any two revisions (docs/configuration.md).
+# `dvc plots diff` compare any two revisions (docs/configuration.md). Those are
+# declared as `metrics:` and `plots:`, never as `outs:`: an uncached entry of
+# `outs:` keeps DVC from saving the stage in its run cache.
 vars:
   - params.yaml
   - conf/config.yaml:paths
@@ -112,8 +114,11 @@ stages:
       - ${paths.processed_dir}/${paths.files.provenance}
       - ${paths.metrics_dir}/${paths.files.transform_metrics}
       - ${paths.plots_dir}/transform
+    plots:
       - ${paths.metrics_dir}/${paths.files.summary}/transform_slope.csv:
           cache: false
+          x: primitive
+          y: pig_tx_slope_Nm_per_rad
     metrics:
       - ${paths.metrics_dir}/${paths.files.summary}/${paths.files.transform_metrics}:
           cache: false
@@ -209,10 +214,15 @@ stages:
       - ${paths.processed_dir}/${paths.files.simulation}
       - ${paths.metrics_dir}/${paths.files.simulate_metrics}
       - ${paths.plots_dir}/simulate
+    plots:
       - ${paths.metrics_dir}/${paths.files.summary}/simulate_tracking.csv:
           cache: false
+          x: t_s
+          y: pig_angle_rad
       - ${paths.metrics_dir}/${paths.files.summary}/simulate_slope.csv:
           cache: false
+          x: primitive
+          y: pig_slope_Nm_per_rad
     metrics:
       - ${paths.metrics_dir}/${paths.files.summary}/${paths.files.simulate_metrics}:
           cache: false

@@ -2,7 +2,14 @@
 
 ``toothpbd validate PATH...`` checks recordings against the raw-recording
 format (``docs/recording-format.md``); PATH is a stream file, a demonstration
-directory or a dataset directory. ``toothpbd info PATH`` summarises them.
+directory or a dataset directory. ``toothpbd info PATH...`` summarises them in a
+table. ``toothpbd collect SWEEP_DIR`` collects a ``reproduce`` multirun into one
+table. ``validate`` and ``info`` compose ``conf/`` as the stages do (``-o key=value``
+for any setting), so they reach the verdict the ``transform`` stage reaches.
+
+Exit codes, the same for every command: 0 success; 1 the data is invalid or there
+is none (every problem is printed); 2 the command line or a setting is wrong (an
+unknown option, key or value, named).
 """
 
 from __future__ import annotations
@@ -36,7 +43,10 @@ from toothpbd.data.validation import (
     check_values,
     inspect_demo,
 )
-from toothpbd.errors import Problem, ToothpbdError
+from toothpbd.errors import ConfigError, Problem, ToothpbdError
+
+#: exit codes of every command (module docstring, README "Command line")
+EXIT_OK, EXIT_INVALID, EXIT_USAGE = 0, 1, 2
 
 
 def _demo_dirs(path: Path) -> list[Path] | None:
@@ -127,60 +137,104 @@ def cmd_validate(args: argparse.Namespace) -> int:
     n_bad = sum(not i["valid"] for i in report)
     if not args.json:
         print(f"{len(report) - n_bad} valid, {n_bad} invalid")
-    return 1 if n_bad else 0
+    return EXIT_INVALID if n_bad else EXIT_OK
+
+
+def _info_row(d: Path, cfg: Config, topics: dict[str, str]) -> dict:
+    """The summary of one demonstration: format, setup, and per stream rows, duration
+    and median rate."""
+    rec, problems, rows_read, _ = inspect_demo(d, cfg.validation, cfg.repair, topics)
+    row: dict = {"demo": str(d), "format": rec.format, "valid": not problems,
+                 "problems": len(problems)}
+    if rec.setup is not None:
+        row.update(jaw=rec.setup.jaw, tooth=rec.setup.tooth,
+                   clock_offset_s=rec.setup.clock_offset_s)
+    for name in STREAMS:
+        s = rec.stream(name)
+        if s is not None and "t_s" in s.data and len(s.data) > 1:
+            t = s.data["t_s"].to_numpy()
+            dt = np.diff(t)
+            rate = 1.0 / float(np.median(dt)) if (dt > 0).any() else float("nan")
+            row[name] = {"rows": rows_read.get(name, 0),
+                         "duration_s": round(float(np.nanmax(t) - np.nanmin(t)), 6),
+                         "median_rate_hz": round(rate, 3)}
+    bag = find_rosbag(d)
+    if bag is not None:
+        row["rosbag2"] = str(bag)
+    return row
+
+
+INFO_COLUMNS = ("demo", "format", "jaw", "tooth", "valid", "pose rows", "pose s", "pose Hz",
+                "wrench rows", "wrench s", "wrench Hz", "offset s")
+
+
+def info_table(rows: list[dict]) -> str:
+    """The rows of ``info`` as an aligned text table (one line per demonstration)."""
+    def cells(r: dict) -> list[str]:
+        out = [r["demo"], r["format"], r.get("jaw", "?"), r.get("tooth", "?"),
+               "yes" if r["valid"] else f"no ({r['problems']})"]
+        for name in STREAMS:
+            s = r.get(name)
+            out += ([str(s["rows"]), f"{s['duration_s']:.1f}", f"{s['median_rate_hz']:.1f}"]
+                    if s else ["–", "–", "–"])
+        off = r.get("clock_offset_s")
+        out.append("–" if off is None else f"{off:g}")
+        return out
+    table = [list(INFO_COLUMNS), *[cells(r) for r in rows]]
+    widths = [max(len(row[i]) for row in table) for i in range(len(INFO_COLUMNS))]
+    numeric = {i for i, c in enumerate(INFO_COLUMNS) if c.endswith(("rows", " s", "Hz"))}
+    lines = ["  ".join(c.rjust(w) if i in numeric else c.ljust(w)
+                       for i, (c, w) in enumerate(zip(row, widths, strict=True))).rstrip()
+             for row in table]
+    return "\n".join([lines[0], "  ".join("-" * w for w in widths), *lines[1:]])
 
 
 def cmd_info(args: argparse.Namespace) -> int:
     cfg = _config(args)
     topics = {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench}
-    rows = []
+    rows, missing = [], []
     for raw in args.paths:
         path = Path(raw)
         demos = _demo_dirs(path) if path.exists() else []
         if not demos:
-            print(f"{raw}: no demonstration found", file=sys.stderr)
-            return 2
-        for d in demos:
-            rec, problems, rows_read, _ = inspect_demo(d, cfg.validation, cfg.repair, topics)
-            row = {"demo": str(d), "format": rec.format, "valid": not problems}
-            if rec.setup is not None:
-                row.update(jaw=rec.setup.jaw, tooth=rec.setup.tooth,
-                           clock_offset_s=rec.setup.clock_offset_s)
-            for name in STREAMS:
-                s = rec.stream(name)
-                if s is not None and "t_s" in s.data and len(s.data) > 1:
-                    t = s.data["t_s"].to_numpy()
-                    dt = np.diff(t)
-                    rate = 1.0 / float(np.median(dt)) if (dt > 0).any() else float("nan")
-                    row[name] = {"rows": rows_read.get(name, 0),
-                                 "duration_s": round(float(np.nanmax(t) - np.nanmin(t)), 6),
-                                 "median_rate_hz": round(rate, 3)}
-            if find_rosbag(d) is not None:
-                row["rosbag2"] = str(find_rosbag(d))
-            rows.append(row)
-    print(json.dumps(rows, indent=2))
-    return 0
+            missing.append(raw)
+            print(f"info: {raw}: no demonstration found (no directory with setup.yaml)",
+                  file=sys.stderr)
+            continue
+        rows += [_info_row(d, cfg, topics) for d in demos]
+    if args.json:
+        print(json.dumps(rows, indent=2))
+    elif rows:
+        print(info_table(rows))
+        n_bad = sum(not r["valid"] for r in rows)
+        print(f"{len(rows)} demonstration(s), {n_bad} invalid"
+              + (" (`toothpbd validate` lists the problems)" if n_bad else ""))
+    return EXIT_INVALID if missing or not rows else EXIT_OK
 
 
 def cmd_collect(args: argparse.Namespace) -> int:
     from toothpbd.experiments.sweeps import collect_sweep
-
-    try:
-        table = collect_sweep(args.sweep_dir)
-    except ToothpbdError as exc:
-        print(f"collect: {exc}", file=sys.stderr)
-        return 2
-    out = Path(args.sweep_dir) / "collected.csv"
     from toothpbd.io import write_csv
 
+    try:
+        table, skipped = collect_sweep(args.sweep_dir)
+    except ToothpbdError as exc:
+        print(f"collect: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    for path, reason in skipped:
+        print(f"collect: skipped {path}: {reason}", file=sys.stderr)
+    out = Path(args.sweep_dir) / "collected.csv"
     write_csv(table, out)
     print(table.to_string(index=False))
     print(f"\nwritten: {out}")
-    return 0
+    return EXIT_OK
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="toothpbd", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="toothpbd", description=__doc__.split("\n\n")[0],
+        epilog="exit codes: 0 success; 1 invalid data or none found; 2 a wrong option or "
+        "setting")
     parser.add_argument("--version", action="version", version=f"toothpbd {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     v = sub.add_parser("validate", help="check recordings against the raw-recording format")
@@ -197,8 +251,9 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--pose-topic", default=None, help="rosbag2 pose topic (topics.pose)")
     v.add_argument("--wrench-topic", default=None, help="rosbag2 wrench topic (topics.wrench)")
     v.set_defaults(func=cmd_validate)
-    i = sub.add_parser("info", help="summarise demonstrations")
-    i.add_argument("paths", nargs="+")
+    i = sub.add_parser("info", help="summarise demonstrations in a table")
+    i.add_argument("paths", nargs="+", help="demonstration or dataset directory")
+    i.add_argument("--json", action="store_true", help="print the summary as JSON")
     for p in (v, i):
         p.add_argument("-o", "--override", action="append", metavar="KEY=VALUE",
                        help="a setting of conf/, as a stage takes it (e.g. "
@@ -211,15 +266,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; its exit code (:data:`EXIT_OK`, :data:`EXIT_INVALID`,
+    :data:`EXIT_USAGE`; argparse's own usage errors exit 2 too)."""
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except ToothpbdError as exc:   # a bad setting, named
+    except ConfigError as exc:   # a bad setting, named
         print(f"{args.command}: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
+    except ToothpbdError as exc:   # bad data, named
+        print(f"{args.command}: {exc}", file=sys.stderr)
+        return EXIT_INVALID
     except (HydraException, OmegaConfBaseException) as exc:   # an unknown key, a wrong type
         print(f"{args.command}: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
 
 
 if __name__ == "__main__":
