@@ -13,16 +13,16 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 repro: $(STAMP)  ## run the whole pipeline (dvc repro) on the built-in dataset
-	PATH="$(CURDIR)/$(BIN):$$PATH" $(BIN)/dvc repro
+	$(BIN)/dvc repro   # stage commands find .venv themselves (stages/python)
 
 test: $(STAMP)  ## run the test suite
 	$(BIN)/python -m pytest
 
-lint: $(STAMP)
+lint: $(STAMP)  ## ruff and the import-linter contracts
 	$(BIN)/ruff check src tests stages benchmarks
 	$(BIN)/lint-imports
 
-bench: $(STAMP)
+bench: $(STAMP)  ## the benchmarks (benchmarks/run.py), as ratios on this machine
 	$(BIN)/python benchmarks/run.py
 
 clean:

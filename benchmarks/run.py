@@ -190,9 +190,10 @@ def bench_simulate(n_trials: int = 1000) -> None:
               f"reference {ref_rate / 1e3:.0f} k steps/s -> {rate / ref_rate:.0f}x")
 
 
-def bench_fce() -> None:
+def bench_fce(parallel_trials: int = 40) -> None:
     """The default FCE: every hypothesis of params.yaml as its stage runs it (budget 60 s),
-    and one hypothesis with 2 processes against 1 in the same process."""
+    and a hypothesis of ``parallel_trials`` trials with 2 processes against 1 in the same
+    process (enough trials that the processes' start-up does not dominate)."""
     import subprocess
     import sys
 
@@ -219,18 +220,49 @@ def bench_fce() -> None:
     print(f"fce: {len(names)} hypotheses, {trials} trials (run, recorded, analysed), each "
           f"stage in its own process: {total:.1f} s; budget 60 s -> {60.0 / total:.1f}x under "
           "budget")
-    cfg = default_config()
-    cfg.hypothesis = default_config(f"hypothesis={names[0]}").hypothesis
+    cfg = default_config(f"hypothesis={names[0]}", f"hypothesis.trials={parallel_trials}")
     timings = {}
     for n_jobs in (1, 2):
         d = root / f"jobs{n_jobs}"
         d.mkdir()
         t0 = time.perf_counter()
-        run_experiment(fce_run(cfg, n_jobs), models, d)
+        exp = run_experiment(fce_run(cfg, n_jobs), models, d)
         timings[n_jobs] = time.perf_counter() - t0
-    print(f"fce {names[0]}: 1 process {timings[1]:.2f} s, 2 processes {timings[2]:.2f} s -> "
-          f"{timings[1] / timings[2]:.2f}x")
+    n = len(exp.trials)
+    print(f"fce {names[0]}, {n} trials: 1 process {timings[1]:.2f} s, 2 processes "
+          f"{timings[2]:.2f} s -> {timings[1] / timings[2]:.2f}x")
     shutil.rmtree(root)
+
+
+def bench_sweep(n_sweep_jobs: int = 4, trials: int = 10) -> None:
+    """A ``reproduce`` multirun of ``n_sweep_jobs`` jobs with the joblib launcher (the
+    default for ``-m``: 2 jobs at a time) against the same jobs one after the other
+    (``hydra/launcher=basic``, each job's trials in one process)."""
+    import subprocess
+    import sys
+
+    models = REPO / "models"
+    if not (models / "policy_pig_buccal.npz").exists():
+        print("sweep: skipped (no models/; run `make repro` first)")
+        return
+    seeds = ",".join(str(i) for i in range(n_sweep_jobs))
+    common = [sys.executable, str(REPO / "stages" / "reproduce.py"), "-m",
+              "hypothesis=h1_working_policy", f"hypothesis.trials={trials}", f"seed={seeds}",
+              f"paths.models_dir={models}", "execution.n_jobs=1"]
+    timings = {}
+    for launcher in ("basic", "local"):
+        root = Path(tempfile.mkdtemp())
+        t0 = time.perf_counter()
+        subprocess.run([*common, f"hydra/launcher={launcher}",
+                        f"hydra.sweep.dir={root / 'sweep'}"], cwd=root, check=True,
+                       capture_output=True)
+        timings[launcher] = time.perf_counter() - t0
+        jobs = len(list((root / "sweep").glob("*/metrics.json")))
+        assert jobs == n_sweep_jobs, (launcher, jobs)
+        shutil.rmtree(root)
+    print(f"sweep: {n_sweep_jobs} jobs of {trials} trials: one after the other "
+          f"{timings['basic']:.1f} s, joblib (2 at a time) {timings['local']:.1f} s -> "
+          f"{timings['basic'] / timings['local']:.2f}x")
 
 
 def bench_pipeline() -> None:
@@ -264,6 +296,7 @@ def main() -> None:
     bench_learn()
     bench_simulate()
     bench_fce()
+    bench_sweep()
     bench_pipeline()
 
 

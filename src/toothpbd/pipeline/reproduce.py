@@ -110,8 +110,8 @@ def reproduce(cfg: Any) -> dict[str, Any]:
     check_provenance(p.models_dir, p, c.dataset.name, "the models",
                      f"run learn_gmr dataset={c.dataset.name} first")
     raw, processed, metrics_path = fce_paths(c, p)
-    # under the joblib launcher one job already runs per core: its trials run in turn
-    run = fce_run(c, 1 if runtime.in_joblib_sweep() else c.execution.n_jobs)
+    # under joblib or Ray one job already runs per core: its trials run in turn
+    run = fce_run(c, 1 if runtime.in_parallel_sweep() else c.execution.n_jobs)
     if c.fce.recordings is not None:
         exp = run_experiment(run, p.models_dir, Path(c.fce.recordings))
     else:

@@ -13,11 +13,16 @@ def sweep_job_dir() -> str | None:
     return None
 
 
-def in_joblib_sweep() -> bool:
-    """Whether this job runs under the joblib launcher (which already uses every core)."""
+#: launchers that already run one sweep job per core (their jobs' trials run in turn)
+PARALLEL_LAUNCHERS = ("joblib", "ray")
+
+
+def in_parallel_sweep() -> bool:
+    """Whether this job runs under a launcher that runs jobs in parallel (joblib, Ray)."""
     if sweep_job_dir() is None:
         return False
-    return "joblib" in str(HydraConfig.get().launcher.get("_target_", ""))
+    target = str(HydraConfig.get().launcher.get("_target_", "")).lower()
+    return any(name in target for name in PARALLEL_LAUNCHERS)
 
 
 def task_overrides() -> list[str] | None:

@@ -26,8 +26,6 @@ the settings are ``simulate:`` in ``conf/config.yaml`` (``docs/simulate.md``).
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-
 import numpy as np
 
 from toothpbd.simulation.controller import Gains, robot_torque
@@ -104,12 +102,23 @@ def compact(trials: Trials, record: Recorder, keep: int, at_least: int, fraction
     return trials
 
 
-def _steps(steps: int, progress: bool, jaw: str) -> Iterable[int]:
+def _bar(steps: int, progress: bool, jaw: str):
+    """A progress bar over the time steps (None without ``progress``)."""
     if not progress:
-        return range(steps)
+        return None
     from tqdm import tqdm
 
-    return tqdm(range(steps), desc=f"simulate {jaw}", unit="step", mininterval=1.0)
+    return tqdm(total=steps, desc=f"simulate {jaw}", unit="step", mininterval=1.0)
+
+
+def _finish(bar, steps: int, k: int, dt: float) -> None:
+    """Complete the bar: the loop stops early once every trial has ended."""
+    if bar is None:
+        return
+    if k + 1 < steps:
+        bar.set_postfix_str(f"every trial ended at t = {k * dt:.1f} s", refresh=False)
+    bar.update(steps - bar.n)
+    bar.close()
 
 
 def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray,
@@ -152,7 +161,11 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray,
                     ids=np.arange(n))
     record = Recorder(trials, keep)
     bone_any = bool(trials.tooth.bone.any())
-    for k in _steps(clock.steps, progress, models.jaw):
+    bar = _bar(clock.steps, progress, models.jaw)
+    k = 0
+    for k in range(clock.steps):
+        if bar is not None and k % 1000 == 0:
+            bar.update(k - bar.n)
         t = k * clock.dt
         if d.det is not None and k % clock.every_det == 0:
             trials.window.push(trials.motion.theta, trials.motion.tau_env)
@@ -168,6 +181,7 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray,
         tau_robot = robot_torque(trials.motion, trials.plan.ref, gains, clock.dt)
         react(env, trials.motion, trials.tooth, trials.out, t, bone_any)
         integrate(trials.motion, tau_robot, clock.dt)
+    _finish(bar, clock.steps, k, clock.dt)
     trials.out.stop = np.where(trials.out.active, STOP_TIME, trials.out.stop)
     record.store(trials)
     return record.result()
