@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -25,10 +26,24 @@ def run_stage(stage: str, cwd: Path, *overrides: str) -> subprocess.CompletedPro
 def test_demonstrate_then_transform_writes_samples_and_qc(tmp_path):
     r = run_stage("demonstrate", tmp_path, "dataset=fixture")
     assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines() == [
+        "demonstrate: fixture: 2 demonstrations recorded by the rig generator -> "
+        "data/raw/fixture/, 6 figures in plots/demonstrate/"]
     r = run_stage("transform", tmp_path, "dataset=fixture")
     assert r.returncode == 0, r.stderr
     samples = pd.read_parquet(tmp_path / "data/processed/samples.parquet")
     metrics = json.loads((tmp_path / "metrics/transform.json").read_text())
+    (line,) = r.stdout.splitlines()   # one line on success: what it wrote, its key numbers
+    assert line.startswith("transform: fixture: 2 demonstrations (0 excluded), "
+                           f"{len(samples)} samples out, ")
+    assert "data/processed/, metrics/transform.json" in line
+    flat = json.loads((tmp_path / "metrics/summary/transform.json").read_text())
+    assert all(not isinstance(v, dict | list) for v in flat.values())
+    assert flat["samples_out"] == len(samples) == metrics["analysis"]["totals"]["samples_out"]
+    assert flat["r_fy_tx"] == pytest.approx(
+        metrics["correlation"]["table"]["fy_N"]["tx_Nm"], rel=1e-5)
+    assert json.loads((tmp_path / "data/processed/provenance.json").read_text()) == \
+        {"dataset": "fixture"}
     assert sorted(samples["demo_id"].unique()) == ["pig_00", "plastic_00"]
     qc = metrics["qc"]
     for m in qc["demos"].values():
@@ -52,18 +67,56 @@ def test_demonstrate_then_transform_writes_samples_and_qc(tmp_path):
                                       "plastic_buccal"}
     assert (tmp_path / "models/policy_pig_lingual.npz").exists()
     assert (tmp_path / "models/reaction_plastic_buccal.json").exists()
+    assert json.loads((tmp_path / "models/provenance.json").read_text()) == \
+        {"dataset": "fixture"}
+    # models of one dataset never feed a run on another
+    r = run_stage("simulate", tmp_path, "dataset=kinematic", "simulate.n_trials=8")
+    assert r.returncode == 1
+    assert "'fixture'" in r.stderr and "'kinematic'" in r.stderr
     r = run_stage("simulate", tmp_path, "dataset=fixture", "simulate.n_trials=8",
                   "simulate.duration_s=60")
     assert r.returncode == 0, r.stderr
+    # the progress bars complete, even when every trial ends before duration_s
+    bars = [b for b in r.stderr.replace("\r", "\n").splitlines() if b.startswith("simulate ")]
+    assert {b.split(":")[0] for b in bars if "100%" in b} == {"simulate pig",
+                                                               "simulate plastic"}
+    assert r.stdout.startswith("simulate: fixture: ")
+    tracking = pd.read_csv(tmp_path / "metrics/summary/simulate_tracking.csv")
+    traces = pd.read_parquet(tmp_path / "data/processed/simulation/pig_traces.parquet")
+    trial0 = traces[traces["trial"] == 0]
+    pig = tracking.dropna(subset=["pig_angle_rad"])
+    np.testing.assert_allclose(pig["pig_angle_rad"], trial0["theta"], rtol=1e-5, atol=1e-9)
     sim = json.loads((tmp_path / "metrics/simulate.json").read_text())
     assert set(sim) >= {"pig", "plastic"}
     trials = pd.read_parquet(tmp_path / "data/processed/simulation/pig_trials.parquet")
     assert len(trials) == 8
     assert (trials["max_ref_rad"] <= 1.0 + 1e-12).all()
+    # an FCE on these models, and its report; a hypothesis without a thesis block
+    r = run_stage("reproduce", tmp_path, "dataset=fixture", "hypothesis=h1_working_policy",
+                  "hypothesis.trials=4", "hypothesis.p0=0.1", "hypothesis.thesis.result=",
+                  "hypothesis.thesis.verdict=", "hypothesis.thesis.counts=[]")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("reproduce h1_working_policy: ")
+    fce = json.loads((tmp_path / "metrics/fce/h1_working_policy.json").read_text())
+    assert fce["run"]["dataset"] == "fixture" and fce["run"]["seed"] == 0
+    flat = json.loads((tmp_path / "metrics/summary/fce/h1_working_policy.json").read_text())
+    assert flat["verdict"] == fce["verdict"] and flat["arms"] == "working"
+    assert flat["arm1_analysed"] == fce["test"]["rates"][0]["n"]
+    r = run_stage("report", tmp_path, "dataset=fixture", "report.hypotheses=[h1_working_policy]")
+    assert r.returncode == 0, r.stderr
+    report = (tmp_path / "reports/fce.md").read_text()
+    head = report.splitlines()[2:6]
+    assert head[0] == "- dataset: fixture" and head[2] == "- seed: 0"
+    assert head[1].startswith("- commit: unknown") and head[3].startswith("- config: ")
+    assert "| – | | – |" in report and "thesis (Sec 8-2)" not in report
+    assert (tmp_path / "reports/figures/fce_rates.png").exists()
+    rates = pd.read_csv(tmp_path / "metrics/summary/fce_rates.csv")
+    assert list(rates["hypothesis_arm"]) == ["h1_working_policy/working"]
     figures = sorted(p.name for p in (tmp_path / "plots/demonstrate").iterdir())
     assert "fig5-3_torque_angle_pig.png" in figures and "fig6-5_fz_all.png" in figures
     # Hydra wrote nothing of its own into the working directory
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["data", "metrics", "models", "plots"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["data", "metrics", "models", "plots",
+                                                          "reports"]
     # each jaw has its own generator: the pig trials do not depend on the plastic models
     pig_only = tmp_path / "pig_only"
     pig_only.mkdir()
@@ -155,6 +208,35 @@ def test_dvc_repro_on_a_fresh_copy_builds_everything_then_is_a_no_op(tmp_path):
     r = subprocess.run([*dvc, "repro"], cwd=repo, env=env, capture_output=True, text=True)
     assert r.returncode == 0
     assert "Running stage" not in r.stdout
+    # DVC sees small flat metrics and declared plots, every one of which loads
+    r = subprocess.run([*dvc, "metrics", "show", "--json"], cwd=repo, env=env,
+                       capture_output=True, text=True, check=True)
+    shown = json.loads(r.stdout)["workspace"]["data"]
+    assert shown and all(f.startswith("metrics/summary/") for f in shown), sorted(shown)
+    assert all(not isinstance(v, dict | list) for f in shown.values()
+               for v in f["data"].values())
+    assert len(r.stdout) < 50_000
+    r = subprocess.run([*dvc, "plots", "show", "--json"], cwd=repo, env=env,
+                       capture_output=True, text=True, check=True)
+    plots = json.loads(r.stdout)
+    assert not plots.get("errors"), plots.get("errors")
+    assert {"tracking", "slope_per_primitive", "metrics/summary/fce_rates.csv"} <= \
+        set(plots["data"])
+    # an experiment on one setting of conf/config.yaml reruns only the stage that reads it;
+    # setting it back restores that stage from the run cache
+    for cmd in (["git", "add", "-A"], ["git", "commit", "-qm", "outputs"]):
+        subprocess.run(cmd, cwd=repo, check=True, env=env, capture_output=True)
+    for n, expect in ((40, "Running stage 'simulate'"), (200, "Stage 'simulate' is cached")):
+        r = subprocess.run([*dvc, "exp", "run", "-S", f"conf/config.yaml:simulate.n_trials={n}"],
+                           cwd=repo, env=env, capture_output=True, text=True)
+        assert r.returncode == 0, r.stdout + r.stderr
+        ran = {line.split("'")[1] for line in r.stdout.splitlines()
+               if line.startswith("Running stage")}
+        assert ran == ({"simulate"} if n == 40 else set()), (n, ran)
+        assert expect in r.stdout
+    r = subprocess.run([*dvc, "metrics", "diff", "--json"], cwd=repo, env=env,
+                       capture_output=True, text=True, check=True)
+    assert json.loads(r.stdout) == {}, r.stdout     # back to the committed results
     # the FCE: one verdict per hypothesis of params.yaml, and the report over them
     import yaml
 

@@ -283,10 +283,10 @@ def test_info_summarises_every_demonstration(tmp_path, capsys):
 
     write_small(tmp_path / "ds", seed=1)
     write_small(tmp_path / "ds2", fmt="csv", seed=2)
-    assert cli(["info", str(tmp_path / "ds"), str(tmp_path / "ds2")]) == 0
+    assert cli(["info", "--json", str(tmp_path / "ds"), str(tmp_path / "ds2")]) == 0
     rows = json.loads(capsys.readouterr().out)
     assert [r["format"] for r in rows] == ["parquet", "csv"]
     assert all(r["valid"] and r["jaw"] == "pig" for r in rows)
     assert rows[0]["pose"]["median_rate_hz"] == pytest.approx(80.0, rel=0.01)
     assert rows[0]["wrench"]["rows"] == 801
-    assert cli(["info", str(tmp_path / "missing")]) == 2
+    assert cli(["info", str(tmp_path / "missing")]) == 1   # no data: exit 1 (cli.EXIT_INVALID)

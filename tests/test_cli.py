@@ -1,0 +1,84 @@
+"""The command line: the same verdict as the stages, a table or JSON, one set of exit codes."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from conftest import REPO, write_small
+from toothpbd.cli import EXIT_INVALID, EXIT_OK, EXIT_USAGE, info_table
+from toothpbd.cli import main as cli
+
+
+def run_stage(stage: str, cwd, *overrides: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(REPO / "stages" / f"{stage}.py"), *overrides],
+                          cwd=cwd, capture_output=True, text=True, check=False)
+
+
+def test_exit_codes_are_distinct_and_documented():
+    assert (EXIT_OK, EXIT_INVALID, EXIT_USAGE) == (0, 1, 2)
+    readme = (REPO / "README.md").read_text()
+    assert "**0** success; **1** the data is invalid" in readme
+    assert "**2** a wrong option, key or value" in readme
+
+
+@pytest.mark.parametrize("override, verdict", [
+    (None, EXIT_OK),
+    # a threshold of conf/ the data does not meet: both the stage and the CLI reject it
+    ("validation.min_rows=100000", EXIT_INVALID),
+])
+def test_validate_and_info_reach_the_verdict_of_the_transform_stage(tmp_path, override,
+                                                                    verdict):
+    write_small(tmp_path / "data/raw/mylab")
+    extra = [] if override is None else [override]
+    stage = run_stage("transform", tmp_path, "dataset=mylab", *extra)
+    assert (stage.returncode == 0) == (verdict == EXIT_OK), stage.stderr
+    flags = [] if override is None else ["-o", override]
+    assert cli(["validate", str(tmp_path / "data/raw/mylab"), *flags]) == verdict
+    assert cli(["info", str(tmp_path / "data/raw/mylab"), *flags]) == EXIT_OK
+
+
+def test_info_prints_a_table_and_json_on_request(tmp_path, capsys):
+    write_small(tmp_path / "ds", seed=1)
+    assert cli(["info", str(tmp_path / "ds")]) == EXIT_OK
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].split() == ["demo", "format", "jaw", "tooth", "valid", "pose", "rows",
+                              "pose", "s", "pose", "Hz", "wrench", "rows", "wrench", "s",
+                              "wrench", "Hz", "offset", "s"]
+    row = out[2].split()
+    assert row[1:5] == ["parquet", "pig", "molar", "yes"]
+    assert float(row[7]) == pytest.approx(80.0, rel=0.01)     # the pose rate of the demo
+    assert row[8] == "801"                                    # wrench rows: 8 s at 100 Hz
+    assert out[-1] == "1 demonstration(s), 0 invalid"
+    assert cli(["info", "--json", str(tmp_path / "ds")]) == EXIT_OK
+    (r,) = json.loads(capsys.readouterr().out)
+    assert r["wrench"]["rows"] == 801 and r["valid"]
+
+
+def test_info_table_marks_an_invalid_demo_and_a_missing_stream():
+    rows = [{"demo": "a", "format": "csv", "valid": False, "problems": 3,
+             "pose": {"rows": 10, "duration_s": 1.0, "median_rate_hz": 9.0}}]
+    lines = info_table(rows).splitlines()
+    cells = lines[2].split()
+    assert cells[:4] == ["a", "csv", "?", "?"]                # no setup: jaw and tooth unknown
+    assert cells[4:6] == ["no", "(3)"] and cells[6:9] == ["10", "1.0", "9.0"]
+    assert cells[9:] == ["–"] * 4                            # no wrench stream, no offset
+
+
+def test_info_goes_on_after_a_missing_path_and_exits_1(tmp_path, capsys):
+    write_small(tmp_path / "ds")
+    assert cli(["info", str(tmp_path / "nope"), str(tmp_path / "ds")]) == EXIT_INVALID
+    captured = capsys.readouterr()
+    assert "nope: no demonstration found" in captured.err
+    assert "1 demonstration(s)" in captured.out
+
+
+def test_a_wrong_setting_exits_2_naming_it(tmp_path, capsys):
+    write_small(tmp_path / "ds")
+    assert cli(["validate", str(tmp_path / "ds"), "-o", "validation.min_rowz=3"]) == EXIT_USAGE
+    assert "min_rowz" in capsys.readouterr().err
+    assert cli(["info", str(tmp_path / "ds"), "-o", "validation.min_rows=-1"]) == EXIT_USAGE
+    assert "validation.min_rows" in capsys.readouterr().err

@@ -1,0 +1,217 @@
+"""DVC and Hydra as their users work them: launchers, sweeps, hypothesis files, datasets."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+from hydra import compose, initialize_config_dir
+
+from conftest import REPO, default_config
+from toothpbd.config import register_configs
+from toothpbd.errors import ConfigError
+from toothpbd.experiments.sweeps import collect_sweep
+from toothpbd.pipeline import paths
+from toothpbd.pipeline.provenance import check_provenance, write_provenance
+from toothpbd.pipeline.reproduce import check_hypothesis_file, config_sha256
+
+LAUNCHERS = sorted(p.stem for p in (REPO / "conf/hydra/launcher").glob("*.yaml"))
+#: the Hydra plugin each launcher config builds on, and the module that provides it
+PLUGINS = {"local": "hydra_plugins.hydra_joblib_launcher",
+           "slurm": "hydra_plugins.hydra_submitit_launcher",
+           "ray_local": "hydra_plugins.hydra_ray_launcher"}
+
+
+# ------------------------------------------------------------------ launchers
+
+
+def test_no_launcher_config_names_itself_in_its_defaults():
+    """`defaults: [ray]` in conf/hydra/launcher/ray.yaml is that file itself (RecursionError
+    when composed): each file's defaults must name another config."""
+    for name in LAUNCHERS:
+        mapping = yaml.safe_load((REPO / "conf/hydra/launcher" / f"{name}.yaml").read_text())
+        parents = [d if isinstance(d, str) else next(iter(d)) for d in mapping["defaults"]]
+        assert name not in parents, name
+    assert set(LAUNCHERS) == set(PLUGINS)
+
+
+@pytest.mark.parametrize("name", LAUNCHERS)
+def test_every_launcher_config_composes(name):
+    if importlib.util.find_spec(PLUGINS[name].split(".")[0]) is None or \
+            importlib.util.find_spec(PLUGINS[name]) is None:
+        extra = {"slurm": "slurm", "ray_local": "ray"}.get(name, "")
+        pytest.skip(f"{PLUGINS[name]} is not installed (pip install -e '.[{extra}]')")
+    register_configs()
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=[f"hydra/launcher={name}"],
+                      return_hydra_config=True)
+    assert cfg.hydra.launcher._target_.startswith(PLUGINS[name] + ".")
+
+
+@pytest.mark.slow
+def test_a_two_job_sweep_on_a_local_ray_instance(tmp_path):
+    """Runs only where `.[ray]` is installed: two jobs of a reproduce multirun on Ray."""
+    pytest.importorskip("ray")
+    pytest.importorskip("hydra_plugins.hydra_ray_launcher")
+    models = tmp_path / "models"
+    _write_policy(models)
+    r = subprocess.run(
+        [sys.executable, str(REPO / "stages" / "reproduce.py"), "-m", "hydra/launcher=ray_local",
+         "hypothesis=h1_working_policy", "hypothesis.trials=5,6", f"paths.models_dir={models}",
+         f"hydra.sweep.dir={tmp_path / 'sweep'}"],
+        cwd=tmp_path, capture_output=True, text=True, check=False, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    table, skipped = collect_sweep(tmp_path / "sweep")
+    assert len(table) == 2 and not skipped
+    assert sorted(table["working_met"].str.split("/").str[1].astype(int)) == [5, 6]
+
+
+def _write_policy(out: Path) -> None:
+    """The pig-jaw buccal policy of tests/test_fce.py's fixture, into ``out``."""
+    import numpy as np
+
+    from toothpbd.learning.gmr import fit_gmm, save_gmm
+    from toothpbd.learning.policy import PolicyModel
+
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(0)
+    t = np.tile(np.linspace(0, 1, 100), 10)
+    angle = t**3 * (10 - 15 * t + 6 * t * t) + rng.normal(0, 0.01, t.size)
+    fz = 0.5 + 0.5 * np.sin(np.pi * t) + rng.normal(0, 0.02, t.size)
+    gmm, _ = fit_gmm(np.column_stack([t, angle, fz]), 4, 0)
+    model = PolicyModel("pig", "buccal", gmm, -0.25, 0.0, 4.0, -30.0, 10.0, 10)
+    save_gmm(model.gmm, out / "policy_pig_buccal", model.meta())
+
+
+# --------------------------------------------------------------------- collect
+
+
+def _fce_result(hypothesis: str, k: int, n: int) -> dict:
+    return {"hypothesis": hypothesis, "verdict": "supported", "arms": {"working": {}},
+            "test": {"test": "binomial", "p_value": 0.01, "effect": 0.3,
+                     "rates": [{"k": k, "n": n}]}}
+
+
+def test_collect_skips_files_that_are_not_sweep_results(tmp_path):
+    sweep = tmp_path / "sweep"
+    for job, m in (("0", _fce_result("h1", 4, 5)), ("1", {"accuracy": 0.9}),
+                   ("2", _fce_result("h1", 6, 6))):
+        (sweep / job).mkdir(parents=True)
+        (sweep / job / "metrics.json").write_text(json.dumps(m))
+    (sweep / "3").mkdir()
+    (sweep / "3" / "metrics.json").write_text("not json")
+    table, skipped = collect_sweep(sweep)
+    assert list(table["job"]) == ["0", "2"]
+    assert list(table["working_met"]) == ["4/5", "6/6"]
+    assert [p.parent.name for p, _ in skipped] == ["1", "3"]
+    assert "not an FCE result" in skipped[0][1] and "JSON" in skipped[1][1]
+    shutil.rmtree(sweep / "0")
+    shutil.rmtree(sweep / "2")
+    from toothpbd.errors import DatasetError
+
+    with pytest.raises(DatasetError, match="no job with an FCE result"):
+        collect_sweep(sweep)
+
+
+# ----------------------------------------------------------------- hypotheses
+
+
+@pytest.mark.parametrize("path", sorted((REPO / "conf/hypothesis").glob("*.yaml")),
+                         ids=lambda p: p.stem)
+def test_every_hypothesis_file_is_named_after_itself_with_its_own_thesis_block(path):
+    c = default_config(f"hypothesis={path.stem}")
+    check_hypothesis_file(c, path.stem)
+    assert c.hypothesis.name == path.stem
+
+
+def test_a_name_that_is_not_the_file_name_is_an_error_naming_both():
+    c = default_config("hypothesis=h3_fz_crucial", "hypothesis.name=h1_working_policy")
+    with pytest.raises(ConfigError) as err:
+        check_hypothesis_file(c, "h3_fz_crucial")
+    assert "h3_fz_crucial.yaml" in str(err.value) and "'h1_working_policy'" in str(err.value)
+
+
+def test_a_copied_thesis_block_is_an_error_naming_both_files(tmp_path):
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf" / "hypothesis", conf / "hypothesis")
+    copy = conf / "hypothesis" / "h8_new.yaml"
+    text = (REPO / "conf/hypothesis/h3_fz_crucial.yaml").read_text()
+    copy.write_text(text.replace("name: h3_fz_crucial", "name: h8_new"))
+    c = default_config("hypothesis=h3_fz_crucial", "hypothesis.name=h8_new")
+    with pytest.raises(ConfigError) as err:
+        check_hypothesis_file(c, "h8_new", conf_dir=conf)
+    assert "h8_new.yaml" in str(err.value) and "h3_fz_crucial.yaml" in str(err.value)
+    # without the block (as the README says) the copy is accepted
+    empty = dataclasses.replace(c.hypothesis, thesis=type(c.hypothesis.thesis)())
+    check_hypothesis_file(dataclasses.replace(c, hypothesis=empty), "h8_new", conf_dir=conf)
+
+
+def test_the_stage_refuses_a_hypothesis_named_after_another(tmp_path):
+    r = subprocess.run(
+        [sys.executable, str(REPO / "stages" / "reproduce.py"), "hypothesis=h3_fz_crucial",
+         "hypothesis.name=h1_working_policy"],
+        cwd=tmp_path, capture_output=True, text=True, check=False)
+    assert r.returncode == 1
+    assert "h3_fz_crucial.yaml" in r.stderr and "h1_working_policy" in r.stderr
+    assert not (tmp_path / "data").exists() and not (tmp_path / "metrics").exists()
+
+
+def test_the_config_hash_covers_what_a_result_depends_on_and_nothing_else():
+    base = config_sha256(default_config("hypothesis=h3_fz_crucial"))
+    assert base == config_sha256(default_config("hypothesis=h3_fz_crucial",
+                                                "execution.n_jobs=1", "fce.out_dir=/x",
+                                                "paths.models_dir=/y"))
+    for changed in ("seed=1", "rig.fz_damage_effect=0.1", "hypothesis.trials=12",
+                    "transform.filter_tau_s=0.3", "learn.policy_components=3"):
+        assert config_sha256(default_config("hypothesis=h3_fz_crucial", changed)) != base, \
+            changed
+
+
+# ------------------------------------------------------------------- datasets
+
+
+def test_paths_of_another_dataset_than_the_pipelines_move_under_runs_root(tmp_path,
+                                                                          monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    p = default_config().paths
+    assert paths.for_run(p, "mylab") is p                  # no params.yaml: no pipeline
+    (tmp_path / "params.yaml").write_text("dataset: synthetic\nhypotheses: []\n")
+    assert paths.for_run(p, "synthetic") is p
+    q = paths.for_run(p, "mylab")
+    root = Path(p.runs_root) / "mylab"
+    assert Path(q.processed_dir) == root / p.processed_dir
+    assert Path(q.models_dir) == root / p.models_dir
+    assert Path(q.plots_dir) == root / p.plots_dir and Path(q.metrics_dir) == root / p.metrics_dir
+    assert paths.dataset_dir(p, "mylab") == Path(p.raw_root) / "mylab"   # read in place
+    assert "runs/mylab" in paths.scope_note(p, q, "mylab")
+
+
+def test_models_of_another_dataset_are_an_error_naming_both(tmp_path):
+    p = default_config().paths
+    write_provenance(tmp_path, p, "synthetic")
+    check_provenance(tmp_path, p, "synthetic", "the models", "run learn_gmr")
+    with pytest.raises(ConfigError) as err:
+        check_provenance(tmp_path, p, "mylab", "the models", "run learn_gmr dataset=mylab")
+    assert "'synthetic'" in str(err.value) and "'mylab'" in str(err.value)
+    check_provenance(tmp_path / "none", p, "mylab", "the models", "")   # no file: as they are
+
+
+def test_simulate_stops_on_models_learned_from_another_dataset(tmp_path):
+    from toothpbd.pipeline.simulate import simulate
+
+    models = tmp_path / "models"
+    _write_policy(models)
+    write_provenance(models, default_config().paths, "fixture")
+    with pytest.raises(ConfigError) as err:
+        simulate(default_config("dataset=kinematic", f"paths.models_dir={models}",
+                                f"paths.processed_dir={tmp_path}/p",
+                                f"paths.metrics_dir={tmp_path}/m"))
+    assert "'fixture'" in str(err.value) and "'kinematic'" in str(err.value)
+    assert not (tmp_path / "p").exists() and not (tmp_path / "m").exists()
