@@ -65,6 +65,7 @@ stages:
     outs:
       - ${paths.raw_root}/synthetic
       - ${paths.plots_dir}/demonstrate
+      - ${paths.plots_dir}/demonstrate.md
 
   transform:
     cmd: stages/python stages/transform.py dataset=${dataset}
@@ -114,6 +115,7 @@ stages:
       - ${paths.processed_dir}/${paths.files.provenance}
       - ${paths.metrics_dir}/${paths.files.transform_metrics}
       - ${paths.plots_dir}/transform
+      - ${paths.plots_dir}/transform.md
     plots:
       - ${paths.metrics_dir}/${paths.files.summary}/transform_slope.csv:
           cache: false

@@ -28,7 +28,7 @@ def test_demonstrate_then_transform_writes_samples_and_qc(tmp_path):
     assert r.returncode == 0, r.stderr
     assert r.stdout.splitlines() == [
         "demonstrate: fixture: 2 demonstrations recorded by the rig generator -> "
-        "data/raw/fixture/, 6 figures in plots/demonstrate/"]
+        "data/raw/fixture/, 10 figures in plots/demonstrate/ (index plots/demonstrate.md)"]
     r = run_stage("transform", tmp_path, "dataset=fixture")
     assert r.returncode == 0, r.stderr
     samples = pd.read_parquet(tmp_path / "data/processed/samples.parquet")
@@ -59,7 +59,15 @@ def test_demonstrate_then_transform_writes_samples_and_qc(tmp_path):
     primitives = pd.read_parquet(tmp_path / "data/processed/primitives.parquet")
     assert len(primitives) == analysis["totals"]["primitives"] > 0
     assert (tmp_path / "data/processed/changepoints.parquet").exists()
-    assert "fig4-4_primitives.png" in {p.name for p in (tmp_path / "plots/transform").iterdir()}
+    # figures over the dataset, each demonstration's own, and an index linking every one
+    for demo in ("pig_00", "plastic_00"):
+        assert "fig4-4_primitives.png" in {
+            p.name for p in (tmp_path / "plots/transform/demos" / demo).iterdir()}
+    index = (tmp_path / "plots/transform.md").read_text()
+    linked = [line.split("](")[1].rstrip(")") for line in index.splitlines() if "](" in line]
+    drawn = sorted(p.relative_to(tmp_path / "plots").as_posix()
+                   for p in (tmp_path / "plots/transform").rglob("*.png"))
+    assert sorted(linked) == drawn and len(drawn) == 9 + 2 * 7
     r = run_stage("learn_gmr", tmp_path, "dataset=fixture")
     assert r.returncode == 0, r.stderr
     learned = json.loads((tmp_path / "metrics/learn.json").read_text())
@@ -112,8 +120,9 @@ def test_demonstrate_then_transform_writes_samples_and_qc(tmp_path):
     assert (tmp_path / "reports/figures/fce_rates.png").exists()
     rates = pd.read_csv(tmp_path / "metrics/summary/fce_rates.csv")
     assert list(rates["hypothesis_arm"]) == ["h1_working_policy/working"]
-    figures = sorted(p.name for p in (tmp_path / "plots/demonstrate").iterdir())
-    assert "fig5-3_torque_angle_pig.png" in figures and "fig6-5_fz_all.png" in figures
+    figures = sorted(p.name for p in (tmp_path / "plots/demonstrate").rglob("*.png"))
+    assert "fig5-3_torque_angle.png" in figures and "fig6-5_fz_all.png" in figures
+    assert len(list((tmp_path / "plots/demonstrate/demos").iterdir())) == 2   # every demo
     # Hydra wrote nothing of its own into the working directory
     assert sorted(p.name for p in tmp_path.iterdir()) == ["data", "metrics", "models", "plots",
                                                           "reports"]

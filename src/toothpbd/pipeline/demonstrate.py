@@ -41,14 +41,16 @@ def demonstrate(cfg: Any) -> Path:
             views = [view_demo(d, c.validation, c.repair, c.align,
                                {"pose": c.topics.pose, "wrench": c.topics.wrench})
                      for d in list_demos(tmp)]
-            figures = demonstrate_figures(views, paths.plots(p, "demonstrate"))
+            figures = demonstrate_figures(views, paths.plots(p, "demonstrate"),
+                                          paths.plots_index(p, "demonstrate"))
         else:
             if c.dataset.kinematic is None:
                 raise ConfigError("dataset.kinematic", None,
                                   "the kinematic generator needs its parameters")
             generate_dataset(tmp, c.dataset.kinematic, c.seed)
     LOG.info("demonstrate: %s: %d demonstrations recorded by the %s generator -> %s/, "
-             "%d figures in %s/%s", c.dataset.name, len(list_demos(out)), generator,
-             out, len(figures), paths.plots(p, "demonstrate"),
+             "%d figures in %s/ (index %s)%s", c.dataset.name, len(list_demos(out)),
+             generator, out, len(figures), paths.plots(p, "demonstrate"),
+             paths.plots_index(p, "demonstrate"),
              paths.scope_note(c.paths, p, c.dataset.name))
     return out

@@ -68,6 +68,11 @@ def plots(p: PathsConfig, stage: str) -> Path:
     return Path(p.plots_dir) / stage
 
 
+def plots_index(p: PathsConfig, stage: str) -> Path:
+    """``<plots_dir>/<stage>.md``: the index of a stage's figures (every demonstration's)."""
+    return Path(p.plots_dir) / f"{stage}.md"
+
+
 def models(p: PathsConfig) -> Path:
     return Path(p.models_dir)
 

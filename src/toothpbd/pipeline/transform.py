@@ -69,7 +69,8 @@ def transform(cfg: Any) -> dict[str, Any]:
         "truth_scores": score_against_truth(result, truths, t) if truths else None,
     }
     figures = transform_figures(result, ingested.samples, t.resample_hz,
-                                paths.plots(out, "transform"))
+                                paths.plots(out, "transform"),
+                                paths.plots_index(out, "transform"))
     write_parquet(result.samples, paths.samples(out))
     write_parquet(result.primitives, paths.primitives(out))
     write_parquet(result.changepoints, paths.changepoints(out))
@@ -82,9 +83,10 @@ def transform(cfg: Any) -> dict[str, Any]:
                          paths.series(out, "transform_slope"))
     LOG.info("transform: %s: %d demonstrations (%d excluded), %d samples out, %d rows "
              "dropped, %d samples trimmed, %d primitives, r(F_y, T_x) = %s -> %s/, "
-             "%s, %d figures in %s/%s", c.dataset.name, flat["demos"], flat["demos_excluded"],
+             "%s, %d figures in %s/ (index %s)%s", c.dataset.name, flat["demos"],
+             flat["demos_excluded"],
              flat["samples_out"], flat["rows_dropped"], flat["samples_trimmed"],
              flat["primitives"], flat["r_fy_tx"], out.processed_dir,
              paths.metrics(out, "transform"), len(figures), paths.plots(out, "transform"),
-             paths.scope_note(c.paths, out, c.dataset.name))
+             paths.plots_index(out, "transform"), paths.scope_note(c.paths, out, c.dataset.name))
     return metrics

@@ -57,15 +57,19 @@ def tracking_figure(results: dict, where: tuple[str, str]) -> plt.Figure:
     name, arm = where
     c = results[name]["commands"]
     c = c[c["trial_id"] == f"{arm}_00"]
-    fig, ax = plt.subplots(figsize=(9, 3.5))
+    fig, (ax, a2) = plt.subplots(2, 1, figsize=(9, 5), sharex=True,
+                                 gridspec_kw={"height_ratios": [2, 1]})
     t = c["t_s"] - c["t_s"].iloc[0]
-    ax.plot(t, c["theta_ref_rad"], color="tab:red", lw=1.0, label="reference (10 Hz)")
-    ax.plot(t, c["theta_rad"], color="tab:blue", lw=0.8, label="robot")
-    ax.set_xlabel("t [s]")
+    ax.plot(t, c["theta_rad"], color="tab:blue", lw=2.5, alpha=0.45, label="robot", zorder=1)
+    ax.plot(t, c["theta_ref_rad"], color="tab:red", lw=0.9, ls="--",
+            label="reference (10 Hz)", zorder=2)
     ax.set_ylabel("angle [rad] (+ lingual)")
     ax.set_title(f"Fig 8-5: reference tracking, {name} / {arm}, trial 0")
-    ax.legend(loc="upper right")
-    fig.tight_layout()
+    ax.legend(loc="upper right", fontsize=7)
+    a2.plot(t, (c["theta_rad"] - c["theta_ref_rad"]) * 1e3, color="0.3", lw=0.8)
+    a2.axhline(0.0, color="tab:red", lw=0.6, ls="--")
+    a2.set_ylabel("error [mrad]")
+    a2.set_xlabel("t [s]")
     return fig
 
 
@@ -90,16 +94,18 @@ def forces_figure(s: pd.DataFrame, title: str, contour: bool = True) -> plt.Figu
 
 
 def _contour(ax, s: pd.DataFrame) -> None:
+    """The F_y–angle contour, one colour per primitive, named by a colour bar."""
     prims = s["primitive"].to_numpy()
     ids = [p for p in np.unique(prims) if p >= 0]
-    cmap = plt.get_cmap("viridis")
+    cmap = plt.get_cmap("viridis", max(len(ids), 2))
     for i, p in enumerate(ids):
         m = prims == p
-        ax.plot(s["ox_rad"].to_numpy()[m], s["fy_N"].to_numpy()[m], lw=0.7,
-                color=cmap(i / max(1, len(ids) - 1)))
+        ax.plot(s["ox_rad"].to_numpy()[m], s["fy_N"].to_numpy()[m], lw=0.7, color=cmap(i))
+    sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0.5, max(len(ids), 1) + 0.5))
+    ax.figure.colorbar(sm, ax=ax, label="primitive (early → late)")
     ax.set_xlabel("angle [rad]")
     ax.set_ylabel("F_y [N]")
-    ax.set_title("F_y–angle, colour: primitive (early → late)", fontsize=9)
+    ax.set_title("F_y–angle contour", fontsize=9)
 
 
 def with_without_figure(results: dict, name: str, arms: list[str]) -> plt.Figure:
@@ -111,33 +117,54 @@ def with_without_figure(results: dict, name: str, arms: list[str]) -> plt.Figure
             _contour(ax, s)
         ax.set_title(f"{arm}", fontsize=9)
     fig.suptitle(f"Fig 8-8: {name}, the same tooth under both arms", fontsize=10)
-    fig.tight_layout()
     return fig
 
 
 def rates_figure(results: dict) -> plt.Figure:
-    """Rate of trials meeting each hypothesis's criterion, per arm, with Wilson intervals."""
-    rows = []
-    for name, r in results.items():
-        test = r["metrics"]["test"]
-        for arm, rate in zip(r["metrics"]["arms"], test["rates"], strict=True):
-            rows.append((f"{name}\n{arm}", rate["rate"], rate["low"], rate["high"],
-                         r["metrics"]["verdict"]))
-    fig, ax = plt.subplots(figsize=(7, 0.45 * len(rows) + 1.2))
+    """Rate of trials meeting each hypothesis's criterion, per arm, with Wilson intervals.
+
+    A verdict belongs to a hypothesis, not to an arm: the arms are drawn in one
+    colour (the control or only arm hollow, the treatment filled, joined by an
+    arrow in the predicted direction), the predicted reference rate p0 of a
+    one-arm hypothesis as a bar, and the verdict is written beside each hypothesis.
+    """
     colours = {"supported": "tab:green", "not supported": "tab:red",
                "inconclusive": "tab:gray"}
-    y = np.arange(len(rows))[::-1]
-    for yi, (_, rate, lo, hi, verdict) in zip(y, rows, strict=True):
-        ax.errorbar(rate, yi, xerr=[[rate - lo], [hi - rate]], fmt="o",
-                    color=colours[verdict], capsize=3)
-    ax.set_yticks(y, [r[0] for r in rows], fontsize=7)
+    rows = sum(len(r["metrics"]["arms"]) for r in results.values())
+    fig, ax = plt.subplots(figsize=(8, 0.42 * rows + 0.6 * len(results) + 1.0))
+    y, ticks, labels = 0.0, [], []
+    for name, r in results.items():
+        m = r["metrics"]
+        rates = m["test"]["rates"]
+        ys = []
+        for i, (arm, rate) in enumerate(zip(m["arms"], rates, strict=True)):
+            treated = i == 1
+            ax.errorbar(rate["rate"], y, xerr=[[rate["rate"] - rate["low"]],
+                                               [rate["high"] - rate["rate"]]],
+                        fmt="o", color="tab:blue", mfc="tab:blue" if treated else "white",
+                        capsize=3, ms=7)
+            ticks.append(y)
+            labels.append(f"{arm} ({rate['k']}/{rate['n']})")
+            ys.append(y)
+            y -= 1.0
+        if len(rates) == 2:
+            ax.annotate("", xy=(rates[1]["rate"], ys[1]), xytext=(rates[0]["rate"], ys[0]),
+                        arrowprops={"arrowstyle": "->", "color": "0.5", "lw": 0.8})
+        elif m.get("p0") is not None:
+            ax.plot([m["p0"], m["p0"]], [ys[0] - 0.35, ys[0] + 0.35], color="0.3", lw=1.5)
+        ax.text(1.04, float(np.mean(ys)), f"{name}\n{m['verdict']}", va="center", ha="left",
+                fontsize=7, color=colours.get(m["verdict"], "black"),
+                transform=ax.get_yaxis_transform())
+        ax.axhline(y + 0.5, color="0.85", lw=0.6)
+        y -= 0.4
+    ax.set_yticks(ticks, labels, fontsize=7)
     ax.set_xlim(-0.02, 1.02)
     ax.set_xlabel("rate of trials meeting the criterion (Wilson interval)")
-    for v, c in colours.items():
-        ax.plot([], [], "o", color=c, label=v)
+    ax.plot([], [], "o", color="tab:blue", mfc="white", label="control / only arm")
+    ax.plot([], [], "o", color="tab:blue", label="treatment arm")
+    ax.plot([], [], "|", color="0.3", ms=10, mew=1.5, label="p0 (one arm)")
     ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3, fontsize=7,
               frameon=False)
-    fig.tight_layout()
     return fig
 
 
