@@ -220,7 +220,7 @@ def test_dvc_repro_on_a_fresh_copy_builds_everything_then_is_a_no_op(tmp_path):
     # DVC sees small flat metrics and declared plots, every one of which loads
     r = subprocess.run([*dvc, "metrics", "show", "--json"], cwd=repo, env=env,
                        capture_output=True, text=True, check=True)
-    shown = json.loads(r.stdout)["workspace"]["data"]
+    (shown,) = (rev["data"] for rev in json.loads(r.stdout).values())   # the workspace
     assert shown and all(f.startswith("metrics/summary/") for f in shown), sorted(shown)
     assert all(not isinstance(v, dict | list) for f in shown.values()
                for v in f["data"].values())
