@@ -49,11 +49,6 @@ def plain_environment() -> dict[str, str]:
              if p and not (Path(p).parent / "pyvenv.cfg").exists()
              and (venv is None or Path(p).resolve() != (Path(venv) / "bin").resolve())]
     env["PATH"] = os.pathsep.join(parts)
-    # `dvc exp run` commits its experiments: git needs an identity (README says so)
-    for key, value in (("GIT_AUTHOR_NAME", "readme-ci"), ("GIT_COMMITTER_NAME", "readme-ci"),
-                       ("GIT_AUTHOR_EMAIL", "readme-ci@localhost"),
-                       ("GIT_COMMITTER_EMAIL", "readme-ci@localhost")):
-        env.setdefault(key, value)
     env["DVC_NO_ANALYTICS"] = "1"
     return env
 
@@ -68,6 +63,11 @@ def main() -> int:
     clone = root / "toothpbd"
     subprocess.run(["git", "clone", "--quiet", str(REPO), str(clone)], check=True)
     env = plain_environment()
+    for key, value in (("user.name", "readme-ci"), ("user.email", "readme-ci@localhost")):
+        have = subprocess.run(["git", "config", key], cwd=clone, capture_output=True,
+                              text=True, check=False).stdout.strip()
+        if not have:   # `dvc exp run` commits experiments (README: a git identity is needed)
+            subprocess.run(["git", "config", key, value], cwd=clone, check=True)
     failed = 0
     try:
         for i, (section, script) in enumerate(todo, start=1):

@@ -203,7 +203,9 @@ def test_dvc_repro_on_a_fresh_copy_builds_everything_then_is_a_no_op(tmp_path):
     env = {**os.environ, "PATH": f"{Path(PY).parent}{os.pathsep}{os.environ['PATH']}",
            "DVC_NO_ANALYTICS": "1", "GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t",
            "GIT_COMMITTER_NAME": "t", "GIT_COMMITTER_EMAIL": "t@t"}
-    for cmd in (["git", "init", "-q"], ["git", "add", "-A"], ["git", "commit", "-qm", "x"]):
+    for cmd in (["git", "init", "-q"], ["git", "config", "user.name", "t"],
+                ["git", "config", "user.email", "t@t"], ["git", "add", "-A"],
+                ["git", "commit", "-qm", "x"]):
         subprocess.run(cmd, cwd=repo, check=True, env=env, capture_output=True)
     dvc = [PY, "-m", "dvc"]
     r = subprocess.run([*dvc, "repro"], cwd=repo, env=env, capture_output=True, text=True)
