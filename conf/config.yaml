@@ -6,7 +6,8 @@ defaults:
   - rig: default
   - demonstrator: default
   - hypothesis: h1_working_policy
-  - override hydra/job_logging: stdout
+  - override hydra/job_logging: toothpbd   # one line per stage on stdout
+  - override hydra/output: toothpbd   # run in place, sweeps under multirun/
   - override hydra/launcher: local   # sweeps (-m) run in parallel: conf/hydra/launcher/
   - _self_
 
@@ -21,6 +22,7 @@ paths:
   plots_dir: plots
   models_dir: models
   reports_dir: reports
+  runs_root: runs         # a stage run by hand on another dataset than params.yaml's writes here
   files:
     samples: samples.parquet            # in processed_dir
     primitives: primitives.parquet
@@ -38,6 +40,10 @@ paths:
       node: primitives_commanded.parquet  # what the control node did per primitive
       samples: samples.parquet          # a few analysed trials per arm (report figures)
       primitives: primitives.parquet    # the primitives of every analysed trial
+    summary: summary                    # in metrics_dir: the small flat metrics and plot series
+                                        # that DVC compares across revisions (committed to git)
+    provenance: provenance.json         # in processed_dir and models_dir: the dataset they are from
+    report_figures: figures             # in reports_dir: the report's figures
 
 # rosbag2 topic names (a demo's setup.yaml `topics` entry takes precedence)
 topics:
@@ -224,7 +230,7 @@ fce:
 report:
   hypotheses: []                # empty: the `hypotheses` list of params.yaml
   results: fce                  # fce: the simulated runs; fce_lab: a lab's own (fce.recordings)
-  out_dir: ${paths.reports_dir}
+  out_dir: null                 # null: paths.reports_dir
 
 # The interactive viewer (docs/viewer.md): `toothpbd view` and reports/fce.html
 viewer:
@@ -236,15 +242,11 @@ viewer:
 execution:
   n_jobs: 2                     # FCE trials in parallel processes
 
+# Hydra writes nothing of its own into the repository on `dvc repro`: no .hydra/
+# directory, no change of directory. Where runs and sweeps go is in
+# conf/hydra/output/toothpbd.yaml, how stages log in conf/hydra/job_logging/toothpbd.yaml
+# (group files: `dvc exp run -S` rewrites this file, which holds no interpolation).
 hydra:
-  run:
-    dir: .
-  sweep:
-    dir: multirun/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra.job.num}
   output_subdir: null
   job:
     chdir: false
-  job_logging:
-    root:
-      level: WARNING   # libraries' INFO records (scipy's shgo under Boschloo's test) stay quiet

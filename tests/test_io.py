@@ -251,7 +251,10 @@ def test_a_killed_transform_stage_leaves_the_old_or_the_new_outputs(tmp_path):
     p = cfg.paths
     files = [tmp_path / f for f in (paths.samples(p), paths.primitives(p),
                                    paths.changepoints(p), paths.metrics(p, "transform"))]
-    targets = [*files, tmp_path / paths.plots(p, "transform")]
+    extra = [tmp_path / f for f in (paths.provenance(p.processed_dir, p),
+                                    paths.summary(p, "transform"),
+                                    paths.series(p, "transform_slope"))]
+    targets = [*files[:3], extra[0], files[3], *extra[1:], tmp_path / paths.plots(p, "transform")]
 
     def run(kill_at, *overrides):
         return subprocess.run([sys.executable, "-c", STAGE_KILLER, stage, str(kill_at),

@@ -286,6 +286,6 @@ def test_view_reads_the_processed_tables_of_the_dataset_metrics_name(rig_dataset
 
 def test_view_rejects_a_path_that_is_no_recording(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
-    assert main(["view", str(tmp_path / "empty")]) == 2
+    assert main(["view", str(tmp_path / "empty")]) == 1   # no data: cli.EXIT_INVALID
     assert "not a demonstration" in capsys.readouterr().err
-    assert main(["view", str(tmp_path / "missing")]) == 2
+    assert main(["view", str(tmp_path / "missing")]) == 1

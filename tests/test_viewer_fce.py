@@ -96,7 +96,7 @@ def test_the_html_report_has_the_text_of_fce_md_and_its_figures(fce_root):
         assert block in html
     # every static figure embedded as PNG data, the rates figure interactive
     figures = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md)
-    assert "fce_rates.png" in figures and len(figures) >= 2
+    assert "figures/fce_rates.png" in figures and len(figures) >= 2
     assert html.count('src="data:image/png;base64,') == len(figures) - 1
     assert '"panel:rates_all"' in html and f'"hypothesis:{HYPOTHESIS}"' in html
     # nothing is read from beside the page

@@ -56,6 +56,9 @@ class FilesConfig:
     fce_lab: str
     params: str
     fce_tables: dict[str, str]
+    summary: str
+    provenance: str
+    report_figures: str
 
 
 @dataclass
@@ -68,6 +71,7 @@ class PathsConfig:
     plots_dir: str
     models_dir: str
     reports_dir: str
+    runs_root: str
     files: FilesConfig
 
 
@@ -157,7 +161,7 @@ def check_kinematic(s: KinematicConfig) -> None:
 def check_paths(p: PathsConfig) -> None:
     """Directories are non-empty paths; file names are plain names (no ``/``)."""
     for key in ("raw_root", "processed_dir", "metrics_dir", "plots_dir", "models_dir",
-                "reports_dir"):
+                "reports_dir", "runs_root"):
         value = getattr(p, key)
         require(value.strip() != "" and "\0" not in value, f"paths.{key}", value,
                 "must be a non-empty path")

@@ -13,7 +13,8 @@ from toothpbd.data.recording import load_truths
 from toothpbd.data.validation import apply_strict, errors
 from toothpbd.errors import RecordingError
 from toothpbd.io import output_set, write_json, write_parquet
-from toothpbd.pipeline import paths
+from toothpbd.pipeline import LOG, paths, summary
+from toothpbd.pipeline.provenance import write_provenance
 from toothpbd.reporting.figures import transform_figures
 
 
@@ -21,12 +22,16 @@ def transform(cfg: Any) -> dict[str, Any]:
     """``transform`` stage: the analysis of Ch 4 on ``data/raw/<dataset>/``.
 
     Writes the samples, primitives and change points (``paths.files``) under
-    ``paths.processed_dir``, the stage's metrics under ``paths.metrics_dir`` and
-    the figures under ``plots/transform/``. Everything is computed before
-    the first file is written.
+    ``paths.processed_dir`` with their provenance, the stage's metrics under
+    ``paths.metrics_dir`` (and their flat summary and the demonstrations' slope
+    per primitive for DVC) and the figures under ``plots/transform/``; for a dataset
+    other than ``params.yaml``'s, all of it under ``paths.runs_root``
+    (:func:`toothpbd.pipeline.paths.for_run`). Everything is computed before the
+    first file is written.
     """
     c = as_config(cfg)
     check_config(c)
+    out = paths.for_run(c.paths, c.dataset.name)
     dataset_dir = paths.dataset_dir(c.paths, c.dataset.name)
     ingested = ingest_dataset(dataset_dir, c.validation, c.repair, c.align,
                               {"pose": c.topics.pose, "wrench": c.topics.wrench})
@@ -75,13 +80,29 @@ def transform(cfg: Any) -> dict[str, Any]:
                    "mode": t.filter_mode, "discretisation": "exact zero-order hold"},
         "truth_scores": score_against_truth(result, truths, t) if truths else None,
     }
-    files = [paths.samples(c.paths), paths.primitives(c.paths), paths.changepoints(c.paths),
-             paths.metrics(c.paths, "transform")]
-    plots = paths.plots(c.paths, "transform")
+    flat = summary.transform_summary(metrics)
+    files = [paths.samples(out), paths.primitives(out), paths.changepoints(out),
+             paths.provenance(out.processed_dir, out), paths.metrics(out, "transform"),
+             paths.summary(out, "transform"), paths.series(out, "transform_slope"),
+             paths.plots_index(out, "transform")]
+    plots = paths.plots(out, "transform")
     with output_set(files, [plots]) as tmp:   # the outputs appear together or not at all
-        transform_figures(result, ingested.samples, t.resample_hz, tmp[plots])
+        written = transform_figures(result, ingested.samples, t.resample_hz, tmp[plots],
+                                    tmp[files[7]], plots.name)
         write_parquet(result.samples, tmp[files[0]])
         write_parquet(result.primitives, tmp[files[1]])
         write_parquet(result.changepoints, tmp[files[2]])
-        write_json(metrics, tmp[files[3]])
+        write_provenance(tmp[files[3]], c.dataset.name)
+        write_json(metrics, tmp[files[4]])
+        summary.write_summary(flat, tmp[files[5]])
+        summary.write_series(summary.slope_series(summary.demo_slopes(result.primitives),
+                                                  "tx_slope_Nm_per_rad"), tmp[files[6]])
+    LOG.info("transform: %s: %d demonstrations (%d excluded), %d samples out, %d rows "
+             "dropped, %d samples trimmed, %d primitives, r(F_y, T_x) = %s -> %s/, "
+             "%s, %d figures in %s/ (index %s)%s", c.dataset.name, flat["demos"],
+             flat["demos_excluded"],
+             flat["samples_out"], flat["rows_dropped"], flat["samples_trimmed"],
+             flat["primitives"], flat["r_fy_tx"], out.processed_dir,
+             paths.metrics(out, "transform"), len(written), plots,
+             paths.plots_index(out, "transform"), paths.scope_note(c.paths, out, c.dataset.name))
     return metrics

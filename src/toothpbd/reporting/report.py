@@ -58,15 +58,19 @@ def tracking_figure(results: dict, where: tuple[str, str]) -> plt.Figure:
     name, arm = where
     c = results[name]["commands"]
     c = c[c["trial_id"] == f"{arm}_00"]
-    fig, ax = plt.subplots(figsize=(9, 3.5))
+    fig, (ax, a2) = plt.subplots(2, 1, figsize=(9, 5), sharex=True,
+                                 gridspec_kw={"height_ratios": [2, 1]})
     t = c["t_s"] - c["t_s"].iloc[0]
-    ax.plot(t, c["theta_ref_rad"], color="tab:red", lw=1.0, label="reference (10 Hz)")
-    ax.plot(t, c["theta_rad"], color="tab:blue", lw=0.8, label="robot")
-    ax.set_xlabel("t [s]")
+    ax.plot(t, c["theta_rad"], color="tab:blue", lw=2.5, alpha=0.45, label="robot", zorder=1)
+    ax.plot(t, c["theta_ref_rad"], color="tab:red", lw=0.9, ls="--",
+            label="reference (10 Hz)", zorder=2)
     ax.set_ylabel("angle [rad] (+ lingual)")
     ax.set_title(f"Fig 8-5: reference tracking, {name} / {arm}, trial 0")
-    ax.legend(loc="upper right")
-    fig.tight_layout()
+    ax.legend(loc="upper right", fontsize=7)
+    a2.plot(t, (c["theta_rad"] - c["theta_ref_rad"]) * 1e3, color="0.3", lw=0.8)
+    a2.axhline(0.0, color="tab:red", lw=0.6, ls="--")
+    a2.set_ylabel("error [mrad]")
+    a2.set_xlabel("t [s]")
     return fig
 
 
@@ -91,16 +95,18 @@ def forces_figure(s: pd.DataFrame, title: str, contour: bool = True) -> plt.Figu
 
 
 def _contour(ax, s: pd.DataFrame) -> None:
+    """The F_y–angle contour, one colour per primitive, named by a colour bar."""
     prims = s["primitive"].to_numpy()
     ids = [p for p in np.unique(prims) if p >= 0]
-    cmap = plt.get_cmap("viridis")
+    cmap = plt.get_cmap("viridis", max(len(ids), 2))
     for i, p in enumerate(ids):
         m = prims == p
-        ax.plot(s["ox_rad"].to_numpy()[m], s["fy_N"].to_numpy()[m], lw=0.7,
-                color=cmap(i / max(1, len(ids) - 1)))
+        ax.plot(s["ox_rad"].to_numpy()[m], s["fy_N"].to_numpy()[m], lw=0.7, color=cmap(i))
+    sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0.5, max(len(ids), 1) + 0.5))
+    ax.figure.colorbar(sm, ax=ax, label="primitive (early → late)")
     ax.set_xlabel("angle [rad]")
     ax.set_ylabel("F_y [N]")
-    ax.set_title("F_y–angle, colour: primitive (early → late)", fontsize=9)
+    ax.set_title("F_y–angle contour", fontsize=9)
 
 
 def with_without_figure(results: dict, name: str, arms: list[str]) -> plt.Figure:
@@ -112,33 +118,54 @@ def with_without_figure(results: dict, name: str, arms: list[str]) -> plt.Figure
             _contour(ax, s)
         ax.set_title(f"{arm}", fontsize=9)
     fig.suptitle(f"Fig 8-8: {name}, the same tooth under both arms", fontsize=10)
-    fig.tight_layout()
     return fig
 
 
 def rates_figure(results: dict) -> plt.Figure:
-    """Rate of trials meeting each hypothesis's criterion, per arm, with Wilson intervals."""
-    rows = []
-    for name, r in results.items():
-        test = r["metrics"]["test"]
-        for arm, rate in zip(r["metrics"]["arms"], test["rates"], strict=True):
-            rows.append((f"{name}\n{arm}", rate["rate"], rate["low"], rate["high"],
-                         r["metrics"]["verdict"]))
-    fig, ax = plt.subplots(figsize=(7, 0.45 * len(rows) + 1.2))
+    """Rate of trials meeting each hypothesis's criterion, per arm, with Wilson intervals.
+
+    A verdict belongs to a hypothesis, not to an arm: the arms are drawn in one
+    colour (the control or only arm hollow, the treatment filled, joined by an
+    arrow in the predicted direction), the predicted reference rate p0 of a
+    one-arm hypothesis as a bar, and the verdict is written beside each hypothesis.
+    """
     colours = {"supported": "tab:green", "not supported": "tab:red",
                "inconclusive": "tab:gray"}
-    y = np.arange(len(rows))[::-1]
-    for yi, (_, rate, lo, hi, verdict) in zip(y, rows, strict=True):
-        ax.errorbar(rate, yi, xerr=[[rate - lo], [hi - rate]], fmt="o",
-                    color=colours[verdict], capsize=3)
-    ax.set_yticks(y, [r[0] for r in rows], fontsize=7)
+    rows = sum(len(r["metrics"]["arms"]) for r in results.values())
+    fig, ax = plt.subplots(figsize=(8, 0.42 * rows + 0.6 * len(results) + 1.0))
+    y, ticks, labels = 0.0, [], []
+    for name, r in results.items():
+        m = r["metrics"]
+        rates = m["test"]["rates"]
+        ys = []
+        for i, (arm, rate) in enumerate(zip(m["arms"], rates, strict=True)):
+            treated = i == 1
+            ax.errorbar(rate["rate"], y, xerr=[[rate["rate"] - rate["low"]],
+                                               [rate["high"] - rate["rate"]]],
+                        fmt="o", color="tab:blue", mfc="tab:blue" if treated else "white",
+                        capsize=3, ms=7)
+            ticks.append(y)
+            labels.append(f"{arm} ({rate['k']}/{rate['n']})")
+            ys.append(y)
+            y -= 1.0
+        if len(rates) == 2:
+            ax.annotate("", xy=(rates[1]["rate"], ys[1]), xytext=(rates[0]["rate"], ys[0]),
+                        arrowprops={"arrowstyle": "->", "color": "0.5", "lw": 0.8})
+        elif m.get("p0") is not None:
+            ax.plot([m["p0"], m["p0"]], [ys[0] - 0.35, ys[0] + 0.35], color="0.3", lw=1.5)
+        ax.text(1.04, float(np.mean(ys)), f"{name}\n{m['verdict']}", va="center", ha="left",
+                fontsize=7, color=colours.get(m["verdict"], "black"),
+                transform=ax.get_yaxis_transform())
+        ax.axhline(y + 0.5, color="0.85", lw=0.6)
+        y -= 0.4
+    ax.set_yticks(ticks, labels, fontsize=7)
     ax.set_xlim(-0.02, 1.02)
     ax.set_xlabel("rate of trials meeting the criterion (Wilson interval)")
-    for v, c in colours.items():
-        ax.plot([], [], "o", color=c, label=v)
+    ax.plot([], [], "o", color="tab:blue", mfc="white", label="control / only arm")
+    ax.plot([], [], "o", color="tab:blue", label="treatment arm")
+    ax.plot([], [], "|", color="0.3", ms=10, mew=1.5, label="p0 (one arm)")
     ax.legend(loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=3, fontsize=7,
               frameon=False)
-    fig.tight_layout()
     return fig
 
 
@@ -152,11 +179,25 @@ def _agree(ours: str, theirs: str) -> str:
     return "yes" if ours == theirs else "no"
 
 
-def markdown(results: dict, figures: list[str]) -> str:
-    """The text of ``reports/fce.md``."""
-    lines = [
-        "# Factor-Controlled Experiments",
-        "",
+def _given(thesis: dict) -> bool:
+    """Whether the hypothesis file gives a thesis result (a ``thesis:`` block)."""
+    return bool(thesis.get("result") or thesis.get("verdict") or thesis.get("counts"))
+
+
+def markdown(results: dict, figures: list[str], header: dict[str, str] | None = None) -> str:
+    """The text of ``reports/fce.md``.
+
+    ``header``: ``dataset``, ``commit``, ``seed`` and ``config`` (a hash of the
+    settings the results depend on), shown first.
+    """
+    lines = ["# Factor-Controlled Experiments", ""]
+    if header:
+        lines += [f"- dataset: {header['dataset']}", f"- commit: {header['commit']}",
+                  f"- seed: {header['seed']}",
+                  f"- config: {header['config']} (SHA-256 over each hypothesis's "
+                  "`run.config_sha256` in metrics/fce/<h>.json: the settings its result "
+                  "depends on)", ""]
+    lines += [
         "Each hypothesis changes one factor of the working policy of Sec 7-3 (or tests "
         "the working policy itself) and is reproduced by the simulated robot on teeth "
         "sampled from the rig population. The recordings are analysed with the same "
@@ -181,11 +222,14 @@ def markdown(results: dict, figures: list[str]) -> str:
             c += f" ({m['prediction']} p0 = {m['p0']:g})"
         else:
             c += f" (treatment {m['prediction']} control)"
+        th = m["thesis"]
+        thesis_cells = (f"{th['verdict'] or 'no verdict'} | "
+                        f"{_agree(m['verdict'], th['verdict'])} | {_thesis_test(th)}"
+                        if _given(th) else "– | | –")
         lines.append(
             f"| {name} | {c} | {arms} | {t['test']} | {t['p_value']:.3g} | "
             f"{t['effect']:+.2f} ({t['effect_bound']:+.2f}) | **{m['verdict']}** | "
-            f"{m['thesis']['verdict']} | {_agree(m['verdict'], m['thesis']['verdict'])} | "
-            f"{_thesis_test(m['thesis'])} |")
+            f"{thesis_cells} |")
     alpha = next(iter(results.values()))["metrics"]["alpha"]
     lines += ["", f"α = {alpha} for every hypothesis unless its file sets its own. The "
               "effect is the rate difference (two arms) or the rate minus p0 (one arm) in "
@@ -194,7 +238,7 @@ def markdown(results: dict, figures: list[str]) -> str:
               "the counts the thesis reports (Sec 8-2-3; unpaired, as it reports no pairs): "
               "what its own experiments support at this α.", ""]
     lines += ["## Figures", ""]
-    lines += [f"![{f}]({f})" for f in figures]
+    lines += [f"![{Path(f).stem}]({f})" for f in figures]
     lines += ["", "## Each hypothesis", ""]
     for name, r in results.items():
         m = r["metrics"]
@@ -204,9 +248,14 @@ def markdown(results: dict, figures: list[str]) -> str:
                   + (f", paired (the same tooth under both arms; {m['pairs_used']} pairs "
                      "analysed)" if m["paired"] and len(m["arms"]) == 2 else ""),
                   f"- verdict: **{m['verdict']}** (p = {m['test']['p_value']:.3g}, "
-                  f"opposite direction p = {m['test']['p_value_opposite']:.3g})",
-                  f"- thesis (Sec 8-2): {m['thesis']['result']} — "
-                  f"{m['thesis']['verdict'] or 'no verdict'}"]
+                  f"opposite direction p = {m['test']['p_value_opposite']:.3g})"]
+        if _given(m["thesis"]):
+            lines.append(f"- thesis (Sec 8-2): {m['thesis']['result']} — "
+                         f"{m['thesis']['verdict'] or 'no verdict'}")
+        run = m.get("run")
+        if run:
+            lines.append(f"- run: dataset {run['dataset']}, seed {run['seed']}, config "
+                         f"{run['config_sha256'][:12]}")
         for arm, s in m["arms"].items():
             lines.append(
                 f"- arm `{arm}` ({s['fz_mode']} F_z, overrides {s['policy'] or '{}'}): "
@@ -235,8 +284,10 @@ def _num(v) -> str:
     return "–" if v is None else f"{v:.3g}"
 
 
-def write_report(results: dict, out_dir: Path) -> list[Path]:
-    """Write ``fce.md`` and its figures into ``out_dir``."""
+def write_report(results: dict, out_dir: Path, header: dict[str, str] | None,
+                 figures_dir: str) -> list[Path]:
+    """Write ``fce.md`` (opening with ``header``, see :func:`markdown`) into ``out_dir``
+    and its figures into ``out_dir/<figures_dir>/``."""
     written: list[tuple[str, plt.Figure]] = []
     working = _find_arm(results, lambda s: not s["policy"] and s["fz_mode"] == "periodic")
     if working:
@@ -262,7 +313,8 @@ def write_report(results: dict, out_dir: Path) -> list[Path]:
             _first_trial(results, const), f"Fig 8-9: constant F_z ({const[0]} / "
             f"{const[1]})", contour=False)))
     written.append(("fce_rates.png", rates_figure(results)))
-    paths = [save(fig, out_dir / fname) for fname, fig in written]
+    paths = [save(fig, out_dir / figures_dir / fname) for fname, fig in written]
     with atomic_path(out_dir / "fce.md") as tmp:
-        tmp.write_text(markdown(results, [p.name for p in paths]), encoding="utf-8")
+        tmp.write_text(markdown(results, [f"{figures_dir}/{p.name}" for p in paths], header),
+                       encoding="utf-8")
     return [*paths, out_dir / "fce.md"]

@@ -123,7 +123,7 @@ def report_page(results: dict, markdown: str, figures_dir: Path, max_points: int
     for m in _IMG.finditer(body):
         parts.append(("html", body[pos:m.start()]))
         src, alt = m.group(1), m.group(2)
-        if src == RATES_FIGURE:   # a block inside the figures' paragraph
+        if Path(src).name == RATES_FIGURE:   # a block inside the figures' paragraph
             parts += [("html", "</p>"), ("bokeh", rates_all_figure(
                 {n: r["metrics"] for n, r in results.items()})), ("html", "<p>")]
         else:
