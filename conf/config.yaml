@@ -237,6 +237,56 @@ viewer:
   max_points: 6000              # samples of one stream on a page (decimated for display only)
   out_dir: views                # where `toothpbd view` writes unless --out says (not a DVC output)
 
+# Power and sample size of a hypothesis's test, and a sequential design (docs/planning.md):
+# `toothpbd plan <hypothesis>`; no stage reads these
+plan:
+  targets: [0.8, 0.9]           # powers whose sample sizes are reported
+  min_effect: 0.25              # one arm: plan for a rate this far beyond p0 (two arms: their min_effect)
+  control_rate: 0.5             # two independent arms: the control arm's rate
+  opposite_rate: 0.05           # two paired arms: share of pairs going against the prediction
+  max_trials: 300               # the sample-size search stops here (per arm)
+  simulations: 4000             # Monte-Carlo experiments of the sequential design (each way)
+  seed: 0
+  rig_replicates: 0             # FCE runs on the rig with new seeds for the rig's own power (0: none)
+  sequential:
+    max_factor: 2.0             # at most this × the fixed design's trials for the first target
+    futility: 0.2               # stop for futility when the e-value falls below this (0: never)
+
+# Robustness maps of the verdicts over the rig's mechanisms (docs/planning.md):
+# `toothpbd robustness <hypothesis>`; no stage reads these
+robustness:
+  scales: [0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0]   # grid: these multiples of the rig's value
+  values:                       # explicit grids (a mechanism whose rig value is 0 has no scale)
+    plastic_bone_stiffness_Nm_per_rad: [0.0, 10.0, 20.0, 30.0, 45.0, 60.0]
+  bisection_steps: 3            # per verdict change between grid neighbours
+  pairs: []                     # 2-D maps, e.g. [[fz_damage_effect, plastic_damage_rate]]
+  pair_points: 5                # grid points per axis of a 2-D map
+  out_dir: robustness           # where `toothpbd robustness` writes (not a DVC output)
+  # rig values chosen from the thesis's own outcomes (docs/rig.md marks them "FCE outcome");
+  # a verdict that depends on one is no independent evidence for the thesis
+  set_from_thesis:
+    fz_damage_effect:
+      value: 0.9
+      source: "Sec 8-2-2: none of the runs without F_z loosened the tooth"
+    plastic_damage_rate:
+      value: 0.4
+      source: "Sec 8-2-3: the initial policy loosened 9 of 10 plastic teeth in one session"
+    gum_angle_lingual_rad:
+      value: 0.95
+      source: "Sec 8-2-2: the large goals [0.7, 0.9] rad damaged gums, the small ones did not"
+    gum_angle_buccal_rad:
+      value: 0.85
+      source: "Sec 8-2-2: the large goals [0.7, 0.9] rad damaged gums, the small ones did not"
+    fz_fy_coupling:
+      value: 0.1
+      source: "Sec 8-2-1: the F_y trend of the robot runs stayed below 1/3 of the F_z trend"
+    rocking_fz_N_per_Nm:
+      value: 1.5
+      source: "Sec 8-2-2, Fig 8-7: F_z oscillates strongly with no F_z commanded"
+    plastic_bone_stiffness_Nm_per_rad:
+      value: 0.0
+      source: "Sec 7-3, 8-2-1: the plastic jaw has two buccal sides"
+
 # How a run executes, not what it computes: no stage tracks these, so changing
 # them reruns nothing
 execution:

@@ -246,6 +246,28 @@ def cmd_collect(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_plan(args: argparse.Namespace) -> int:
+    from toothpbd.experiments.planning import format_plan, plan_hypothesis, rig_power
+    from toothpbd.pipeline.reproduce import fce_run
+
+    args.override = [f"hypothesis={args.hypothesis}", *(args.override or [])]
+    cfg = _config(args)
+    h = cfg.hypothesis
+    alpha = h.alpha if h.alpha is not None else cfg.fce.alpha
+    try:
+        plan = plan_hypothesis(h, alpha, cfg.plan, args.min_effect)
+    except ValueError as exc:
+        print(f"plan: {exc}", file=sys.stderr)
+        return 2
+    print(format_plan(plan))
+    replicates = args.rig if args.rig is not None else cfg.plan.rig_replicates
+    if replicates > 0:
+        rig = rig_power(fce_run(cfg, cfg.execution.n_jobs), cfg.paths.models_dir, replicates,
+                        plan.design)
+        print("\n" + rig.format())
+    return 0
+
+
 def _view_target(path: Path, cfg: Config) -> tuple[str, str]:
     """What ``toothpbd view`` was given: (``demo`` | ``dataset`` | ``experiment`` |
     ``experiments``, name).
@@ -381,6 +403,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a setting of conf/, as a stage takes it (e.g. "
                    "paths.processed_dir=/elsewhere/processed); repeatable")
     w.set_defaults(func=cmd_view)
+    pl = sub.add_parser("plan", help="power, sample size and a sequential design of a "
+                        "hypothesis's test (docs/planning.md)")
+    pl.add_argument("hypothesis", help="a conf/hypothesis/<name>.yaml")
+    pl.add_argument("--min-effect", type=float, default=None,
+                    help="the effect to plan for (default: the hypothesis's min_effect; "
+                    "one arm: plan.min_effect)")
+    pl.add_argument("--rig", type=int, default=None, metavar="N",
+                    help="also run the FCE N times on the rig (new seeds) for its own power "
+                    "(plan.rig_replicates; needs the learned models)")
+    pl.add_argument("-o", "--override", action="append", metavar="KEY=VALUE",
+                    help="a setting of conf/ (e.g. plan.opposite_rate=0.1); repeatable")
+    pl.set_defaults(func=cmd_plan)
     return parser
 
 

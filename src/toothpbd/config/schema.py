@@ -20,7 +20,15 @@ from toothpbd.data.params import (
     check_data_params,
 )
 from toothpbd.errors import require, require_finite
-from toothpbd.experiments.params import FceConfig, HypothesisConfig, check_fce
+from toothpbd.experiments.params import (
+    FceConfig,
+    HypothesisConfig,
+    PlanConfig,
+    RobustnessConfig,
+    check_fce,
+    check_plan,
+    check_robustness,
+)
 from toothpbd.learning.params import LearnConfig, check_learn
 from toothpbd.reporting.params import ReportConfig, ViewerConfig, check_viewer
 from toothpbd.simulation.params import SimulateConfig, check_simulate
@@ -124,6 +132,8 @@ class Config:
     hypothesis: HypothesisConfig
     report: ReportConfig
     viewer: ViewerConfig
+    plan: PlanConfig
+    robustness: RobustnessConfig
     execution: ExecutionConfig
 
 
@@ -190,4 +200,6 @@ def check_config(cfg: Config) -> None:
     check_simulate(cfg.simulate)
     check_fce(cfg.fce)
     check_viewer(cfg.viewer)
+    check_plan(cfg.plan)
+    check_robustness(cfg.robustness, cfg.rig)
     require(cfg.execution.n_jobs >= 1, "execution.n_jobs", cfg.execution.n_jobs, "must be >= 1")

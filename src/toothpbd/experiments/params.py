@@ -146,3 +146,107 @@ def check_fce(f: FceConfig) -> None:
     require(0 < f.loose_slope_ratio < 1, "fce.loose_slope_ratio", f.loose_slope_ratio,
             "must be in (0, 1)")
     require(f.keep_samples >= 0, "fce.keep_samples", f.keep_samples, "must be >= 0")
+
+
+@dataclass
+class SequentialPlanConfig:
+    """The sequential design of ``toothpbd plan`` (``docs/planning.md``): it runs at most
+    ``max_factor`` × the fixed design's trials for the first target, and stops for
+    futility once the e-value falls below ``futility`` (0: never)."""
+
+    max_factor: float
+    futility: float
+
+
+@dataclass
+class PlanConfig:
+    """Power and sample-size planning of a hypothesis's test (``toothpbd plan``,
+    ``docs/planning.md``).
+
+    ``targets``: the powers whose sample sizes are reported. ``min_effect``: the
+    effect a one-arm design is planned for (its rate beyond ``p0``); a two-arm
+    design uses its own ``min_effect``. ``control_rate``: two independent arms,
+    the control arm's rate. ``opposite_rate``: two paired arms, the share of pairs
+    going against the prediction. ``max_trials``: where the sample-size search
+    stops (per arm). ``simulations`` and ``seed``: the Monte-Carlo runs of the
+    sequential design. ``rig_replicates``: FCE runs on the rig (with new seeds)
+    for the rig's own power (0: none).
+    """
+
+    targets: list[float]
+    min_effect: float
+    control_rate: float
+    opposite_rate: float
+    max_trials: int
+    simulations: int
+    seed: int
+    rig_replicates: int
+    sequential: SequentialPlanConfig
+
+
+@dataclass
+class ThesisSetting:
+    """A rig value chosen from the thesis's own outcomes: the value and where from."""
+
+    value: float
+    source: str
+
+
+@dataclass
+class RobustnessConfig:
+    """Robustness maps of the verdicts over the rig's mechanisms (``toothpbd robustness``,
+    ``docs/planning.md``).
+
+    Each mechanism is mapped on ``scales`` × its rig value, or on ``values[name]``
+    when given (a mechanism whose value is 0 has no scale); a verdict change
+    between neighbours is bisected ``bisection_steps`` times. ``pairs`` are
+    mapped in 2-D on ``pair_points`` of each one's grid. ``set_from_thesis`` lists
+    the rig values chosen from the thesis's outcomes (``docs/rig.md``), so a
+    verdict that depends on one says so. Written under ``out_dir``.
+    """
+
+    scales: list[float]
+    values: dict[str, list[float]]
+    bisection_steps: int
+    pairs: list[list[str]]
+    pair_points: int
+    out_dir: str
+    set_from_thesis: dict[str, ThesisSetting]
+
+
+def check_plan(p: PlanConfig) -> None:
+    """Reject planning settings that cannot be used, naming the key and value."""
+    require(bool(p.targets) and all(0 < t < 1 for t in p.targets), "plan.targets",
+            list(p.targets), "must be powers in (0, 1)")
+    require(0 < p.min_effect < 1, "plan.min_effect", p.min_effect, "must be in (0, 1)")
+    require(0 <= p.control_rate <= 1, "plan.control_rate", p.control_rate,
+            "must be in [0, 1]")
+    require(0 <= p.opposite_rate < 1, "plan.opposite_rate", p.opposite_rate,
+            "must be in [0, 1)")
+    require(p.max_trials >= 1, "plan.max_trials", p.max_trials, "must be >= 1")
+    require(p.simulations >= 0, "plan.simulations", p.simulations, "must be >= 0")
+    require(p.rig_replicates >= 0, "plan.rig_replicates", p.rig_replicates, "must be >= 0")
+    require(p.sequential.max_factor >= 1, "plan.sequential.max_factor",
+            p.sequential.max_factor, "must be >= 1")
+    require(0 <= p.sequential.futility < 1, "plan.sequential.futility",
+            p.sequential.futility, "must be in [0, 1)")
+
+
+def check_robustness(r: RobustnessConfig, rig: RigConfig) -> None:
+    """Reject robustness settings that cannot be used, naming the key and value."""
+    require(len(r.scales) >= 2 and all(s >= 0 for s in r.scales), "robustness.scales",
+            list(r.scales), "needs at least 2 scales, each >= 0")
+    for name, values in r.values.items():
+        require(len(values) >= 2, f"robustness.values.{name}", list(values),
+                "needs at least 2 values")
+    require(r.bisection_steps >= 0, "robustness.bisection_steps", r.bisection_steps,
+            "must be >= 0")
+    require(r.pair_points >= 2, "robustness.pair_points", r.pair_points, "must be >= 2")
+    for i, pair in enumerate(r.pairs):
+        require(len(pair) == 2 and pair[0] != pair[1], f"robustness.pairs[{i}]", list(pair),
+                "must name two different mechanisms")
+    require(bool(r.out_dir), "robustness.out_dir", r.out_dir, "must not be empty")
+    for name in r.set_from_thesis:
+        head, _, tail = name.partition(".")
+        known = hasattr(rig, head) and (not tail or hasattr(getattr(rig, head), tail))
+        require(known, f"robustness.set_from_thesis.{name}", name, "is no key of rig")
