@@ -5,7 +5,10 @@ format (``docs/recording-format.md``); PATH is a stream file, a demonstration
 directory or a dataset directory. ``toothpbd info PATH...`` summarises them in a
 table. ``toothpbd view PATH`` writes the interactive viewer's pages of a
 demonstration, a dataset or an experiment (``docs/viewer.md``). ``toothpbd collect
-SWEEP_DIR`` collects a ``reproduce`` multirun into one table. ``validate`` and
+SWEEP_DIR`` collects a ``reproduce`` multirun into one table. ``toothpbd plan H``
+gives the power and sample sizes of a hypothesis's test and a sequential design;
+``toothpbd robustness H`` maps its verdict over the rig's mechanisms
+(``docs/planning.md``). ``validate`` and
 ``info`` compose ``conf/`` as the stages do (``-o key=value`` for any setting), so
 they reach the verdict the ``transform`` stage reaches.
 
@@ -268,6 +271,55 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_robustness(args: argparse.Namespace) -> int:
+    from toothpbd.experiments.hypothesis import arm_policies
+    from toothpbd.experiments.robustness import fce_evaluator, mechanisms_of, robustness_maps
+    from toothpbd.io import write_json, write_parquet
+    from toothpbd.pipeline.reproduce import fce_run
+    from toothpbd.reporting.figures import save
+    from toothpbd.reporting.robustness import map_figure, pair_figure
+
+    args.override = [f"hypothesis={args.hypothesis}", *(args.override or [])]
+    cfg = _config(args)
+    run = fce_run(cfg, cfg.execution.n_jobs)
+    arm_policies(run)   # a bad hypothesis stops here, before any trial
+    r = cfg.robustness
+    mechanisms = list(dict.fromkeys([*mechanisms_of(cfg.hypothesis, cfg.rig),
+                                     *(args.mechanism or [])]))
+    pairs = [list(p) for p in (args.pair or r.pairs)]
+    if not mechanisms and not pairs:
+        print(f"robustness: {cfg.hypothesis.name} names no rig mechanism in depends_on; "
+              "name one with --mechanism", file=sys.stderr)
+        return 2
+    maps = robustness_maps(run, fce_evaluator(run, cfg.paths.models_dir), mechanisms,
+                           r.scales, r.values, r.bisection_steps, pairs, r.pair_points,
+                           r.set_from_thesis)
+    out = Path(args.out or r.out_dir) / cfg.hypothesis.name
+    written = []
+    if maps.maps:
+        written.append(write_parquet(maps.table(), out / "map.parquet"))
+        flips = {m.mechanism: [(f.low, f.high) for f in m.flips] for m in maps.maps}
+        defaults = {m.mechanism: m.default for m in maps.maps}
+        written.append(save(map_figure(maps.table(), flips, defaults,
+                                       f"{cfg.hypothesis.name}: verdict and effect over "
+                                       "the rig's mechanisms"), out / "map.png"))
+    for t in maps.pairs:
+        stem = f"pair_{t['mechanism_1'].iloc[0]}__{t['mechanism_2'].iloc[0]}"
+        written.append(write_parquet(t, out / f"{stem}.parquet"))
+        written.append(save(pair_figure(t, f"{cfg.hypothesis.name}: verdict"),
+                            out / f"{stem}.png"))
+    written.append(write_json(maps.to_dict(), out / "summary.json"))
+    if maps.maps:
+        cols = ["mechanism", "value", "kind", "verdict", "effect", "low", "high"]
+        print(maps.table()[cols].to_string(index=False, float_format=lambda x: f"{x:.3g}"))
+        print()
+    for text in maps.sentences:
+        print(text)
+    for path in written:
+        print(f"written: {path}")
+    return 0
+
+
 def _view_target(path: Path, cfg: Config) -> tuple[str, str]:
     """What ``toothpbd view`` was given: (``demo`` | ``dataset`` | ``experiment`` |
     ``experiments``, name).
@@ -415,6 +467,21 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("-o", "--override", action="append", metavar="KEY=VALUE",
                     help="a setting of conf/ (e.g. plan.opposite_rate=0.1); repeatable")
     pl.set_defaults(func=cmd_plan)
+    rb = sub.add_parser("robustness", help="the verdict of a hypothesis over the rig's "
+                        "mechanisms, with its flip points (docs/planning.md)")
+    rb.add_argument("hypothesis", help="a conf/hypothesis/<name>.yaml")
+    rb.add_argument("--mechanism", action="append", metavar="KEY",
+                    help="a rig key to map besides the hypothesis's depends_on (e.g. "
+                    "plastic.yield_fraction); repeatable")
+    rb.add_argument("--pair", nargs=2, action="append", metavar=("KEY1", "KEY2"),
+                    help="map two rig keys together in 2-D (default: robustness.pairs); "
+                    "repeatable")
+    rb.add_argument("--out", default=None,
+                    help="output directory (default: robustness.out_dir); the maps go to "
+                    "<out>/<hypothesis>/")
+    rb.add_argument("-o", "--override", action="append", metavar="KEY=VALUE",
+                    help="a setting of conf/ (e.g. hypothesis.trials=10); repeatable")
+    rb.set_defaults(func=cmd_robustness)
     return parser
 
 

@@ -1,0 +1,394 @@
+"""Robustness maps: a hypothesis's verdict over the strength of the rig's mechanisms.
+
+For a real jaw the strength of each mechanism that decides a hypothesis (how
+much F_z tears the fibres, the F_z→F_y coupling, the gum's tolerance, …) is
+unknown, and several rig values were chosen from the thesis's own outcomes.
+A verdict is therefore reported with the range of each mechanism it holds in:
+the FCE is run on a grid of the mechanism's values (multiples of the rig's
+value, or an explicit list), every change of verdict between neighbours is
+located by bisection, and a pair of mechanisms can be mapped in 2-D.
+
+The map takes whatever an experiment returns: an *evaluator* maps the
+mechanisms' values to an :class:`Outcome` (a verdict, an effect estimate and
+its interval); :func:`fce_evaluator` runs the hypothesis's FCE on the rig and
+reads its metrics with :func:`outcome_of`. Points share the seed, hence the
+teeth (common random numbers), so neighbouring points differ only by the
+mechanism.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+import re
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from toothpbd.errors import ConfigError, ToothpbdError
+from toothpbd.experiments.params import FceRun, HypothesisConfig, ThesisSetting
+from toothpbd.world.params import RigConfig, SideConfig, check_rig
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What one experiment says: its verdict, the effect in the predicted direction
+    with an interval (``low``, ``high``; ``ci`` says which), the one-sided p-value,
+    and any further numbers the experiment reports (``extra``)."""
+
+    verdict: str
+    effect: float
+    low: float
+    high: float
+    ci: str
+    p_value: float
+    extra: dict[str, float | str] = field(default_factory=dict)
+
+
+Evaluator = Callable[[dict[str, float]], Outcome]
+
+
+def _wilson_effect(rates: list[dict], prediction: str, p0: float | None
+                   ) -> tuple[float, float]:
+    """Interval of the effect from the arms' Wilson intervals: one arm, the rate's
+    interval less ``p0``; two arms, Newcombe's hybrid score interval of the rate
+    difference (treatment − control), both turned to the predicted direction."""
+    if len(rates) == 1:
+        lo, hi = rates[0]["low"] - p0, rates[0]["high"] - p0
+    else:
+        c, t = rates
+        d = t["rate"] - c["rate"]
+        lo = d - math.hypot(t["rate"] - t["low"], c["high"] - c["rate"])
+        hi = d + math.hypot(t["high"] - t["rate"], c["rate"] - c["low"])
+    return (lo, hi) if prediction == "above" else (-hi, -lo)
+
+
+def outcome_of(metrics: dict) -> Outcome:
+    """The :class:`Outcome` in an experiment's metrics (``metrics/fce/<h>.json``).
+
+    The effect is the test's; its interval is the test's own when it reports one
+    (``effect_low``/``effect_high``), else the (1 − α) interval from the arms'
+    Wilson intervals (:func:`_wilson_effect`). A continuous effect the
+    experiment reports beside the test (``continuous``: estimate, low, high,
+    verdict) is kept in ``extra``.
+    """
+    t = metrics["test"]
+    if t.get("effect_low") is not None and t.get("effect_high") is not None:
+        low, high, ci = float(t["effect_low"]), float(t["effect_high"]), "test"
+    else:
+        low, high = _wilson_effect(t["rates"], t["prediction"], metrics.get("p0"))
+        level = t["rates"][0]["level"]
+        ci = f"wilson {level:g}" if len(t["rates"]) == 1 else f"newcombe {level:g}"
+    extra: dict[str, float | str] = {}
+    cont = metrics.get("continuous")
+    if isinstance(cont, dict):
+        for key in ("estimate", "low", "high", "verdict"):
+            if key in cont and cont[key] is not None:
+                extra[f"continuous_{key}"] = cont[key]
+    return Outcome(metrics["verdict"], float(t["effect"]), low, high, ci,
+                   float(t["p_value"]), extra)
+
+
+# --------------------------------------------------------------- mechanisms
+
+
+def rig_keys(rig: RigConfig) -> list[str]:
+    """Every number of the rig a map can scale: top-level keys and ``<side>.<key>``."""
+    out = []
+    for f in dataclasses.fields(rig):
+        v = getattr(rig, f.name)
+        if isinstance(v, SideConfig):
+            out += [f"{f.name}.{g.name}" for g in dataclasses.fields(v)]
+        elif isinstance(v, int | float) and not isinstance(v, bool):
+            out.append(f.name)
+    return out
+
+
+def mechanisms_of(h: HypothesisConfig, rig: RigConfig) -> list[str]:
+    """The rig keys a hypothesis names in its ``depends_on`` entries that start with
+    ``rig:`` (before any parenthesis), in order."""
+    known = set(rig_keys(rig))
+    out: list[str] = []
+    for entry in h.depends_on:
+        text = entry.strip()
+        if not text.startswith("rig:"):
+            continue
+        head = text[4:].split("(")[0]
+        for token in re.findall(r"[A-Za-z_][A-Za-z0-9_.]*", head):
+            if token in known and token not in out:
+                out.append(token)
+    return out
+
+
+def rig_value(rig: RigConfig, name: str) -> float:
+    head, _, tail = name.partition(".")
+    v = getattr(rig, head)
+    return float(getattr(v, tail) if tail else v)
+
+
+def with_value(rig: RigConfig, name: str, value: float) -> RigConfig:
+    """``rig`` with mechanism ``name`` (a rig key, ``<side>.<key>`` for a side) set."""
+    head, _, tail = name.partition(".")
+    if tail:
+        side = getattr(rig, head)
+        return dataclasses.replace(rig, **{head: dataclasses.replace(side, **{tail: value})})
+    return dataclasses.replace(rig, **{head: type(getattr(rig, head))(value)})
+
+
+def check_mechanism(rig: RigConfig, name: str) -> None:
+    if name not in rig_keys(rig):
+        raise ConfigError("robustness mechanism", name,
+                          f"is no number of the rig; known: {rig_keys(rig)}")
+
+
+def grid(rig: RigConfig, name: str, scales: Sequence[float],
+         values: dict[str, list[float]]) -> list[float]:
+    """The values a mechanism is mapped on: ``values[name]``, else ``scales`` × the rig's
+    value; the rig's value is always one of them."""
+    default = rig_value(rig, name)
+    if name in values:
+        out = [float(v) for v in values[name]]
+    elif default == 0:
+        raise ConfigError(f"robustness.values.{name}", None,
+                          f"rig.{name} is 0, so it has no scale: give its values")
+    else:
+        out = [float(s) * default for s in scales]
+    return sorted(set(out) | {default})
+
+
+# ---------------------------------------------------------------------- maps
+
+
+@dataclass(frozen=True)
+class Flip:
+    """The verdict changes from ``below`` (at ``low``) to ``above`` (at ``high``)
+    somewhere in (low, high]; ``value`` is the bracket's midpoint."""
+
+    mechanism: str
+    low: float
+    high: float
+    below: str
+    above: str
+
+    @property
+    def value(self) -> float:
+        return 0.5 * (self.low + self.high)
+
+
+@dataclass
+class Map1D:
+    """One mechanism's map: a row per point (grid and bisection), the flips, the rig's
+    value, and the grid values the rig rejects (``skipped``: value → reason)."""
+
+    hypothesis: str
+    mechanism: str
+    default: float
+    rows: pd.DataFrame
+    flips: list[Flip]
+    skipped: dict[float, str]
+
+    def verdict_at(self, value: float) -> str:
+        r = self.rows[np.isclose(self.rows["value"], value)]
+        return str(r["verdict"].iloc[0])
+
+
+def _row(hypothesis: str, values: dict[str, float], kind: str, o: Outcome) -> dict:
+    row: dict = {"hypothesis": hypothesis}
+    for i, (k, v) in enumerate(values.items()):
+        suffix = "" if len(values) == 1 else f"_{i + 1}"
+        row[f"mechanism{suffix}"] = k
+        row[f"value{suffix}"] = v
+    row.update({"kind": kind, "verdict": o.verdict, "effect": o.effect, "low": o.low,
+                "high": o.high, "ci": o.ci, "p_value": o.p_value, **o.extra})
+    return row
+
+
+def valid_values(rig: RigConfig, name: str, values: list[float],
+                 check: Callable[[RigConfig], None]) -> tuple[list[float], dict[float, str]]:
+    """The values the rig accepts (``check``), and the others with the reason."""
+    ok, skipped = [], {}
+    for v in values:
+        try:
+            check(with_value(rig, name, v))
+        except ToothpbdError as exc:
+            skipped[v] = str(exc)
+        else:
+            ok.append(v)
+    return ok, skipped
+
+
+def map_1d(evaluate: Evaluator, hypothesis: str, name: str, values: list[float],
+           default: float, bisection_steps: int, skipped: dict[float, str] | None = None
+           ) -> Map1D:
+    """Evaluate ``name`` at every grid value, then bisect every bracket whose ends differ
+    in verdict ``bisection_steps`` times. A midpoint with a third verdict splits the
+    bracket in two, each bisected with the steps left, so every change is kept. The
+    rig's value ``default`` is always evaluated."""
+    values = sorted(set(values) | {default})
+    out = {v: evaluate({name: v}) for v in values}
+    rows = [_row(hypothesis, {name: v}, "grid", out[v]) for v in values]
+    flips: list[Flip] = []
+
+    def bisect(lo: float, hi: float, steps: int) -> None:
+        for left in range(steps, 0, -1):
+            mid = 0.5 * (lo + hi)
+            o = evaluate({name: mid})
+            rows.append(_row(hypothesis, {name: mid}, "bisection", o))
+            out[mid] = o
+            if o.verdict == out[lo].verdict:
+                lo = mid
+            elif o.verdict == out[hi].verdict:
+                hi = mid
+            else:
+                bisect(lo, mid, left - 1)
+                bisect(mid, hi, left - 1)
+                return
+        flips.append(Flip(name, lo, hi, out[lo].verdict, out[hi].verdict))
+
+    for a, b in itertools.pairwise(values):
+        if out[a].verdict != out[b].verdict:
+            bisect(a, b, bisection_steps)
+    flips.sort(key=lambda f: f.low)
+    table = pd.DataFrame(rows).sort_values("value", kind="stable").reset_index(drop=True)
+    table.insert(4, "at_rig_value", np.isclose(table["value"], default))
+    return Map1D(hypothesis, name, default, table, flips, dict(skipped or {}))
+
+
+def map_2d(evaluate: Evaluator, hypothesis: str, a: tuple[str, list[float]],
+           b: tuple[str, list[float]]) -> pd.DataFrame:
+    """The outcome at every pair of values of two mechanisms (no bisection)."""
+    rows = []
+    for va in a[1]:
+        for vb in b[1]:
+            o = evaluate({a[0]: va, b[0]: vb})
+            rows.append(_row(hypothesis, {a[0]: va, b[0]: vb}, "grid", o))
+    return pd.DataFrame(rows)
+
+
+def thin(values: list[float], points: int, keep: float) -> list[float]:
+    """``points`` of ``values`` evenly by index, always with ``keep`` (the rig's value)."""
+    idx = np.unique(np.round(np.linspace(0, len(values) - 1, points)).astype(int))
+    return sorted({values[i] for i in idx} | {keep})
+
+
+# ----------------------------------------------------------------- sentences
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.3g}"
+
+
+def sentence(m: Map1D, thesis: ThesisSetting | None) -> str:
+    """The verdict at the rig's value with the range it holds in, e.g. "supported while
+    fz_damage_effect ≥ 0.31 (changes between 0.28 and 0.34; rig value 0.9, set from
+    the thesis: …)"."""
+    here = m.verdict_at(m.default)
+    below = [f for f in m.flips if f.high <= m.default + 1e-12]
+    above = [f for f in m.flips if f.low >= m.default - 1e-12]
+    lo, hi = (below[-1] if below else None), (above[0] if above else None)
+    name = m.mechanism
+    if lo is not None and hi is not None:
+        where = f"while {_fmt(lo.value)} ≤ {name} ≤ {_fmt(hi.value)}"
+    elif lo is not None:
+        where = f"while {name} ≥ {_fmt(lo.value)}"
+    elif hi is not None:
+        where = f"while {name} ≤ {_fmt(hi.value)}"
+    else:
+        v = m.rows["value"]
+        where = f"over the whole range mapped, {name} from {_fmt(v.min())} to {_fmt(v.max())}"
+    notes = []
+    for f, other in ((lo, "below"), (hi, "above")):
+        if f is not None:
+            verdict = f.below if other == "below" else f.above
+            notes.append(f"{verdict} {other}: it changes between {_fmt(f.low)} and "
+                         f"{_fmt(f.high)}")
+    origin = f"rig value {_fmt(m.default)}"
+    if thesis is not None and math.isclose(thesis.value, m.default, rel_tol=1e-9,
+                                           abs_tol=1e-12):
+        origin += f", set from the thesis ({thesis.source})"
+    text = f"{m.hypothesis}: {here} {where} ({'; '.join([*notes, origin])})"
+    if m.skipped:
+        text += f"; {len(m.skipped)} grid value(s) outside what the rig accepts left out"
+    return text + "."
+
+
+# ----------------------------------------------------------------- the FCE
+
+
+def fce_evaluator(run: FceRun, models_dir: str | Path) -> Evaluator:
+    """Run the hypothesis's FCE on the rig with the mechanisms set (recordings into a
+    temporary directory, removed after), and read its :class:`Outcome`. Results are
+    cached by the values."""
+    from toothpbd.experiments.experiment import run_experiment
+
+    cache: dict[tuple, Outcome] = {}
+
+    def evaluate(values: dict[str, float]) -> Outcome:
+        key = tuple(sorted(values.items()))
+        if key not in cache:
+            rig = run.rig
+            for k, v in values.items():
+                rig = with_value(rig, k, v)
+            with tempfile.TemporaryDirectory() as tmp:
+                exp = run_experiment(dataclasses.replace(run, rig=rig), models_dir, Path(tmp))
+            cache[key] = outcome_of(exp.metrics)
+        return cache[key]
+
+    return evaluate
+
+
+@dataclass
+class RobustnessMaps:
+    """Every map of one hypothesis, and a sentence per mechanism."""
+
+    hypothesis: str
+    maps: list[Map1D]
+    pairs: list[pd.DataFrame]
+    sentences: list[str]
+
+    def table(self) -> pd.DataFrame:
+        return pd.concat([m.rows for m in self.maps], ignore_index=True)
+
+    def to_dict(self) -> dict:
+        return {"hypothesis": self.hypothesis, "sentences": self.sentences,
+                "mechanisms": [{"mechanism": m.mechanism, "rig_value": m.default,
+                                "verdict_at_rig_value": m.verdict_at(m.default),
+                                "flips": [dataclasses.asdict(f) | {"value": f.value}
+                                          for f in m.flips],
+                                "skipped": {str(k): v for k, v in m.skipped.items()}}
+                               for m in self.maps]}
+
+
+def robustness_maps(run: FceRun, evaluate: Evaluator, mechanisms: list[str],
+                    scales: Sequence[float], values: dict[str, list[float]],
+                    bisection_steps: int, pairs: list[list[str]], pair_points: int,
+                    set_from_thesis: dict[str, ThesisSetting]) -> RobustnessMaps:
+    """The maps of ``run.hypothesis`` over ``mechanisms`` (and the 2-D ``pairs``)."""
+    rig = run.rig
+    h = run.hypothesis.name
+    for name in [*mechanisms, *(n for p in pairs for n in p)]:
+        check_mechanism(rig, name)
+
+    def check(r: RigConfig) -> None:
+        check_rig(r, run.demonstrator)
+
+    maps, grids = [], {}
+    for name in mechanisms:
+        ok, skipped = valid_values(rig, name, grid(rig, name, scales, values), check)
+        grids[name] = ok
+        maps.append(map_1d(evaluate, h, name, ok, rig_value(rig, name), bisection_steps,
+                           skipped))
+    tables = []
+    for a, b in pairs:
+        ga = grids.get(a) or valid_values(rig, a, grid(rig, a, scales, values), check)[0]
+        gb = grids.get(b) or valid_values(rig, b, grid(rig, b, scales, values), check)[0]
+        tables.append(map_2d(evaluate, h, (a, thin(ga, pair_points, rig_value(rig, a))),
+                             (b, thin(gb, pair_points, rig_value(rig, b)))))
+    sentences = [sentence(m, set_from_thesis.get(m.mechanism)) for m in maps]
+    return RobustnessMaps(h, maps, tables, sentences)
+

@@ -1,0 +1,84 @@
+"""Figures of the robustness maps (``toothpbd robustness``, ``docs/planning.md``).
+
+They draw the tables :mod:`toothpbd.experiments.robustness` writes: one panel per
+mechanism with the effect and its interval over the mechanism's values, each
+point coloured by its verdict, the rig's value and the located verdict changes
+marked; a 2-D map as a grid of verdicts with the effect written in each cell.
+"""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from matplotlib.patches import Patch
+
+VERDICT_COLOURS = {"supported": "tab:green", "not supported": "tab:red",
+                   "inconclusive": "tab:gray"}
+
+
+def _colour(verdict: str) -> str:
+    return VERDICT_COLOURS.get(verdict, "tab:purple")
+
+
+def map_figure(table: pd.DataFrame, flips: dict[str, list[tuple[float, float]]],
+               rig_values: dict[str, float], title: str) -> plt.Figure:
+    """One panel per mechanism of ``table`` (columns ``mechanism``, ``value``,
+    ``verdict``, ``effect``, ``low``, ``high``, ``kind``): effect with its interval,
+    coloured by verdict; ``flips`` shades each bracket where the verdict changes,
+    ``rig_values`` draws the rig's value."""
+    names = list(dict.fromkeys(table["mechanism"]))
+    fig, axes = plt.subplots(len(names), 1, figsize=(7.5, 2.9 * len(names)), squeeze=False)
+    for ax, name in zip(axes[:, 0], names, strict=True):
+        t = table[table["mechanism"] == name].sort_values("value")
+        x = t["value"].to_numpy(float)
+        eff = t["effect"].to_numpy(float)
+        lo = np.where(np.isfinite(t["low"].to_numpy(float)), t["low"], eff)
+        hi = np.where(np.isfinite(t["high"].to_numpy(float)), t["high"], eff)
+        ax.plot(x, eff, color="0.6", lw=0.8, zorder=1)
+        for xi, e, a, b, v, kind in zip(x, eff, lo, hi, t["verdict"], t["kind"], strict=True):
+            ax.errorbar([xi], [e], yerr=[[e - a], [b - e]], fmt="o" if kind == "grid" else "D",
+                        color=_colour(v), ms=6 if kind == "grid" else 4, capsize=3, zorder=2)
+        for a, b in flips.get(name, []):
+            ax.axvspan(a, b, color="tab:orange", alpha=0.25, lw=0, zorder=0)
+        if name in rig_values:
+            ax.axvline(rig_values[name], color="k", ls="--", lw=1)
+        ax.axhline(0.0, color="0.8", lw=0.8, zorder=0)
+        ax.set_xlabel(f"rig.{name}")
+        ax.set_ylabel("effect (predicted direction)")
+        ax.grid(alpha=0.3)
+    handles = [Patch(color=c, label=v) for v, c in VERDICT_COLOURS.items()]
+    handles += [Patch(color="tab:orange", alpha=0.25, label="verdict changes here"),
+                plt.Line2D([], [], color="k", ls="--", label="rig value")]
+    axes[0, 0].legend(handles=handles, fontsize=8, loc="best")
+    axes[0, 0].set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def pair_figure(table: pd.DataFrame, title: str) -> plt.Figure:
+    """A 2-D map (columns ``mechanism_1``, ``value_1``, ``mechanism_2``, ``value_2``,
+    ``verdict``, ``effect``): a cell per pair of values, coloured by verdict."""
+    a, b = table["mechanism_1"].iloc[0], table["mechanism_2"].iloc[0]
+    xs = sorted(table["value_1"].unique())
+    ys = sorted(table["value_2"].unique())
+    fig, ax = plt.subplots(figsize=(1.1 * len(xs) + 2.5, 0.8 * len(ys) + 2))
+    for _, r in table.iterrows():
+        i, j = xs.index(r["value_1"]), ys.index(r["value_2"])
+        ax.add_patch(plt.Rectangle((i - 0.5, j - 0.5), 1, 1, color=_colour(r["verdict"]),
+                                   alpha=0.6))
+        ax.text(i, j, f"{r['effect']:.2f}", ha="center", va="center", fontsize=8)
+    ax.set_xlim(-0.5, len(xs) - 0.5)
+    ax.set_ylim(-0.5, len(ys) - 0.5)
+    ax.set_xticks(range(len(xs)), [f"{v:.3g}" for v in xs])
+    ax.set_yticks(range(len(ys)), [f"{v:.3g}" for v in ys])
+    ax.set_xlabel(f"rig.{a}")
+    ax.set_ylabel(f"rig.{b}")
+    ax.legend(handles=[Patch(color=c, alpha=0.6, label=v) for v, c in VERDICT_COLOURS.items()],
+              fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.set_title(f"{title}\n(cell: effect)")
+    fig.tight_layout()
+    return fig

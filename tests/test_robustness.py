@@ -1,0 +1,227 @@
+"""Robustness maps against worlds whose flip points are known by construction; the
+mechanisms a hypothesis names; the thesis-set rig values; ``toothpbd robustness``."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from conftest import REPO, default_config
+from toothpbd.experiments.robustness import (
+    Outcome,
+    fce_evaluator,
+    grid,
+    map_1d,
+    map_2d,
+    mechanisms_of,
+    outcome_of,
+    rig_value,
+    robustness_maps,
+    sentence,
+    with_value,
+)
+from toothpbd.experiments.stats import INCONCLUSIVE, NOT_SUPPORTED, SUPPORTED, one_arm, paired
+from toothpbd.pipeline.reproduce import fce_run
+
+
+def threshold_world(threshold: float, calls: list | None = None):
+    """A world in which the effect is exactly 0 below ``threshold`` and grows linearly
+    above it; supported once it exceeds 0.1, not supported at 0."""
+
+    def evaluate(values: dict[str, float]) -> Outcome:
+        x = next(iter(values.values()))
+        if calls is not None:
+            calls.append(x)
+        effect = max(0.0, x - threshold)
+        verdict = NOT_SUPPORTED if effect == 0 else SUPPORTED
+        return Outcome(verdict, effect, effect - 0.05, effect + 0.05, "known", 0.5)
+
+    return evaluate
+
+
+@pytest.mark.parametrize("threshold", [0.137, 0.5, 0.81])
+def test_a_known_flip_point_is_located_within_the_bisection_tolerance(threshold):
+    values = list(np.linspace(0.0, 1.2, 7))   # step 0.2
+    steps = 3
+    calls: list[float] = []
+    m = map_1d(threshold_world(threshold, calls), "h", "k", values, 1.2, steps)
+    assert len(m.flips) == 1
+    f = m.flips[0]
+    assert f.low <= threshold <= f.high
+    assert f.high - f.low == pytest.approx(0.2 / 2**steps)
+    assert abs(f.value - threshold) <= 0.2 / 2**steps
+    assert (f.below, f.above) == (NOT_SUPPORTED, SUPPORTED)
+    assert len(calls) == len(values) + steps     # the grid and the bisection, nothing more
+    assert set(m.rows["kind"]) == {"grid", "bisection"}
+    text = sentence(m, None)
+    assert text.startswith("h: supported while k ≥ ")
+    assert abs(float(re.search(r"k ≥ ([0-9.]+)", text).group(1)) - threshold) <= 0.2 / 2**steps
+
+
+def test_a_third_verdict_between_two_splits_the_bracket():
+    """not supported below 0.3, inconclusive in [0.3, 0.45), supported from 0.45: both
+    changes are found inside one grid step, and the sentence names the supported one."""
+
+    def evaluate(values):
+        x = values["k"]
+        v = NOT_SUPPORTED if x < 0.3 else INCONCLUSIVE if x < 0.45 else SUPPORTED
+        return Outcome(v, x, x - 0.1, x + 0.1, "known", 0.5)
+
+    m = map_1d(evaluate, "h", "k", [0.0, 0.6, 1.0], 1.0, 5)
+    assert [(f.below, f.above) for f in m.flips] == [(NOT_SUPPORTED, INCONCLUSIVE),
+                                                      (INCONCLUSIVE, SUPPORTED)]
+    assert m.flips[0].low < 0.3 <= m.flips[0].high
+    assert m.flips[1].low < 0.45 <= m.flips[1].high
+    assert "supported while k ≥ 0.4" in sentence(m, None)
+    assert "inconclusive below" in sentence(m, None)
+
+
+def test_a_band_gets_both_ends_and_the_whole_range_says_so():
+    def band(values):
+        x = values["k"]
+        v = SUPPORTED if 0.25 <= x <= 0.75 else NOT_SUPPORTED
+        return Outcome(v, 0.0, -0.1, 0.1, "known", 0.5)
+
+    m = map_1d(band, "h", "k", list(np.linspace(0, 1, 5)), 0.5, 4)
+    text = sentence(m, None)
+    assert re.search(r"supported while 0\.2\d* ≤ k ≤ 0\.7\d*", text), text
+    flat = map_1d(lambda v: Outcome(SUPPORTED, 1.0, 0.9, 1.1, "known", 0.01), "h", "k",
+                  [0.0, 1.0], 1.0, 3)
+    assert "over the whole range mapped, k from 0 to 1" in sentence(flat, None)
+
+
+def test_a_2d_map_of_a_known_boundary():
+    def evaluate(values):
+        a, b = values["a"], values["b"]
+        return Outcome(SUPPORTED if a + b >= 1 else NOT_SUPPORTED, a + b - 1, 0, 0, "known", 0)
+
+    t = map_2d(evaluate, "h", ("a", [0.0, 0.5, 1.0]), ("b", [0.0, 0.5, 1.0]))
+    assert len(t) == 9
+    expected = (t["value_1"] + t["value_2"] >= 1).map({True: SUPPORTED, False: NOT_SUPPORTED})
+    assert (t["verdict"] == expected).all()
+
+
+# ----------------------------------------------------------- reading experiments
+
+
+def test_outcome_of_takes_the_test_and_a_continuous_effect_when_there_is_one():
+    cfg = default_config("hypothesis=h1_working_policy")
+    r = one_arm(15, 20, 0.5, "above", 0.05)
+    metrics = {"verdict": r.verdict, "test": r.to_dict(), "p0": cfg.hypothesis.p0}
+    o = outcome_of(metrics)
+    assert o.verdict == SUPPORTED and o.effect == pytest.approx(0.25)
+    assert o.low == pytest.approx(r.rates[0].low - 0.5)
+    assert o.high == pytest.approx(r.rates[0].high - 0.5)
+    metrics["continuous"] = {"estimate": 0.1, "low": 0.02, "high": 0.3, "verdict": SUPPORTED}
+    metrics["test"] = {**metrics["test"], "effect_low": 0.1, "effect_high": 0.4}
+    o = outcome_of(metrics)
+    assert (o.low, o.high, o.ci) == (0.1, 0.4, "test")
+    assert o.extra["continuous_estimate"] == 0.1
+    c = np.array([True] * 8 + [False] * 12)
+    t = np.array([True] * 2 + [False] * 18)
+    p = paired(c, t, "below", 0.05, 0.25)
+    o = outcome_of({"verdict": p.verdict, "test": p.to_dict(), "p0": None})
+    assert o.effect == pytest.approx(0.3) and o.low < 0.3 < o.high
+
+
+def test_the_mechanisms_a_shipped_hypothesis_names():
+    rig = default_config().rig
+    got = {p.stem: mechanisms_of(default_config(f"hypothesis={p.stem}").hypothesis, rig)
+           for p in sorted((REPO / "conf" / "hypothesis").glob("*.yaml"))}
+    assert got["h3_fz_crucial"] == ["fz_damage_effect"]
+    assert got["h1_working_policy"] == ["plastic_damage_rate", "fz_damage_effect"]
+    assert got["h6_large_goals_gum"] == ["gum_angle_lingual_rad", "gum_angle_buccal_rad"]
+    assert got["h2_fy_natural_reaction"] == ["fz_fy_coupling"]
+    assert all(got.values()), got   # every shipped hypothesis names at least one
+
+
+def test_grids_scale_the_rig_value_or_take_the_given_values():
+    cfg = default_config()
+    r = cfg.robustness
+    g = grid(cfg.rig, "fz_damage_effect", r.scales, r.values)
+    assert 0.9 in g and 0.0 in g and len(g) == len(r.scales)
+    assert grid(cfg.rig, "plastic_bone_stiffness_Nm_per_rad", r.scales, r.values)[0] == 0.0
+    side = with_value(cfg.rig, "plastic.yield_fraction", 0.5)
+    assert rig_value(side, "plastic.yield_fraction") == 0.5
+    assert rig_value(side, "pig_lingual.yield_fraction") == cfg.rig.pig_lingual.yield_fraction
+
+
+def test_the_rig_values_set_from_the_thesis_are_marked_in_conf_and_docs():
+    """robustness.set_from_thesis holds the rig's own values, and docs/rig.md marks each
+    of them "FCE outcome"."""
+    rig_yaml = yaml.safe_load((REPO / "conf" / "rig" / "default.yaml").read_text())
+    marked = default_config().robustness.set_from_thesis
+    assert len(marked) >= 5
+    doc = (REPO / "docs" / "rig.md").read_text()
+    for key, setting in marked.items():
+        assert rig_yaml[key] == pytest.approx(setting.value), key
+        assert re.search(rf"`{key}`[^\n]*\*\*FCE outcome\*\*", doc), key
+
+
+# ---------------------------------------------------------------- on the rig
+
+
+@pytest.fixture(scope="module")
+def models_dir(tmp_path_factory) -> Path:
+    """A pig-jaw buccal policy learned from minimum-jerk primitives with a periodic F_z."""
+    from toothpbd.learning.gmr import fit_gmm, save_gmm
+    from toothpbd.learning.policy import PolicyModel
+
+    out = tmp_path_factory.mktemp("models")
+    rng = np.random.default_rng(0)
+    t = np.tile(np.linspace(0, 1, 100), 10)
+    angle = t**3 * (10 - 15 * t + 6 * t * t) + rng.normal(0, 0.01, t.size)
+    fz = 0.5 + 0.5 * np.sin(np.pi * t) + rng.normal(0, 0.02, t.size)
+    gmm, _ = fit_gmm(np.column_stack([t, angle, fz]), 4, 0)
+    model = PolicyModel("pig", "buccal", gmm, -0.25, 0.0, 4.0, -30.0, 10.0, 10)
+    save_gmm(model.gmm, out / "policy_pig_buccal", model.meta())
+    return out
+
+
+def test_h2_flips_where_the_rigs_coupling_crosses_its_criterion(models_dir):
+    """H2 counts trials whose F_y-per-F_z ratio is at least 1/3, and that ratio measures
+    the rig's fz_fy_coupling: by construction the verdict turns to supported where the
+    coupling crosses 1/3, up to the measurement's spread. Mapped on a grid of step 0.1
+    (10 trials), the located change lies within one grid step of 1/3."""
+    cfg = default_config("hypothesis=h2_fy_natural_reaction", "hypothesis.trials=10")
+    run = fce_run(cfg, cfg.execution.n_jobs)
+    values = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
+    maps = robustness_maps(run, fce_evaluator(run, models_dir), ["fz_fy_coupling"], [1.0],
+                           {"fz_fy_coupling": values}, 2, [], 2,
+                           cfg.robustness.set_from_thesis)
+    m = maps.maps[0]
+    assert m.verdict_at(0.1) != SUPPORTED and m.verdict_at(0.6) == SUPPORTED
+    to_support = [f for f in m.flips if f.above == SUPPORTED]
+    assert len(to_support) == 1
+    assert abs(to_support[0].value - 1 / 3) <= 0.1
+    assert "set from the thesis" in maps.sentences[0]
+
+
+def test_toothpbd_robustness_writes_the_table_the_figure_and_the_sentences(tmp_path,
+                                                                          models_dir):
+    from toothpbd.cli import main
+
+    out = tmp_path / "maps"
+    code = main(["robustness", "h4_residual_fz", "--out", str(out),
+                 "-o", f"paths.models_dir={models_dir}", "-o", "hypothesis.trials=5",
+                 "-o", "robustness.scales=[0.0,1.0]", "-o", "robustness.bisection_steps=0",
+                 "--pair", "rocking_fz_N_per_Nm", "fz_fy_coupling",
+                 "-o", "robustness.pair_points=2"])
+    assert code == 0
+    d = out / "h4_residual_fz"
+    table = pd.read_parquet(d / "map.parquet")
+    assert list(table["value"]) == [0.0, 1.5] and set(table["mechanism"]) == {
+        "rocking_fz_N_per_Nm"}
+    assert {"verdict", "effect", "low", "high"} <= set(table.columns)
+    summary = json.loads((d / "summary.json").read_text())
+    assert summary["sentences"][0].startswith("h4_residual_fz: ")
+    assert (d / "map.png").stat().st_size > 10_000
+    pair = pd.read_parquet(d / "pair_rocking_fz_N_per_Nm__fz_fy_coupling.parquet")
+    assert len(pair) == 4
+    assert (d / "pair_rocking_fz_N_per_Nm__fz_fy_coupling.png").exists()
