@@ -13,6 +13,7 @@ from statsmodels.stats.power import NormalIndPower
 from statsmodels.stats.proportion import binom_test_reject_interval, proportion_effectsize
 
 from conftest import default_config
+from fce_models import write_policy
 from toothpbd.experiments.planning import (
     Design,
     boschloo_region,
@@ -23,6 +24,7 @@ from toothpbd.experiments.planning import (
     plan_hypothesis,
     power,
     power_binomial,
+    rig_power,
     sample_sizes,
     simulate_sequential,
 )
@@ -252,3 +254,19 @@ def test_toothpbd_plan_prints_the_table(capsys):
     assert "binomial test" in out and "needed for power 0.8" in out
     assert "type-I error" in out
     assert main(["plan", "h3_fz_crucial", "--min-effect", "2"]) == 2
+
+
+def test_the_rigs_own_power_matches_the_planned_power_at_its_rates(tmp_path):
+    """H1 with 6 trials, run 3 times on the rig with new seeds: the share supported is
+    the exact power at the rates the runs show together, within its Monte-Carlo error
+    (3 standard errors, and at least one run's worth)."""
+    from toothpbd.pipeline.reproduce import fce_run
+
+    cfg = default_config("hypothesis=h1_working_policy", "hypothesis.trials=6")
+    d = design_of(cfg.hypothesis, cfg.fce.alpha, cfg.plan)
+    r = rig_power(fce_run(cfg, cfg.execution.n_jobs), write_policy(tmp_path), 3, d)
+    assert r.replicates == 3 and 0 <= r.supported <= 3
+    assert 0 <= r.rates["p1"] <= 1
+    se = math.sqrt(r.planned * (1 - r.planned) / 3)
+    assert abs(r.share - r.planned) <= max(3 * se, 1 / 3) + 1e-9
+    assert "on the rig (3 FCE runs of 6" in r.format()

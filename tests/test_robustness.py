@@ -13,6 +13,7 @@ import pytest
 import yaml
 
 from conftest import REPO, default_config
+from fce_models import write_policy
 from toothpbd.experiments.robustness import (
     Outcome,
     fce_evaluator,
@@ -169,19 +170,7 @@ def test_the_rig_values_set_from_the_thesis_are_marked_in_conf_and_docs():
 
 @pytest.fixture(scope="module")
 def models_dir(tmp_path_factory) -> Path:
-    """A pig-jaw buccal policy learned from minimum-jerk primitives with a periodic F_z."""
-    from toothpbd.learning.gmr import fit_gmm, save_gmm
-    from toothpbd.learning.policy import PolicyModel
-
-    out = tmp_path_factory.mktemp("models")
-    rng = np.random.default_rng(0)
-    t = np.tile(np.linspace(0, 1, 100), 10)
-    angle = t**3 * (10 - 15 * t + 6 * t * t) + rng.normal(0, 0.01, t.size)
-    fz = 0.5 + 0.5 * np.sin(np.pi * t) + rng.normal(0, 0.02, t.size)
-    gmm, _ = fit_gmm(np.column_stack([t, angle, fz]), 4, 0)
-    model = PolicyModel("pig", "buccal", gmm, -0.25, 0.0, 4.0, -30.0, 10.0, 10)
-    save_gmm(model.gmm, out / "policy_pig_buccal", model.meta())
-    return out
+    return write_policy(tmp_path_factory.mktemp("models"))
 
 
 def test_h2_flips_where_the_rigs_coupling_crosses_its_criterion(models_dir):
@@ -225,3 +214,19 @@ def test_toothpbd_robustness_writes_the_table_the_figure_and_the_sentences(tmp_p
     pair = pd.read_parquet(d / "pair_rocking_fz_N_per_Nm__fz_fy_coupling.parquet")
     assert len(pair) == 4
     assert (d / "pair_rocking_fz_N_per_Nm__fz_fy_coupling.png").exists()
+
+
+def test_the_report_section_gives_the_sentences_and_the_plans():
+    from toothpbd.experiments.planning import plan_hypothesis
+    from toothpbd.reporting.robustness import report_section
+
+    cfg = default_config("hypothesis=h3_fz_crucial", "plan.simulations=0")
+    plan = plan_hypothesis(cfg.hypothesis, 0.05, cfg.plan).to_dict()
+    m = map_1d(threshold_world(0.3), "h3_fz_crucial", "fz_damage_effect",
+               [0.0, 0.45, 0.9], 0.9, 2)
+    summary = {"hypothesis": "h3_fz_crucial",
+               "sentences": [sentence(m, cfg.robustness.set_from_thesis["fz_damage_effect"])]}
+    text = report_section([summary], [plan], {"h3_fz_crucial": "robustness/h3.png"})
+    assert "supported while fz_damage_effect ≥" in text and "set from the thesis" in text
+    assert "![robustness map of h3_fz_crucial](robustness/h3.png)" in text
+    assert "| h3_fz_crucial | mcnemar |" in text and "0.8: 37" in text

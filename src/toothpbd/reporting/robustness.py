@@ -82,3 +82,33 @@ def pair_figure(table: pd.DataFrame, title: str) -> plt.Figure:
     ax.set_title(f"{title}\n(cell: effect)")
     fig.tight_layout()
     return fig
+
+
+def report_section(summaries: list[dict], plans: list[dict],
+                   figures: dict[str, str] | None = None) -> str:
+    """Markdown for ``reports/fce.md``: per hypothesis its robustness sentences (the
+    ``summary.json`` of ``toothpbd robustness``) with the map's figure, and a table of
+    the plans (``Plan.to_dict()`` of ``toothpbd plan``)."""
+    figures = figures or {}
+    lines = ["## Robustness of the verdicts", ""]
+    for s in summaries:
+        lines.append(f"### {s['hypothesis']}")
+        lines.append("")
+        lines += [f"- {text}" for text in s["sentences"]]
+        if s["hypothesis"] in figures:
+            lines += ["", f"![robustness map of {s['hypothesis']}]({figures[s['hypothesis']]})"]
+        lines.append("")
+    if plans:
+        lines += ["## Power and sample size", "",
+                  "| hypothesis | test | planned rates | trials | power | n for each target |",
+                  "|---|---|---|---|---|---|"]
+        for p in plans:
+            rates = ", ".join(f"{k} {v:.3g}" for k, v in p["rates"].items())
+            sizes = "; ".join(
+                f"{s['target']:g}: "
+                + (str(s["first"]) if s["first"] is not None else f"> {s['searched']}")
+                for s in p["sample_sizes"])
+            lines.append(f"| {p['hypothesis']} | {p['design']['test']} | {rates} | "
+                         f"{p['trials']} | {p['power_at_trials']:.3f} | {sizes} |")
+        lines.append("")
+    return "\n".join(lines)
