@@ -270,3 +270,23 @@ def test_the_rigs_own_power_matches_the_planned_power_at_its_rates(tmp_path):
     se = math.sqrt(r.planned * (1 - r.planned) / 3)
     assert abs(r.share - r.planned) <= max(3 * se, 1 / 3) + 1e-9
     assert "on the rig (3 FCE runs of 6" in r.format()
+
+
+@pytest.mark.parametrize(("override", "key"), [
+    ("plan.targets=[0.8,1.2]", "plan.targets"),
+    ("plan.min_effect=0", "plan.min_effect"),
+    ("plan.opposite_rate=1.0", "plan.opposite_rate"),
+    ("plan.sequential.max_factor=0.5", "plan.sequential.max_factor"),
+    ("plan.simulations=-1", "plan.simulations"),
+    ("robustness.scales=[1.0]", "robustness.scales"),
+    ("robustness.pairs=[[fz_damage_effect,fz_damage_effect]]", "robustness.pairs[0]"),
+    ("++robustness.set_from_thesis={fz_damage_efect:{value:0.9,source:x}}",
+     "robustness.set_from_thesis.fz_damage_efect"),
+])
+def test_planning_and_robustness_settings_are_checked_naming_the_key(override, key):
+    from toothpbd.config import check_config
+    from toothpbd.errors import ConfigError
+
+    with pytest.raises(ConfigError) as info:
+        check_config(default_config(override))
+    assert info.value.key == key
