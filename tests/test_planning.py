@@ -3,6 +3,7 @@ design's error rates; ``toothpbd plan``."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -254,6 +255,11 @@ def test_toothpbd_plan_prints_the_table(capsys):
     assert "binomial test" in out and "needed for power 0.8" in out
     assert "type-I error" in out
     assert main(["plan", "h3_fz_crucial", "--min-effect", "2"]) == 2
+    capsys.readouterr()
+    assert main(["plan", "h3_fz_crucial", "--json", "-o", "plan.simulations=100"]) == 0
+    plan = json.loads(capsys.readouterr().out)
+    assert plan["design"]["test"] == "mcnemar" and plan["rig"] is None
+    assert [s["first"] for s in plan["sample_sizes"]] == [37, 47]
 
 
 def test_the_rigs_own_power_matches_the_planned_power_at_its_rates(tmp_path):

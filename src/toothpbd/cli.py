@@ -20,6 +20,7 @@ unknown option, key or value, named).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from collections.abc import Sequence
@@ -262,11 +263,15 @@ def cmd_plan(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"plan: {exc}", file=sys.stderr)
         return 2
-    print(format_plan(plan))
     replicates = args.rig if args.rig is not None else cfg.plan.rig_replicates
-    if replicates > 0:
-        rig = rig_power(fce_run(cfg, cfg.execution.n_jobs), cfg.paths.models_dir, replicates,
-                        plan.design)
+    rig = (rig_power(fce_run(cfg, cfg.execution.n_jobs), cfg.paths.models_dir, replicates,
+                     plan.design) if replicates > 0 else None)
+    if args.json:
+        out = plan.to_dict() | {"rig": dataclasses.asdict(rig) if rig is not None else None}
+        print(json.dumps(out, indent=2))
+        return 0
+    print(format_plan(plan))
+    if rig is not None:
         print("\n" + rig.format())
     return 0
 
@@ -464,6 +469,7 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--rig", type=int, default=None, metavar="N",
                     help="also run the FCE N times on the rig (new seeds) for its own power "
                     "(plan.rig_replicates; needs the learned models)")
+    pl.add_argument("--json", action="store_true", help="print the plan as JSON")
     pl.add_argument("-o", "--override", action="append", metavar="KEY=VALUE",
                     help="a setting of conf/ (e.g. plan.opposite_rate=0.1); repeatable")
     pl.set_defaults(func=cmd_plan)
