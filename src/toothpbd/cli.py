@@ -262,18 +262,18 @@ def cmd_plan(args: argparse.Namespace) -> int:
         plan = plan_hypothesis(h, alpha, cfg.plan, args.min_effect)
     except ValueError as exc:
         print(f"plan: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     replicates = args.rig if args.rig is not None else cfg.plan.rig_replicates
     rig = (rig_power(fce_run(cfg, cfg.execution.n_jobs), cfg.paths.models_dir, replicates,
                      plan.design) if replicates > 0 else None)
     if args.json:
         out = plan.to_dict() | {"rig": dataclasses.asdict(rig) if rig is not None else None}
         print(json.dumps(out, indent=2))
-        return 0
+        return EXIT_OK
     print(format_plan(plan))
     if rig is not None:
         print("\n" + rig.format())
-    return 0
+    return EXIT_OK
 
 
 def cmd_robustness(args: argparse.Namespace) -> int:
@@ -295,7 +295,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     if not mechanisms and not pairs:
         print(f"robustness: {cfg.hypothesis.name} names no rig mechanism in depends_on; "
               "name one with --mechanism", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
     maps = robustness_maps(run, fce_evaluator(run, cfg.paths.models_dir), mechanisms,
                            r.scales, r.values, r.bisection_steps, pairs, r.pair_points,
                            r.set_from_thesis)
@@ -322,7 +322,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
         print(text)
     for path in written:
         print(f"written: {path}")
-    return 0
+    return EXIT_OK
 
 
 def _view_target(path: Path, cfg: Config) -> tuple[str, str]:
