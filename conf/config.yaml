@@ -80,10 +80,16 @@ transform:
   min_speed_rad_per_s: 0.03
   min_primitive_amplitude_rad: 0.05
   min_primitives: 2
+  onset_filter_tau_s: 0.05      # primitive onsets: the angle filtered only this lightly (zero phase)
+  onset_noise_sds: 4.0          # ... and moving once this many noise sds off the turning point
   changepoint_splits_per_primitive: 4
   changepoint_min_distance_s: 0.5
-  crack_threshold: 8.0
+  pelt_min_segment_s: 0.06      # slow-downs: shortest segment of the piecewise-linear angle
+  slowdown_speed_ratio: 0.6     # ... a slow regime: below this fraction of the speed before it
+  slowdown_min_duration_s: 0.2  # ... going on, still moving, at least this long
+  crack_threshold: 6.0          # cracks: a release beyond both trends by this many noise sds
   crack_min_separation_s: 1.0
+  crack_trend_samples: 5        # ... each side's trend over this many wrench samples
   convergence_cv: 0.15
   monotonic_threshold: 0.6
   independence_threshold: 0.3

@@ -1,4 +1,6 @@
-"""Alg 1 as the pipeline runs it, against ruptures and known breakpoints; primitives; cracks."""
+"""Alg 1 as the pipeline runs it, against ruptures and known breakpoints; the penalised
+piecewise-linear search against ruptures and the exhaustive recursion; primitives and their
+onsets; slow-downs; cracks."""
 
 from __future__ import annotations
 
@@ -9,11 +11,17 @@ import pytest
 import ruptures as rpt
 
 from conftest import default_config
+from toothpbd.analysis import pelt
 from toothpbd.analysis.analyse import movement_change_points
+from toothpbd.analysis.pelt import bic_penalty, fit_segments, pelt_linear
+from toothpbd.analysis.preprocess import derivative, lowpass, robust_spread
 from toothpbd.analysis.segment import (
     change_points,
     detect_cracks,
+    movement_onsets,
+    noise_sd,
     segment_primitives,
+    slowdown,
 )
 
 
@@ -152,16 +160,286 @@ def test_a_hesitation_does_not_split_a_primitive():
     assert [p.direction for p in prims] == [1, -1]
 
 
-def test_cracks_found_and_slope_changes_ignored():
-    rng = np.random.default_rng(1)
-    t = np.arange(0, 20, 0.01)
-    angle = 0.3 * np.abs(np.sin(2 * np.pi * t / 10))
-    force = -40.0 * angle + 30.0 * np.maximum(angle - 0.2, 0.0) * -5  # a sharp bone contact
-    steps = [520, 1100]
-    for k in steps:
-        force[k:] += 5.0 * np.sign(-force[k])  # a release towards zero
-    force += rng.normal(0, 0.3, len(t))
-    moving_out = np.gradient(angle) > 0  # |angle| grows
-    assert moving_out[steps].all()
-    found = detect_cracks(t, force, moving_out, threshold=8.0, min_separation_s=1.0)
-    assert list(found) == steps
+def _linear_cost(y: np.ndarray, x: np.ndarray, a: int, b: int) -> float:
+    """Residual sum of squares of the least-squares line on ``[a, b)`` (numpy's lstsq)."""
+    design = np.column_stack([x[a:b], np.ones(b - a)])
+    resid = y[a:b] - design @ np.linalg.lstsq(design, y[a:b], rcond=None)[0]
+    return float(resid @ resid)
+
+
+def _exhaustive(y: np.ndarray, x: np.ndarray, penalty: float, min_size: int
+                ) -> tuple[list[int], float]:
+    """The optimal partitioning recursion over every admissible last change, no pruning."""
+    n = len(y)
+    f = [-penalty] + [np.inf] * n
+    last = [0] * (n + 1)
+    for t in range(min_size, n + 1):
+        for s in [0, *range(min_size, t - min_size + 1)]:
+            v = f[s] + _linear_cost(y, x, s, t) + penalty
+            if v < f[t] - 1e-12:
+                f[t], last[t] = v, s
+    ends, k = [n], n
+    while last[k] > 0:
+        k = last[k]
+        ends.append(k)
+    return sorted(ends), f[n]
+
+
+def _objective(y, x, ends, penalty) -> float:
+    starts = [0, *ends[:-1]]
+    return sum(_linear_cost(y, x, a, b) for a, b in zip(starts, ends, strict=True)) \
+        + penalty * (len(ends) - 1)
+
+
+def _piecewise_linear(rng, n: int, k: int, noise: float, uniform: bool):
+    """A piecewise-linear signal with ``k`` random knots at least 12 samples apart (jumps and
+    new slopes) and noise."""
+    x = np.arange(n) / 50.0 if uniform else np.sort(rng.uniform(0.0, 1.0, n))
+    slots = np.arange(1, n // 20)
+    knots = np.sort(rng.choice(slots, k, replace=False)) * 20 + rng.integers(-4, 5, k)
+    y = np.zeros(n)
+    level, slope = 0.0, rng.normal(0, 5)
+    for a, b in itertools.pairwise([0, *knots, n]):
+        y[a:b] = level + slope * (x[a:b] - x[a])
+        level, slope = y[b - 1] + rng.normal(0, 0.3), rng.normal(0, 5)
+    return x, y + rng.normal(0, noise, n), knots
+
+
+@pytest.mark.parametrize("dense", [True, False])
+@pytest.mark.parametrize("seed", range(6))
+def test_pelt_is_the_exact_optimum_and_equals_ruptures(seed, dense, monkeypatch):
+    """The segmentation minimises the penalised piecewise-linear cost exactly: it equals the
+    recursion over every admissible last change (no pruning), and
+    ``ruptures.Pelt(model="linear", jump=1)`` on ``[y, x, 1]`` (ruptures' own least squares)
+    with the same penalty and minimum size; its objective is ruptures' ``Dynp`` optimum for
+    its number of changes plus the penalties. Both the dense recursion and the pruned
+    search (``DENSE_MAX`` = 0) are checked."""
+    if not dense:
+        monkeypatch.setattr(pelt, "DENSE_MAX", 0)
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(90, 130))
+    x, y, _ = _piecewise_linear(rng, n, int(rng.integers(1, 4)), 0.05, uniform=seed % 2 == 0)
+    min_size = int(rng.integers(3, 6))
+    penalty = bic_penalty(0.05, n) * float(rng.uniform(0.5, 2.0))
+    ends = pelt_linear(y, x, penalty, min_size)
+    reference, best = _exhaustive(y, x, penalty, min_size)
+    assert ends == reference
+    np.testing.assert_allclose(_objective(y, x, ends, penalty), best, rtol=1e-9)
+    signal = np.column_stack([y, x, np.ones(n)])
+    assert ends == rpt.Pelt(model="linear", min_size=min_size, jump=1).fit(signal).predict(
+        pen=penalty)
+    if len(ends) > 1:
+        dynp = rpt.Dynp(model="linear", min_size=min_size, jump=1).fit(signal)
+        np.testing.assert_allclose(
+            _objective(y, x, dynp.predict(n_bkps=len(ends) - 1), 0.0) + penalty * (len(ends) - 1),
+            best, rtol=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_pelt_with_the_bic_penalty_finds_known_knots(seed):
+    """Piecewise-linear signals of 600 samples with 4 knots (jumps of ~6 noise sds or new
+    slopes): with Schwarz's penalty for the true noise, every knot is found within 2 samples
+    and no other change is; on the noise alone, no change is."""
+    rng = np.random.default_rng(100 + seed)
+    x, y, knots = _piecewise_linear(rng, 600, 4, 0.05, uniform=True)
+    ends = pelt_linear(y, x, bic_penalty(0.05, len(y)), 3)
+    assert len(ends) - 1 == len(knots)
+    assert np.max(np.abs(np.asarray(ends[:-1]) - knots)) <= 2
+    noise = rng.normal(0, 0.05, 600)
+    assert pelt_linear(noise, x, bic_penalty(0.05, 600), 3) == [600]
+    seg = fit_segments(y, x, ends)
+    assert seg.start.tolist() == [0, *ends[:-1]] and seg.end.tolist() == ends
+
+
+def test_noise_sd_is_the_white_noise_level_of_a_smooth_signal():
+    """Second differences: the sd of the noise on a smooth curve, within 5 %. On readings
+    interpolated three samples apart, the neighbouring differences see little of the noise,
+    those three samples apart more than twice as much."""
+    rng = np.random.default_rng(3)
+    t = np.arange(0, 60, 0.01)
+    smooth = 2.0 * np.sin(2 * np.pi * t / 7.0) + 0.5 * t
+    assert noise_sd(smooth + rng.normal(0, 0.03, len(t))) == pytest.approx(0.03, rel=0.05)
+    coarse = np.arange(0, 60, 0.03)
+    slow = np.interp(t, coarse, 2.0 * np.sin(2 * np.pi * coarse / 7.0)
+                     + rng.normal(0, 0.03, len(coarse)))
+    assert noise_sd(slow, lag=3) > 2.0 * noise_sd(slow, lag=1)
+
+
+def _hand(goal: float, slow_at: float | None, speed: float = 0.3, rate: float = 50.0,
+          dwell_s: float = 1.0, seed: int = 0):
+    """An angle driven like the rig's hand: speed-capped, decelerating to stop at ``goal``
+    (1 rad/s²), through a 0.12-s lag; the cap falls to 35 % once the angle passes
+    ``slow_at``; a dwell before and after; 9-Hz tremor of 3 mrad and 1 mrad of noise.
+    Returns the time (s), the recorded angle, the true slow-down and goal times."""
+    dt = 0.005
+    th = om = 0.0
+    t, ts, tg = dwell_s, None, None
+    out = [(0.0, 0.0), (dwell_s, 0.0)]
+    while tg is None:
+        cap = speed * (0.35 if ts is not None else 1.0)
+        rem = goal - th
+        om += (min(cap, np.sqrt(2.0 * max(rem, 0.0))) - om) * dt / 0.12
+        th += om * dt
+        t += dt
+        out.append((t, th))
+        if slow_at is not None and ts is None and th >= slow_at:
+            ts = t
+        if goal - th <= 0.001:
+            tg = t
+    out.append((t + dwell_s, th))
+    arr = np.array(out)
+    grid = np.arange(0.0, arr[-1, 0], 1.0 / rate)
+    rng = np.random.default_rng(seed)
+    angle = np.interp(grid, arr[:, 0], arr[:, 1])
+    angle += 0.001 * np.sin(2 * np.pi * 9.0 * grid + rng.uniform(0, 6)) \
+        + 0.001 * np.sin(2 * np.pi * 7.2 * grid + rng.uniform(0, 6)) \
+        + 0.001 * np.sin(2 * np.pi * 11.25 * grid + rng.uniform(0, 6)) \
+        + rng.normal(0, 0.001, len(grid))
+    return grid, angle, ts, tg, dwell_s
+
+
+def _slowdown_of(t, angle, cfg):
+    """The pipeline's slow-down search on one movement (onset to the stop)."""
+    filtered = lowpass(angle, cfg.filter_tau_s, 1.0 / cfg.resample_hz, zero_phase=True)
+    stop = int(np.argmax(filtered))
+    noise = robust_spread(angle - filtered)
+    k = slowdown(t[:stop + 1], angle[:stop + 1], 1, noise, cfg.slowdown_speed_ratio,
+                 cfg.min_speed_rad_per_s, cfg.slowdown_min_duration_s,
+                 round(cfg.pelt_min_segment_s * cfg.resample_hz))
+    return None if k is None else t[k]
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize(("goal", "slow_at"), [(0.6, 0.35), (0.9, 0.7), (0.5, 0.42)])
+def test_a_slowdown_is_found_at_its_onset(goal, slow_at, seed, transform):
+    """A hand that slows to 35 % of its speed 0.08–0.25 rad before its goal: the slow-down is
+    found within 0.15 s after the hand was told to slow (the lag and the first segment)."""
+    t, angle, ts, tg, _ = _hand(goal, slow_at, seed=seed)
+    assert tg - ts > 0.4
+    found = _slowdown_of(t, angle, transform)
+    assert found is not None
+    assert -0.05 <= found - ts <= 0.15
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("goal", [0.25, 0.6, 0.9])
+def test_a_stop_is_not_a_slowdown(goal, seed, transform):
+    """The deceleration into the goal and the dwell after it are not slow-downs; nor is a
+    slow-down the hand is told 0.1 s before it would stop (it changes nothing)."""
+    t, angle, _, tg, _ = _hand(goal, None, seed=seed)
+    assert _slowdown_of(t, angle, transform) is None
+    t, angle, ts, tg, _ = _hand(goal, goal - 0.02, seed=seed)
+    assert tg - ts < 0.2
+    assert _slowdown_of(t, angle, transform) is None
+
+
+def _onsets(t, angle, cfg):
+    """Primitive starts by direction changes (Sec 4-3) and refined to the onsets."""
+    dt = 1.0 / cfg.resample_hz
+    filtered = lowpass(angle, cfg.filter_tau_s, dt, zero_phase=True)
+    vel = derivative(filtered, dt, cfg.derivative)
+    prims = segment_primitives(filtered, vel, cfg.min_speed_rad_per_s,
+                               cfg.min_primitive_amplitude_rad)
+    light = lowpass(angle, cfg.onset_filter_tau_s, dt, zero_phase=True)
+    onsets = movement_onsets(light, vel, [p.start for p in prims],
+                             [p.direction for p in prims],
+                             cfg.onset_noise_sds * noise_sd(angle),
+                             cfg.min_primitive_amplitude_rad)
+    return t[[p.start for p in prims]], t[onsets]
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_onset_of_a_fast_start_after_a_dwell(seed, transform):
+    """The rig's hand (a 0.12-s lag) leaving a 1-s dwell: the onset within 0.05 s after the
+    true one; the filtered-velocity threshold alone starts the primitive > 0.1 s early
+    (the zero-phase filter spreads the movement into the dwell)."""
+    t, angle, _, _, dwell = _hand(0.5, None, seed=seed)
+    starts, onsets = _onsets(t, angle, transform)
+    assert len(onsets) == 1
+    assert 0.0 <= onsets[0] - dwell <= 0.05
+    assert starts[0] - dwell < -0.1
+
+
+@pytest.mark.parametrize("rate", [50.0, 83.0])
+def test_onset_of_a_minimum_jerk_start(rate, transform):
+    """Minimum-jerk primitives of 4 s between ±0.35 rad with 0.5-s dwells (the kinematic
+    generator's profile) at other pose rates, resampled to the analysis rate: every onset
+    within 0.1 s after the true one; the threshold alone is > 0.2 s late."""
+    from toothpbd.world.kinematic import min_jerk
+
+    cfg = transform
+    recorded = np.arange(0.0, 40.0, 1.0 / rate)
+    truth = np.arange(0.0, 40.0, 4.5)
+    angle = np.zeros_like(recorded)
+    start = 0.0
+    for i, t0 in enumerate(truth):
+        goal = 0.35 if i % 2 == 0 else -0.30
+        m = recorded >= t0
+        angle[m] = start + (goal - start) * min_jerk((recorded[m] - t0) / 4.0)
+        start = goal
+    t = np.arange(0.0, recorded[-1], 1.0 / cfg.resample_hz)
+    starts, onsets = _onsets(t, np.interp(t, recorded, angle), cfg)
+    assert len(onsets) == len(truth)
+    assert np.all((onsets - truth >= -0.02) & (onsets - truth <= 0.1))
+    assert np.all(starts[1:] - truth[1:] > 0.2)
+
+
+def _reaction(rate: float, seed: int):
+    """A torque-like reaction at ``rate`` Hz with 0.03 Nm of noise: a loading through a
+    bone contact (the slope × 4), a stop at 4.5 Nm with a slow relaxation, a second loading
+    through the plastic region with three cracks (−0.35 Nm) and one right at a stop, and at
+    the end a release to nothing (the tooth coming out) while still pushed. Returns the
+    time, the reaction, the pushing mask and the crack times."""
+    t = np.arange(0.0, 30.0, 1.0 / rate)
+    y = np.zeros_like(t)
+    pushing = np.zeros(len(t), dtype=bool)
+    # 1-3.6 s: 1 Nm/s, bone at 3 s (4 Nm/s), stop at 4.5 Nm, relaxation, back to 0 by 7 s
+    stop1 = 3 + 2.5 / 4
+    a = (t >= 1) & (t < 3)
+    y[a] = t[a] - 1
+    b = (t >= 3) & (t < stop1)
+    y[b] = 2 + 4 * (t[b] - 3)
+    pushing[(t >= 1) & (t < stop1)] = True
+    c = (t >= stop1) & (t < 5)
+    y[c] = 4.5 - 0.3 * (t[c] - stop1)
+    back = 4.5 - 0.3 * (5 - stop1)
+    d = (t >= 5) & (t < 7)
+    y[d] = back * (1 - (t[d] - 5) / 2)
+    # 8-17.5 s: plastic loading towards 3 Nm, cracks at 11, 14.5 and 17.5 s, the push
+    # stopping right at the last one; unloaded by 21 s
+    e = (t >= 8) & (t < 17.5)
+    y[e] = 3.0 * np.tanh((t[e] - 8) / 3.0)
+    cracks = [11.0, 14.5, 17.5]
+    for tc in cracks[:2]:
+        y[e & (t >= tc)] -= 0.35
+    pushing[e] = True
+    held = 3.0 * np.tanh(9.5 / 3.0) - 1.05
+    f = (t >= 17.5) & (t < 19)
+    y[f] = held
+    g = (t >= 19) & (t < 21)
+    y[g] = held * (1 - (t[g] - 19) / 2)
+    # 22-25 s: pushed again, then released to nothing at 25 s
+    h = (t >= 22) & (t < 25)
+    y[h] = 0.5 * (t[h] - 22)
+    pushing[t >= 22] = True
+    rng = np.random.default_rng(seed)
+    return t, y + rng.normal(0, 0.03, len(t)), pushing, np.array(cracks)
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize(("pose_hz", "wrench_hz"), [(90.0, 400.0), (100.0, 130.0),
+                                                    (55.0, 25.0)])
+def test_cracks_found_and_slope_changes_ignored(pose_hz, wrench_hz, seed, transform):
+    """The reaction recorded by a wrench at ``wrench_hz`` and interpolated onto pose stamps
+    at ``pose_hz`` (as the alignment does): exactly the three cracks are found, each within
+    one wrench period; the bone contact, the stops, the relaxation and the release to
+    nothing are not cracks."""
+    tw, yw, pw, cracks = _reaction(wrench_hz, seed)
+    tp = np.arange(0.0, 30.0, 1.0 / pose_hz)
+    y = np.interp(tp, tw, yw)
+    pushing = np.interp(tp, tw, pw.astype(float)) > 0.5
+    lag = int(np.ceil(pose_hz / wrench_hz))
+    found = detect_cracks(tp, y, pushing, transform.crack_threshold,
+                          transform.crack_min_separation_s, lag, transform.crack_trend_samples)
+    assert len(found) == len(cracks)
+    assert np.all(np.abs(tp[found] - cracks) <= 1.0 / wrench_hz + 1.0 / pose_hz)

@@ -18,10 +18,12 @@ its groups, and the control-variable scores and choice (Sec 4-2, 6-1-2,
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
+from scipy.optimize import linear_sum_assignment
 
 from toothpbd.analysis.frames import fit_circle, rocking_angles, to_tooth_frame, transport_torque
 from toothpbd.analysis.params import TransformConfig
@@ -35,9 +37,13 @@ from toothpbd.analysis.preprocess import (
 )
 from toothpbd.analysis.segment import (
     ChangePoints,
+    Primitive,
     change_points,
     detect_cracks,
+    movement_onsets,
+    noise_sd,
     segment_primitives,
+    slowdown,
 )
 from toothpbd.data.recording import Setup
 from toothpbd.errors import Problem, RecordingError
@@ -149,7 +155,9 @@ def trim(demo_id: str, filt: np.ndarray, cfg: TransformConfig) -> Trim:
     where all of them hold (:func:`trim_by_correlation`). The overall
     coefficient is recomputed on what is kept until the cut settles, at most
     ``trim_iterations`` times: the approach and retreat themselves lower the
-    first one.
+    first one. The cut falls half a window inside the task (the first good
+    window's centre), so it is then extended outward over the samples where
+    the handle stays on its rotation circle (:func:`_extend_on_circle`).
 
     Raises
     ------
@@ -174,6 +182,7 @@ def trim(demo_id: str, filt: np.ndarray, cfg: TransformConfig) -> Trim:
         if (f_new, l_new) == (first, last) or l_new - f_new < window:
             break
         first, last = f_new, l_new
+    first, last = _extend_on_circle(filt, first, last, cfg)
     kept = last - first
     trimmed = n - kept
     if kept <= 0 or trimmed > cfg.max_trim_fraction * n:
@@ -181,6 +190,42 @@ def trim(demo_id: str, filt: np.ndarray, cfg: TransformConfig) -> Trim:
                    f"trimming would drop {trimmed} of {n} samples ({trimmed / n:.0%}), more "
                    f"than transform.max_trim_fraction={cfg.max_trim_fraction:g}")
     return Trim(first, last, partners, [float(r_pos[name]) for name in partners])
+
+
+def _extend_on_circle(filt: np.ndarray, first: int, last: int, cfg: TransformConfig
+                      ) -> tuple[int, int]:
+    """Extend the kept samples ``first … last − 1`` outward while the handle is on its circle.
+
+    While the tooth is rocked, the handle moves on a circle about the rotation
+    centre at the rocking angle (App B): in the tooth y-z plane, ``p = c + r
+    (sin φ, cos φ)`` with ``φ = a O_x + b``. The circle (:func:`fit_circle`)
+    and ``a, b`` (least squares on the angle of ``p − c``) are fitted on the
+    kept samples; every sample's distance from its predicted point is the
+    residual. The cut moves outward, at either end, over the samples whose
+    residual is within the median plus ``circle_outlier_mads`` robust spreads
+    of the kept ones (at least ``circle_min_tolerance_m``): the end of the
+    approach, where the forceps already hold the tooth, and the last movement,
+    which the correlation window's half-width cuts off; the approach and the
+    retreat proper, which leave the circle, stay out.
+    """
+    ox = filt[:, COLUMN["ox_rad"]]
+    py, pz = filt[:, COLUMN["py_m"]], filt[:, COLUMN["pz_m"]]
+    centre, radius = fit_circle(py[first:last], pz[first:last])
+    phi = np.unwrap(np.arctan2(py - centre[0], pz - centre[1]))
+    design = np.column_stack([ox[first:last], np.ones(last - first)])
+    gain, offset = np.linalg.lstsq(design, phi[first:last], rcond=None)[0]
+    phase = gain * ox + offset
+    resid = np.hypot(py - centre[0] - radius * np.sin(phase),
+                     pz - centre[1] - radius * np.cos(phase))
+    kept = resid[first:last]
+    tolerance = max(float(np.median(kept)) + cfg.circle_outlier_mads * robust_spread(kept),
+                    cfg.circle_min_tolerance_m)
+    on = resid <= tolerance
+    while first > 0 and on[first - 1]:
+        first -= 1
+    while last < len(on) and on[last]:
+        last += 1
+    return first, last
 
 
 def rest_angle(filt: np.ndarray, cfg: TransformConfig) -> float:
@@ -204,15 +249,24 @@ def _check_rocking(demo_id: str, ox: np.ndarray, cfg: TransformConfig) -> None:
                    "rocking movement")
 
 
-def _primitives(demo_id: str, ox: np.ndarray, vel: np.ndarray, cfg: TransformConfig) -> list:
-    """Primitives at direction changes (Sec 4-3); at least ``min_primitives`` of them."""
+def _primitives(demo_id: str, ox: np.ndarray, vel: np.ndarray, ox_light: np.ndarray,
+                tolerance: float, cfg: TransformConfig) -> list[Primitive]:
+    """Primitives at direction changes (Sec 4-3), at least ``min_primitives`` of them, each
+    starting at its movement's onset (:func:`movement_onsets` on ``ox_light`` within
+    ``tolerance``) and ending where the next one starts."""
     prims = segment_primitives(ox, vel, cfg.min_speed_rad_per_s,
                                cfg.min_primitive_amplitude_rad)
     if len(prims) < cfg.min_primitives:
         raise _bad(demo_id, "too_few_primitives",
                    f"found {len(prims)} primitive(s), at least "
                    f"transform.min_primitives={cfg.min_primitives} are needed")
-    return prims
+    onsets = movement_onsets(ox_light, vel, [p.start for p in prims],
+                             [p.direction for p in prims], tolerance,
+                             cfg.min_primitive_amplitude_rad)
+    for i in range(1, len(onsets)):
+        onsets[i] = max(onsets[i], onsets[i - 1] + 1)
+    ends = [*onsets[1:], len(ox)]
+    return [Primitive(a, b, p.direction) for a, b, p in zip(onsets, ends, prims, strict=True)]
 
 
 def prim_span(prims, n: int) -> np.ndarray:
@@ -349,20 +403,60 @@ def _change_points(demo_id: str, t: np.ndarray, ox: np.ndarray, n_prims: int,
     return table, cp
 
 
-def _cracks(demo_id: str, t_raw: np.ndarray, raw: np.ndarray, t: np.ndarray, ox: np.ndarray,
-            vel: np.ndarray, prim_index: np.ndarray, cfg: TransformConfig
+def _slowdowns(demo_id: str, t: np.ndarray, ox_raw: np.ndarray, ox_light: np.ndarray,
+               ox: np.ndarray, prims: list[Primitive], cfg: TransformConfig) -> pd.DataFrame:
+    """Slow-down onsets (Fig 4-6; :func:`slowdown`) of every primitive's movement, from its
+    onset to its stop (the extreme of ``ox_light``), on the unfiltered angle ``ox_raw``.
+
+    The noise of the segmentation's penalty is the robust spread of what the
+    filter of Eq (4-7) takes off the angle (tremor and sensor noise):
+    ``robust_spread(ox_raw − ox)``.
+    """
+    noise = robust_spread(ox_raw - ox)
+    min_size = max(2, round(cfg.pelt_min_segment_s * cfg.resample_hz))
+    rows = []
+    for i, p in enumerate(prims):
+        stop = p.start + int(np.argmax(p.direction * ox_light[p.start:p.end]))
+        span = slice(p.start, stop + 1)
+        k = slowdown(t[span], ox_raw[span], p.direction, noise, cfg.slowdown_speed_ratio,
+                     cfg.min_speed_rad_per_s, cfg.slowdown_min_duration_s, min_size)
+        if k is not None:
+            rows.append({"demo_id": demo_id, "kind": "slowdown", "t_s": float(t[p.start + k]),
+                         "primitive": i, "score": float("nan")})
+    return pd.DataFrame(rows, columns=["demo_id", "kind", "t_s", "primitive", "score"])
+
+
+def _cracks(demo_id: str, t_raw: np.ndarray, raw: np.ndarray, setup: Setup, t: np.ndarray,
+            vel: np.ndarray, centre: np.ndarray, prim_index: np.ndarray, cfg: TransformConfig
             ) -> tuple[pd.DataFrame, np.ndarray]:
-    """Cracks (Fig 4-7) on the unfiltered F_y at the recorded rate, inside the kept window,
-    while the tooth moves outward: the table and the crack times."""
+    """Cracks (Fig 4-7; :func:`detect_cracks`) on the unfiltered reaction at the recorded
+    rate, inside the kept window, while the tooth is pushed in the direction of the
+    torque: the table and the crack times.
+
+    The reaction is recorded twice with independent noise: T_x about the rotation
+    ``centre`` and F_y (Fig 4-7's force along the movement), which the torque's
+    lever turns into ``F_y ≈ −T_x / h``; F_y enters scaled to the torque,
+    ``−h F_y`` with ``h = −cov(T_x, F_y) / var(F_y)``. A wrench slower than the
+    pose is interpolated onto the pose stamps; ``lag`` is the number of pose
+    samples per wrench sample (the recorded pose rate over the nominal wrench
+    rate of ``setup.yaml``, rounded up).
+    """
     in_window = (t_raw >= t[0]) & (t_raw <= t[-1])
     tr = t_raw[in_window]
-    fy_rec = raw[:, COLUMN["fy_N"]][in_window]
-    ox_rec = np.interp(tr, t, ox)
+    rec = raw[in_window]
+    tx_rec = transport_torque(rec[:, block(TORQUE)], rec[:, block(FORCE)],
+                              np.array([0.0, *centre]))[:, TORQUE.index("tx_Nm")]
+    fy_rec = rec[:, COLUMN["fy_N"]]
+    spread = float(np.var(fy_rec))
+    lever = -float(np.cov(tx_rec, fy_rec)[0, 1]) / spread if spread > 0 else 0.0
+    reaction = np.column_stack([tx_rec, -lever * fy_rec]) if lever > 0 else tx_rec
     vel_rec = np.interp(tr, t, vel)
-    moving_out = (np.sign(vel_rec) == np.sign(ox_rec)) & (np.abs(vel_rec)
-                                                          > cfg.min_speed_rad_per_s)
-    crack_idx = detect_cracks(tr, fy_rec, moving_out, cfg.crack_threshold,
-                              cfg.crack_min_separation_s)
+    pushing = (np.sign(vel_rec) == np.sign(tx_rec)) & (np.abs(vel_rec)
+                                                       > cfg.min_speed_rad_per_s)
+    pose_hz = 1.0 / float(np.median(np.diff(tr))) if len(tr) > 1 else setup.rates_hz["pose"]
+    lag = max(1, math.ceil(pose_hz / float(setup.rates_hz["wrench"]) - 1e-9))
+    crack_idx = detect_cracks(tr, reaction, pushing, cfg.crack_threshold,
+                              cfg.crack_min_separation_s, lag, cfg.crack_trend_samples)
     t_crack = tr[crack_idx]
     crack_prim = prim_index[np.clip(np.searchsorted(t, t_crack), 0, len(t) - 1)]
     table = pd.DataFrame({"demo_id": demo_id, "kind": "crack", "t_s": t_crack,
@@ -403,7 +497,10 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
     vel = derivative(ox, dt, cfg.derivative)
     acc = derivative(vel, dt, cfg.derivative)
     _check_rocking(demo_id, ox, cfg)
-    prims = _primitives(demo_id, ox, vel, cfg)
+    ox_raw = unfilt[:, COLUMN["ox_rad"]] - theta_rest
+    ox_light = lowpass(ox_raw, cfg.onset_filter_tau_s, dt, zero_phase=True)
+    onset_tolerance = cfg.onset_noise_sds * noise_sd(ox_raw)
+    prims = _primitives(demo_id, ox, vel, ox_light, onset_tolerance, cfg)
 
     fits, c_all, r_all = rotation_centres(unfilt, prims, vel, cfg)
     tq = transport_torque(filt[:, block(TORQUE)], filt[:, block(FORCE)],
@@ -417,8 +514,9 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
     primitives = pd.DataFrame(rows, columns=list(PRIMITIVE_COLUMNS))
 
     movement, cp = _change_points(demo_id, t, ox, len(prims), prim_index, cfg)
-    cracks, t_crack = _cracks(demo_id, t_raw, raw, t, ox, vel, prim_index, cfg)
-    changepoints = pd.concat([movement, cracks], ignore_index=True)
+    slowdowns = _slowdowns(demo_id, t, ox_raw, ox_light, ox, prims, cfg)
+    cracks, t_crack = _cracks(demo_id, t_raw, raw, setup, t, vel, c_all, prim_index, cfg)
+    changepoints = pd.concat([movement, slowdowns, cracks], ignore_index=True)
 
     out = pd.DataFrame(filt, columns=list(VARIABLES))
     out.insert(0, "t_s", t)
@@ -440,6 +538,7 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
         "changepoint_passes": cp.passes,
         "changepoint_candidates": len(cp.candidates),
         "changepoints": len(cp.points),
+        "slowdowns": len(slowdowns),
         "cracks": len(t_crack),
         "rotation_centre": {"centre_y_m": float(c_all[0]), "centre_z_m": float(c_all[1]),
                             "radius_m": r_all},
@@ -450,7 +549,8 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
     return DemoAnalysis(demo_id, setup.jaw, setup.tooth, out[list(SAMPLE_COLUMNS)], primitives,
                         changepoints, t_crack, qc,
                         raw={"t": t_raw, "values": raw, "trim": (t[0], t[-1]),
-                             "filtered_untrimmed": untrimmed})
+                             "filtered_untrimmed": untrimmed, "resampled": unfilt,
+                             "centre": c_all, "rest_angle": theta_rest})
 
 
 def fisher_mean(r, axis: int = 0) -> np.ndarray:
@@ -579,19 +679,36 @@ def analyse_dataset(samples: pd.DataFrame, setups: dict[str, Setup], cfg: Transf
         features=features, control=control, qc=qc, excluded=excluded, demos=demos)
 
 
-def _match(detected: np.ndarray, truth: np.ndarray, tol: float) -> tuple[int, int, int]:
-    """Greedy one-to-one matching within ``tol``: (hits, false alarms, misses)."""
-    used = np.zeros(len(truth), dtype=bool)
-    hits = 0
-    for x in np.sort(detected):
-        if len(truth) == 0:
-            break
-        d = np.abs(truth - x)
-        d[used] = np.inf
-        j = int(np.argmin(d))
-        if d[j] <= tol:
-            used[j] = True
-            hits += 1
+def match_events(detected: np.ndarray, truth: np.ndarray, tolerance: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Optimal one-to-one matching of detected and true event times within ``tolerance``.
+
+    The most pairs with ``|detected − truth| ≤ tolerance``, each event in at
+    most one, and among those the least total distance: an assignment
+    (``scipy.optimize.linear_sum_assignment``) on the distances, with every
+    pair beyond the tolerance costing more than all admissible pairs
+    together.
+
+    Returns
+    -------
+    det, tru : ndarray of int
+        Indices of the matched detections and true events, pairwise.
+    """
+    det = np.asarray(detected, dtype=np.float64)
+    tru = np.asarray(truth, dtype=np.float64)
+    if len(det) == 0 or len(tru) == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    dist = np.abs(det[:, None] - tru[None, :])
+    ok = dist <= tolerance
+    beyond = (min(len(det), len(tru)) + 1) * (tolerance + 1.0)
+    rows, cols = linear_sum_assignment(np.where(ok, dist, beyond))
+    keep = ok[rows, cols]
+    return rows[keep].astype(np.int64), cols[keep].astype(np.int64)
+
+
+def _counts(detected: np.ndarray, truth: np.ndarray, tolerance: float) -> tuple[int, int, int]:
+    """(hits, false alarms, misses) of :func:`match_events`."""
+    hits = len(match_events(detected, truth, tolerance)[0])
     return hits, len(detected) - hits, len(truth) - hits
 
 
@@ -603,43 +720,112 @@ def _f1(hits: int, fa: int, miss: int) -> dict:
             "recall": recall, "f1": f1}
 
 
+#: the rig's other abrupt releases of the reaction, against which a crack false alarm is named
+RELEASES: tuple[str, ...] = ("glue_break", "bone_fracture", "root_fracture", "extracted")
+
+
+def _truth_events(d: DemoAnalysis, truth: dict, cfg: TransformConfig) -> dict[str, np.ndarray]:
+    """The rig's events of one demonstration inside its kept window, on the pose clock."""
+    t0, t1 = d.samples["t_s"].iloc[0], d.samples["t_s"].iloc[-1]
+
+    def inside(times) -> np.ndarray:
+        a = np.asarray(list(times), dtype=np.float64)
+        return a[(a >= t0) & (a <= t1)]
+
+    prims = truth["primitives"]
+    marked = [p for p in prims if p["change_point_s"] is not None]
+    return {
+        "boundaries": inside(p["t_start_s"] for p in prims),
+        "changepoints": inside(p["change_point_s"] for p in marked),
+        "changepoints_visible": inside(
+            p["change_point_s"] for p in marked
+            if p["t_goal_s"] - p["change_point_s"] >= cfg.slowdown_min_duration_s),
+        "cracks": inside(e["t_s"] for e in truth["events"].get("crack", [])),
+        **{k: inside(e["t_s"] for e in truth["events"].get(k, [])) for k in RELEASES},
+    }
+
+
 def score_against_truth(result: DatasetAnalysis, truths: dict[str, dict],
                         cfg: TransformConfig) -> dict:
-    """F1 of primitive boundaries and change points, crack hits and false alarms.
+    """Primitive starts, change points and cracks against the rig's truth sidecar.
 
-    Only the demonstrations with a truth sidecar of the rig are scored; times compared on
-    the pose clock within the configured tolerances. The truth change points
-    are the demonstrator's slow-down onsets (Fig 4-6).
+    Only the demonstrations with a truth sidecar of the rig are scored, on the
+    pose clock, each kind by :func:`match_events` within its tolerance:
+
+    - ``boundaries``: primitive starts against the true movement onsets
+      (``boundary_tolerance_s``), with the signed start errors of the matched
+      ones (``start_error_s``: median and 5–95 % range);
+    - ``changepoints``: the slow-downs (kind ``slowdown``) against the
+      demonstrator's slow-down onsets (Fig 4-6, ``changepoint_tolerance_s``);
+      ``changepoints_visible`` against those after which the hand still moves
+      for ``slowdown_min_duration_s`` before it stops (a slow-down closer to the
+      stop leaves the movement as it was: the hand was decelerating anyway);
+      ``changepoints_alg1``: Alg 1's final points (kind ``movement``, the thesis
+      baseline) against all of them;
+    - ``cracks``: the releases (kind ``crack``) against the rig's cracks
+      (``crack_tolerance_s``); a release found at another abrupt release the
+      rig marks (:data:`RELEASES`: the glue bond breaking, a bone or root
+      fracture, the tooth coming out) is counted in ``other_releases`` by kind
+      instead of as a false alarm; ``cracks_strict`` counts it as one;
+    - ``trim``: task removed at the start (``removed_start_s``, kept start minus
+      the rig's ``rock_start_s``, at least 0) and at the end, per demonstration.
     """
-    totals = {"boundaries": [0, 0, 0], "changepoints": [0, 0, 0], "cracks": [0, 0, 0]}
-    per_demo = {}
+    kinds = ("boundaries", "changepoints", "changepoints_visible", "changepoints_alg1",
+             "cracks", "cracks_strict")
+    tol = {"boundaries": cfg.boundary_tolerance_s, "changepoints": cfg.changepoint_tolerance_s,
+           "changepoints_visible": cfg.changepoint_tolerance_s,
+           "changepoints_alg1": cfg.changepoint_tolerance_s, "cracks": cfg.crack_tolerance_s,
+           "cracks_strict": cfg.crack_tolerance_s}
+    totals = {k: [0, 0, 0] for k in kinds}
+    per_demo: dict = {}
+    start_errors: list[float] = []
+    at_release = dict.fromkeys(RELEASES, 0)
     for d in result.demos:
         truth = truths.get(d.demo_id)
         if truth is None or truth.get("generator") != "rig":
             continue
-        t0, t1 = d.samples["t_s"].iloc[0], d.samples["t_s"].iloc[-1]
-        tb = np.array([p["t_start_s"] for p in truth["primitives"]])
-        tc = np.array([p["change_point_s"] for p in truth["primitives"]
-                       if p["change_point_s"] is not None])
-        tk = np.array([e["t_s"] for e in truth["events"].get("crack", [])])
-        tk = tk[(tk >= t0) & (tk <= t1)]
+        ev = _truth_events(d, truth, cfg)
         cp = d.changepoints
-        found = {
-            "boundaries": _match(d.primitives["t_start_s"].to_numpy(), tb,
-                                 cfg.boundary_tolerance_s),
-            "changepoints": _match(cp.loc[cp["kind"] == "movement", "t_s"].to_numpy(), tc,
-                                   cfg.changepoint_tolerance_s),
-            "cracks": _match(cp.loc[cp["kind"] == "crack", "t_s"].to_numpy(), tk,
-                             cfg.crack_tolerance_s),
+        detected = {
+            "boundaries": d.primitives["t_start_s"].to_numpy(),
+            "changepoints": cp.loc[cp["kind"] == "slowdown", "t_s"].to_numpy(),
+            "changepoints_visible": cp.loc[cp["kind"] == "slowdown", "t_s"].to_numpy(),
+            "changepoints_alg1": cp.loc[cp["kind"] == "movement", "t_s"].to_numpy(),
+            "cracks": cp.loc[cp["kind"] == "crack", "t_s"].to_numpy(),
         }
+        detected["cracks_strict"] = detected["cracks"]
+        against = {**ev, "changepoints_alg1": ev["changepoints"], "cracks_strict": ev["cracks"]}
+        found = {k: _counts(detected[k], against[k], tol[k]) for k in kinds}
+        i, j = match_events(detected["boundaries"], ev["boundaries"], tol["boundaries"])
+        start_errors += (detected["boundaries"][i] - ev["boundaries"][j]).tolist()
+        hit, _ = match_events(detected["cracks"], ev["cracks"], tol["cracks"])
+        alarms = np.delete(detected["cracks"], hit)
+        for kind in RELEASES:
+            at = match_events(alarms, ev[kind], tol["cracks"])[0]
+            at_release[kind] += len(at)
+            alarms = np.delete(alarms, at)
+        hits, _, misses = found["cracks"]
+        found["cracks"] = (hits, len(alarms), misses)
+        t0, t1 = d.samples["t_s"].iloc[0], d.samples["t_s"].iloc[-1]
         per_demo[d.demo_id] = {k: _f1(*v) for k, v in found.items()}
         per_demo[d.demo_id]["trim_error_s"] = {
             "start": float(t0 - truth["demonstrator"]["rock_start_s"]),
             "end": float(t1 - truth["demonstrator"]["rock_end_s"])}
         for k, v in found.items():
             totals[k] = [a + b for a, b in zip(totals[k], v, strict=True)]
-    return {"demos_scored": len(per_demo),
-            "tolerance_s": {"boundaries": cfg.boundary_tolerance_s,
-                            "changepoints": cfg.changepoint_tolerance_s,
-                            "cracks": cfg.crack_tolerance_s},
-            "total": {k: _f1(*v) for k, v in totals.items()}, "demos": per_demo}
+    errors = np.asarray(start_errors)
+    trims = [v["trim_error_s"] for v in per_demo.values()]
+    return {
+        "demos_scored": len(per_demo),
+        "tolerance_s": {k: tol[k] for k in ("boundaries", "changepoints", "cracks")},
+        "total": {k: _f1(*v) for k, v in totals.items()},
+        "start_error_s": {
+            "median": float(np.median(errors)) if len(errors) else float("nan"),
+            "p05": float(np.percentile(errors, 5)) if len(errors) else float("nan"),
+            "p95": float(np.percentile(errors, 95)) if len(errors) else float("nan"),
+            "matched": len(errors)},
+        "trim": {
+            "max_removed_start_s": max((max(0.0, v["start"]) for v in trims), default=0.0),
+            "max_removed_end_s": max((max(0.0, -v["end"]) for v in trims), default=0.0)},
+        "other_releases": at_release,
+        "demos": per_demo}

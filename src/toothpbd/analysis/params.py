@@ -25,10 +25,16 @@ class TransformConfig:
     min_speed_rad_per_s: float
     min_primitive_amplitude_rad: float
     min_primitives: int
+    onset_filter_tau_s: float
+    onset_noise_sds: float
     changepoint_splits_per_primitive: int
     changepoint_min_distance_s: float
+    pelt_min_segment_s: float
+    slowdown_speed_ratio: float
+    slowdown_min_duration_s: float
     crack_threshold: float
     crack_min_separation_s: float
+    crack_trend_samples: int
     convergence_cv: float
     monotonic_threshold: float
     independence_threshold: float
@@ -52,10 +58,11 @@ class TransformConfig:
 def check_transform(t: TransformConfig) -> None:
     """Reject transform settings that cannot be used, naming the key."""
     for key in ("resample_hz", "filter_tau_s", "trim_window_s", "min_speed_rad_per_s",
-                "min_primitive_amplitude_rad", "changepoint_min_distance_s", "crack_threshold",
-                "crack_min_separation_s", "convergence_cv", "boundary_tolerance_s",
-                "changepoint_tolerance_s", "crack_tolerance_s", "min_rocking_amplitudes",
-                "circle_outlier_mads", "circle_min_tolerance_m"):
+                "min_primitive_amplitude_rad", "onset_filter_tau_s", "onset_noise_sds",
+                "changepoint_min_distance_s", "pelt_min_segment_s", "slowdown_min_duration_s",
+                "crack_threshold", "crack_min_separation_s", "convergence_cv",
+                "boundary_tolerance_s", "changepoint_tolerance_s", "crack_tolerance_s",
+                "min_rocking_amplitudes", "circle_outlier_mads", "circle_min_tolerance_m"):
         value = getattr(t, key)
         require(value > 0, f"transform.{key}", value, "must be > 0")
     require(t.filter_mode in ("zero_phase", "causal"), "transform.filter_mode", t.filter_mode,
@@ -64,7 +71,7 @@ def check_transform(t: TransformConfig) -> None:
              "must be 'forward' or 'central'")
     for key in ("small_variance_fraction", "correlation_threshold", "max_trim_fraction",
                 "monotonic_threshold", "independence_threshold", "trim_partner_r",
-                "rest_fraction"):
+                "rest_fraction", "slowdown_speed_ratio"):
         value = getattr(t, key)
         require(0 < value < 1 or (key == "max_trim_fraction" and value == 1), f"transform.{key}",
                  value, "must be in (0, 1)")
@@ -77,6 +84,8 @@ def check_transform(t: TransformConfig) -> None:
              "must be >= 2")
     require(t.changepoint_splits_per_primitive >= 1, "transform.changepoint_splits_per_primitive",
              t.changepoint_splits_per_primitive, "must be >= 1")
+    require(t.crack_trend_samples >= 2, "transform.crack_trend_samples",
+            t.crack_trend_samples, "must be >= 2")
     for key in ("rest_min_samples", "circle_min_samples"):
         require(getattr(t, key) >= 1, f"transform.{key}", getattr(t, key), "must be >= 1")
     require(t.circle_refits >= 0, "transform.circle_refits", t.circle_refits, "must be >= 0")

@@ -1,6 +1,8 @@
-"""Segmentation: primitives at direction changes (Sec 4-3), change points by
-binary segmentation with the CUSUM statistic (Eq (4-11), Alg 1), crack detection
-(Fig 4-7).
+"""Segmentation: primitives at direction changes and their onsets (Sec 4-3),
+change points by binary segmentation with the CUSUM statistic (Eq (4-11),
+Alg 1, the thesis baseline), slow-downs of the movement by a penalised
+piecewise-linear segmentation (:mod:`toothpbd.analysis.pelt`, Fig 4-6) and
+cracks, the abrupt releases of the reaction (Fig 4-7).
 
 The CUSUM statistic of Eq (4-11) for a split after ``t`` of ``n`` samples is
 
@@ -24,7 +26,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
+from toothpbd.analysis.pelt import bic_penalty, fit_segments, pelt_linear
 from toothpbd.analysis.preprocess import robust_spread
 
 
@@ -185,42 +189,187 @@ def segment_primitives(angle: np.ndarray, velocity: np.ndarray, min_speed: float
     return prims
 
 
-def detect_cracks(t: np.ndarray, force: np.ndarray, moving_out: np.ndarray, threshold: float,
-                  min_separation_s: float, half_window: int = 5) -> np.ndarray:
-    """Abrupt releases of an unfiltered force signal (cracks, Fig 4-7).
+def movement_onsets(angle: np.ndarray, velocity: np.ndarray, starts: list[int],
+                    directions: list[int], tolerance: float, min_amplitude: float
+                    ) -> list[int]:
+    """Where each primitive's movement leaves the turning point (the onset, Fig 4-4).
 
-    A crack changes the force within a sample, towards zero, while the tooth
-    is pushed outward; rocking changes it smoothly (even where the slope
-    changes, e.g. at bone contact). Each step ``d_k = F[k] − F[k−1]`` is
-    compared with the local trend, the median of the ``half_window`` steps on
-    either side; the residual, in units of its robust spread
-    (:func:`~toothpbd.analysis.preprocess.robust_spread`, 1.4826 · MAD),
-    marks a crack where it exceeds ``threshold``, the step goes towards zero
-    and ``moving_out[k]`` holds. Detections closer than ``min_separation_s``
-    keep the strongest.
+    :func:`segment_primitives` starts a primitive where the filtered velocity
+    exceeds ``min_speed``: early after a dwell (the zero-phase filter spreads
+    the movement into it) and late on a slow start. Here the onset is the last
+    sample at which ``direction · angle`` is within ``tolerance`` of its
+    minimum, the turning point, searched from the filtered turning point (the
+    last sample at or before the start where ``direction · velocity ≤ 0``) to
+    where the angle has moved ``min_amplitude`` in the new direction.
+
+    Parameters
+    ----------
+    angle : ndarray, shape (n,)
+        The angle, rad, filtered only lightly (the onset's resolution).
+    velocity : ndarray, shape (n,)
+        The filtered angular velocity, rad/s.
+    starts, directions : list of int
+        The primitives' starts (sample indices) and directions (±1).
+    tolerance : float
+        Departure from the turning point that counts as moving, rad.
+    min_amplitude : float
+        Travel after which the movement has certainly started, rad.
+
+    Returns
+    -------
+    list of int
+        The onset of every primitive, sample index.
+    """
+    a = np.asarray(angle, dtype=np.float64)
+    v = np.asarray(velocity, dtype=np.float64)
+    n = len(a)
+    onsets = []
+    for s, d in zip(starts, directions, strict=True):
+        back = np.flatnonzero(d * v[:s + 1] <= 0.0)
+        lo = int(back[-1]) if len(back) else 0
+        moved = np.flatnonzero(d * (a[s:] - a[s]) >= min_amplitude)
+        hi = s + int(moved[0]) if len(moved) else n
+        u = d * a[lo:hi]
+        within = np.flatnonzero(u <= u.min() + tolerance)
+        onsets.append(lo + int(within[-1]))
+    return onsets
+
+
+def slowdown(t: np.ndarray, angle: np.ndarray, direction: int, noise_sd: float,
+             speed_ratio: float, min_speed: float, min_duration_s: float,
+             min_size: int) -> int | None:
+    """The slow-down onset of one outward movement (Fig 4-6), or None.
+
+    The angle of the movement is segmented into lines over time (constant
+    speeds) by :func:`~toothpbd.analysis.pelt.pelt_linear` with the BIC
+    penalty for ``noise_sd``. A slow-down is a regime of the movement that goes
+    on, still moving (speed ≥ ``min_speed``), for at least ``min_duration_s``
+    at below ``speed_ratio`` of the fastest speed before it; its onset is where
+    the speed first fell below that, i.e. the start of the transition into it.
+    The stop at the goal (a deceleration through every speed, shorter than a
+    slow regime) and the dwell after it are not slow-downs.
+
+    Parameters
+    ----------
+    t, angle : ndarray, shape (n,)
+        Time (s) and the unfiltered angle (rad) from the movement's onset to its stop.
+    direction : int
+        +1 or −1, the direction of the movement.
+
+    Returns
+    -------
+    int or None
+        Sample index (into ``t``) of the onset.
+    """
+    if len(t) < 2 * min_size:
+        return None
+    x = np.asarray(t, dtype=np.float64) - t[0]
+    y = direction * np.asarray(angle, dtype=np.float64)
+    seg = fit_segments(y, x, pelt_linear(y, x, bic_penalty(noise_sd, len(y)), min_size))
+    fastest = -np.inf
+    onset = None
+    for a, b, speed in zip(seg.start, seg.end, seg.slope, strict=True):
+        if speed < speed_ratio * fastest:
+            onset = int(a) if onset is None else onset
+            if speed < min_speed:
+                return None
+            if x[b - 1] - x[a] >= min_duration_s:
+                return onset
+        else:
+            onset = None
+        fastest = max(fastest, speed)
+    return None
+
+
+def detect_cracks(t: np.ndarray, reaction: np.ndarray, pushing: np.ndarray, threshold: float,
+                  min_separation_s: float, lag: int = 1, trend_samples: int = 5
+                  ) -> np.ndarray:
+    """Abrupt releases of the unfiltered reaction (cracks, Fig 4-7), sample indices.
+
+    A crack lowers the reaction within a sample while the tooth is pushed; a
+    change of slope (bone contact, the hand stopping, the tooth giving way)
+    does not change its level. With ``g = lag + 1`` (a step recorded through a
+    wrench ``lag`` pose samples apart spreads over ``lag`` samples), the change
+    ``D_k = y[k] − y[k − g]`` towards zero is compared with what each side's
+    trend predicts, ``g`` times the median of the ``lag``-sample increments per
+    sample over ``trend_samples · lag`` samples before the gap and after it. A
+    kink falls between the two predictions, a release below both: the
+    residual is the change towards zero beyond the larger prediction, in units
+    of ``√2 σ`` with σ the noise of one sample (:func:`noise_sd` at ``lag``).
+    Several recordings of the same reaction with independent noise (columns of
+    ``reaction``, in the units and sign of the first) add their residuals,
+    ``z = Σ z_c / √c``; the side of the push is the first column's sign.
+
+    A crack is ``z`` beyond ``threshold`` while the reaction was pushed
+    (``pushing[k − g]``) on a loaded tooth: the median of the first column over
+    the ``trend_samples · lag`` samples before the gap and over those from
+    ``k`` both above ``threshold σ`` on the side of the push (a release to
+    nothing, such as the tooth coming out, and the reaction crossing zero at
+    the rest position are not cracks); of detections closer than
+    ``min_separation_s`` the strongest is kept.
+
+    Parameters
+    ----------
+    t : ndarray, shape (n,)
+        Time, s.
+    reaction : ndarray, shape (n,) or (n, c)
+        The unfiltered reaction at the recorded rate (e.g. T_x about the
+        rotation centre and F_y scaled to it, Nm).
+    pushing : ndarray of bool, shape (n,)
+        The tooth is moved in the direction of the reaction.
+    lag : int
+        Pose samples per wrench sample, rounded up (≥ 1).
+    trend_samples : int
+        Wrench samples of each side's trend.
 
     Returns
     -------
     ndarray of int
-        Sample indices of the detected cracks (the first sample after the step).
+        The first sample of every release.
     """
-    f = np.asarray(force, dtype=np.float64)
-    n = len(f)
-    w = half_window
-    if n <= 2 * w + 2:
+    ys = np.asarray(reaction, dtype=np.float64)
+    ys = ys[:, None] if ys.ndim == 1 else ys
+    n = len(ys)
+    lag = max(1, int(lag))
+    gap = lag + 1
+    w = max(2, int(trend_samples)) * lag
+    if n < 2 * w + gap + 2 * lag:
         return np.zeros(0, dtype=np.int64)
-    d = np.diff(f)
-    from numpy.lib.stride_tricks import sliding_window_view
-
-    win = sliding_window_view(np.pad(d, w, mode="edge"), 2 * w + 1)
-    neighbours = np.delete(win, w, axis=1)
-    resid = d - np.median(neighbours, axis=1)
-    spread = robust_spread(resid) or 1e-12
-    z = np.abs(resid) / spread
-    towards_zero = np.sign(d) == -np.sign(f[:-1])
-    cand = np.flatnonzero((z > threshold) & towards_zero & np.asarray(moving_out)[1:])
+    k = np.arange(gap + w, n - w)
+    side = np.sign(ys[k - gap, 0])
+    z = np.zeros(len(k))
+    sigmas = []
+    for y in ys.T:
+        sigma = noise_sd(y, lag) or 1e-12
+        sigmas.append(sigma)
+        per_sample = (y[lag:] - y[:-lag]) / lag
+        trend = np.median(sliding_window_view(per_sample, w - lag + 1), axis=1)
+        change = side * (y[k] - y[k - gap])
+        expected = np.minimum(side * trend[k - gap - w] * gap, side * trend[k] * gap)
+        z += (change - expected) / (math.sqrt(2.0) * sigma)
+    z /= math.sqrt(ys.shape[1])
+    level = np.median(sliding_window_view(ys[:, 0], w), axis=1)
+    loaded = np.minimum(side * level[k - gap - w + 1], side * level[k]) > threshold * sigmas[0]
+    found = (z < -threshold) & loaded & np.asarray(pushing, dtype=bool)[k - gap]
+    cand = k[found]
+    score = -z[found]
     picks: list[int] = []
-    for i in cand[np.argsort(-z[cand], kind="stable")]:
-        if all(abs(t[i + 1] - t[j + 1]) >= min_separation_s for j in picks):
+    for i in cand[np.argsort(-score, kind="stable")]:
+        if all(abs(t[i] - t[j]) >= min_separation_s for j in picks):
             picks.append(int(i))
-    return np.sort(np.asarray(picks, dtype=np.int64) + 1)
+    return np.sort(np.asarray(picks, dtype=np.int64) - gap + 1)
+
+
+def noise_sd(y: np.ndarray, lag: int = 1) -> float:
+    """Standard deviation of white noise on a smooth signal, from its second differences.
+
+    ``1.4826 · MAD(y[k + lag] − 2 y[k] + y[k − lag]) / √6``
+    (:func:`~toothpbd.analysis.preprocess.robust_spread`): the second
+    difference of independent noise has variance 6σ², that of a smooth
+    signal almost none. ``lag`` spans samples interpolated from one reading
+    (a wrench slower than the pose), which are not independent.
+    """
+    y = np.asarray(y, dtype=np.float64)
+    if len(y) < 2 * lag + 1:
+        return 0.0
+    return robust_spread(y[2 * lag:] - 2.0 * y[lag:-lag] + y[:-2 * lag]) / math.sqrt(6.0)

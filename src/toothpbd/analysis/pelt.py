@@ -1,0 +1,201 @@
+"""Penalised multiple change points of a piecewise-linear relation (PELT, Sec 4-4).
+
+The regimes of the movement (a constant angular speed: a line of the angle over
+time) and of the reaction (a line of the torque over the angle) are segments
+of a piecewise-linear fit. :func:`pelt_linear` finds the segmentation
+``0 = τ_0 < τ_1 < … < τ_K = n`` that minimises
+
+    Σ_k C(τ_{k−1}, τ_k) + β K,   C(a, b) = min_{c, d} Σ_{a ≤ i < b} (y_i − c − d x_i)²
+
+exactly (optimal partitioning with the pruning of Killick et al., 2012, "PELT"),
+with every segment at least ``min_size`` samples long. ``C`` is the cost of
+``ruptures.costs.CostLinear`` with the covariates ``[x, 1]``; with prefix sums
+of ``x, y, x², xy, y²`` it costs O(1) per segment, so the search is O(n) per
+kept candidate instead of a least-squares solve per candidate and end.
+
+The penalty follows Schwarz's rule (BIC): a change adds two line coefficients
+and a change location, i.e. three parameters, each worth ``σ² ln n`` of
+squared error for Gaussian noise of standard deviation σ (:func:`bic_penalty`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: parameters a change adds to a piecewise-linear fit: two line coefficients and a location
+PARAMETERS_PER_CHANGE = 3
+#: up to this many samples every segment cost is computed at once, without pruning
+DENSE_MAX = 600
+
+
+def bic_penalty(noise_sd: float, n: int) -> float:
+    """Schwarz's penalty per change, ``3 σ² ln n``, in units of squared ``y``.
+
+    Parameters
+    ----------
+    noise_sd : float
+        Standard deviation σ of the noise about the piecewise-linear signal.
+    n : int
+        Number of samples segmented.
+    """
+    return PARAMETERS_PER_CHANGE * noise_sd * noise_sd * math.log(max(n, 2))
+
+
+@dataclass(frozen=True)
+class _Sums:
+    """Prefix sums (leading zero, shape (n + 1,)) of the centred x, y and their products."""
+
+    x: np.ndarray
+    y: np.ndarray
+    xx: np.ndarray
+    xy: np.ndarray
+    yy: np.ndarray
+
+    @classmethod
+    def of(cls, x: np.ndarray, y: np.ndarray) -> _Sums:
+        xc, yc = x - x.mean(), y - y.mean()
+
+        def c(a: np.ndarray) -> np.ndarray:
+            return np.concatenate([[0.0], np.cumsum(a)])
+
+        return cls(c(xc), c(yc), c(xc * xc), c(xc * yc), c(yc * yc))
+
+    def cost(self, a, b) -> np.ndarray:
+        """Residual sum of squares of the least-squares line on ``[a, b)`` (broadcasts)."""
+        m = np.asarray(b - a, dtype=np.float64)
+        sx, sy = self.x[b] - self.x[a], self.y[b] - self.y[a]
+        cxx = self.xx[b] - self.xx[a] - sx * sx / m
+        cxy = self.xy[b] - self.xy[a] - sx * sy / m
+        cyy = self.yy[b] - self.yy[a] - sy * sy / m
+        flat = cxx <= 1e-300 * np.maximum(1.0, np.abs(self.xx[b]))
+        rss = cyy - np.where(flat, 0.0, cxy * cxy / np.where(flat, 1.0, cxx))
+        return np.maximum(rss, 0.0)
+
+
+def pelt_linear(y: np.ndarray, x: np.ndarray, penalty: float, min_size: int = 3) -> list[int]:
+    """Optimal piecewise-linear segmentation of ``y`` on ``x`` under a penalty per change.
+
+    Parameters
+    ----------
+    y, x : ndarray, shape (n,)
+        Response and covariate (e.g. angle and time, or torque and angle).
+    penalty : float
+        β, added per change, in units of squared ``y`` (:func:`bic_penalty`).
+    min_size : int
+        Fewest samples in a segment (≥ 2; 3 or more leaves a residual).
+
+    Returns
+    -------
+    list of int
+        The ends of the segments, sorted, the last one ``n`` (the convention of
+        ``ruptures``: ``ruptures.Pelt(model="linear", min_size=min_size,
+        jump=1).fit(np.column_stack([y, x, np.ones(n)])).predict(penalty)``
+        returns the same segmentation wherever its pruning keeps the optimum).
+
+    Notes
+    -----
+    Up to :data:`DENSE_MAX` samples, every segment cost is computed at once and
+    the recursion runs without pruning. Beyond, the ends are computed in blocks
+    of ``min_size``: the best last change of an end ``t`` lies at or before
+    ``t − min_size``, so a block's ends depend only on earlier blocks. A
+    candidate ``s`` with ``F(s) + C(s, t) > F(t)`` is dropped for every end
+    from ``t + min_size`` on (from there a split at ``t`` is always at least as
+    good, since ``C(s, u) ≥ C(s, t) + C(t, u)``); ties go to the earliest
+    change.
+    """
+    y = np.asarray(y, dtype=np.float64)
+    x = np.asarray(x, dtype=np.float64)
+    n = len(y)
+    m = max(2, int(min_size))
+    if n < 2 * m:
+        return [n]
+    sums = _Sums.of(x, y)
+    if n <= DENSE_MAX:
+        return _backtrack(*_optimal_partitioning(sums, n, penalty, m), n)
+    f = np.full(n + 1, np.inf)
+    f[0] = -penalty
+    last = np.zeros(n + 1, dtype=np.int64)
+    never = np.iinfo(np.int64).max
+    cand = np.zeros(0, dtype=np.int64)
+    expiry = np.zeros(0, dtype=np.int64)
+    for start in range(m, n + 1, m):
+        ends = np.arange(start, min(start + m, n + 1))
+        fresh = np.arange(start - m, start)
+        fresh = fresh[(fresh == 0) | (fresh >= m)]
+        cand = np.concatenate([cand, fresh])
+        expiry = np.concatenate([expiry, np.full(len(fresh), never)])
+        allowed = (cand[:, None] <= ends[None, :] - m) & (ends[None, :] < expiry[:, None])
+        fit = f[cand][:, None] + sums.cost(cand[:, None], ends[None, :])
+        value = np.where(allowed, fit + penalty, np.inf)
+        best = np.argmin(value, axis=0)
+        f[ends] = value[best, np.arange(len(ends))]
+        last[ends] = cand[best]
+        beaten = allowed & (fit > f[ends][None, :])
+        first_beaten = np.where(beaten, ends[None, :] + m, never).min(axis=1)
+        expiry = np.minimum(expiry, first_beaten)
+        keep = expiry > start + m
+        cand, expiry = cand[keep], expiry[keep]
+    return _backtrack(f, last, n)
+
+
+def _optimal_partitioning(sums: _Sums, n: int, penalty: float, m: int
+                          ) -> tuple[np.ndarray, np.ndarray]:
+    """The same recursion without pruning, every segment cost computed at once
+    (O(n²) memory): faster than the pruned search for a few hundred samples."""
+    ends = np.arange(n + 1)
+    starts = ends[((ends == 0) | (ends >= m)) & (ends <= n - m)]
+    cost = sums.cost(starts[:, None], np.maximum(ends[None, :], starts[:, None] + 1))
+    f = np.full(n + 1, np.inf)
+    f[0] = -penalty
+    last = np.zeros(n + 1, dtype=np.int64)
+    for t in range(m, n + 1):
+        k = int(np.searchsorted(starts, t - m, side="right"))
+        s = starts[:k]
+        value = f[s] + cost[:k, t]
+        j = int(np.argmin(value))
+        f[t] = value[j] + penalty
+        last[t] = s[j]
+    return f, last
+
+
+def _backtrack(f: np.ndarray, last: np.ndarray, n: int) -> list[int]:
+    out = [n]
+    k = n
+    while last[k] > 0:
+        k = int(last[k])
+        out.append(k)
+    return sorted(out)
+
+
+@dataclass(frozen=True)
+class Segments:
+    """The least-squares lines of a segmentation (from :func:`fit_segments`).
+
+    ``start``/``end`` are sample indices (end exclusive), ``slope`` and
+    ``intercept`` the line ``y = intercept + slope · x`` on each, shape (K,).
+    """
+
+    start: np.ndarray
+    end: np.ndarray
+    slope: np.ndarray
+    intercept: np.ndarray
+
+
+def fit_segments(y: np.ndarray, x: np.ndarray, ends: list[int]) -> Segments:
+    """The least-squares line of ``y`` on ``x`` on every segment ending at ``ends``."""
+    y = np.asarray(y, dtype=np.float64)
+    x = np.asarray(x, dtype=np.float64)
+    b = np.asarray(ends, dtype=np.int64)
+    a = np.concatenate([[0], b[:-1]])
+    slope = np.empty(len(b))
+    intercept = np.empty(len(b))
+    for i, (lo, hi) in enumerate(zip(a, b, strict=True)):
+        xs, ys = x[lo:hi], y[lo:hi]
+        xm, ym = xs.mean(), ys.mean()
+        sxx = float(np.sum((xs - xm) ** 2))
+        slope[i] = float(np.sum((xs - xm) * (ys - ym))) / sxx if sxx > 0 else 0.0
+        intercept[i] = ym - slope[i] * xm
+    return Segments(a, b, slope, intercept)
