@@ -72,6 +72,37 @@ def bench_changepoints(repeats: int = 3) -> None:
         raise SystemExit("change points differ from ruptures")
 
 
+def bench_pelt(n: int = 30_000) -> None:
+    """The penalised piecewise-linear search (``pelt_linear``, the slow-downs' engine) on
+    30,000 samples of an angle-like signal (a new speed every 0.6–1.4 s at 50 Hz, 2 mrad of
+    noise, the BIC penalty) vs ``ruptures.Pelt(model="linear", min_size=3, jump=1)`` with
+    the same penalty, once each."""
+    import numpy as np
+    import ruptures as rpt
+
+    from toothpbd.analysis.pelt import bic_penalty, pelt_linear
+
+    rng = np.random.default_rng(0)
+    t = np.arange(n) / 50.0
+    knots = np.cumsum(rng.integers(30, 70, n // 30))
+    knots = knots[knots < n]
+    speed = np.repeat(rng.uniform(-0.3, 0.3, len(knots) + 1), np.diff([0, *knots, n]))
+    angle = np.cumsum(speed) / 50.0 + rng.normal(0.0, 0.002, n)
+    penalty = bic_penalty(0.002, n)
+    t0 = time.perf_counter()
+    mine = pelt_linear(angle, t, penalty, 3)
+    t_mine = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    ref = rpt.Pelt(model="linear", min_size=3, jump=1).fit(
+        np.column_stack([angle, t, np.ones(n)])).predict(pen=penalty)
+    t_ref = time.perf_counter() - t0
+    print(f"slow-down segmentation: pelt_linear on {n:,} samples {t_mine:.2f} s "
+          f"({len(mine) - 1} changes, {len(knots)} true), ruptures.Pelt(model='linear') "
+          f"{t_ref:.1f} s -> {t_ref / t_mine:.0f}x faster; identical: {mine == ref}")
+    if mine != ref:
+        raise SystemExit("the piecewise-linear segmentation differs from ruptures")
+
+
 def bench_transform() -> None:
     """The transform stage's analysis on the default dataset (budget 15 s)."""
     from toothpbd.analysis.analyse import analyse_dataset
@@ -259,6 +290,7 @@ def main() -> None:
           f"{platform.python_version()}")
     bench_demonstrate()
     bench_changepoints()
+    bench_pelt()
     bench_transform()
     bench_gmr()
     bench_learn()

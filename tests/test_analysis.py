@@ -1,18 +1,31 @@
-"""The analysis of Ch 4 on the default dataset, scored against the rig's truth."""
+"""The analysis of Ch 4 on the default dataset and on rig datasets with other seeds, rates
+and crack rates, scored against the rig's truth; the kinematic recordings at other rates;
+the optimal matching of the scores against reference matchers."""
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import replace
 
 import numpy as np
 import pandas as pd
 import pytest
+from ruptures.metrics import precision_recall
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import maximum_bipartite_matching
 
-from conftest import CFG, TOPICS
-from toothpbd.analysis.analyse import PRIMITIVE_COLUMNS, analyse_dataset, score_against_truth
+from conftest import CFG, TOPICS, default_config
+from toothpbd.analysis.analyse import (
+    PRIMITIVE_COLUMNS,
+    analyse_dataset,
+    match_events,
+    score_against_truth,
+)
 from toothpbd.data.ingest import ingest_dataset
 from toothpbd.data.recording import load_truths
 from toothpbd.errors import RecordingError
+from toothpbd.world.kinematic import generate_dataset
+from toothpbd.world.recorder import record_dataset
 
 
 @pytest.fixture(scope="module")
@@ -28,6 +41,61 @@ def result(ingested):
 @pytest.fixture(scope="module")
 def truths(default_dataset):
     return load_truths(default_dataset)
+
+
+@pytest.fixture(scope="module")
+def scores(result, truths):
+    return score_against_truth(result, truths, CFG.transform)
+
+
+#: rig datasets besides the default: another seed with slow pose and wrench streams, one
+#: with fast streams, and one with three times the crack rate
+OTHER_RIGS = {
+    "slow_streams": ("seed=11", "rig.sensor.pose_rate_hz_min=50", "rig.sensor.pose_rate_hz_max=60",
+                     "rig.sensor.wrench_rate_hz_min=20", "rig.sensor.wrench_rate_hz_max=40"),
+    "fast_streams": ("seed=12", "rig.sensor.pose_rate_hz_min=120",
+                     "rig.sensor.pose_rate_hz_max=150", "rig.sensor.wrench_rate_hz_min=800",
+                     "rig.sensor.wrench_rate_hz_max=1000"),
+    "many_cracks": ("seed=13", "rig.crack_rate_per_s=0.25"),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(OTHER_RIGS))
+def other_scores(request, tmp_path_factory):
+    """Scores of the analysis (default settings) on a rig dataset of :data:`OTHER_RIGS`."""
+    cfg = default_config(*OTHER_RIGS[request.param])
+    out = tmp_path_factory.mktemp(request.param)
+    record_dataset(out, cfg.dataset, cfg.rig, cfg.demonstrator, cfg.seed)
+    ing = ingest_dataset(out, CFG.validation, CFG.repair, CFG.align, TOPICS)
+    res = analyse_dataset(ing.samples, ing.setups, CFG.transform)
+    return score_against_truth(res, load_truths(out), CFG.transform)
+
+
+def _check_instrument_scores(sc: dict) -> None:
+    """The bounds the analysis meets on every rig dataset (docs/transform.md, "Scores")."""
+    total = sc["total"]
+    assert total["boundaries"]["f1"] >= 0.95
+    assert abs(sc["start_error_s"]["median"]) <= 0.1
+    assert sc["start_error_s"]["p05"] >= -0.2 and sc["start_error_s"]["p95"] <= 0.2
+    assert sc["trim"]["max_removed_start_s"] <= 0.2
+    assert sc["trim"]["max_removed_end_s"] <= 0.2
+    slow, visible, alg1 = (total[k] for k in ("changepoints", "changepoints_visible",
+                                               "changepoints_alg1"))
+    assert slow["precision"] >= 0.95
+    assert visible["f1"] >= 0.9
+    assert slow["f1"] >= 0.78
+    assert slow["f1"] >= alg1["f1"] + 0.3
+    cracks = total["cracks"]
+    assert cracks["f1"] >= 0.9 and cracks["precision"] >= 0.95
+    assert total["cracks_strict"]["hits"] == cracks["hits"]
+
+
+def test_instruments_meet_their_bounds_on_the_default_dataset(scores):
+    _check_instrument_scores(scores)
+
+
+def test_instruments_meet_their_bounds_on_other_rig_datasets(other_scores):
+    _check_instrument_scores(other_scores)
 
 
 def test_control_variables_are_chosen_as_in_the_thesis(result):
@@ -57,27 +125,17 @@ def test_feature_groups_of_table_4_1(result):
     assert {"oy_rad", "oz_rad", "px_m", "fx_N"} <= set(f["small_variance"])
 
 
-def test_primitive_boundaries_match_the_truth(result, truths):
-    scores = score_against_truth(result, truths, CFG.transform)
-    assert scores["demos_scored"] == len(truths)
-    assert scores["total"]["boundaries"]["f1"] >= 0.9
-    for demo, s in scores["demos"].items():
-        assert abs(s["trim_error_s"]["start"]) < 2.5, demo
-
-
-def test_trimming_removes_approach_and_retreat(result, truths):
-    """The 3-s approach and retreat go; the rocking stays (Fig 4-3)."""
-    starts, ends = [], []
+def test_trimming_keeps_the_task_and_little_else(result, truths):
+    """No sample of the rocking is cut at either end; of the 3-s approach and retreat (Fig
+    4-3) at most 2 s is kept."""
     for d in result.demos:
         q = d.qc
         assert q["samples_trimmed"] == q["samples_trimmed_start"] + q["samples_trimmed_end"]
         truth = truths[d.demo_id]["demonstrator"]
-        starts.append(d.samples["t_s"].iloc[0] - truth["rock_start_s"])
-        ends.append(d.samples["t_s"].iloc[-1] - truth["rock_end_s"])
-    starts, ends = np.array(starts), np.array(ends)
-    assert (starts > -2.5).all() and (starts < 1.5).all(), starts
-    assert (ends < 2.5).all() and (ends > -2.0).all(), ends
-    assert np.median(np.abs(starts)) < 1.5 and np.median(np.abs(ends)) < 1.5
+        start = d.samples["t_s"].iloc[0] - truth["rock_start_s"]
+        end = d.samples["t_s"].iloc[-1] - truth["rock_end_s"]
+        assert -2.0 <= start <= 0.2, d.demo_id
+        assert -0.2 <= end <= 2.0, d.demo_id
 
 
 def test_primitive_table(result):
@@ -106,18 +164,88 @@ def test_rotation_centres_per_primitive_near_the_truth(result, truths):
         np.testing.assert_allclose(c, truth[1:], atol=0.008, err_msg=d.demo_id)
 
 
-def test_changepoints_and_cracks_are_reported(result, truths):
-    scores = score_against_truth(result, truths, CFG.transform)
+def test_every_crack_and_glue_break_is_accounted_for(result, truths, scores):
+    """Hits plus misses are the rig's cracks inside the kept windows; the releases found at
+    the glue bond breaking are every glue break inside them (one per plastic jaw); the
+    change-point table has Alg 1's points, the slow-downs and the cracks."""
+    inside = {"crack": 0, "glue_break": 0}
+    for d in result.demos:
+        t0, t1 = d.samples["t_s"].iloc[0], d.samples["t_s"].iloc[-1]
+        for kind in inside:
+            inside[kind] += sum(t0 <= e["t_s"] <= t1
+                                for e in truths[d.demo_id]["events"].get(kind, []))
     cracks = scores["total"]["cracks"]
-    assert cracks["hits"] + cracks["misses"] == sum(
-        len(t["events"].get("crack", [])) for t in truths.values()) - sum(
-        1 for t in truths.values() for e in t["events"].get("crack", [])
-        if not (result.samples[result.samples.demo_id == t["demo_id"]].t_s.min() <= e["t_s"]
-                <= result.samples[result.samples.demo_id == t["demo_id"]].t_s.max()))
-    assert cracks["precision"] > 0.3 and cracks["recall"] > 0.3
+    assert cracks["hits"] + cracks["misses"] == inside["crack"] > 0
+    assert scores["other_releases"]["glue_break"] == inside["glue_break"] == 6
     cp = result.changepoints
-    assert set(cp["kind"]) <= {"movement", "crack"}
+    assert set(cp["kind"]) == {"movement", "slowdown", "crack"}
     assert (cp.groupby("demo_id").size() > 0).all()
+
+
+@pytest.mark.parametrize(("pose_hz", "wrench_hz"), [(55.0, 30.0), (140.0, 900.0)])
+def test_kinematic_recordings_at_other_rates(pose_hz, wrench_hz, tmp_path):
+    """The kinematic generator's minimum-jerk primitives (no approach, no retreat) at other
+    pose and wrench rates: every true start is found within 0.15 s after it (the median
+    within 0.1 s), and trimming cuts at most 0.2 s of the recording at either end."""
+    kin = replace(default_config("dataset=kinematic").dataset.kinematic, n_demos=2,
+                  duration_s=40.0, pose_rate_hz=pose_hz, wrench_rate_hz=wrench_hz)
+    generate_dataset(tmp_path, kin, seed=3)
+    ing = ingest_dataset(tmp_path, CFG.validation, CFG.repair, CFG.align, TOPICS)
+    res = analyse_dataset(ing.samples, ing.setups, CFG.transform)
+    truths = load_truths(tmp_path)
+    for d in res.demos:
+        true_starts = np.array([p["t_start_s"] for p in truths[d.demo_id]["primitives"]])
+        found = d.primitives["t_start_s"].to_numpy()
+        i, j = match_events(found, true_starts, CFG.transform.boundary_tolerance_s)
+        assert len(j) >= len(true_starts) - 1
+        err = found[i] - true_starts[j]
+        assert np.all((err >= -0.02) & (err <= 0.15)), err
+        assert np.median(err) <= 0.1
+        recorded = ing.samples.loc[ing.samples["demo_id"] == d.demo_id, "t_s"]
+        assert d.samples["t_s"].iloc[0] - recorded.iloc[0] <= 0.2
+        assert recorded.iloc[-1] - d.samples["t_s"].iloc[-1] <= 0.2
+
+
+def _brute_force_matches(det, tru, tol) -> int:
+    """The most one-to-one pairs within ``tol``, by trying every assignment."""
+    best = 0
+    for k in range(min(len(det), len(tru)), 0, -1):
+        for ds in itertools.combinations(range(len(det)), k):
+            for ts in itertools.permutations(range(len(tru)), k):
+                if all(abs(det[a] - tru[b]) <= tol for a, b in zip(ds, ts, strict=True)):
+                    return k
+    return best
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_matching_is_optimal(seed):
+    """As many pairs as scipy's maximum bipartite matching of the pairs within the
+    tolerance, and (for up to six events each) as trying every assignment; each event in
+    one pair at most, every pair within the tolerance."""
+    rng = np.random.default_rng(seed)
+    det = np.sort(rng.uniform(0, 5, int(rng.integers(0, 7))))
+    tru = np.sort(rng.uniform(0, 5, int(rng.integers(0, 7))))
+    tol = float(rng.uniform(0.2, 1.0))
+    i, j = match_events(det, tru, tol)
+    assert len(set(i)) == len(i) and len(set(j)) == len(j)
+    assert np.all(np.abs(det[i] - tru[j]) <= tol)
+    graph = csr_matrix((np.abs(det[:, None] - tru[None, :]) <= tol).astype(int))
+    reference = int(np.sum(maximum_bipartite_matching(graph, perm_type="column") >= 0)) \
+        if len(det) and len(tru) else 0
+    assert len(i) == reference == _brute_force_matches(det, tru, tol)
+
+
+def test_matching_beats_nearest_first_and_agrees_with_ruptures():
+    """Nearest-first pairing of detection 1.1 with truth 1.0 leaves 0.2 unpaired; the
+    optimal matching pairs both. On separated events the precision and recall equal
+    ``ruptures.metrics.precision_recall`` (sample indices; ruptures' margin is strict)."""
+    i, _ = match_events(np.array([0.6, 1.5]), np.array([0.0, 1.0]), 0.7)
+    assert len(i) == 2
+    true_bkps = [100, 250, 400, 700, 1000]
+    my_bkps = [103, 262, 520, 690, 1000]
+    p_ref, r_ref = precision_recall(true_bkps, my_bkps, margin=13)
+    i, _ = match_events(np.array(my_bkps[:-1], float), np.array(true_bkps[:-1], float), 12.0)
+    assert (len(i) / 4, len(i) / 4) == (p_ref, r_ref) == (0.75, 0.75)
 
 
 def _only(ingested, demo_id: str):
@@ -148,10 +276,11 @@ def test_constant_channel_is_rejected_by_name(ingested):
     assert "pig_04" in str(info.value) and "fx_N" in str(info.value)
 
 
-def test_single_primitive_is_rejected_or_excluded(ingested):
+def test_single_primitive_is_rejected_or_excluded(ingested, truths):
     s, setups = _only(ingested, "pig_05")
     t = s["t_s"].to_numpy()
-    one = s[t < t[0] + 5.0].reset_index(drop=True)  # approach + the first push only
+    first = truths["pig_05"]["primitives"][0]
+    one = s[t < first["t_goal_s"] + 0.2].reset_index(drop=True)  # approach + the first push
     with pytest.raises(RecordingError) as info:
         analyse_dataset(one, setups, CFG.transform)
     assert "pig_05" in str(info.value)
