@@ -87,6 +87,7 @@ transform:
   pelt_min_segment_s: 0.06      # slow-downs: shortest segment of the piecewise-linear angle
   slowdown_speed_ratio: 0.6     # ... a slow regime: below this fraction of the speed before it
   slowdown_min_duration_s: 0.2  # ... going on, still moving, at least this long
+  slowdown_noise_window_s: 0.2  # ... the penalty's noise: the angle about a local cubic this long
   crack_threshold: 6.0          # cracks: a release beyond both trends by this many noise sds
   crack_min_separation_s: 1.0
   crack_trend_samples: 5        # ... each side's trend over this many wrench samples

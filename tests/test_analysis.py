@@ -186,7 +186,8 @@ def test_every_crack_and_glue_break_is_accounted_for(result, truths, scores):
 def test_kinematic_recordings_at_other_rates(pose_hz, wrench_hz, tmp_path):
     """The kinematic generator's minimum-jerk primitives (no approach, no retreat) at other
     pose and wrench rates: every true start is found within 0.15 s after it (the median
-    within 0.1 s), and trimming cuts at most 0.2 s of the recording at either end."""
+    within 0.1 s); a smooth deceleration into the goal is not a slow-down; and trimming
+    cuts at most 0.2 s of the recording at either end."""
     kin = replace(default_config("dataset=kinematic").dataset.kinematic, n_demos=2,
                   duration_s=40.0, pose_rate_hz=pose_hz, wrench_rate_hz=wrench_hz)
     generate_dataset(tmp_path, kin, seed=3)
@@ -201,6 +202,7 @@ def test_kinematic_recordings_at_other_rates(pose_hz, wrench_hz, tmp_path):
         err = found[i] - true_starts[j]
         assert np.all((err >= -0.02) & (err <= 0.15)), err
         assert np.median(err) <= 0.1
+        assert not (d.changepoints["kind"] == "slowdown").any()
         recorded = ing.samples.loc[ing.samples["demo_id"] == d.demo_id, "t_s"]
         assert d.samples["t_s"].iloc[0] - recorded.iloc[0] <= 0.2
         assert recorded.iloc[-1] - d.samples["t_s"].iloc[-1] <= 0.2

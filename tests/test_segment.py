@@ -9,6 +9,7 @@ import itertools
 import numpy as np
 import pytest
 import ruptures as rpt
+from scipy.signal import savgol_filter
 
 from conftest import default_config
 from toothpbd.analysis import pelt
@@ -299,10 +300,12 @@ def _hand(goal: float, slow_at: float | None, speed: float = 0.3, rate: float = 
 
 
 def _slowdown_of(t, angle, cfg):
-    """The pipeline's slow-down search on one movement (onset to the stop)."""
+    """The pipeline's slow-down search on one movement (onset to the stop), with the noise
+    of the angle about a local cubic (``slowdown_noise_window_s``)."""
     filtered = lowpass(angle, cfg.filter_tau_s, 1.0 / cfg.resample_hz, zero_phase=True)
     stop = int(np.argmax(filtered))
-    noise = robust_spread(angle - filtered)
+    window = 2 * round(cfg.slowdown_noise_window_s * cfg.resample_hz / 2) + 1
+    noise = robust_spread(angle - savgol_filter(angle, window, 3))
     k = slowdown(t[:stop + 1], angle[:stop + 1], 1, noise, cfg.slowdown_speed_ratio,
                  cfg.min_speed_rad_per_s, cfg.slowdown_min_duration_s,
                  round(cfg.pelt_min_segment_s * cfg.resample_hz))
@@ -313,12 +316,13 @@ def _slowdown_of(t, angle, cfg):
 @pytest.mark.parametrize(("goal", "slow_at"), [(0.6, 0.35), (0.9, 0.7), (0.5, 0.42)])
 def test_a_slowdown_is_found_at_its_onset(goal, slow_at, seed, transform):
     """A hand that slows to 35 % of its speed 0.08–0.25 rad before its goal: the slow-down is
-    found within 0.15 s after the hand was told to slow (the lag and the first segment)."""
+    found within 0.2 s after the hand was told to slow (its 0.12-s lag and the first segment
+    below the slow speed ratio)."""
     t, angle, ts, tg, _ = _hand(goal, slow_at, seed=seed)
     assert tg - ts > 0.4
     found = _slowdown_of(t, angle, transform)
     assert found is not None
-    assert -0.05 <= found - ts <= 0.15
+    assert -0.05 <= found - ts <= 0.2
 
 
 @pytest.mark.parametrize("seed", range(4))

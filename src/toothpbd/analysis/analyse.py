@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 from scipy.optimize import linear_sum_assignment
+from scipy.signal import savgol_filter
 
 from toothpbd.analysis.frames import fit_circle, rocking_angles, to_tooth_frame, transport_torque
 from toothpbd.analysis.params import TransformConfig
@@ -403,16 +404,25 @@ def _change_points(demo_id: str, t: np.ndarray, ox: np.ndarray, n_prims: int,
     return table, cp
 
 
+#: smallest noise of the slow-downs' penalty, rad: keeps a noise-free straight stretch one
+#: segment (the rounding of the prefix sums is far below it)
+NOISE_FLOOR_RAD = 1e-7
+
+
 def _slowdowns(demo_id: str, t: np.ndarray, ox_raw: np.ndarray, ox_light: np.ndarray,
-               ox: np.ndarray, prims: list[Primitive], cfg: TransformConfig) -> pd.DataFrame:
+               prims: list[Primitive], cfg: TransformConfig) -> pd.DataFrame:
     """Slow-down onsets (Fig 4-6; :func:`slowdown`) of every primitive's movement, from its
     onset to its stop (the extreme of ``ox_light``), on the unfiltered angle ``ox_raw``.
 
-    The noise of the segmentation's penalty is the robust spread of what the
-    filter of Eq (4-7) takes off the angle (tremor and sensor noise):
-    ``robust_spread(ox_raw − ox)``.
+    The noise of the segmentation's penalty is the robust spread of the angle about
+    a local cubic (Savitzky–Golay over ``slowdown_noise_window_s``): the tremor and
+    the sensor noise, not the movement's curvature, which a smooth deceleration
+    would otherwise hide in long segments of intermediate speed; at least
+    :data:`NOISE_FLOOR_RAD`.
     """
-    noise = robust_spread(ox_raw - ox)
+    window = max(5, 2 * round(cfg.slowdown_noise_window_s * cfg.resample_hz / 2) + 1)
+    local = savgol_filter(ox_raw, window, 3) if len(ox_raw) > window else ox_raw
+    noise = max(robust_spread(ox_raw - local), NOISE_FLOOR_RAD)
     min_size = max(2, round(cfg.pelt_min_segment_s * cfg.resample_hz))
     rows = []
     for i, p in enumerate(prims):
@@ -514,7 +524,7 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
     primitives = pd.DataFrame(rows, columns=list(PRIMITIVE_COLUMNS))
 
     movement, cp = _change_points(demo_id, t, ox, len(prims), prim_index, cfg)
-    slowdowns = _slowdowns(demo_id, t, ox_raw, ox_light, ox, prims, cfg)
+    slowdowns = _slowdowns(demo_id, t, ox_raw, ox_light, prims, cfg)
     cracks, t_crack = _cracks(demo_id, t_raw, raw, setup, t, vel, c_all, prim_index, cfg)
     changepoints = pd.concat([movement, slowdowns, cracks], ignore_index=True)
 

@@ -32,6 +32,7 @@ class TransformConfig:
     pelt_min_segment_s: float
     slowdown_speed_ratio: float
     slowdown_min_duration_s: float
+    slowdown_noise_window_s: float
     crack_threshold: float
     crack_min_separation_s: float
     crack_trend_samples: int
@@ -60,6 +61,7 @@ def check_transform(t: TransformConfig) -> None:
     for key in ("resample_hz", "filter_tau_s", "trim_window_s", "min_speed_rad_per_s",
                 "min_primitive_amplitude_rad", "onset_filter_tau_s", "onset_noise_sds",
                 "changepoint_min_distance_s", "pelt_min_segment_s", "slowdown_min_duration_s",
+                "slowdown_noise_window_s",
                 "crack_threshold", "crack_min_separation_s", "convergence_cv",
                 "boundary_tolerance_s", "changepoint_tolerance_s", "crack_tolerance_s",
                 "min_rocking_amplitudes", "circle_outlier_mads", "circle_min_tolerance_m"):
