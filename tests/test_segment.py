@@ -236,6 +236,28 @@ def test_pelt_is_the_exact_optimum_and_equals_ruptures(seed, dense, monkeypatch)
             best, rtol=1e-9)
 
 
+@pytest.mark.parametrize("dense", [True, False])
+def test_pelt_keeps_the_optimum_where_immediate_pruning_loses_it(dense, monkeypatch):
+    """24 samples, segments of at least 6: the optimum is [6, 16, 24]. Pruning a candidate
+    as soon as it is beaten, as ``ruptures.Pelt`` does, drops the change at 6 before the
+    segment after a later split is long enough and returns [6, 12, 18, 24], at a higher
+    penalised cost; the search here defers the pruning by ``min_size`` and keeps it."""
+    if not dense:
+        monkeypatch.setattr(pelt, "DENSE_MAX", 0)
+    rng = np.random.default_rng(113)
+    n, m = 24, 6
+    x = np.arange(n) / 50.0
+    y = np.cumsum(rng.normal(0, 1, n)) * 0.1 + rng.normal(0, 0.05, n)
+    penalty = bic_penalty(0.05, n) * float(rng.uniform(0.2, 5))
+    exact, best = _exhaustive(y, x, penalty, m)
+    assert exact == [6, 16, 24]
+    assert pelt_linear(y, x, penalty, m) == exact
+    ref = rpt.Pelt(model="linear", min_size=m, jump=1).fit(
+        np.column_stack([y, x, np.ones(n)])).predict(pen=penalty)
+    assert ref == [6, 12, 18, 24]
+    assert _objective(y, x, ref, penalty) > best + 1e-9
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_pelt_with_the_bic_penalty_finds_known_knots(seed):
     """Piecewise-linear signals of 600 samples with 4 knots (jumps of ~6 noise sds or new

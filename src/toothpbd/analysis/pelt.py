@@ -93,7 +93,9 @@ def pelt_linear(y: np.ndarray, x: np.ndarray, penalty: float, min_size: int = 3)
         The ends of the segments, sorted, the last one ``n`` (the convention of
         ``ruptures``: ``ruptures.Pelt(model="linear", min_size=min_size,
         jump=1).fit(np.column_stack([y, x, np.ones(n)])).predict(penalty)``
-        returns the same segmentation wherever its pruning keeps the optimum).
+        returns the same segmentation wherever its pruning keeps the optimum; it
+        prunes a candidate as soon as it is beaten, which can lose the optimum when
+        ``min_size`` > 1).
 
     Notes
     -----
