@@ -559,8 +559,7 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
     return DemoAnalysis(demo_id, setup.jaw, setup.tooth, out[list(SAMPLE_COLUMNS)], primitives,
                         changepoints, t_crack, qc,
                         raw={"t": t_raw, "values": raw, "trim": (t[0], t[-1]),
-                             "filtered_untrimmed": untrimmed, "resampled": unfilt,
-                             "centre": c_all, "rest_angle": theta_rest})
+                             "filtered_untrimmed": untrimmed})
 
 
 def fisher_mean(r, axis: int = 0) -> np.ndarray:
