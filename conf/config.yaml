@@ -181,7 +181,19 @@ robot:
 # Factor-Controlled Experiments (docs/fce.md); the hypotheses are conf/hypothesis/*.yaml
 fce:
   alpha: 0.05
-  loose_slope_ratio: 0.6        # loosened: F_y–angle slope down to this fraction
+  # loosened: the elastic slope down to this fraction of its first value: the rig's own
+  # definition of loose (a lab sets what its clinicians call loose, docs/fce.md)
+  loose_slope_ratio: ${rig.loose_slope_fraction}
+  slope_side: buccal            # the slope ratio's side: the one without a hard bone (Fig 5-1)
+  slope_band_low_fraction: 0.05   # elastic slope: first a line where the torque is between
+  slope_band_high_fraction: 0.3   # ... these fractions of the way from its floor to its peak,
+  slope_fit_fraction: 0.6       # ... then the saturating curve of Fig 5-2 up to this fraction
+  slope_smoothing_s: 0.1        # ... found on the torque smoothed over this long
+  slope_min_samples: 8          # ... a slope from at least this many samples
+  slope_min_excursion_rad: 0.05 # excursions smaller than this are not read
+  slope_trend_estimates: 10     # the end slope: ln-slope trend of the side's last estimates
+  full_goal_fraction: 0.75      # full-goal excursion: at least this fraction of the side's largest
+  asymmetry_step_rad: 0.02      # side asymmetry: the stiffest slope over this angle step
   keep_samples: 3               # analysed trials per arm kept for the report figures
   out_dir: null                 # null: DVC paths; a sweep writes under its own directory
   recordings: null              # a lab's FCE runs (<arm>_<trial>/ recordings): analyse, run nothing

@@ -20,7 +20,7 @@ from toothpbd.data.params import (
     check_data_params,
 )
 from toothpbd.errors import require
-from toothpbd.experiments.params import FceConfig, HypothesisConfig
+from toothpbd.experiments.params import FceConfig, HypothesisConfig, check_fce
 from toothpbd.learning.params import LearnConfig, check_learn
 from toothpbd.reporting.params import ReportConfig
 from toothpbd.simulation.params import SimulateConfig, check_simulate
@@ -159,4 +159,5 @@ def check_config(cfg: Config) -> None:
     check_transform(cfg.transform)
     check_learn(cfg.learn)
     check_simulate(cfg.simulate)
+    check_fce(cfg.fce)
     require(cfg.execution.n_jobs >= 1, "execution.n_jobs", cfg.execution.n_jobs, "must be >= 1")

@@ -21,7 +21,7 @@ from toothpbd.experiments.hypothesis import arm_policies
 from toothpbd.experiments.measures import BOOL_MEASURES, OBSERVATIONS
 from toothpbd.experiments.params import FceRun
 from toothpbd.experiments.trials import _analyse_job, recorded_trials, run_trials, teeth
-from toothpbd.experiments.verdict import evaluate, evaluate_thesis
+from toothpbd.experiments.verdict import evaluate, evaluate_continuous, evaluate_thesis
 
 
 @dataclass
@@ -74,7 +74,9 @@ def run_experiment(cfg: FceRun, models_dir: str | Path, raw_dir: Path) -> Experi
     # outcomes that may be not measured: nullable (a missing value is not a "no")
     for col in ("met", *(m for m in BOOL_MEASURES if m not in OBSERVATIONS)):
         trials[col] = trials[col].astype("boolean")
-    trials["measured"] = trials["analysed"] & trials["met"].notna()
+    # an observation is measured in every trial; a measure of the recording only if analysed
+    observation = h.criterion.measure in OBSERVATIONS
+    trials["measured"] = trials["met"].notna() & (observation | trials["analysed"])
     analysed = trials[trials["measured"]]
     if len(h.arms) == 2 and h.paired:
         ok = analysed.groupby("trial")["arm"].nunique()
@@ -83,23 +85,27 @@ def run_experiment(cfg: FceRun, models_dir: str | Path, raw_dir: Path) -> Experi
         failed = trials[~trials["analysed"]]
         reasons = "; ".join(f"{r.trial_id}: {r.analysis_error.splitlines()[-1].strip()}"
                             for r in failed.head(3).itertuples())
-        unmeasured = int((trials["analysed"] & ~trials["measured"]).sum())
+        unmeasured = int((~trials["measured"]).sum())
         raise DatasetError(f"hypothesis {h.name}: no trial of some arm could be analysed "
                            f"and measured ({len(failed)} of {len(trials)} not analysed"
                            f"{'; ' + reasons if reasons else ''}; {unmeasured} without "
                            f"{h.criterion.measure!r} measured)")
     result = evaluate(h, analysed, alpha)
+    continuous = evaluate_continuous(h, trials[trials["analysed"]], alpha, cfg.fce)
     summary = {}
     for arm, policy in zip(h.arms, policies, strict=True):
         t = trials[trials["arm"] == arm.name]
         a_ok = t[t["analysed"]]
-        measured = a_ok[a_ok["measured"]]
+        measured = t[t["measured"]]
         summary[arm.name] = {
             "policy": dict(arm.policy), "trials": len(t), "analysed": len(a_ok),
             "not_analysed": int(len(t) - len(a_ok)),
-            "not_measured": int(len(a_ok) - len(measured)),
+            "not_measured": int(len(t) - len(measured)),
             "met": int(measured["met"].sum()),
-            **{k: int(a_ok[k].fillna(False).sum()) for k in BOOL_MEASURES},
+            # observations of every trial, analysed or not; measures of the analysed ones
+            **{k: int(t[k].sum()) for k in OBSERVATIONS},
+            **{k: int(a_ok[k].fillna(False).sum()) for k in BOOL_MEASURES
+               if k not in OBSERVATIONS},
             "iterations_until_loose_median": _median(a_ok, "iterations_until_loose"),
             "slope_ratio_median": _median(a_ok, "slope_ratio"),
             "fy_trend_ratio_median": _median(a_ok, "fy_trend_ratio"),
@@ -114,7 +120,7 @@ def run_experiment(cfg: FceRun, models_dir: str | Path, raw_dir: Path) -> Experi
                "samples_out")
     qc = {k: int(trials[k].fillna(0).sum()) for k in counted if k in trials}
     qc["trials_not_analysed"] = int((~trials["analysed"]).sum())
-    qc["trials_not_measured"] = int((trials["analysed"] & ~trials["measured"]).sum())
+    qc["trials_not_measured"] = int((~trials["measured"]).sum())
     metrics = {
         "hypothesis": h.name, "statement": h.statement, "section": h.section,
         "qc": qc,
@@ -123,6 +129,7 @@ def run_experiment(cfg: FceRun, models_dir: str | Path, raw_dir: Path) -> Experi
         "min_effect": h.min_effect, "paired": h.paired, "trials_per_arm": h.trials,
         "alpha": alpha, "loose_slope_ratio": cfg.fce.loose_slope_ratio,
         "arms": summary, "test": result.to_dict(), "verdict": result.verdict,
+        "continuous": continuous.to_dict() if continuous is not None else None,
         "thesis": dataclasses.asdict(h.thesis) | {"test": evaluate_thesis(h, alpha)},
         "depends_on": list(h.depends_on),
         "pairs_used": int(len(analysed) // 2) if len(h.arms) == 2 and h.paired else None,

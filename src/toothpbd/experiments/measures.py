@@ -1,9 +1,22 @@
 """Per-trial measures of an FCE recording, from its transform analysis (Sec 7-3, 8-2).
 
 A measure is a number or a yes/no outcome; a hypothesis's criterion turns one
-into the trial's outcome. A measure the recording does not allow (e.g. no
-full-goal primitive to take a slope ratio from) is *not measured*: NaN for a
-number, None for an outcome, and the trial is left out of the test and counted.
+into the trial's outcome. Every yes/no outcome the recording gives is a
+threshold on a number (``loosened``: ``slope_ratio`` ≤ ``fce.loose_slope_ratio``,
+:data:`CONTINUOUS`), so that the experiment can report the effect on the number
+beside the test on the outcome; the experimenter's observations (extracted, gum
+damage, root or bone fracture) are yes/no by nature and come from the notebook,
+not from the recording, so they exist for every trial, analysed or not.
+
+A measure the recording does not allow (e.g. too few loading paths for a slope
+ratio) is *not measured*: NaN for a number, None for an outcome, and the trial
+is left out of the test and counted.
+
+The loosening and side measures read the *unfiltered* contour of the rocking
+torque T_x about the rotation centre against the angle (:func:`contour_of`):
+the low-pass filter of Eq (4-7) smears the kink at the end of the socket's dead
+zone (Fig 5-4) into the elastic part of the contour, and T_x, unlike F_y,
+carries no share of the vertical force (F_y = −T_x / h + the F_z coupling).
 """
 
 from __future__ import annotations
@@ -11,14 +24,20 @@ from __future__ import annotations
 import math
 import operator
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pandas as pd
+from scipy.optimize import least_squares
 
-from toothpbd.experiments.params import FcePolicyConfig
+from toothpbd.analysis.analyse import COLUMN, FORCE, TORQUE, DemoAnalysis, block
+from toothpbd.analysis.frames import transport_torque
+from toothpbd.experiments.params import FceConfig, FcePolicyConfig
 
-BOOL_MEASURES = ("loosened", "extracted", "gum_damage", "root_fracture", "bone_fracture")
+OBSERVATIONS = ("extracted", "gum_damage", "root_fracture", "bone_fracture")
+
+BOOL_MEASURES = ("loosened", *OBSERVATIONS)
 
 FLOAT_MEASURES = ("slope_ratio", "iterations_until_loose", "fy_trend_ratio", "fy_trend_N",
                   "fz_trend_N", "fz_residual_N", "side_asymmetry", "primitives")
@@ -26,11 +45,48 @@ FLOAT_MEASURES = ("slope_ratio", "iterations_until_loose", "fy_trend_ratio", "fy
 OPS: dict[str, Callable[[float, float], bool]] = {
     ">=": operator.ge, ">": operator.gt, "<=": operator.le, "<": operator.lt}
 
-OBSERVATIONS = ("extracted", "gum_damage", "root_fracture", "bone_fracture")
+#: the yes/no outcomes measured from the recording, as (number, op, fce key of the threshold)
+CONTINUOUS: dict[str, tuple[str, str, str]] = {
+    "loosened": ("slope_ratio", "<=", "loose_slope_ratio")}
 
+
+@dataclass(frozen=True)
+class Contour:
+    """The unfiltered rocking contour of one recording inside the analysed window.
+
+    Attributes
+    ----------
+    t_s : numpy.ndarray, shape (n,)
+        Time of every aligned sample, s (pose clock).
+    angle_rad : numpy.ndarray, shape (n,)
+        Rocking angle O_x from the rest angle of the analysis, rad (+ lingual).
+    torque_Nm : numpy.ndarray, shape (n,)
+        Rocking torque T_x about the rotation centre the analysis fitted (App B), Nm.
+    """
+
+    t_s: np.ndarray
+    angle_rad: np.ndarray
+    torque_Nm: np.ndarray
+
+
+def contour_of(a: DemoAnalysis) -> Contour:
+    """The unfiltered contour of an analysed recording: the recorded tooth-frame table
+    inside the kept window, the angle from the analysis's rest angle, the torque moved
+    to its rotation centre (the same transport as the filtered samples)."""
+    t = a.raw["t"]
+    values = a.raw["values"]
+    t0, t1 = a.raw["trim"]
+    keep = (t >= t0) & (t <= t1)
+    centre = a.qc["rotation_centre"]
+    point = np.array([0.0, centre["centre_y_m"], centre["centre_z_m"]])
+    torque = transport_torque(values[keep][:, block(TORQUE)], values[keep][:, block(FORCE)],
+                              point)[:, TORQUE.index("tx_Nm")]
+    angle = values[keep][:, COLUMN["ox_rad"]] - a.qc["rest_angle_rad"]
+    return Contour(t[keep], angle, torque)
 
 
 def _moving_mean(x: np.ndarray, n: int) -> np.ndarray:
+    """Centred moving mean over ``n`` samples (shorter windows at the ends)."""
     n = max(1, min(n, len(x)))
     c = np.cumsum(np.concatenate([[0.0], x]))
     half = n // 2
@@ -39,45 +95,266 @@ def _moving_mean(x: np.ndarray, n: int) -> np.ndarray:
     return (c[hi] - c[lo]) / (hi - lo)
 
 
+def _smoothing_samples(c: Contour, fce: FceConfig) -> int:
+    """Samples of the moving mean over ``slope_smoothing_s`` at the contour's rate."""
+    if len(c.t_s) < 2:
+        return 1
+    return max(1, round(fce.slope_smoothing_s / float(np.median(np.diff(c.t_s)))))
 
-def elastic_slopes(primitives: pd.DataFrame, samples: pd.DataFrame,
-                   fraction: float = 0.5) -> np.ndarray:
-    """|F_y| per rad on the way out of each primitive, below ``fraction`` of its peak |F_y|.
 
-    The slope of the elastic part of the F_y–angle contour (Fig 8-6, right),
-    from the rest angle: damage lowers it, and so does the dead zone of a
-    widening socket. A least-squares line through the origin of the kept
-    (|angle|, |F_y|) points.
+def _band_slope(x: np.ndarray, y: np.ndarray, y_smooth: np.ndarray, floor: float,
+                peak: float, fce: FceConfig) -> tuple[float, np.ndarray]:
+    """Straight-line slope (Nm/rad) of the elastic band of one path and its samples;
+    NaN (and no samples) if the band holds fewer than ``slope_min_samples``.
+
+    The band is the angle range over which the smoothed torque lies between
+    ``slope_band_low_fraction`` and ``slope_band_high_fraction`` of the way from the
+    excursion's lowest torque (``floor``: the unloaded tooth, whatever the sensor's
+    bias) to its peak; the line is the least-squares line of the *raw* torque on
+    the raw angle over the samples in that angle range. Selecting the samples by
+    the angle, not by the noisy torque itself, keeps the line free of the
+    attenuation that selecting on the response causes.
     """
-    prim = samples["primitive"].to_numpy()
-    ox = samples["ox_rad"].to_numpy()
-    vel = samples["ox_vel_rad_s"].to_numpy()
-    fy = np.abs(samples["fy_N"].to_numpy())
-    out = np.full(len(primitives), np.nan)
-    for j, index in enumerate(primitives["index"].to_numpy()):
-        m = (prim == index) & (np.sign(vel) == np.sign(ox)) & (np.abs(ox) > 0.02)
-        if m.sum() < 5:
+    span = peak - floor
+    inb = (y_smooth >= floor + fce.slope_band_low_fraction * span) & (
+        y_smooth <= floor + fce.slope_band_high_fraction * span)
+    none = np.zeros(0, dtype=np.int64)
+    if not inb.any():
+        return float("nan"), none
+    m = np.flatnonzero((x >= x[inb].min()) & (x <= x[inb].max()))
+    if len(m) < fce.slope_min_samples or np.ptp(x[m]) <= 0:
+        return float("nan"), none
+    xm, ym = x[m], y[m]
+    dx = xm - xm.mean()
+    return float(dx @ (ym - ym.mean()) / (dx @ dx)), m
+
+
+def elastic_slope(x: np.ndarray, y: np.ndarray, y_smooth: np.ndarray, floor: float,
+                  peak: float, fce: FceConfig) -> tuple[float, float]:
+    """Elastic slope (Nm/rad) at the start of one loading or unloading path, and the
+    index (float) of the samples it rests on; NaN when the path is too short.
+
+    The elastic-plastic contour of Fig 5-2 rises with the elastic slope k from
+    the end of the socket's dead zone θ₀ and bends over towards a plateau A:
+    T = T_floor + A tanh(k max(0, θ − θ₀) / A). It is fitted by least squares to
+    the raw samples whose smoothed torque is below ``slope_fit_fraction`` of the
+    way from the floor to the peak (below the yield, where the push does not yet
+    tear fibres), starting from the straight line of :func:`_band_slope`; a
+    straight line through a bending contour would read a slope that depends on
+    how far the push went.
+    """
+    k0, band = _band_slope(x, y, y_smooth, floor, peak, fce)
+    if not np.isfinite(k0) or k0 <= 0:
+        return float("nan"), float("nan")
+    span = peak - floor
+    fit = np.flatnonzero(y_smooth <= floor + fce.slope_fit_fraction * span)
+    xf, yf = x[fit], y[fit] - floor
+    theta0 = float(x[band].min() - fce.slope_band_low_fraction * span / k0)
+
+    def residual(p: np.ndarray) -> np.ndarray:
+        a, k, t0 = p
+        return a * np.tanh(k * np.maximum(0.0, xf - t0) / a) - yf
+
+    def jacobian(p: np.ndarray) -> np.ndarray:
+        a, k, t0 = p
+        u = np.maximum(0.0, xf - t0)
+        z = k * u / a
+        th = np.tanh(z)
+        sech2 = 1.0 - th * th
+        return np.column_stack([th - z * sech2, u * sech2, -k * sech2 * (xf > t0)])
+
+    lo = [0.3 * span, 0.2 * k0, float(x.min()) - 1.0]
+    hi = [10.0 * span, 5.0 * k0, float(x.max())]
+    start = np.clip([span, k0, theta0], lo, hi)
+    r = least_squares(residual, start, jac=jacobian, bounds=(lo, hi))
+    return (float(r.x[1]) if r.success else k0), float(band.mean())
+
+
+def excursion_slopes(c: Contour, fce: FceConfig,
+                     sides: tuple[str, ...] = ("lingual", "buccal")) -> pd.DataFrame:
+    """The elastic slope of the loading and the unloading path of every excursion.
+
+    An excursion is a run of samples on one side of the rest angle (by the sign of
+    the angle smoothed over ``slope_smoothing_s``) that reaches at least
+    ``slope_min_excursion_rad``; its loading (outward) path runs up to its largest
+    angle, its unloading (inward) path from there back. The loading slope is the
+    tooth's state before the push, the unloading slope after it (the rig's
+    reaction, like a tooth's, has no hysteresis besides its damage).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per excursion in time order: ``side``, ``t_start_s``, ``t_end_s``,
+        ``max_angle_rad`` (on its side), ``peak_torque_Nm`` and ``floor_torque_Nm``
+        (the largest and smallest smoothed torque on its side), and per path
+        (``out``, ``in``) the slope ``slope_<path>_Nm_per_rad`` (NaN when the path
+        is too short, e.g. cut by the end of the recording, or the side is not one
+        of ``sides``) and its time ``t_<path>_s``.
+    """
+    cols = ["side", "t_start_s", "t_end_s", "max_angle_rad", "peak_torque_Nm",
+            "floor_torque_Nm", "slope_out_Nm_per_rad", "t_out_s", "slope_in_Nm_per_rad", "t_in_s"]
+    t, x, y = c.t_s, c.angle_rad, c.torque_Nm
+    if len(t) < 3:
+        return pd.DataFrame(columns=cols)
+    n = _smoothing_samples(c, fce)
+    xs, ys = _moving_mean(x, n), _moving_mean(y, n)
+    sign = np.sign(xs)
+    cuts = np.flatnonzero(np.diff(sign) != 0) + 1
+    rows = []
+    for seg in np.split(np.arange(len(x)), cuts):
+        s = sign[seg[0]]
+        if s == 0 or len(seg) < 3:
             continue
-        x, y = np.abs(ox[m]), fy[m]
-        keep = y <= fraction * y.max()
-        if keep.sum() < 3:
+        ax, ay, axs, ays = s * x[seg], s * y[seg], s * xs[seg], s * ys[seg]
+        k = int(np.argmax(axs))
+        if axs[k] < fce.slope_min_excursion_rad:
             continue
-        out[j] = float(x[keep] @ y[keep] / (x[keep] @ x[keep]))
-    return out
+        peak, floor = float(ays.max()), float(ays.min())
+        row: dict[str, Any] = {"side": "lingual" if s > 0 else "buccal",
+                               "t_start_s": float(t[seg[0]]), "t_end_s": float(t[seg[-1]]),
+                               "max_angle_rad": float(axs[k]), "peak_torque_Nm": peak,
+                               "floor_torque_Nm": floor}
+        for path, part in (("out", slice(0, k + 1)), ("in", slice(k, None))):
+            slope, at = (elastic_slope(ax[part], ay[part], ays[part], floor, peak, fce)
+                         if peak > floor and row["side"] in sides
+                         else (float("nan"), float("nan")))
+            row[f"slope_{path}_Nm_per_rad"] = slope
+            row[f"t_{path}_s"] = (float(np.interp(at, np.arange(len(seg))[part],
+                                                  t[seg][part])) if np.isfinite(at)
+                                  else float("nan"))
+        rows.append(row)
+    return pd.DataFrame(rows, columns=cols)
 
 
+def slope_history(exc: pd.DataFrame, side: str) -> pd.DataFrame:
+    """Every finite slope estimate of ``side`` in time order: ``t_s``, ``slope_Nm_per_rad``,
+    ``path`` (``out``/``in``)."""
+    parts = []
+    e = exc[exc["side"] == side]
+    for path in ("out", "in"):
+        parts.append(pd.DataFrame({"t_s": e[f"t_{path}_s"].to_numpy(dtype=float),
+                                   "slope_Nm_per_rad": e[f"slope_{path}_Nm_per_rad"]
+                                   .to_numpy(dtype=float), "path": path}))
+    h = pd.concat(parts, ignore_index=True)
+    h = h[np.isfinite(h["slope_Nm_per_rad"]) & (h["slope_Nm_per_rad"] > 0)]
+    return h.sort_values("t_s", kind="stable").reset_index(drop=True)
 
-def trial_measures(primitives: pd.DataFrame, samples: pd.DataFrame,
-                   observations: dict[str, bool], policy: FcePolicyConfig,
-                   loose_slope_ratio: float) -> dict[str, Any]:
+
+def slope_ratio(exc: pd.DataFrame, t_end: float, fce: FceConfig) -> tuple[float, float]:
+    """The elastic slope of ``slope_side`` at the end of the recording over its first one.
+
+    The reference is the loading slope of the side's first excursion (before any
+    push of that side into the plastic region). The end value comes from the last
+    ``slope_trend_estimates`` estimates of the side: a least-squares line of
+    ln(slope) against time (its slope clipped at 0: loosening does not heal),
+    evaluated at ``t_end``, which carries the trend of the last estimates over the
+    last push, whose unloading the recording no longer holds.
+
+    Returns
+    -------
+    ratio, reference : float
+        NaN (not measured) with fewer than three estimates or no loading slope of
+        the first excursion; the reference in Nm/rad.
+    """
+    nan = float("nan")
+    first = exc[exc["side"] == fce.slope_side].head(1)
+    h = slope_history(exc, fce.slope_side)
+    if first.empty or len(h) < 3:
+        return nan, nan
+    ref = float(first["slope_out_Nm_per_rad"].iloc[0])
+    if not (np.isfinite(ref) and ref > 0):
+        return nan, nan
+    last = h.tail(fce.slope_trend_estimates)
+    tt, ll = last["t_s"].to_numpy(), np.log(last["slope_Nm_per_rad"].to_numpy())
+    dt = tt - tt.mean()
+    rate = min(0.0, float(dt @ (ll - ll.mean()) / (dt @ dt))) if np.ptp(tt) > 0 else 0.0
+    return float(math.exp(ll.mean() + rate * (t_end - tt.mean())) / ref), ref
+
+
+def _loading_path(c: Contour, row, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Smoothed angle and torque (side-signed, torque from the excursion's floor) of the
+    loading path of excursion ``row`` of :func:`excursion_slopes`; ``n``: samples of the
+    moving mean."""
+    s = 1.0 if row["side"] == "lingual" else -1.0
+    seg = (c.t_s >= row["t_start_s"]) & (c.t_s <= row["t_end_s"])
+    xs = _moving_mean(s * c.angle_rad[seg], n)
+    ys = _moving_mean(s * c.torque_Nm[seg], n) - row["floor_torque_Nm"]
+    k = int(np.argmax(xs))
+    return xs[: k + 1], ys[: k + 1]
+
+
+def stiffest_slope(x: np.ndarray, y: np.ndarray, step: float) -> float:
+    """The largest secant slope (Nm/rad) of a loading path over an angle step ``step``
+    (rad): from every sample to the first one at least ``step`` further out; NaN if the
+    path is shorter than ``step``."""
+    j = np.searchsorted(np.maximum.accumulate(x), x + step)
+    ok = j < len(x)
+    if not ok.any():
+        return float("nan")
+    i = np.flatnonzero(ok)
+    return float(np.max((y[j[i]] - y[i]) / (x[j[i]] - x[i])))
+
+
+def side_asymmetry(exc: pd.DataFrame, c: Contour, fce: FceConfig) -> float:
+    """|ln| of the lingual over the buccal stiffest slope of the contour (H1b).
+
+    From the first full-goal excursion of each side (maximum angle at least
+    ``full_goal_fraction`` of the side's largest): the largest slope of the
+    smoothed loading path over ``asymmetry_step_rad`` (:func:`stiffest_slope`).
+    The fibres alone bend the contour over, so their stiffest part is the
+    elastic start, about alike on both sides of "two buccal sides"; a hard
+    lingual bone adds its stiffness beyond the bone angle to the lingual side
+    only (the abrupt climb of Fig 5-1). The torque about the rotation centre
+    carries no share of F_z, so the F_z → F_y coupling does not enter. NaN
+    without a full-goal excursion on both sides.
+    """
+    n = _smoothing_samples(c, fce)
+    k = {}
+    for side in ("lingual", "buccal"):
+        e = exc[exc["side"] == side]
+        if e.empty:
+            return float("nan")
+        first = e[e["max_angle_rad"] >= fce.full_goal_fraction * e["max_angle_rad"].max()]
+        k[side] = stiffest_slope(*_loading_path(c, first.iloc[0], n), fce.asymmetry_step_rad)
+    if not (k["lingual"] > 0 and k["buccal"] > 0):
+        return float("nan")
+    return abs(math.log(k["lingual"] / k["buccal"]))
+
+
+def _iterations_until_loose(exc: pd.DataFrame, ref: float, samples: pd.DataFrame,
+                            fce: FceConfig) -> float:
+    """The first primitive (1-based) with a ``slope_side`` estimate at or below
+    ``loose_slope_ratio`` of the reference; NaN if none."""
+    h = slope_history(exc, fce.slope_side)
+    below = h[h["slope_Nm_per_rad"] <= fce.loose_slope_ratio * ref]
+    if below.empty or not np.isfinite(ref):
+        return float("nan")
+    t = samples["t_s"].to_numpy()
+    i = int(np.clip(np.searchsorted(t, below["t_s"].iloc[0]), 0, len(t) - 1))
+    prim = int(samples["primitive"].to_numpy()[i])
+    return float(prim + 1) if prim >= 0 else float("nan")
+
+
+def observed(observations: dict[str, Any]) -> dict[str, bool]:
+    """The experimenter's yes/no observations of a trial (absent: not seen, False)."""
+    return {k: bool(observations.get(k, False)) for k in OBSERVATIONS}
+
+
+def trial_measures(contour: Contour, primitives: pd.DataFrame, samples: pd.DataFrame,
+                   observations: dict[str, Any], policy: FcePolicyConfig,
+                   fce: FceConfig) -> dict[str, Any]:
     """Per-trial outcomes from the transform analysis of one FCE recording.
 
-    - ``slope_ratio``: per side, the mean |F_y–angle slope| of the last two
-      full-goal primitives over that of the first (Sec 7-3: loosening is a
-      slope decrease of the contour); the mean over the sides.
-    - ``loosened``: ``slope_ratio ≤ loose_slope_ratio``; None (not measured) when no
-      side has the three full-goal primitives a slope ratio needs.
-    - ``iterations_until_loose``: the first primitive (1-based) at that ratio.
+    - ``slope_ratio``: the elastic T_x–angle slope of ``fce.slope_side`` at the end
+      of the recording over that of its first excursion (:func:`slope_ratio`);
+      Sec 7-3: loosening is a slope decrease of the contour. The rig's damage
+      lowers both sides' slopes alike; the buccal side has no hard bone, whose
+      receding on a pig jaw's lingual side (Fig 5-1) would read as loosening.
+    - ``loosened``: ``slope_ratio ≤ fce.loose_slope_ratio`` (the rig's own
+      definition of loose, ``rig.loose_slope_fraction``); None (not measured)
+      when the slope ratio is.
+    - ``iterations_until_loose``: the first primitive (1-based) with a slope
+      estimate at that ratio.
     - ``fy_trend_ratio``: |b| of the least-squares fit F_y ≈ a T_x + a' |T_x| +
       b F_z + c — the F_y that follows F_z, per N of it, once the rocking (T_x)
       and the socket's vertical reaction to it (|T_x|) are accounted for; so the
@@ -86,36 +363,18 @@ def trial_measures(primitives: pd.DataFrame, samples: pd.DataFrame,
       range of the F_z trend (moving mean over one lingual–buccal cycle) and
       ``fy_trend_N = fy_trend_ratio × fz_trend_N``.
     - ``fz_residual_N``: the 95th percentile of |F_z| while rocking (Fig 8-7).
-    - ``side_asymmetry``: |ln(first lingual slope / first buccal slope)| of the
-      full-goal primitives (0 for "two buccal sides").
+    - ``side_asymmetry``: :func:`side_asymmetry` (0 for "two buccal sides").
+    - the observations (:func:`observed`).
     """
-    out: dict[str, Any] = {k: bool(observations.get(k, False)) for k in OBSERVATIONS}
+    out: dict[str, Any] = dict(observed(observations))
     nan = float("nan")
-    ratios, refs = [], {}
-    first_loose = nan
-    prims = primitives.assign(slope=elastic_slopes(primitives, samples))
-    for side in ("lingual", "buccal"):
-        s = prims[prims["side"] == side]
-        if s.empty:
-            continue
-        reach = s["goal_rad"].abs()
-        full = s[reach >= 0.75 * reach.max()]
-        slopes = full["slope"].to_numpy()
-        if len(slopes) == 0 or not np.isfinite(slopes[0]) or slopes[0] <= 0:
-            continue
-        refs[side] = slopes[0]
-        if len(slopes) >= 3:
-            ratios.append(float(np.mean(slopes[-2:]) / slopes[0]))
-        below = np.flatnonzero(slopes / slopes[0] <= loose_slope_ratio)
-        if len(below):
-            first = float(full["index"].to_numpy()[below[0]] + 1)
-            first_loose = first if not np.isfinite(first_loose) else min(first_loose, first)
-    out["slope_ratio"] = float(np.mean(ratios)) if ratios else nan
-    out["loosened"] = (bool(out["slope_ratio"] <= loose_slope_ratio) if ratios
-                       else None)
-    out["iterations_until_loose"] = first_loose
-    out["side_asymmetry"] = (abs(math.log(refs["lingual"] / refs["buccal"]))
-                             if len(refs) == 2 else nan)
+    exc = excursion_slopes(contour, fce, (fce.slope_side,))
+    t_end = float(contour.t_s[-1]) if len(contour.t_s) else nan
+    ratio, ref = slope_ratio(exc, t_end, fce)
+    out["slope_ratio"] = ratio
+    out["loosened"] = bool(ratio <= fce.loose_slope_ratio) if np.isfinite(ratio) else None
+    out["iterations_until_loose"] = _iterations_until_loose(exc, ref, samples, fce)
+    out["side_asymmetry"] = side_asymmetry(exc, contour, fce)
     out["primitives"] = float(len(primitives))
     fy = samples["fy_N"].to_numpy()
     fz = samples["fz_N"].to_numpy()
@@ -137,11 +396,22 @@ def trial_measures(primitives: pd.DataFrame, samples: pd.DataFrame,
     return out
 
 
+def continuous_criterion(criterion, fce: FceConfig) -> tuple[str, str, float] | None:
+    """The number a criterion thresholds, as (measure, op, threshold): the criterion
+    itself for a number, :data:`CONTINUOUS` for a measured yes/no outcome; None for
+    an observation (yes/no by nature)."""
+    if criterion.measure in FLOAT_MEASURES:
+        return criterion.measure, criterion.op, float(criterion.threshold)
+    if criterion.measure in CONTINUOUS:
+        measure, op, key = CONTINUOUS[criterion.measure]
+        return measure, op, float(getattr(fce, key))
+    return None
+
 
 def meets(criterion, measures: dict[str, Any]) -> bool | None:
     """Whether one trial meets the hypothesis's criterion; None when the criterion's
     measure was not measured (None or NaN)."""
-    v = measures[criterion.measure]
+    v = measures.get(criterion.measure)
     if v is None or (isinstance(v, float) and not np.isfinite(v)):
         return None
     if criterion.measure in BOOL_MEASURES:

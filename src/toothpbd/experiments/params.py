@@ -13,6 +13,7 @@ from typing import Any
 
 from toothpbd.analysis.params import TransformConfig
 from toothpbd.data.params import AlignConfig, RepairConfig, TopicsConfig, ValidationConfig
+from toothpbd.errors import require
 from toothpbd.world.params import DemonstratorConfig, RigConfig, RobotConfig
 
 
@@ -103,11 +104,50 @@ class FceConfig:
 
     alpha: float
     loose_slope_ratio: float
+    slope_side: str
+    slope_band_low_fraction: float
+    slope_band_high_fraction: float
+    slope_fit_fraction: float
+    slope_smoothing_s: float
+    slope_min_samples: int
+    slope_min_excursion_rad: float
+    slope_trend_estimates: int
+    full_goal_fraction: float
+    asymmetry_step_rad: float
     keep_samples: int
     out_dir: str | None
     recordings: str | None
     policy: FcePolicyConfig
 
+
+
+def check_fce(f: FceConfig) -> None:
+    """Reject FCE measurement settings that cannot be used, naming the key."""
+    require(0 < f.alpha < 0.5, "fce.alpha", f.alpha, "must be in (0, 0.5)")
+    require(0 < f.loose_slope_ratio < 1, "fce.loose_slope_ratio", f.loose_slope_ratio,
+            "must be in (0, 1)")
+    require(f.slope_side in ("lingual", "buccal"), "fce.slope_side", f.slope_side,
+            "must be 'lingual' or 'buccal'")
+    require(0 <= f.slope_band_low_fraction < f.slope_band_high_fraction <= 1,
+            "fce.slope_band_high_fraction", f.slope_band_high_fraction,
+            f"must be in (fce.slope_band_low_fraction={f.slope_band_low_fraction}, 1]"
+            " with the low fraction >= 0")
+    require(f.slope_band_high_fraction <= f.slope_fit_fraction <= 1, "fce.slope_fit_fraction",
+            f.slope_fit_fraction,
+            f"must be in [fce.slope_band_high_fraction={f.slope_band_high_fraction}, 1]")
+    require(f.slope_smoothing_s >= 0, "fce.slope_smoothing_s", f.slope_smoothing_s,
+            "must be >= 0")
+    require(f.slope_min_samples >= 3, "fce.slope_min_samples", f.slope_min_samples,
+            "must be >= 3")
+    require(f.slope_min_excursion_rad > 0, "fce.slope_min_excursion_rad",
+            f.slope_min_excursion_rad, "must be > 0")
+    require(f.slope_trend_estimates >= 2, "fce.slope_trend_estimates",
+            f.slope_trend_estimates, "must be >= 2")
+    require(0 < f.full_goal_fraction < 1, "fce.full_goal_fraction", f.full_goal_fraction,
+            "must be in (0, 1)")
+    require(f.asymmetry_step_rad > 0, "fce.asymmetry_step_rad", f.asymmetry_step_rad,
+            "must be > 0")
+    require(f.keep_samples >= 0, "fce.keep_samples", f.keep_samples, "must be >= 0")
 
 
 @dataclass

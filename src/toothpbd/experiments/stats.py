@@ -16,10 +16,21 @@ on the rate difference is below ``min_effect``). *Inconclusive*: neither —
 too few trials to say.
 
 Rates are reported with Wilson score intervals; scipy does the tests.
+
+Beside the exact test on the yes/no outcome, the number the criterion
+thresholds gets its own effect with a confidence interval (:func:`shift`):
+one arm, the Hodges–Lehmann pseudo-median of (measure − threshold) with the
+Wilcoxon signed-rank test; two paired arms, the Hodges–Lehmann estimate of the
+paired difference with the signed-rank test; two independent arms, the
+Hodges–Lehmann shift (median of all differences) with the Mann–Whitney test.
+The intervals invert the same tests: their bounds are order statistics of the
+Walsh averages or of the pairwise differences at the exact null quantiles
+(:func:`signed_rank_null`, :func:`rank_sum_null`).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -193,3 +204,142 @@ def unpaired(k_c: int, n_c: int, k_t: int, n_t: int, prediction: str, alpha: flo
     return TestResult(test, prediction, alpha, p, p_opp, effect, bound, odds,
                       [wilson(k_c, n_c, 1 - alpha), wilson(k_t, n_t, 1 - alpha)], None,
                       verdict)
+
+
+def signed_rank_null(n: int) -> np.ndarray:
+    """Exact null distribution of the Wilcoxon signed-rank statistic T⁺ of ``n``
+    differences without ties: P(T⁺ = t), t = 0 … n(n+1)/2, the coefficients of
+    ∏ (1 + q^i) / 2 over i = 1 … n."""
+    p = np.zeros(n * (n + 1) // 2 + 1)
+    p[0] = 1.0
+    for i in range(1, n + 1):
+        p[i:] = 0.5 * (p[i:] + p[:-i])
+        p[:i] *= 0.5
+    return p
+
+
+def rank_sum_null(m: int, n: int) -> np.ndarray:
+    """Exact null distribution of the Mann–Whitney statistic U of samples of sizes ``m``
+    and ``n`` without ties: P(U = u), u = 0 … m n, the coefficients of the Gaussian
+    binomial ∏ (1 − q^(n+i)) / (1 − q^i) over i = 1 … m, over C(m + n, m)."""
+    c = np.zeros(m * n + 1)
+    c[0] = 1.0
+    for i in range(1, m + 1):
+        c[n + i:] -= c[: m * n + 1 - (n + i)].copy()   # × (1 − q^(n+i))
+        for u in range(i, m * n + 1):                   # ÷ (1 − q^i)
+            c[u] += c[u - i]
+    return c / c.sum()
+
+
+def _critical(null: np.ndarray, alpha: float) -> int:
+    """The smallest c with P(S ≥ c) ≤ ``alpha`` under the symmetric ``null`` of S."""
+    upper = np.cumsum(null[::-1])[::-1]   # upper[c] = P(S ≥ c)
+    return int(np.flatnonzero(upper <= alpha)[0]) if (upper <= alpha).any() else len(null)
+
+
+def _hl_bounds(values: np.ndarray, c: int) -> tuple[float, float]:
+    """Lower and upper confidence bounds from the sorted Walsh averages or differences:
+    the (N − c + 1)-th and the c-th smallest (1-based), ±∞ when c exceeds N."""
+    v = np.sort(values)
+    n = len(v)
+    if c > n or c < 1:
+        return -math.inf, math.inf
+    return float(v[n - c]), float(v[c - 1])
+
+
+@dataclass(frozen=True)
+class ShiftResult:
+    """The effect on the number behind a yes/no criterion, with its interval.
+
+    ``estimate`` is a Hodges–Lehmann estimate in the measure's unit: one arm,
+    the pseudo-median of measure − ``reference`` (the criterion's threshold); two
+    arms, treatment − control. ``low``, ``high``: the one-sided (1 − α) bounds
+    (together a (1 − 2α) interval, ``level``). ``direction``: where the prediction
+    puts the effect (``less`` or ``greater`` than 0). ``p_value`` is the one-sided
+    p-value of the signed-rank or Mann–Whitney test in that direction,
+    ``p_value_opposite`` the other one (scipy).
+    """
+
+    measure: str
+    test: str
+    direction: str
+    reference: float | None
+    n: list[int]
+    estimate: float
+    low: float
+    high: float
+    level: float
+    p_value: float
+    p_value_opposite: float
+    medians: list[float]
+    verdict: str
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _walsh(d: np.ndarray) -> np.ndarray:
+    i, j = np.triu_indices(len(d))
+    return (d[i] + d[j]) / 2.0
+
+
+def shift(measure: str, direction: str, alpha: float, *, values: np.ndarray | None = None,
+          reference: float | None = None, control: np.ndarray | None = None,
+          treatment: np.ndarray | None = None, paired_arms: bool = False) -> ShiftResult:
+    """Hodges–Lehmann effect, its bounds and the rank test of a continuous measure.
+
+    One arm: ``values`` against ``reference`` (Wilcoxon signed-rank on
+    ``values − reference``). Two arms: ``treatment − control``, paired (signed-rank
+    on the differences, the same tooth under both; arrays in pair order) or not
+    (Mann–Whitney). ``direction`` (``less``/``greater``) is the predicted sign of
+    the effect. Zero differences are dropped (Wilcoxon's convention); the bounds
+    use the exact null distribution of the statistic, which is exact without ties.
+    """
+    if direction not in ("less", "greater"):
+        raise ValueError(f"direction must be 'less' or 'greater', got {direction!r}")
+    opposite = "greater" if direction == "less" else "less"
+    if values is not None:
+        x = np.asarray(values, dtype=float)
+        d = x - float(reference)
+        medians = [float(np.median(x))] if len(x) else [math.nan]
+        test = "wilcoxon_one_sample"
+    elif paired_arms:
+        c = np.asarray(control, dtype=float)
+        t = np.asarray(treatment, dtype=float)
+        if c.shape != t.shape:
+            raise ValueError(f"paired arms differ in length: {c.shape} vs {t.shape}")
+        d = t - c
+        medians = [float(np.median(c)), float(np.median(t))] if len(c) else [math.nan] * 2
+        test = "wilcoxon_paired"
+    else:
+        c = np.asarray(control, dtype=float)
+        t = np.asarray(treatment, dtype=float)
+        medians = [float(np.median(c)) if len(c) else math.nan,
+                   float(np.median(t)) if len(t) else math.nan]
+        test = "mann_whitney"
+    nan = math.nan
+    if test == "mann_whitney":
+        n = [len(c), len(t)]
+        if min(n) == 0:
+            return ShiftResult(measure, test, direction, reference, n, nan, -math.inf,
+                               math.inf, 1 - 2 * alpha, 1.0, 1.0, medians, INCONCLUSIVE)
+        diffs = (t[None, :] - c[:, None]).ravel()
+        est = float(np.median(diffs))
+        lo, hi = _hl_bounds(diffs, _critical(rank_sum_null(len(c), len(t)), alpha))
+        p = float(stats.mannwhitneyu(t, c, alternative=direction).pvalue)
+        p_opp = float(stats.mannwhitneyu(t, c, alternative=opposite).pvalue)
+    else:
+        d = d[d != 0]
+        n = [len(d)]
+        if len(d) == 0:
+            return ShiftResult(measure, test, direction, reference, n, 0.0 if values is None
+                               or len(values) else nan, -math.inf, math.inf, 1 - 2 * alpha,
+                               1.0, 1.0, medians, INCONCLUSIVE)
+        w = _walsh(d)
+        est = float(np.median(w))
+        lo, hi = _hl_bounds(w, _critical(signed_rank_null(len(d)), alpha))
+        p = float(stats.wilcoxon(d, alternative=direction).pvalue)
+        p_opp = float(stats.wilcoxon(d, alternative=opposite).pvalue)
+    verdict = SUPPORTED if p < alpha else NOT_SUPPORTED if p_opp < alpha else INCONCLUSIVE
+    return ShiftResult(measure, test, direction, reference, n, est, lo, hi, 1 - 2 * alpha,
+                       p, p_opp, medians, verdict)

@@ -6,7 +6,8 @@ simulated robot (:mod:`toothpbd.world.robot`), records raw recordings in the lab
 format, and analyses them with the same code as the demonstrations
 (:func:`~toothpbd.analysis.analyse.analyse_demo`). The experimenter's
 observations (extracted, gum damage, root or bone fracture) are noted in each
-recording's ``setup.yaml`` under ``observations``, as a lab would note them.
+recording's ``setup.yaml`` under ``observations``, as a lab would note them;
+they belong to the trial whether or not the analysis can use its recording.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from toothpbd.data.ingest import ingest_dataset
 from toothpbd.data.recording import list_demos, truth_path
 from toothpbd.errors import DatasetError, RecordingError
 from toothpbd.experiments.control_node import PolicyShapes, control_node
-from toothpbd.experiments.measures import meets, trial_measures
+from toothpbd.experiments.measures import contour_of, meets, observed, trial_measures
 from toothpbd.experiments.params import FcePolicyConfig, FceRun, HypothesisConfig
 from toothpbd.io import write_json, write_parquet, write_yaml
 from toothpbd.world.recorder import (
@@ -136,6 +137,9 @@ def analyse_trial(trial_id: str, arm: str, k: int, policy: FcePolicyConfig, cfg:
                          {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench},
                          only=[trial_id])
     setup = ing.setups[trial_id]
+    # the experimenter's observations hold whether or not the analysis can use the recording
+    obs = observed(setup.extra.get("observations", {}))
+    row.update(obs)
     q = ing.qc["demos"][trial_id]
     row.update({
         "rows_read_pose": q["rows_read"]["pose"], "rows_read_wrench": q["rows_read"]["wrench"],
@@ -150,10 +154,10 @@ def analyse_trial(trial_id: str, arm: str, k: int, policy: FcePolicyConfig, cfg:
         a = analyse_demo(trial_id, ing.samples.drop(columns="demo_id"), setup, cfg.transform)
     except RecordingError as exc:
         row.update({"analysed": False, "analysis_error": str(exc)})
+        row["met"] = meets(cfg.hypothesis.criterion, obs)
         return out
     row.update({"samples_trimmed": a.qc["samples_trimmed"], "samples_out": a.qc["samples_out"]})
-    obs = setup.extra.get("observations", {})
-    m = trial_measures(a.primitives, a.samples, obs, policy, cfg.fce.loose_slope_ratio)
+    m = trial_measures(contour_of(a), a.primitives, a.samples, obs, policy, cfg.fce)
     row.update({"analysed": True, "analysis_error": ""}, **m)
     row["met"] = meets(cfg.hypothesis.criterion, m)
     out["samples"] = a.samples.assign(arm=arm) if k < cfg.fce.keep_samples else None

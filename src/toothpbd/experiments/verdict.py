@@ -1,12 +1,15 @@
-"""The statistics of a hypothesis: which test, on which counts (Sec 3-1-2, 8-2-3)."""
+"""The statistics of a hypothesis: which test, on which counts (Sec 3-1-2, 8-2-3), and the
+effect on the number its criterion thresholds."""
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 
 from toothpbd.errors import ConfigError
-from toothpbd.experiments.params import HypothesisConfig
-from toothpbd.experiments.stats import TestResult, one_arm, paired, unpaired
+from toothpbd.experiments.measures import continuous_criterion
+from toothpbd.experiments.params import FceConfig, HypothesisConfig
+from toothpbd.experiments.stats import ShiftResult, TestResult, one_arm, paired, shift, unpaired
 
 
 def chosen_test(h: HypothesisConfig) -> str:
@@ -52,3 +55,37 @@ def evaluate(h: HypothesisConfig, trials: pd.DataFrame, alpha: float) -> TestRes
     return unpaired(int(c.sum()), len(c), int(t.sum()), len(t), h.prediction, alpha,
                     h.min_effect, test)
 
+
+
+def effect_direction(op: str, prediction: str) -> str:
+    """Where the prediction puts the number: a criterion met by small values (``<=``,
+    ``<``) met more often (``above``) means smaller numbers (``less``)."""
+    small = op in ("<=", "<")
+    return "less" if small == (prediction == "above") else "greater"
+
+
+def evaluate_continuous(h: HypothesisConfig, trials: pd.DataFrame, alpha: float,
+                        fce: FceConfig) -> ShiftResult | None:
+    """The effect on the number behind the criterion (:func:`~toothpbd.experiments.stats.shift`),
+    on the trials (pairs) where it was measured; None for an observation.
+
+    One arm: against the criterion's threshold; two paired arms: the differences of
+    the pairs measured in both arms; two independent arms: the two samples.
+    """
+    spec = continuous_criterion(h.criterion, fce)
+    if spec is None:
+        return None
+    measure, op, threshold = spec
+    direction = effect_direction(op, h.prediction)
+    names = [a.name for a in h.arms]
+    ok = trials[np.isfinite(trials[measure].to_numpy(dtype=float))]
+    if len(names) == 1:
+        v = ok.loc[ok["arm"] == names[0], measure].to_numpy(dtype=float)
+        return shift(measure, direction, alpha, values=v, reference=threshold)
+    by = {a: ok[ok["arm"] == a].set_index("trial")[measure] for a in names}
+    if h.paired:
+        common = sorted(set(by[names[0]].index) & set(by[names[1]].index))
+        return shift(measure, direction, alpha, control=by[names[0]].loc[common].to_numpy(float),
+                     treatment=by[names[1]].loc[common].to_numpy(float), paired_arms=True)
+    return shift(measure, direction, alpha, control=by[names[0]].to_numpy(float),
+                 treatment=by[names[1]].to_numpy(float))
