@@ -110,10 +110,17 @@ learn:
   reg_covar: 0.0001
   n_init: 3
   covariance: total
-  detector_window: 12
-  detector_threshold: 0.0
-  detector_train_fraction: 0.5
-  detector_context: 25
+  detector_window: 12             # the thesis's detector (Fig 6-11): window of the GMM, ...
+  detector_threshold: 0.0         # ... mean log-likelihood above this fires it (Eq (6-1))
+  detector_train_fraction: 0.5    # ... trained on the first this fraction of the pig demos
+  detector_context: 25            # ... on pushes of at least this many samples
+  detector_drop_fraction: 0.01    # the detector: the torque this far below its running max ...
+  detector_min_advance_rad: 0.002 # ... with the angle this far beyond where the max was
+  detector_lead_fraction: 0.3     # ... reading the torque with this share of the filter lag led
+  detector_lead_samples: 5        # ... back by a difference over this many samples,
+  detector_plateau_fraction: 0.7  # ... once the contour's slope fell below this of its stiffest
+  detector_probe_rad: 0.02        # ... read over this angle step (the plateau of Fig 5-2)
+  detector_tolerance_s: 1.0       # scoring: a firing within this of a crossing detects it
 
 # The closed-loop simulation of Ch 7-1 (docs/simulate.md)
 simulate:

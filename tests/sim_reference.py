@@ -38,10 +38,10 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
     kv = 2.0 * cfg.damping_ratio * math.sqrt(kp * cfg.mass)
     plastic = models.jaw == "plastic"
     det = models.detector if (cfg.use_detector and not plastic) else None
-    w = det.window if det is not None else 1
     every_det = every
     if det is not None and det.rate_hz > 0:
         every_det = max(1, round(1.0 / (det.rate_hz * dt)))
+    a_f = math.exp(-1.0 / (det.rate_hz * det.filter_tau_s)) if det is not None else 0.0
 
     theta = omega = integ = ref = fz = tau_env = 0.0
     side = 1.0
@@ -63,13 +63,42 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
     tmax_l, tmax_b = trend_torque(L, slope_l, floor), trend_torque(B, slope_b, floor)
     stop, stop_t, fired = STOP_TIME, cfg.duration_s, 0
     first_ult = first_fire = math.nan
-    hist_th: list[float] = []
-    hist_tq: list[float] = []
+    # the detector: the robot's causal filter, then the fall of the torque (one push)
+    th_f = tq_f = th_in = tq_in = 0.0
+    hist: list[float] = []
+    probe = None
+    stiffest, plateau, plateau_at_peak = 0.0, False, False
+    peak, at_peak = -math.inf, 0.0
+    flag = False
     out = {"theta": [], "ref": [], "torque": [], "fz": []}
     for k in range(steps):
         if det is not None and k % every_det == 0:
-            hist_th = ([*hist_th, theta])[-w:]
-            hist_tq = ([*hist_tq, tau_env])[-w:]
+            th_f, tq_f = a_f * th_f + (1.0 - a_f) * th_in, a_f * tq_f + (1.0 - a_f) * tq_in
+            th_in, tq_in = theta, tau_env
+            hist.append(tq_f)
+            n = det.lead_samples
+            led = tq_f
+            if len(hist) > n:
+                led = tq_f + det.lead_fraction * det.filter_tau_s * (tq_f - hist[-n - 1]) \
+                    * det.rate_hz / n
+            watching = side > 0 and theta > 0 and n_lingual > pushes and stop == STOP_TIME
+            if not watching:
+                probe, stiffest, plateau = None, 0.0, False
+                peak, plateau_at_peak = -math.inf, False
+            else:
+                if probe is None:
+                    probe, stiffest, plateau = (th_f, tq_f), 0.0, False
+                elif th_f - probe[0] >= det.probe_rad:
+                    local = (tq_f - probe[1]) / (th_f - probe[0])
+                    stiffest = max(stiffest, local)
+                    plateau = plateau or (stiffest > 0 and local < det.plateau_fraction
+                                          * stiffest)
+                    probe = (th_f, tq_f)
+                if led > peak:
+                    peak, at_peak, plateau_at_peak = led, th_f, plateau
+                if plateau_at_peak and led < (1.0 - det.drop_fraction) * peak \
+                        and th_f >= at_peak + det.min_advance_rad:
+                    flag = True
         if k % every == 0:
             lingual = side > 0
             dur = cfg.primitive_duration_s
@@ -91,16 +120,12 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
                 dwell += dt_dec
             done = dwell >= cfg.dwell_s
             if det is not None:
-                if len(hist_th) == w:
-                    th, tq = np.array(hist_th), np.array(hist_tq)
-                    F = np.column_stack([(th[-1] - th) / det.angle_scale,
-                                         (tq - tq[-1]) / det.torque_scale])
-                    score = float(det.gmm.log_pdf(F).mean())
-                    if score > det.threshold and lingual and theta > 0 and not done:
-                        fired += 1
-                        if math.isnan(first_fire):
-                            first_fire = k * dt
-                        done = True
+                if flag and lingual and theta > 0 and n_lingual > pushes and not done:
+                    fired += 1
+                    if math.isnan(first_fire):
+                        first_fire = k * dt
+                    done = True
+                flag = False
             if done:
                 to_lingual = side < 0
                 if to_lingual and plastic_entry:

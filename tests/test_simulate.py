@@ -12,8 +12,7 @@ from hypothesis import strategies as st
 from conftest import CFG
 from sim_reference import simulate_one
 from toothpbd.errors import ConfigError
-from toothpbd.learning.detector import Detector
-from toothpbd.learning.gmr import GMM
+from toothpbd.learning.detector import FallDetector
 from toothpbd.simulation.closed_loop import (
     GRID,
     STOP_REMOVED,
@@ -38,13 +37,15 @@ def tables(initial_slope: float, decay: float = 0.9, drop: float = 0.0,
         removal_slope=5.0, drop_slope_01=drop, floor_01=0.3, bone_pushes=bone)
 
 
-def models(jaw: str, detector: bool = True) -> Models:
-    det = None
-    if detector:
-        gmm = GMM(np.array([0.6, 0.4]), np.array([[0.5, 0.5], [0.2, 0.1]]),
-                  np.array([np.eye(2) * 0.05, np.eye(2) * 0.02]))
-        det = Detector(gmm, 0.02, 0.2, 6, 0.0, 50.0)
-    return Models(jaw, tables(16.0, drop=1.5, bone=3), tables(13.0, 0.92), det)
+#: a detector that sees the tooth of :func:`tables` give way through a short filter
+DETECTOR = FallDetector(filter_tau_s=0.02, rate_hz=50.0, drop_fraction=0.01,
+                        min_advance_rad=0.002, lead_fraction=0.3, lead_samples=5,
+                        plateau_fraction=0.7, probe_rad=0.02)
+
+
+def models(jaw: str, detector: bool = True, det: FallDetector = DETECTOR) -> Models:
+    return Models(jaw, tables(16.0, drop=1.5, bone=3), tables(13.0, 0.92),
+                  det if detector else None)
 
 
 SIM = replace(CFG.simulate, duration_s=120.0)

@@ -21,6 +21,13 @@ class LearnConfig:
     detector_threshold: float
     detector_train_fraction: float
     detector_context: int
+    detector_drop_fraction: float
+    detector_min_advance_rad: float
+    detector_lead_fraction: float
+    detector_lead_samples: int
+    detector_plateau_fraction: float
+    detector_probe_rad: float
+    detector_tolerance_s: float
 
 
 
@@ -38,4 +45,18 @@ def check_learn(c: LearnConfig) -> None:
              c.detector_context, f"must be >= learn.detector_window={c.detector_window}")
     require(0 < c.detector_train_fraction < 1, "learn.detector_train_fraction",
              c.detector_train_fraction, "must be in (0, 1)")
+    require(0 < c.detector_drop_fraction < 1, "learn.detector_drop_fraction",
+            c.detector_drop_fraction, "must be in (0, 1)")
+    require(c.detector_min_advance_rad >= 0, "learn.detector_min_advance_rad",
+            c.detector_min_advance_rad, "must be >= 0")
+    require(0 <= c.detector_lead_fraction <= 1, "learn.detector_lead_fraction",
+            c.detector_lead_fraction, "must be in [0, 1]")
+    require(c.detector_lead_samples >= 1, "learn.detector_lead_samples",
+            c.detector_lead_samples, "must be >= 1")
+    require(0 < c.detector_plateau_fraction <= 1, "learn.detector_plateau_fraction",
+            c.detector_plateau_fraction, "must be in (0, 1]")
+    require(c.detector_probe_rad > 0, "learn.detector_probe_rad", c.detector_probe_rad,
+            "must be > 0")
+    require(c.detector_tolerance_s > 0, "learn.detector_tolerance_s", c.detector_tolerance_s,
+            "must be > 0")
 

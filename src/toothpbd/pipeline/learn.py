@@ -12,10 +12,13 @@ from toothpbd.data.recording import load_truths
 from toothpbd.io import write_json
 from toothpbd.learning.comparison import compare_dmp_gmr
 from toothpbd.learning.detector import (
-    detector_primitives,
-    evaluate_detector,
-    learn_detector,
+    calibrate_detector,
+    learn_thesis_detector,
+    push_segments,
+    robot_view,
+    score_detector,
     split_demos,
+    watched_pushes,
 )
 from toothpbd.learning.gmr import ModelError, save_model
 from toothpbd.learning.policy import learn_policy
@@ -57,23 +60,50 @@ def learn_gmr(cfg: Any) -> dict[str, Any]:
         m_cmp, examples[(jaw, side)] = compare_dmp_gmr(pol, segs)
         metrics["dmp_vs_gmr"][f"{jaw}_{side}"] = m_cmp
 
-    truths = load_truths(paths.dataset_dir(c.paths, c.dataset.name))
-    lingual = detector_primitives(prims)
-    train, test = split_demos(prims, lc.detector_train_fraction)
-    test_segs = list(primitive_segments(samples, lingual[lingual.demo_id.isin(test)]))
-    try:
-        det, m_det = learn_detector(
-            primitive_segments(samples, lingual[lingual.demo_id.isin(train)]), lc, seeds[2])
-    except ModelError as exc:  # too few ultimate-strength examples: recorded, not fatal
-        det, m_det = None, {"error": str(exc)}
-    scores = evaluate_detector(det, test_segs, truths) if det and truths and test else None
-    if det is not None:
-        models["detector"] = (det.gmm.to_arrays(), det.meta() | {"fit": m_det})
-    metrics["detector"] = {"fit": m_det, "train_demos": train, "test_demos": test,
-                           "held_out": scores}
-    learn_figures(policies, reactions, det, test_segs, examples, paths.plots(c.paths, "learn"))
+    metrics["detector"], models["detector"], thesis, test_segs = _detectors(
+        c, samples, prims, seeds[2])
+    if thesis is not None:
+        models["detector_thesis"] = (thesis.gmm.to_arrays(), thesis.meta() | {
+            "fit": metrics["detector"]["thesis"]["fit"]})
+    learn_figures(policies, reactions, thesis, test_segs, examples,
+                  paths.plots(c.paths, "learn"))
     out = paths.models(c.paths)
     for name, (arrays, meta) in models.items():
         save_model(arrays, meta, out / name)
     write_json(metrics, paths.metrics(c.paths, "learn"))
     return metrics
+
+
+def _detectors(c, samples: pd.DataFrame, prims: pd.DataFrame, seed: int):
+    """The ultimate-strength detector and the thesis's, on the signals a robot sees.
+
+    Both read :func:`robot_view` of the samples (the causal filter of
+    ``transform``), watch the lingual pushes after the bone phase
+    (:func:`watched_pushes`) and are scored on the held-out demonstrations
+    against the truth sidecar, where there is one. Returns the metrics, the
+    detector's model file (arrays, metadata), the thesis's detector (None if it
+    cannot be trained) and the held-out pushes.
+    """
+    lc, t = c.learn, c.transform
+    view = robot_view(samples, t.filter_tau_s, t.resample_hz, t.filter_mode == "zero_phase")
+    pushes = watched_pushes(prims, samples)
+    train, test = split_demos(prims, lc.detector_train_fraction)
+    det = calibrate_detector(lc, t.filter_tau_s, t.resample_hz)
+    try:
+        thesis, m_thesis = learn_thesis_detector(
+            primitive_segments(view, pushes[pushes.demo_id.isin(train)]), lc, seed,
+            t.resample_hz)
+    except ModelError as exc:  # too few ultimate-strength examples: recorded, not fatal
+        thesis, m_thesis = None, {"error": str(exc)}
+    test_segs = list(push_segments(view, pushes[pushes.demo_id.isin(test)]))
+    truths = load_truths(paths.dataset_dir(c.paths, c.dataset.name))
+    scored = bool(truths) and bool(test)
+    m = {"detector": det.meta(), "train_demos": train, "test_demos": test,
+         "pushes_watched": len(pushes),
+         "held_out": score_detector(det, test_segs, truths, lc.detector_tolerance_s)
+         if scored else None,
+         "thesis": {"fit": m_thesis, "model": thesis.meta() if thesis else None,
+                    "held_out": score_detector(thesis, test_segs, truths,
+                                               lc.detector_tolerance_s)
+                    if scored and thesis is not None else None}}
+    return m, ({}, det.meta()), thesis, test_segs

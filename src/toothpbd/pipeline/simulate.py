@@ -9,7 +9,7 @@ import numpy as np
 from toothpbd.config import as_config, check_config
 from toothpbd.errors import ConfigError
 from toothpbd.io import write_json, write_parquet
-from toothpbd.learning.detector import load_detector
+from toothpbd.learning.detector import FallDetector, load_detector
 from toothpbd.learning.policy import load_policy
 from toothpbd.learning.reaction import load_reaction
 from toothpbd.pipeline import paths
@@ -51,6 +51,10 @@ def simulate(cfg: Any) -> dict[str, Any]:
                  for side in ("lingual", "buccal")}
         det_path = models_dir / "detector.npz"
         det = load_detector(models_dir / "detector") if det_path.exists() else None
+        if det is not None and not isinstance(det, FallDetector):
+            raise ConfigError("paths.models_dir", c.paths.models_dir,
+                              "holds the thesis's GMM detector as models/detector; run "
+                              "learn_gmr again (it writes the detector simulate uses)")
         models = Models(jaw, sides["lingual"], sides["buccal"], det)
         scale = np.exp(rngs[jaw].normal(0.0, s.slope_perturbation, s.n_trials))
         r = run_trials(models, s, scale, progress=True)   # traces: simulate.trace_trials

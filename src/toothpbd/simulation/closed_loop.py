@@ -6,7 +6,8 @@ One step of :func:`simulate` runs the levels of Fig 7-1 in turn:
 
 - **Decision level** (Fig 7-2, :mod:`toothpbd.simulation.decision`), at
   ``decision_hz``: reference and F_z of the current primitive, its end (goal
-  held, or the ultimate-strength detector, :mod:`toothpbd.simulation.detector`),
+  held, or the ultimate-strength detector, which reads θ and τ_env through the
+  robot's causal filter at its own rate, :mod:`toothpbd.simulation.detector`),
   the next goal by the phases of Sec 6-3-1.
 - **Controller level** (Eq (7-1), (7-2), :mod:`toothpbd.simulation.controller`):
   impedance with unit mass, stiffness 200 Nm/rad and damping ratio 0.7; the outer
@@ -31,7 +32,7 @@ from collections.abc import Iterable
 import numpy as np
 
 from toothpbd.simulation.controller import Gains, robot_torque
-from toothpbd.simulation.decision import Decision, decide, first_primitives
+from toothpbd.simulation.decision import Decision, decide, first_primitives, observe
 from toothpbd.simulation.dynamics import integrate
 from toothpbd.simulation.environment import (
     Environment,
@@ -60,7 +61,7 @@ from toothpbd.simulation.state import (
     Recorder,
     Result,
     Trials,
-    Window,
+    Watch,
 )
 
 __all__ = ["GRID", "SIGNED_GRID", "STOP_DIVERGED", "STOP_REASONS", "STOP_REMOVED",
@@ -148,14 +149,14 @@ def simulate(models: Models, cfg: SimulateConfig, slope_scale: np.ndarray,
     clock = d.clock
     trials = Trials(motion=Motion.at_rest(n, cfg.mass), plan=first_primitives(d, n),
                     tooth=initial_tooth(env, slope_scale), out=Outcome.start(n, cfg.duration_s),
-                    window=Window.empty(d.det.window if d.det is not None else 1, n),
+                    window=Watch.empty(d.det, n),
                     ids=np.arange(n))
     record = Recorder(trials, keep)
     bone_any = bool(trials.tooth.bone.any())
     for k in _steps(clock.steps, progress, models.jaw):
         t = k * clock.dt
         if d.det is not None and k % clock.every_det == 0:
-            trials.window.push(trials.motion.theta, trials.motion.tau_env)
+            observe(d, trials)
         if k % clock.every == 0:
             sw, gone = decide(d, env, trials, k)
             record.switches(trials, sw)

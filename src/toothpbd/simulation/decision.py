@@ -4,7 +4,9 @@ Two primitives, lingual and buccal (Sec 6-3). The reference of a primitive is
 the policy's GMR angle shape scaled from its start (the previous goal) to its
 goal, sent at ``decision_hz`` and held in between, rate-limited and clipped to
 the safety limits. A primitive ends when its goal is reached and held for
-``dwell_s``, or when the ultimate-strength detector fires during a lingual push.
+``dwell_s``, or when the ultimate-strength detector has fired during a lingual
+push after the pushes that meet the hard bone, which it watches at its own
+rate (:func:`observe`).
 Lingual goals follow the three phases of Sec 6-3-1, which differ between pig
 and plastic jaws; F_z follows Sec 6-3-2.
 """
@@ -15,24 +17,25 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from toothpbd.learning.detector import Detector
-from toothpbd.simulation.detector import WindowScorer, fires
+from toothpbd.learning.detector import FallDetector
+from toothpbd.simulation.detector import watch
 from toothpbd.simulation.environment import Environment, apply_switching_rules, removed
-from toothpbd.simulation.models import GRID, Models, SideTables
+from toothpbd.simulation.models import GRID, Models, SideTables, bone_pushes
 from toothpbd.simulation.params import SimulateConfig
 from toothpbd.simulation.state import Clock, Outcome, Plan, Trials
 
 
 @dataclass(frozen=True)
 class Decision:
-    """The decision level of one jaw: the policy tables, the detector (None: off) and
-    its scorer (None: the GMM's own density), the settings and the clock."""
+    """The decision level of one jaw: the policy tables, the ultimate-strength detector
+    (None: off), the lingual pushes that meet the bone (learned, :func:`bone_pushes`),
+    the settings and the clock."""
 
     lingual: SideTables
     buccal: SideTables
     plastic: bool
-    det: Detector | None
-    scorer: WindowScorer | None
+    det: FallDetector | None
+    bone_pushes: int
     cfg: SimulateConfig
     clock: Clock
 
@@ -40,8 +43,8 @@ class Decision:
     def of(cls, models: Models, cfg: SimulateConfig) -> Decision:
         plastic = models.jaw == "plastic"
         det = models.detector if (cfg.use_detector and not plastic) else None
-        scorer = WindowScorer(det) if det is not None and det.gmm.n_dims == 2 else None
-        return cls(models.lingual, models.buccal, plastic, det, scorer, cfg, Clock.of(cfg, det))
+        return cls(models.lingual, models.buccal, plastic, det, bone_pushes(models, cfg), cfg,
+                   Clock.of(cfg, det))
 
 
 def first_primitives(d: Decision, n: int) -> Plan:
@@ -99,13 +102,29 @@ def command_force(d: Decision, plan: Plan, out: Outcome, theta: np.ndarray,
     out.max_fz = np.where(out.active, np.maximum(out.max_fz, np.abs(plan.fz)), out.max_fz)
 
 
+def watched(d: Decision, trials: Trials) -> np.ndarray:
+    """Trials whose push the detector watches: running lingual pushes past the rest angle
+    after the ``bone_pushes`` that meet the hard bone (whose torque gives way when the
+    bone does, not the fibres), bool, shape ``(n,)``."""
+    plan = trials.plan
+    return ((plan.side > 0) & (trials.motion.theta > 0) & trials.out.active
+            & (plan.n_lingual > d.bone_pushes))
+
+
+def observe(d: Decision, trials: Trials) -> None:
+    """The detector reads one sample of θ and τ_env of every trial (at its own rate)."""
+    if d.det is not None:
+        watch(d.det, trials.window, trials.motion.theta, trials.motion.tau_env,
+              watched(d, trials))
+
+
 def primitive_ends(d: Decision, trials: Trials, t_prim: np.ndarray, t: float) -> np.ndarray:
     """Trials whose primitive ends now, bool, shape ``(n,)``.
 
     A primitive ends once θ has been within ``goal_tolerance_rad`` of the goal,
-    after the primitive's duration, for ``dwell_s``; a lingual push also ends when
-    the detector fires (counted in ``out.fired``; the first time ``t`` (s) in
-    ``out.first_fire``).
+    after the primitive's duration, for ``dwell_s``; a watched lingual push also
+    ends when the detector has fired since the last decision (counted in
+    ``out.fired``; the first time ``t`` (s) in ``out.first_fire``).
     """
     plan, out, theta, cfg = trials.plan, trials.out, trials.motion.theta, d.cfg
     reached = (np.abs(theta - plan.goal) < cfg.goal_tolerance_rad) & (
@@ -113,12 +132,11 @@ def primitive_ends(d: Decision, trials: Trials, t_prim: np.ndarray, t: float) ->
     plan.dwell = np.where(reached, plan.dwell + d.clock.dt_dec, plan.dwell)
     done = plan.dwell >= cfg.dwell_s
     if d.det is not None:
-        fire = fires(d.det, d.scorer, trials.window,
-                     (plan.side > 0) & (theta > 0) & out.active & ~done)
-        if fire is not None:
-            out.fired += fire
-            out.first_fire = np.where(fire & np.isnan(out.first_fire), t, out.first_fire)
-            done = done | fire
+        fire = trials.window.fired & watched(d, trials) & ~done
+        trials.window.fired = np.zeros_like(trials.window.fired)
+        out.fired += fire
+        out.first_fire = np.where(fire & np.isnan(out.first_fire), t, out.first_fire)
+        done = done | fire
     return done
 
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from toothpbd.learning.detector import Detector
+from toothpbd.learning.detector import FallDetector
 from toothpbd.learning.policy import PolicyModel
 from toothpbd.learning.reaction import ReactionModel
 from toothpbd.simulation.params import SimulateConfig
@@ -40,7 +40,7 @@ class Models:
     jaw: str
     lingual: SideTables
     buccal: SideTables
-    detector: Detector | None = None
+    detector: FallDetector | None = None
 
 
 def side_tables(policy: PolicyModel, reaction: ReactionModel) -> SideTables:

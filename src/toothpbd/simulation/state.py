@@ -1,7 +1,7 @@
 """The state of N trials as a struct of arrays, and the record of their outcomes.
 
 Every per-trial quantity is an array whose last axis is the trial (shape ``(n,)``,
-the detector's window ``(w, n)``), grouped by the level of Ch 7-1 that owns it:
+the detector's history ``(m, n)``), grouped by the level of Ch 7-1 that owns it:
 :class:`Motion` (dynamics and controller), :class:`Plan` (decision level),
 :class:`Tooth` (environment level) and :class:`Outcome` (what a trial reports).
 :meth:`Batch.select` keeps a subset of trials in all of them at once.
@@ -14,7 +14,7 @@ from typing import Self
 
 import numpy as np
 
-from toothpbd.learning.detector import Detector
+from toothpbd.learning.detector import FallDetector, FallState
 from toothpbd.simulation.params import SimulateConfig
 
 STOP_RUNNING, STOP_REMOVED, STOP_TIME, STOP_DIVERGED = 0, 1, 2, 3
@@ -38,8 +38,8 @@ class Clock:
     steps : int
         Integration steps of ``duration_s``.
     every_det : int
-        Integration steps per sample of the detector's window: its training rate
-        ``Detector.rate_hz``, else the decision rate.
+        Integration steps per sample the detector reads: its rate
+        ``FallDetector.rate_hz``, else the decision rate.
     """
 
     dt: float
@@ -49,7 +49,7 @@ class Clock:
     every_det: int
 
     @classmethod
-    def of(cls, cfg: SimulateConfig, det: Detector | None) -> Clock:
+    def of(cls, cfg: SimulateConfig, det: FallDetector | None) -> Clock:
         dt = cfg.dt_s
         every = round(1.0 / (cfg.decision_hz * dt))
         every_det = (max(1, round(1.0 / (det.rate_hz * dt))) if det is not None and det.rate_hz > 0
@@ -175,23 +175,43 @@ class Outcome(Batch):
 
 
 @dataclass(slots=True)
-class Window(Batch):
-    """Ring buffer of the last ``w`` samples of θ and τ_env for the detector, ``(w, n)``
-    (sample-major: one contiguous row per sample); ``filled``: samples pushed so far."""
+class Watch(Batch):
+    """What the ultimate-strength detector reads and keeps (Sec 6-3-1), per trial.
+
+    θ and τ_env come through the robot's causal filter of Eq (4-7) at the
+    detector's rate: ``th``, ``tq`` the filtered values, ``th_in``, ``tq_in`` the
+    last inputs (rad, Nm). The other arrays are the detector's state of the push
+    (:class:`~toothpbd.learning.detector.FallState`: ``history`` ``(m, n)`` and
+    ``count``, ``peak``, ``at_peak``, ``probe_angle``, ``probe_torque``,
+    ``stiffest``, ``plateau``, ``plateau_at_peak``); ``fired``: it fired since the
+    last decision.
+    """
 
     th: np.ndarray
     tq: np.ndarray
-    filled: int = 0
+    th_in: np.ndarray
+    tq_in: np.ndarray
+    history: np.ndarray
+    peak: np.ndarray
+    at_peak: np.ndarray
+    probe_angle: np.ndarray
+    probe_torque: np.ndarray
+    stiffest: np.ndarray
+    plateau: np.ndarray
+    plateau_at_peak: np.ndarray
+    fired: np.ndarray
+    count: int = 0
 
     @classmethod
-    def empty(cls, w: int, n: int) -> Window:
-        return cls(np.zeros((w, n)), np.zeros((w, n)))
-
-    def push(self, theta: np.ndarray, tau: np.ndarray) -> None:
-        w = len(self.th)
-        self.th[self.filled % w] = theta
-        self.tq[self.filled % w] = tau
-        self.filled += 1
+    def empty(cls, det: FallDetector | None, n: int) -> Watch:
+        st = FallState.empty(det, n) if det is not None else None
+        z = np.zeros(n)
+        if st is None:
+            st = FallState(np.zeros((1, n)), z.copy(), z.copy(), z.copy(), z.copy(), z.copy(),
+                           np.zeros(n, dtype=bool), np.zeros(n, dtype=bool))
+        return cls(z.copy(), z.copy(), z.copy(), z.copy(), st.history, st.peak, st.at_peak,
+                   st.probe_angle, st.probe_torque, st.stiffest, st.plateau,
+                   st.plateau_at_peak, np.zeros(n, dtype=bool))
 
 
 @dataclass(slots=True)
@@ -202,7 +222,7 @@ class Trials(Batch):
     plan: Plan
     tooth: Tooth
     out: Outcome
-    window: Window
+    window: Watch
     ids: np.ndarray
 
 
