@@ -10,7 +10,17 @@ from conftest import CFG, TOPICS
 from toothpbd.analysis.analyse import analyse_dataset
 from toothpbd.data.ingest import ingest_dataset
 from toothpbd.data.recording import load_truths
-from toothpbd.learning.detector import evaluate_detector, learn_detector
+from toothpbd.learning.detector import (
+    FallDetector,
+    ThesisDetector,
+    calibrate_detector,
+    learn_thesis_detector,
+    push_segments,
+    robot_view,
+    score_detector,
+    split_demos,
+    watched_pushes,
+)
 from toothpbd.learning.gmr import ModelError, load_gmm, save_model
 from toothpbd.learning.policy import learn_policy
 from toothpbd.learning.reaction import learn_reaction
@@ -65,26 +75,163 @@ def test_reaction_model_rescales_to_a_slope_and_max_torque(processed):
     assert rules["removal_slope_Nm_per_rad"] < rules["initial_slope_Nm_per_rad"]
 
 
-def test_detector_on_held_out_demonstrations(processed, truths):
+def _held_out(processed, truths, det_of):
     samples, prims = processed
-    ling = prims[(prims.jaw == "pig") & (prims.side == "lingual")]
-    demos = sorted(ling.demo_id.unique())
-    train, test = demos[:6], demos[6:]
-    det, info = learn_detector(primitive_segments(samples, ling[ling.demo_id.isin(train)]),
-                               CFG.learn, seed=0)
-    assert det.gmm.n_components == 2 and info["training_windows"] >= 10
-    scores = evaluate_detector(det, list(primitive_segments(
-        samples, ling[ling.demo_id.isin(test)])), truths)
-    assert scores["true_positives"] + scores["false_negatives"] > 0
-    assert scores["precision"] >= 0.6
-    assert scores["recall"] >= 0.15
+    t = CFG.transform
+    view = robot_view(samples, t.filter_tau_s, t.resample_hz, t.filter_mode == "zero_phase")
+    pushes = watched_pushes(prims, samples)
+    train, test = split_demos(prims, CFG.learn.detector_train_fraction)
+    det = det_of(view, pushes[pushes.demo_id.isin(train)])
+    return det, score_detector(det, list(push_segments(view, pushes[pushes.demo_id.isin(test)])),
+                               truths, CFG.learn.detector_tolerance_s)
+
+
+def test_detector_on_held_out_demonstrations(processed, truths):
+    """On the signals the robot sees, the detector finds the rig's ultimate-strength
+    crossings of the held-out demonstrations: precision and recall >= 0.9, median delay
+    within 0.2 s (the first one here had 0.83 / 0.29 and a delay of the wrong sign)."""
+    t = CFG.transform
+    _, scores = _held_out(processed, truths,
+                            lambda v, p: calibrate_detector(CFG.learn, t.filter_tau_s,
+                                                            t.resample_hz))
+    assert scores["true_positives"] + scores["false_negatives"] >= 10
+    assert scores["precision"] >= 0.9
+    assert scores["recall"] >= 0.9
+    assert abs(scores["median_delay_s"]) <= 0.2
+
+
+def test_the_thesis_detector_is_scored_the_same_way_as_the_baseline(processed, truths):
+    """The GMM of Fig 6-11, trained on the training demonstrations' causal pushes, scored
+    on the same held-out pushes and truth: a baseline below the detector."""
+    t = CFG.transform
+    _, ours = _held_out(processed, truths,
+                        lambda v, p: calibrate_detector(CFG.learn, t.filter_tau_s,
+                                                        t.resample_hz))
+    thesis, base = _held_out(processed, truths, lambda v, p: learn_thesis_detector(
+        primitive_segments(v, p), CFG.learn, 0, t.resample_hz)[0])
+    assert thesis.gmm.n_components == 2
+    assert base["true_positives"] + base["false_negatives"] == \
+        ours["true_positives"] + ours["false_negatives"]
+    f1 = {k: 2 * r["true_positives"] / (2 * r["true_positives"] + r["false_positives"]
+                                       + r["false_negatives"]) for k, r in
+          (("ours", ours), ("thesis", base))}
+    assert f1["thesis"] < f1["ours"]
+
+
+def test_the_thesis_detector_times_a_firing_on_the_samples_it_scored():
+    """The firing index points into the outward lingual samples; its time is theirs, not
+    that of the same index in the whole push (which starts on the buccal side)."""
+    gmm = load_gmm_like()
+    det = ThesisDetector(gmm, 0.01, 0.05, 4, -50.0, 50.0)
+    t = np.arange(40) * 0.02
+    angle = np.linspace(-0.2, 0.2, 40)            # the first half on the buccal side
+    torque = np.where(angle > 0, 2.0 * angle, angle)
+    out = np.flatnonzero(angle > 0)
+    i = det.fires(angle[out], torque[out])
+    assert i is not None
+    assert det.fire_time(t, angle, torque) == pytest.approx(t[out][i])
+    assert det.fire_time(t, angle, torque) > t[i]
+
+
+def load_gmm_like():
+    from toothpbd.learning.gmr import GMM
+
+    return GMM(np.array([0.5, 0.5]), np.array([[0.0, 0.0], [1.0, 1.0]]),
+               np.array([np.eye(2), np.eye(2)]))
+
+
+def _push(give_way_at: float | None, hold_after: float | None = None, back: bool = False):
+    """Causal signals of a lingual push at 0.1 rad/s from 0 to 0.4 rad, 50 Hz, through the
+    filter of Eq (4-7): an elastic-plastic contour (3 Nm tanh) that gives way by 10 %
+    beyond ``give_way_at`` (rad), or is held from ``hold_after`` (s) while it relaxes,
+    or turns back at 0.3 rad. Held, the torque relaxes from one filter lag (5 τ) after
+    the hold on: a relaxation within the lag of the stop looks, through the filter,
+    like giving way while the angle still creeps out (docs/learn.md)."""
+    from toothpbd.analysis.preprocess import lowpass
+
+    dt = 0.02
+    t = np.arange(0, 4.0, dt)
+    angle = np.minimum(0.1 * t, 0.4)
+    if back:
+        angle = np.where(t < 3.0, np.minimum(0.1 * t, 0.3), np.maximum(0.3 - 0.1 * (t - 3.0), 0))
+    if hold_after is not None:
+        angle = np.minimum(angle, 0.1 * hold_after)
+    torque = 3.0 * np.tanh(angle / 0.1)
+    if give_way_at is not None:
+        torque = torque - np.clip((angle - give_way_at) / 0.02, 0, 1) * 0.3
+    if hold_after is not None:
+        torque = torque - np.clip(t - hold_after - 5 * 0.2, 0, None) * 0.3
+    causal = lowpass(np.column_stack([angle, torque]), 0.2, dt, zero_phase=False)
+    return t, causal[:, 0], causal[:, 1]
+
+
+def test_the_detector_fires_where_a_known_push_gives_way():
+    """Known truth: the push gives way at 0.3 rad (at 3.0 s): it fires within 0.3 s; a push
+    that only saturates, that is held while its torque then relaxes, or that turns back
+    and unloads, never fires."""
+    det = calibrate_detector(CFG.learn, 0.2, 50.0)
+    t, a, q = _push(0.3)
+    fired = det.fire_time(t, a, q)
+    assert fired is not None and 3.0 <= fired <= 3.3
+    assert det.fire_time(*_push(None)) is None
+    assert det.fire_time(*_push(None, hold_after=2.5)) is None
+    assert det.fire_time(*_push(None, back=True)) is None
+
+
+def test_the_robot_view_is_the_causal_filter_of_the_samples():
+    """Known truth: a signal filtered zero-phase by the analysis, then trimmed, gives back
+    its causal filtering (the project's own discrete filter, Eq (4-7)) on every sample
+    once the start-up of the two filters has died away."""
+    from toothpbd.analysis.preprocess import lowpass
+
+    rng = np.random.default_rng(3)
+    dt, tau = 1.0 / CFG.transform.resample_hz, CFG.transform.filter_tau_s
+    x = np.cumsum(rng.normal(0, 0.05, (3000, 2)), axis=0) + np.sin(np.arange(3000) * 0.01)[:, None]
+    zero = lowpass(x, tau, dt, zero_phase=True)
+    causal = lowpass(x, tau, dt, zero_phase=False)
+    keep = slice(400, 2600)                                   # a trimmed recording
+    samples = pd.DataFrame({"demo_id": "d", "t_s": np.arange(3000)[keep] * dt,
+                            "ox_rad": zero[keep, 0], "tx_Nm": zero[keep, 1]})
+    view = robot_view(samples, tau, 1.0 / dt, zero_phase=True)
+    np.testing.assert_allclose(view["ox_rad"].to_numpy()[1:], causal[keep, 0][1:], atol=1e-9)
+    np.testing.assert_allclose(view["tx_Nm"].to_numpy()[1:], causal[keep, 1][1:], atol=1e-9)
+    assert np.abs(view["ox_rad"].to_numpy() - zero[keep, 0]).max() > 1e-3   # it did change
+    same = robot_view(samples, tau, 1.0 / dt, zero_phase=False)
+    np.testing.assert_array_equal(same["ox_rad"], samples["ox_rad"])
+
+
+def test_the_detector_watches_the_pushes_after_the_bone_phase():
+    """Known truth: per demonstration the first k lingual pushes stiffen (a bone), the
+    later ones yield; a push too short to tell stays in the phase it is in."""
+    a = np.linspace(0.0, 0.3, 60)
+    rows, prims = [], []
+    for d, k in enumerate((2, 3)):
+        for i in range(6):
+            tq = 5 * a + 40 * a**2 if i < k else 2.0 * np.tanh(12 * a)
+            n = 6 if i == 1 else 60                              # a short second push
+            rows.append(pd.DataFrame({"demo_id": f"pig_{d}", "primitive": 2 * i,
+                                      "ox_rad": a[:n], "tx_Nm": tq[:n]}))
+            prims.append({"demo_id": f"pig_{d}", "jaw": "pig", "side": "lingual",
+                          "index": 2 * i})
+    w = watched_pushes(pd.DataFrame(prims), pd.concat(rows, ignore_index=True))
+    assert sorted(w[w.demo_id == "pig_0"]["index"]) == [4, 6, 8, 10]
+    assert sorted(w[w.demo_id == "pig_1"]["index"]) == [6, 8, 10]
+
+
+def test_detector_files_round_trip(tmp_path):
+    from toothpbd.learning.detector import load_detector
+
+    det = calibrate_detector(CFG.learn, 0.2, 50.0)
+    save_model({}, det.meta(), tmp_path / "detector")
+    assert load_detector(tmp_path / "detector") == det
+    assert isinstance(det, FallDetector)
 
 
 def test_detector_needs_examples(processed):
     samples, prims = processed
     buccal = prims[(prims.jaw == "pig") & (prims.side == "buccal")].head(2)
     with pytest.raises(ModelError, match="detector"):
-        learn_detector(primitive_segments(samples, buccal), CFG.learn, seed=0)
+        learn_thesis_detector(primitive_segments(samples, buccal), CFG.learn, 0, 50.0)
 
 
 def test_model_files_round_trip(tmp_path, processed):

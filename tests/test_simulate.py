@@ -191,3 +191,28 @@ def test_compacting_finished_trials_changes_no_outcome(jaw):
         np.testing.assert_array_equal(getattr(a, key), getattr(b, key), err_msg=key)
     for key in a.traces:
         np.testing.assert_array_equal(a.traces[key], b.traces[key], err_msg=key)
+
+
+def test_the_loop_reads_the_tooth_as_the_learned_detector_does():
+    """The detector in the loop filters θ and τ_env itself (the robot's causal filter,
+    Eq (4-7)) and then steps the learned detector: on one push it fires on the sample
+    where the learned detector, given the causally filtered push, fires."""
+    from toothpbd.analysis.preprocess import lowpass
+    from toothpbd.learning.detector import calibrate_detector
+    from toothpbd.simulation.detector import watch
+    from toothpbd.simulation.state import Watch
+
+    det = calibrate_detector(CFG.learn, 0.2, 50.0)
+    dt = 1.0 / det.rate_hz
+    t = np.arange(0.0, 5.0, dt)
+    theta = np.minimum(0.1 * t, 0.45)
+    tau = 3.0 * np.tanh(theta / 0.1) - np.clip((theta - 0.3) / 0.02, 0, 1) * 0.3
+    causal = lowpass(np.column_stack([theta, tau]), det.filter_tau_s, dt, zero_phase=False)
+    expected = det.fire_time(t, causal[:, 0], causal[:, 1])
+    w = Watch.empty(det, 1)
+    fired_at = None
+    for k in range(len(t)):
+        watch(det, w, theta[k:k + 1], tau[k:k + 1], np.array([True]))
+        if w.fired[0] and fired_at is None:
+            fired_at = t[k]
+    assert expected is not None and fired_at == pytest.approx(expected)

@@ -242,3 +242,97 @@ def test_not_supported_is_rarely_said_of_an_effect_that_is_there():
                     for c, t in zip(ctrl, treat, strict=True)])
     slack = 3.1 * np.sqrt(alpha * (1 - alpha) / reps)
     assert said <= alpha + slack
+
+
+# ------------------------------------------------- the continuous effect
+
+
+@pytest.mark.parametrize("n", [1, 5, 12, 20])
+def test_the_signed_rank_null_is_scipys_exact_distribution(n):
+    """P(T⁺ ≥ t) from :func:`signed_rank_null` is scipy's exact one-sided p-value."""
+    from toothpbd.experiments.stats import signed_rank_null
+
+    rng = np.random.default_rng(n)
+    null = signed_rank_null(n)
+    assert null.sum() == pytest.approx(1.0, abs=1e-12)
+    np.testing.assert_allclose(null, null[::-1], atol=1e-15)     # symmetric
+    for _ in range(5):
+        d = rng.normal(0.3, 1.0, n)
+        ranks = stats.rankdata(np.abs(d))
+        t_plus = round(ranks[d > 0].sum())
+        ref = stats.wilcoxon(d, alternative="greater", method="exact").pvalue
+        assert null[t_plus:].sum() == pytest.approx(ref, rel=1e-9, abs=1e-15)
+
+
+@pytest.mark.parametrize(("m", "n"), [(1, 4), (5, 7), (9, 9), (12, 20)])
+def test_the_rank_sum_null_is_scipys_exact_distribution(m, n):
+    from toothpbd.experiments.stats import rank_sum_null
+
+    rng = np.random.default_rng(m * 100 + n)
+    null = rank_sum_null(m, n)
+    assert len(null) == m * n + 1 and null.sum() == pytest.approx(1.0, abs=1e-12)
+    for _ in range(5):
+        x, y = rng.normal(0.0, 1.0, m), rng.normal(0.4, 1.0, n)
+        r = stats.mannwhitneyu(y, x, alternative="greater", method="exact")
+        assert null[int(r.statistic):].sum() == pytest.approx(r.pvalue, rel=1e-9, abs=1e-15)
+
+
+def _walsh_median(d):
+    return np.median([(d[i] + d[j]) / 2 for i in range(len(d)) for j in range(i, len(d))])
+
+
+@pytest.mark.parametrize("design", ["one", "paired", "unpaired"])
+def test_the_shift_estimate_and_its_bounds_invert_the_rank_test(design):
+    """Hodges–Lehmann estimate by brute force; each one-sided bound is where scipy's test
+    of the shifted data crosses α: just inside the bound it keeps the shift, just
+    outside it rejects it."""
+    from toothpbd.experiments.stats import shift
+
+    rng = np.random.default_rng({"one": 1, "paired": 2, "unpaired": 3}[design])
+    alpha, eps = 0.05, 1e-9
+    c, t = rng.normal(0.0, 1.0, 14), rng.normal(0.7, 1.0, 14)
+    if design == "one":
+        r = shift("m", "greater", alpha, values=t, reference=0.2)
+        d = t - 0.2
+        assert r.estimate == pytest.approx(_walsh_median(d), abs=1e-12)
+
+        def p(delta, alt):
+            return stats.wilcoxon(d - delta, alternative=alt).pvalue
+    elif design == "paired":
+        r = shift("m", "greater", alpha, control=c, treatment=t, paired_arms=True)
+        d = t - c
+        assert r.estimate == pytest.approx(_walsh_median(d), abs=1e-12)
+
+        def p(delta, alt):
+            return stats.wilcoxon(d - delta, alternative=alt).pvalue
+    else:
+        r = shift("m", "greater", alpha, control=c, treatment=t)
+        assert r.estimate == pytest.approx(np.median(t[None, :] - c[:, None]), abs=1e-12)
+
+        def p(delta, alt):
+            return stats.mannwhitneyu(t - delta, c, alternative=alt, method="exact").pvalue
+    assert r.low < r.estimate < r.high and r.level == pytest.approx(0.9)
+    assert p(r.low - eps, "greater") < alpha <= p(r.low + eps, "greater")
+    assert p(r.high + eps, "less") < alpha <= p(r.high - eps, "less")
+    assert r.p_value == pytest.approx(p(0.0, "greater"))
+    assert (r.verdict == SUPPORTED) == (r.p_value < alpha)
+
+
+def test_the_shift_bound_covers_the_true_shift():
+    """Coverage: with a true shift of 0.5, the one-sided (1 − α) lower bound lies above
+    it at most α of the time (paired and unpaired)."""
+    from toothpbd.experiments.stats import shift
+
+    rng = np.random.default_rng(7)
+    alpha, reps, n = 0.05, 400, 15
+    miss = {"paired": 0, "unpaired": 0}
+    for _ in range(reps):
+        c = rng.normal(0.0, 1.0, n)
+        t = c + 0.5 + rng.normal(0.0, 0.5, n)
+        miss["paired"] += shift("m", "greater", alpha, control=c, treatment=t,
+                                paired_arms=True).low > 0.5
+        miss["unpaired"] += shift("m", "greater", alpha, control=c,
+                                  treatment=rng.normal(0.5, 1.0, n)).low > 0.5
+    slack = 3.1 * np.sqrt(alpha * (1 - alpha) / reps)
+    assert miss["paired"] / reps <= alpha + slack
+    assert miss["unpaired"] / reps <= alpha + slack

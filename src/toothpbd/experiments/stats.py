@@ -38,6 +38,7 @@ from scipy import stats
 
 SUPPORTED, NOT_SUPPORTED, INCONCLUSIVE = "supported", "not supported", "inconclusive"
 TESTS = ("binomial", "mcnemar", "fisher", "boschloo")
+EXACT_MAX_PAIRS = 2500   # Mann–Whitney: exact p-values up to this many pairs m n
 
 
 @dataclass(frozen=True)
@@ -293,7 +294,10 @@ def shift(measure: str, direction: str, alpha: float, *, values: np.ndarray | No
     on the differences, the same tooth under both; arrays in pair order) or not
     (Mann–Whitney). ``direction`` (``less``/``greater``) is the predicted sign of
     the effect. Zero differences are dropped (Wilcoxon's convention); the bounds
-    use the exact null distribution of the statistic, which is exact without ties.
+    use the exact null distribution of the statistic, which is exact without ties;
+    the p-values are scipy's, exact without ties (Mann–Whitney: up to
+    :data:`EXACT_MAX_PAIRS` pairs; Wilcoxon: scipy's own choice, exact up to 50
+    differences).
     """
     if direction not in ("less", "greater"):
         raise ValueError(f"direction must be 'less' or 'greater', got {direction!r}")
@@ -326,8 +330,11 @@ def shift(measure: str, direction: str, alpha: float, *, values: np.ndarray | No
         diffs = (t[None, :] - c[:, None]).ravel()
         est = float(np.median(diffs))
         lo, hi = _hl_bounds(diffs, _critical(rank_sum_null(len(c), len(t)), alpha))
-        p = float(stats.mannwhitneyu(t, c, alternative=direction).pvalue)
-        p_opp = float(stats.mannwhitneyu(t, c, alternative=opposite).pvalue)
+        # exact without ties (the distribution the bounds use), else the normal approximation
+        method = ("exact" if len(np.unique(np.concatenate([c, t]))) == len(c) + len(t)
+                  and len(c) * len(t) <= EXACT_MAX_PAIRS else "asymptotic")
+        p = float(stats.mannwhitneyu(t, c, alternative=direction, method=method).pvalue)
+        p_opp = float(stats.mannwhitneyu(t, c, alternative=opposite, method=method).pvalue)
     else:
         d = d[d != 0]
         n = [len(d)]

@@ -112,10 +112,14 @@ def watched(d: Decision, trials: Trials) -> np.ndarray:
 
 
 def observe(d: Decision, trials: Trials) -> None:
-    """The detector reads one sample of θ and τ_env of every trial (at its own rate)."""
+    """The detector reads one sample of θ and τ_env of every trial (at its own rate); the
+    watched pushes beyond the model's ultimate strength (θ past the end of the
+    demonstrated lingual range) are marked, for the metrics."""
     if d.det is not None:
-        watch(d.det, trials.window, trials.motion.theta, trials.motion.tau_env,
-              watched(d, trials))
+        w, theta = trials.window, trials.motion.theta
+        on = watched(d, trials)
+        watch(d.det, w, theta, trials.motion.tau_env, on)
+        w.beyond = on & (w.beyond | (theta * trials.tooth.inv_range_l >= 1.0))
 
 
 def primitive_ends(d: Decision, trials: Trials, t_prim: np.ndarray, t: float) -> np.ndarray:
@@ -132,11 +136,15 @@ def primitive_ends(d: Decision, trials: Trials, t_prim: np.ndarray, t: float) ->
     plan.dwell = np.where(reached, plan.dwell + d.clock.dt_dec, plan.dwell)
     done = plan.dwell >= cfg.dwell_s
     if d.det is not None:
-        fire = trials.window.fired & watched(d, trials) & ~done
-        trials.window.fired = np.zeros_like(trials.window.fired)
+        w = trials.window
+        fire = w.fired & watched(d, trials) & ~done
+        w.fired = np.zeros_like(w.fired)
         out.fired += fire
         out.first_fire = np.where(fire & np.isnan(out.first_fire), t, out.first_fire)
         done = done | fire
+        ends = done & out.active & (plan.side > 0) & w.beyond
+        out.beyond += ends
+        out.beyond_stopped += ends & fire
     return done
 
 

@@ -22,7 +22,9 @@ def detector_metrics(r, used: bool) -> dict[str, Any]:
 
     The model's ultimate strength is the end of the demonstrated lingual range
     (beyond it the learned shape falls, Sec 5-2-1); per trial the first lingual
-    crossing and the first firing, and the delay between them.
+    crossing and the first firing, and the delay between them; over all watched
+    lingual pushes, those that went beyond it and those of them the detector
+    stopped before the push ended.
     """
     crossed = np.isfinite(r.first_ultimate_s)
     fired = np.isfinite(r.first_fired_s)
@@ -43,6 +45,11 @@ def detector_metrics(r, used: bool) -> dict[str, Any]:
         "trials_firing_before_it": int((fired & (~crossed | (delay < 0))).sum()),
         "trials_reaching_it_never_firing": int((crossed & ~fired).sum()),
         "first_firing_delay_s": q(delay[after]),
+        "pushes_beyond_it": int(r.pushes_beyond.sum()),
+        "pushes_beyond_it_stopped_by_the_detector": int(r.pushes_beyond_stopped.sum()),
+        "share_of_pushes_beyond_it_stopped": (float(r.pushes_beyond_stopped.sum()
+                                                    / r.pushes_beyond.sum())
+                                              if r.pushes_beyond.sum() else None),
     }
 
 

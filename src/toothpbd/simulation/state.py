@@ -146,7 +146,9 @@ class Tooth(Batch):
 class Outcome(Batch):
     """What every trial reports: ``active`` (still running), stop reason and time (s),
     detector firings and the first firing (s), the first crossing of the model's
-    ultimate strength (s), Σ (r − θ)² (rad²) and its count at the decision rate, the
+    ultimate strength (s), the watched lingual pushes that went beyond it (``beyond``)
+    and those of them the detector stopped (``beyond_stopped``), Σ (r − θ)² (rad²) and
+    its count at the decision rate, the
     static error of the last finished primitive (rad), the largest overshoot beyond a
     goal (fraction of the movement), and the largest |r| (rad), |Δr|/Δt (rad/s) and
     |F_z| (N) commanded."""
@@ -157,6 +159,8 @@ class Outcome(Batch):
     fired: np.ndarray
     first_fire: np.ndarray
     first_ult: np.ndarray
+    beyond: np.ndarray
+    beyond_stopped: np.ndarray
     sq: np.ndarray
     cnt: np.ndarray
     static: np.ndarray
@@ -170,7 +174,8 @@ class Outcome(Batch):
         z = np.zeros
         return cls(active=np.ones(n, dtype=bool), stop=z(n, dtype=np.int64),
                    stop_t=np.full(n, duration_s), fired=z(n, dtype=np.int64),
-                   first_fire=np.full(n, np.nan), first_ult=np.full(n, np.nan), sq=z(n),
+                   first_fire=np.full(n, np.nan), first_ult=np.full(n, np.nan),
+                   beyond=z(n, dtype=np.int64), beyond_stopped=z(n, dtype=np.int64), sq=z(n),
                    cnt=z(n), static=z(n), over=z(n), max_ref=z(n), max_rate=z(n), max_fz=z(n))
 
 
@@ -184,7 +189,8 @@ class Watch(Batch):
     (:class:`~toothpbd.learning.detector.FallState`: ``history`` ``(m, n)`` and
     ``count``, ``peak``, ``at_peak``, ``probe_angle``, ``probe_torque``,
     ``stiffest``, ``plateau``, ``plateau_at_peak``); ``fired``: it fired since the
-    last decision.
+    last decision; ``beyond``: the watched push has gone beyond the model's ultimate
+    strength (the end of the demonstrated range).
     """
 
     th: np.ndarray
@@ -200,6 +206,7 @@ class Watch(Batch):
     plateau: np.ndarray
     plateau_at_peak: np.ndarray
     fired: np.ndarray
+    beyond: np.ndarray
     count: int = 0
 
     @classmethod
@@ -211,7 +218,7 @@ class Watch(Batch):
                            np.zeros(n, dtype=bool), np.zeros(n, dtype=bool))
         return cls(z.copy(), z.copy(), z.copy(), z.copy(), st.history, st.peak, st.at_peak,
                    st.probe_angle, st.probe_torque, st.stiffest, st.plateau,
-                   st.plateau_at_peak, np.zeros(n, dtype=bool))
+                   st.plateau_at_peak, np.zeros(n, dtype=bool), np.zeros(n, dtype=bool))
 
 
 @dataclass(slots=True)
@@ -246,6 +253,8 @@ class Result:
     slope_per_primitive: np.ndarray | None = None
     first_ultimate_s: np.ndarray | None = None
     first_fired_s: np.ndarray | None = None
+    pushes_beyond: np.ndarray | None = None
+    pushes_beyond_stopped: np.ndarray | None = None
 
 
 class Recorder:
@@ -299,4 +308,5 @@ class Recorder:
                       max_ref_rate=o.max_rate, max_fz=o.max_fz, final_slope=f.tooth.slope_l,
                       traces={k: np.asarray(v) for k, v in self.traces.items()},
                       slope_per_primitive=slopes[:, 1:], first_ultimate_s=o.first_ult,
-                      first_fired_s=o.first_fire)
+                      first_fired_s=o.first_fire, pushes_beyond=o.beyond,
+                      pushes_beyond_stopped=o.beyond_stopped)
