@@ -146,6 +146,9 @@ stages:
       - conf/config.yaml:
           - seed
           - learn
+          - transform.resample_hz     # the detector reads the samples as the robot does:
+          - transform.filter_tau_s    # through the causal filter of Eq (4-7)
+          - transform.filter_mode
     outs:
       - ${paths.models_dir}
       - ${paths.plots_dir}/learn:

@@ -198,7 +198,7 @@ fce:
   slope_smoothing_s: 0.1        # ... found on the torque smoothed over this long
   slope_min_samples: 8          # ... a slope from at least this many samples
   slope_min_excursion_rad: 0.05 # excursions smaller than this are not read
-  slope_trend_estimates: 10     # the end slope: ln-slope trend of the side's last estimates
+  slope_trend_estimates: 8      # the end slope: ln-slope trend per push of the side's last estimates
   full_goal_fraction: 0.75      # full-goal excursion: at least this fraction of the side's largest
   asymmetry_step_rad: 0.02      # side asymmetry: the stiffest slope over this angle step
   keep_samples: 3               # analysed trials per arm kept for the report figures

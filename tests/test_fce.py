@@ -19,7 +19,7 @@ from toothpbd.errors import ConfigError, DatasetError
 from toothpbd.experiments.experiment import run_experiment
 from toothpbd.experiments.hypothesis import arm_policies
 from toothpbd.experiments.params import ArmConfig, CriterionConfig, ThesisResultConfig
-from toothpbd.experiments.stats import SUPPORTED
+from toothpbd.experiments.stats import NOT_SUPPORTED, SUPPORTED
 from toothpbd.learning.gmr import fit_gmm, save_gmm
 from toothpbd.learning.policy import PolicyModel
 from toothpbd.pipeline.reproduce import fce_run
@@ -125,19 +125,59 @@ def test_every_shipped_hypothesis_is_valid():
 # ------------------------------------------------------- measures vs truth
 
 
-def test_measures_follow_the_truth_of_each_trial(tmp_path, models_dir):
-    exp, raw = experiment(tmp_path, models_dir, "h1_working_policy", trials=6)
-    t = exp.trials.set_index("trial_id")
-    assert t["analysed"].all()
-    for tid, row in t.iterrows():
-        truth = load_truth(raw, tid)
-        # the slope ratio of the F_y–angle contour against the rig's slope fraction
-        assert abs(row["slope_ratio"] - truth["outcome"]["final_lingual_slope_fraction"]) < 0.12
-        # the experimenter's notes are what happened
-        assert row["extracted"] == truth["outcome"]["extracted"]
-        assert row["gum_damage"] == truth["outcome"]["gum_damage"]
-    # F_y per N of F_z trend recovers the rig's natural coupling (0.1)
-    assert np.median(t["fy_trend_ratio"]) == pytest.approx(0.1, abs=0.04)
+def _shipped_arms() -> dict[tuple, tuple[str, ArmConfig]]:
+    """Every distinct arm policy of the shipped hypotheses: policy -> (hypothesis, arm)."""
+    import dataclasses
+
+    arms: dict[tuple, tuple[str, ArmConfig]] = {}
+    for path in sorted((REPO / "conf" / "hypothesis").glob("*.yaml")):
+        cfg = default_config(f"hypothesis={path.stem}")
+        for arm, policy in zip(cfg.hypothesis.arms, arm_policies(fce_run(cfg, 1)), strict=True):
+            arms.setdefault(dataclasses.astuple(policy), (path.stem, arm))
+    return arms
+
+
+def test_the_measures_follow_the_truth_in_every_arm_of_every_shipped_hypothesis(
+        tmp_path, models_dir):
+    """Against the truth sidecar, in each distinct arm of the shipped hypotheses (both
+    jaws), 20 teeth each: the slope ratio's median error against the rig's final slope
+    fraction is within 0.02 (the F_y-based ratio of the first version was off by up to
+    0.07 on pig jaws); "loosened" agrees with the rig's own "loose" in 90 % of the
+    trials; the notebook's observations are what happened; with a periodic F_z, the F_y
+    per N of F_z trend recovers the rig's coupling (0.1)."""
+    arms = _shipped_arms()
+    assert {p[0] for p in arms} == {"plastic", "pig"} and len(arms) >= 7
+    agree, trials = 0, 0
+    for (hyp, arm) in arms.values():
+        cfg = default_config(f"hypothesis={hyp}", "hypothesis.trials=20")
+        h = replace(cfg.hypothesis, arms=[arm], paired=None, min_effect=None, p0=0.5,
+                    prediction="above", thesis=ThesisResultConfig())
+        raw = tmp_path / f"{hyp}_{arm.name}"
+        raw.mkdir()
+        exp = run_experiment(fce_run(replace(cfg, hypothesis=h), cfg.execution.n_jobs),
+                             models_dir, raw)
+        t = exp.trials.set_index("trial_id")
+        assert t["analysed"].all(), (hyp, arm.name)
+        truth = {tid: load_truth(raw, tid)["outcome"] for tid in t.index}
+        err = t["slope_ratio"] - pd.Series({k: v["final_lingual_slope_fraction"]
+                                            for k, v in truth.items()})
+        assert abs(err.median()) <= 0.02, (hyp, arm.name, err.median())
+        for tid, row in t.iterrows():
+            for k in ("extracted", "gum_damage", "root_fracture", "bone_fracture"):
+                assert row[k] == truth[tid][k], (hyp, arm.name, tid, k)
+            agree += bool(row["loosened"]) == truth[tid]["loose"]
+            trials += 1
+        if exp.metrics["arms"][arm.name]["fz_mode"] == "periodic":
+            assert np.median(t["fy_trend_ratio"]) == pytest.approx(0.1, abs=0.04)
+    assert agree >= 0.9 * trials, (agree, trials)
+
+
+def test_loosened_is_the_rigs_own_loose():
+    """The threshold of "loosened" is the rig's definition of loose, not a value fitted
+    to the thesis: changing the rig's changes it."""
+    assert CFG.fce.loose_slope_ratio == CFG.rig.loose_slope_fraction
+    cfg = default_config("rig.loose_slope_fraction=0.5")
+    assert cfg.fce.loose_slope_ratio == 0.5
 
 
 def test_the_fce_recordings_are_raw_recordings(tmp_path, models_dir):
@@ -154,7 +194,6 @@ def test_the_fce_recordings_are_raw_recordings(tmp_path, models_dir):
 
 
 @pytest.mark.parametrize("hypothesis,default,mechanism_changed", [
-    ("h3_fz_crucial", "supported", "rig.fz_damage_effect=0.0"),
     ("h2_fy_natural_reaction", "not supported", "rig.fz_fy_coupling=0.5"),
     ("h4_residual_fz", "not supported", "rig.rocking_fz_N_per_Nm=0.0"),
     ("h6_large_goals_gum", "supported", "rig.gum_angle_buccal_rad=1.6"),
@@ -172,10 +211,62 @@ def test_changing_the_mechanism_behind_a_hypothesis_flips_its_verdict(
         assert changed.metrics["verdict"] == SUPPORTED
 
 
+def _truth_verdict(exp, raw, h):
+    """The verdict the same test gives on what really happened to the teeth: "loosened"
+    replaced by the rig's own "loose" of each trial's truth sidecar."""
+    from toothpbd.experiments.verdict import evaluate
+
+    t = exp.trials[exp.trials["measured"]].copy()
+    t["met"] = [load_truth(raw, tid)["outcome"]["loose"] for tid in t["trial_id"]]
+    return evaluate(h, t, exp.metrics["alpha"]).verdict
+
+
+@pytest.mark.parametrize("hypothesis", ["h3_fz_crucial", "h7_pig_fz_crucial"])
+def test_the_loosening_verdicts_are_those_of_the_rigs_truth(tmp_path, models_dir, hypothesis):
+    """F_z crucial for loosening, on the plastic and the pig jaw, 20 pairs: the exact test
+    on the measured "loosened" gives the verdict it gives on the rig's own "loose" (with
+    the old threshold of 0.6, H3 read 20/20 loosened under F_z and H7 came out
+    inconclusive where the truth supports it); beside it, the continuous effect on the
+    slope ratio (paired Wilcoxon, Hodges–Lehmann) goes the predicted way."""
+    cfg = default_config(f"hypothesis={hypothesis}")
+    exp, raw = experiment(tmp_path, models_dir, hypothesis, trials=20)
+    assert exp.metrics["verdict"] == _truth_verdict(exp, raw, cfg.hypothesis)
+    c = exp.metrics["continuous"]
+    assert c["measure"] == "slope_ratio" and c["test"] == "wilcoxon_paired"
+    assert c["direction"] == "greater"        # without F_z the slope falls less
+    assert c["verdict"] == SUPPORTED and c["low"] > 0
+
+
+def test_without_an_fz_effect_the_continuous_effect_goes(tmp_path, models_dir):
+    """H3 in a rig where F_z does not speed up the tearing: the continuous effect of the
+    slope ratio is no longer supported (and the exact test cannot be either)."""
+    exp, _ = experiment(tmp_path, models_dir, "h3_fz_crucial", "rig.fz_damage_effect=0.0",
+                        trials=20)
+    assert exp.metrics["continuous"]["verdict"] != SUPPORTED
+    assert exp.metrics["verdict"] != SUPPORTED
+
+
+@pytest.mark.parametrize(("arm", "overrides", "verdict"), [
+    ({}, (), SUPPORTED),
+    ({}, ("rig.fz_fy_coupling=0.5",), SUPPORTED),        # F_z's share of F_y does not enter
+    ({"jaw": "pig", "fz_mode": "none", "lingual_goal_rad": 0.35, "buccal_goal_rad": 0.3},
+     (), NOT_SUPPORTED),                                 # a pig jaw's bone, even without F_z
+])
+def test_two_buccal_sides_responds_to_a_bone_not_to_the_fz_coupling(
+        tmp_path, models_dir, arm, overrides, verdict):
+    cfg = default_config("hypothesis=h1b_two_buccal_sides", "hypothesis.trials=10",
+                         *overrides)
+    cfg = replace(cfg, hypothesis=replace(cfg.hypothesis, arms=[ArmConfig("working", arm)]))
+    raw = tmp_path / "raw"
+    raw.mkdir()
+    exp = run_experiment(fce_run(cfg, cfg.execution.n_jobs), models_dir, raw)
+    assert exp.metrics["verdict"] == verdict
+
+
 def test_in_a_null_world_support_stays_within_alpha(tmp_path, models_dir):
     """Calibration in a world without any effect: two arms with the same (working) policy,
     each on its own independently drawn teeth, met when the slope ratio after 8 primitives
-    is at most 0.61 (about half the trials). Neither "above" nor "below" may be supported
+    is at most 0.55 (about half the trials). Neither "above" nor "below" may be supported
     beyond α.
 
     Each of 36 seeds is an experiment of 3 trials per arm (Boschloo's test; its smallest
@@ -186,9 +277,8 @@ def test_in_a_null_world_support_stays_within_alpha(tmp_path, models_dir):
     probability 0.92 (``binom.sf(5, 36, 0.25)``): the check fails for it with probability
     ≥ 0.9 in either direction.
 
-    H3 with ``rig.fz_damage_effect=0`` is no such check: every trial loosens in both arms
-    (slope ratios of about 0.2–0.5 against the 0.6 of ``loosened``), so no pair is
-    discordant and p = 1 whatever the test.
+    H3 with ``rig.fz_damage_effect=0`` is no such check: the same tooth then tears alike
+    under both arms, so its pairs hardly ever disagree and p is about 1 whatever the test.
     """
     from scipy.stats import binom
 
@@ -201,7 +291,7 @@ def test_in_a_null_world_support_stays_within_alpha(tmp_path, models_dir):
                          "fce.policy.max_primitives=8")
     h = replace(cfg.hypothesis, arms=[ArmConfig("control", {}), ArmConfig("same", {})],
                 paired=False, prediction="above", trials=3, thesis=ThesisResultConfig(),
-                criterion=CriterionConfig("slope_ratio", "<=", 0.61))
+                criterion=CriterionConfig("slope_ratio", "<=", 0.55))
     cfg = replace(cfg, hypothesis=h)
     supported = {"above": 0, "below": 0}
     for seed in range(seeds):
@@ -327,35 +417,86 @@ def test_a_recording_error_survives_a_process_boundary():
     assert back.problems == e.problems and str(back) == str(e)
 
 
-def _rocking(goals: list[float], fz_N: float = -10.0) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """Samples and primitives of a tooth rocked to ``goals``, with an F_y slope of 20 N/rad."""
-    rows, prims = [], []
+def test_the_observations_of_every_trial_count_analysed_or_not(tmp_path, models_dir):
+    """A world whose roots fracture at once, with an analysis that can use no recording:
+    every trial's notebook says "root fracture"; the arm counts them all, a hypothesis on
+    root fractures is tested on all of them, and one on a measure of the recording has
+    none to rest on (the first version counted 0 fractures and could not test either)."""
+    over = ("rig.root_fracture_torque_Nm=0.5", "transform.min_primitives=100")
+    cfg = default_config("hypothesis=h1_working_policy", "hypothesis.trials=8", *over)
+    h = replace(cfg.hypothesis, criterion=CriterionConfig("root_fracture"))
+    raw = tmp_path / "raw"
+    raw.mkdir()
+    exp = run_experiment(fce_run(replace(cfg, hypothesis=h), 1), models_dir, raw)
+    arm = exp.metrics["arms"]["working"]
+    assert arm["analysed"] == 0 and arm["not_analysed"] == 8
+    truth = [load_truth(raw, tid)["outcome"]["root_fracture"] for tid in exp.trials.trial_id]
+    assert all(truth) and arm["root_fracture"] == 8 and arm["met"] == 8
+    assert exp.metrics["test"]["rates"][0]["n"] == 8
+    assert exp.metrics["verdict"] == SUPPORTED
+    assert exp.metrics["continuous"] is None           # an observation: yes/no by nature
+    raw2 = tmp_path / "raw2"
+    raw2.mkdir()
+    with pytest.raises(DatasetError, match="slope_ratio"):
+        run_experiment(fce_run(replace(cfg, hypothesis=replace(
+            h, criterion=CriterionConfig("slope_ratio", "<=", 0.5))), 1), models_dir, raw2)
+
+
+def _contour(slopes: list[float], gap: float = 0.0, offset: float = 0.0,
+             noise: float = 0.0, seed: int = 0):
+    """The unfiltered contour of a tooth rocked to ±0.5 rad at 0.2 rad/s, 100 Hz, whose
+    elastic slope is ``slopes[i]`` (Nm/rad) during excursion i: T = A tanh(k (|θ| − gap)
+    / A) beyond a dead zone, A = 2 Nm, plus a sensor offset and noise."""
+    from toothpbd.experiments.measures import Contour
+
+    rng = np.random.default_rng(seed)
+    t_all, a_all, q_all = [], [], []
     t0 = 0.0
-    for i, goal in enumerate(goals):
-        u = np.linspace(0.0, 1.0, 40)
-        ox = goal * np.sin(np.pi * u)            # out to the goal and back
-        vel = np.gradient(ox, u)
-        t = t0 + 2.0 * u
-        rows.append(pd.DataFrame({"t_s": t, "primitive": i, "ox_rad": ox, "ox_vel_rad_s": vel,
-                                  "fy_N": 20.0 * ox, "fz_N": fz_N, "tx_Nm": 2.0 * ox}))
-        prims.append({"index": i, "side": "lingual" if goal > 0 else "buccal",
-                      "goal_rad": goal})
-        t0 = t[-1] + 0.02
-    return pd.concat(rows, ignore_index=True), pd.DataFrame(prims)
+    for i, k in enumerate(slopes):
+        s = 1.0 if i % 2 == 0 else -1.0
+        u = np.linspace(0.0, 1.0, 500)
+        x = 0.5 * np.sin(np.pi * u)
+        q = 2.0 * np.tanh(k * np.maximum(0.0, x - gap) / 2.0)
+        t_all.append(t0 + 5.0 * u)
+        a_all.append(s * x)
+        q_all.append(s * q)
+        t0 += 5.0 + 0.01
+    t = np.concatenate(t_all)
+    return Contour(t, np.concatenate(a_all) + rng.normal(0, noise * 0.01, len(t)),
+                   np.concatenate(q_all) + offset + rng.normal(0, noise * 0.03, len(t)))
 
 
-def test_an_unmeasurable_slope_ratio_is_not_measured_not_a_no():
-    """Two full-goal primitives per side give no slope ratio: "loosened" is not measured
-    (None), so the trial is neither loosened nor not; three per side measure it."""
-    from toothpbd.experiments.measures import meets, trial_measures
+def test_the_slope_ratio_reads_a_known_contour():
+    """Known truth: a tooth whose elastic slope falls by 8 % per excursion, behind a dead
+    zone, with a sensor offset and noise: the ratio of its last buccal slope to its first
+    is read to 0.02; it is the same without dead zone, offset or noise; fewer than three
+    buccal estimates are not measured (NaN, "loosened" None) rather than a "no"."""
+    from toothpbd.experiments.measures import excursion_slopes, meets, slope_ratio
 
-    policy = CFG.fce.policy
-    criterion = CriterionConfig("loosened")
-    samples, prims = _rocking([0.7, -0.9, 0.7, -0.9])
-    m = trial_measures(prims, samples, {}, policy, CFG.fce.loose_slope_ratio)
-    assert np.isnan(m["slope_ratio"]) and m["loosened"] is None
-    assert meets(criterion, m) is None
-    samples, prims = _rocking([0.7, -0.9] * 3)
-    m = trial_measures(prims, samples, {}, policy, CFG.fce.loose_slope_ratio)
-    assert m["slope_ratio"] == pytest.approx(1.0, abs=1e-9) and m["loosened"] is False
-    assert meets(criterion, m) is False
+    fce = CFG.fce
+    slopes = [12.0 * 0.92 ** i for i in range(12)]
+    truth = slopes[-1] / slopes[1]                 # the buccal excursions are 1, 3, ..., 11
+    for kw in ({}, {"gap": 0.03, "offset": -0.2, "noise": 1.0}):
+        ratio, ref = slope_ratio(excursion_slopes(_contour(slopes, **kw), fce), fce)
+        assert ratio == pytest.approx(truth, abs=0.02), kw
+        assert ref == pytest.approx(slopes[1], rel=0.05)
+    ratio, _ = slope_ratio(excursion_slopes(_contour(slopes[:3]), fce), fce)
+    assert np.isnan(ratio)
+    m = {"slope_ratio": ratio, "loosened": None}
+    assert meets(CriterionConfig("loosened"), m) is None
+    assert meets(CriterionConfig("slope_ratio", "<=", 0.5), m) is None
+
+
+def test_the_side_asymmetry_sees_a_stiffer_lingual_side():
+    """Known truth: the same contour on both sides reads about 0; a lingual side that
+    stiffens by 30 Nm/rad beyond 0.1 rad (a bone) reads ln of about 4."""
+    from toothpbd.experiments.measures import Contour, excursion_slopes, side_asymmetry
+
+    fce = CFG.fce
+    c = _contour([12.0] * 6)
+    assert side_asymmetry(excursion_slopes(c, fce), c, fce) == pytest.approx(0.0, abs=0.05)
+    bone = np.where(c.angle_rad > 0.1, 30.0 * (c.angle_rad - 0.1), 0.0)
+    c2 = Contour(c.t_s, c.angle_rad, c.torque_Nm + bone)
+    assert side_asymmetry(excursion_slopes(c2, fce), c2, fce) > np.log(3.0)
+
+

@@ -7,12 +7,12 @@ arms:
   - name: working
     policy: {}
 criterion:
-  measure: loosened           # F_y–angle slope down to fce.loose_slope_ratio
+  measure: loosened           # slope ratio <= fce.loose_slope_ratio (the rig's loose)
 prediction: above
 p0: 0.5                       # loosens more often than not
 trials: 20
 depends_on:
-  - "loosened = slope ratio <= fce.loose_slope_ratio (0.6) of the F_y–angle contour"
+  - "loosened = slope ratio <= fce.loose_slope_ratio = rig.loose_slope_fraction (0.35)"
   - "rig: plastic_damage_rate, fz_damage_effect (loosening under F_z)"
 thesis:
   result: 9 of 10 initial runs loosened the tooth (5 extracted, 3 loose with incidents)

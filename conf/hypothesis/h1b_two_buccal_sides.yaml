@@ -7,9 +7,9 @@ arms:
   - name: working
     policy: {}
 criterion:
-  measure: side_asymmetry     # |ln(first lingual slope / first buccal slope)|
+  measure: side_asymmetry     # |ln| lingual / buccal stiffest slope (docs/fce.md)
   op: "<="
-  threshold: 0.693            # within a factor 2 (a pig jaw's bone makes it ~4)
+  threshold: 0.693            # within a factor 2 (a pig jaw's bone makes it 3-4)
 prediction: above
 p0: 0.5
 trials: 20

@@ -16,7 +16,7 @@ min_effect: 0.25
 trials: 20
 depends_on:
   - "rig: fz_damage_effect (how much F_z speeds up the tearing of the fibres)"
-  - "loosened = slope ratio <= fce.loose_slope_ratio"
+  - "loosened = slope ratio <= fce.loose_slope_ratio = rig.loose_slope_fraction (0.35)"
 thesis:
   result: with F_z 9 of 10 loosened (initial runs); without F_z and large goals 0 of 5
   verdict: supported

@@ -13,7 +13,7 @@ p0: 0.5
 trials: 20
 depends_on:
   - "rig: fz_damage_effect depends on |F_z| only, not on its shape"
-  - "loosened = slope ratio <= fce.loose_slope_ratio"
+  - "loosened = slope ratio <= fce.loose_slope_ratio = rig.loose_slope_fraction (0.35)"
 thesis:
   result: 0 of 2 loosened; too few runs to conclude
   verdict: inconclusive

@@ -13,7 +13,7 @@ p0: 0.5
 trials: 20
 depends_on:
   - "rig: plastic_damage_rate and the plastic side's yield angle"
-  - "loosened = slope ratio <= fce.loose_slope_ratio"
+  - "loosened = slope ratio <= fce.loose_slope_ratio = rig.loose_slope_fraction (0.35)"
 thesis:
   result: 3 of 5 loosened, gums and roots intact
   verdict: supported

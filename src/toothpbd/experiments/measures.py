@@ -228,27 +228,32 @@ def excursion_slopes(c: Contour, fce: FceConfig,
 
 def slope_history(exc: pd.DataFrame, side: str) -> pd.DataFrame:
     """Every finite slope estimate of ``side`` in time order: ``t_s``, ``slope_Nm_per_rad``,
-    ``path`` (``out``/``in``)."""
+    ``path`` (``out``/``in``) and ``pushes``, the excursions (of either side) pushed
+    before it: its own excursion's index for a loading path, one more for unloading."""
     parts = []
     e = exc[exc["side"] == side]
-    for path in ("out", "in"):
+    index = np.flatnonzero((exc["side"] == side).to_numpy())
+    for path, done in (("out", 0), ("in", 1)):
         parts.append(pd.DataFrame({"t_s": e[f"t_{path}_s"].to_numpy(dtype=float),
                                    "slope_Nm_per_rad": e[f"slope_{path}_Nm_per_rad"]
-                                   .to_numpy(dtype=float), "path": path}))
+                                   .to_numpy(dtype=float), "path": path,
+                                   "pushes": (index + done).astype(float)}))
     h = pd.concat(parts, ignore_index=True)
     h = h[np.isfinite(h["slope_Nm_per_rad"]) & (h["slope_Nm_per_rad"] > 0)]
     return h.sort_values("t_s", kind="stable").reset_index(drop=True)
 
 
-def slope_ratio(exc: pd.DataFrame, t_end: float, fce: FceConfig) -> tuple[float, float]:
-    """The elastic slope of ``slope_side`` at the end of the recording over its first one.
+def slope_ratio(exc: pd.DataFrame, fce: FceConfig) -> tuple[float, float]:
+    """The elastic slope of ``slope_side`` after the recording's last push over its first one.
 
     The reference is the loading slope of the side's first excursion (before any
     push of that side into the plastic region). The end value comes from the last
     ``slope_trend_estimates`` estimates of the side: a least-squares line of
-    ln(slope) against time (its slope clipped at 0: loosening does not heal),
-    evaluated at ``t_end``, which carries the trend of the last estimates over the
-    last push, whose unloading the recording no longer holds.
+    ln(slope) against the number of pushes before each estimate (its slope clipped
+    at 0: loosening does not heal), evaluated after every excursion of the
+    recording has pushed. Damage comes push by push (Sec 5-2-2), so the trend per
+    push carries the last estimates over the last pushes, whose unloading the
+    recording no longer holds.
 
     Returns
     -------
@@ -265,10 +270,10 @@ def slope_ratio(exc: pd.DataFrame, t_end: float, fce: FceConfig) -> tuple[float,
     if not (np.isfinite(ref) and ref > 0):
         return nan, nan
     last = h.tail(fce.slope_trend_estimates)
-    tt, ll = last["t_s"].to_numpy(), np.log(last["slope_Nm_per_rad"].to_numpy())
-    dt = tt - tt.mean()
-    rate = min(0.0, float(dt @ (ll - ll.mean()) / (dt @ dt))) if np.ptp(tt) > 0 else 0.0
-    return float(math.exp(ll.mean() + rate * (t_end - tt.mean())) / ref), ref
+    pp, ll = last["pushes"].to_numpy(), np.log(last["slope_Nm_per_rad"].to_numpy())
+    dp = pp - pp.mean()
+    rate = min(0.0, float(dp @ (ll - ll.mean()) / (dp @ dp))) if np.ptp(pp) > 0 else 0.0
+    return float(math.exp(ll.mean() + rate * (len(exc) - pp.mean())) / ref), ref
 
 
 def _loading_path(c: Contour, row, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -369,8 +374,7 @@ def trial_measures(contour: Contour, primitives: pd.DataFrame, samples: pd.DataF
     out: dict[str, Any] = dict(observed(observations))
     nan = float("nan")
     exc = excursion_slopes(contour, fce, (fce.slope_side,))
-    t_end = float(contour.t_s[-1]) if len(contour.t_s) else nan
-    ratio, ref = slope_ratio(exc, t_end, fce)
+    ratio, ref = slope_ratio(exc, fce)
     out["slope_ratio"] = ratio
     out["loosened"] = bool(ratio <= fce.loose_slope_ratio) if np.isfinite(ratio) else None
     out["iterations_until_loose"] = _iterations_until_loose(exc, ref, samples, fce)

@@ -204,6 +204,7 @@ def markdown(results: dict, figures: list[str]) -> str:
                      "analysed)" if m["paired"] and len(m["arms"]) == 2 else ""),
                   f"- verdict: **{m['verdict']}** (p = {m['test']['p_value']:.3g}, "
                   f"opposite direction p = {m['test']['p_value_opposite']:.3g})",
+                  *continuous_effect_lines(m),
                   f"- thesis (Sec 8-2): {m['thesis']['result']} — "
                   f"{m['thesis']['verdict'] or 'no verdict'}"]
         for arm, s in m["arms"].items():
@@ -220,6 +221,25 @@ def markdown(results: dict, figures: list[str]) -> str:
             lines.append("- the conclusion depends on: " + "; ".join(m["depends_on"]))
         lines.append("")
     return "\n".join(lines) + "\n"
+
+
+def continuous_effect_lines(m: dict) -> list[str]:
+    """The effect on the number behind the criterion, beside the exact test
+    (``metrics/fce/<h>.json`` → ``continuous``; none for an observation)."""
+    c = m.get("continuous")
+    if not c:
+        return []
+    what = ("pseudo-median of the measure minus the threshold" if c["test"] ==
+            "wilcoxon_one_sample" else "treatment − control")
+    test = {"wilcoxon_one_sample": "Wilcoxon signed-rank", "wilcoxon_paired":
+            "Wilcoxon signed-rank, paired", "mann_whitney": "Mann–Whitney"}[c["test"]]
+    def num(v, none: str) -> str:   # non-finite values are null in the metrics
+        return none if v is None else f"{v:+.3g}"
+
+    return [f"- continuous effect on `{c['measure']}` ({what}, Hodges–Lehmann): "
+            f"{num(c['estimate'], '–')}, {c['level']:.0%} interval "
+            f"[{num(c['low'], '−∞')}, {num(c['high'], '+∞')}]; {test} p = "
+            f"{c['p_value']:.3g} (predicted: {c['direction']} than 0) — {c['verdict']}"]
 
 
 def _thesis_test(thesis: dict) -> str:
