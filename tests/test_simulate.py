@@ -12,8 +12,7 @@ from hypothesis import strategies as st
 from conftest import CFG
 from sim_reference import simulate_one
 from toothpbd.errors import ConfigError
-from toothpbd.learning.detector import Detector
-from toothpbd.learning.gmr import GMM
+from toothpbd.learning.detector import FallDetector
 from toothpbd.simulation.closed_loop import (
     GRID,
     STOP_REMOVED,
@@ -38,13 +37,15 @@ def tables(initial_slope: float, decay: float = 0.9, drop: float = 0.0,
         removal_slope=5.0, drop_slope_01=drop, floor_01=0.3, bone_pushes=bone)
 
 
-def models(jaw: str, detector: bool = True) -> Models:
-    det = None
-    if detector:
-        gmm = GMM(np.array([0.6, 0.4]), np.array([[0.5, 0.5], [0.2, 0.1]]),
-                  np.array([np.eye(2) * 0.05, np.eye(2) * 0.02]))
-        det = Detector(gmm, 0.02, 0.2, 6, 0.0, 50.0)
-    return Models(jaw, tables(16.0, drop=1.5, bone=3), tables(13.0, 0.92), det)
+#: a detector that sees the tooth of :func:`tables` give way through a short filter
+DETECTOR = FallDetector(filter_tau_s=0.02, rate_hz=50.0, drop_fraction=0.01,
+                        min_advance_rad=0.002, lead_fraction=0.3, lead_samples=5,
+                        plateau_fraction=0.7, probe_rad=0.02)
+
+
+def models(jaw: str, detector: bool = True, det: FallDetector = DETECTOR) -> Models:
+    return Models(jaw, tables(16.0, drop=1.5, bone=3), tables(13.0, 0.92),
+                  det if detector else None)
 
 
 SIM = replace(CFG.simulate, duration_s=120.0)
@@ -190,3 +191,28 @@ def test_compacting_finished_trials_changes_no_outcome(jaw):
         np.testing.assert_array_equal(getattr(a, key), getattr(b, key), err_msg=key)
     for key in a.traces:
         np.testing.assert_array_equal(a.traces[key], b.traces[key], err_msg=key)
+
+
+def test_the_loop_reads_the_tooth_as_the_learned_detector_does():
+    """The detector in the loop filters θ and τ_env itself (the robot's causal filter,
+    Eq (4-7)) and then steps the learned detector: on one push it fires on the sample
+    where the learned detector, given the causally filtered push, fires."""
+    from toothpbd.analysis.preprocess import lowpass
+    from toothpbd.learning.detector import calibrate_detector
+    from toothpbd.simulation.detector import watch
+    from toothpbd.simulation.state import Watch
+
+    det = calibrate_detector(CFG.learn, 0.2, 50.0)
+    dt = 1.0 / det.rate_hz
+    t = np.arange(0.0, 5.0, dt)
+    theta = np.minimum(0.1 * t, 0.45)
+    tau = 3.0 * np.tanh(theta / 0.1) - np.clip((theta - 0.3) / 0.02, 0, 1) * 0.3
+    causal = lowpass(np.column_stack([theta, tau]), det.filter_tau_s, dt, zero_phase=False)
+    expected = det.fire_time(t, causal[:, 0], causal[:, 1])
+    w = Watch.empty(det, 1)
+    fired_at = None
+    for k in range(len(t)):
+        watch(det, w, theta[k:k + 1], tau[k:k + 1], np.array([True]))
+        if w.fired[0] and fired_at is None:
+            fired_at = t[k]
+    assert expected is not None and fired_at == pytest.approx(expected)
