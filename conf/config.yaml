@@ -106,6 +106,9 @@ transform:
   slowdown_speed_ratio: 0.6     # ... a slow regime: below this fraction of the speed before it
   slowdown_min_duration_s: 0.2  # ... going on, still moving, at least this long
   slowdown_noise_window_s: 0.2  # ... the penalty's noise: the angle about a local cubic this long
+  plateau_slope_ratio: 0.35     # plateau of the reaction: T_x-angle slope below this of the stiffest
+  plateau_min_span_rad: 0.02    # ... the stiffest over a segment of at least this angle
+  plateau_min_advance_rad: 0.01 # ... and the angle advancing this far on the plateau
   crack_threshold: 6.0          # cracks: a release beyond both trends by this many noise sds
   crack_min_separation_s: 1.0
   crack_trend_samples: 5        # ... each side's trend over this many wrench samples

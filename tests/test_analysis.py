@@ -16,9 +16,12 @@ from scipy.sparse.csgraph import maximum_bipartite_matching
 
 from conftest import CFG, TOPICS, default_config
 from toothpbd.analysis.analyse import (
+    COLUMN,
     PRIMITIVE_COLUMNS,
+    VARIABLES,
     analyse_dataset,
     match_events,
+    rest_angle,
     score_against_truth,
 )
 from toothpbd.data.ingest import ingest_dataset
@@ -81,10 +84,10 @@ def _check_instrument_scores(sc: dict) -> None:
     assert sc["trim"]["max_removed_end_s"] <= 0.2
     slow, visible, alg1 = (total[k] for k in ("changepoints", "changepoints_visible",
                                                "changepoints_alg1"))
-    assert slow["precision"] >= 0.95
-    assert visible["f1"] >= 0.9
-    assert slow["f1"] >= 0.78
-    assert slow["f1"] >= alg1["f1"] + 0.3
+    assert slow["precision"] >= 0.85 and slow["recall"] >= 0.85
+    assert slow["f1"] >= 0.9
+    assert visible["precision"] >= 0.95 and visible["f1"] >= 0.9
+    assert slow["f1"] >= alg1["f1"] + 0.5
     cracks = total["cracks"]
     assert cracks["f1"] >= 0.9 and cracks["precision"] >= 0.95
     assert total["cracks_strict"]["hits"] == cracks["hits"]
@@ -138,6 +141,27 @@ def test_trimming_keeps_the_task_and_little_else(result, truths):
         assert -0.2 <= end <= 2.0, d.demo_id
 
 
+@pytest.mark.parametrize("held_at", [0.35, -0.3, None])
+def test_angle_zero_is_the_rest_position_of_the_rocking(held_at):
+    """Step 6: the rest angle is where the rocking tooth is unloaded (T_x = 12 Nm/rad ×
+    (θ − 0.1), F_y with an offset of a sideways press), also when the tooth comes out at
+    the end and is held, unloaded, at ``held_at`` for longer than the rocking took."""
+    rng = np.random.default_rng(0)
+    t = np.arange(0.0, 20.0, 0.02)
+    theta = 0.1 + 0.4 * np.sin(2 * np.pi * t / 8.0)
+    tx = 12.0 * (theta - 0.1)
+    fy = -tx / 0.02 + 2.0 * np.sin(2 * np.pi * t / 40.0)
+    if held_at is not None:
+        n = 1500
+        theta = np.concatenate([theta, np.full(n, held_at)])
+        tx, fy = np.concatenate([tx, np.zeros(n)]), np.concatenate([fy, np.zeros(n)])
+    table = np.zeros((len(theta), len(VARIABLES)))
+    table[:, COLUMN["ox_rad"]] = theta + rng.normal(0.0, 1e-3, len(theta))
+    table[:, COLUMN["tx_Nm"]] = tx + rng.normal(0.0, 0.03, len(theta))
+    table[:, COLUMN["fy_N"]] = fy + rng.normal(0.0, 1.0, len(theta))
+    assert rest_angle(table, CFG.transform) == pytest.approx(0.1, abs=0.01)
+
+
 def test_primitive_table(result):
     p = result.primitives
     assert list(p.columns) == list(PRIMITIVE_COLUMNS)
@@ -167,7 +191,8 @@ def test_rotation_centres_per_primitive_near_the_truth(result, truths):
 def test_every_crack_and_glue_break_is_accounted_for(result, truths, scores):
     """Hits plus misses are the rig's cracks inside the kept windows; the releases found at
     the glue bond breaking are every glue break inside them (one per plastic jaw); the
-    change-point table has Alg 1's points, the slow-downs and the cracks."""
+    change-point table has Alg 1's points, the slow-downs, the plateaus and the cracks, at
+    most one slow-down or plateau per primitive."""
     inside = {"crack": 0, "glue_break": 0}
     for d in result.demos:
         t0, t1 = d.samples["t_s"].iloc[0], d.samples["t_s"].iloc[-1]
@@ -178,8 +203,10 @@ def test_every_crack_and_glue_break_is_accounted_for(result, truths, scores):
     assert cracks["hits"] + cracks["misses"] == inside["crack"] > 0
     assert scores["other_releases"]["glue_break"] == inside["glue_break"] == 6
     cp = result.changepoints
-    assert set(cp["kind"]) == {"movement", "slowdown", "crack"}
+    assert set(cp["kind"]) == {"movement", "slowdown", "plateau", "crack"}
     assert (cp.groupby("demo_id").size() > 0).all()
+    regime = cp[cp["kind"].isin(["slowdown", "plateau"])]
+    assert not regime.duplicated(["demo_id", "primitive"]).any()
 
 
 @pytest.mark.parametrize(("pose_hz", "wrench_hz"), [(55.0, 30.0), (140.0, 900.0)])

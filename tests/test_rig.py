@@ -19,7 +19,14 @@ from toothpbd.data.recording import list_demos
 from toothpbd.errors import ConfigError
 from toothpbd.reporting.figures import trend
 from toothpbd.reporting.views import DemoView, view_demo
-from toothpbd.world.demonstrator import demonstrate
+from toothpbd.world.demonstrator import (
+    Hand,
+    LooseFeel,
+    TrajectoryBuffer,
+    demonstrate,
+    draw_traits,
+    rock_primitive,
+)
 from toothpbd.world.params import DemonstratorConfig, RigConfig, check_rig
 from toothpbd.world.recorder import record_dataset
 from toothpbd.world.rig import Tooth, sample_tooth
@@ -152,6 +159,30 @@ def _run(rig: RigConfig, seed: int = 3, jaw: str = "pig", demo: DemonstratorConf
     tooth = Tooth(sample_tooth(jaw, "molar", rig, rng), rig)
     traj = demonstrate(tooth, demo or CFG.demonstrator, rng, leak=True)
     return tooth, traj
+
+
+@pytest.mark.parametrize("jaw", ["plastic", "pig"])
+def test_the_hand_feels_the_slope_and_slows_at_the_plateau_wherever_it_starts(jaw):
+    """Fig 4-6: the hand feels the tooth's elastic slope from the rest position and marks
+    its slow-down (the truth's change point) where the reaction flattens, beyond the
+    yield angle and before the goal: the same excursion whether the primitive starts at
+    rest or on the other side (a tooth that neither loosens nor has bone or glue, so
+    the start leaves it unchanged)."""
+    rig = replace(CFG.rig, crack_rate_per_s=0.0, damage_rate=0.0, plastic_damage_rate=0.0,
+                  crack_damage=0.0, bone_stiffness_Nm_per_rad=0.0, glue_torque_Nm=0.0)
+    marks = []
+    for start in (0.0, -0.3, -0.6):
+        rng = np.random.default_rng(5)
+        tooth = Tooth(sample_tooth(jaw, "molar", rig, rng), rig)
+        traits = draw_traits(CFG.demonstrator, rng, leak=False)
+        buf = TrajectoryBuffer()
+        record, felt = rock_primitive(tooth, Hand(t=0.0, theta=start), traits, LooseFeel(), 0,
+                                      0.9, 0.0, CFG.demonstrator, rng, buf)
+        assert felt == pytest.approx(tooth.slope("lingual"), rel=0.02)
+        mark = float(np.interp(record["change_point_s"], buf.t, buf.theta))
+        assert tooth.yield_angle("lingual") < mark < record["goal_rad"]
+        marks.append(mark)
+    assert max(marks) - min(marks) < 1.5 * CFG.demonstrator.slope_probe_rad
 
 
 def test_damage_rate_zero_means_no_loosening():

@@ -21,6 +21,7 @@ from toothpbd.analysis.segment import (
     detect_cracks,
     movement_onsets,
     noise_sd,
+    plateau_onset,
     segment_primitives,
     slowdown,
 )
@@ -357,6 +358,58 @@ def test_a_stop_is_not_a_slowdown(goal, seed, transform):
     t, angle, ts, tg, _ = _hand(goal, goal - 0.02, seed=seed)
     assert tg - ts < 0.2
     assert _slowdown_of(t, angle, transform) is None
+
+
+def _push(reaction, goal: float = 0.6, speed: float = 0.3, rate: float = 50.0,
+          start: float = -0.2, torque_sd: float = 0.03, seed: int = 0):
+    """One outward push from ``start`` (the other side) to ``goal`` at ``speed`` with the
+    rig's 3-mrad tremor, and the torque ``reaction(θ)`` plus its noise (Nm); the hand
+    stops at the goal at once (a stop for comfort) and holds it for 0.3 s while the
+    torque settles by 0.1 Nm. Returns the angle and the torque."""
+    rng = np.random.default_rng(seed)
+    n_move, n_hold = int((goal - start) / speed * rate), int(0.3 * rate)
+    theta = np.concatenate([np.linspace(start, goal, n_move), np.full(n_hold, goal)])
+    theta = theta + 0.003 * np.sin(2 * np.pi * 9.0 * np.arange(len(theta)) / rate)
+    settle = np.concatenate([np.zeros(n_move), np.linspace(0.0, 0.1, n_hold)])
+    torque = np.sign(theta) * (reaction(np.abs(theta)) - settle) \
+        + rng.normal(0.0, torque_sd, len(theta))
+    return theta, torque
+
+
+def _plateau_of(theta, torque, cfg, direction: int = 1):
+    return plateau_onset(theta, torque, direction, noise_sd(torque), cfg.plateau_slope_ratio,
+                         cfg.plateau_min_span_rad, cfg.plateau_min_advance_rad,
+                         round(cfg.pelt_min_segment_s * cfg.resample_hz))
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize(("knee", "goal"), [(0.3, 0.6), (0.45, 0.6), (0.2, 0.9)])
+def test_the_plateau_of_the_reaction_is_found_at_its_knee(knee, goal, seed, transform):
+    """Fig 4-6: an elastic rise of 12 Nm/rad that turns into a plateau of 1 Nm/rad at
+    ``knee``: its onset is found within 0.03 rad of the knee, whichever way the push goes."""
+    def reaction(x):
+        return np.where(x < knee, 12.0 * x, 12.0 * knee + 1.0 * (x - knee))
+    theta, torque = _push(reaction, goal, seed=seed)
+    k = _plateau_of(theta, torque, transform)
+    assert k is not None and abs(theta[k] - knee) <= 0.03
+    k = _plateau_of(-theta, -torque, transform, direction=-1)
+    assert k is not None and abs(theta[k] - knee) <= 0.03
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_no_plateau_in_an_elastic_push_a_bone_contact_or_a_dead_zone(seed, transform):
+    """A push that stays elastic to its goal and stops there, one that meets a hard bone
+    (the slope rises to 60 Nm/rad at 0.15 rad) until the hand stops, one whose bone
+    contact starts with a 0.015-rad spike of 112 Nm/rad (no extent: not the stiffest
+    slope) before 37 Nm/rad, and one through a dead zone of 0.05 rad at the rest
+    position: none has a plateau (the torque settling while the hand holds is not one)."""
+    elastic = _push(lambda x: 12.0 * x, 0.4, seed=seed)
+    bone = _push(lambda x: 12.0 * x + 48.0 * np.maximum(0.0, x - 0.15), 0.2, seed=seed)
+    spike = _push(lambda x: 12.0 * x + 100.0 * np.clip(x - 0.15, 0.0, 0.015)
+                  + 25.0 * np.maximum(0.0, x - 0.165), 0.21, seed=seed)
+    dead = _push(lambda x: 12.0 * np.maximum(0.0, x - 0.05), 0.4, seed=seed)
+    for theta, torque in (elastic, bone, spike, dead):
+        assert _plateau_of(theta, torque, transform) is None
 
 
 def _onsets(t, angle, cfg):

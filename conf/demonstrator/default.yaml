@@ -27,7 +27,7 @@ fz_press_N_max: -20.0
 fz_pull_N_min: 10.0
 fz_pull_N_max: 30.0
 fz_press_ramp_s: 10.0
-loose_feel_fraction: 0.55
+loose_feel_fraction: 0.5
 sideways_leak_min: 0.5
 sideways_leak_max: 0.8
 tremor_position_m: 0.0003

@@ -44,6 +44,7 @@ from toothpbd.analysis.segment import (
     movement_onsets,
     noise_sd,
     segment_primitives,
+    plateau_onset,
     slowdown,
 )
 from toothpbd.data.recording import Setup
@@ -233,12 +234,21 @@ def rest_angle(filt: np.ndarray, cfg: TransformConfig) -> float:
     """The angle where the tooth is unloaded, rad: θ = 0 of the analysis.
 
     The median angle of the samples whose T_x and F_y are both within
-    ``rest_fraction`` of their extremes of zero; the first angle if fewer than
-    ``rest_min_samples`` are.
+    ``rest_fraction`` of their extremes of zero, among the samples of the rocking:
+    from the first to the last time T_x swings from a load on one side to a load on
+    the other (beyond ``rest_fraction`` of its extreme each). Unloaded samples
+    outside it (the tooth out and held, at the end) may lie at any angle. The
+    first angle if fewer than ``rest_min_samples`` such samples are.
     """
     ox = filt[:, COLUMN["ox_rad"]]
     tx, fy = np.abs(filt[:, COLUMN["tx_Nm"]]), np.abs(filt[:, COLUMN["fy_N"]])
     rest = (tx < cfg.rest_fraction * tx.max()) & (fy < cfg.rest_fraction * fy.max())
+    loaded = np.flatnonzero(tx > cfg.rest_fraction * tx.max())
+    side = np.sign(filt[loaded, COLUMN["tx_Nm"]])
+    swings = loaded[1:][side[1:] != side[:-1]]
+    if len(swings):
+        rest[:int(loaded[np.searchsorted(loaded, swings[0]) - 1])] = False
+        rest[int(swings[-1]) + 1:] = False
     return float(np.median(ox[rest])) if rest.sum() >= cfg.rest_min_samples else float(ox[0])
 
 
@@ -407,6 +417,8 @@ def _change_points(demo_id: str, t: np.ndarray, ox: np.ndarray, n_prims: int,
 #: smallest noise of the slow-downs' penalty, rad: keeps a noise-free straight stretch one
 #: segment (the rounding of the prefix sums is far below it)
 NOISE_FLOOR_RAD = 1e-7
+#: the least torque noise of a plateau's penalty, Nm (a noise-free contour stays one line)
+NOISE_FLOOR_NM = 1e-7
 
 
 def _slowdowns(demo_id: str, t: np.ndarray, ox_raw: np.ndarray, ox_light: np.ndarray,
@@ -432,6 +444,42 @@ def _slowdowns(demo_id: str, t: np.ndarray, ox_raw: np.ndarray, ox_light: np.nda
                      cfg.min_speed_rad_per_s, cfg.slowdown_min_duration_s, min_size)
         if k is not None:
             rows.append({"demo_id": demo_id, "kind": "slowdown", "t_s": float(t[p.start + k]),
+                         "primitive": i, "score": float("nan")})
+    return pd.DataFrame(rows, columns=["demo_id", "kind", "t_s", "primitive", "score"])
+
+
+def _plateaus(demo_id: str, t: np.ndarray, ox_raw: np.ndarray, tx_raw: np.ndarray,
+              ox_light: np.ndarray, prims: list[Primitive], slowdowns: pd.DataFrame,
+              lag: int, cfg: TransformConfig) -> pd.DataFrame:
+    """Plateau onsets of the reaction (Fig 4-6; :func:`plateau_onset`), kind ``plateau``, in
+    the primitives whose movement shows no slow-down.
+
+    Fig 4-6 finds the slow-down of the movement at the start of the force's
+    plateau; where the hand reaches its goal or stops within a moment of that
+    (it was decelerating anyway), the movement does not show it and the
+    reaction's plateau is the event. Each primitive is searched on the unfiltered
+    angle and T_x about the rotation centre from its onset to where the lightly
+    filtered angle comes within ``onset_noise_sds`` noise sds of its stop (the
+    tolerance of the onsets, :func:`_primitives`). The torque's noise is that of
+    its ``lag``-spaced second differences (``lag``: samples per wrench reading).
+    """
+    noise = max(noise_sd(tx_raw, lag), NOISE_FLOOR_NM)
+    near_stop = cfg.onset_noise_sds * noise_sd(ox_raw)
+    min_size = max(2, round(cfg.pelt_min_segment_s * cfg.resample_hz))
+    seen = set(slowdowns["primitive"])
+    rows = []
+    for i, p in enumerate(prims):
+        if i in seen:
+            continue
+        stop = p.start + int(np.argmax(p.direction * ox_light[p.start:p.end]))
+        a = p.direction * ox_light[p.start:stop + 1]
+        end = p.start + int(np.flatnonzero(a >= a[-1] - near_stop)[0])
+        span = slice(p.start, end + 1)
+        k = plateau_onset(ox_raw[span], tx_raw[span], p.direction, noise,
+                          cfg.plateau_slope_ratio, cfg.plateau_min_span_rad,
+                          cfg.plateau_min_advance_rad, min_size)
+        if k is not None:
+            rows.append({"demo_id": demo_id, "kind": "plateau", "t_s": float(t[p.start + k]),
                          "primitive": i, "score": float("nan")})
     return pd.DataFrame(rows, columns=["demo_id", "kind", "t_s", "primitive", "score"])
 
@@ -525,8 +573,12 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
 
     movement, cp = _change_points(demo_id, t, ox, len(prims), prim_index, cfg)
     slowdowns = _slowdowns(demo_id, t, ox_raw, ox_light, prims, cfg)
+    tx_raw = transport_torque(unfilt[:, block(TORQUE)], unfilt[:, block(FORCE)],
+                              np.array([0.0, *c_all]))[:, TORQUE.index("tx_Nm")]
+    lag = max(1, math.ceil(cfg.resample_hz / float(setup.rates_hz["wrench"]) - 1e-9))
+    plateaus = _plateaus(demo_id, t, ox_raw, tx_raw, ox_light, prims, slowdowns, lag, cfg)
     cracks, t_crack = _cracks(demo_id, t_raw, raw, setup, t, vel, c_all, prim_index, cfg)
-    changepoints = pd.concat([movement, slowdowns, cracks], ignore_index=True)
+    changepoints = pd.concat([movement, slowdowns, plateaus, cracks], ignore_index=True)
 
     out = pd.DataFrame(filt, columns=list(VARIABLES))
     out.insert(0, "t_s", t)
@@ -549,6 +601,7 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
         "changepoint_candidates": len(cp.candidates),
         "changepoints": len(cp.points),
         "slowdowns": len(slowdowns),
+        "plateaus": len(plateaus),
         "cracks": len(t_crack),
         "rotation_centre": {"centre_y_m": float(c_all[0]), "centre_z_m": float(c_all[1]),
                             "radius_m": r_all},
@@ -764,9 +817,11 @@ def score_against_truth(result: DatasetAnalysis, truths: dict[str, dict],
     - ``boundaries``: primitive starts against the true movement onsets
       (``boundary_tolerance_s``), with the signed start errors of the matched
       ones (``start_error_s``: median and 5–95 % range);
-    - ``changepoints``: the slow-downs (kind ``slowdown``) against the
-      demonstrator's slow-down onsets (Fig 4-6, ``changepoint_tolerance_s``);
-      ``changepoints_visible`` against those after which the hand still moves
+    - ``changepoints``: the slow-downs of the movement (kind ``slowdown``) and the
+      reaction's plateau onsets (kind ``plateau``, in the primitives without a
+      slow-down) against the demonstrator's slow-down onsets (Fig 4-6,
+      ``changepoint_tolerance_s``); ``changepoints_visible``: the movement's
+      slow-downs alone against the onsets after which the hand still moves
       for ``slowdown_min_duration_s`` before it stops (a slow-down closer to the
       stop leaves the movement as it was: the hand was decelerating anyway);
       ``changepoints_alg1``: Alg 1's final points (kind ``movement``, the thesis
@@ -797,7 +852,8 @@ def score_against_truth(result: DatasetAnalysis, truths: dict[str, dict],
         cp = d.changepoints
         detected = {
             "boundaries": d.primitives["t_start_s"].to_numpy(),
-            "changepoints": cp.loc[cp["kind"] == "slowdown", "t_s"].to_numpy(),
+            "changepoints": np.sort(cp.loc[cp["kind"].isin(["slowdown", "plateau"]),
+                                           "t_s"].to_numpy()),
             "changepoints_visible": cp.loc[cp["kind"] == "slowdown", "t_s"].to_numpy(),
             "changepoints_alg1": cp.loc[cp["kind"] == "movement", "t_s"].to_numpy(),
             "cracks": cp.loc[cp["kind"] == "crack", "t_s"].to_numpy(),

@@ -33,6 +33,9 @@ class TransformConfig:
     slowdown_speed_ratio: float
     slowdown_min_duration_s: float
     slowdown_noise_window_s: float
+    plateau_slope_ratio: float
+    plateau_min_span_rad: float
+    plateau_min_advance_rad: float
     crack_threshold: float
     crack_min_separation_s: float
     crack_trend_samples: int
@@ -70,7 +73,7 @@ def check_transform(t: TransformConfig) -> None:
     for key in ("resample_hz", "filter_tau_s", "trim_window_s", "min_speed_rad_per_s",
                 "min_primitive_amplitude_rad", "onset_filter_tau_s", "onset_noise_sds",
                 "changepoint_min_distance_s", "pelt_min_segment_s", "slowdown_min_duration_s",
-                "slowdown_noise_window_s",
+                "slowdown_noise_window_s", "plateau_min_span_rad", "plateau_min_advance_rad",
                 "crack_threshold", "crack_min_separation_s", "convergence_cv",
                 "boundary_tolerance_s", "changepoint_tolerance_s", "crack_tolerance_s",
                 "min_rocking_amplitudes", "circle_outlier_mads", "circle_min_tolerance_m"):
@@ -82,7 +85,7 @@ def check_transform(t: TransformConfig) -> None:
              "must be 'forward' or 'central'")
     for key in ("small_variance_fraction", "correlation_threshold", "max_trim_fraction",
                 "monotonic_threshold", "independence_threshold", "trim_partner_r",
-                "rest_fraction", "slowdown_speed_ratio"):
+                "rest_fraction", "slowdown_speed_ratio", "plateau_slope_ratio"):
         value = getattr(t, key)
         require(0 < value < 1 or (key == "max_trim_fraction" and value == 1), f"transform.{key}",
                  value, "must be in (0, 1)")

@@ -373,3 +373,55 @@ def noise_sd(y: np.ndarray, lag: int = 1) -> float:
     if len(y) < 2 * lag + 1:
         return 0.0
     return robust_spread(y[2 * lag:] - 2.0 * y[lag:-lag] + y[:-2 * lag]) / math.sqrt(6.0)
+
+
+
+def plateau_onset(angle: np.ndarray, torque: np.ndarray, direction: int, noise_sd: float,
+                  slope_ratio: float, min_span: float, min_advance: float,
+                  min_size: int) -> int | None:
+    """The onset of the reaction's plateau on one outward movement (Fig 4-6), or None.
+
+    The torque beyond the rest position is segmented into lines over the angle
+    by :func:`~toothpbd.analysis.pelt.pelt_linear` with the BIC penalty for the
+    torque's ``noise_sd`` (the elastic rise, the bone's stiffening, the plateau
+    are regimes of one piecewise-linear contour). The plateau starts with the
+    first segment whose slope is below ``slope_ratio`` of the stiffest slope
+    before it, where only segments spanning at least ``min_span`` rad count as
+    the stiffest (a few samples at a bone contact or a stop give a slope of no
+    extent); the angle must then still advance by ``min_advance`` rad (a
+    plateau is felt while the tooth moves, not in the torque's settling once the
+    hand has stopped). A dead zone at the rest position, before any stiff
+    segment, is not a plateau.
+
+    Parameters
+    ----------
+    angle, torque : ndarray, shape (n,)
+        The unfiltered angle (rad) and torque (Nm, about the rotation centre) from
+        the movement's onset to where it stops.
+    direction : int
+        +1 or −1, the direction of the movement.
+    noise_sd : float
+        Standard deviation of the torque's noise, Nm.
+    min_size : int
+        Fewest samples in a segment.
+
+    Returns
+    -------
+    int or None
+        Sample index (into ``angle``) of the onset.
+    """
+    a = direction * np.asarray(angle, dtype=np.float64)
+    tq = direction * np.asarray(torque, dtype=np.float64)
+    out = np.flatnonzero(a > 0.0)
+    if len(out) < 2 * min_size:
+        return None
+    first = int(out[0])
+    x, y = a[first:], tq[first:]
+    seg = fit_segments(y, x, pelt_linear(y, x, bic_penalty(noise_sd, len(y)), min_size))
+    stiffest = 0.0
+    for lo, hi, slope in zip(seg.start, seg.end, seg.slope, strict=True):
+        if stiffest > 0.0 and slope < slope_ratio * stiffest:
+            return first + int(lo) if x[-1] - x[lo] >= min_advance else None
+        if x[hi - 1] - x[lo] >= min_span:
+            stiffest = max(stiffest, slope)
+    return None

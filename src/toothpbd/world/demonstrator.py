@@ -199,13 +199,20 @@ class Hand:
 class LooseFeel:
     """How loose the tooth feels: each primitive's felt slope against the first ones.
 
-    ``ratio`` is the lowest ratio of a primitive's felt slope to the largest of
-    the first ``loose_feel_primitives`` of its side, 1 for an intact tooth.
+    Per side, the lowest ratio of a primitive's felt slope to the largest of the
+    first ``loose_feel_primitives`` of that side; ``ratio``, the tooth's, is the
+    larger of the two sides' (it feels loose once it gives on both): a stiffness
+    that only one side loses, the glue bond breaking or the lingual bone
+    receding, is not the fibres giving way. 1 for an intact tooth.
     """
 
     first_slope: dict = field(default_factory=lambda: {"lingual": 0.0, "buccal": 0.0})
     seen: dict = field(default_factory=lambda: {"lingual": 0, "buccal": 0})
-    ratio: float = 1.0
+    side_ratio: dict = field(default_factory=lambda: {"lingual": 1.0, "buccal": 1.0})
+
+    @property
+    def ratio(self) -> float:
+        return max(self.side_ratio.values())
 
     def update(self, side: str, slope: float, cfg: DemonstratorConfig) -> None:
         """Take in the felt slope (Nm/rad) of a finished primitive on ``side``."""
@@ -213,7 +220,7 @@ class LooseFeel:
             if self.seen[side] < cfg.loose_feel_primitives:
                 self.first_slope[side] = max(self.first_slope[side], slope)
             self.seen[side] += 1
-            self.ratio = min(self.ratio, slope / self.first_slope[side])
+            self.side_ratio[side] = min(self.side_ratio[side], slope / self.first_slope[side])
 
     def progress(self, cfg: DemonstratorConfig) -> float:
         """0 for an intact tooth → 1 once its slope feels ``loose_feel_fraction`` of the first."""
@@ -224,8 +231,10 @@ class LooseFeel:
 class OutwardFeel:
     """What the hand feels on a primitive's way out: peak torque, slope, plateau.
 
-    The slope is probed over steps of ``slope_probe_rad``; ``k_ref`` is the
-    largest probed slope. The hand slows down (``t_slow``, the change point of
+    The slope is probed over steps of ``slope_probe_rad`` of the excursion from
+    the rest position (excursion 0, torque 0: a primitive starts on the other
+    side, and the hand feels only once it has crossed the rest position);
+    ``k_ref`` is the largest probed slope. The hand slows down (``t_slow``, the change point of
     Fig 4-6) once a probed slope is below ``plateau_fraction`` of ``k_ref``
     with the torque above ``plateau_min_torque_fraction`` of the peak.
     """
@@ -248,13 +257,15 @@ class OutwardFeel:
                 self.slowed, self.t_slow = True, t
             self.probe_theta, self.probe_torque = a, torque
 
-    def stop(self, torque: float, remaining: float, cfg: DemonstratorConfig) -> str | None:
+    def stop(self, torque: float, remaining: float, exploring: bool, cfg: DemonstratorConfig
+             ) -> str | None:
         """Why the hand stops now, or ``None``: the torque is uncomfortable (``comfort``), it
-        gives way after the plateau (``give``, the ultimate strength), or the goal is
-        ``remaining`` ≤ ``goal_tolerance_rad`` away (``goal``)."""
+        gives way after the plateau (``give``, the ultimate strength; only on the way to an
+        ``exploring`` goal, Sec 6-1-2: towards a fixed goal the hand goes on to it), or the
+        goal is ``remaining`` ≤ ``goal_tolerance_rad`` away (``goal``)."""
         if torque > cfg.comfort_torque_Nm:
             return "comfort"
-        if self.slowed and torque < (1.0 - cfg.drop_fraction) * self.peak:
+        if exploring and self.slowed and torque < (1.0 - cfg.drop_fraction) * self.peak:
             return "give"
         if remaining <= cfg.goal_tolerance_rad:
             return "goal"
@@ -352,7 +363,8 @@ def rock_primitive(tooth: Tooth, hand: Hand, traits: Traits, loose: LooseFeel, i
     start, t_start = hand.theta, hand.t
     expected = abs(goal - start) / (cfg.expected_speed_fraction * traits.speed_rad_per_s) \
         + cfg.dwell_s
-    out = OutwardFeel(abs(hand.theta))
+    out = OutwardFeel(0.0)
+    exploring = tooth.params.jaw == "pig" and side == "lingual"   # choose_goal's growing goals
     stop_reason: str | None = "goal"
     slope_at_start = tooth.slope("lingual")
     damage_at_start = tooth.damage
@@ -375,7 +387,7 @@ def rock_primitive(tooth: Tooth, hand: Hand, traits: Traits, loose: LooseFeel, i
         hand.t = t + dt
         if moving and direction * hand.theta > 0.0:
             out.feel(abs(hand.theta), abs(torque), hand.t, cfg)
-            stop_reason = out.stop(abs(torque), direction * (goal - hand.theta), cfg)
+            stop_reason = out.stop(abs(torque), direction * (goal - hand.theta), exploring, cfg)
             if stop_reason is not None:
                 moving, hand.omega, t_goal = False, 0.0, hand.t
                 goal_reached = hand.theta
