@@ -43,8 +43,8 @@ from toothpbd.analysis.segment import (
     detect_cracks,
     movement_onsets,
     noise_sd,
-    segment_primitives,
     plateau_onset,
+    segment_primitives,
     slowdown,
 )
 from toothpbd.data.recording import Setup

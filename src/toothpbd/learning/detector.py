@@ -126,7 +126,10 @@ class FallDetector:
     the time of the torque's running maximum; (2) the torque, with a share of
     the filter's lag led back, has fallen ``drop_fraction`` below that maximum;
     (3) the angle has advanced ``min_advance_rad`` beyond where the maximum was:
-    the tooth gives way while it is pushed further, not while it is held.
+    the tooth gives way while it is pushed further, not while it is held. The angle
+    of (3) is read through the exact inverse of the causal filter (one sample late):
+    the robot knows its own angle without the filter's lag, and through the lag a
+    push that has stopped would still seem to advance for a few tenths of a second.
 
     Attributes
     ----------
@@ -182,7 +185,8 @@ class FallDetector:
 class FallState:
     """What :func:`fall_step` keeps, for ``n`` pushes at once (arrays of shape ``(n,)``).
 
-    ``history``: the last ``lead_samples + 1`` torques read, ``(lead_samples + 1, n)``
+    ``history``: the last ``lead_samples + 1`` torques and angles read,
+    ``(lead_samples + 1, 2, n)``
     (a ring, ``count`` of them written); ``peak`` and ``at_peak``: the running
     maximum of the led torque in the push (Nm) and the angle there (rad);
     ``probe_angle``, ``probe_torque``: the last point the slope was read from (NaN:
@@ -204,7 +208,7 @@ class FallState:
     @classmethod
     def empty(cls, det: FallDetector, n: int) -> FallState:
         z = np.zeros(n)
-        return cls(np.zeros((det.lead_samples + 1, n)), np.full(n, -np.inf), z.copy(),
+        return cls(np.zeros((det.lead_samples + 1, 2, n)), np.full(n, -np.inf), z.copy(),
                    np.full(n, np.nan), z.copy(), z.copy(), np.zeros(n, dtype=bool),
                    np.zeros(n, dtype=bool))
 
@@ -218,14 +222,20 @@ def fall_step(det: FallDetector, state: FallState, angle: np.ndarray, torque: np
     its plateau, so the next watched one begins afresh.
     """
     m = det.lead_samples + 1
-    state.history[state.count % m] = torque
+    state.history[state.count % m] = (torque, angle)
     state.count += 1
     if state.count >= m:
-        old = state.history[state.count % m]
-        led = torque + det.lead_fraction * det.filter_tau_s * (torque - old) * (
-            det.rate_hz / det.lead_samples)
+        old_torque, old_angle = state.history[state.count % m]
+        gain = det.lead_fraction * det.filter_tau_s * det.rate_hz / det.lead_samples
+        led = torque + gain * (torque - old_torque)
     else:
         led = torque
+    if state.count >= 2:
+        a = filter_coefficient(det.filter_tau_s, det.rate_hz)
+        prev = state.history[(state.count - 2) % m][1]
+        led_angle = (angle - a * prev) / (1.0 - a)
+    else:
+        led_angle = angle
     # the contour's slope over probe_rad, and the plateau (Fig 5-2)
     begin = watching & np.isnan(state.probe_angle)
     state.probe_angle = np.where(watching, np.where(begin, angle, state.probe_angle), np.nan)
@@ -244,11 +254,11 @@ def fall_step(det: FallDetector, state: FallState, angle: np.ndarray, torque: np
     state.peak = np.where(watching, state.peak, -np.inf)
     new = watching & (led > state.peak)
     state.peak = np.where(new, led, state.peak)
-    state.at_peak = np.where(new, angle, state.at_peak)
+    state.at_peak = np.where(new, led_angle, state.at_peak)
     state.plateau_at_peak = np.where(new, state.plateau, state.plateau_at_peak & watching)
     return (watching & state.plateau_at_peak
             & (led < (1.0 - det.drop_fraction) * state.peak)
-            & (angle >= state.at_peak + det.min_advance_rad))
+            & (led_angle >= state.at_peak + det.min_advance_rad))
 
 
 def calibrate_detector(cfg: LearnConfig, tau_s: float, rate_hz: float) -> FallDetector:

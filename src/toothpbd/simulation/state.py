@@ -186,7 +186,7 @@ class Watch(Batch):
     θ and τ_env come through the robot's causal filter of Eq (4-7) at the
     detector's rate: ``th``, ``tq`` the filtered values, ``th_in``, ``tq_in`` the
     last inputs (rad, Nm). The other arrays are the detector's state of the push
-    (:class:`~toothpbd.learning.detector.FallState`: ``history`` ``(m, n)`` and
+    (:class:`~toothpbd.learning.detector.FallState`: ``history`` ``(m, 2, n)`` and
     ``count``, ``peak``, ``at_peak``, ``probe_angle``, ``probe_torque``,
     ``stiffest``, ``plateau``, ``plateau_at_peak``); ``fired``: it fired since the
     last decision; ``beyond``: the watched push has gone beyond the model's ultimate
@@ -214,7 +214,7 @@ class Watch(Batch):
         st = FallState.empty(det, n) if det is not None else None
         z = np.zeros(n)
         if st is None:
-            st = FallState(np.zeros((1, n)), z.copy(), z.copy(), z.copy(), z.copy(), z.copy(),
+            st = FallState(np.zeros((1, 2, n)), z.copy(), z.copy(), z.copy(), z.copy(), z.copy(),
                            np.zeros(n, dtype=bool), np.zeros(n, dtype=bool))
         return cls(z.copy(), z.copy(), z.copy(), z.copy(), st.history, st.peak, st.at_peak,
                    st.probe_angle, st.probe_torque, st.stiffest, st.plateau,
