@@ -414,6 +414,16 @@ def _change_points(demo_id: str, t: np.ndarray, ox: np.ndarray, n_prims: int,
     return table, cp
 
 
+#: the columns of the change-point table and their types
+EVENT_COLUMNS = {"demo_id": str, "kind": str, "t_s": np.float64, "primitive": np.int64,
+                 "score": np.float64}
+
+
+def _events(rows: list[dict]) -> pd.DataFrame:
+    """Rows of the change-point table, typed also when there are none."""
+    return pd.DataFrame(rows, columns=list(EVENT_COLUMNS)).astype(EVENT_COLUMNS)
+
+
 #: smallest noise of the slow-downs' penalty, rad: keeps a noise-free straight stretch one
 #: segment (the rounding of the prefix sums is far below it)
 NOISE_FLOOR_RAD = 1e-7
@@ -445,7 +455,7 @@ def _slowdowns(demo_id: str, t: np.ndarray, ox_raw: np.ndarray, ox_light: np.nda
         if k is not None:
             rows.append({"demo_id": demo_id, "kind": "slowdown", "t_s": float(t[p.start + k]),
                          "primitive": i, "score": float("nan")})
-    return pd.DataFrame(rows, columns=["demo_id", "kind", "t_s", "primitive", "score"])
+    return _events(rows)
 
 
 def _plateaus(demo_id: str, t: np.ndarray, ox_raw: np.ndarray, tx_raw: np.ndarray,
@@ -481,7 +491,7 @@ def _plateaus(demo_id: str, t: np.ndarray, ox_raw: np.ndarray, tx_raw: np.ndarra
         if k is not None:
             rows.append({"demo_id": demo_id, "kind": "plateau", "t_s": float(t[p.start + k]),
                          "primitive": i, "score": float("nan")})
-    return pd.DataFrame(rows, columns=["demo_id", "kind", "t_s", "primitive", "score"])
+    return _events(rows)
 
 
 def _cracks(demo_id: str, t_raw: np.ndarray, raw: np.ndarray, setup: Setup, t: np.ndarray,

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares
+from scipy.stats import theilslopes
 
 from toothpbd.analysis.analyse import COLUMN, FORCE, TORQUE, DemoAnalysis, block
 from toothpbd.analysis.frames import transport_torque
@@ -248,10 +249,12 @@ def slope_ratio(exc: pd.DataFrame, fce: FceConfig) -> tuple[float, float]:
 
     The reference is the loading slope of the side's first excursion (before any
     push of that side into the plastic region). The end value comes from the last
-    ``slope_trend_estimates`` estimates of the side: a least-squares line of
-    ln(slope) against the number of pushes before each estimate (its slope clipped
-    at 0: loosening does not heal), evaluated after every excursion of the
-    recording has pushed. Damage comes push by push (Sec 5-2-2), so the trend per
+    ``slope_trend_estimates`` estimates of the side: a Theil–Sen line of ln(slope)
+    against the number of pushes before each estimate (the median of the pairwise
+    slopes, clipped at 0: loosening does not heal; its level the median of the
+    residuals), evaluated after every excursion of the recording has pushed. The
+    medians keep one estimate from a push the tooth came out in (its contour is
+    not the elastic one) from moving the end value. Damage comes push by push (Sec 5-2-2), so the trend per
     push carries the last estimates over the last pushes, whose unloading the
     recording no longer holds.
 
@@ -271,9 +274,9 @@ def slope_ratio(exc: pd.DataFrame, fce: FceConfig) -> tuple[float, float]:
         return nan, nan
     last = h.tail(fce.slope_trend_estimates)
     pp, ll = last["pushes"].to_numpy(), np.log(last["slope_Nm_per_rad"].to_numpy())
-    dp = pp - pp.mean()
-    rate = min(0.0, float(dp @ (ll - ll.mean()) / (dp @ dp))) if np.ptp(pp) > 0 else 0.0
-    return float(math.exp(ll.mean() + rate * (len(exc) - pp.mean())) / ref), ref
+    rate = min(0.0, float(theilslopes(ll, pp).slope)) if np.ptp(pp) > 0 else 0.0
+    level = float(np.median(ll - rate * pp))
+    return float(math.exp(level + rate * len(exc)) / ref), ref
 
 
 def _loading_path(c: Contour, row, n: int) -> tuple[np.ndarray, np.ndarray]:
