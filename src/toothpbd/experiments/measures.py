@@ -254,9 +254,9 @@ def slope_ratio(exc: pd.DataFrame, fce: FceConfig) -> tuple[float, float]:
     slopes, clipped at 0: loosening does not heal; its level the median of the
     residuals), evaluated after every excursion of the recording has pushed. The
     medians keep one estimate from a push the tooth came out in (its contour is
-    not the elastic one) from moving the end value. Damage comes push by push (Sec 5-2-2), so the trend per
-    push carries the last estimates over the last pushes, whose unloading the
-    recording no longer holds.
+    not the elastic one) from moving the end value. Damage comes push by push
+    (Sec 5-2-2), so the trend per push carries the last estimates over the last
+    pushes, whose unloading the recording no longer holds.
 
     Returns
     -------

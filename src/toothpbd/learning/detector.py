@@ -225,7 +225,7 @@ def fall_step(det: FallDetector, state: FallState, angle: np.ndarray, torque: np
     state.history[state.count % m] = (torque, angle)
     state.count += 1
     if state.count >= m:
-        old_torque, old_angle = state.history[state.count % m]
+        old_torque = state.history[state.count % m][0]
         gain = det.lead_fraction * det.filter_tau_s * det.rate_hz / det.lead_samples
         led = torque + gain * (torque - old_torque)
     else:
