@@ -104,10 +104,20 @@ transform:
   min_speed_rad_per_s: 0.03
   min_primitive_amplitude_rad: 0.05
   min_primitives: 2
+  onset_filter_tau_s: 0.05      # primitive onsets: the angle filtered only this lightly (zero phase)
+  onset_noise_sds: 4.0          # ... and moving once this many noise sds off the turning point
   changepoint_splits_per_primitive: 4
   changepoint_min_distance_s: 0.5
-  crack_threshold: 8.0
+  pelt_min_segment_s: 0.06      # slow-downs: shortest segment of the piecewise-linear angle
+  slowdown_speed_ratio: 0.6     # ... a slow regime: below this fraction of the speed before it
+  slowdown_min_duration_s: 0.2  # ... going on, still moving, at least this long
+  slowdown_noise_window_s: 0.2  # ... the penalty's noise: the angle about a local cubic this long
+  plateau_slope_ratio: 0.35     # plateau of the reaction: T_x-angle slope below this of the stiffest
+  plateau_min_span_rad: 0.02    # ... the stiffest over a segment of at least this angle
+  plateau_min_advance_rad: 0.01 # ... and the angle advancing this far on the plateau
+  crack_threshold: 6.0          # cracks: a release beyond both trends by this many noise sds
   crack_min_separation_s: 1.0
+  crack_trend_samples: 5        # ... each side's trend over this many wrench samples
   convergence_cv: 0.15
   monotonic_threshold: 0.6
   independence_threshold: 0.3
@@ -134,10 +144,17 @@ learn:
   reg_covar: 0.0001
   n_init: 3
   covariance: total
-  detector_window: 12
-  detector_threshold: 0.0
-  detector_train_fraction: 0.5
-  detector_context: 25
+  detector_window: 12             # the thesis's detector (Fig 6-11): window of the GMM, ...
+  detector_threshold: 0.0         # ... mean log-likelihood above this fires it (Eq (6-1))
+  detector_train_fraction: 0.5    # ... trained on the first this fraction of the pig demos
+  detector_context: 25            # ... on pushes of at least this many samples
+  detector_drop_fraction: 0.01    # the detector: the torque this far below its running max ...
+  detector_min_advance_rad: 0.002 # ... with the angle this far beyond where the max was
+  detector_lead_fraction: 0.3     # ... reading the torque with this share of the filter lag led
+  detector_lead_samples: 5        # ... back by a difference over this many samples,
+  detector_plateau_fraction: 0.7  # ... once the contour's slope fell below this of its stiffest
+  detector_probe_rad: 0.02        # ... read over this angle step (the plateau of Fig 5-2)
+  detector_tolerance_s: 1.0       # scoring: a firing within this of a crossing detects it
 
 # The closed-loop simulation of Ch 7-1 (docs/simulate.md)
 simulate:
@@ -205,7 +222,19 @@ robot:
 # Factor-Controlled Experiments (docs/fce.md); the hypotheses are conf/hypothesis/*.yaml
 fce:
   alpha: 0.05
-  loose_slope_ratio: 0.6        # loosened: F_y–angle slope down to this fraction
+  # loosened: the elastic slope down to this fraction of its first value: the rig's own
+  # definition of loose (a lab sets what its clinicians call loose, docs/fce.md)
+  loose_slope_ratio: ${rig.loose_slope_fraction}
+  slope_side: buccal            # the slope ratio's side: the one without a hard bone (Fig 5-1)
+  slope_band_low_fraction: 0.05   # elastic slope: first a line where the torque is between
+  slope_band_high_fraction: 0.3   # ... these fractions of the way from its floor to its peak,
+  slope_fit_fraction: 0.6       # ... then the saturating curve of Fig 5-2 up to this fraction
+  slope_smoothing_s: 0.1        # ... found on the torque smoothed over this long
+  slope_min_samples: 8          # ... a slope from at least this many samples
+  slope_min_excursion_rad: 0.05 # excursions smaller than this are not read
+  slope_trend_estimates: 8      # the end slope: ln-slope trend per push of the side's last estimates
+  full_goal_fraction: 0.75      # full-goal excursion: at least this fraction of the side's largest
+  asymmetry_step_rad: 0.02      # side asymmetry: the stiffest slope over this angle step
   keep_samples: 3               # analysed trials per arm kept for the report figures
   out_dir: null                 # null: DVC paths; a sweep writes under its own directory
   recordings: null              # a lab's FCE runs (<arm>_<trial>/ recordings): analyse, run nothing
