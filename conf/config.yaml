@@ -222,9 +222,10 @@ robot:
 # Factor-Controlled Experiments (docs/fce.md); the hypotheses are conf/hypothesis/*.yaml
 fce:
   alpha: 0.05
-  # loosened: the elastic slope down to this fraction of its first value: the rig's own
-  # definition of loose (a lab sets what its clinicians call loose, docs/fce.md)
-  loose_slope_ratio: ${rig.loose_slope_fraction}
+  # loosened: the elastic slope down to this fraction of its first value; null: the rig's
+  # own definition of loose, rig.loose_slope_fraction (a lab sets what its clinicians call
+  # loose, docs/fce.md)
+  loose_slope_ratio: null
   slope_side: buccal            # the slope ratio's side: the one without a hard bone (Fig 5-1)
   slope_band_low_fraction: 0.05   # elastic slope: first a line where the torque is between
   slope_band_high_fraction: 0.3   # ... these fractions of the way from its floor to its peak,

@@ -208,7 +208,7 @@ def test_an_impossible_date_in_setup_is_a_typed_error_for_every_command(tmp_path
         fh.write("recorded: 2016-13-45\n")
     assert cli(["validate", str(d)]) == 1
     assert "cannot parse YAML" in capsys.readouterr().out
-    assert cli(["info", str(d)]) == 0
+    assert cli(["info", "--json", str(d)]) == 0
     assert '"valid": false' in capsys.readouterr().out
 
 

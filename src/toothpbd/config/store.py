@@ -93,7 +93,17 @@ def as_config(cfg: Any) -> Config:
                           f"unknown key(s): {', '.join(extra)}")
     obj = OmegaConf.to_object(cfg)
     assert isinstance(obj, Config)
-    return obj
+    return resolve_derived(obj)
+
+
+def resolve_derived(c: Config) -> Config:
+    """Settings whose ``null`` means another group's value: ``fce.loose_slope_ratio``
+    null is the rig's own definition of loose, ``rig.loose_slope_fraction``
+    (``docs/fce.md``). Written as ``null`` rather than an interpolation so that
+    ``conf/config.yaml`` stays plain YAML for DVC's parameter parser."""
+    if c.fce.loose_slope_ratio is None:
+        c.fce.loose_slope_ratio = c.rig.loose_slope_fraction
+    return c
 
 
 def load_config(*overrides: str, conf_dir: str | Path | None = None,

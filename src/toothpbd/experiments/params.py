@@ -103,7 +103,7 @@ class FceConfig:
     """Factor-Controlled Experiments (Ch 3, 7-3, 8-2; ``docs/fce.md``)."""
 
     alpha: float
-    loose_slope_ratio: float
+    loose_slope_ratio: float | None
     slope_side: str
     slope_band_low_fraction: float
     slope_band_high_fraction: float
@@ -129,8 +129,9 @@ def check_fce(f: FceConfig) -> None:
     """
     require_finite(f, "fce")
     require(0 < f.alpha < 0.5, "fce.alpha", f.alpha, "must be in (0, 0.5)")
-    require(0 < f.loose_slope_ratio < 1, "fce.loose_slope_ratio", f.loose_slope_ratio,
-            "must be in (0, 1)")
+    require(f.loose_slope_ratio is None or 0 < f.loose_slope_ratio < 1,
+            "fce.loose_slope_ratio", f.loose_slope_ratio,
+            "must be in (0, 1), or null for the rig's rig.loose_slope_fraction")
     require(f.slope_side in ("lingual", "buccal"), "fce.slope_side", f.slope_side,
             "must be 'lingual' or 'buccal'")
     require(0 <= f.slope_band_low_fraction < f.slope_band_high_fraction <= 1,
