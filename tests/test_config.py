@@ -88,9 +88,9 @@ def test_every_option_of_every_group_composes_without_a_missing_value(group):
 def test_every_entry_point_composes_the_same_configuration():
     """Stage scripts compose conf/ with @hydra.main; the CLI, benchmarks and tests with
     load_config: the same file, the same schema, the same values."""
-    from toothpbd.config import load_config
+    from toothpbd.config import as_config, load_config
 
-    assert load_config() == OmegaConf.to_object(_compose([]))
+    assert load_config() == as_config(_compose([]))   # as the stages convert it
     for script in sorted((REPO / "stages").glob("*.py")):
         text = script.read_text()
         assert 'config_path="../conf", config_name="config"' in text, script.name
