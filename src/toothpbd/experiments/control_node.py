@@ -24,7 +24,9 @@ from toothpbd.learning.policy import fz_command as policy_fz
 from toothpbd.learning.policy import load_policy
 from toothpbd.world.params import RobotConfig
 from toothpbd.world.rig import Tooth
+from toothpbd.world.rig_batch import _max, _min
 from toothpbd.world.robot import RobotBackend
+from toothpbd.world.robot_batch import BatchedRobot
 
 GRID = np.linspace(0.0, 1.0, 201)
 
@@ -138,3 +140,125 @@ def control_node(robot: RobotBackend, tooth: Tooth, p: FcePolicyConfig, shapes: 
     robot.finish()
     return prims
 
+
+
+
+def control_node_batch(robot: BatchedRobot, teeth: list[Tooth], policies: list[FcePolicyConfig],
+                       shapes: list[PolicyShapes], limits: RobotConfig) -> list[list[dict]]:
+    """:func:`control_node` for many trials at once, one robot and tooth each.
+
+    Every trial's state machine (reference, goal, felt slopes, pulling) is an
+    array over the trials that still run; all of them command at the same ticks
+    (their policies must share ``primitive_duration_s``, ``dwell_s`` and
+    ``max_primitives``), and a trial whose tooth came out or fractured leaves the
+    arrays at the tick :func:`control_node` would stop it. The commands and what
+    is returned are those of :func:`control_node` on each trial alone.
+    """
+    hz = robot.command_hz
+    step = limits.max_velocity_rad_s / hz * (1.0 - 1e-9)
+    p0 = policies[0]
+    n_move = max(1, round(p0.primitive_duration_s * hz))
+    n_dwell = max(0, round(p0.dwell_s * hz))
+    for p in policies:
+        if (max(1, round(p.primitive_duration_s * hz)), max(0, round(p.dwell_s * hz)),
+                p.max_primitives) != (n_move, n_dwell, p0.max_primitives):
+            raise ValueError("control_node_batch: the policies of one batch must share "
+                             "primitive_duration_s, dwell_s and max_primitives")
+    n = len(policies)
+
+    def arr(get, dtype=np.float64):
+        return np.array([get(p) for p in policies], dtype=dtype)
+
+    lingual_goal, buccal_goal = arr(lambda p: p.lingual_goal_rad), arr(lambda p: p.buccal_goal_rad)
+    half = arr(lambda p: p.half_goal_primitives, int)
+    mode = np.array([p.fz_mode for p in policies])
+    periodic, constant = mode == "periodic", mode == "constant"
+    has_fz = mode != "none"
+    trend_min, trend_max = arr(lambda p: p.fz_trend_min_N), arr(lambda p: p.fz_trend_max_N)
+    oscillation, fz_constant = arr(lambda p: p.fz_oscillation_N), arr(lambda p: p.fz_constant_N)
+    pull_fraction = arr(lambda p: p.pull_slope_fraction)
+    by_shape = {s.name: s for s in shapes}
+    shape_of = np.array([s.name for s in shapes])
+
+    reading = robot.reset(teeth)
+    rows = np.arange(n)                         # trial of each row still running
+    ref = np.zeros(n)
+    first = {"lingual": np.full(n, np.nan), "buccal": np.full(n, np.nan)}
+    pulling = np.zeros(n, bool)
+    prims: list[list[dict]] = [[] for _ in range(n)]
+    elapsed = 0
+    xs = np.empty((n_move, n))
+    ys = np.empty((n_move, n))
+    for index in range(p0.max_primitives):
+        if len(rows) == 0:
+            break
+        side = "lingual" if index % 2 == 0 else "buccal"
+        sign = 1.0 if side == "lingual" else -1.0
+        full = index >= half[rows]
+        size = lingual_goal[rows] if side == "lingual" else buccal_goal[rows]
+        goal = sign * size * np.where(full, 1.0, 0.5)
+        start = ref.copy()
+        t_start = reading["t_s"]
+        count = np.zeros(len(rows), int)
+        for j in range(n_move + n_dwell):
+            u = min(1.0, (j + 1) / n_move)
+            a = np.empty(len(rows))
+            f = np.empty(len(rows))
+            for name, s in by_shape.items():
+                here = shape_of[rows] == name
+                a[here], f[here] = s.at(u)
+            target = start + (goal - start) * a
+            ref = ref + _min(step, _max(-step, target - ref))
+            ref = _min(limits.max_angle_rad, _max(-limits.max_angle_rad, ref))
+            ramp = min(1.0, elapsed / n_move)
+            r = rows
+            fz = np.where(constant[r], fz_constant[r], np.nan)
+            if periodic[r].any():
+                fz = np.where(periodic[r],
+                              policy_fz(f, pulling, ramp, trend_min[r], trend_max[r],
+                                        oscillation[r]), fz)
+            fz = _min(limits.max_fz_N, _max(-limits.max_fz_N, fz))
+            robot.command(ref, fz, has_fz[r])
+            reading = robot.wait()
+            elapsed += 1
+            theta = reading["theta_rad"]
+            if j < n_move:
+                felt = sign * theta > 0.1 * size
+                cols = np.flatnonzero(felt)
+                xs[count[cols], cols] = np.abs(theta[cols])
+                ys[count[cols], cols] = np.abs(reading["fy_N"][cols])
+                count[cols] += 1
+            obs = robot.observations()
+            done = obs["extracted"] | obs["root_fracture"]
+            last = j == n_move + n_dwell - 1
+            if not (done.any() or last):
+                continue
+            ended = np.ones(len(rows), bool) if last else done
+            for i in np.flatnonzero(ended):
+                c = count[i]
+                x, y = np.array(xs[:c, i]), np.array(ys[:c, i])
+                slope = float(x @ y / (x @ x)) if len(x) >= 3 else float("nan")
+                if full[i] and np.isfinite(slope):
+                    ref_slope = first[side][i]
+                    if np.isnan(ref_slope):
+                        first[side][i] = slope
+                    elif periodic[rows[i]] and slope < pull_fraction[rows[i]] * ref_slope:
+                        pulling[i] = True
+                prims[rows[i]].append({
+                    "index": index, "side": side, "goal_rad": float(goal[i]),
+                    "t_start_s": t_start, "t_end_s": reading["t_s"],
+                    "felt_slope_N_per_rad": slope, "pulling": bool(pulling[i])})
+            if done.any():
+                robot.leave(done)
+                keep = ~done
+                rows, ref, start, goal, size, full = (v[keep] for v in (rows, ref, start, goal,
+                                                                        size, full))
+                pulling, count = pulling[keep], count[keep]
+                first = {k: v[keep] for k, v in first.items()}
+                xs, ys = xs[:, keep], ys[:, keep]
+                reading = {k: (v[keep] if np.ndim(v) else v) for k, v in reading.items()}
+            if last or len(rows) == 0:
+                break
+    if len(rows):
+        robot.leave(np.ones(len(rows), bool))
+    return prims

@@ -24,7 +24,7 @@ from toothpbd.analysis.analyse import analyse_demo
 from toothpbd.data.ingest import ingest_dataset
 from toothpbd.data.recording import list_demos, truth_path
 from toothpbd.errors import DatasetError, RecordingError
-from toothpbd.experiments.control_node import PolicyShapes, control_node
+from toothpbd.experiments.control_node import PolicyShapes, control_node, control_node_batch
 from toothpbd.experiments.measures import contour_of, meets, observed, trial_measures
 from toothpbd.experiments.params import FcePolicyConfig, FceRun, HypothesisConfig
 from toothpbd.io import write_json, write_parquet, write_yaml
@@ -37,7 +37,9 @@ from toothpbd.world.recorder import (
     session_truth,
 )
 from toothpbd.world.rig import Tooth, ToothParams, sample_tooth
-from toothpbd.world.robot import SimulatedRobot
+from toothpbd.world.demonstrator import Trajectory
+from toothpbd.world.robot import CommandLog, SimulatedRobot
+from toothpbd.world.robot_batch import BatchedRobot
 
 
 def robot_demonstrator(cfg: FceRun):
@@ -47,21 +49,62 @@ def robot_demonstrator(cfg: FceRun):
 
 
 
-def run_trial(trial_id: str, params: ToothParams, policy: FcePolicyConfig, cfg: FceRun,
-              shapes: PolicyShapes, seed: tuple[int, ...]) -> dict:
-    """One trial: the tooth, the robot run, its raw recording, the notebook and the truth."""
-
+def _trial_streams(seed: tuple[int, ...]) -> tuple[np.random.Generator, np.random.Generator]:
+    """The robot's and the recording session's generators of the trial ``seed``."""
     ss = np.random.SeedSequence(list(seed))
     rng_robot, rng_session = (np.random.default_rng(s) for s in ss.spawn(2))
+    return rng_robot, rng_session
+
+
+def run_trial(trial_id: str, params: ToothParams, policy: FcePolicyConfig, cfg: FceRun,
+              shapes: PolicyShapes, seed: tuple[int, ...]) -> dict:
+    """One trial: the tooth, the robot run, its raw recording, the notebook and the truth.
+
+    The reference implementation of :func:`run_trial_batch`."""
+    rng_robot, rng_session = _trial_streams(seed)
     tooth = Tooth(params, cfg.rig)
     robot = SimulatedRobot(cfg.robot, cfg.rig, rng_robot)
     prims = control_node(robot, tooth, policy, shapes, cfg.robot)
-    traj = robot.trajectory()
+    return _trial_result(trial_id, params, policy, cfg, tooth, robot.trajectory(), robot.log,
+                         prims, robot.observations(), rng_session)
+
+
+def run_trial_batch(trials: list[tuple[str, ToothParams, FcePolicyConfig, PolicyShapes,
+                                       tuple[int, ...]]], cfg: FceRun) -> list[dict]:
+    """:func:`run_trial` of every ``(trial_id, params, policy, shapes, seed)``, the robots
+    and the rig stepped together (:class:`~toothpbd.world.robot_batch.BatchedRobot`).
+
+    Each trial keeps its own generators, so its result is that of :func:`run_trial`
+    whatever the other trials of the batch; the policies must share the timing of
+    their primitives (:func:`~toothpbd.experiments.control_node.control_node_batch`).
+    """
+    streams = [_trial_streams(seed) for *_, seed in trials]
+    teeth_ = [Tooth(params, cfg.rig) for _, params, *_ in trials]
+    policies = [policy for _, _, policy, _, _ in trials]
+    hz = cfg.robot.command_hz
+    p0 = policies[0]
+    ticks = p0.max_primitives * (max(1, round(p0.primitive_duration_s * hz))
+                                 + max(0, round(p0.dwell_s * hz)))
+    robot = BatchedRobot(cfg.robot, cfg.rig, [s[0] for s in streams], ticks)
+    prims = control_node_batch(robot, teeth_, policies, [t[3] for t in trials], cfg.robot)
+    out = []
+    for r, ((trial_id, params, policy, _, _), tooth) in enumerate(zip(trials, teeth_,
+                                                                     strict=True)):
+        obs = {"extracted": tooth.extracted, "gum_damage": tooth.gum_damaged,
+               "root_fracture": tooth.root_fractured, "bone_fracture": not tooth.bone_intact}
+        out.append(_trial_result(trial_id, params, policy, cfg, tooth, robot.trajectory(r),
+                                 robot.log(r), prims[r], obs, streams[r][1]))
+    return out
+
+
+def _trial_result(trial_id: str, params: ToothParams, policy: FcePolicyConfig, cfg: FceRun,
+                  tooth: Tooth, traj: Trajectory, log: CommandLog, prims: list[dict],
+                  observations: dict[str, bool], rng_session: np.random.Generator) -> dict:
+    """The raw recording, the notebook and the truth of one robot run."""
     demo = robot_demonstrator(cfg)
     session = sample_session(policy.tooth, cfg.rig, demo, rng_session)
     session = dataclasses.replace(session, approach_rotvec=np.zeros(3))
     pose, wrench = record(traj, tooth, session, cfg.rig, demo, rng_session)
-    observations = robot.observations()
     setup = session_setup(trial_id, policy.jaw, policy.tooth, session, cfg.rig,
                           extra={"operator": "robot (simulated, toothpbd.world.robot)",
                                  "observations": observations})
@@ -75,7 +118,6 @@ def run_trial(trial_id: str, params: ToothParams, policy: FcePolicyConfig, cfg: 
         "events": events_truth(tooth, t0),
         "outcome": outcome_truth(tooth),
     }
-    log = robot.log
     commands = pd.DataFrame({"trial_id": trial_id, "t_s": np.asarray(log.t_s) + t0,
                              "theta_ref_rad": log.theta_ref_rad, "fz_ref_N": log.fz_ref_N})
     actual = pd.DataFrame({"trial_id": trial_id, "t_s": traj.t + t0, "theta_rad": traj.theta,

@@ -1,0 +1,327 @@
+"""Many rig teeth stepped at once: :meth:`toothpbd.world.rig.Tooth.step` over a struct of arrays.
+
+:class:`TeethBatch` holds the state of N :class:`~toothpbd.world.rig.Tooth`
+objects as arrays of shape ``(n,)`` and advances all of them by one step with
+the same operations, in the same order, as the scalar :meth:`Tooth.step` (the
+reference implementation): every result is the same float, bit for bit. Two
+things make that hold:
+
+- branches become masks that pick between the values both branches compute,
+  and Python's ``max(a, b)`` / ``min(a, b)`` become :func:`_max` / :func:`_min`
+  (``b if b > a else a``), which keep the sign of a zero as Python does;
+- ``tanh`` and ``**`` go through the C library (:func:`math.tanh`,
+  :func:`math.pow`) element by element, as the scalar code does: NumPy's
+  vectorised ``tanh``/``power`` differ from it in the last bit on some CPUs.
+
+Random draws stay per tooth: each row has its own generator, and a row draws
+exactly when and what the scalar step would (one ``random()`` per tearing step
+when cracks are on), so a tooth's outcome does not depend on which other teeth
+share its batch. Events are appended to each tooth's own list in the scalar
+order. :meth:`TeethBatch.write_back` puts the state into the
+:class:`~toothpbd.world.rig.Tooth` objects, which the recorder and the truth
+sidecar read as after a scalar run.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from toothpbd.world.params import RigConfig
+from toothpbd.world.rig import Event, Tooth
+
+_tanh = np.frompyfunc(math.tanh, 1, 1)
+
+
+def _libm_tanh(x: np.ndarray) -> np.ndarray:
+    """``math.tanh`` of every element (the C library's, as the scalar step uses)."""
+    return _tanh(x).astype(np.float64)
+
+
+def _libm_pow(x: np.ndarray, p: float) -> np.ndarray:
+    """``x ** p`` of every element with Python floats (the C library's ``pow``)."""
+    return np.frompyfunc(lambda v: v ** p, 1, 1)(x).astype(np.float64)
+
+
+def _max(a, b):
+    """Python's ``max(a, b)`` elementwise: ``b if b > a else a``."""
+    return np.where(b > a, b, a)
+
+
+def _min(a, b):
+    """Python's ``min(a, b)`` elementwise: ``b if b < a else a``."""
+    return np.where(b < a, b, a)
+
+
+@dataclass
+class TeethBatch:
+    """The parameters and the state of N teeth, one row each (arrays of shape ``(n,)``).
+
+    Side parameters come in pairs (``_l`` lingual, ``_b`` buccal); ``rows`` maps
+    a row to the index of its tooth in the list the batch was made from.
+    """
+
+    rows: np.ndarray
+    # parameters
+    k0_l: np.ndarray
+    k0_b: np.ndarray
+    tu0_l: np.ndarray
+    tu0_b: np.ndarray
+    ratio_l: np.ndarray
+    ratio_b: np.ndarray
+    atanh_yield_l: np.ndarray
+    atanh_yield_b: np.ndarray
+    drop_l: np.ndarray
+    drop_b: np.ndarray
+    residual_l: np.ndarray
+    residual_b: np.ndarray
+    tanh_ratio_l: np.ndarray
+    tanh_ratio_b: np.ndarray
+    damage_rate: np.ndarray
+    gap_per_damage: np.ndarray
+    bone_k: np.ndarray
+    bone_fracture_T: np.ndarray
+    glue_T: np.ndarray
+    gum_l: np.ndarray
+    gum_b: np.ndarray
+    root_T: np.ndarray
+    # state
+    damage: np.ndarray
+    bone_angle: np.ndarray
+    bone_intact: np.ndarray
+    bone_strength: np.ndarray
+    glue_intact: np.ndarray
+    loose: np.ndarray
+    extracted: np.ndarray
+    root_fractured: np.ndarray
+    gum_damaged: np.ndarray
+    pull_time: np.ndarray
+    crack_offset: np.ndarray
+    max_exc_l: np.ndarray
+    max_exc_b: np.ndarray
+    beyond_ultimate: np.ndarray
+    excursion_peak: np.ndarray
+    last_x: np.ndarray
+    last_sign: np.ndarray
+
+    @classmethod
+    def of(cls, teeth: list[Tooth]) -> TeethBatch:
+        """The batch of ``teeth`` (all on one rig configuration), in their current state."""
+
+        def arr(get, dtype=np.float64):
+            return np.array([get(t) for t in teeth], dtype=dtype)
+
+        def side(name, get):
+            return {f"{name}_l": arr(lambda t: get(t.params.lingual)),
+                    f"{name}_b": arr(lambda t: get(t.params.buccal))}
+
+        return cls(
+            rows=np.arange(len(teeth)),
+            **side("k0", lambda s: s.stiffness_Nm_per_rad),
+            **side("tu0", lambda s: s.ultimate_torque_Nm),
+            **side("ratio", lambda s: s.ultimate_ratio),
+            **side("atanh_yield", lambda s: math.atanh(s.yield_fraction)),
+            **side("drop", lambda s: s.drop_slope_fraction),
+            **side("residual", lambda s: s.residual_fraction),
+            **side("tanh_ratio", lambda s: math.tanh(s.ultimate_ratio)),
+            damage_rate=arr(lambda t: t.params.damage_rate),
+            gap_per_damage=arr(lambda t: t.params.gap_per_damage_rad),
+            bone_k=arr(lambda t: t.params.bone_stiffness_Nm_per_rad),
+            bone_fracture_T=arr(lambda t: t.params.bone_fracture_torque_Nm),
+            glue_T=arr(lambda t: t.params.glue_torque_Nm),
+            gum_l=arr(lambda t: t.params.gum_angle_lingual_rad),
+            gum_b=arr(lambda t: t.params.gum_angle_buccal_rad),
+            root_T=arr(lambda t: t.params.root_fracture_torque_Nm),
+            damage=arr(lambda t: t.damage),
+            bone_angle=arr(lambda t: t.bone_angle_rad),
+            bone_intact=arr(lambda t: t.bone_intact, bool),
+            bone_strength=arr(lambda t: t.bone_strength),
+            glue_intact=arr(lambda t: t.glue_intact, bool),
+            loose=arr(lambda t: t.loose, bool),
+            extracted=arr(lambda t: t.extracted, bool),
+            root_fractured=arr(lambda t: t.root_fractured, bool),
+            gum_damaged=arr(lambda t: t.gum_damaged, bool),
+            pull_time=arr(lambda t: t.pull_time_s),
+            crack_offset=arr(lambda t: t.crack_offset_Nm),
+            max_exc_l=arr(lambda t: t.max_excursion["lingual"]),
+            max_exc_b=arr(lambda t: t.max_excursion["buccal"]),
+            beyond_ultimate=arr(lambda t: t._beyond_ultimate, bool),
+            excursion_peak=arr(lambda t: t._excursion_peak),
+            last_x=arr(lambda t: t._last_x),
+            last_sign=arr(lambda t: t._last_theta_sign),
+        )
+
+    def select(self, keep: np.ndarray) -> TeethBatch:
+        """The rows where ``keep`` is true, in order."""
+        return TeethBatch(**{f.name: getattr(self, f.name)[keep] for f in fields(self)})
+
+    def write_back(self, teeth: list[Tooth], keep: np.ndarray | None = None) -> None:
+        """Put the state of every row (or of the rows where ``keep``) into ``teeth``."""
+        for r in np.flatnonzero(np.ones(len(self.rows), bool) if keep is None else keep):
+            t = teeth[self.rows[r]]
+            t.damage = float(self.damage[r])
+            t.bone_angle_rad = float(self.bone_angle[r])
+            t.bone_intact = bool(self.bone_intact[r])
+            t.bone_strength = float(self.bone_strength[r])
+            t.glue_intact = bool(self.glue_intact[r])
+            t.loose = bool(self.loose[r])
+            t.extracted = bool(self.extracted[r])
+            t.root_fractured = bool(self.root_fractured[r])
+            t.gum_damaged = bool(self.gum_damaged[r])
+            t.pull_time_s = float(self.pull_time[r])
+            t.crack_offset_Nm = float(self.crack_offset[r])
+            t.max_excursion = {"lingual": float(self.max_exc_l[r]),
+                               "buccal": float(self.max_exc_b[r])}
+            t._beyond_ultimate = bool(self.beyond_ultimate[r])
+            t._excursion_peak = float(self.excursion_peak[r])
+            t._last_x = float(self.last_x[r])
+            t._last_theta_sign = float(self.last_sign[r])
+
+
+def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N: np.ndarray,
+               dt: float, rngs: list[np.random.Generator], events: list[list[Event]]
+               ) -> np.ndarray:
+    """Advance every tooth of ``b`` by ``dt``: :meth:`Tooth.step` on all rows at once.
+
+    Parameters
+    ----------
+    b : TeethBatch
+        Updated in place.
+    t : float
+        Rig clock, s (shared by the rows).
+    theta, fz_N : ndarray, shape (n,)
+        Imposed angle (rad, + lingual) and vertical force (N, + up) of each row.
+    rngs : list of numpy.random.Generator, one per row
+        Each row's crack draws.
+    events : list of lists of Event, one per row
+        Each row's events are appended here.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The holding torque of each row, Nm (0 for an extracted tooth).
+    """
+    alive = ~b.extracted
+    lin = theta >= 0.0
+    p = cfg.ultimate_torque_damage_exponent
+    one_minus = 1.0 - b.damage
+    k = np.where(lin, b.k0_l, b.k0_b) * one_minus
+    tu = np.where(lin, b.tu0_l, b.tu0_b) * _libm_pow(one_minus, p)
+    ratio = np.where(lin, b.ratio_l, b.ratio_b)
+    residual = np.where(lin, b.residual_l, b.residual_b)
+
+    # _reaction
+    x = np.abs(theta)
+    x_eff = _max(0.0, x - b.gap_per_damage * b.damage)
+    th = _libm_tanh(k * x_eff / tu)
+    xu = ratio * tu / k
+    peak = tu * np.where(lin, b.tanh_ratio_l, b.tanh_ratio_b)
+    beyond = _max(residual * tu, peak - np.where(lin, b.drop_l, b.drop_b) * k * (x_eff - xu))
+    fibre = np.where(x_eff <= 0.0, 0.0, np.where(x_eff <= xu, tu * th, beyond))
+    torque = np.where(b.root_fractured, residual * tu * th, fibre)
+    torque = _max(0.0, torque - b.crack_offset)
+    has_bone = lin & b.bone_intact & (b.bone_k > 0)
+    bone = np.where(has_bone, b.bone_k * b.bone_strength * _max(0.0, x - b.bone_angle), 0.0)
+    if b.glue_intact.any():
+        g = b.glue_T * _libm_tanh(x / (cfg.glue_ramp_fraction * cfg.glue_break_angle_rad))
+        torque = np.where(b.glue_intact, torque + g, torque)
+    total = torque + bone
+    signed = np.where(lin, total, -total)
+    T = np.abs(signed)
+
+    # _excursion_change
+    same = lin == (b.last_sign >= 0.0)
+    dx = np.where(same, x - b.last_x, x)
+    b.last_x = np.where(alive, x, b.last_x)
+    b.last_sign = np.where(alive, theta, b.last_sign)
+
+    xy = np.where(lin, b.atanh_yield_l, b.atanh_yield_b) * tu / k
+    plastic = x_eff > xy
+    up = alive & (dx > 0.0) & plastic
+
+    def note(mask, kind, value, with_side=True):
+        for r in np.flatnonzero(mask):
+            side = ("lingual" if lin[r] else "buccal") if with_side else None
+            events[r].append(Event(t, kind, side, float(value[r]) if np.ndim(value) else value))
+
+    # _tear_fibres
+    tear = up & ~b.root_fractured
+    if tear.any():
+        fz_mult = 1.0 - cfg.fz_damage_effect * (1.0 - _min(1.0, np.abs(fz_N) / cfg.fz_reference_N))
+        dd = b.damage_rate * fz_mult * ((x_eff - xy) / xy) * (dx / xy)
+        b.damage = np.where(tear, _min(cfg.max_damage, b.damage + dd * (1.0 - b.damage)),
+                            b.damage)
+        if cfg.crack_rate_per_s > 0.0:
+            chance = cfg.crack_rate_per_s * dt
+            for r in np.flatnonzero(tear):
+                if rngs[r].random() < chance:
+                    b.crack_offset[r] += cfg.crack_torque_drop_Nm
+                    b.damage[r] = min(cfg.max_damage, b.damage[r] + cfg.crack_damage)
+                    events[r].append(Event(t, "crack", "lingual" if lin[r] else "buccal",
+                                           cfg.crack_torque_drop_Nm))
+
+    # _heal_cracks
+    heal = alive & (b.crack_offset > 0.0)
+    if heal.any():
+        closed = _max(0.0, b.crack_offset - cfg.crack_heal_rate_per_s * cfg.crack_torque_drop_Nm
+                      * dt)
+        b.crack_offset = np.where(heal, closed, b.crack_offset)
+
+    # _track_ultimate_strength
+    rise = up & (T > b.excursion_peak)
+    fall = (up & ~rise & (T < (1.0 - cfg.ultimate_drop_fraction) * b.excursion_peak)
+            & ~b.beyond_ultimate)
+    back = alive & ~up & (dx < 0.0)
+    b.excursion_peak = np.where(rise, T, np.where(back, 0.0, b.excursion_peak))
+    b.beyond_ultimate = (b.beyond_ultimate | fall) & ~back
+    note(fall, "ultimate_strength", x)
+
+    # _push_bone
+    push = alive & (bone > 0.0)
+    if push.any():
+        pen = x - b.bone_angle
+        b.bone_angle = np.where(push, b.bone_angle + cfg.bone_recede_rate * pen * dt,
+                                b.bone_angle)
+        b.bone_strength = np.where(push, _max(0.0, b.bone_strength - cfg.bone_soften_rate * pen
+                                              * dt), b.bone_strength)
+        if cfg.complications:
+            broke = push & (bone > b.bone_fracture_T)
+            b.bone_intact = b.bone_intact & ~broke
+            note(broke, "bone_fracture", bone)
+
+    # _break_glue
+    glue = alive & b.glue_intact & (x > cfg.glue_break_angle_rad)
+    b.glue_intact = b.glue_intact & ~glue
+    note(glue, "glue_break", x)
+
+    # _complications
+    if cfg.complications:
+        gum = alive & (x > np.where(lin, b.gum_l, b.gum_b)) & ~b.gum_damaged
+        b.gum_damaged = b.gum_damaged | gum
+        note(gum, "gum_damage", x)
+        om = 1.0 - b.damage
+        k_now = np.where(lin, b.k0_l, b.k0_b) * om
+        tu_now = np.where(lin, b.tu0_l, b.tu0_b) * _libm_pow(om, p)
+        ua = ratio * tu_now / k_now
+        root = alive & ~b.root_fractured & ((T > b.root_T)
+                                            | (x_eff > ua + cfg.root_fracture_margin_rad))
+        b.root_fractured = b.root_fractured | root
+        note(root, "root_fracture", T)
+
+    b.max_exc_l = np.where(alive & lin, _max(b.max_exc_l, x), b.max_exc_l)
+    b.max_exc_b = np.where(alive & ~lin, _max(b.max_exc_b, x), b.max_exc_b)
+
+    # _loosen
+    loosen = alive & ~b.loose & (b.k0_l * (1.0 - b.damage) < cfg.loose_slope_fraction * b.k0_l)
+    b.loose = b.loose | loosen
+    note(loosen, "loose", b.damage, with_side=False)
+
+    # _extract
+    pulled = alive & (b.loose | b.root_fractured) & (fz_N > cfg.extraction_pull_N)
+    b.pull_time = np.where(pulled, b.pull_time + dt, np.where(alive, 0.0, b.pull_time))
+    out = pulled & (b.pull_time >= cfg.extraction_hold_s)
+    b.extracted = b.extracted | out
+    note(out, "extracted", fz_N, with_side=False)
+    return np.where(alive, signed, 0.0)
