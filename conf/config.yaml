@@ -320,6 +320,8 @@ robustness:
 # them reruns nothing
 execution:
   n_jobs: 2                     # FCE trials in parallel processes
+  fce_batch_size: 64            # FCE trials stepped together in one process (1: one at a time);
+                                # results do not depend on it (docs/robot.md, "Batches")
 
 # Hydra writes nothing of its own into the repository on `dvc repro`: no .hydra/
 # directory, no change of directory. Where runs and sweeps go is in

@@ -109,6 +109,7 @@ class ExecutionConfig:
     """How a run executes, not what it computes: DVC does not track these."""
 
     n_jobs: int
+    fce_batch_size: int
 
 
 @dataclass
@@ -203,3 +204,5 @@ def check_config(cfg: Config) -> None:
     check_plan(cfg.plan)
     check_robustness(cfg.robustness, cfg.rig)
     require(cfg.execution.n_jobs >= 1, "execution.n_jobs", cfg.execution.n_jobs, "must be >= 1")
+    require(cfg.execution.fce_batch_size >= 1, "execution.fce_batch_size",
+            cfg.execution.fce_batch_size, "must be >= 1")

@@ -20,7 +20,13 @@ from toothpbd.experiments.control_node import policy_shapes
 from toothpbd.experiments.hypothesis import arm_policies
 from toothpbd.experiments.measures import BOOL_MEASURES, OBSERVATIONS
 from toothpbd.experiments.params import FceRun
-from toothpbd.experiments.trials import _analyse_job, recorded_trials, run_trials, teeth
+from toothpbd.experiments.trials import (
+    _analyse_job,
+    recorded_trials,
+    run_batched,
+    run_trials,
+    teeth,
+)
 from toothpbd.experiments.verdict import evaluate, evaluate_continuous, evaluate_thesis
 
 
@@ -40,8 +46,11 @@ class Experiment:
 def run_experiment(cfg: FceRun, models_dir: str | Path, raw_dir: Path) -> Experiment:
     """Run hypothesis ``cfg.hypothesis``: trials, recordings into ``raw_dir``, analysis, test.
 
-    The hypothesis is checked (:func:`arm_policies`) before any trial runs. Each
-    trial is run, recorded and analysed in one job (``n_jobs`` processes, ``execution.n_jobs``).
+    The hypothesis is checked (:func:`arm_policies`) before any trial runs. The
+    trials are run in batches of up to ``batch_size`` (``execution.fce_batch_size``), the
+    robots and the rig stepped together, each trial then recorded and analysed; the
+    batches are split over ``n_jobs`` processes (``execution.n_jobs``). A trial's result
+    does not depend on its batch; ``batch_size`` 1 runs the per-trial reference path.
     """
     h = cfg.hypothesis
     policies = arm_policies(cfg)
@@ -64,7 +73,7 @@ def run_experiment(cfg: FceRun, models_dir: str | Path, raw_dir: Path) -> Experi
             for k, (params, seed) in enumerate(teeth(cfg, policy, i)):
                 jobs.append((f"{arm.name}_{k:02d}", arm.name, k, params, policy, cfg,
                              shapes[policy.shape], seed, raw_dir))
-        results = run_trials(jobs, cfg.n_jobs)
+        results = run_batched(jobs, cfg.batch_size, cfg.n_jobs)
     trials = pd.DataFrame([r["row"] for r in results])
     for col in ("met", *BOOL_MEASURES):
         if col not in trials:

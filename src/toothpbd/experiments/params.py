@@ -162,7 +162,7 @@ class FceRun:
 
     The app layer builds it from the configuration
     (:func:`toothpbd.pipeline.reproduce.fce_run`); ``n_jobs`` only says how many
-    processes run the trials.
+    processes run the trials, ``batch_size`` how many trials one process steps together.
     """
 
     seed: int
@@ -177,6 +177,7 @@ class FceRun:
     topics: TopicsConfig
     transform: TransformConfig
     n_jobs: int
+    batch_size: int
 
 
 @dataclass

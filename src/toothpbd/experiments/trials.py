@@ -160,6 +160,52 @@ def _run_job(job: tuple) -> dict:
 
 
 
+def _run_batch_job(batch: list[tuple]) -> list[dict]:
+    """:func:`_run_job` of every job of ``batch``, the trials run together
+    (:func:`run_trial_batch`); the recordings are written and analysed one by one."""
+    cfg, raw_dir = batch[0][5], batch[0][8]
+    runs = run_trial_batch([(tid, params, policy, shapes, seed)
+                            for tid, _, _, params, policy, _, shapes, seed, _ in batch], cfg)
+    out = []
+    for (trial_id, arm, k, _, policy, _, _, _, _), r in zip(batch, runs, strict=True):
+        write_recordings([r], raw_dir)
+        o = analyse_trial(trial_id, arm, k, policy, cfg, raw_dir)
+        o["row"]["clipped_commands"] = r["clipped"]
+        o.update(commands=r["commands"], actual=r["actual"], node=r["node"])
+        out.append(o)
+    return out
+
+
+def batches(jobs: list[tuple], batch_size: int, n_jobs: int) -> list[list[int]]:
+    """The indices of ``jobs`` (as :func:`_run_job` takes them) grouped into batches.
+
+    Trials whose policies share the timing of their primitives go together, at
+    most ``batch_size`` and few enough that ``n_jobs`` processes each get a
+    batch. A trial's result does not depend on its batch.
+    """
+    groups: dict[tuple, list[int]] = {}
+    for i, job in enumerate(jobs):
+        p = job[4]
+        groups.setdefault((p.primitive_duration_s, p.dwell_s, p.max_primitives), []).append(i)
+    size = max(1, min(batch_size, -(-len(jobs) // max(1, n_jobs))))
+    return [g[s:s + size] for g in groups.values() for s in range(0, len(g), size)]
+
+
+def run_batched(jobs: list[tuple], batch_size: int, n_jobs: int) -> list[dict]:
+    """:func:`_run_job` of every entry of ``jobs`` (results in job order), in batches of
+    :func:`batches` run by ``n_jobs`` processes; ``batch_size`` 1 runs the per-trial path."""
+    if batch_size <= 1:
+        return run_trials(jobs, n_jobs)
+    groups = batches(jobs, batch_size, n_jobs)
+    done = run_trials([[jobs[i] for i in g] for g in groups], n_jobs, _run_batch_job)
+    out: list[dict | None] = [None] * len(jobs)
+    for g, results in zip(groups, done, strict=True):
+        for i, r in zip(g, results, strict=True):
+            out[i] = r
+    return out
+
+
+
 def _analyse_job(job: tuple) -> dict:
     return analyse_trial(*job)
 

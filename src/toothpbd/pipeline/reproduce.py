@@ -31,7 +31,8 @@ def fce_run(c: Config, n_jobs: int) -> FceRun:
     """The experiment's inputs, taken from the configuration."""
     return FceRun(seed=c.seed, hypothesis=c.hypothesis, fce=c.fce, robot=c.robot, rig=c.rig,
                   demonstrator=c.demonstrator, validation=c.validation, repair=c.repair,
-                  align=c.align, topics=c.topics, transform=c.transform, n_jobs=n_jobs)
+                  align=c.align, topics=c.topics, transform=c.transform, n_jobs=n_jobs,
+                  batch_size=c.execution.fce_batch_size)
 
 
 def config_sha256(c: Config) -> str:

@@ -55,40 +55,43 @@ def _min(a, b):
     return np.where(b < a, b, a)
 
 
+SIDE_PARAMS = {
+    "k0": lambda t, s, side: s.stiffness_Nm_per_rad,
+    "tu0": lambda t, s, side: s.ultimate_torque_Nm,
+    "ratio": lambda t, s, side: s.ultimate_ratio,
+    "atanh_yield": lambda t, s, side: math.atanh(s.yield_fraction),
+    "drop": lambda t, s, side: s.drop_slope_fraction,
+    "residual": lambda t, s, side: s.residual_fraction,
+    "tanh_ratio": lambda t, s, side: math.tanh(s.ultimate_ratio),
+    "gum": lambda t, s, side: (t.params.gum_angle_lingual_rad if side == "lingual"
+                               else t.params.gum_angle_buccal_rad),
+}
+
+
 @dataclass
 class TeethBatch:
     """The parameters and the state of N teeth, one row each (arrays of shape ``(n,)``).
 
-    Side parameters come in pairs (``_l`` lingual, ``_b`` buccal); ``rows`` maps
-    a row to the index of its tooth in the list the batch was made from.
+    ``side`` holds the parameters of both sides, shape (len(SIDE_PARAMS), 2, n)
+    (index 0 buccal, 1 lingual); ``k0_l`` is the intact lingual slope again
+    (loosening reads it); ``tu_factor`` is ``(1 − damage)^p`` of the ultimate
+    torque; ``rows`` maps a row to the index of its tooth in the list the batch
+    was made from.
     """
 
     rows: np.ndarray
     # parameters
+    side: np.ndarray
     k0_l: np.ndarray
-    k0_b: np.ndarray
-    tu0_l: np.ndarray
-    tu0_b: np.ndarray
-    ratio_l: np.ndarray
-    ratio_b: np.ndarray
-    atanh_yield_l: np.ndarray
-    atanh_yield_b: np.ndarray
-    drop_l: np.ndarray
-    drop_b: np.ndarray
-    residual_l: np.ndarray
-    residual_b: np.ndarray
-    tanh_ratio_l: np.ndarray
-    tanh_ratio_b: np.ndarray
     damage_rate: np.ndarray
     gap_per_damage: np.ndarray
     bone_k: np.ndarray
     bone_fracture_T: np.ndarray
     glue_T: np.ndarray
-    gum_l: np.ndarray
-    gum_b: np.ndarray
     root_T: np.ndarray
     # state
     damage: np.ndarray
+    tu_factor: np.ndarray
     bone_angle: np.ndarray
     bone_intact: np.ndarray
     bone_strength: np.ndarray
@@ -113,28 +116,23 @@ class TeethBatch:
         def arr(get, dtype=np.float64):
             return np.array([get(t) for t in teeth], dtype=dtype)
 
-        def side(name, get):
-            return {f"{name}_l": arr(lambda t: get(t.params.lingual)),
-                    f"{name}_b": arr(lambda t: get(t.params.buccal))}
+        def side(get):
+            return [[get(t, t.params.buccal, "buccal") for t in teeth],
+                    [get(t, t.params.lingual, "lingual") for t in teeth]]
 
+        p = teeth[0].cfg.ultimate_torque_damage_exponent if teeth else 1.0
         return cls(
             rows=np.arange(len(teeth)),
-            **side("k0", lambda s: s.stiffness_Nm_per_rad),
-            **side("tu0", lambda s: s.ultimate_torque_Nm),
-            **side("ratio", lambda s: s.ultimate_ratio),
-            **side("atanh_yield", lambda s: math.atanh(s.yield_fraction)),
-            **side("drop", lambda s: s.drop_slope_fraction),
-            **side("residual", lambda s: s.residual_fraction),
-            **side("tanh_ratio", lambda s: math.tanh(s.ultimate_ratio)),
+            side=np.array([side(g) for g in SIDE_PARAMS.values()], dtype=np.float64),
+            k0_l=arr(lambda t: t.params.lingual.stiffness_Nm_per_rad),
             damage_rate=arr(lambda t: t.params.damage_rate),
             gap_per_damage=arr(lambda t: t.params.gap_per_damage_rad),
             bone_k=arr(lambda t: t.params.bone_stiffness_Nm_per_rad),
             bone_fracture_T=arr(lambda t: t.params.bone_fracture_torque_Nm),
             glue_T=arr(lambda t: t.params.glue_torque_Nm),
-            gum_l=arr(lambda t: t.params.gum_angle_lingual_rad),
-            gum_b=arr(lambda t: t.params.gum_angle_buccal_rad),
             root_T=arr(lambda t: t.params.root_fracture_torque_Nm),
             damage=arr(lambda t: t.damage),
+            tu_factor=arr(lambda t: (1.0 - t.damage) ** p),
             bone_angle=arr(lambda t: t.bone_angle_rad),
             bone_intact=arr(lambda t: t.bone_intact, bool),
             bone_strength=arr(lambda t: t.bone_strength),
@@ -153,9 +151,19 @@ class TeethBatch:
             last_sign=arr(lambda t: t._last_theta_sign),
         )
 
+    @property
+    def has_bone(self) -> bool:
+        """Whether any row has a hard lingual bone that can still push back."""
+        return bool((self.bone_intact & (self.bone_k > 0)).any())
+
+    def assign(self, where: np.ndarray, part: TeethBatch) -> None:
+        """Put the rows of ``part`` (a :meth:`select` of ``where``) back into place."""
+        for f in fields(self):
+            getattr(self, f.name)[..., where] = getattr(part, f.name)
+
     def select(self, keep: np.ndarray) -> TeethBatch:
         """The rows where ``keep`` is true, in order."""
-        return TeethBatch(**{f.name: getattr(self, f.name)[keep] for f in fields(self)})
+        return TeethBatch(**{f.name: getattr(self, f.name)[..., keep] for f in fields(self)})
 
     def write_back(self, teeth: list[Tooth], keep: np.ndarray | None = None) -> None:
         """Put the state of every row (or of the rows where ``keep``) into ``teeth``."""
@@ -185,6 +193,10 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
                ) -> np.ndarray:
     """Advance every tooth of ``b`` by ``dt``: :meth:`Tooth.step` on all rows at once.
 
+    Every tooth of ``b`` must still be in (an extracted tooth's step does nothing
+    and holds nothing: leave its row out, as :class:`~toothpbd.world.robot_batch.
+    BatchedRobot` does).
+
     Parameters
     ----------
     b : TeethBatch
@@ -201,30 +213,34 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
     Returns
     -------
     ndarray, shape (n,)
-        The holding torque of each row, Nm (0 for an extracted tooth).
+        The holding torque of each row, Nm.
     """
-    alive = ~b.extracted
     lin = theta >= 0.0
+    n = len(theta)
+    k0, tu0, ratio, atanh_yield, drop, residual, tanh_ratio, gum_angle = \
+        b.side[:, lin.astype(np.intp), np.arange(n)]
     p = cfg.ultimate_torque_damage_exponent
-    one_minus = 1.0 - b.damage
-    k = np.where(lin, b.k0_l, b.k0_b) * one_minus
-    tu = np.where(lin, b.tu0_l, b.tu0_b) * _libm_pow(one_minus, p)
-    ratio = np.where(lin, b.ratio_l, b.ratio_b)
-    residual = np.where(lin, b.residual_l, b.residual_b)
+    k = k0 * (1.0 - b.damage)
+    tu = tu0 * b.tu_factor
 
     # _reaction
     x = np.abs(theta)
     x_eff = _max(0.0, x - b.gap_per_damage * b.damage)
     th = _libm_tanh(k * x_eff / tu)
     xu = ratio * tu / k
-    peak = tu * np.where(lin, b.tanh_ratio_l, b.tanh_ratio_b)
-    beyond = _max(residual * tu, peak - np.where(lin, b.drop_l, b.drop_b) * k * (x_eff - xu))
+    peak = tu * tanh_ratio
+    beyond = _max(residual * tu, peak - drop * k * (x_eff - xu))
     fibre = np.where(x_eff <= 0.0, 0.0, np.where(x_eff <= xu, tu * th, beyond))
     torque = np.where(b.root_fractured, residual * tu * th, fibre)
     torque = _max(0.0, torque - b.crack_offset)
-    has_bone = lin & b.bone_intact & (b.bone_k > 0)
-    bone = np.where(has_bone, b.bone_k * b.bone_strength * _max(0.0, x - b.bone_angle), 0.0)
-    if b.glue_intact.any():
+    if b.has_bone:
+        has_bone = lin & b.bone_intact & (b.bone_k > 0)
+        bone = np.where(has_bone, b.bone_k * b.bone_strength * _max(0.0, x - b.bone_angle),
+                        0.0)
+    else:
+        bone = np.zeros(n)
+    glued = b.glue_intact.any()
+    if glued:
         g = b.glue_T * _libm_tanh(x / (cfg.glue_ramp_fraction * cfg.glue_break_angle_rad))
         torque = np.where(b.glue_intact, torque + g, torque)
     total = torque + bone
@@ -234,14 +250,16 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
     # _excursion_change
     same = lin == (b.last_sign >= 0.0)
     dx = np.where(same, x - b.last_x, x)
-    b.last_x = np.where(alive, x, b.last_x)
-    b.last_sign = np.where(alive, theta, b.last_sign)
+    b.last_x = x
+    b.last_sign = theta
 
-    xy = np.where(lin, b.atanh_yield_l, b.atanh_yield_b) * tu / k
+    xy = atanh_yield * tu / k
     plastic = x_eff > xy
-    up = alive & (dx > 0.0) & plastic
+    up = (dx > 0.0) & plastic
 
     def note(mask, kind, value, with_side=True):
+        if not mask.any():
+            return
         for r in np.flatnonzero(mask):
             side = ("lingual" if lin[r] else "buccal") if with_side else None
             events[r].append(Event(t, kind, side, float(value[r]) if np.ndim(value) else value))
@@ -261,9 +279,10 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
                     b.damage[r] = min(cfg.max_damage, b.damage[r] + cfg.crack_damage)
                     events[r].append(Event(t, "crack", "lingual" if lin[r] else "buccal",
                                            cfg.crack_torque_drop_Nm))
+        b.tu_factor[tear] = _libm_pow(1.0 - b.damage[tear], p)
 
     # _heal_cracks
-    heal = alive & (b.crack_offset > 0.0)
+    heal = b.crack_offset > 0.0
     if heal.any():
         closed = _max(0.0, b.crack_offset - cfg.crack_heal_rate_per_s * cfg.crack_torque_drop_Nm
                       * dt)
@@ -273,14 +292,14 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
     rise = up & (T > b.excursion_peak)
     fall = (up & ~rise & (T < (1.0 - cfg.ultimate_drop_fraction) * b.excursion_peak)
             & ~b.beyond_ultimate)
-    back = alive & ~up & (dx < 0.0)
+    back = ~up & (dx < 0.0)
     b.excursion_peak = np.where(rise, T, np.where(back, 0.0, b.excursion_peak))
     b.beyond_ultimate = (b.beyond_ultimate | fall) & ~back
     note(fall, "ultimate_strength", x)
 
     # _push_bone
-    push = alive & (bone > 0.0)
-    if push.any():
+    push = bone > 0.0
+    if b.has_bone and push.any():
         pen = x - b.bone_angle
         b.bone_angle = np.where(push, b.bone_angle + cfg.bone_recede_rate * pen * dt,
                                 b.bone_angle)
@@ -292,36 +311,34 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
             note(broke, "bone_fracture", bone)
 
     # _break_glue
-    glue = alive & b.glue_intact & (x > cfg.glue_break_angle_rad)
-    b.glue_intact = b.glue_intact & ~glue
-    note(glue, "glue_break", x)
+    if glued:
+        glue = b.glue_intact & (x > cfg.glue_break_angle_rad)
+        b.glue_intact = b.glue_intact & ~glue
+        note(glue, "glue_break", x)
 
     # _complications
     if cfg.complications:
-        gum = alive & (x > np.where(lin, b.gum_l, b.gum_b)) & ~b.gum_damaged
+        gum = (x > gum_angle) & ~b.gum_damaged
         b.gum_damaged = b.gum_damaged | gum
         note(gum, "gum_damage", x)
-        om = 1.0 - b.damage
-        k_now = np.where(lin, b.k0_l, b.k0_b) * om
-        tu_now = np.where(lin, b.tu0_l, b.tu0_b) * _libm_pow(om, p)
-        ua = ratio * tu_now / k_now
-        root = alive & ~b.root_fractured & ((T > b.root_T)
-                                            | (x_eff > ua + cfg.root_fracture_margin_rad))
+        ua = ratio * (tu0 * b.tu_factor) / (k0 * (1.0 - b.damage))
+        root = ~b.root_fractured & ((T > b.root_T) | (x_eff > ua + cfg.root_fracture_margin_rad))
         b.root_fractured = b.root_fractured | root
         note(root, "root_fracture", T)
 
-    b.max_exc_l = np.where(alive & lin, _max(b.max_exc_l, x), b.max_exc_l)
-    b.max_exc_b = np.where(alive & ~lin, _max(b.max_exc_b, x), b.max_exc_b)
+    b.max_exc_l = np.where(lin, _max(b.max_exc_l, x), b.max_exc_l)
+    b.max_exc_b = np.where(lin, b.max_exc_b, _max(b.max_exc_b, x))
 
     # _loosen
-    loosen = alive & ~b.loose & (b.k0_l * (1.0 - b.damage) < cfg.loose_slope_fraction * b.k0_l)
-    b.loose = b.loose | loosen
-    note(loosen, "loose", b.damage, with_side=False)
+    if not b.loose.all():
+        loosen = ~b.loose & (b.k0_l * (1.0 - b.damage) < cfg.loose_slope_fraction * b.k0_l)
+        b.loose = b.loose | loosen
+        note(loosen, "loose", b.damage, with_side=False)
 
     # _extract
-    pulled = alive & (b.loose | b.root_fractured) & (fz_N > cfg.extraction_pull_N)
-    b.pull_time = np.where(pulled, b.pull_time + dt, np.where(alive, 0.0, b.pull_time))
+    pulled = (b.loose | b.root_fractured) & (fz_N > cfg.extraction_pull_N)
+    b.pull_time = np.where(pulled, b.pull_time + dt, 0.0)
     out = pulled & (b.pull_time >= cfg.extraction_hold_s)
     b.extracted = b.extracted | out
     note(out, "extracted", fz_N, with_side=False)
-    return np.where(alive, signed, 0.0)
+    return signed

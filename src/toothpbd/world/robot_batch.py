@@ -118,11 +118,22 @@ class BatchedRobot:
         for _ in range(self.substeps):
             off = ~self.has_fz | (self.t < self.glitch_until)
             self.fz_act = np.where(off, 0.0, self.fz_act + (self.fz_cmd - self.fz_act) * lag)
-            torque = step_teeth(tb, rig, self.t, theta, self.fz_act, dt, self.rngs, events)
-            fy = np.where(tb.extracted, 0.0,
-                          -torque / h + rig.fz_fy_coupling * self.fz_act + 0.0)
-            fz = np.where(tb.extracted, 0.0,
-                          self.fz_act - rig.rocking_fz_N_per_Nm * np.abs(torque))
+            out = tb.extracted
+            if not out.any():
+                torque = step_teeth(tb, rig, self.t, theta, self.fz_act, dt, self.rngs, events)
+            else:           # an extracted tooth holds nothing and changes no more
+                inn = ~out
+                part = tb.select(inn)
+                torque = np.zeros(len(theta))
+                torque[inn] = step_teeth(part, rig, self.t, theta[inn], self.fz_act[inn], dt,
+                                         [g for g, i in zip(self.rngs, inn, strict=True) if i],
+                                         [e for e, i in zip(events, inn, strict=True) if i])
+                tb.assign(inn, part)
+            fy = -torque / h + rig.fz_fy_coupling * self.fz_act + 0.0
+            fz = self.fz_act - rig.rocking_fz_N_per_Nm * np.abs(torque)
+            if tb.extracted.any():
+                fy = np.where(tb.extracted, 0.0, fy)
+                fz = np.where(tb.extracted, 0.0, fz)
             s = self._steps
             self._t_rock[s] = self.t
             rock["theta"][s, rows] = theta
