@@ -84,11 +84,12 @@ def fit_pivot(position: np.ndarray, rotation: Rotation) -> np.ndarray:
     return sol[:3]
 
 
-def _pivot_distance(setup: Setup, H: np.ndarray, pose: pd.DataFrame, contact: np.ndarray,
+def _pivot_distance(setup: Setup, H: np.ndarray, p_r: np.ndarray, R_s: Rotation,
                     y: np.ndarray, z: np.ndarray) -> float:
-    p_r = pose[["x_m", "y_m", "z_m"]].to_numpy()[contact]
-    R_r = Rotation.from_euler("ZYX", pose[["a_rad", "b_rad", "c_rad"]].to_numpy()[contact])
-    c = fit_pivot(p_r @ H[:3, :3].T + H[:3, 3], Rotation.from_matrix(H[:3, :3]) * R_r)
+    """Distance across the tooth row from the target tooth of the pivot of the handle
+    positions ``p_r`` (robot frame) and orientations ``R_s`` (sensor frame, through
+    ``H``), with ``H`` as the robot → sensor transform."""
+    c = fit_pivot(p_r @ H[:3, :3].T + H[:3, 3], R_s)
     d = c - setup.tooth_positions_m[1]
     return float(np.hypot(d @ y, d @ z))
 
@@ -165,9 +166,15 @@ def check_plausibility(setup: Setup, pose: pd.DataFrame, wrench: pd.DataFrame,
         return problems
 
     H = setup.H_r2s
-    distance = _pivot_distance(setup, H, pose, contact, y, z)
+    # the orientations once, for the pivot (the rows in contact) and the clock check
+    R_r = Rotation.from_euler("ZYX", pose[["a_rad", "b_rad", "c_rad"]].to_numpy())
+    R_s = Rotation.from_matrix(H[:3, :3]) * R_r
+    p_c = pose[["x_m", "y_m", "z_m"]].to_numpy()[contact]
+    distance = _pivot_distance(setup, H, p_c, R_s[contact], y, z)
     if distance > cfg.max_pivot_distance_m:
-        inverse = _pivot_distance(setup, np.linalg.inv(H), pose, contact, y, z)
+        H_inv = np.linalg.inv(H)
+        inverse = _pivot_distance(setup, H_inv, p_c,
+                                  Rotation.from_matrix(H_inv[:3, :3]) * R_r[contact], y, z)
         cause = (f"with the inverse of H_r2s it would be {inverse * 1000:.3g} mm: H_r2s looks "
                  "inverted (sensor → robot given instead of robot → sensor)"
                  if inverse <= cfg.max_pivot_distance_m else
@@ -179,8 +186,6 @@ def check_plausibility(setup: Setup, pose: pd.DataFrame, wrench: pd.DataFrame,
              column="H_r2s")
         return problems
 
-    R_r = Rotation.from_euler("ZYX", pose[["a_rad", "b_rad", "c_rad"]].to_numpy())
-    R_s = Rotation.from_matrix(H[:3, :3]) * R_r
     theta = (R_s * R_s[contact].mean().inv()).as_rotvec() @ x
 
     step = cfg.lag_resolution_s

@@ -41,6 +41,8 @@ TRUTH_DIR = "truth"
 POSE_MSGTYPE = "geometry_msgs/msg/PoseStamped"
 WRENCH_MSGTYPE = "geometry_msgs/msg/WrenchStamped"
 
+_CSafeLoader = getattr(yaml, "CSafeLoader", None)
+
 
 @dataclass(frozen=True)
 class Setup:
@@ -266,7 +268,16 @@ def load_yaml_text(text: str, file: str) -> tuple[Any, Problem | None]:
     (an impossible date such as ``2016-02-30``, ``!!int x``), ``AttributeError``
     (``!!timestamp x``), ``TypeError`` and ``RecursionError`` (deep nesting), so
     every exception of the parser is mapped, with its type in the message.
+
+    The text is parsed by libyaml where PyYAML has it (``CSafeLoader``: the same
+    safe constructor, so the same objects, several times faster); a text libyaml
+    rejects is parsed again in pure Python, whose error is the one reported.
     """
+    if _CSafeLoader is not None:
+        try:
+            return yaml.load(text, Loader=_CSafeLoader), None
+        except Exception:  # reported below, by the pure-Python parser
+            pass
     try:
         return yaml.safe_load(text), None
     except Exception as exc:  # PyYAML's constructors raise many types

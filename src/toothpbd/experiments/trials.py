@@ -28,6 +28,7 @@ from toothpbd.experiments.control_node import PolicyShapes, control_node, contro
 from toothpbd.experiments.measures import contour_of, meets, observed, trial_measures
 from toothpbd.experiments.params import FcePolicyConfig, FceRun, HypothesisConfig
 from toothpbd.io import write_json, write_parquet, write_yaml
+from toothpbd.world.demonstrator import Trajectory
 from toothpbd.world.recorder import (
     events_truth,
     outcome_truth,
@@ -37,7 +38,6 @@ from toothpbd.world.recorder import (
     session_truth,
 )
 from toothpbd.world.rig import Tooth, ToothParams, sample_tooth
-from toothpbd.world.demonstrator import Trajectory
 from toothpbd.world.robot import CommandLog, SimulatedRobot
 from toothpbd.world.robot_batch import BatchedRobot
 

@@ -155,8 +155,8 @@ class BatchedRobot:
                 "root_fracture": tb.root_fractured.copy(), "bone_fracture": ~tb.bone_intact}
 
     def leave(self, done: np.ndarray) -> None:
-        """The robots where ``done`` release their tooth and retreat (:meth:`SimulatedRobot.finish`);
-        the others stay in the arrays."""
+        """The robots where ``done`` release their tooth and retreat
+        (:meth:`SimulatedRobot.finish`); the others stay in the arrays."""
         c = self.cfg
         tb = self.tb
         tb.write_back(self.teeth, done)
