@@ -20,23 +20,7 @@ from toothpbd.experiments.experiment import run_experiment
 from toothpbd.experiments.hypothesis import arm_policies
 from toothpbd.experiments.params import ArmConfig, CriterionConfig, ThesisResultConfig
 from toothpbd.experiments.stats import NOT_SUPPORTED, SUPPORTED
-from toothpbd.learning.gmr import fit_gmm, save_gmm
-from toothpbd.learning.policy import PolicyModel
 from toothpbd.pipeline.reproduce import fce_run
-
-
-@pytest.fixture(scope="session")
-def models_dir(tmp_path_factory) -> Path:
-    """A pig-jaw buccal policy learned from minimum-jerk primitives with a periodic F_z."""
-    out = tmp_path_factory.mktemp("models")
-    rng = np.random.default_rng(0)
-    t = np.tile(np.linspace(0, 1, 100), 10)
-    angle = t**3 * (10 - 15 * t + 6 * t * t) + rng.normal(0, 0.01, t.size)
-    fz = 0.5 + 0.5 * np.sin(np.pi * t) + rng.normal(0, 0.02, t.size)
-    gmm, _ = fit_gmm(np.column_stack([t, angle, fz]), 4, 0)
-    model = PolicyModel("pig", "buccal", gmm, -0.25, 0.0, 4.0, -30.0, 10.0, 10)
-    save_gmm(model.gmm, out / "policy_pig_buccal", model.meta())
-    return out
 
 
 def experiment(tmp_path: Path, models_dir: Path, hypothesis: str, *overrides: str,

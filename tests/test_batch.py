@@ -1,0 +1,145 @@
+"""Batched FCE trials (robots, rig and control node stepped together) against the per-trial
+reference path: the same recordings, byte for byte, and the same trial table, whatever the
+batch a trial is in."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from conftest import default_config
+from toothpbd.experiments.control_node import policy_shapes
+from toothpbd.experiments.experiment import run_experiment
+from toothpbd.experiments.trials import (
+    batches,
+    run_trial,
+    run_trial_batch,
+    write_recordings,
+)
+from toothpbd.pipeline.reproduce import fce_run
+from toothpbd.world.rig import sample_tooth
+
+
+def _trial_set(models_dir: Path):
+    """Trials of several policies on both jaws, some of them on teeth made to come out or
+    to fracture early (a tooth that loosens at once; a weak root), so that the runs end at
+    different ticks."""
+    cfg = fce_run(default_config("hypothesis=h3_fz_crucial"), 1)
+    base = cfg.fce.policy
+    shapes = policy_shapes(models_dir, base.shape)
+    pig = replace(base, jaw="pig", lingual_goal_rad=0.35, buccal_goal_rad=0.3)
+    policies = [base, replace(base, fz_mode="none"), replace(base, fz_mode="constant"),
+                pig, replace(pig, fz_mode="none")]
+    trials = []
+    for i in range(14):
+        policy = policies[i % len(policies)]
+        rng = np.random.default_rng(np.random.SeedSequence([7, i]))
+        params = sample_tooth(policy.jaw, policy.tooth, cfg.rig, rng)
+        if i in (0, 5, 10):     # loosens within a few pushes, then pulled out
+            params = replace(params, damage_rate=params.damage_rate * 50.0)
+        if i in (2, 3, 8):      # a root that breaks under the first pushes
+            params = replace(params, root_fracture_torque_Nm=0.3)
+        trials.append((f"t_{i:02d}", params, policy, shapes, (7, 0, i)))
+    return cfg, trials
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
+            if p.is_file()}
+
+
+def _bits(df: pd.DataFrame) -> dict:
+    """Every column of ``df``, floats as their bit patterns (-0.0 is not 0.0)."""
+    return {c: (df[c].to_numpy().view(np.int64).tolist() if df[c].dtype == np.float64
+                else df[c].tolist()) for c in df.columns}
+
+
+@pytest.fixture(scope="module")
+def reference(models_dir, tmp_path_factory):
+    cfg, trials = _trial_set(models_dir)
+    ref = [run_trial(tid, params, policy, cfg, shapes, seed)
+           for tid, params, policy, shapes, seed in trials]
+    out = tmp_path_factory.mktemp("reference")
+    write_recordings(ref, out)
+    return cfg, trials, ref, out
+
+
+def test_the_reference_trials_end_in_every_way(reference):
+    """The set covers teeth extracted and roots fractured before the last primitive, and
+    full runs, on both jaws and with every F_z mode."""
+    cfg, trials, ref, _ = reference
+    last = cfg.fce.policy.max_primitives
+    ends = {(r["truth"]["outcome"]["extracted"], r["truth"]["outcome"]["root_fracture"],
+             len(r["node"]) < last) for r in ref}
+    assert (True, False, True) in ends or (True, True, True) in ends    # out early
+    assert (False, True, True) in ends                                  # fractured early
+    assert (False, False, False) in ends                                # ran to the end
+    assert {t[2].jaw for t in trials} == {"pig", "plastic"}
+    assert {t[2].fz_mode for t in trials} == {"periodic", "none", "constant"}
+
+
+@pytest.mark.parametrize("size", [1, 7, 14])
+def test_batched_trials_are_the_per_trial_trials_byte_for_byte(reference, tmp_path, size):
+    cfg, trials, ref, ref_dir = reference
+    got = []
+    for s in range(0, len(trials), size):
+        got += run_trial_batch(trials[s:s + size], cfg)
+    write_recordings(got, tmp_path)
+    assert _files(tmp_path) == _files(ref_dir)      # pose, wrench, setup.yaml, truth
+    for a, b in zip(ref, got, strict=True):
+        assert a["trial_id"] == b["trial_id"]
+        assert a["clipped"] == b["clipped"]
+        for key in ("commands", "actual", "node"):
+            assert list(a[key].columns) == list(b[key].columns)
+            assert _bits(a[key]) == _bits(b[key]), (a["trial_id"], key)
+        assert json.dumps(a["truth"], sort_keys=True, default=np.ndarray.tolist) == \
+            json.dumps(b["truth"], sort_keys=True, default=np.ndarray.tolist)
+
+
+def test_batches_group_the_trials_by_the_timing_of_their_primitives(models_dir):
+    cfg, trials = _trial_set(models_dir)
+    long = replace(trials[0][2], max_primitives=24)
+    jobs = [(tid, "a", k, params, long if k % 3 == 0 else policy, cfg, shapes, seed, None)
+            for k, (tid, params, policy, shapes, seed) in enumerate(trials)]
+    for size, n_jobs in [(64, 1), (4, 1), (64, 2), (1, 2)]:
+        groups = batches(jobs, size, n_jobs)
+        assert sorted(i for g in groups for i in g) == list(range(len(jobs)))
+        for g in groups:
+            assert 1 <= len(g) <= size
+            assert len({jobs[i][4].max_primitives for i in g}) == 1
+        if size >= len(jobs) and n_jobs == 1:
+            assert len(groups) == 2
+        if n_jobs == 2:
+            assert len(groups) >= 2
+
+
+@pytest.mark.parametrize("hypothesis,extra,runs", [
+    ("h3_fz_crucial", (), [(7, 1), (64, 2)]),                        # paired
+    ("h3_fz_crucial", ("hypothesis.paired=false",), [(64, 1)]),      # unpaired
+])
+def test_the_experiment_gives_the_same_trials_batched_or_not(models_dir, tmp_path, hypothesis,
+                                                             extra, runs):
+    """run_experiment with ``execution.fce_batch_size=1`` (the per-trial path) and batched,
+    in one or two processes: the same trial table, metrics, logs and raw recordings."""
+    def run(size, n_jobs):
+        cfg = default_config(f"hypothesis={hypothesis}", "hypothesis.trials=6",
+                             f"execution.fce_batch_size={size}", *extra)
+        raw = tmp_path / f"raw_{size}_{n_jobs}"
+        raw.mkdir()
+        return run_experiment(fce_run(cfg, n_jobs), models_dir, raw), raw
+
+    ref, ref_raw = run(1, 1)
+    assert len(ref.trials) == 12
+    for size, n_jobs in runs:
+        got, raw = run(size, n_jobs)
+        pd.testing.assert_frame_equal(got.trials, ref.trials, check_exact=True)
+        pd.testing.assert_frame_equal(got.commands, ref.commands, check_exact=True)
+        pd.testing.assert_frame_equal(got.node, ref.node, check_exact=True)
+        pd.testing.assert_frame_equal(got.samples, ref.samples, check_exact=True)
+        assert got.metrics == ref.metrics
+        assert _files(raw) == _files(ref_raw)
