@@ -31,6 +31,7 @@ import pandas as pd
 from scipy.spatial.transform import Rotation
 
 from toothpbd.data.recording import Setup
+from toothpbd.data.rotations import compose, from_euler
 
 
 def tooth_row_direction(tooth_positions_m: np.ndarray) -> np.ndarray:
@@ -95,8 +96,8 @@ def to_tooth_frame(samples: pd.DataFrame, setup: Setup) -> ToothFrameData:
     H = H_s2t @ setup.H_r2s
     p_r = samples[["x_m", "y_m", "z_m"]].to_numpy()
     position = p_r @ H[:3, :3].T + H[:3, 3]
-    R_r = Rotation.from_euler("ZYX", samples[["a_rad", "b_rad", "c_rad"]].to_numpy())
-    rotation = Rotation.from_matrix(H[:3, :3]) * R_r
+    R_r = from_euler("ZYX", samples[["a_rad", "b_rad", "c_rad"]].to_numpy())
+    rotation = compose(Rotation.from_matrix(H[:3, :3]), R_r)
     R_s2t = H_s2t[:3, :3]
     f_s = samples[["fx_N", "fy_N", "fz_N"]].to_numpy()
     tau_s = samples[["tx_Nm", "ty_Nm", "tz_Nm"]].to_numpy()
@@ -112,7 +113,7 @@ def rocking_angles(rotation: Rotation, reference: Rotation | None = None) -> np.
     ``reference`` defaults to the mean orientation of all samples.
     """
     ref = rotation.mean() if reference is None else reference
-    return (rotation * ref.inv()).as_rotvec()
+    return compose(rotation, ref.inv()).as_rotvec()
 
 
 def transport_torque(torque: np.ndarray, force: np.ndarray, point: np.ndarray) -> np.ndarray:

@@ -41,6 +41,7 @@ from scipy.spatial.transform import Rotation
 
 from toothpbd.data.params import ValidationConfig
 from toothpbd.data.recording import Setup
+from toothpbd.data.rotations import compose, from_euler
 from toothpbd.errors import Problem
 
 #: the fewest samples in contact the rotation-centre, lag and side checks work on
@@ -167,14 +168,14 @@ def check_plausibility(setup: Setup, pose: pd.DataFrame, wrench: pd.DataFrame,
 
     H = setup.H_r2s
     # the orientations once, for the pivot (the rows in contact) and the clock check
-    R_r = Rotation.from_euler("ZYX", pose[["a_rad", "b_rad", "c_rad"]].to_numpy())
-    R_s = Rotation.from_matrix(H[:3, :3]) * R_r
+    R_r = from_euler("ZYX", pose[["a_rad", "b_rad", "c_rad"]].to_numpy())
+    R_s = compose(Rotation.from_matrix(H[:3, :3]), R_r)
     p_c = pose[["x_m", "y_m", "z_m"]].to_numpy()[contact]
     distance = _pivot_distance(setup, H, p_c, R_s[contact], y, z)
     if distance > cfg.max_pivot_distance_m:
         H_inv = np.linalg.inv(H)
         inverse = _pivot_distance(setup, H_inv, p_c,
-                                  Rotation.from_matrix(H_inv[:3, :3]) * R_r[contact], y, z)
+                                  compose(Rotation.from_matrix(H_inv[:3, :3]), R_r[contact]), y, z)
         cause = (f"with the inverse of H_r2s it would be {inverse * 1000:.3g} mm: H_r2s looks "
                  "inverted (sensor → robot given instead of robot → sensor)"
                  if inverse <= cfg.max_pivot_distance_m else
@@ -186,7 +187,7 @@ def check_plausibility(setup: Setup, pose: pd.DataFrame, wrench: pd.DataFrame,
              column="H_r2s")
         return problems
 
-    theta = (R_s * R_s[contact].mean().inv()).as_rotvec() @ x
+    theta = compose(R_s, R_s[contact].mean().inv()).as_rotvec() @ x
 
     step = cfg.lag_resolution_s
     lo, hi = max(tp[0], tw[0]), min(tp[-1], tw[-1])

@@ -26,6 +26,7 @@ import pandas as pd
 from scipy.spatial.transform import Rotation
 
 from toothpbd.data.recording import POSE_COLUMNS, WRENCH_COLUMNS, Setup, truth_path
+from toothpbd.data.rotations import compose, from_euler
 from toothpbd.io import write_json, write_parquet, write_yaml
 from toothpbd.world.demonstrator import APPROACH, RETREAT, Trajectory, demonstrate
 from toothpbd.world.params import DemoGroupConfig, DemonstratorConfig, RigConfig
@@ -145,12 +146,12 @@ def record(traj: Trajectory, tooth: Tooth, session: Session, rig: RigConfig,
     wobble = np.sin(2 * np.pi * 0.6 * tp)[:, None] * away[:, None]
     rot_off = Rotation.from_rotvec(wobble * session.approach_rotvec)
     rot_tremor = Rotation.from_rotvec(_tremor(tp, demo.tremor_angle_rad, demo.tremor_hz, rng))
-    R_T = (Rotation.from_euler("x", theta[:, None]) * Rotation.from_matrix(session.R_h0)
-           * rot_off * rot_tremor)
+    R_T = compose(compose(compose(from_euler("x", theta[:, None]),
+                                  Rotation.from_matrix(session.R_h0)), rot_off), rot_tremor)
     R_r2s, t_r2s = session.H_r2s[:3, :3], session.H_r2s[:3, 3]
     p_S = p_T @ session.R_t2s.T + session.target_S
     p_R = (p_S - t_r2s) @ R_r2s
-    R_R = Rotation.from_matrix(R_r2s.T @ session.R_t2s) * R_T
+    R_R = compose(Rotation.from_matrix(R_r2s.T @ session.R_t2s), R_T)
     abc = R_R.as_euler("ZYX")
     pose = pd.DataFrame(np.column_stack([tp + session.t_start_s, p_R, abc]),
                         columns=list(POSE_COLUMNS))

@@ -1,0 +1,101 @@
+"""FCE throughput: trials run, recorded and analysed per second, per-trial path vs batched.
+
+One process (``execution.n_jobs=1``) runs the same hypothesis twice: with
+``execution.fce_batch_size=1`` (the per-trial reference path: one robot, one rig tooth,
+one control node at a time) and with the configured batch size (the robots, the rig and
+the control node stepped for all trials at once). The two runs give the same trial
+table (checked here, and in ``tests/test_batch.py``). It also prints the robot + rig +
+recording part alone, where batching acts, so the share of the analysis is visible.
+
+Run with ``.venv/bin/python benchmarks/fce_throughput.py [trials_per_arm]``; it is part
+of ``make bench`` (``benchmarks/run.py``). Quote results with the machine (2 cores here).
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pandas as pd
+
+from toothpbd.config import load_config
+
+REPO = Path(__file__).resolve().parents[1]
+HYPOTHESIS = "h3_fz_crucial"
+
+
+def _experiment(models: Path, trials: int, batch_size: int | None):
+    from toothpbd.experiments.experiment import run_experiment
+    from toothpbd.pipeline.reproduce import fce_run
+
+    overrides = [f"hypothesis={HYPOTHESIS}", f"hypothesis.trials={trials}"]
+    if batch_size is not None:
+        overrides.append(f"execution.fce_batch_size={batch_size}")
+    cfg = load_config(*overrides, conf_dir=REPO / "conf")
+    raw = Path(tempfile.mkdtemp())
+    try:
+        t0 = time.perf_counter()
+        exp = run_experiment(fce_run(cfg, 1), models, raw)
+        return time.perf_counter() - t0, exp, cfg
+    finally:
+        shutil.rmtree(raw)
+
+
+def _runs_only(models: Path, trials: int, batch_size: int) -> tuple[float, float, int]:
+    """Seconds for robot + rig + recording of every trial: one at a time, and batched."""
+    from toothpbd.experiments.control_node import policy_shapes
+    from toothpbd.experiments.hypothesis import arm_policies
+    from toothpbd.experiments.trials import run_trial, run_trial_batch, teeth
+    from toothpbd.pipeline.reproduce import fce_run
+
+    cfg = fce_run(load_config(f"hypothesis={HYPOTHESIS}", f"hypothesis.trials={trials}",
+                              conf_dir=REPO / "conf"), 1)
+    jobs = []
+    for i, (arm, policy) in enumerate(zip(cfg.hypothesis.arms, arm_policies(cfg), strict=True)):
+        shapes = policy_shapes(models, policy.shape)
+        jobs += [(f"{arm.name}_{k:02d}", params, policy, shapes, seed)
+                 for k, (params, seed) in enumerate(teeth(cfg, policy, i))]
+    t0 = time.perf_counter()
+    for trial_id, params, policy, shapes, seed in jobs:
+        run_trial(trial_id, params, policy, cfg, shapes, seed)
+    one = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for s in range(0, len(jobs), batch_size):
+        run_trial_batch(jobs[s:s + batch_size], cfg)
+    return one, time.perf_counter() - t0, len(jobs)
+
+
+def bench_fce_throughput(trials_per_arm: int = 20) -> None:
+    """Trials per second of ``HYPOTHESIS`` (``trials_per_arm`` per arm), one process."""
+    models = REPO / "models"
+    if not (models / "policy_pig_buccal.npz").exists():
+        print("fce throughput: skipped (no models/; run `make repro` first)")
+        return
+    t_one, ref, _ = _experiment(models, trials_per_arm, 1)
+    t_batch, got, cfg = _experiment(models, trials_per_arm, None)
+    pd.testing.assert_frame_equal(got.trials, ref.trials, check_exact=True)
+    n = len(ref.trials)
+    size = cfg.execution.fce_batch_size
+    print(f"fce throughput ({HYPOTHESIS}, {n} trials run, recorded and analysed, 1 process): "
+          f"per-trial path {n / t_one:.1f} trials/s ({t_one:.1f} s), batched "
+          f"(execution.fce_batch_size={size}) {n / t_batch:.1f} trials/s ({t_batch:.1f} s) "
+          f"-> {t_one / t_batch:.2f}x; trial tables identical")
+    one, batched, m = _runs_only(models, trials_per_arm, size)
+    print(f"  robot + rig + recording alone: per-trial {m / one:.1f} trials/s, batched "
+          f"{m / batched:.1f} trials/s -> {one / batched:.2f}x; the rest of a trial "
+          f"(writing, ingest, analysis) {(t_batch - batched) / m * 1e3:.0f} ms")
+
+
+def main() -> None:
+    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+          f"{platform.python_version()}")
+    bench_fce_throughput(int(sys.argv[1]) if len(sys.argv) > 1 else 20)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,84 @@
+"""Two rotation operations of scipy, vectorised: the same floats, without the per-rotation cost.
+
+``scipy.spatial.transform.Rotation`` (1.17) composes rotations and builds them from
+Euler angles one rotation at a time (about 0.5 and 1.4 µs per rotation), which
+is most of the time of reading a recording's orientations. :func:`compose` and
+:func:`from_euler` do the same arithmetic, in the same order, on whole arrays:
+
+- ``p * q``: the Hamilton product (scalar last) ``[p_w q_v + q_w p_v + p_v × q_v,
+  p_w q_w − p_v · q_v]``, then divided by its norm
+  ``sqrt(((x² + y²) + z²) + w²)``, as ``Rotation(quat, normalize=True)`` does;
+- ``from_euler(seq, angles)``: the elementary quaternions ``[sin(a/2) on the
+  axis, cos(a/2)]`` composed left to right for intrinsic sequences (upper case),
+  right to left for extrinsic ones, not normalised.
+
+``tests/test_rotations.py`` checks both bit for bit against scipy (the version
+pinned in pyproject.toml). Everything else (matrices, rotation vectors, means)
+stays scipy's.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+_AXIS = {"x": 0, "y": 1, "z": 2}
+
+
+def _product(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton product of quaternions (scalar last), shape (..., 4), broadcast."""
+    px, py, pz, pw = p[..., 0], p[..., 1], p[..., 2], p[..., 3]
+    qx, qy, qz, qw = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    cx = py * qz - pz * qy
+    cy = pz * qx - px * qz
+    cz = px * qy - py * qx
+    return np.stack([pw * qx + qw * px + cx, pw * qy + qw * py + cy, pw * qz + qw * pz + cz,
+                     pw * qw - px * qx - py * qy - pz * qz], axis=-1)
+
+
+def _rotation(quat: np.ndarray) -> Rotation:
+    return Rotation(quat, normalize=False, copy=False)
+
+
+def compose(p: Rotation, q: Rotation) -> Rotation:
+    """``p * q`` (``q`` first, then ``p``), as scipy computes it; one or n rotations each."""
+    r = _product(p.as_quat(canonical=False), q.as_quat(canonical=False))
+    x, y, z, w = r[..., 0], r[..., 1], r[..., 2], r[..., 3]
+    norm = np.sqrt(x * x + y * y + z * z + w * w)
+    return _rotation(r / norm[..., None])
+
+
+def from_euler(seq: str, angles: np.ndarray) -> Rotation:
+    """``Rotation.from_euler(seq, angles)`` (radians), as scipy computes it.
+
+    Parameters
+    ----------
+    seq : str
+        One to three axes, ``"XYZ"``-style (intrinsic) or ``"xyz"``-style (extrinsic).
+    angles : ndarray, shape (n, len(seq)) or (len(seq),)
+    """
+    if not (1 <= len(seq) <= 3 and (seq.isupper() or seq.islower())
+            and set(seq.lower()) <= set(_AXIS)
+            and all(a != b for a, b in itertools.pairwise(seq))):
+        raise ValueError(f"from_euler: unsupported axis sequence {seq!r}")
+    angles = np.asarray(angles, dtype=np.float64)
+    single = angles.ndim == 1
+    angles = np.atleast_2d(angles)
+    if angles.shape[-1] != len(seq):
+        raise ValueError(f"from_euler: {angles.shape[-1]} angles for the axes {seq!r}")
+    intrinsic = seq.isupper()
+
+    def elementary(i: int) -> np.ndarray:
+        a = angles[:, i]
+        quat = np.zeros((len(a), 4))
+        quat[:, 3] = np.cos(a / 2.0)
+        quat[:, _AXIS[seq[i].lower()]] = np.sin(a / 2.0)
+        return quat
+
+    quat = elementary(0)
+    for i in range(1, len(seq)):
+        e = elementary(i)
+        quat = _product(quat, e) if intrinsic else _product(e, quat)
+    return _rotation(quat[0] if single else quat)
