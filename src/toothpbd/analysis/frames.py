@@ -30,7 +30,7 @@ import numpy as np
 import pandas as pd
 from scipy.spatial.transform import Rotation
 
-from toothpbd.data.recording import Setup
+from toothpbd.data.recording import Setup, columns
 from toothpbd.data.rotations import compose, from_euler
 
 
@@ -94,13 +94,13 @@ def to_tooth_frame(samples: pd.DataFrame, setup: Setup) -> ToothFrameData:
     """
     H_s2t = sensor_to_tooth(setup)
     H = H_s2t @ setup.H_r2s
-    p_r = samples[["x_m", "y_m", "z_m"]].to_numpy()
+    p_r = columns(samples, ("x_m", "y_m", "z_m"))
     position = p_r @ H[:3, :3].T + H[:3, 3]
-    R_r = from_euler("ZYX", samples[["a_rad", "b_rad", "c_rad"]].to_numpy())
+    R_r = from_euler("ZYX", columns(samples, ("a_rad", "b_rad", "c_rad")))
     rotation = compose(Rotation.from_matrix(H[:3, :3]), R_r)
     R_s2t = H_s2t[:3, :3]
-    f_s = samples[["fx_N", "fy_N", "fz_N"]].to_numpy()
-    tau_s = samples[["tx_Nm", "ty_Nm", "tz_Nm"]].to_numpy()
+    f_s = columns(samples, ("fx_N", "fy_N", "fz_N"))
+    tau_s = columns(samples, ("tx_Nm", "ty_Nm", "tz_Nm"))
     target = setup.tooth_positions_m[1]
     force = f_s @ R_s2t.T
     torque = (tau_s - np.cross(target, f_s)) @ R_s2t.T

@@ -40,7 +40,7 @@ from scipy.signal import correlate
 from scipy.spatial.transform import Rotation
 
 from toothpbd.data.params import ValidationConfig
-from toothpbd.data.recording import Setup
+from toothpbd.data.recording import Setup, columns
 from toothpbd.data.rotations import compose, from_euler
 from toothpbd.errors import Problem
 
@@ -145,8 +145,8 @@ def check_plausibility(setup: Setup, pose: pd.DataFrame, wrench: pd.DataFrame,
     def warn(code: str, message: str, column: str | None = None) -> None:
         problems.append(Problem(file, code, message, column=column, severity="warning"))
 
-    F = wrench[["fx_N", "fy_N", "fz_N"]].to_numpy()
-    tau = wrench[["tx_Nm", "ty_Nm", "tz_Nm"]].to_numpy()
+    F = columns(wrench, ("fx_N", "fy_N", "fz_N"))
+    tau = columns(wrench, ("tx_Nm", "ty_Nm", "tz_Nm"))
     peak_force = float(np.linalg.norm(F, axis=1).max())
     if peak_force < cfg.min_peak_force_N:
         warn("force_units", f"the largest force of the whole demonstration is {peak_force:.3g} N, "
@@ -168,9 +168,9 @@ def check_plausibility(setup: Setup, pose: pd.DataFrame, wrench: pd.DataFrame,
 
     H = setup.H_r2s
     # the orientations once, for the pivot (the rows in contact) and the clock check
-    R_r = from_euler("ZYX", pose[["a_rad", "b_rad", "c_rad"]].to_numpy())
+    R_r = from_euler("ZYX", columns(pose, ("a_rad", "b_rad", "c_rad")))
     R_s = compose(Rotation.from_matrix(H[:3, :3]), R_r)
-    p_c = pose[["x_m", "y_m", "z_m"]].to_numpy()[contact]
+    p_c = columns(pose, ("x_m", "y_m", "z_m"))[contact]
     distance = _pivot_distance(setup, H, p_c, R_s[contact], y, z)
     if distance > cfg.max_pivot_distance_m:
         H_inv = np.linalg.inv(H)

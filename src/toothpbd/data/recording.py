@@ -135,6 +135,12 @@ class Recording:
 # --------------------------------------------------------------------------- setup
 
 
+def columns(frame: pd.DataFrame, names: tuple[str, ...] | list[str]) -> np.ndarray:
+    """``frame[names].to_numpy()`` without the intermediate frame (the same values), shape
+    (len(frame), len(names))."""
+    return np.column_stack([frame[c].to_numpy() for c in names])
+
+
 def _is_number(v: Any) -> bool:
     """A finite int or float (not a bool, not NaN, not ±inf, not an int beyond float range)."""
     if not isinstance(v, int | float) or isinstance(v, bool):
