@@ -39,9 +39,9 @@ def _experiment(models: Path, trials: int, batch_size: int | None):
     cfg = load_config(*overrides, conf_dir=REPO / "conf")
     raw = Path(tempfile.mkdtemp())
     try:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         exp = run_experiment(fce_run(cfg, 1), models, raw)
-        return time.perf_counter() - t0, exp, cfg
+        return time.perf_counter() - t0, time.process_time() - c0, exp, cfg
     finally:
         shutil.rmtree(raw)
 
@@ -70,25 +70,37 @@ def _runs_only(models: Path, trials: int, batch_size: int) -> tuple[float, float
     return one, time.perf_counter() - t0, len(jobs)
 
 
-def bench_fce_throughput(trials_per_arm: int = 20) -> None:
-    """Trials per second of ``HYPOTHESIS`` (``trials_per_arm`` per arm), one process."""
+def bench_fce_throughput(trials_per_arm: int = 20, repeats: int = 3) -> None:
+    """Trials per second of ``HYPOTHESIS`` (``trials_per_arm`` per arm), one process; the
+    two paths alternate ``repeats`` times and the best run of each counts (the machine is
+    shared), in wall time and in CPU time of this process."""
     models = REPO / "models"
     if not (models / "policy_pig_buccal.npz").exists():
         print("fce throughput: skipped (no models/; run `make repro` first)")
         return
-    t_one, ref, _ = _experiment(models, trials_per_arm, 1)
-    t_batch, got, cfg = _experiment(models, trials_per_arm, None)
-    pd.testing.assert_frame_equal(got.trials, ref.trials, check_exact=True)
+    wall = {1: [], None: []}
+    cpu = {1: [], None: []}
+    for _ in range(repeats):
+        for size in (1, None):
+            w, c, exp, cfg = _experiment(models, trials_per_arm, size)
+            wall[size].append(w)
+            cpu[size].append(c)
+            if size == 1:
+                ref = exp
+            else:
+                pd.testing.assert_frame_equal(exp.trials, ref.trials, check_exact=True)
     n = len(ref.trials)
     size = cfg.execution.fce_batch_size
-    print(f"fce throughput ({HYPOTHESIS}, {n} trials run, recorded and analysed, 1 process): "
-          f"per-trial path {n / t_one:.1f} trials/s ({t_one:.1f} s), batched "
-          f"(execution.fce_batch_size={size}) {n / t_batch:.1f} trials/s ({t_batch:.1f} s) "
-          f"-> {t_one / t_batch:.2f}x; trial tables identical")
+    w1, wb, c1, cb = min(wall[1]), min(wall[None]), min(cpu[1]), min(cpu[None])
+    print(f"fce throughput ({HYPOTHESIS}, {n} trials run, recorded and analysed, 1 process, "
+          f"best of {repeats}): per-trial path {n / w1:.1f} trials/s ({w1:.1f} s), batched "
+          f"(execution.fce_batch_size={size}) {n / wb:.1f} trials/s ({wb:.1f} s) -> "
+          f"{w1 / wb:.2f}x; CPU time {c1:.1f} s vs {cb:.1f} s -> {c1 / cb:.2f}x; trial "
+          "tables identical")
     one, batched, m = _runs_only(models, trials_per_arm, size)
     print(f"  robot + rig + recording alone: per-trial {m / one:.1f} trials/s, batched "
-          f"{m / batched:.1f} trials/s -> {one / batched:.2f}x; the rest of a trial "
-          f"(writing, ingest, analysis) {(t_batch - batched) / m * 1e3:.0f} ms")
+          f"{m / batched:.1f} trials/s -> {one / batched:.2f}x; the rest of a batched trial "
+          f"(writing, ingest, analysis) {(wb - batched) / m * 1e3:.0f} ms")
 
 
 def main() -> None:

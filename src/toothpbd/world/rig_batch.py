@@ -32,17 +32,15 @@ import numpy as np
 from toothpbd.world.params import RigConfig
 from toothpbd.world.rig import Event, Tooth
 
-_tanh = np.frompyfunc(math.tanh, 1, 1)
-
 
 def _libm_tanh(x: np.ndarray) -> np.ndarray:
     """``math.tanh`` of every element (the C library's, as the scalar step uses)."""
-    return _tanh(x).astype(np.float64)
+    return np.fromiter(map(math.tanh, x.tolist()), np.float64, len(x))
 
 
 def _libm_pow(x: np.ndarray, p: float) -> np.ndarray:
     """``x ** p`` of every element with Python floats (the C library's ``pow``)."""
-    return np.frompyfunc(lambda v: v ** p, 1, 1)(x).astype(np.float64)
+    return np.fromiter((v ** p for v in x.tolist()), np.float64, len(x))
 
 
 def _max(a, b):
@@ -72,11 +70,11 @@ SIDE_PARAMS = {
 class TeethBatch:
     """The parameters and the state of N teeth, one row each (arrays of shape ``(n,)``).
 
-    ``side`` holds the parameters of both sides, shape (len(SIDE_PARAMS), 2, n)
-    (index 0 buccal, 1 lingual); ``k0_l`` is the intact lingual slope again
-    (loosening reads it); ``tu_factor`` is ``(1 − damage)^p`` of the ultimate
-    torque; ``rows`` maps a row to the index of its tooth in the list the batch
-    was made from.
+    ``side`` holds the parameters of both sides, shape (len(SIDE_PARAMS), 2 n),
+    the buccal one of row r at 2 r, the lingual one at 2 r + 1; ``k0_l`` is the
+    intact lingual slope again (loosening reads it); ``tu_factor`` is
+    ``(1 − damage)^p`` of the ultimate torque; ``rows`` maps a row to the index
+    of its tooth in the list the batch was made from.
     """
 
     rows: np.ndarray
@@ -123,7 +121,8 @@ class TeethBatch:
         p = teeth[0].cfg.ultimate_torque_damage_exponent if teeth else 1.0
         return cls(
             rows=np.arange(len(teeth)),
-            side=np.array([side(g) for g in SIDE_PARAMS.values()], dtype=np.float64),
+            side=np.array([side(g) for g in SIDE_PARAMS.values()],
+                          dtype=np.float64).transpose(0, 2, 1).reshape(len(SIDE_PARAMS), -1),
             k0_l=arr(lambda t: t.params.lingual.stiffness_Nm_per_rad),
             damage_rate=arr(lambda t: t.params.damage_rate),
             gap_per_damage=arr(lambda t: t.params.gap_per_damage_rad),
@@ -151,19 +150,17 @@ class TeethBatch:
             last_sign=arr(lambda t: t._last_theta_sign),
         )
 
-    @property
-    def has_bone(self) -> bool:
-        """Whether any row has a hard lingual bone that can still push back."""
-        return bool((self.bone_intact & (self.bone_k > 0)).any())
-
     def assign(self, where: np.ndarray, part: TeethBatch) -> None:
         """Put the rows of ``part`` (a :meth:`select` of ``where``) back into place."""
         for f in fields(self):
-            getattr(self, f.name)[..., where] = getattr(part, f.name)
+            if f.name != "side":
+                getattr(self, f.name)[..., where] = getattr(part, f.name)
 
     def select(self, keep: np.ndarray) -> TeethBatch:
         """The rows where ``keep`` is true, in order."""
-        return TeethBatch(**{f.name: getattr(self, f.name)[..., keep] for f in fields(self)})
+        keep = np.asarray(keep, bool)
+        parts = {f.name: getattr(self, f.name)[..., keep] for f in fields(self) if f.name != "side"}
+        return TeethBatch(side=self.side[:, np.repeat(keep, 2)], **parts)
 
     def write_back(self, teeth: list[Tooth], keep: np.ndarray | None = None) -> None:
         """Put the state of every row (or of the rows where ``keep``) into ``teeth``."""
@@ -218,7 +215,7 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
     lin = theta >= 0.0
     n = len(theta)
     k0, tu0, ratio, atanh_yield, drop, residual, tanh_ratio, gum_angle = \
-        b.side[:, lin.astype(np.intp), np.arange(n)]
+        np.take(b.side, 2 * np.arange(n) + lin, axis=1)
     p = cfg.ultimate_torque_damage_exponent
     k = k0 * (1.0 - b.damage)
     tu = tu0 * b.tu_factor
@@ -233,10 +230,11 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
     fibre = np.where(x_eff <= 0.0, 0.0, np.where(x_eff <= xu, tu * th, beyond))
     torque = np.where(b.root_fractured, residual * tu * th, fibre)
     torque = _max(0.0, torque - b.crack_offset)
-    if b.has_bone:
-        has_bone = lin & b.bone_intact & (b.bone_k > 0)
-        bone = np.where(has_bone, b.bone_k * b.bone_strength * _max(0.0, x - b.bone_angle),
-                        0.0)
+    bone_live = b.bone_intact & (b.bone_k > 0)
+    has_bone = bool(bone_live.any())
+    if has_bone:
+        bone = np.where(lin & bone_live,
+                        b.bone_k * b.bone_strength * _max(0.0, x - b.bone_angle), 0.0)
     else:
         bone = np.zeros(n)
     glued = b.glue_intact.any()
@@ -299,7 +297,7 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
 
     # _push_bone
     push = bone > 0.0
-    if b.has_bone and push.any():
+    if has_bone and push.any():
         pen = x - b.bone_angle
         b.bone_angle = np.where(push, b.bone_angle + cfg.bone_recede_rate * pen * dt,
                                 b.bone_angle)
@@ -318,9 +316,10 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
 
     # _complications
     if cfg.complications:
-        gum = (x > gum_angle) & ~b.gum_damaged
-        b.gum_damaged = b.gum_damaged | gum
-        note(gum, "gum_damage", x)
+        if not b.gum_damaged.all():
+            gum = (x > gum_angle) & ~b.gum_damaged
+            b.gum_damaged = b.gum_damaged | gum
+            note(gum, "gum_damage", x)
         ua = ratio * (tu0 * b.tu_factor) / (k0 * (1.0 - b.damage))
         root = ~b.root_fractured & ((T > b.root_T) | (x_eff > ua + cfg.root_fracture_margin_rad))
         b.root_fractured = b.root_fractured | root
