@@ -274,7 +274,9 @@ stages:
       - src/toothpbd/world/params.py
       - src/toothpbd/world/recorder.py
       - src/toothpbd/world/rig.py
+      - src/toothpbd/world/rig_batch.py
       - src/toothpbd/world/robot.py
+      - src/toothpbd/world/robot_batch.py
     params:
       - conf/config.yaml:
           - seed
