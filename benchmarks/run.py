@@ -12,6 +12,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from fce_throughput import bench_fce_throughput
 from toothpbd.config import load_config
 from toothpbd.world.recorder import record_dataset
 
@@ -328,6 +329,7 @@ def main() -> None:
     bench_learn()
     bench_simulate()
     bench_fce()
+    bench_fce_throughput()
     bench_sweep()
     bench_pipeline()
 
