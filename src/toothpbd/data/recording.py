@@ -326,7 +326,9 @@ def read_parquet_stream(path: str | Path, stream: str) -> tuple[Stream | None, l
     """
     file = str(path)
     try:
-        table = pq.read_table(path)
+        # one file: ParquetFile reads it without read_table's dataset machinery (the same table)
+        with pq.ParquetFile(path) as parquet:
+            table = parquet.read()
     except FileNotFoundError:
         return None, [Problem(file, "missing_file", f"{stream} file not found")]
     except (OSError, pa.ArrowException) as exc:
