@@ -120,13 +120,14 @@ def _trial_result(trial_id: str, params: ToothParams, policy: FcePolicyConfig, c
     }
     commands = pd.DataFrame({"trial_id": trial_id, "t_s": np.asarray(log.t_s) + t0,
                              "theta_ref_rad": log.theta_ref_rad, "fz_ref_N": log.fz_ref_N})
-    actual = pd.DataFrame({"trial_id": trial_id, "t_s": traj.t + t0, "theta_rad": traj.theta,
-                           "phase": traj.phase})
+    every = slice(None, None, 10)   # the actual angle at every 10th step, for the command log
+    actual = pd.DataFrame({"trial_id": trial_id, "t_s": traj.t[every] + t0,
+                           "theta_rad": traj.theta[every], "phase": traj.phase[every]})
     node = pd.DataFrame(prims)
     node.insert(0, "trial_id", trial_id)
     node[["t_start_s", "t_end_s"]] += t0
     return {"trial_id": trial_id, "setup": setup, "pose": pose, "wrench": wrench,
-            "truth": truth, "commands": commands, "actual": actual[::10], "node": node,
+            "truth": truth, "commands": commands, "actual": actual, "node": node,
             "clipped": log.clipped}
 
 

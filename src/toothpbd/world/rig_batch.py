@@ -43,6 +43,16 @@ def _libm_pow(x: np.ndarray, p: float) -> np.ndarray:
     return np.fromiter((v ** p for v in x.tolist()), np.float64, len(x))
 
 
+def _any(mask: np.ndarray) -> bool:
+    """Whether any element of the boolean ``mask`` is true (the cheapest test NumPy has)."""
+    return np.count_nonzero(mask) > 0
+
+
+def _all(mask: np.ndarray) -> bool:
+    """Whether every element of the boolean ``mask`` is true."""
+    return np.count_nonzero(mask) == mask.size
+
+
 def _max(a, b):
     """Python's ``max(a, b)`` elementwise: ``b if b > a else a``."""
     return np.where(b > a, b, a)
@@ -231,13 +241,13 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
     torque = np.where(b.root_fractured, residual * tu * th, fibre)
     torque = _max(0.0, torque - b.crack_offset)
     bone_live = b.bone_intact & (b.bone_k > 0)
-    has_bone = bool(bone_live.any())
+    has_bone = _any(bone_live)
     if has_bone:
         bone = np.where(lin & bone_live,
                         b.bone_k * b.bone_strength * _max(0.0, x - b.bone_angle), 0.0)
     else:
         bone = np.zeros(n)
-    glued = b.glue_intact.any()
+    glued = _any(b.glue_intact)
     if glued:
         g = b.glue_T * _libm_tanh(x / (cfg.glue_ramp_fraction * cfg.glue_break_angle_rad))
         torque = np.where(b.glue_intact, torque + g, torque)
@@ -256,7 +266,7 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
     up = (dx > 0.0) & plastic
 
     def note(mask, kind, value, with_side=True):
-        if not mask.any():
+        if not _any(mask):
             return
         for r in np.flatnonzero(mask):
             side = ("lingual" if lin[r] else "buccal") if with_side else None
@@ -264,7 +274,7 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
 
     # _tear_fibres
     tear = up & ~b.root_fractured
-    if tear.any():
+    if _any(tear):
         fz_mult = 1.0 - cfg.fz_damage_effect * (1.0 - _min(1.0, np.abs(fz_N) / cfg.fz_reference_N))
         dd = b.damage_rate * fz_mult * ((x_eff - xy) / xy) * (dx / xy)
         b.damage = np.where(tear, _min(cfg.max_damage, b.damage + dd * (1.0 - b.damage)),
@@ -281,7 +291,7 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
 
     # _heal_cracks
     heal = b.crack_offset > 0.0
-    if heal.any():
+    if _any(heal):
         closed = _max(0.0, b.crack_offset - cfg.crack_heal_rate_per_s * cfg.crack_torque_drop_Nm
                       * dt)
         b.crack_offset = np.where(heal, closed, b.crack_offset)
@@ -297,7 +307,7 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
 
     # _push_bone
     push = bone > 0.0
-    if has_bone and push.any():
+    if has_bone and _any(push):
         pen = x - b.bone_angle
         b.bone_angle = np.where(push, b.bone_angle + cfg.bone_recede_rate * pen * dt,
                                 b.bone_angle)
@@ -316,7 +326,7 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
 
     # _complications
     if cfg.complications:
-        if not b.gum_damaged.all():
+        if not _all(b.gum_damaged):
             gum = (x > gum_angle) & ~b.gum_damaged
             b.gum_damaged = b.gum_damaged | gum
             note(gum, "gum_damage", x)
@@ -329,7 +339,7 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
     b.max_exc_b = np.where(lin, b.max_exc_b, _max(b.max_exc_b, x))
 
     # _loosen
-    if not b.loose.all():
+    if not _all(b.loose):
         loosen = ~b.loose & (b.k0_l * (1.0 - b.damage) < cfg.loose_slope_fraction * b.k0_l)
         b.loose = b.loose | loosen
         note(loosen, "loose", b.damage, with_side=False)

@@ -23,7 +23,7 @@ import numpy as np
 from toothpbd.world.demonstrator import ROCK, Trajectory, TrajectoryBuffer, approach, retreat
 from toothpbd.world.params import RigConfig, RobotConfig
 from toothpbd.world.rig import Tooth
-from toothpbd.world.rig_batch import TeethBatch, _max, _min, step_teeth
+from toothpbd.world.rig_batch import TeethBatch, _any, _max, _min, step_teeth
 from toothpbd.world.robot import CommandLog
 
 
@@ -73,7 +73,7 @@ class BatchedRobot:
         self.clipped = np.zeros(n, int)
         steps = self.max_ticks * self.substeps
         self._t_rock = np.empty(steps)
-        self._rock = {k: np.empty((steps, n)) for k in ("theta", "torque", "fy", "fz")}
+        self._rock = np.empty((4, steps, n))     # theta, torque, fy, fz of every step
         self._steps = 0
         self._log_t = np.empty(self.max_ticks)
         self._log_ref = np.empty((self.max_ticks, n))
@@ -111,15 +111,17 @@ class BatchedRobot:
         dt, k, d, m = c.dt_s, c.stiffness_Nm_per_rad, self.damping, c.inertia
         lag = dt / max(c.fz_lag_s, dt)
         rig = self.rig
-        tb, rows, rock = self.tb, self.rows, self._rock
+        tb, rows = self.tb, self.rows
         events = [self.events[r] for r in tb.rows]
         h = self._h
         theta, omega = self.theta, self.omega
-        for _ in range(self.substeps):
+        tick = np.empty((4, self.substeps, len(rows)))
+        s0 = self._steps
+        for i in range(self.substeps):
             off = ~self.has_fz | (self.t < self.glitch_until)
             self.fz_act = np.where(off, 0.0, self.fz_act + (self.fz_cmd - self.fz_act) * lag)
             out = tb.extracted
-            if not out.any():
+            if not _any(out):
                 torque = step_teeth(tb, rig, self.t, theta, self.fz_act, dt, self.rngs, events)
             else:           # an extracted tooth holds nothing and changes no more
                 inn = ~out
@@ -131,21 +133,18 @@ class BatchedRobot:
                 tb.assign(inn, part)
             fy = -torque / h + rig.fz_fy_coupling * self.fz_act + 0.0
             fz = self.fz_act - rig.rocking_fz_N_per_Nm * np.abs(torque)
-            if tb.extracted.any():
+            if _any(tb.extracted):
                 fy = np.where(tb.extracted, 0.0, fy)
                 fz = np.where(tb.extracted, 0.0, fz)
-            s = self._steps
-            self._t_rock[s] = self.t
-            rock["theta"][s, rows] = theta
-            rock["torque"][s, rows] = torque
-            rock["fy"][s, rows] = fy
-            rock["fz"][s, rows] = fz
-            self._steps += 1
+            self._t_rock[s0 + i] = self.t
+            tick[0, i], tick[1, i], tick[2, i], tick[3, i] = theta, torque, fy, fz
             acc = (k * (self.ref - theta) - d * omega - torque) / m
             omega = omega + acc * dt
             theta = theta + omega * dt
             self.t += dt
             self._torque, self._fy, self._fz = torque, fy, fz
+        self._steps += self.substeps
+        self._rock[:, s0:self._steps, rows] = tick
         self.theta, self.omega = theta, omega
         return self._reading()
 
@@ -202,10 +201,10 @@ class BatchedRobot:
         n = s
         parts = {
             "t": (a.t, self._t_rock[:s], back.t),
-            "theta": (a.theta, self._rock["theta"][:s, r], back.theta),
-            "torque": (a.torque, self._rock["torque"][:s, r], back.torque),
-            "fy": (a.fy, self._rock["fy"][:s, r], back.fy),
-            "fz": (a.fz, self._rock["fz"][:s, r], back.fz),
+            "theta": (a.theta, self._rock[0, :s, r], back.theta),
+            "torque": (a.torque, self._rock[1, :s, r], back.torque),
+            "fy": (a.fy, self._rock[2, :s, r], back.fy),
+            "fz": (a.fz, self._rock[3, :s, r], back.fz),
             "phase": (a.phase, np.full(n, ROCK), back.phase),
             "blend": (a.blend, np.ones(n), back.blend),
             "lift": (a.lift, np.zeros(n), back.lift),
