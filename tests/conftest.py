@@ -9,9 +9,8 @@ import numpy as np
 import pytest
 import yaml
 
+from fce_models import write_policy
 from toothpbd.config import Config, load_config
-from toothpbd.learning.gmr import fit_gmm, save_gmm
-from toothpbd.learning.policy import PolicyModel
 from toothpbd.world.kinematic import SyntheticDemo, generate_demo, write_demo
 from toothpbd.world.recorder import record_dataset
 
@@ -68,13 +67,6 @@ def default_dataset(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def models_dir(tmp_path_factory) -> Path:
-    """A pig-jaw buccal policy learned from minimum-jerk primitives with a periodic F_z."""
-    out = tmp_path_factory.mktemp("models")
-    rng = np.random.default_rng(0)
-    t = np.tile(np.linspace(0, 1, 100), 10)
-    angle = t**3 * (10 - 15 * t + 6 * t * t) + rng.normal(0, 0.01, t.size)
-    fz = 0.5 + 0.5 * np.sin(np.pi * t) + rng.normal(0, 0.02, t.size)
-    gmm, _ = fit_gmm(np.column_stack([t, angle, fz]), 4, 0)
-    model = PolicyModel("pig", "buccal", gmm, -0.25, 0.0, 4.0, -30.0, 10.0, 10)
-    save_gmm(model.gmm, out / "policy_pig_buccal", model.meta())
-    return out
+    """A pig-jaw buccal policy learned from minimum-jerk primitives with a periodic F_z
+    (:func:`fce_models.write_policy`)."""
+    return write_policy(tmp_path_factory.mktemp("models"))

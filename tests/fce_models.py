@@ -1,4 +1,4 @@
-"""A small learned policy for FCE runs in tests (the fixture of ``test_fce.py``)."""
+"""A small learned policy for FCE runs in tests (the ``models_dir`` fixture of ``conftest.py``)."""
 
 from __future__ import annotations
 

@@ -17,7 +17,6 @@ import numpy as np
 import pytest
 
 import browser as b
-from test_fce import models_dir  # noqa: F401  (the session fixture: a learned policy)
 from toothpbd.cli import main
 from viewer_pages import HYPOTHESIS, fce_with_report, rig_dataset
 
@@ -30,7 +29,7 @@ def _o(overrides: list[str]) -> list[str]:
 
 
 @pytest.fixture(scope="module")
-def pages(tmp_path_factory, models_dir) -> dict[str, Path]:  # noqa: F811
+def pages(tmp_path_factory, models_dir) -> dict[str, Path]:
     root = tmp_path_factory.mktemp("pages")
     dataset = rig_dataset(tmp_path_factory)
     assert main(["view", str(dataset), "--out", str(root / "ds")]) == 0

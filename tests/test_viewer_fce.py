@@ -10,14 +10,13 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from test_fce import models_dir  # noqa: F401  (the session fixture: a learned policy)
 from toothpbd.cli import main
 from toothpbd.reporting.report_html import markdown_html
 from viewer_pages import HYPOTHESIS, TRIALS, fce_with_report
 
 
 @pytest.fixture(scope="module")
-def fce_root(tmp_path_factory, models_dir) -> tuple[Path, list[str]]:  # noqa: F811
+def fce_root(tmp_path_factory, models_dir) -> tuple[Path, list[str]]:
     return fce_with_report(tmp_path_factory, models_dir)
 
 
@@ -74,7 +73,7 @@ def test_view_of_one_trial_shows_its_row_of_the_trial_table(fce_root, tmp_path):
     assert (tmp_path / "again" / f"{tid}.html").read_bytes() == page.encode()
 
 
-def test_view_of_a_run_directory(fce_root, tmp_path, models_dir):  # noqa: F811
+def test_view_of_a_run_directory(fce_root, tmp_path, models_dir):
     from conftest import default_config
     from toothpbd.pipeline.reproduce import reproduce
 
