@@ -6,9 +6,12 @@ the same operations, in the same order, as the scalar :meth:`Tooth.step` (the
 reference implementation): every result is the same float, bit for bit. Two
 things make that hold:
 
-- branches become masks that pick between the values both branches compute,
-  and Python's ``max(a, b)`` / ``min(a, b)`` become :func:`_max` / :func:`_min`
-  (``b if b > a else a``), which keep the sign of a zero as Python does;
+- branches become masks that pick between the values both branches compute;
+  Python's ``max``/``min`` become ``np.maximum``/``np.minimum``, which give the
+  same float wherever neither operand is NaN or −0.0 — true of every operand
+  here (angles, torques, damage, times: finite and ≥ +0.0 by construction).
+  Where an operand can be −0.0 (the robot's and the control node's references)
+  :func:`_max` / :func:`_min` (``b if b > a else a``) keep Python's choice;
 - ``tanh`` and ``**`` go through the C library (:func:`math.tanh`,
   :func:`math.pow`) element by element, as the scalar code does: NumPy's
   vectorised ``tanh``/``power`` differ from it in the last bit on some CPUs.
@@ -232,19 +235,19 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
 
     # _reaction
     x = np.abs(theta)
-    x_eff = _max(0.0, x - b.gap_per_damage * b.damage)
+    x_eff = np.maximum(0.0, x - b.gap_per_damage * b.damage)
     th = _libm_tanh(k * x_eff / tu)
     xu = ratio * tu / k
     peak = tu * tanh_ratio
-    beyond = _max(residual * tu, peak - drop * k * (x_eff - xu))
+    beyond = np.maximum(residual * tu, peak - drop * k * (x_eff - xu))
     fibre = np.where(x_eff <= 0.0, 0.0, np.where(x_eff <= xu, tu * th, beyond))
     torque = np.where(b.root_fractured, residual * tu * th, fibre)
-    torque = _max(0.0, torque - b.crack_offset)
+    torque = np.maximum(0.0, torque - b.crack_offset)
     bone_live = b.bone_intact & (b.bone_k > 0)
     has_bone = _any(bone_live)
     if has_bone:
         bone = np.where(lin & bone_live,
-                        b.bone_k * b.bone_strength * _max(0.0, x - b.bone_angle), 0.0)
+                        b.bone_k * b.bone_strength * np.maximum(0.0, x - b.bone_angle), 0.0)
     else:
         bone = np.zeros(n)
     glued = _any(b.glue_intact)
@@ -275,9 +278,10 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
     # _tear_fibres
     tear = up & ~b.root_fractured
     if _any(tear):
-        fz_mult = 1.0 - cfg.fz_damage_effect * (1.0 - _min(1.0, np.abs(fz_N) / cfg.fz_reference_N))
+        fz_share = np.minimum(1.0, np.abs(fz_N) / cfg.fz_reference_N)
+        fz_mult = 1.0 - cfg.fz_damage_effect * (1.0 - fz_share)
         dd = b.damage_rate * fz_mult * ((x_eff - xy) / xy) * (dx / xy)
-        b.damage = np.where(tear, _min(cfg.max_damage, b.damage + dd * (1.0 - b.damage)),
+        b.damage = np.where(tear, np.minimum(cfg.max_damage, b.damage + dd * (1.0 - b.damage)),
                             b.damage)
         if cfg.crack_rate_per_s > 0.0:
             chance = cfg.crack_rate_per_s * dt
@@ -292,8 +296,8 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
     # _heal_cracks
     heal = b.crack_offset > 0.0
     if _any(heal):
-        closed = _max(0.0, b.crack_offset - cfg.crack_heal_rate_per_s * cfg.crack_torque_drop_Nm
-                      * dt)
+        closed = np.maximum(0.0, b.crack_offset - cfg.crack_heal_rate_per_s
+                            * cfg.crack_torque_drop_Nm * dt)
         b.crack_offset = np.where(heal, closed, b.crack_offset)
 
     # _track_ultimate_strength
@@ -311,8 +315,8 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
         pen = x - b.bone_angle
         b.bone_angle = np.where(push, b.bone_angle + cfg.bone_recede_rate * pen * dt,
                                 b.bone_angle)
-        b.bone_strength = np.where(push, _max(0.0, b.bone_strength - cfg.bone_soften_rate * pen
-                                              * dt), b.bone_strength)
+        softened = np.maximum(0.0, b.bone_strength - cfg.bone_soften_rate * pen * dt)
+        b.bone_strength = np.where(push, softened, b.bone_strength)
         if cfg.complications:
             broke = push & (bone > b.bone_fracture_T)
             b.bone_intact = b.bone_intact & ~broke
@@ -335,8 +339,8 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
         b.root_fractured = b.root_fractured | root
         note(root, "root_fracture", T)
 
-    b.max_exc_l = np.where(lin, _max(b.max_exc_l, x), b.max_exc_l)
-    b.max_exc_b = np.where(lin, b.max_exc_b, _max(b.max_exc_b, x))
+    b.max_exc_l = np.where(lin, np.maximum(b.max_exc_l, x), b.max_exc_l)
+    b.max_exc_b = np.where(lin, b.max_exc_b, np.maximum(b.max_exc_b, x))
 
     # _loosen
     if not _all(b.loose):
