@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
+from fce_models import write_policy
 from toothpbd.config import Config, load_config
 from toothpbd.world.kinematic import SyntheticDemo, generate_demo, write_demo
 from toothpbd.world.recorder import record_dataset
@@ -62,3 +63,10 @@ def default_dataset(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("synthetic")
     record_dataset(out, cfg.dataset, cfg.rig, cfg.demonstrator, cfg.seed)
     return out
+
+
+@pytest.fixture(scope="session")
+def models_dir(tmp_path_factory) -> Path:
+    """A pig-jaw buccal policy learned from minimum-jerk primitives with a periodic F_z
+    (:func:`fce_models.write_policy`)."""
+    return write_policy(tmp_path_factory.mktemp("models"))

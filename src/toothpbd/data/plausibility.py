@@ -40,7 +40,8 @@ from scipy.signal import correlate
 from scipy.spatial.transform import Rotation
 
 from toothpbd.data.params import ValidationConfig
-from toothpbd.data.recording import Setup
+from toothpbd.data.recording import Setup, columns
+from toothpbd.data.rotations import compose, from_euler
 from toothpbd.errors import Problem
 
 #: the fewest samples in contact the rotation-centre, lag and side checks work on
@@ -84,11 +85,12 @@ def fit_pivot(position: np.ndarray, rotation: Rotation) -> np.ndarray:
     return sol[:3]
 
 
-def _pivot_distance(setup: Setup, H: np.ndarray, pose: pd.DataFrame, contact: np.ndarray,
+def _pivot_distance(setup: Setup, H: np.ndarray, p_r: np.ndarray, R_s: Rotation,
                     y: np.ndarray, z: np.ndarray) -> float:
-    p_r = pose[["x_m", "y_m", "z_m"]].to_numpy()[contact]
-    R_r = Rotation.from_euler("ZYX", pose[["a_rad", "b_rad", "c_rad"]].to_numpy()[contact])
-    c = fit_pivot(p_r @ H[:3, :3].T + H[:3, 3], Rotation.from_matrix(H[:3, :3]) * R_r)
+    """Distance across the tooth row from the target tooth of the pivot of the handle
+    positions ``p_r`` (robot frame) and orientations ``R_s`` (sensor frame, through
+    ``H``), with ``H`` as the robot → sensor transform."""
+    c = fit_pivot(p_r @ H[:3, :3].T + H[:3, 3], R_s)
     d = c - setup.tooth_positions_m[1]
     return float(np.hypot(d @ y, d @ z))
 
@@ -143,8 +145,8 @@ def check_plausibility(setup: Setup, pose: pd.DataFrame, wrench: pd.DataFrame,
     def warn(code: str, message: str, column: str | None = None) -> None:
         problems.append(Problem(file, code, message, column=column, severity="warning"))
 
-    F = wrench[["fx_N", "fy_N", "fz_N"]].to_numpy()
-    tau = wrench[["tx_Nm", "ty_Nm", "tz_Nm"]].to_numpy()
+    F = columns(wrench, ("fx_N", "fy_N", "fz_N"))
+    tau = columns(wrench, ("tx_Nm", "ty_Nm", "tz_Nm"))
     peak_force = float(np.linalg.norm(F, axis=1).max())
     if peak_force < cfg.min_peak_force_N:
         warn("force_units", f"the largest force of the whole demonstration is {peak_force:.3g} N, "
@@ -165,9 +167,15 @@ def check_plausibility(setup: Setup, pose: pd.DataFrame, wrench: pd.DataFrame,
         return problems
 
     H = setup.H_r2s
-    distance = _pivot_distance(setup, H, pose, contact, y, z)
+    # the orientations once, for the pivot (the rows in contact) and the clock check
+    R_r = from_euler("ZYX", columns(pose, ("a_rad", "b_rad", "c_rad")))
+    R_s = compose(Rotation.from_matrix(H[:3, :3]), R_r)
+    p_c = columns(pose, ("x_m", "y_m", "z_m"))[contact]
+    distance = _pivot_distance(setup, H, p_c, R_s[contact], y, z)
     if distance > cfg.max_pivot_distance_m:
-        inverse = _pivot_distance(setup, np.linalg.inv(H), pose, contact, y, z)
+        H_inv = np.linalg.inv(H)
+        inverse = _pivot_distance(setup, H_inv, p_c,
+                                  compose(Rotation.from_matrix(H_inv[:3, :3]), R_r[contact]), y, z)
         cause = (f"with the inverse of H_r2s it would be {inverse * 1000:.3g} mm: H_r2s looks "
                  "inverted (sensor → robot given instead of robot → sensor)"
                  if inverse <= cfg.max_pivot_distance_m else
@@ -179,9 +187,7 @@ def check_plausibility(setup: Setup, pose: pd.DataFrame, wrench: pd.DataFrame,
              column="H_r2s")
         return problems
 
-    R_r = Rotation.from_euler("ZYX", pose[["a_rad", "b_rad", "c_rad"]].to_numpy())
-    R_s = Rotation.from_matrix(H[:3, :3]) * R_r
-    theta = (R_s * R_s[contact].mean().inv()).as_rotvec() @ x
+    theta = compose(R_s, R_s[contact].mean().inv()).as_rotvec() @ x
 
     step = cfg.lag_resolution_s
     lo, hi = max(tp[0], tw[0]), min(tp[-1], tw[-1])

@@ -41,6 +41,8 @@ TRUTH_DIR = "truth"
 POSE_MSGTYPE = "geometry_msgs/msg/PoseStamped"
 WRENCH_MSGTYPE = "geometry_msgs/msg/WrenchStamped"
 
+_CSafeLoader = getattr(yaml, "CSafeLoader", None)
+
 
 @dataclass(frozen=True)
 class Setup:
@@ -131,6 +133,12 @@ class Recording:
 
 
 # --------------------------------------------------------------------------- setup
+
+
+def columns(frame: pd.DataFrame, names: tuple[str, ...] | list[str]) -> np.ndarray:
+    """``frame[names].to_numpy()`` without the intermediate frame (the same values), shape
+    (len(frame), len(names))."""
+    return np.column_stack([frame[c].to_numpy() for c in names])
 
 
 def _is_number(v: Any) -> bool:
@@ -266,7 +274,16 @@ def load_yaml_text(text: str, file: str) -> tuple[Any, Problem | None]:
     (an impossible date such as ``2016-02-30``, ``!!int x``), ``AttributeError``
     (``!!timestamp x``), ``TypeError`` and ``RecursionError`` (deep nesting), so
     every exception of the parser is mapped, with its type in the message.
+
+    The text is parsed by libyaml where PyYAML has it (``CSafeLoader``: the same
+    safe constructor, so the same objects, several times faster); a text libyaml
+    rejects is parsed again in pure Python, whose error is the one reported.
     """
+    if _CSafeLoader is not None:
+        try:
+            return yaml.load(text, Loader=_CSafeLoader), None
+        except Exception:  # reported below, by the pure-Python parser
+            pass
     try:
         return yaml.safe_load(text), None
     except Exception as exc:  # PyYAML's constructors raise many types
@@ -309,7 +326,9 @@ def read_parquet_stream(path: str | Path, stream: str) -> tuple[Stream | None, l
     """
     file = str(path)
     try:
-        table = pq.read_table(path)
+        # one file: ParquetFile reads it without read_table's dataset machinery (the same table)
+        with pq.ParquetFile(path) as parquet:
+            table = parquet.read()
     except FileNotFoundError:
         return None, [Problem(file, "missing_file", f"{stream} file not found")]
     except (OSError, pa.ArrowException) as exc:
