@@ -266,7 +266,7 @@ def bench_fce(parallel_trials: int = 40) -> None:
     shutil.rmtree(root)
 
 
-def bench_sweep(n_sweep_jobs: int = 4, trials: int = 10) -> None:
+def bench_sweep(n_sweep_jobs: int = 4, trials: int = 20) -> None:
     """A ``reproduce`` multirun of ``n_sweep_jobs`` jobs with the joblib launcher (the
     default for ``-m``: 2 jobs at a time) against the same jobs one after the other
     (``hydra/launcher=basic``, each job's trials in one process)."""
@@ -295,6 +295,34 @@ def bench_sweep(n_sweep_jobs: int = 4, trials: int = 10) -> None:
     print(f"sweep: {n_sweep_jobs} jobs of {trials} trials: one after the other "
           f"{timings['basic']:.1f} s, joblib (2 at a time) {timings['local']:.1f} s -> "
           f"{timings['basic'] / timings['local']:.2f}x")
+
+
+def _spin(n: int) -> float:
+    s = 0.0
+    for i in range(n):
+        s += i * 0.5
+    return s
+
+
+def bench_parallel_ceiling(n: int = 6_000_000, tasks: int = 4) -> float:
+    """What 2 processes give on this machine for pure CPU work that shares nothing
+    (the same joblib backend as the FCE): the ceiling the FCE's and the sweep's
+    ratios are read against (2.0 on two idle physical cores; less where the
+    virtual cores share a physical one or the host is busy)."""
+    from joblib import Parallel, delayed
+
+    t0 = time.perf_counter()
+    for _ in range(tasks):
+        _spin(n)
+    serial = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    Parallel(n_jobs=2, backend="multiprocessing")(delayed(_spin)(n) for _ in range(tasks))
+    parallel = time.perf_counter() - t0
+    ratio = serial / parallel
+    print(f"parallel ceiling: {tasks} tasks of pure CPU work, 1 process {serial:.2f} s, "
+          f"2 processes {parallel:.2f} s -> {ratio:.2f}x (what this machine gives 2 "
+          "processes; the FCE and sweep ratios below are read against it)")
+    return ratio
 
 
 def bench_pipeline() -> None:
@@ -328,6 +356,7 @@ def main() -> None:
     bench_gmr()
     bench_learn()
     bench_simulate()
+    bench_parallel_ceiling()
     bench_fce()
     bench_fce_throughput()
     bench_sweep()
