@@ -74,20 +74,11 @@ def test_a_two_job_sweep_on_a_local_ray_instance(tmp_path):
 
 
 def _write_policy(out: Path) -> None:
-    """The pig-jaw buccal policy of tests/test_fce.py's fixture, into ``out``."""
-    import numpy as np
-
-    from toothpbd.learning.gmr import fit_gmm, save_gmm
-    from toothpbd.learning.policy import PolicyModel
+    """The pig-jaw buccal policy of the FCE tests (tests/fce_models.py), into ``out``."""
+    from fce_models import write_policy
 
     out.mkdir(parents=True, exist_ok=True)
-    rng = np.random.default_rng(0)
-    t = np.tile(np.linspace(0, 1, 100), 10)
-    angle = t**3 * (10 - 15 * t + 6 * t * t) + rng.normal(0, 0.01, t.size)
-    fz = 0.5 + 0.5 * np.sin(np.pi * t) + rng.normal(0, 0.02, t.size)
-    gmm, _ = fit_gmm(np.column_stack([t, angle, fz]), 4, 0)
-    model = PolicyModel("pig", "buccal", gmm, -0.25, 0.0, 4.0, -30.0, 10.0, 10)
-    save_gmm(model.gmm, out / "policy_pig_buccal", model.meta())
+    write_policy(out)
 
 
 # --------------------------------------------------------------------- collect
