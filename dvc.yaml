@@ -298,11 +298,82 @@ stages:
       - ${paths.metrics_dir}/${paths.files.summary}/${paths.files.fce}/${item.hypothesis}.json:
           cache: false
 
+  robustness:
+    matrix:
+      hypothesis: ${hypotheses}
+    cmd: stages/python stages/robustness.py dataset=${dataset} hypothesis=${item.hypothesis}
+    deps:
+      - ${paths.models_dir}
+      - stages/robustness.py
+      - src/toothpbd/__init__.py
+      - src/toothpbd/errors.py
+      - src/toothpbd/io.py
+      - src/toothpbd/analysis
+      - src/toothpbd/config
+      - src/toothpbd/data
+      - src/toothpbd/experiments/__init__.py
+      - src/toothpbd/experiments/control_node.py
+      - src/toothpbd/experiments/experiment.py
+      - src/toothpbd/experiments/hypothesis.py
+      - src/toothpbd/experiments/measures.py
+      - src/toothpbd/experiments/params.py
+      - src/toothpbd/experiments/planning.py
+      - src/toothpbd/experiments/robustness.py
+      - src/toothpbd/experiments/stats.py
+      - src/toothpbd/experiments/trials.py
+      - src/toothpbd/experiments/verdict.py
+      - src/toothpbd/learning/__init__.py
+      - src/toothpbd/learning/gmr.py
+      - src/toothpbd/learning/params.py
+      - src/toothpbd/learning/policy.py
+      - src/toothpbd/learning/reaction.py
+      - src/toothpbd/learning/segments.py
+      - src/toothpbd/pipeline/__init__.py
+      - src/toothpbd/pipeline/paths.py
+      - src/toothpbd/pipeline/provenance.py
+      - src/toothpbd/pipeline/reproduce.py
+      - src/toothpbd/pipeline/robustness.py
+      - src/toothpbd/pipeline/runtime.py
+      - src/toothpbd/pipeline/summary.py
+      - src/toothpbd/reporting/__init__.py
+      - src/toothpbd/reporting/figures.py
+      - src/toothpbd/reporting/params.py
+      - src/toothpbd/reporting/robustness.py
+      - src/toothpbd/reporting/views.py
+      - src/toothpbd/simulation/__init__.py
+      - src/toothpbd/simulation/params.py
+      - src/toothpbd/simulation/stability.py
+      - src/toothpbd/world/__init__.py
+      - src/toothpbd/world/demonstrator.py
+      - src/toothpbd/world/params.py
+      - src/toothpbd/world/recorder.py
+      - src/toothpbd/world/rig.py
+      - src/toothpbd/world/rig_batch.py
+      - src/toothpbd/world/robot.py
+      - src/toothpbd/world/robot_batch.py
+    params:
+      - conf/config.yaml:
+          - seed
+          - robot
+          - fce
+          - topics
+          - validation
+          - repair
+          - align
+          - transform
+          - plan
+          - robustness
+      - conf/hypothesis/${item.hypothesis}.yaml:
+      - conf/rig/default.yaml:
+      - conf/demonstrator/default.yaml:
+    outs:
+      - ${paths.processed_dir}/${paths.files.robustness}/${item.hypothesis}
   report:
     cmd: stages/python stages/report.py dataset=${dataset}
     deps:
       - ${paths.metrics_dir}/${paths.files.fce}
       - ${paths.processed_dir}/${paths.files.fce}
+      - ${paths.processed_dir}/${paths.files.robustness}
       - stages/report.py
       - src/toothpbd/__init__.py
       - src/toothpbd/errors.py
@@ -331,6 +402,7 @@ stages:
       - src/toothpbd/reporting/params.py
       - src/toothpbd/reporting/report.py
       - src/toothpbd/reporting/report_html.py
+      - src/toothpbd/reporting/robustness.py
       - src/toothpbd/reporting/views.py
       - src/toothpbd/simulation/__init__.py
       - src/toothpbd/simulation/params.py

@@ -44,6 +44,7 @@ paths:
                                         # that DVC compares across revisions (committed to git)
     provenance: provenance.json         # in processed_dir and models_dir: the dataset they are from
     report_figures: figures             # in reports_dir: the report's figures
+    robustness: robustness              # in processed_dir/<robustness>/<h>/: the robustness stage's maps and plan
 
 # rosbag2 topic names (a demo's setup.yaml `topics` entry takes precedence)
 topics:
@@ -268,7 +269,7 @@ viewer:
   out_dir: views                # where `toothpbd view` writes unless --out says (not a DVC output)
 
 # Power and sample size of a hypothesis's test, and a sequential design (docs/planning.md):
-# `toothpbd plan <hypothesis>`; no stage reads these
+# `toothpbd plan <hypothesis>` and the robustness stage (the report's power table)
 plan:
   targets: [0.8, 0.9]           # powers whose sample sizes are reported
   min_effect: 0.25              # one arm: plan for a rate this far beyond p0 (two arms: their min_effect)
@@ -283,7 +284,7 @@ plan:
     futility: 0.2               # stop for futility when the e-value falls below this (0: never)
 
 # Robustness maps of the verdicts over the rig's mechanisms (docs/planning.md):
-# `toothpbd robustness <hypothesis>`; no stage reads these
+# the robustness stage (dvc.yaml; the report's maps) and `toothpbd robustness <hypothesis>`
 robustness:
   scales: [0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0]   # grid: these multiples of the rig's value
   values:                       # explicit grids (a mechanism whose rig value is 0 has no scale)
@@ -291,7 +292,9 @@ robustness:
   bisection_steps: 3            # per verdict change between grid neighbours
   pairs: []                     # 2-D maps, e.g. [[fz_damage_effect, plastic_damage_rate]]
   pair_points: 5                # grid points per axis of a 2-D map
-  out_dir: robustness           # where `toothpbd robustness` writes (not a DVC output)
+  mechanisms: {}                # rig keys mapped besides a hypothesis's depends_on, e.g.
+                                # {h3_fz_crucial: [damage_rate]}
+  out_dir: robustness           # where `toothpbd robustness` writes (the stage: paths)
   # rig values chosen from the thesis's own outcomes (docs/rig.md marks them "FCE outcome");
   # a verdict that depends on one is no independent evidence for the thesis
   set_from_thesis:

@@ -19,7 +19,8 @@ from conftest import REPO
 
 SRC = REPO / "src"
 BODIES = {"demonstrate": "demonstrate", "transform": "transform", "learn_gmr": "learn",
-          "simulate": "simulate", "reproduce": "reproduce", "report": "report"}
+          "simulate": "simulate", "reproduce": "reproduce", "robustness": "robustness",
+          "report": "report"}
 
 
 @pytest.fixture(scope="module")

@@ -110,9 +110,29 @@ def test_demonstrate_then_transform_writes_samples_and_qc(tmp_path):
     flat = json.loads((tmp_path / "metrics/summary/fce/h1_working_policy.json").read_text())
     assert flat["verdict"] == fce["verdict"] and flat["arms"] == "working"
     assert flat["arm1_analysed"] == fce["test"]["rates"][0]["n"]
+    # its robustness map over the rig's mechanisms and its plan, on a coarse grid
+    r = run_stage("robustness", tmp_path, "dataset=fixture", "hypothesis=h1_working_policy",
+                  "hypothesis.trials=4", "hypothesis.p0=0.1", "hypothesis.thesis.result=",
+                  "hypothesis.thesis.verdict=", "hypothesis.thesis.counts=[]",
+                  "robustness.scales=[0.5,1.0]", "robustness.bisection_steps=0",
+                  "plan.simulations=200")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("robustness h1_working_policy: 2 mechanism(s)")
+    maps = tmp_path / "data/processed/robustness/h1_working_policy"
+    assert sorted(q.name for q in maps.iterdir()) == ["map.parquet", "map.png", "plan.json",
+                                                      "summary.json"]
+    table = pd.read_parquet(maps / "map.parquet")
+    assert set(table["mechanism"]) == {"plastic_damage_rate", "fz_damage_effect"}
     r = run_stage("report", tmp_path, "dataset=fixture", "report.hypotheses=[h1_working_policy]")
     assert r.returncode == 0, r.stderr
     report = (tmp_path / "reports/fce.md").read_text()
+    sentences = json.loads((maps / "summary.json").read_text())["sentences"]
+    assert "## Robustness of the verdicts" in report and sentences[0] in report
+    assert "![robustness map of h1_working_policy](figures/robustness_h1_working_policy.png)" \
+        in report
+    assert (tmp_path / "reports/figures/robustness_h1_working_policy.png").read_bytes() == \
+        (maps / "map.png").read_bytes()
+    assert "| h1_working_policy | binomial |" in report
     head = report.splitlines()[2:6]
     assert head[0] == "- dataset: fixture" and head[2] == "- seed: 0"
     assert head[1].startswith("- commit: unknown") and head[3].startswith("- config: ")
@@ -203,6 +223,15 @@ def test_dvc_repro_on_a_fresh_copy_builds_everything_then_is_a_no_op(tmp_path):
     env = {**os.environ, "PATH": f"{Path(PY).parent}{os.pathsep}{os.environ['PATH']}",
            "DVC_NO_ANALYTICS": "1", "GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t",
            "GIT_COMMITTER_NAME": "t", "GIT_COMMITTER_EMAIL": "t@t"}
+    # the robustness maps on a coarse grid: this checks the wiring, not the maps
+    conf = repo / "conf" / "config.yaml"
+    text = conf.read_text()
+    for a, b in (("scales: [0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0]", "scales: [0.5, 1.0]"),
+                 ("bisection_steps: 3 ", "bisection_steps: 0 "),
+                 ("simulations: 4000 ", "simulations: 200 ")):
+        assert a in text, a
+        text = text.replace(a, b)
+    conf.write_text(text)
     for cmd in (["git", "init", "-q"], ["git", "config", "user.name", "t"],
                 ["git", "config", "user.email", "t@t"], ["git", "add", "-A"],
                 ["git", "commit", "-qm", "x"]):
@@ -257,6 +286,9 @@ def test_dvc_repro_on_a_fresh_copy_builds_everything_then_is_a_no_op(tmp_path):
         assert m["verdict"] in ("supported", "not supported", "inconclusive")
     report = (repo / "reports" / "fce.md").read_text()
     assert all(f"| {name} |" in report for name in names)
+    assert all(f"![robustness map of {name}]" in report for name in names
+               if json.loads((repo / "data/processed/robustness" / name / "summary.json")
+                             .read_text())["mechanisms"])
     # a changed hypothesis file reruns its own experiment and the report, nothing else
     h = repo / "conf" / "hypothesis" / f"{names[0]}.yaml"
     h.write_text(h.read_text().replace("trials: 20", "trials: 12"))
@@ -264,4 +296,4 @@ def test_dvc_repro_on_a_fresh_copy_builds_everything_then_is_a_no_op(tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
     ran = {line.split("'")[1] for line in r.stdout.splitlines()
            if line.startswith("Running stage")}
-    assert ran == {f"reproduce@{names[0]}", "report"}
+    assert ran == {f"reproduce@{names[0]}", f"robustness@{names[0]}", "report"}

@@ -277,43 +277,20 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 
 def cmd_robustness(args: argparse.Namespace) -> int:
-    from toothpbd.experiments.hypothesis import arm_policies
-    from toothpbd.experiments.robustness import fce_evaluator, mechanisms_of, robustness_maps
-    from toothpbd.io import write_json, write_parquet
-    from toothpbd.pipeline.reproduce import fce_run
-    from toothpbd.reporting.figures import save
-    from toothpbd.reporting.robustness import map_figure, pair_figure
+    from toothpbd.pipeline.robustness import compute_maps, mechanisms, write_maps
 
     args.override = [f"hypothesis={args.hypothesis}", *(args.override or [])]
     cfg = _config(args)
-    run = fce_run(cfg, cfg.execution.n_jobs)
-    arm_policies(run)   # a bad hypothesis stops here, before any trial
     r = cfg.robustness
-    mechanisms = list(dict.fromkeys([*mechanisms_of(cfg.hypothesis, cfg.rig),
-                                     *(args.mechanism or [])]))
+    names = mechanisms(cfg, args.mechanism)
     pairs = [list(p) for p in (args.pair or r.pairs)]
-    if not mechanisms and not pairs:
+    if not names and not pairs:
         print(f"robustness: {cfg.hypothesis.name} names no rig mechanism in depends_on; "
               "name one with --mechanism", file=sys.stderr)
         return EXIT_USAGE
-    maps = robustness_maps(run, fce_evaluator(run, cfg.paths.models_dir), mechanisms,
-                           r.scales, r.values, r.bisection_steps, pairs, r.pair_points,
-                           r.set_from_thesis)
-    out = Path(args.out or r.out_dir) / cfg.hypothesis.name
-    written = []
-    if maps.maps:
-        written.append(write_parquet(maps.table(), out / "map.parquet"))
-        flips = {m.mechanism: [(f.low, f.high) for f in m.flips] for m in maps.maps}
-        defaults = {m.mechanism: m.default for m in maps.maps}
-        written.append(save(map_figure(maps.table(), flips, defaults,
-                                       f"{cfg.hypothesis.name}: verdict and effect over "
-                                       "the rig's mechanisms"), out / "map.png"))
-    for t in maps.pairs:
-        stem = f"pair_{t['mechanism_1'].iloc[0]}__{t['mechanism_2'].iloc[0]}"
-        written.append(write_parquet(t, out / f"{stem}.parquet"))
-        written.append(save(pair_figure(t, f"{cfg.hypothesis.name}: verdict"),
-                            out / f"{stem}.png"))
-    written.append(write_json(maps.to_dict(), out / "summary.json"))
+    maps = compute_maps(cfg, cfg.paths.models_dir, names, pairs, cfg.execution.n_jobs)
+    written = write_maps(maps, Path(args.out or r.out_dir) / cfg.hypothesis.name,
+                         cfg.hypothesis.name)
     if maps.maps:
         cols = ["mechanism", "value", "kind", "verdict", "effect", "low", "high"]
         print(maps.table()[cols].to_string(index=False, float_format=lambda x: f"{x:.3g}"))

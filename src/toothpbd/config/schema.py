@@ -50,7 +50,8 @@ class FilesConfig:
     ``dvc.yaml`` reads them (``vars: conf/config.yaml:paths``) and so does the
     code (:mod:`toothpbd.pipeline.paths`): each output is named once.
     ``fce_tables`` names the tables of one hypothesis's results
-    (``trials``, ``commands``, ``node``, ``samples``, ``primitives``).
+    (``trials``, ``commands``, ``node``, ``samples``, ``primitives``);
+    ``robustness`` the robustness stage's directory in ``processed_dir``.
     """
 
     samples: str
@@ -67,6 +68,7 @@ class FilesConfig:
     summary: str
     provenance: str
     report_figures: str
+    robustness: str
 
 
 @dataclass

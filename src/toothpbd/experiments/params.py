@@ -233,7 +233,8 @@ class RobustnessConfig:
     Each mechanism is mapped on ``scales`` × its rig value, or on ``values[name]``
     when given (a mechanism whose value is 0 has no scale); a verdict change
     between neighbours is bisected ``bisection_steps`` times. ``pairs`` are
-    mapped in 2-D on ``pair_points`` of each one's grid. ``set_from_thesis`` lists
+    mapped in 2-D on ``pair_points`` of each one's grid; ``mechanisms`` names, per
+    hypothesis, rig keys mapped besides those of its ``depends_on``. ``set_from_thesis`` lists
     the rig values chosen from the thesis's outcomes (``docs/rig.md``), so a
     verdict that depends on one says so. Written under ``out_dir``.
     """
@@ -243,6 +244,7 @@ class RobustnessConfig:
     bisection_steps: int
     pairs: list[list[str]]
     pair_points: int
+    mechanisms: dict[str, list[str]]
     out_dir: str
     set_from_thesis: dict[str, ThesisSetting]
 
@@ -265,6 +267,12 @@ def check_plan(p: PlanConfig) -> None:
             p.sequential.futility, "must be in [0, 1)")
 
 
+def _is_rig_key(rig: RigConfig, name: str) -> bool:
+    """``name`` is a key of ``rig`` (``key`` or ``group.key``)."""
+    head, _, tail = name.partition(".")
+    return hasattr(rig, head) and (not tail or hasattr(getattr(rig, head), tail))
+
+
 def check_robustness(r: RobustnessConfig, rig: RigConfig) -> None:
     """Reject robustness settings that cannot be used, naming the key and value."""
     require(len(r.scales) >= 2 and all(s >= 0 for s in r.scales), "robustness.scales",
@@ -278,8 +286,13 @@ def check_robustness(r: RobustnessConfig, rig: RigConfig) -> None:
     for i, pair in enumerate(r.pairs):
         require(len(pair) == 2 and pair[0] != pair[1], f"robustness.pairs[{i}]", list(pair),
                 "must name two different mechanisms")
+    for h, names in r.mechanisms.items():
+        require(len(names) > 0, f"robustness.mechanisms.{h}", list(names),
+                "must name at least one rig key")
+        for name in names:
+            require(_is_rig_key(rig, name), f"robustness.mechanisms.{h}", name,
+                    "is no key of rig")
     require(bool(r.out_dir), "robustness.out_dir", r.out_dir, "must not be empty")
     for name in r.set_from_thesis:
-        head, _, tail = name.partition(".")
-        known = hasattr(rig, head) and (not tail or hasattr(getattr(rig, head), tail))
-        require(known, f"robustness.set_from_thesis.{name}", name, "is no key of rig")
+        require(_is_rig_key(rig, name), f"robustness.set_from_thesis.{name}", name,
+                "is no key of rig")

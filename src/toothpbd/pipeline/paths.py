@@ -99,6 +99,13 @@ def fce_summary(p: PathsConfig, hypothesis: str, lab: bool = False) -> Path:
     return summary_dir(p) / group / f"{hypothesis}.json"
 
 
+def robustness(p: PathsConfig, hypothesis: str | None = None) -> Path:
+    """The robustness stage's maps and plan of one hypothesis,
+    ``<processed_dir>/<robustness>/<h>/`` (``hypothesis`` None: of them all)."""
+    root = Path(p.processed_dir) / p.files.robustness
+    return root / hypothesis if hypothesis is not None else root
+
+
 def fce_results(p: PathsConfig, results: str) -> tuple[Path, Path]:
     """Metrics and processed directories of a set of FCE results (``fce`` or ``fce_lab``)."""
     return Path(p.metrics_dir) / results, Path(p.processed_dir) / results

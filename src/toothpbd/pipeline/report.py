@@ -15,6 +15,7 @@ from toothpbd.io import atomic_directory
 from toothpbd.pipeline import LOG, paths, summary
 from toothpbd.reporting.report import load_results, write_report
 from toothpbd.reporting.report_html import write_report_html
+from toothpbd.reporting.robustness import load_robustness
 
 #: what a run's results depend on in the repository (its working-tree changes are
 #: named), besides the pipeline-level params file (``paths.files.params``)
@@ -76,8 +77,11 @@ def report(cfg: Any) -> list[Path]:
     results = load_results(metrics_dir, processed_dir, names, c.paths.files.fce_tables)
     header = run_header(results, c.dataset.name, c.paths.files.params)
     out_dir = Path(c.report.out_dir if c.report.out_dir is not None else p.reports_dir)
+    # the robustness maps are of the simulated rig: a lab's own runs have none
+    maps = (load_robustness(paths.robustness(p), names)
+            if c.report.results == c.paths.files.fce else None)
     with atomic_directory(out_dir) as tmp:
-        written = write_report(results, tmp, header, c.paths.files.report_figures)
+        written = write_report(results, tmp, header, c.paths.files.report_figures, maps)
         written.append(write_report_html(results, tmp, c.viewer.max_points))
     summary.write_series(summary.rates_series(results),
                          paths.series(p, f"{c.report.results}_rates"))

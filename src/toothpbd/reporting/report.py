@@ -16,6 +16,7 @@ import pandas as pd
 from toothpbd.errors import DatasetError
 from toothpbd.io import atomic_path
 from toothpbd.reporting.figures import plt, save, trend
+from toothpbd.reporting.robustness import RobustnessResults, report_section
 
 
 def load_results(metrics_dir: Path, processed_dir: Path, names: list[str],
@@ -184,12 +185,17 @@ def _given(thesis: dict) -> bool:
     return bool(thesis.get("result") or thesis.get("verdict") or thesis.get("counts"))
 
 
-def markdown(results: dict, figures: list[str], header: dict[str, str] | None = None) -> str:
+def markdown(results: dict, figures: list[str], header: dict[str, str] | None = None,
+             robustness: str = "", conditions: dict[str, list[str]] | None = None) -> str:
     """The text of ``reports/fce.md``.
 
     ``header``: ``dataset``, ``commit``, ``seed`` and ``config`` (a hash of the
-    settings the results depend on), shown first.
+    settings the results depend on), shown first; ``robustness``: the section of the
+    robustness maps and plans (:func:`~toothpbd.reporting.robustness.report_section`),
+    shown last; ``conditions``: per hypothesis the sentences saying over which range of
+    each mechanism its verdict holds, shown under the verdict.
     """
+    conditions = conditions or {}
     lines = ["# Factor-Controlled Experiments", ""]
     if header:
         lines += [f"- dataset: {header['dataset']}", f"- commit: {header['commit']}",
@@ -249,6 +255,7 @@ def markdown(results: dict, figures: list[str], header: dict[str, str] | None = 
                      "analysed)" if m["paired"] and len(m["arms"]) == 2 else ""),
                   f"- verdict: **{m['verdict']}** (p = {m['test']['p_value']:.3g}, "
                   f"opposite direction p = {m['test']['p_value_opposite']:.3g})",
+                  *(f"- holds: {text}" for text in conditions.get(name, [])),
                   *continuous_effect_lines(m)]
         if _given(m["thesis"]):
             lines.append(f"- thesis (Sec 8-2): {m['thesis']['result']} — "
@@ -270,6 +277,8 @@ def markdown(results: dict, figures: list[str], header: dict[str, str] | None = 
         if m["depends_on"]:
             lines.append("- the conclusion depends on: " + "; ".join(m["depends_on"]))
         lines.append("")
+    if robustness:
+        lines.append(robustness)
     return "\n".join(lines) + "\n"
 
 
@@ -305,9 +314,11 @@ def _num(v) -> str:
 
 
 def write_report(results: dict, out_dir: Path, header: dict[str, str] | None,
-                 figures_dir: str) -> list[Path]:
+                 figures_dir: str, robustness: RobustnessResults | None = None
+                 ) -> list[Path]:
     """Write ``fce.md`` (opening with ``header``, see :func:`markdown`) into ``out_dir``
-    and its figures into ``out_dir/<figures_dir>/``."""
+    and its figures into ``out_dir/<figures_dir>/``; with ``robustness``, its section
+    and each hypothesis's map (``robustness_<h>.png``, copied as written)."""
     written: list[tuple[str, plt.Figure]] = []
     working = _find_arm(results, lambda s: not s["policy"] and s["fz_mode"] == "periodic")
     if working:
@@ -334,7 +345,18 @@ def write_report(results: dict, out_dir: Path, header: dict[str, str] | None,
             f"{const[1]})", contour=False)))
     written.append(("fce_rates.png", rates_figure(results)))
     paths = [save(fig, out_dir / figures_dir / fname) for fname, fig in written]
+    section, maps = "", []
+    if robustness is not None:
+        for name, src in robustness.figures.items():
+            with atomic_path(out_dir / figures_dir / f"robustness_{name}.png") as tmp:
+                tmp.write_bytes(src.read_bytes())
+            maps.append(out_dir / figures_dir / f"robustness_{name}.png")
+        section = report_section(robustness.summaries, robustness.plans,
+                                 {name: f"{figures_dir}/robustness_{name}.png"
+                                  for name in robustness.figures}, robustness.missing)
     with atomic_path(out_dir / "fce.md") as tmp:
-        tmp.write_text(markdown(results, [f"{figures_dir}/{p.name}" for p in paths], header),
-                       encoding="utf-8")
-    return [*paths, out_dir / "fce.md"]
+        tmp.write_text(markdown(
+            results, [f"{figures_dir}/{p.name}" for p in paths], header, section,
+            {q["hypothesis"]: q["sentences"] for q in robustness.summaries}
+            if robustness is not None else None), encoding="utf-8")
+    return [*paths, *maps, out_dir / "fce.md"]

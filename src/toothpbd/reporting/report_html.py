@@ -118,34 +118,42 @@ def report_page(results: dict, markdown: str, figures_dir: Path, max_points: int
         Display budget per trace (``viewer.max_points``).
     """
     body = markdown_html(markdown)
+
+    def expand(html: str) -> list[tuple]:
+        """``html`` with its figures embedded (the rates figure made interactive)."""
+        out: list[tuple] = []
+        pos = 0
+        for m in _IMG.finditer(html):
+            out.append(("html", html[pos:m.start()]))
+            src, alt = m.group(1), m.group(2)
+            if Path(src).name == RATES_FIGURE:   # a block inside the figures' paragraph
+                out += [("html", "</p>"), ("bokeh", rates_all_figure(
+                    {n: r["metrics"] for n, r in results.items()})), ("html", "<p>")]
+            else:
+                png = base64.b64encode((figures_dir / src).read_bytes()).decode("ascii")
+                out.append(("html", f'<img src="data:image/png;base64,{png}" '
+                                    f'alt="{esc(alt)}" title="{esc(src)}"><br>'))
+            pos = m.end()
+        out.append(("html", html[pos:]))
+        return out
+
+    # the interactive figures of each hypothesis follow its section, which ends at the
+    # next heading of its level or above
+    heads = sorted((i, n) for i, n in ((body.find(f"<h3>{esc(name)}</h3>"), name)
+                                       for name in results) if i >= 0)
+    bounds = sorted(m.start() for m in re.finditer(r"<h[1-3][ >]", body))
     parts: list[tuple] = []
-    pos = 0
-    for m in _IMG.finditer(body):
-        parts.append(("html", body[pos:m.start()]))
-        src, alt = m.group(1), m.group(2)
-        if Path(src).name == RATES_FIGURE:   # a block inside the figures' paragraph
-            parts += [("html", "</p>"), ("bokeh", rates_all_figure(
-                {n: r["metrics"] for n, r in results.items()})), ("html", "<p>")]
-        else:
-            png = base64.b64encode((figures_dir / src).read_bytes()).decode("ascii")
-            parts.append(("html", f'<img src="data:image/png;base64,{png}" '
-                                  f'alt="{esc(alt)}" title="{esc(src)}"><br>'))
-        pos = m.end()
-    rest = body[pos:]
-    # the interactive figures of each hypothesis follow its section
-    heads = [(rest.find(f"<h3>{esc(name)}</h3>"), name) for name in results]
-    heads = sorted((i, n) for i, n in heads if i >= 0)
-    cuts = [i for i, _ in heads[1:]] + [len(rest)]
     start = 0
-    for (_, name), end in zip(heads, cuts, strict=True):
-        parts.append(("html", rest[start:end]))
+    for i, name in heads:
+        end = next((b for b in bounds if b > i), len(body))
+        parts += expand(body[start:end])
         figs = _hypothesis_figures(name, results[name], max_points)
         if figs is not None:
             parts.append(("html", f'<p class="note">Interactive: {esc(name)} (hover for values; '
                                   "the F_y/F_z panels zoom together).</p>"))
             parts.append(("bokeh", figs))
         start = end
-    parts.append(("html", rest[start:]))
+    parts += expand(body[start:])
     return render_page("Factor-Controlled Experiments — toothpbd", parts)
 
 

@@ -1,4 +1,5 @@
-"""Figures of the robustness maps (``toothpbd robustness``, ``docs/planning.md``).
+"""Figures and report section of the robustness maps (the ``robustness`` stage,
+``toothpbd robustness``, ``docs/planning.md``).
 
 They draw the tables :mod:`toothpbd.experiments.robustness` writes: one panel per
 mechanism with the effect and its interval over the mechanism's values, each
@@ -8,6 +9,10 @@ marked; a 2-D map as a grid of verdicts with the effect written in each cell.
 
 from __future__ import annotations
 
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -15,6 +20,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 from matplotlib.patches import Patch
+
+#: the files of one hypothesis's robustness directory
+MAP_TABLE, MAP_FIGURE, SUMMARY, PLAN = "map.parquet", "map.png", "summary.json", "plan.json"
 
 VERDICT_COLOURS = {"supported": "tab:green", "not supported": "tab:red",
                    "inconclusive": "tab:gray"}
@@ -84,31 +92,79 @@ def pair_figure(table: pd.DataFrame, title: str) -> plt.Figure:
     return fig
 
 
+@dataclass
+class RobustnessResults:
+    """What the robustness stage wrote for the reported hypotheses: the summaries
+    (sentences, flips), the plans and the map figures, and the hypotheses that have
+    none (``missing``)."""
+
+    summaries: list[dict] = field(default_factory=list)
+    plans: list[dict] = field(default_factory=list)
+    figures: dict[str, Path] = field(default_factory=dict)
+    missing: list[str] = field(default_factory=list)
+
+
+def load_robustness(root: Path, names: list[str]) -> RobustnessResults:
+    """The robustness results of ``names`` under ``root`` (``<root>/<h>/``)."""
+    out = RobustnessResults()
+    for name in names:
+        d = root / name
+        if not (d / SUMMARY).exists():
+            out.missing.append(name)
+            continue
+        out.summaries.append(json.loads((d / SUMMARY).read_text(encoding="utf-8")))
+        if (d / PLAN).exists():
+            out.plans.append(json.loads((d / PLAN).read_text(encoding="utf-8")))
+        if (d / MAP_FIGURE).exists():
+            out.figures[name] = d / MAP_FIGURE
+    return out
+
+
 def report_section(summaries: list[dict], plans: list[dict],
-                   figures: dict[str, str] | None = None) -> str:
+                   figures: dict[str, str] | None = None,
+                   missing: list[str] | None = None) -> str:
     """Markdown for ``reports/fce.md``: per hypothesis its robustness sentences (the
-    ``summary.json`` of ``toothpbd robustness``) with the map's figure, and a table of
-    the plans (``Plan.to_dict()`` of ``toothpbd plan``)."""
+    ``summary.json`` of the robustness stage) with the map's figure, the hypotheses
+    without a map (``missing``), and a table of the plans (``Plan.to_dict()``)."""
     figures = figures or {}
-    lines = ["## Robustness of the verdicts", ""]
+    lines = ["## Robustness of the verdicts", "",
+             "Each verdict over the range of every rig mechanism its hypothesis depends "
+             "on (the FCE rerun on a grid of the mechanism's values, each verdict change "
+             "bisected; docs/planning.md). A rig value chosen from the thesis's own "
+             "outcomes is marked \"set from the thesis\" (docs/rig.md, \"FCE outcome\"): a "
+             "verdict that holds only near such a value is no independent evidence for "
+             "the thesis.", ""]
     for s in summaries:
-        lines.append(f"### {s['hypothesis']}")
+        lines.append(f"### {s['hypothesis']} over the rig's mechanisms")
         lines.append("")
         lines += [f"- {text}" for text in s["sentences"]]
+        if not s["sentences"]:
+            lines.append("- no rig mechanism named in its depends_on")
         if s["hypothesis"] in figures:
             lines += ["", f"![robustness map of {s['hypothesis']}]({figures[s['hypothesis']]})"]
         lines.append("")
+    if missing:
+        lines += ["No robustness map for " + ", ".join(missing) + " (the robustness stage "
+                  "has not run for them: `dvc repro robustness`).", ""]
     if plans:
         lines += ["## Power and sample size", "",
-                  "| hypothesis | test | planned rates | trials | power | n for each target |",
-                  "|---|---|---|---|---|---|"]
+                  "Exact power of each hypothesis's own test at its trials, the trials (pairs "
+                  "when paired) for each target power, and the always-valid sequential design "
+                  "that lets a lab stop early: its type-I error, power and mean trials "
+                  "(with and without the effect), by simulation (docs/planning.md).", "",
+                  "| hypothesis | test | planned rates | trials | power | n for each target "
+                  "| sequential: type-I, power, mean n (effect / none), at most |",
+                  "|---|---|---|---|---|---|---|"]
         for p in plans:
             rates = ", ".join(f"{k} {v:.3g}" for k, v in p["rates"].items())
             sizes = "; ".join(
                 f"{s['target']:g}: "
                 + (str(s["first"]) if s["first"] is not None else f"> {s['searched']}")
                 for s in p["sample_sizes"])
+            q = p.get("sequential")
+            seq = (f"{q['type1']:.3f}, {q['power']:.3f}, {q['expected_trials_alternative']:.1f}"
+                   f" / {q['expected_trials_null']:.1f}, {q['max_trials']}" if q else "–")
             lines.append(f"| {p['hypothesis']} | {p['design']['test']} | {rates} | "
-                         f"{p['trials']} | {p['power_at_trials']:.3f} | {sizes} |")
+                         f"{p['trials']} | {p['power_at_trials']:.3f} | {sizes} | {seq} |")
         lines.append("")
     return "\n".join(lines)
