@@ -286,7 +286,7 @@ plan:
 # Robustness maps of the verdicts over the rig's mechanisms (docs/planning.md):
 # the robustness stage (dvc.yaml; the report's maps) and `toothpbd robustness <hypothesis>`
 robustness:
-  scales: [0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0]   # grid: these multiples of the rig's value
+  scales: [0.0, 0.25, 0.5, 1.0, 2.0, 4.0]   # grid: these multiples of the rig's value
   values:                       # explicit grids (a mechanism whose rig value is 0 has no scale)
     plastic_bone_stiffness_Nm_per_rad: [0.0, 10.0, 20.0, 30.0, 45.0, 60.0]
   bisection_steps: 3            # per verdict change between grid neighbours

@@ -226,7 +226,9 @@ def test_the_report_section_gives_the_sentences_and_the_plans():
                [0.0, 0.45, 0.9], 0.9, 2)
     summary = {"hypothesis": "h3_fz_crucial",
                "sentences": [sentence(m, cfg.robustness.set_from_thesis["fz_damage_effect"])]}
-    text = report_section([summary], [plan], {"h3_fz_crucial": "robustness/h3.png"})
+    text = report_section([summary], [plan], {"h3_fz_crucial": "robustness/h3.png"},
+                          ["h2_fy_natural_reaction"])
+    assert "No robustness map for h2_fy_natural_reaction" in text
     assert "supported while fz_damage_effect ≥" in text and "set from the thesis" in text
     assert "![robustness map of h3_fz_crucial](robustness/h3.png)" in text
     assert "| h3_fz_crucial | mcnemar |" in text and "0.8: 37" in text

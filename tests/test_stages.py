@@ -226,7 +226,7 @@ def test_dvc_repro_on_a_fresh_copy_builds_everything_then_is_a_no_op(tmp_path):
     # the robustness maps on a coarse grid: this checks the wiring, not the maps
     conf = repo / "conf" / "config.yaml"
     text = conf.read_text()
-    for a, b in (("scales: [0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0]", "scales: [0.5, 1.0]"),
+    for a, b in (("scales: [0.0, 0.25, 0.5, 1.0, 2.0, 4.0]", "scales: [0.5, 1.0]"),
                  ("bisection_steps: 3 ", "bisection_steps: 0 "),
                  ("simulations: 4000 ", "simulations: 200 ")):
         assert a in text, a
