@@ -374,6 +374,7 @@ stages:
       - ${paths.metrics_dir}/${paths.files.fce}
       - ${paths.processed_dir}/${paths.files.fce}
       - ${paths.processed_dir}/${paths.files.robustness}
+      - ${paths.calibration}
       - stages/report.py
       - src/toothpbd/__init__.py
       - src/toothpbd/errors.py

@@ -23,6 +23,7 @@ paths:
   models_dir: models
   reports_dir: reports
   runs_root: runs         # a stage run by hand on another dataset than params.yaml's writes here
+  calibration: benchmarks/results/calibration.json   # benchmarks/calibration.py's result, cited by the report
   files:
     samples: samples.parquet            # in processed_dir
     primitives: primitives.parquet

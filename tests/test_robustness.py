@@ -232,3 +232,26 @@ def test_the_report_section_gives_the_sentences_and_the_plans():
     assert "supported while fz_damage_effect ≥" in text and "set from the thesis" in text
     assert "![robustness map of h3_fz_crucial](robustness/h3.png)" in text
     assert "| h3_fz_crucial | mcnemar |" in text and "0.8: 37" in text
+
+
+def test_the_calibration_section_cites_the_rates_with_their_intervals():
+    from scipy.stats import binomtest
+
+    from toothpbd.reporting.robustness import calibration_section
+
+    null, eff = binomtest(9, 212).proportion_ci(0.95), binomtest(180, 205).proportion_ci(0.95)
+    summary = {"alpha": 0.05, "level": 0.95, "n_null_worlds": 212, "false_supported": 9,
+               "false_support_rate": 9 / 212, "false_support_ci_low": null.low,
+               "false_support_ci_high": null.high, "n_effect_worlds": 205, "supported": 180,
+               "power": 180 / 205, "power_ci_low": eff.low, "power_ci_high": eff.high,
+               "planned_power_median": 0.91, "worlds_planned": 417, "complete": True,
+               "commit": "0123456789abcdef", "dirty": False}
+    text = calibration_section(summary, "benchmarks/results/calibration.json")
+    assert "Over 212 null worlds" in text and "supported\" in 9" in text
+    assert f"{9 / 212:.3f} (95 % Clopper–Pearson interval [{null.low:.3f}, {null.high:.3f}]" \
+        in text
+    assert f"a power of {180 / 205:.3f} ([{eff.low:.3f}, {eff.high:.3f}])" in text
+    assert "commit 0123456789ab." in text and "partial" not in text
+    partial = calibration_section(summary | {"complete": False}, "x.json")
+    assert "a partial run of 417 planned worlds" in partial
+    assert "No calibration result (x.json is missing" in calibration_section(None, "x.json")

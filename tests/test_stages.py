@@ -133,6 +133,8 @@ def test_demonstrate_then_transform_writes_samples_and_qc(tmp_path):
     assert (tmp_path / "reports/figures/robustness_h1_working_policy.png").read_bytes() == \
         (maps / "map.png").read_bytes()
     assert "| h1_working_policy | binomial |" in report
+    assert "## Calibration of the verdicts" in report   # no result in this copy
+    assert "No calibration result (benchmarks/results/calibration.json is missing" in report
     head = report.splitlines()[2:6]
     assert head[0] == "- dataset: fixture" and head[2] == "- seed: 0"
     assert head[1].startswith("- commit: unknown") and head[3].startswith("- config: ")

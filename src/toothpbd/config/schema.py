@@ -73,7 +73,10 @@ class FilesConfig:
 
 @dataclass
 class PathsConfig:
-    """Where the stages read and write, relative to the repository root."""
+    """Where the stages read and write, relative to the repository root.
+
+    ``calibration`` is the result of ``benchmarks/calibration.py`` (committed), which
+    the report cites."""
 
     raw_root: str
     processed_dir: str
@@ -82,6 +85,7 @@ class PathsConfig:
     models_dir: str
     reports_dir: str
     runs_root: str
+    calibration: str
     files: FilesConfig
 
 
@@ -174,7 +178,7 @@ def check_kinematic(s: KinematicConfig) -> None:
 def check_paths(p: PathsConfig) -> None:
     """Directories are non-empty paths; file names are plain names (no ``/``)."""
     for key in ("raw_root", "processed_dir", "metrics_dir", "plots_dir", "models_dir",
-                "reports_dir", "runs_root"):
+                "reports_dir", "runs_root", "calibration"):
         value = getattr(p, key)
         require(value.strip() != "" and "\0" not in value, f"paths.{key}", value,
                 "must be a non-empty path")

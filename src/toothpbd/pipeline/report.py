@@ -78,7 +78,7 @@ def report(cfg: Any) -> list[Path]:
     header = run_header(results, c.dataset.name, c.paths.files.params)
     out_dir = Path(c.report.out_dir if c.report.out_dir is not None else p.reports_dir)
     # the robustness maps are of the simulated rig: a lab's own runs have none
-    maps = (load_robustness(paths.robustness(p), names)
+    maps = (load_robustness(paths.robustness(p), names, Path(c.paths.calibration))
             if c.report.results == c.paths.files.fce else None)
     with atomic_directory(out_dir) as tmp:
         written = write_report(results, tmp, header, c.paths.files.report_figures, maps)

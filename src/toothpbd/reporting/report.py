@@ -16,7 +16,11 @@ import pandas as pd
 from toothpbd.errors import DatasetError
 from toothpbd.io import atomic_path
 from toothpbd.reporting.figures import plt, save, trend
-from toothpbd.reporting.robustness import RobustnessResults, report_section
+from toothpbd.reporting.robustness import (
+    RobustnessResults,
+    calibration_section,
+    report_section,
+)
 
 
 def load_results(metrics_dir: Path, processed_dir: Path, names: list[str],
@@ -354,6 +358,8 @@ def write_report(results: dict, out_dir: Path, header: dict[str, str] | None,
         section = report_section(robustness.summaries, robustness.plans,
                                  {name: f"{figures_dir}/robustness_{name}.png"
                                   for name in robustness.figures}, robustness.missing)
+        section += "\n" + calibration_section(robustness.calibration,
+                                              robustness.calibration_source)
     with atomic_path(out_dir / "fce.md") as tmp:
         tmp.write_text(markdown(
             results, [f"{figures_dir}/{p.name}" for p in paths], header, section,

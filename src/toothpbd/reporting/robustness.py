@@ -96,17 +96,23 @@ def pair_figure(table: pd.DataFrame, title: str) -> plt.Figure:
 class RobustnessResults:
     """What the robustness stage wrote for the reported hypotheses: the summaries
     (sentences, flips), the plans and the map figures, and the hypotheses that have
-    none (``missing``)."""
+    none (``missing``); and the calibration benchmark's summary (None: no result at
+    ``calibration_source``)."""
 
     summaries: list[dict] = field(default_factory=list)
     plans: list[dict] = field(default_factory=list)
     figures: dict[str, Path] = field(default_factory=dict)
     missing: list[str] = field(default_factory=list)
+    calibration: dict | None = None
+    calibration_source: str = ""
 
 
-def load_robustness(root: Path, names: list[str]) -> RobustnessResults:
-    """The robustness results of ``names`` under ``root`` (``<root>/<h>/``)."""
-    out = RobustnessResults()
+def load_robustness(root: Path, names: list[str], calibration: Path) -> RobustnessResults:
+    """The robustness results of ``names`` under ``root`` (``<root>/<h>/``) and the
+    summary of the calibration result ``calibration``, if there is one."""
+    out = RobustnessResults(calibration_source=str(calibration))
+    if calibration.exists():
+        out.calibration = json.loads(calibration.read_text(encoding="utf-8"))["summary"]
     for name in names:
         d = root / name
         if not (d / SUMMARY).exists():
@@ -167,4 +173,36 @@ def report_section(summaries: list[dict], plans: list[dict],
             lines.append(f"| {p['hypothesis']} | {p['design']['test']} | {rates} | "
                          f"{p['trials']} | {p['power_at_trials']:.3f} | {sizes} | {seq} |")
         lines.append("")
+    return "\n".join(lines)
+
+
+def calibration_section(summary: dict | None, source: str) -> str:
+    """Markdown for ``reports/fce.md``: the false-support rate over the null worlds and
+    the power over the effect worlds of ``benchmarks/calibration.py`` (its
+    ``summary``, read from ``source``), or that there is none."""
+    lines = ["## Calibration of the verdicts", ""]
+    if summary is None:
+        return "\n".join([*lines, f"No calibration result ({source} is missing: run "
+                           "`benchmarks/calibration.py`, docs/planning.md).", ""])
+    s = summary
+    pct = f"{100 * s['level']:g} %"
+    lines += [
+        f"Over {s['n_null_worlds']} null worlds (the factor inert by construction: both "
+        "arms run the same policy; several hypotheses, paired and unpaired designs, "
+        "seeds, tooth populations and pairs of different teeth) the verdict was "
+        f"\"supported\" in {s['false_supported']}: a false-support rate of "
+        f"{s['false_support_rate']:.3f} ({pct} Clopper–Pearson interval "
+        f"[{s['false_support_ci_low']:.3f}, {s['false_support_ci_high']:.3f}]; "
+        f"α = {s['alpha']:g}).",
+        "",
+        f"Over {s['n_effect_worlds']} worlds with a true effect of at least the hypothesis's "
+        "`min_effect` (measured on the rig's truth with many teeth) it was supported in "
+        f"{s['supported']}: a power of {s['power']:.3f} ([{s['power_ci_low']:.3f}, "
+        f"{s['power_ci_high']:.3f}]), where the planner's exact power at the worlds' true "
+        f"rates has median {s['planned_power_median']:.3f}.",
+        "",
+        f"From {source}, commit {str(s['commit'])[:12]}"
+        + (" (with uncommitted changes)" if s.get("dirty") else "")
+        + ("" if s.get("complete", True) else
+           f"; a partial run of {s['worlds_planned']} planned worlds") + ".", ""]
     return "\n".join(lines)
