@@ -20,6 +20,7 @@ from toothpbd.analysis.analyse import (
     PRIMITIVE_COLUMNS,
     VARIABLES,
     analyse_dataset,
+    analyse_demo,
     match_events,
     rest_angle,
     score_against_truth,
@@ -325,3 +326,21 @@ def test_over_trimming_is_rejected(ingested):
     with pytest.raises(RecordingError) as info:
         analyse_dataset(s, setups, replace(CFG.transform, max_trim_fraction=0.01))
     assert "over_trimmed" in info.value.codes
+
+
+def test_the_analysis_is_that_of_the_reference_segmentations_on_the_rig(result, ingested):
+    """On the rig's recordings, the slow-downs and plateaus segmented together
+    (``slowdown_onsets``, ``plateau_onsets``) give the same analysis as the reference
+    implementation, one primitive at a time (``analyse_demo(..., reference=True)``): the
+    same change points, primitives, samples and QC, to the bit."""
+    checked = 0
+    for d in result.demos[:8]:
+        samples = ingested.samples[ingested.samples["demo_id"] == d.demo_id]
+        ref = analyse_demo(d.demo_id, samples.reset_index(drop=True), ingested.setups[d.demo_id],
+                           CFG.transform, reference=True)
+        pd.testing.assert_frame_equal(d.changepoints, ref.changepoints, check_exact=True)
+        pd.testing.assert_frame_equal(d.primitives, ref.primitives, check_exact=True)
+        pd.testing.assert_frame_equal(d.samples, ref.samples, check_exact=True)
+        assert d.qc == ref.qc
+        checked += int((ref.changepoints["kind"].isin(["slowdown", "plateau"])).any())
+    assert checked >= 4   # the recordings hold slow-downs and plateaus

@@ -12,6 +12,7 @@ import ruptures as rpt
 from scipy.signal import savgol_filter
 
 from conftest import default_config
+from fast_reference import pelt_dense
 from toothpbd.analysis import pelt
 from toothpbd.analysis.analyse import movement_change_points
 from toothpbd.analysis.pelt import bic_penalty, fit_segments, pelt_linear
@@ -22,8 +23,10 @@ from toothpbd.analysis.segment import (
     movement_onsets,
     noise_sd,
     plateau_onset,
+    plateau_onsets,
     segment_primitives,
     slowdown,
+    slowdown_onsets,
 )
 
 
@@ -522,3 +525,81 @@ def test_cracks_found_and_slope_changes_ignored(pose_hz, wrench_hz, seed, transf
                           transform.crack_min_separation_s, lag, transform.crack_trend_samples)
     assert len(found) == len(cracks)
     assert np.all(np.abs(tp[found] - cracks) <= 1.0 / wrench_hz + 1.0 / pose_hz)
+
+
+def _segmentation_problems(seed: int, count: int) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """Piecewise-linear problems of many lengths (too short to split, a few samples, up to
+    beyond ``DENSE_MAX``), on uniform and uneven ``x``, with ties (a response on a coarse
+    grid, a constant response) and a flat covariate, under small and large penalties."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(count):
+        n = int(rng.choice([1, 5, 7, int(rng.integers(8, 60)), int(rng.integers(100, 280)),
+                            pelt.DENSE_MAX + int(rng.integers(1, 40))]))
+        x, y, _ = _piecewise_linear(rng, max(n, 100), int(rng.integers(1, 4)),
+                                    float(rng.uniform(0.01, 0.3)), uniform=i % 2 == 0)
+        x, y = x[:n], y[:n]
+        if i % 5 == 1:
+            y = np.round(y, 1)
+        if i % 9 == 2:
+            y = np.full(n, 0.25)
+        if i % 11 == 3:
+            x = np.full(n, 1.0)
+        out.append((y, x, bic_penalty(float(rng.uniform(0.01, 0.5)), n)
+                    * float(rng.uniform(0.2, 3.0))))
+    return out
+
+
+@pytest.mark.parametrize("min_size", [2, 3, 5])
+@pytest.mark.parametrize("seed", range(3))
+def test_segmentations_solved_together_are_those_solved_one_by_one(seed, min_size):
+    """``pelt_linear_many`` (the problems stacked, ends in blocks) returns, problem by
+    problem, exactly ``pelt_linear``'s segmentation and that of the dense recursion as it
+    was written before (:func:`fast_reference.pelt_dense`, one end at a time), including
+    ties, flat covariates, problems too short to split and problems beyond ``DENSE_MAX``."""
+    problems = _segmentation_problems(seed, 40)
+    together = pelt.pelt_linear_many(problems, min_size)
+    assert together == [pelt_linear(y, x, p, min_size) for y, x, p in problems]
+    dense = [i for i, (y, _, _) in enumerate(problems) if len(y) <= pelt.DENSE_MAX]
+    assert [together[i] for i in dense] == [pelt_dense(*problems[i], min_size) for i in dense]
+    assert any(len(e) > 2 for e in together)   # the problems hold changes
+
+
+def test_segmentations_solved_together_fill_the_cost_chunks_in_any_size(monkeypatch):
+    """The costs computed a few ends at a time (``COST_CHUNK`` smaller than the block of
+    ``min_size`` ends, not a multiple of it, or larger than every problem) give the same
+    segmentations."""
+    problems = _segmentation_problems(7, 12)
+    expected = [pelt_linear(y, x, p, 4) for y, x, p in problems]
+    for chunk in (1, 6, 10, 10_000):
+        monkeypatch.setattr(pelt, "COST_CHUNK", chunk)
+        assert pelt.pelt_linear_many(problems, 4) == expected
+
+
+def test_slowdowns_and_plateaus_found_together_are_those_found_one_by_one(transform):
+    """``slowdown_onsets`` and ``plateau_onsets`` on many movements give, movement by
+    movement, ``slowdown``'s and ``plateau_onset``'s onset (or None)."""
+    rng = np.random.default_rng(5)
+    t = np.arange(0.0, 2.0, 1.0 / transform.resample_hz)
+    moves, contours = [], []
+    for i in range(12):
+        goal, slow_at = float(rng.uniform(0.1, 0.3)), float(rng.uniform(0.2, 0.8))
+        speed = np.where(t < slow_at, 1.0, float(rng.choice([0.2, 0.5, 1.0])))
+        angle = np.minimum(np.cumsum(speed) / transform.resample_hz * goal / 1.2, goal)
+        angle = angle + rng.normal(0, 1e-3, len(t))
+        torque = np.where(angle < 0.1, 8.0 * angle, 0.8 + float(rng.uniform(0.1, 2)) * (
+            angle - 0.1)) + rng.normal(0, 0.01, len(t))
+        d = 1 if i % 2 else -1
+        span = slice(0, int(rng.integers(3, len(t))))
+        moves.append((t[span], d * angle[span], d))
+        contours.append((d * (angle[span] - 0.02), d * torque[span], d))
+    args = (1e-3, transform.slowdown_speed_ratio, transform.min_speed_rad_per_s,
+            transform.slowdown_min_duration_s, 3)
+    found = slowdown_onsets(moves, *args)
+    assert found == [slowdown(*m, *args) for m in moves]
+    assert any(k is not None for k in found) and None in found
+    pargs = (0.01, transform.plateau_slope_ratio, transform.plateau_min_span_rad,
+             transform.plateau_min_advance_rad, 3)
+    found = plateau_onsets(contours, *pargs)
+    assert found == [plateau_onset(*c, *pargs) for c in contours]
+    assert any(k is not None for k in found)

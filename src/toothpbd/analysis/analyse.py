@@ -44,8 +44,10 @@ from toothpbd.analysis.segment import (
     movement_onsets,
     noise_sd,
     plateau_onset,
+    plateau_onsets,
     segment_primitives,
     slowdown,
+    slowdown_onsets,
 )
 from toothpbd.data.recording import Setup
 from toothpbd.errors import Problem, RecordingError
@@ -432,9 +434,12 @@ NOISE_FLOOR_NM = 1e-7
 
 
 def _slowdowns(demo_id: str, t: np.ndarray, ox_raw: np.ndarray, ox_light: np.ndarray,
-               prims: list[Primitive], cfg: TransformConfig) -> pd.DataFrame:
+               prims: list[Primitive], cfg: TransformConfig, reference: bool = False
+               ) -> pd.DataFrame:
     """Slow-down onsets (Fig 4-6; :func:`slowdown`) of every primitive's movement, from its
-    onset to its stop (the extreme of ``ox_light``), on the unfiltered angle ``ox_raw``.
+    onset to its stop (the extreme of ``ox_light``), on the unfiltered angle ``ox_raw``;
+    the movements are segmented together (:func:`slowdown_onsets`), or one by one with
+    ``reference`` (the reference implementation, same result).
 
     The noise of the segmentation's penalty is the robust spread of the angle about
     a local cubic (Savitzky–Golay over ``slowdown_noise_window_s``): the tremor and
@@ -446,12 +451,20 @@ def _slowdowns(demo_id: str, t: np.ndarray, ox_raw: np.ndarray, ox_light: np.nda
     local = savgol_filter(ox_raw, window, 3) if len(ox_raw) > window else ox_raw
     noise = max(robust_spread(ox_raw - local), NOISE_FLOOR_RAD)
     min_size = max(2, round(cfg.pelt_min_segment_s * cfg.resample_hz))
-    rows = []
-    for i, p in enumerate(prims):
+    spans = []
+    for p in prims:
         stop = p.start + int(np.argmax(p.direction * ox_light[p.start:p.end]))
-        span = slice(p.start, stop + 1)
-        k = slowdown(t[span], ox_raw[span], p.direction, noise, cfg.slowdown_speed_ratio,
-                     cfg.min_speed_rad_per_s, cfg.slowdown_min_duration_s, min_size)
+        spans.append(slice(p.start, stop + 1))
+    args = (noise, cfg.slowdown_speed_ratio, cfg.min_speed_rad_per_s,
+            cfg.slowdown_min_duration_s, min_size)
+    if reference:
+        onsets = [slowdown(t[span], ox_raw[span], p.direction, *args)
+                  for span, p in zip(spans, prims, strict=True)]
+    else:
+        onsets = slowdown_onsets([(t[span], ox_raw[span], p.direction)
+                                  for span, p in zip(spans, prims, strict=True)], *args)
+    rows = []
+    for i, (p, k) in enumerate(zip(prims, onsets, strict=True)):
         if k is not None:
             rows.append({"demo_id": demo_id, "kind": "slowdown", "t_s": float(t[p.start + k]),
                          "primitive": i, "score": float("nan")})
@@ -460,9 +473,10 @@ def _slowdowns(demo_id: str, t: np.ndarray, ox_raw: np.ndarray, ox_light: np.nda
 
 def _plateaus(demo_id: str, t: np.ndarray, ox_raw: np.ndarray, tx_raw: np.ndarray,
               ox_light: np.ndarray, prims: list[Primitive], slowdowns: pd.DataFrame,
-              lag: int, cfg: TransformConfig) -> pd.DataFrame:
+              lag: int, cfg: TransformConfig, reference: bool = False) -> pd.DataFrame:
     """Plateau onsets of the reaction (Fig 4-6; :func:`plateau_onset`), kind ``plateau``, in
-    the primitives whose movement shows no slow-down.
+    the primitives whose movement shows no slow-down; the contours are segmented together
+    (:func:`plateau_onsets`), or one by one with ``reference`` (same result).
 
     Fig 4-6 finds the slow-down of the movement at the start of the force's
     plateau; where the hand reaches its goal or stops within a moment of that
@@ -477,17 +491,24 @@ def _plateaus(demo_id: str, t: np.ndarray, ox_raw: np.ndarray, tx_raw: np.ndarra
     near_stop = cfg.onset_noise_sds * noise_sd(ox_raw)
     min_size = max(2, round(cfg.pelt_min_segment_s * cfg.resample_hz))
     seen = set(slowdowns["primitive"])
-    rows = []
+    todo = []
     for i, p in enumerate(prims):
         if i in seen:
             continue
         stop = p.start + int(np.argmax(p.direction * ox_light[p.start:p.end]))
         a = p.direction * ox_light[p.start:stop + 1]
         end = p.start + int(np.flatnonzero(a >= a[-1] - near_stop)[0])
-        span = slice(p.start, end + 1)
-        k = plateau_onset(ox_raw[span], tx_raw[span], p.direction, noise,
-                          cfg.plateau_slope_ratio, cfg.plateau_min_span_rad,
-                          cfg.plateau_min_advance_rad, min_size)
+        todo.append((i, p, slice(p.start, end + 1)))
+    args = (noise, cfg.plateau_slope_ratio, cfg.plateau_min_span_rad,
+            cfg.plateau_min_advance_rad, min_size)
+    if reference:
+        onsets = [plateau_onset(ox_raw[span], tx_raw[span], p.direction, *args)
+                  for _, p, span in todo]
+    else:
+        onsets = plateau_onsets([(ox_raw[span], tx_raw[span], p.direction)
+                                 for _, p, span in todo], *args)
+    rows = []
+    for (i, p, _), k in zip(todo, onsets, strict=True):
         if k is not None:
             rows.append({"demo_id": demo_id, "kind": "plateau", "t_s": float(t[p.start + k]),
                          "primitive": i, "score": float("nan")})
@@ -532,8 +553,8 @@ def _cracks(demo_id: str, t_raw: np.ndarray, raw: np.ndarray, setup: Setup, t: n
     return table, t_crack
 
 
-def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: TransformConfig
-                 ) -> DemoAnalysis:
+def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: TransformConfig,
+                 reference: bool = False) -> DemoAnalysis:
     """Run the per-demonstration analysis of Ch 4 on aligned samples of one demonstration.
 
     Tooth frame (:func:`_tooth_frame_table`) → resampling and filter
@@ -542,6 +563,9 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
     rotation centres (:func:`rotation_centres`) and the torque moved there →
     primitive table (:func:`primitive_row`) → change points
     (:func:`_change_points`) → cracks (:func:`_cracks`).
+
+    With ``reference``, the slow-downs and plateaus are segmented one primitive at a
+    time (the reference implementation; the result is the same).
 
     Raises
     ------
@@ -582,11 +606,12 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
     primitives = pd.DataFrame(rows, columns=list(PRIMITIVE_COLUMNS))
 
     movement, cp = _change_points(demo_id, t, ox, len(prims), prim_index, cfg)
-    slowdowns = _slowdowns(demo_id, t, ox_raw, ox_light, prims, cfg)
+    slowdowns = _slowdowns(demo_id, t, ox_raw, ox_light, prims, cfg, reference)
     tx_raw = transport_torque(unfilt[:, block(TORQUE)], unfilt[:, block(FORCE)],
                               np.array([0.0, *c_all]))[:, TORQUE.index("tx_Nm")]
     lag = max(1, math.ceil(cfg.resample_hz / float(setup.rates_hz["wrench"]) - 1e-9))
-    plateaus = _plateaus(demo_id, t, ox_raw, tx_raw, ox_light, prims, slowdowns, lag, cfg)
+    plateaus = _plateaus(demo_id, t, ox_raw, tx_raw, ox_light, prims, slowdowns, lag, cfg,
+                         reference)
     cracks, t_crack = _cracks(demo_id, t_raw, raw, setup, t, vel, c_all, prim_index, cfg)
     changepoints = pd.concat([movement, slowdowns, plateaus, cracks], ignore_index=True)
 

@@ -67,12 +67,43 @@ class _Sums:
         """Residual sum of squares of the least-squares line on ``[a, b)`` (broadcasts)."""
         m = np.asarray(b - a, dtype=np.float64)
         sx, sy = self.x[b] - self.x[a], self.y[b] - self.y[a]
-        cxx = self.xx[b] - self.xx[a] - sx * sx / m
-        cxy = self.xy[b] - self.xy[a] - sx * sy / m
-        cyy = self.yy[b] - self.yy[a] - sy * sy / m
-        flat = cxx <= 1e-300 * np.maximum(1.0, np.abs(self.xx[b]))
-        rss = cyy - np.where(flat, 0.0, cxy * cxy / np.where(flat, 1.0, cxx))
-        return np.maximum(rss, 0.0)
+        return _rss(m, sx, sy, np.asarray(self.xx[b] - self.xx[a]),
+                    np.asarray(self.xy[b] - self.xy[a]), np.asarray(self.yy[b] - self.yy[a]),
+                    self.xx[b])
+
+    def costs_to(self, starts: np.ndarray, t0: int, t1: int) -> np.ndarray:
+        """:meth:`cost` of ``[s, t)`` for every ``s`` of ``starts`` and ``t0 ≤ t < t1``,
+        shape (..., len(starts), t1 − t0), on sums stacked along leading axes (each field
+        shape (..., n + 1)); the entries with ``t ≤ s`` are not costs (finite, unused)."""
+        def d(v: np.ndarray) -> np.ndarray:
+            return v[..., None, t0:t1] - v[..., starts, None]
+
+        m = np.maximum(np.arange(t0, t1)[None, :] - starts[:, None], 1).astype(np.float64)
+        return _rss(m, d(self.x), d(self.y), d(self.xx), d(self.xy), d(self.yy),
+                    self.xx[..., None, t0:t1])
+
+
+def _rss(m, sx, sy, sxx, sxy, syy, xx_end) -> np.ndarray:
+    """Residual sum of squares of a least-squares line from the segment's length ``m`` and
+    its sums of the centred ``x, y, x², xy, y²`` (``xx_end``: the prefix sum of ``x²`` at
+    its end, the scale of a flat ``x``); ``sxx``, ``sxy`` and ``syy`` are overwritten.
+
+    ``cyy − cxy² / cxx`` with ``cxx = sxx − sx²/m`` etc., and ``cyy`` where ``cxx`` is
+    not above ``1e-300`` of the scale (a flat ``x``), at least 0.
+    """
+    cxx = np.subtract(sxx, sx * sx / m, out=sxx)
+    cxy = np.subtract(sxy, sx * sy / m, out=sxy)
+    cyy = np.subtract(syy, sy * sy / m, out=syy)
+    flat = cxx <= 1e-300 * np.maximum(1.0, np.abs(xx_end))
+    q = np.multiply(cxy, cxy, out=cxy)
+    if flat.any():
+        cxx = np.where(flat, 1.0, cxx)
+        q /= cxx
+        q[np.broadcast_to(flat, q.shape)] = 0.0
+    else:
+        q /= cxx
+    rss = np.subtract(cyy, q, out=cyy)
+    return np.maximum(rss, 0.0, out=rss)
 
 
 def pelt_linear(y: np.ndarray, x: np.ndarray, penalty: float, min_size: int = 3) -> list[int]:
@@ -161,6 +192,90 @@ def _optimal_partitioning(sums: _Sums, n: int, penalty: float, m: int
         f[t] = value[j] + penalty
         last[t] = s[j]
     return f, last
+
+
+#: ends whose segment costs are computed at once in :func:`pelt_linear_many`
+COST_CHUNK = 48
+
+
+def pelt_linear_many(problems: list[tuple[np.ndarray, np.ndarray, float]], min_size: int = 3
+                     ) -> list[list[int]]:
+    """:func:`pelt_linear` of every ``(y, x, penalty)`` of ``problems``, solved together.
+
+    The problems of at most :data:`DENSE_MAX` samples share one recursion, that of
+    :func:`_optimal_partitioning`: their prefix sums are stacked (padded to the
+    longest), and the ends are taken in blocks of ``min_size`` (the best last change
+    of an end ``t`` lies at or before ``t − min_size``, so a block's ends depend only
+    on earlier blocks), every problem and every end of a block at once; the segment
+    costs are computed for :data:`COST_CHUNK` ends at a time. Each optimum is built
+    from the same prefix sums by the same floating-point operations as in
+    :func:`pelt_linear`, and ties go to the earliest change in both, so the
+    segmentations are identical. Longer problems go to :func:`pelt_linear`.
+
+    Parameters
+    ----------
+    problems : list of (ndarray, ndarray, float)
+        Response ``y`` and covariate ``x`` (each shape (n_i,)) and the penalty β per
+        change of every problem.
+    min_size : int
+        Fewest samples in a segment.
+
+    Returns
+    -------
+    list of list of int
+        The ends of the segments of every problem, as :func:`pelt_linear` returns them.
+    """
+    m = max(2, int(min_size))
+    out: list[list[int]] = [[]] * len(problems)
+    dense = []
+    for i, (y, x, penalty) in enumerate(problems):
+        y = np.asarray(y, dtype=np.float64)
+        if 2 * m <= len(y) <= DENSE_MAX:
+            dense.append((i, _Sums.of(np.asarray(x, dtype=np.float64), y), len(y),
+                          float(penalty)))
+        else:
+            out[i] = pelt_linear(y, x, penalty, m)
+    if dense:
+        for (i, *_), ends in zip(dense, _partition_many(dense, m), strict=True):
+            out[i] = ends
+    return out
+
+
+def _partition_many(dense: list[tuple[int, _Sums, int, float]], m: int) -> list[list[int]]:
+    """:func:`_optimal_partitioning` and :func:`_backtrack` of every ``(index, sums, n,
+    penalty)`` of ``dense``, the problems stacked along a leading axis."""
+    ns = np.array([d[2] for d in dense])
+    penalty = np.array([d[3] for d in dense])
+    big = int(ns.max())
+    ends = np.arange(big + 1)
+    starts = ends[((ends == 0) | (ends >= m)) & (ends <= big - m)]
+
+    def stack(name: str) -> np.ndarray:
+        # prefix sums padded with their last value; the costs past a problem's end are unused
+        return np.stack([np.pad(getattr(d[1], name), (0, big - d[2]), mode="edge")
+                         for d in dense])
+
+    sums = _Sums(*(stack(k) for k in ("x", "y", "xx", "xy", "yy")))
+    f = np.full((len(dense), big + 1), np.inf)
+    f[:, 0] = -penalty
+    last = np.zeros((len(dense), big + 1), dtype=np.int64)
+    chunk = max(m, COST_CHUNK - COST_CHUNK % m)
+    for c0 in range(m, big + 1, chunk):
+        c1 = min(c0 + chunk, big + 1)
+        kc = int(np.searchsorted(starts, c1 - 1 - m, side="right"))
+        cost = sums.costs_to(starts[:kc], c0, c1)
+        for first in range(c0, c1, m):
+            block = np.arange(first, min(first + m, c1))
+            k = int(np.searchsorted(starts, block[-1] - m, side="right"))
+            s = starts[:k]
+            value = np.where(s[:, None] <= block[None, :] - m,
+                             f[:, s][:, :, None] + cost[:, :k, first - c0:first - c0 + len(block)],
+                             np.inf)
+            j = np.argmin(value, axis=1)
+            f[:, block] = np.take_along_axis(value, j[:, None, :], axis=1)[:, 0, :] \
+                + penalty[:, None]
+            last[:, block] = s[j]
+    return [_backtrack(f[r], last[r], int(ns[r])) for r in range(len(dense))]
 
 
 def _backtrack(f: np.ndarray, last: np.ndarray, n: int) -> list[int]:

@@ -28,7 +28,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-from toothpbd.analysis.pelt import bic_penalty, fit_segments, pelt_linear
+from toothpbd.analysis.pelt import (
+    Segments,
+    bic_penalty,
+    fit_segments,
+    pelt_linear,
+    pelt_linear_many,
+)
 from toothpbd.analysis.preprocess import robust_spread
 
 
@@ -261,11 +267,40 @@ def slowdown(t: np.ndarray, angle: np.ndarray, direction: int, noise_sd: float,
     int or None
         Sample index (into ``t``) of the onset.
     """
+    problem = _slowdown_problem(t, angle, direction, noise_sd, min_size)
+    if problem is None:
+        return None
+    y, x, penalty = problem
+    return _slowdown_onset(x, fit_segments(y, x, pelt_linear(y, x, penalty, min_size)),
+                           speed_ratio, min_speed, min_duration_s)
+
+
+def slowdown_onsets(movements: list[tuple[np.ndarray, np.ndarray, int]], noise_sd: float,
+                    speed_ratio: float, min_speed: float, min_duration_s: float,
+                    min_size: int) -> list[int | None]:
+    """:func:`slowdown` of every ``(t, angle, direction)`` of ``movements``, their
+    segmentations solved together (:func:`~toothpbd.analysis.pelt.pelt_linear_many`,
+    the same segmentations as :func:`~toothpbd.analysis.pelt.pelt_linear`'s)."""
+    problems = [_slowdown_problem(t, a, d, noise_sd, min_size) for t, a, d in movements]
+    ends = iter(pelt_linear_many([p for p in problems if p is not None], min_size))
+    return [None if p is None else
+            _slowdown_onset(p[1], fit_segments(p[0], p[1], next(ends)), speed_ratio,
+                            min_speed, min_duration_s) for p in problems]
+
+
+def _slowdown_problem(t: np.ndarray, angle: np.ndarray, direction: int, noise_sd: float,
+                      min_size: int) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """The segmentation :func:`slowdown` solves, as ``(y, x, penalty)``; None if too short."""
     if len(t) < 2 * min_size:
         return None
     x = np.asarray(t, dtype=np.float64) - t[0]
     y = direction * np.asarray(angle, dtype=np.float64)
-    seg = fit_segments(y, x, pelt_linear(y, x, bic_penalty(noise_sd, len(y)), min_size))
+    return y, x, bic_penalty(noise_sd, len(y))
+
+
+def _slowdown_onset(x: np.ndarray, seg: Segments, speed_ratio: float, min_speed: float,
+                    min_duration_s: float) -> int | None:
+    """The slow-down onset of :func:`slowdown` from the lines ``seg`` of the movement."""
     fastest = -np.inf
     onset = None
     for a, b, speed in zip(seg.start, seg.end, seg.slope, strict=True):
@@ -410,6 +445,31 @@ def plateau_onset(angle: np.ndarray, torque: np.ndarray, direction: int, noise_s
     int or None
         Sample index (into ``angle``) of the onset.
     """
+    problem = _plateau_problem(angle, torque, direction, noise_sd, min_size)
+    if problem is None:
+        return None
+    y, x, penalty, first = problem
+    return _plateau_onset(x, fit_segments(y, x, pelt_linear(y, x, penalty, min_size)), first,
+                          slope_ratio, min_span, min_advance)
+
+
+def plateau_onsets(movements: list[tuple[np.ndarray, np.ndarray, int]], noise_sd: float,
+                   slope_ratio: float, min_span: float, min_advance: float,
+                   min_size: int) -> list[int | None]:
+    """:func:`plateau_onset` of every ``(angle, torque, direction)`` of ``movements``, their
+    segmentations solved together (:func:`~toothpbd.analysis.pelt.pelt_linear_many`,
+    the same segmentations as :func:`~toothpbd.analysis.pelt.pelt_linear`'s)."""
+    problems = [_plateau_problem(a, tq, d, noise_sd, min_size) for a, tq, d in movements]
+    ends = iter(pelt_linear_many([p[:3] for p in problems if p is not None], min_size))
+    return [None if p is None else
+            _plateau_onset(p[1], fit_segments(p[0], p[1], next(ends)), p[3], slope_ratio,
+                           min_span, min_advance) for p in problems]
+
+
+def _plateau_problem(angle: np.ndarray, torque: np.ndarray, direction: int, noise_sd: float,
+                     min_size: int) -> tuple[np.ndarray, np.ndarray, float, int] | None:
+    """The segmentation :func:`plateau_onset` solves, as ``(y, x, penalty, first)`` with
+    ``first`` the first sample beyond the rest position; None if too few are."""
     a = direction * np.asarray(angle, dtype=np.float64)
     tq = direction * np.asarray(torque, dtype=np.float64)
     out = np.flatnonzero(a > 0.0)
@@ -417,7 +477,12 @@ def plateau_onset(angle: np.ndarray, torque: np.ndarray, direction: int, noise_s
         return None
     first = int(out[0])
     x, y = a[first:], tq[first:]
-    seg = fit_segments(y, x, pelt_linear(y, x, bic_penalty(noise_sd, len(y)), min_size))
+    return y, x, bic_penalty(noise_sd, len(y)), first
+
+
+def _plateau_onset(x: np.ndarray, seg: Segments, first: int, slope_ratio: float,
+                   min_span: float, min_advance: float) -> int | None:
+    """The plateau onset of :func:`plateau_onset` from the lines ``seg`` of the contour."""
     stiffest = 0.0
     for lo, hi, slope in zip(seg.start, seg.end, seg.slope, strict=True):
         if stiffest > 0.0 and slope < slope_ratio * stiffest:

@@ -150,11 +150,13 @@ def teeth(cfg: FceRun, policy: FcePolicyConfig, arm: int) -> list[tuple[ToothPar
 
 
 def _run_job(job: tuple) -> dict:
-    """Run one trial, write its recording into ``raw_dir`` and analyse it from there."""
+    """Run one trial, write its recording into ``raw_dir`` and analyse it from there: the
+    per-trial reference path, with the reference implementations of the analysis
+    (:func:`analyse_trial` with ``reference``)."""
     trial_id, arm, k, params, policy, cfg, shapes, seed, raw_dir = job
     r = run_trial(trial_id, params, policy, cfg, shapes, seed)
     write_recordings([r], raw_dir)
-    out = analyse_trial(trial_id, arm, k, policy, cfg, raw_dir)
+    out = analyse_trial(trial_id, arm, k, policy, cfg, raw_dir, reference=True)
     out["row"]["clipped_commands"] = r["clipped"]
     out.update(commands=r["commands"], actual=r["actual"], node=r["node"])
     return out
@@ -213,8 +215,12 @@ def _analyse_job(job: tuple) -> dict:
 
 
 def analyse_trial(trial_id: str, arm: str, k: int, policy: FcePolicyConfig, cfg: FceRun,
-                  raw_dir: Path) -> dict:
-    """Ingest and analyse the recording ``raw_dir/<trial_id>``; its row of the trial table."""
+                  raw_dir: Path, reference: bool = False) -> dict:
+    """Ingest and analyse the recording ``raw_dir/<trial_id>``; its row of the trial table.
+
+    ``reference`` runs the reference implementations of the analysis
+    (:func:`~toothpbd.analysis.analyse.analyse_demo`'s); the result is the same.
+    """
 
     row: dict[str, Any] = {"hypothesis": cfg.hypothesis.name, "arm": arm, "trial": k,
                            "trial_id": trial_id, "clipped_commands": -1}
@@ -240,7 +246,8 @@ def analyse_trial(trial_id: str, arm: str, k: int, policy: FcePolicyConfig, cfg:
         + q["alignment"]["rows_dropped_in_wrench_gap"],
         "rows_aligned": q["rows_out"]})
     try:
-        a = analyse_demo(trial_id, ing.samples.drop(columns="demo_id"), setup, cfg.transform)
+        a = analyse_demo(trial_id, ing.samples.drop(columns="demo_id"), setup, cfg.transform,
+                         reference)
     except RecordingError as exc:
         row.update({"analysed": False, "analysis_error": str(exc)})
         row["met"] = meets(cfg.hypothesis.criterion, obs)
