@@ -13,6 +13,8 @@ import pandas as pd
 import pytest
 
 from conftest import default_config
+from toothpbd.data.ingest import ingest_dataset
+from toothpbd.errors import RecordingError
 from toothpbd.experiments.control_node import policy_shapes
 from toothpbd.experiments.experiment import run_experiment
 from toothpbd.experiments.trials import (
@@ -143,3 +145,59 @@ def test_the_experiment_gives_the_same_trials_batched_or_not(models_dir, tmp_pat
         pd.testing.assert_frame_equal(got.samples, ref.samples, check_exact=True)
         assert got.metrics == ref.metrics
         assert _files(raw) == _files(ref_raw)
+
+
+def _damaged(runs: list[dict]) -> list[dict]:
+    """Copies of trial results, some of their recordings damaged: a repeated wrench row, a
+    NaN and a short gap in the pose, a torque beyond the sensor's range, an integer
+    column, a stray column, a setup naming another demonstration."""
+    out = []
+    for i, r in enumerate(runs):
+        r = dict(r, pose=r["pose"].copy(), wrench=r["wrench"].copy())
+        if i == 1:
+            r["wrench"] = pd.concat([r["wrench"].iloc[:50], r["wrench"].iloc[49:]],
+                                    ignore_index=True)
+            r["pose"].loc[30, "x_m"] = np.nan
+            r["pose"] = r["pose"].drop(index=[60, 61]).reset_index(drop=True)
+        elif i == 2:
+            r["wrench"].loc[100:104, "tx_Nm"] = 1e4
+        elif i == 3:
+            r["pose"]["z_m"] = np.arange(len(r["pose"]))
+            r["wrench"]["extra"] = 0.0
+        elif i == 4:
+            r["setup"] = replace(r["setup"], demo_id="another")
+        out.append(r)
+    return out
+
+
+@pytest.mark.parametrize("repair", [(), ("repair.drop_duplicate_rows=true",
+                                         "repair.fill_gaps_max_samples=3")])
+def test_recordings_kept_in_memory_are_ingested_as_read_back_from_their_files(
+        reference, tmp_path, repair):
+    """``ingest_dataset`` with the recordings :func:`write_recordings` keeps in memory
+    (``loaded``) gives what it gives reading them from their files: the same aligned
+    samples, QC counts and setups, and for a damaged recording the same problems."""
+    cfg = default_config(*repair)
+    topics = {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench}
+    runs = _damaged(reference[2][:6])
+    loaded = write_recordings(runs, tmp_path, read_back=True)
+    assert sorted(loaded) == sorted(r["trial_id"] for r in runs)
+    failed = 0
+    for r in runs:
+        tid = r["trial_id"]
+        outcomes = []
+        for keep in (None, {tid: loaded[tid]}):
+            try:
+                outcomes.append(ingest_dataset(tmp_path, cfg.validation, cfg.repair, cfg.align,
+                                               topics, only=[tid], loaded=keep))
+            except RecordingError as exc:
+                outcomes.append(exc.problems)
+        files, memory = outcomes
+        if isinstance(files, list):
+            failed += 1
+            assert memory == files
+            continue
+        pd.testing.assert_frame_equal(memory.samples, files.samples, check_exact=True)
+        assert memory.qc == files.qc
+        assert memory.setups[tid].to_dict() == files.setups[tid].to_dict()
+    assert failed >= 2

@@ -293,7 +293,12 @@ def table_from_frame(df: pd.DataFrame) -> pa.Table:
 
 def write_parquet(df: pd.DataFrame, path: str | os.PathLike[str]) -> Path:
     """Write ``df`` to ``path`` atomically and deterministically."""
-    table = table_from_frame(df)
+    return write_table(table_from_frame(df), path)
+
+
+def write_table(table: pa.Table, path: str | os.PathLike[str]) -> Path:
+    """Write the Arrow ``table`` (e.g. of :func:`table_from_frame`) as :func:`write_parquet`
+    writes a frame."""
     with atomic_path(path) as tmp:
         pq.write_table(
             table,
@@ -340,9 +345,18 @@ def write_json(obj: Any, path: str | os.PathLike[str]) -> Path:
     return Path(path)
 
 
+def yaml_text(obj: Any) -> str:
+    """The text :func:`write_yaml` writes for ``obj``."""
+    return yaml.safe_dump(_jsonable(obj), sort_keys=False, default_flow_style=None)
+
+
 def write_yaml(obj: Any, path: str | os.PathLike[str]) -> Path:
     """Write ``obj`` as block-style YAML, keys in insertion order."""
-    text = yaml.safe_dump(_jsonable(obj), sort_keys=False, default_flow_style=None)
+    return write_text(yaml_text(obj), path)
+
+
+def write_text(text: str, path: str | os.PathLike[str]) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically."""
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return Path(path)

@@ -15,7 +15,7 @@ import pandas as pd
 
 from toothpbd.data.alignment import SAMPLE_COLUMNS, align_streams
 from toothpbd.data.params import AlignConfig, RepairConfig, ValidationConfig
-from toothpbd.data.recording import Setup, list_demos, survey_dataset
+from toothpbd.data.recording import Recording, Setup, list_demos, survey_dataset
 from toothpbd.data.validation import apply_strict, errors, inspect_demo, warnings
 from toothpbd.errors import DatasetError, Problem, RecordingError
 
@@ -48,6 +48,7 @@ def ingest_dataset(
     align: AlignConfig,
     topics: dict[str, str],
     only: list[str] | None = None,
+    loaded: dict[str, tuple[Recording, list[Problem]]] | None = None,
 ) -> IngestResult:
     """Read, validate and align every demonstration of ``dataset_dir``.
 
@@ -66,7 +67,10 @@ def ingest_dataset(
     RecordingError
         Any demonstration is invalid; lists every problem of every demonstration.
 
-    ``only`` restricts the run to the demonstrations with these names.
+    ``only`` restricts the run to the demonstrations with these names; ``loaded`` holds
+    demonstrations already read, by name, as :func:`~toothpbd.data.recording.load_demo`
+    reads them (e.g. recordings just written, kept in memory: the same checks, repairs
+    and alignment, without reading their files again).
     """
     vcfg, acfg = validation, align
     dataset_dir = Path(dataset_dir)
@@ -85,7 +89,8 @@ def ingest_dataset(
     per_demo: dict[str, Any] = {}
     setups: dict[str, Setup] = {}
     for demo_dir in demos:
-        rec, found, rows_read, repairs = inspect_demo(demo_dir, vcfg, repair, topics)
+        rec, found, rows_read, repairs = inspect_demo(demo_dir, vcfg, repair, topics,
+                                                      (loaded or {}).get(demo_dir.name))
         noted += warnings(found)
         if errors(found):
             problems += errors(found)

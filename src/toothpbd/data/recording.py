@@ -261,10 +261,15 @@ def read_setup(path: str | Path) -> tuple[Setup | None, list[Problem]]:
         return None, [Problem(str(path), "missing_file", "setup.yaml not found")]
     except (OSError, UnicodeDecodeError) as exc:
         return None, [Problem(str(path), "unreadable", f"cannot read as UTF-8 text: {exc}")]
-    mapping, problem = load_yaml_text(text, str(path))
+    return setup_from_text(text, str(path))
+
+
+def setup_from_text(text: str, file: str) -> tuple[Setup | None, list[Problem]]:
+    """Parse the text of a ``setup.yaml`` (``file``: where it is, for the problems)."""
+    mapping, problem = load_yaml_text(text, file)
     if problem is not None:
         return None, [problem]
-    return parse_setup(mapping, str(path))
+    return parse_setup(mapping, file)
 
 
 def load_yaml_text(text: str, file: str) -> tuple[Any, Problem | None]:
@@ -333,6 +338,15 @@ def read_parquet_stream(path: str | Path, stream: str) -> tuple[Stream | None, l
         return None, [Problem(file, "missing_file", f"{stream} file not found")]
     except (OSError, pa.ArrowException) as exc:
         return None, [Problem(file, "unreadable", f"cannot read Parquet: {exc}")]
+    return stream_from_table(table, file, stream)
+
+
+def stream_from_table(table: pa.Table, file: str, stream: str
+                      ) -> tuple[Stream, list[Problem]]:
+    """One stream from the Arrow table of a Parquet file (``file``: where it is).
+
+    Columns must be float64 (``double``); nulls are recorded separately from NaN.
+    """
     problems = _schema_problems(file, stream, table.column_names)
     cols: dict[str, np.ndarray] = {}
     null: dict[str, np.ndarray] = {}
@@ -572,6 +586,28 @@ def load_demo(demo_dir: str | Path, topics: dict[str, str]
     rec = Recording(demo_dir.name, demo_dir, fmt or "unknown", setup,
                     streams["pose"], streams["wrench"])
     return rec, problems
+
+
+def recording_from_memory(demo_dir: str | Path, setup_text: str,
+                          tables: dict[str, pa.Table]) -> tuple[Recording, list[Problem]]:
+    """What :func:`load_demo` reads from ``demo_dir`` when it holds exactly ``setup.yaml``
+    with ``setup_text`` and ``<stream>.parquet`` with the Arrow table ``tables[stream]``
+    for both streams (e.g. a recording just written, kept in memory): the same parsing of
+    the setup and the same conversion and checks of the streams, without reading the files.
+    """
+    demo_dir = Path(demo_dir)
+    setup, problems = setup_from_text(setup_text, str(demo_dir / SETUP_FILE))
+    streams: dict[str, Stream] = {}
+    for stream in STREAMS:
+        streams[stream], p = stream_from_table(tables[stream],
+                                               str(demo_dir / f"{stream}.parquet"), stream)
+        problems += p
+    if setup is not None and setup.demo_id != demo_dir.name:
+        problems.append(Problem(str(demo_dir / SETUP_FILE), "setup_invalid",
+                                f"demo_id {setup.demo_id!r} differs from the directory name "
+                                f"{demo_dir.name!r}", column="demo_id"))
+    return Recording(demo_dir.name, demo_dir, "parquet", setup, streams["pose"],
+                     streams["wrench"]), problems
 
 
 ROSBAG_SUFFIXES: tuple[str, ...] = (".db3", ".db3-shm", ".db3-wal", ".mcap")

@@ -369,18 +369,21 @@ def inspect_demo(
     validation: ValidationConfig,
     repair: RepairConfig,
     topics: dict[str, str],
+    loaded: tuple[Recording, list[Problem]] | None = None,
 ) -> tuple[Recording, list[Problem], dict[str, int], dict[str, RepairCounts]]:
     """Read, repair (if asked) and check one demonstration; never raises on bad content.
 
     The problems returned are errors and warnings (:attr:`Problem.severity`):
     files of the demonstration that are not read, and, for a recording without
     errors, the plausibility checks of :mod:`toothpbd.data.plausibility`. Under
-    ``validation.strict`` every warning is an error.
+    ``validation.strict`` every warning is an error. ``loaded`` is the recording
+    and its problems as :func:`~toothpbd.data.recording.load_demo` reads them (e.g.
+    :func:`~toothpbd.data.recording.recording_from_memory`), if already read.
     """
     # the values are checked and reported explicitly (NaN, ±inf, signalling NaNs from a
     # corrupt file): numpy's floating-point warnings about them say nothing more
     with np.errstate(all="ignore"):
-        return _inspect_demo(demo_dir, validation, repair, topics)
+        return _inspect_demo(demo_dir, validation, repair, topics, loaded)
 
 
 def _inspect_demo(
@@ -388,9 +391,11 @@ def _inspect_demo(
     validation: ValidationConfig,
     repair: RepairConfig,
     topics: dict[str, str],
+    loaded: tuple[Recording, list[Problem]] | None,
 ) -> tuple[Recording, list[Problem], dict[str, int], dict[str, RepairCounts]]:
     vcfg, rcfg = validation, repair
-    rec, problems = load_demo(demo_dir, topics)
+    rec, problems = load_demo(demo_dir, topics) if loaded is None else loaded
+    problems = list(problems)
     rows_read: dict[str, int] = {}
     repairs: dict[str, RepairCounts] = {}
     setup = rec.setup

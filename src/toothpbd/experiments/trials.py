@@ -22,12 +22,18 @@ import pandas as pd
 
 from toothpbd.analysis.analyse import analyse_demo
 from toothpbd.data.ingest import ingest_dataset
-from toothpbd.data.recording import list_demos, truth_path
-from toothpbd.errors import DatasetError, RecordingError
+from toothpbd.data.recording import (
+    SETUP_FILE,
+    Recording,
+    list_demos,
+    recording_from_memory,
+    truth_path,
+)
+from toothpbd.errors import DatasetError, Problem, RecordingError
 from toothpbd.experiments.control_node import PolicyShapes, control_node, control_node_batch
 from toothpbd.experiments.measures import contour_of, meets, observed, trial_measures
 from toothpbd.experiments.params import FcePolicyConfig, FceRun, HypothesisConfig
-from toothpbd.io import write_json, write_parquet, write_yaml
+from toothpbd.io import table_from_frame, write_json, write_table, write_text, yaml_text
 from toothpbd.world.demonstrator import Trajectory
 from toothpbd.world.recorder import (
     events_truth,
@@ -165,14 +171,15 @@ def _run_job(job: tuple) -> dict:
 
 def _run_batch_job(batch: list[tuple]) -> list[dict]:
     """:func:`_run_job` of every job of ``batch``, the trials run together
-    (:func:`run_trial_batch`); the recordings are written and analysed one by one."""
+    (:func:`run_trial_batch`); the recordings are written and analysed one by one, each
+    ingested from what was written, kept in memory, instead of read back."""
     cfg, raw_dir = batch[0][5], batch[0][8]
     runs = run_trial_batch([(tid, params, policy, shapes, seed)
                             for tid, _, _, params, policy, _, shapes, seed, _ in batch], cfg)
     out = []
     for (trial_id, arm, k, _, policy, _, _, _, _), r in zip(batch, runs, strict=True):
-        write_recordings([r], raw_dir)
-        o = analyse_trial(trial_id, arm, k, policy, cfg, raw_dir)
+        loaded = write_recordings([r], raw_dir, read_back=True)
+        o = analyse_trial(trial_id, arm, k, policy, cfg, raw_dir, loaded=loaded)
         o["row"]["clipped_commands"] = r["clipped"]
         o.update(commands=r["commands"], actual=r["actual"], node=r["node"])
         out.append(o)
@@ -215,11 +222,14 @@ def _analyse_job(job: tuple) -> dict:
 
 
 def analyse_trial(trial_id: str, arm: str, k: int, policy: FcePolicyConfig, cfg: FceRun,
-                  raw_dir: Path, reference: bool = False) -> dict:
+                  raw_dir: Path, reference: bool = False,
+                  loaded: dict[str, tuple[Recording, list[Problem]]] | None = None) -> dict:
     """Ingest and analyse the recording ``raw_dir/<trial_id>``; its row of the trial table.
 
     ``reference`` runs the reference implementations of the analysis
     (:func:`~toothpbd.analysis.analyse.analyse_demo`'s); the result is the same.
+    ``loaded``: the recording as read from ``raw_dir`` (:func:`write_recordings`), if
+    it is in memory (:func:`~toothpbd.data.ingest.ingest_dataset`).
     """
 
     row: dict[str, Any] = {"hypothesis": cfg.hypothesis.name, "arm": arm, "trial": k,
@@ -230,7 +240,7 @@ def analyse_trial(trial_id: str, arm: str, k: int, policy: FcePolicyConfig, cfg:
     # one the analysis cannot use (e.g. the tooth came out in the first push) is a result
     ing = ingest_dataset(raw_dir, cfg.validation, cfg.repair, cfg.align,
                          {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench},
-                         only=[trial_id])
+                         only=[trial_id], loaded=loaded)
     setup = ing.setups[trial_id]
     # the experimenter's observations hold whether or not the analysis can use the recording
     obs = observed(setup.extra.get("observations", {}))
@@ -305,13 +315,27 @@ def run_trials(jobs: list[tuple], n_jobs: int, job=_run_job) -> list[dict]:
 
 
 
-def write_recordings(results: list[dict], raw_dir: Path) -> None:
-    """Write every trial in the raw format (``docs/recording-format.md``) plus its truth."""
+def write_recordings(results: list[dict], raw_dir: Path, read_back: bool = False
+                     ) -> dict[str, tuple[Recording, list[Problem]]]:
+    """Write every trial in the raw format (``docs/recording-format.md``) plus its truth.
 
+    Returns
+    -------
+    dict
+        With ``read_back``, per trial, the recording and its problems as
+        :func:`~toothpbd.data.recording.load_demo` reads them back from ``raw_dir``
+        (:func:`~toothpbd.data.recording.recording_from_memory` of what was written);
+        else empty.
+    """
+    out = {}
     for r in results:
         d = raw_dir / r["trial_id"]
-        write_parquet(r["pose"], d / "pose.parquet")
-        write_parquet(r["wrench"], d / "wrench.parquet")
-        write_yaml(r["setup"].to_dict(), d / "setup.yaml")
+        tables = {name: table_from_frame(r[name]) for name in ("pose", "wrench")}
+        for name, table in tables.items():
+            write_table(table, d / f"{name}.parquet")
+        text = yaml_text(r["setup"].to_dict())
+        write_text(text, d / SETUP_FILE)
         write_json(r["truth"], truth_path(raw_dir, r["trial_id"]))
-
+        if read_back:
+            out[r["trial_id"]] = recording_from_memory(d, text, tables)
+    return out
