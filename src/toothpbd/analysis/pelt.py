@@ -195,7 +195,7 @@ def _optimal_partitioning(sums: _Sums, n: int, penalty: float, m: int
 
 
 #: ends whose segment costs are computed at once in :func:`pelt_linear_many`
-COST_CHUNK = 48
+COST_CHUNK = 24
 
 
 def pelt_linear_many(problems: list[tuple[np.ndarray, np.ndarray, float]], min_size: int = 3
@@ -258,6 +258,10 @@ def _partition_many(dense: list[tuple[int, _Sums, int, float]], m: int) -> list[
     sums = _Sums(*(stack(k) for k in ("x", "y", "xx", "xy", "yy")))
     f = np.full((len(dense), big + 1), np.inf)
     f[:, 0] = -penalty
+    # F at the starts (columns as in ``starts``), filled as the recursion reaches them
+    f_starts = np.full((len(dense), len(starts)), np.inf)
+    f_starts[:, 0] = -penalty
+    column = np.searchsorted(starts, ends)
     last = np.zeros((len(dense), big + 1), dtype=np.int64)
     chunk = max(m, COST_CHUNK - COST_CHUNK % m)
     for c0 in range(m, big + 1, chunk):
@@ -268,13 +272,13 @@ def _partition_many(dense: list[tuple[int, _Sums, int, float]], m: int) -> list[
             block = np.arange(first, min(first + m, c1))
             k = int(np.searchsorted(starts, block[-1] - m, side="right"))
             s = starts[:k]
-            value = np.where(s[:, None] <= block[None, :] - m,
-                             f[:, s][:, :, None] + cost[:, :k, first - c0:first - c0 + len(block)],
-                             np.inf)
+            value = f_starts[:, :k, None] + cost[:, :k, first - c0:first - c0 + len(block)]
+            value[:, s[:, None] > block[None, :] - m] = np.inf
             j = np.argmin(value, axis=1)
-            f[:, block] = np.take_along_axis(value, j[:, None, :], axis=1)[:, 0, :] \
-                + penalty[:, None]
+            f[:, block] = value.min(axis=1) + penalty[:, None]
             last[:, block] = s[j]
+            is_start = starts[np.minimum(column[block], len(starts) - 1)] == block
+            f_starts[:, column[block[is_start]]] = f[:, block[is_start]]
     return [_backtrack(f[r], last[r], int(ns[r])) for r in range(len(dense))]
 
 
