@@ -1,11 +1,17 @@
 """FCE throughput: trials run, recorded and analysed per second, per-trial path vs batched.
 
 One process (``execution.n_jobs=1``) runs the same hypothesis twice: with
-``execution.fce_batch_size=1`` (the per-trial reference path: one robot, one rig tooth,
-one control node at a time) and with the configured batch size (the robots, the rig and
-the control node stepped for all trials at once). The two runs give the same trial
-table (checked here, and in ``tests/test_batch.py``). It also prints the robot + rig +
-recording part alone, where batching acts, so the share of the analysis is visible.
+``execution.fce_batch_size=1``, the per-trial reference path (one robot, one rig tooth,
+one control node at a time; each recording written, read back from its files and
+analysed with the reference implementations: the slow-downs and plateaus segmented one
+primitive at a time), and with the configured batch size (the robots, the rig and the
+control node stepped for all trials at once; each recording ingested from memory as
+written, its segmentations solved together). The two runs give the same trial table
+(checked here, and in ``tests/test_batch.py``). It prints both throughputs, their ratio
+in wall and in CPU time, and the time a sweep of ``SWEEP_WORLDS`` worlds of
+``SWEEP_TRIALS`` trials would take on two cores at each CPU throughput; and the robot +
+rig + recording part alone, where batching the simulation acts, so the share of the
+analysis is visible.
 
 Run with ``.venv/bin/python benchmarks/fce_throughput.py [trials_per_arm]``; it is part
 of ``make bench`` (``benchmarks/run.py``). Quote results with the machine (2 cores here).
@@ -27,6 +33,8 @@ from toothpbd.config import load_config
 
 REPO = Path(__file__).resolve().parents[1]
 HYPOTHESIS = "h3_fz_crucial"
+#: the sweep whose duration is estimated: worlds, trials per world, processes
+SWEEP_WORLDS, SWEEP_TRIALS, SWEEP_CORES = 1000, 40, 2
 
 
 def _experiment(models: Path, trials: int, batch_size: int | None):
@@ -93,10 +101,14 @@ def bench_fce_throughput(trials_per_arm: int = 20, repeats: int = 3) -> None:
     size = cfg.execution.fce_batch_size
     w1, wb, c1, cb = min(wall[1]), min(wall[None]), min(cpu[1]), min(cpu[None])
     print(f"fce throughput ({HYPOTHESIS}, {n} trials run, recorded and analysed, 1 process, "
-          f"best of {repeats}): per-trial path {n / w1:.1f} trials/s ({w1:.1f} s), batched "
-          f"(execution.fce_batch_size={size}) {n / wb:.1f} trials/s ({wb:.1f} s) -> "
-          f"{w1 / wb:.2f}x; CPU time {c1:.1f} s vs {cb:.1f} s -> {c1 / cb:.2f}x; trial "
-          "tables identical")
+          f"best of {repeats}): per-trial reference path {n / w1:.1f} trials/s ({w1:.1f} s), "
+          f"batched (execution.fce_batch_size={size}) {n / wb:.1f} trials/s ({wb:.1f} s) -> "
+          f"{w1 / wb:.2f}x; CPU time {c1:.1f} s vs {cb:.1f} s ({c1 / n * 1e3:.0f} vs "
+          f"{cb / n * 1e3:.0f} ms per trial) -> {c1 / cb:.2f}x; trial tables identical")
+    total = SWEEP_WORLDS * SWEEP_TRIALS
+    print(f"  a sweep of {SWEEP_WORLDS} worlds x {SWEEP_TRIALS} trials on {SWEEP_CORES} cores at "
+          f"these CPU times: per-trial reference {total * c1 / n / SWEEP_CORES / 60:.0f} min, "
+          f"batched {total * cb / n / SWEEP_CORES / 60:.0f} min")
     one, batched, m = _runs_only(models, trials_per_arm, size)
     print(f"  robot + rig + recording alone: per-trial {m / one:.1f} trials/s, batched "
           f"{m / batched:.1f} trials/s -> {one / batched:.2f}x; the rest of a batched trial "
