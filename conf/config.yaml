@@ -237,6 +237,8 @@ fce:
   full_goal_fraction: 0.75      # full-goal excursion: at least this fraction of the side's largest
   asymmetry_step_rad: 0.02      # side asymmetry: the stiffest slope over this angle step
   keep_samples: 3               # analysed trials per arm kept for the report figures
+  pair_difference: 0.0          # paired arms: how far the second tooth of a pair differs from the
+                                # first, sds of independent variation (0: the same tooth; 1: unrelated)
   out_dir: null                 # null: DVC paths; a sweep writes under its own directory
   recordings: null              # a lab's FCE runs (<arm>_<trial>/ recordings): analyse, run nothing
   policy:                       # the working policy (Sec 7-3); an arm overrides one factor
@@ -316,6 +318,43 @@ robustness:
     plastic_bone_stiffness_Nm_per_rad:
       value: 0.0
       source: "Sec 7-3, 8-2-1: the plastic jaw has two buccal sides"
+
+# Calibration of the verdicts over worlds of known truth (docs/planning.md):
+# benchmarks/calibration.py; no stage reads these
+calibration:
+  null_worlds: 200              # worlds whose factor is inert (treatment arm = control arm's policy)
+  effect_worlds: 200            # worlds whose true effect's lower bound reaches min_effect
+  null_designs:                 # two-arm hypotheses and the designs they are run in
+    h3_fz_crucial: [paired, unpaired]
+    h6_large_goals_gum: [paired]
+    h7_pig_fz_crucial: [paired, unpaired]
+  effect_designs:
+    h3_fz_crucial: [paired, unpaired]
+    h6_large_goals_gum: [paired]
+    h7_pig_fz_crucial: [paired]
+  populations:                  # tooth populations: rig keys at these multiples of the rig's value
+    rig: {}
+    strong:
+      plastic.stiffness_Nm_per_rad: 1.25
+      plastic.ultimate_torque_Nm: 1.25
+      pig_lingual.stiffness_Nm_per_rad: 1.25
+      pig_lingual.ultimate_torque_Nm: 1.25
+      pig_buccal.stiffness_Nm_per_rad: 1.25
+      pig_buccal.ultimate_torque_Nm: 1.25
+    wide:
+      plastic_variation: 2.5
+      tooth_variation: 2.0
+      gum_angle_sd_rad: 2.0
+    fast_damage:
+      plastic_damage_rate: 1.3
+      damage_rate: 1.3
+  null_pair_differences: [0.0, 0.5, 1.0]   # fce.pair_difference of the paired worlds
+  effect_pair_differences: [0.0, 0.5]
+  truth_teeth: 400              # teeth (pairs) per arm of an effect family's true rates
+  level: 0.95                   # the intervals of the true rates and of the summary
+  seed: 1000                    # null world i: seed + i; effect world i: seed + effect_seed_offset + i
+  effect_seed_offset: 100000
+  truth_seed_offset: 200000     # the truth of effect family j: seed + truth_seed_offset + j
 
 # How a run executes, not what it computes: no stage tracks these, so changing
 # them reruns nothing

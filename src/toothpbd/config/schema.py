@@ -21,10 +21,12 @@ from toothpbd.data.params import (
 )
 from toothpbd.errors import require, require_finite
 from toothpbd.experiments.params import (
+    CalibrationConfig,
     FceConfig,
     HypothesisConfig,
     PlanConfig,
     RobustnessConfig,
+    check_calibration,
     check_fce,
     check_plan,
     check_robustness,
@@ -135,6 +137,7 @@ class Config:
     viewer: ViewerConfig
     plan: PlanConfig
     robustness: RobustnessConfig
+    calibration: CalibrationConfig
     execution: ExecutionConfig
 
 
@@ -203,6 +206,7 @@ def check_config(cfg: Config) -> None:
     check_viewer(cfg.viewer)
     check_plan(cfg.plan)
     check_robustness(cfg.robustness, cfg.rig)
+    check_calibration(cfg.calibration)
     require(cfg.execution.n_jobs >= 1, "execution.n_jobs", cfg.execution.n_jobs, "must be >= 1")
     require(cfg.execution.fce_batch_size >= 1, "execution.fce_batch_size",
             cfg.execution.fce_batch_size, "must be >= 1")

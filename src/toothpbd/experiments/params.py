@@ -115,6 +115,7 @@ class FceConfig:
     full_goal_fraction: float
     asymmetry_step_rad: float
     keep_samples: int
+    pair_difference: float
     out_dir: str | None
     recordings: str | None
     policy: FcePolicyConfig
@@ -154,6 +155,8 @@ def check_fce(f: FceConfig) -> None:
     require(f.asymmetry_step_rad > 0, "fce.asymmetry_step_rad", f.asymmetry_step_rad,
             "must be > 0")
     require(f.keep_samples >= 0, "fce.keep_samples", f.keep_samples, "must be >= 0")
+    require(0 <= f.pair_difference <= 1, "fce.pair_difference", f.pair_difference,
+            "must be in [0, 1] (0: both arms of a pair on the same tooth; 1: independent teeth)")
 
 
 @dataclass
@@ -245,6 +248,66 @@ class RobustnessConfig:
     pair_points: int
     out_dir: str
     set_from_thesis: dict[str, ThesisSetting]
+
+
+@dataclass
+class CalibrationConfig:
+    """Calibration of the verdicts over worlds of known truth (``benchmarks/calibration.py``,
+    ``docs/planning.md``; :mod:`toothpbd.experiments.calibration`).
+
+    ``null_worlds`` worlds whose factor is inert and ``effect_worlds`` worlds with a true
+    effect of at least ``min_effect``. ``null_designs`` and ``effect_designs``: per
+    two-arm hypothesis, the designs it is run in (``paired``, ``unpaired``).
+    ``populations``: tooth populations, each rig keys (``<side>.<key>`` for a side's)
+    and the multiple of the rig's value they are set to. ``null_pair_differences`` and
+    ``effect_pair_differences``: the ``fce.pair_difference`` of paired worlds.
+    ``truth_teeth``: teeth (pairs) per arm of an effect family's true rates, their
+    intervals at ``level``, as the summary's. World ``i`` of the null worlds has
+    seed ``seed + i``, of the effect worlds ``seed + effect_seed_offset + i``, and
+    the truth of family ``j`` ``seed + truth_seed_offset + j``.
+    """
+
+    null_worlds: int
+    effect_worlds: int
+    null_designs: dict[str, list[str]]
+    effect_designs: dict[str, list[str]]
+    populations: dict[str, dict[str, float]]
+    null_pair_differences: list[float]
+    effect_pair_differences: list[float]
+    truth_teeth: int
+    level: float
+    seed: int
+    effect_seed_offset: int
+    truth_seed_offset: int
+
+
+def check_calibration(c: CalibrationConfig) -> None:
+    """Reject calibration settings that cannot be used, naming the key and value."""
+    require(c.null_worlds >= 0, "calibration.null_worlds", c.null_worlds, "must be >= 0")
+    require(c.effect_worlds >= 0, "calibration.effect_worlds", c.effect_worlds,
+            "must be >= 0")
+    for key in ("null_designs", "effect_designs"):
+        for name, designs in getattr(c, key).items():
+            require(bool(designs) and all(d in ("paired", "unpaired") for d in designs)
+                    and len(set(designs)) == len(designs), f"calibration.{key}.{name}",
+                    list(designs), "must list 'paired' and/or 'unpaired', each once")
+    require(bool(c.populations), "calibration.populations", dict(c.populations),
+            "needs at least one population ({} for the rig as it is)")
+    for name, scales in c.populations.items():
+        for key, scale in scales.items():
+            require(scale > 0, f"calibration.populations.{name}.{key}", scale, "must be > 0")
+    for key in ("null_pair_differences", "effect_pair_differences"):
+        values = list(getattr(c, key))
+        require(bool(values) and all(0 <= d <= 1 for d in values), f"calibration.{key}",
+                values, "must be values in [0, 1]")
+    require(c.truth_teeth >= 1, "calibration.truth_teeth", c.truth_teeth, "must be >= 1")
+    require(0 < c.level < 1, "calibration.level", c.level, "must be in (0, 1)")
+    require(c.effect_seed_offset >= c.null_worlds, "calibration.effect_seed_offset",
+            c.effect_seed_offset, f"must be >= calibration.null_worlds={c.null_worlds} "
+            "(the null and effect worlds' seeds must differ)")
+    require(c.truth_seed_offset >= c.effect_seed_offset + c.effect_worlds,
+            "calibration.truth_seed_offset", c.truth_seed_offset,
+            "must be >= calibration.effect_seed_offset + calibration.effect_worlds")
 
 
 def check_plan(p: PlanConfig) -> None:

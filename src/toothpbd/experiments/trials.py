@@ -37,7 +37,7 @@ from toothpbd.world.recorder import (
     session_setup,
     session_truth,
 )
-from toothpbd.world.rig import Tooth, ToothParams, sample_tooth
+from toothpbd.world.rig import N_DEVIATES, Tooth, ToothParams, pair_deviates, tooth_from_deviates
 from toothpbd.world.robot import CommandLog, SimulatedRobot
 from toothpbd.world.robot_batch import BatchedRobot
 
@@ -78,6 +78,31 @@ def run_trial_batch(trials: list[tuple[str, ToothParams, FcePolicyConfig, Policy
     whatever the other trials of the batch; the policies must share the timing of
     their primitives (:func:`~toothpbd.experiments.control_node.control_node_batch`).
     """
+    streams, teeth_, robot, prims = _step_batch(trials, cfg)
+    out = []
+    for r, ((trial_id, params, policy, _, _), tooth) in enumerate(zip(trials, teeth_,
+                                                                     strict=True)):
+        obs = {"extracted": tooth.extracted, "gum_damage": tooth.gum_damaged,
+               "root_fracture": tooth.root_fractured, "bone_fracture": not tooth.bone_intact}
+        out.append(_trial_result(trial_id, params, policy, cfg, tooth, robot.trajectory(r),
+                                 robot.log(r), prims[r], obs, streams[r][1]))
+    return out
+
+
+def truth_outcomes(trials: list[tuple[str, ToothParams, FcePolicyConfig, PolicyShapes,
+                                      tuple[int, ...]]], cfg: FceRun) -> list[dict]:
+    """What really happened to the tooth of every trial of :func:`run_trial_batch`
+    (``outcome`` of its truth sidecar, :func:`~toothpbd.world.recorder.outcome_truth`),
+    without recording or analysing it: the robot's generator is the trial's own, so
+    the outcome is that of the trial run in full."""
+    _, teeth_, _, _ = _step_batch(trials, cfg)
+    return [outcome_truth(tooth) for tooth in teeth_]
+
+
+def _step_batch(trials: list[tuple], cfg: FceRun
+                ) -> tuple[list[tuple[np.random.Generator, np.random.Generator]], list[Tooth],
+                           BatchedRobot, list[list[dict]]]:
+    """Run the control node of every trial on the batched robots and rig teeth."""
     streams = [_trial_streams(seed) for *_, seed in trials]
     teeth_ = [Tooth(params, cfg.rig) for _, params, *_ in trials]
     policies = [policy for _, _, policy, _, _ in trials]
@@ -87,14 +112,7 @@ def run_trial_batch(trials: list[tuple[str, ToothParams, FcePolicyConfig, Policy
                                  + max(0, round(p0.dwell_s * hz)))
     robot = BatchedRobot(cfg.robot, cfg.rig, [s[0] for s in streams], ticks)
     prims = control_node_batch(robot, teeth_, policies, [t[3] for t in trials], cfg.robot)
-    out = []
-    for r, ((trial_id, params, policy, _, _), tooth) in enumerate(zip(trials, teeth_,
-                                                                     strict=True)):
-        obs = {"extracted": tooth.extracted, "gum_damage": tooth.gum_damaged,
-               "root_fracture": tooth.root_fractured, "bone_fracture": not tooth.bone_intact}
-        out.append(_trial_result(trial_id, params, policy, cfg, tooth, robot.trajectory(r),
-                                 robot.log(r), prims[r], obs, streams[r][1]))
-    return out
+    return streams, teeth_, robot, prims
 
 
 def _trial_result(trial_id: str, params: ToothParams, policy: FcePolicyConfig, cfg: FceRun,
@@ -135,16 +153,22 @@ def _trial_result(trial_id: str, params: ToothParams, policy: FcePolicyConfig, c
 def teeth(cfg: FceRun, policy: FcePolicyConfig, arm: int) -> list[tuple[ToothParams, tuple]]:
     """The sampled tooth and the trial seed of every trial of one arm.
 
-    Paired arms share their teeth and seeds (the same tooth under both arms);
-    unpaired arms draw their own.
+    Paired arms share their seeds and their teeth's deviates: the second arm's tooth
+    is the first arm's pair partner (:func:`~toothpbd.world.rig.pair_deviates`,
+    ``fce.pair_difference``; 0: the same tooth under both arms). Unpaired arms draw
+    their own.
     """
     h = cfg.hypothesis
-    stream = 0 if h.paired or len(h.arms) == 1 else arm + 1
+    paired = bool(h.paired) and len(h.arms) == 2
+    stream = 0 if paired or len(h.arms) == 1 else arm + 1
     out = []
     for i in range(h.trials):
         seed = (cfg.seed, stream, i)
         rng = np.random.default_rng(np.random.SeedSequence([*seed, 99]))
-        out.append((sample_tooth(policy.jaw, policy.tooth, cfg.rig, rng), seed))
+        z = rng.standard_normal(N_DEVIATES)
+        if paired and arm == 1:
+            z = pair_deviates(z, cfg.fce.pair_difference, rng)
+        out.append((tooth_from_deviates(policy.jaw, policy.tooth, cfg.rig, z), seed))
     return out
 
 

@@ -73,6 +73,10 @@ def _side(base: SideConfig, scale: float, stiffness_scale: float) -> SideParams:
     )
 
 
+#: standard normal deviates that make one tooth of the rig population (:func:`tooth_from_deviates`)
+N_DEVIATES = 13
+
+
 def sample_tooth(jaw: str, tooth: str, cfg: RigConfig, rng: np.random.Generator) -> ToothParams:
     """Draw one tooth of type ``tooth`` on a ``jaw`` jaw from the rig population.
 
@@ -80,13 +84,41 @@ def sample_tooth(jaw: str, tooth: str, cfg: RigConfig, rng: np.random.Generator)
     stiffness, varies log-normally from tooth to tooth (``tooth_variation``;
     ``plastic_variation`` for the manufactured plastic jaws). The depth of the
     rotation centre and the height of the rocking force vary log-normally by
-    ``root_depth_variation`` and ``force_height_variation``.
+    ``root_depth_variation`` and ``force_height_variation``. The tooth is
+    :func:`tooth_from_deviates` of the next :data:`N_DEVIATES` standard normals of ``rng``.
     """
     if tooth not in cfg.tooth_strength:
         raise KeyError(tooth)
+    return tooth_from_deviates(jaw, tooth, cfg, rng.standard_normal(N_DEVIATES))
+
+
+def pair_deviates(z: np.ndarray, difference: float, rng: np.random.Generator) -> np.ndarray:
+    """The deviates of the second tooth of a pair whose first tooth has deviates ``z``.
+
+    ``z₂ = √(1 − d²) z + d e``, ``e`` fresh standard normals of ``rng`` and ``d`` the
+    ``difference`` in [0, 1]: each of ``z₂`` is standard normal like ``z``'s and
+    correlated with it by √(1 − d²), so the two teeth of a pair come from the same
+    population (either can be first), differ by ``d`` standard deviations of
+    independent variation (d = 0: the same tooth; d = 1: two independent teeth), like
+    the opposite teeth of one jaw (Sec 8-2-3). Shape (:data:`N_DEVIATES`,).
+    """
+    z = np.asarray(z, dtype=float)
+    if difference == 0:
+        return z.copy()
+    e = rng.standard_normal(z.shape)
+    return math.sqrt(1.0 - difference * difference) * z + difference * e
+
+
+def tooth_from_deviates(jaw: str, tooth: str, cfg: RigConfig, z: np.ndarray) -> ToothParams:
+    """The tooth of the rig population (:func:`sample_tooth`) that the standard normal
+    deviates ``z`` (shape (:data:`N_DEVIATES`,)) make: each log-normal factor is
+    exp(sd · zᵢ), each gum angle its mean + ``gum_angle_sd_rad`` · zᵢ."""
+    if tooth not in cfg.tooth_strength:
+        raise KeyError(tooth)
+    z = np.asarray(z, dtype=float)
     v = cfg.tooth_variation if jaw == "pig" else cfg.plastic_variation
     type_scale = cfg.tooth_strength[tooth]
-    draw = np.exp(rng.normal(0.0, v, size=6))
+    draw = np.exp(v * z[:6])
     if jaw == "pig":
         lingual = _side(cfg.pig_lingual, type_scale * draw[0], draw[1])
         buccal = _side(cfg.pig_buccal, type_scale * draw[2], draw[3])
@@ -107,15 +139,14 @@ def sample_tooth(jaw: str, tooth: str, cfg: RigConfig, rng: np.random.Generator)
         damage_rate=rate * float(draw[5]),
         gap_per_damage_rad=gap,
         bone_stiffness_Nm_per_rad=float(bone_k),
-        bone_angle_rad=cfg.bone_angle_rad * float(np.exp(rng.normal(0.0, v))),
-        bone_fracture_torque_Nm=cfg.bone_fracture_torque_Nm * float(np.exp(rng.normal(0.0, v))),
+        bone_angle_rad=cfg.bone_angle_rad * float(np.exp(v * z[6])),
+        bone_fracture_torque_Nm=cfg.bone_fracture_torque_Nm * float(np.exp(v * z[7])),
         glue_torque_Nm=float(glue),
-        gum_angle_lingual_rad=cfg.gum_angle_lingual_rad + float(rng.normal(0.0, sd)),
-        gum_angle_buccal_rad=cfg.gum_angle_buccal_rad + float(rng.normal(0.0, sd)),
-        root_fracture_torque_Nm=cfg.root_fracture_torque_Nm * float(np.exp(rng.normal(0.0, v))),
-        root_depth_m=cfg.root_depth_m * float(np.exp(rng.normal(0.0, cfg.root_depth_variation))),
-        force_height_m=cfg.force_height_m * float(np.exp(rng.normal(0.0,
-                                                                    cfg.force_height_variation))),
+        gum_angle_lingual_rad=cfg.gum_angle_lingual_rad + float(sd * z[8]),
+        gum_angle_buccal_rad=cfg.gum_angle_buccal_rad + float(sd * z[9]),
+        root_fracture_torque_Nm=cfg.root_fracture_torque_Nm * float(np.exp(v * z[10])),
+        root_depth_m=cfg.root_depth_m * float(np.exp(cfg.root_depth_variation * z[11])),
+        force_height_m=cfg.force_height_m * float(np.exp(cfg.force_height_variation * z[12])),
     )
 
 
