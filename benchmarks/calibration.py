@@ -36,7 +36,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from toothpbd.config import load_config
+from toothpbd.config import check_config, load_config
 from toothpbd.experiments import calibration as cal
 from toothpbd.experiments.trials import run_trials
 from toothpbd.experiments.verdict import chosen_test
@@ -90,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
                       f"calibration.truth_seed_offset="
                       f"{max(c0.truth_seed_offset, offset + c0.effect_worlds)}"]
     cfg = load_config(*overrides, conf_dir=REPO / "conf")
+    check_config(cfg)
     c = cfg.calibration
     jobs_n = cfg.execution.n_jobs
     t_start = time.perf_counter()
