@@ -8,7 +8,7 @@ processes. The true rates of each effect family come first (robot and rig only,
 (a flat ``summary``, the breakdowns, the effect families, the commit and configuration)
 and ``calibration_worlds.csv`` (a row per world); both are the same bytes for the same
 commit, configuration and models, whatever ``--jobs``. Not part of ``make bench``
-(about 40 min on 2 cores for the configured 200 + 200 worlds).
+(about 1.5 h on the 2 shared cores for the configured 200 + 200 worlds).
 
 Run with::
 
@@ -177,7 +177,9 @@ def _write(rows: list[dict], planned: int, families: list[dict], overrides: list
     models = hashlib.sha256()
     for path in sorted(Path(args.models).glob("policy_*.npz")):
         models.update(path.name.encode() + path.read_bytes())
-    config = {"calibration": dataclasses.asdict(c), "overrides": overrides,
+    # how the run executes (processes) changes no result, so it is not part of the record
+    config = {"calibration": dataclasses.asdict(c),
+              "overrides": [o for o in overrides if not o.startswith("execution.n_jobs=")],
               "models": str(args.models), "models_sha256": models.hexdigest(),
               "fce_batch_size": cfg.execution.fce_batch_size}
     text = json.dumps(config, sort_keys=True, default=str)

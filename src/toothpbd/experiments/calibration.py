@@ -255,7 +255,9 @@ def grid_worlds(kind: str, count: int, cells: Sequence[tuple[str, bool, str, flo
     """``count`` worlds of ``kind`` spread over ``cells`` (hypothesis, paired,
     population, pair difference) in turn, world ``i`` with seed ``first_seed + i``."""
     if count > 0 and not cells:
-        raise ConfigError(f"calibration.{kind}", count, "there is no design to make worlds of")
+        raise ConfigError(f"calibration.{kind}_worlds", count,
+                          "there is no design (effect: no family whose true effect reaches "
+                          "min_effect) to make worlds of")
     return [World(kind, cells[i % len(cells)][0], cells[i % len(cells)][1], first_seed + i,
                   cells[i % len(cells)][2], cells[i % len(cells)][3]) for i in range(count)]
 
