@@ -251,7 +251,12 @@ def test_the_calibration_section_cites_the_rates_with_their_intervals():
     assert f"{9 / 212:.3f} (95 % Clopper–Pearson interval [{null.low:.3f}, {null.high:.3f}]" \
         in text
     assert f"a power of {180 / 205:.3f} ([{eff.low:.3f}, {eff.high:.3f}])" in text
-    assert "commit 0123456789ab." in text and "partial" not in text
+    assert "commit 0123456789ab; docs/planning.md" in text and "partial" not in text
     partial = calibration_section(summary | {"complete": False}, "x.json")
     assert "a partial run of 417 planned worlds" in partial
     assert "No calibration result (x.json is missing" in calibration_section(None, "x.json")
+    detail = {"null": {"by_hypothesis": {"h3": {"k": 9, "n": 212, "rate": 9 / 212,
+                                                 "ci_low": null.low, "ci_high": null.high}}},
+              "effect": {"by_hypothesis": {}}}
+    table = calibration_section(summary, "x.json", detail)
+    assert f"| h3 | 9/212 = {9 / 212:.3f} [{null.low:.3f}, {null.high:.3f}] | – |" in table

@@ -360,7 +360,8 @@ def write_report(results: dict, out_dir: Path, header: dict[str, str] | None,
                                  {name: f"{figures_dir}/robustness_{name}.png"
                                   for name in robustness.figures}, robustness.missing)
         section += "\n" + calibration_section(robustness.calibration,
-                                              robustness.calibration_source)
+                                              robustness.calibration_source,
+                                              robustness.calibration_detail)
     with atomic_path(out_dir / "fce.md") as tmp:
         tmp.write_text(markdown(
             results, [f"{figures_dir}/{p.name}" for p in paths], header, section,

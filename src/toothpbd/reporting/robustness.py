@@ -104,6 +104,7 @@ class RobustnessResults:
     figures: dict[str, Path] = field(default_factory=dict)
     missing: list[str] = field(default_factory=list)
     calibration: dict | None = None
+    calibration_detail: dict | None = None
     calibration_source: str = ""
 
 
@@ -112,7 +113,8 @@ def load_robustness(root: Path, names: list[str], calibration: Path) -> Robustne
     summary of the calibration result ``calibration``, if there is one."""
     out = RobustnessResults(calibration_source=str(calibration))
     if calibration.exists():
-        out.calibration = json.loads(calibration.read_text(encoding="utf-8"))["summary"]
+        result = json.loads(calibration.read_text(encoding="utf-8"))
+        out.calibration, out.calibration_detail = result["summary"], result.get("detail")
     for name in names:
         d = root / name
         if not (d / SUMMARY).exists():
@@ -176,10 +178,12 @@ def report_section(summaries: list[dict], plans: list[dict],
     return "\n".join(lines)
 
 
-def calibration_section(summary: dict | None, source: str) -> str:
+def calibration_section(summary: dict | None, source: str, detail: dict | None = None
+                        ) -> str:
     """Markdown for ``reports/fce.md``: the false-support rate over the null worlds and
     the power over the effect worlds of ``benchmarks/calibration.py`` (its
-    ``summary``, read from ``source``), or that there is none."""
+    ``summary``, read from ``source``), or that there is none; with its ``detail``,
+    both per hypothesis."""
     lines = ["## Calibration of the verdicts", ""]
     if summary is None:
         return "\n".join([*lines, f"No calibration result ({source} is missing: run "
@@ -200,9 +204,24 @@ def calibration_section(summary: dict | None, source: str) -> str:
         f"{s['supported']}: a power of {s['power']:.3f} ([{s['power_ci_low']:.3f}, "
         f"{s['power_ci_high']:.3f}]), where the planner's exact power at the worlds' true "
         f"rates has median {s['planned_power_median']:.3f}.",
-        "",
+        ""]
+    if detail:
+        def rate(r: dict) -> str:
+            return f"{r['k']}/{r['n']} = {r['rate']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}]"
+
+        lines += ["| hypothesis | false support (null worlds) | power (effect worlds) |",
+                  "|---|---|---|"]
+        null = detail.get("null", {}).get("by_hypothesis", {})
+        eff = detail.get("effect", {}).get("by_hypothesis", {})
+        for name in sorted({*null, *eff}):
+            lines.append(f"| {name} | {rate(null[name]) if name in null else '–'} | "
+                         f"{rate(eff[name]) if name in eff else '–'} |")
+        lines.append("")
+    lines += [
         f"From {source}, commit {str(s['commit'])[:12]}"
         + (" (with uncommitted changes)" if s.get("dirty") else "")
         + ("" if s.get("complete", True) else
-           f"; a partial run of {s['worlds_planned']} planned worlds") + ".", ""]
+           f"; a partial run of {s['worlds_planned']} planned worlds")
+        + "; docs/planning.md says how the worlds are built and which of them cannot "
+        "give \"supported\" at all.", ""]
     return "\n".join(lines)
