@@ -8,14 +8,14 @@ processes. The true rates of each effect family come first (robot and rig only,
 (a flat ``summary``, the breakdowns, the effect families, the commit and configuration)
 and ``calibration_worlds.csv`` (a row per world); both are the same bytes for the same
 commit, configuration and models, whatever ``--jobs``. Not part of ``make bench``
-(about 1.5 h on the 2 shared cores for the configured 200 + 200 worlds).
+(about an hour on the 2 shared cores for the configured 200 + 200 worlds).
 
 Run with::
 
     .venv/bin/python benchmarks/calibration.py                      # calibration: as configured
     .venv/bin/python benchmarks/calibration.py --null 10 --effect 10 --truth-teeth 50 \\
         --out /tmp/calib                                            # a small run
-    .venv/bin/python benchmarks/calibration.py -o calibration.populations='{rig: {}}'
+    .venv/bin/python benchmarks/calibration.py -o '~calibration.populations.wide'
 
 Quote results with the machine (2 cores here) and the wall time it prints.
 """
@@ -37,6 +37,7 @@ from pathlib import Path
 import pandas as pd
 
 from toothpbd.config import check_config, load_config
+from toothpbd.errors import ConfigError
 from toothpbd.experiments import calibration as cal
 from toothpbd.experiments.trials import run_trials
 from toothpbd.experiments.verdict import chosen_test
@@ -172,8 +173,11 @@ def _write(rows: list[dict], planned: int, families: list[dict], overrides: list
     c = cfg.calibration
     table = pd.DataFrame(rows)
     alphas = {hyp[n][2] for n in names}
-    alpha = alphas.pop() if len(alphas) == 1 else None
-    result = cal.summarize(table, alpha, c.level)
+    if len(alphas) != 1:
+        raise ConfigError("calibration.null_designs", names,
+                          "the hypotheses calibrated together must share one alpha, not "
+                          + ", ".join(f"{n}: {hyp[n][2]}" for n in names))
+    result = cal.summarize(table, alphas.pop(), c.level)
     models = hashlib.sha256()
     for path in sorted(Path(args.models).glob("policy_*.npz")):
         models.update(path.name.encode() + path.read_bytes())

@@ -244,13 +244,19 @@ def test_the_calibration_section_cites_the_rates_with_their_intervals():
                "false_support_rate": 9 / 212, "false_support_ci_low": null.low,
                "false_support_ci_high": null.high, "n_effect_worlds": 205, "supported": 180,
                "power": 180 / 205, "power_ci_low": eff.low, "power_ci_high": eff.high,
-               "planned_power_median": 0.91, "worlds_planned": 417, "complete": True,
+               "planned_power_median": 0.91, "planned_power_mean": 0.88,
+               "worlds_planned": 417, "complete": True,
                "commit": "0123456789abcdef", "dirty": False}
     text = calibration_section(summary, "benchmarks/results/calibration.json")
     assert "Over 212 null worlds" in text and "supported\" in 9" in text
     assert f"{9 / 212:.3f} (95 % Clopper–Pearson interval [{null.low:.3f}, {null.high:.3f}]" \
         in text
     assert f"a power of {180 / 205:.3f} ([{eff.low:.3f}, {eff.high:.3f}])" in text
+    assert "expects 0.880 (its mean; median 0.910)" in text
+    # a run without effect worlds stores its power as null
+    none = calibration_section(summary | {"n_effect_worlds": 0, "power": None,
+                                          "planned_power_mean": None}, "x.json")
+    assert "No effect worlds were run." in none and "Over 212 null worlds" in none
     assert "commit 0123456789ab; docs/planning.md" in text and "partial" not in text
     partial = calibration_section(summary | {"complete": False}, "x.json")
     assert "a partial run of 417 planned worlds" in partial

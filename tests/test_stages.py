@@ -129,7 +129,8 @@ def test_demonstrate_then_transform_writes_samples_and_qc(tmp_path):
     sentences = json.loads((maps / "summary.json").read_text())["sentences"]
     assert "## Robustness of the verdicts" in report and sentences[0] in report
     # under the verdict too, without the hypothesis's name
-    assert "- where it holds: " + sentences[0].removeprefix("h1_working_policy: ") in report
+    own = sentences[0].removeprefix("h1_working_policy: ")
+    assert f"- over the rig's mechanisms: {own}" in report
     assert "![robustness map of h1_working_policy](figures/robustness_h1_working_policy.png)" \
         in report
     assert (tmp_path / "reports/figures/robustness_h1_working_policy.png").read_bytes() == \

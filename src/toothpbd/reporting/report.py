@@ -259,7 +259,7 @@ def markdown(results: dict, figures: list[str], header: dict[str, str] | None = 
                      "analysed)" if m["paired"] and len(m["arms"]) == 2 else ""),
                   f"- verdict: **{m['verdict']}** (p = {m['test']['p_value']:.3g}, "
                   f"opposite direction p = {m['test']['p_value_opposite']:.3g})",
-                  *(f"- where it holds: {text.removeprefix(f'{name}: ')}"
+                  *(f"- over the rig's mechanisms: {text.removeprefix(f'{name}: ')}"
                     for text in conditions.get(name, [])),
                   *continuous_effect_lines(m)]
         if _given(m["thesis"]):

@@ -21,6 +21,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.patches import Patch
 
+from toothpbd.errors import DatasetError
+
 #: the files of one hypothesis's robustness directory
 MAP_TABLE, MAP_FIGURE, SUMMARY, PLAN = "map.parquet", "map.png", "summary.json", "plan.json"
 
@@ -108,21 +110,40 @@ class RobustnessResults:
     calibration_source: str = ""
 
 
+def _read_json(path: Path, *keys: str) -> dict:
+    """The JSON object in ``path``, which must hold ``keys``.
+
+    Raises
+    ------
+    DatasetError
+        The file is no JSON object or lacks one of ``keys`` (both named).
+    """
+    try:
+        value = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise DatasetError(f"{path}: not readable as JSON ({exc})") from exc
+    missing = [k for k in keys if not isinstance(value, dict) or k not in value]
+    if missing:
+        raise DatasetError(f"{path}: no {', '.join(repr(k) for k in missing)} (written by "
+                           "the robustness stage or benchmarks/calibration.py?)")
+    return value
+
+
 def load_robustness(root: Path, names: list[str], calibration: Path) -> RobustnessResults:
     """The robustness results of ``names`` under ``root`` (``<root>/<h>/``) and the
     summary of the calibration result ``calibration``, if there is one."""
     out = RobustnessResults(calibration_source=str(calibration))
     if calibration.exists():
-        result = json.loads(calibration.read_text(encoding="utf-8"))
+        result = _read_json(calibration, "summary")
         out.calibration, out.calibration_detail = result["summary"], result.get("detail")
     for name in names:
         d = root / name
         if not (d / SUMMARY).exists():
             out.missing.append(name)
             continue
-        out.summaries.append(json.loads((d / SUMMARY).read_text(encoding="utf-8")))
+        out.summaries.append(_read_json(d / SUMMARY, "hypothesis", "sentences", "mechanisms"))
         if (d / PLAN).exists():
-            out.plans.append(json.loads((d / PLAN).read_text(encoding="utf-8")))
+            out.plans.append(_read_json(d / PLAN, "hypothesis", "design", "sample_sizes"))
         if (d / MAP_FIGURE).exists():
             out.figures[name] = d / MAP_FIGURE
     return out
@@ -147,7 +168,8 @@ def report_section(summaries: list[dict], plans: list[dict],
         lines.append("")
         lines += [f"- {text}" for text in s["sentences"]]
         if not s["sentences"]:
-            lines.append("- no rig mechanism named in its depends_on")
+            lines.append("- no rig mechanism named in its depends_on or "
+                         "robustness.mechanisms")
         if s["hypothesis"] in figures:
             lines += ["", f"![robustness map of {s['hypothesis']}]({figures[s['hypothesis']]})"]
         lines.append("")
@@ -190,21 +212,28 @@ def calibration_section(summary: dict | None, source: str, detail: dict | None =
                            "`benchmarks/calibration.py`, docs/planning.md).", ""])
     s = summary
     pct = f"{100 * s['level']:g} %"
-    lines += [
-        f"Over {s['n_null_worlds']} null worlds (the factor inert by construction: both "
-        "arms run the same policy; several hypotheses, paired and unpaired designs, "
-        "seeds, tooth populations and pairs of different teeth) the verdict was "
-        f"\"supported\" in {s['false_supported']}: a false-support rate of "
-        f"{s['false_support_rate']:.3f} ({pct} Clopper–Pearson interval "
-        f"[{s['false_support_ci_low']:.3f}, {s['false_support_ci_high']:.3f}]; "
-        f"α = {s['alpha']:g}).",
-        "",
-        f"Over {s['n_effect_worlds']} worlds with a true effect of at least the hypothesis's "
-        "`min_effect` (measured on the rig's truth with many teeth) it was supported in "
-        f"{s['supported']}: a power of {s['power']:.3f} ([{s['power_ci_low']:.3f}, "
-        f"{s['power_ci_high']:.3f}]), where the planner's exact power at the worlds' true "
-        f"rates has median {s['planned_power_median']:.3f}.",
-        ""]
+    if s["n_null_worlds"]:
+        lines += [
+            f"Over {s['n_null_worlds']} null worlds (the factor inert by construction: both "
+            "arms run the same policy; several hypotheses, paired and unpaired designs, "
+            "seeds, tooth populations and pairs of different teeth) the verdict was "
+            f"\"supported\" in {s['false_supported']}: a false-support rate of "
+            f"{s['false_support_rate']:.3f} ({pct} Clopper–Pearson interval "
+            f"[{s['false_support_ci_low']:.3f}, {s['false_support_ci_high']:.3f}]; "
+            f"α = {s['alpha']:g}).", ""]
+    else:
+        lines += ["No null worlds were run.", ""]
+    if s["n_effect_worlds"]:
+        lines += [
+            f"Over {s['n_effect_worlds']} worlds with a true effect of at least the "
+            "hypothesis's `min_effect` (measured on the rig's truth with many teeth) it was "
+            f"supported in {s['supported']}: a power of {s['power']:.3f} "
+            f"([{s['power_ci_low']:.3f}, {s['power_ci_high']:.3f}]), where the planner's "
+            "exact power at the worlds' true rates expects "
+            f"{s['planned_power_mean']:.3f} (its mean; median "
+            f"{s['planned_power_median']:.3f}).", ""]
+    else:
+        lines += ["No effect worlds were run.", ""]
     if detail:
         def rate(r: dict) -> str:
             return f"{r['k']}/{r['n']} = {r['rate']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}]"
