@@ -2,7 +2,7 @@
 # The dataset that `dvc repro` runs on: data/raw/<dataset>/ (see README,
 # "Your own recordings"). `dvc exp run -S dataset=<name>` overrides it for one run.
 dataset: synthetic
-# The hypotheses `dvc repro` tests: one `reproduce@<name>` stage per
+# The hypotheses `dvc repro` tests: one `reproduce@<name>` and one `robustness@<name>` stage per
 # conf/hypothesis/<name>.yaml listed here, and the `report` over all of them.
 hypotheses:
   - h1_working_policy

@@ -293,7 +293,8 @@ robustness:
   values:                       # explicit grids (a mechanism whose rig value is 0 has no scale)
     plastic_bone_stiffness_Nm_per_rad: [0.0, 10.0, 20.0, 30.0, 45.0, 60.0]
   bisection_steps: 3            # per verdict change between grid neighbours
-  pairs: []                     # 2-D maps, e.g. [[fz_damage_effect, plastic_damage_rate]]
+  pairs: {}                     # 2-D maps per hypothesis, e.g.
+                                # {h1_working_policy: [[fz_damage_effect, plastic_damage_rate]]}
   pair_points: 5                # grid points per axis of a 2-D map
   mechanisms: {}                # rig keys mapped besides a hypothesis's depends_on, e.g.
                                 # {h3_fz_crucial: [damage_rate]}

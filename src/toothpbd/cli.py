@@ -277,13 +277,19 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 
 def cmd_robustness(args: argparse.Namespace) -> int:
-    from toothpbd.pipeline.robustness import compute_maps, mechanisms, write_maps
+    from toothpbd.pipeline.robustness import (
+        check_hypothesis_names,
+        compute_maps,
+        mechanisms,
+        write_maps,
+    )
 
     args.override = [f"hypothesis={args.hypothesis}", *(args.override or [])]
     cfg = _config(args)
+    check_hypothesis_names(cfg)
     r = cfg.robustness
     names = mechanisms(cfg, args.mechanism)
-    pairs = [list(p) for p in (args.pair or r.pairs)]
+    pairs = [list(p) for p in (args.pair or r.pairs.get(cfg.hypothesis.name, []))]
     if not names and not pairs:
         print(f"robustness: {cfg.hypothesis.name} names no rig mechanism in depends_on; "
               "name one with --mechanism", file=sys.stderr)
@@ -457,8 +463,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a rig key to map besides the hypothesis's depends_on (e.g. "
                     "plastic.yield_fraction); repeatable")
     rb.add_argument("--pair", nargs=2, action="append", metavar=("KEY1", "KEY2"),
-                    help="map two rig keys together in 2-D (default: robustness.pairs); "
-                    "repeatable")
+                    help="map two rig keys together in 2-D (default: "
+                    "robustness.pairs.<hypothesis>); repeatable")
     rb.add_argument("--out", default=None,
                     help="output directory (default: robustness.out_dir); the maps go to "
                     "<out>/<hypothesis>/")

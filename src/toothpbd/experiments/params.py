@@ -236,8 +236,9 @@ class RobustnessConfig:
     Each mechanism is mapped on ``scales`` × its rig value, or on ``values[name]``
     when given (a mechanism whose value is 0 has no scale); a verdict change
     between neighbours is bisected ``bisection_steps`` times. ``pairs`` are
-    mapped in 2-D on ``pair_points`` of each one's grid; ``mechanisms`` names, per
-    hypothesis, rig keys mapped besides those of its ``depends_on``. ``set_from_thesis`` lists
+    mapped in 2-D on ``pair_points`` of each one's grid, per hypothesis;
+    ``mechanisms`` names, per hypothesis, rig keys mapped besides those of its
+    ``depends_on``. ``set_from_thesis`` lists
     the rig values chosen from the thesis's outcomes (``docs/rig.md``), so a
     verdict that depends on one says so. Written under ``out_dir``.
     """
@@ -245,7 +246,7 @@ class RobustnessConfig:
     scales: list[float]
     values: dict[str, list[float]]
     bisection_steps: int
-    pairs: list[list[str]]
+    pairs: dict[str, list[list[str]]]
     pair_points: int
     mechanisms: dict[str, list[str]]
     out_dir: str
@@ -346,9 +347,10 @@ def check_robustness(r: RobustnessConfig, rig: RigConfig) -> None:
     require(r.bisection_steps >= 0, "robustness.bisection_steps", r.bisection_steps,
             "must be >= 0")
     require(r.pair_points >= 2, "robustness.pair_points", r.pair_points, "must be >= 2")
-    for i, pair in enumerate(r.pairs):
-        require(len(pair) == 2 and pair[0] != pair[1], f"robustness.pairs[{i}]", list(pair),
-                "must name two different mechanisms")
+    for h, pairs in r.pairs.items():
+        for i, pair in enumerate(pairs):
+            require(len(pair) == 2 and pair[0] != pair[1], f"robustness.pairs.{h}[{i}]",
+                    list(pair), "must name two different mechanisms")
     for h, names in r.mechanisms.items():
         require(len(names) > 0, f"robustness.mechanisms.{h}", list(names),
                 "must name at least one rig key")

@@ -4,7 +4,8 @@ Every trial of an FCE ends in a yes/no outcome (the criterion of its
 hypothesis), so each hypothesis is a comparison of rates:
 
 - one arm: the rate against a reference rate ``p0`` (exact binomial test);
-- two paired arms (the same tooth under both, Sec 8-2-3): exact McNemar, i.e.
+- two paired arms (the same tooth under both, Sec 8-2-3, or two correlated teeth,
+  ``fce.pair_difference``): exact McNemar, i.e.
   the binomial test on the discordant pairs;
 - two independent arms: Fisher's exact test or Boschloo's test.
 

@@ -130,6 +130,7 @@ def reproduce(cfg: Any) -> dict[str, Any]:
         for key in ("trials", "commands", "node", "samples", "primitives"):
             write_parquet(getattr(exp, key), tmp[processed] / tables[key])
         metrics = exp.metrics | {"run": {"dataset": c.dataset.name, "seed": c.seed,
+                                         "pair_difference": c.fce.pair_difference,
                                          "config_sha256": config_sha256(c)}}
         flat = summary.fce_summary(metrics)
         if in_sweep and overrides is not None:

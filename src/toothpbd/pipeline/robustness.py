@@ -3,7 +3,7 @@
 For every mechanism the hypothesis names in ``depends_on`` (and those listed
 for it under ``robustness.mechanisms``) the FCE is run on a grid of the
 mechanism's values with every verdict change bisected
-(:mod:`toothpbd.experiments.robustness`); pairs in ``robustness.pairs`` get a
+(:mod:`toothpbd.experiments.robustness`); its pairs in ``robustness.pairs`` get a
 2-D map. Beside the maps goes the hypothesis's plan (power at its trials, the
 trials needed for each target power and the sequential design,
 :mod:`toothpbd.experiments.planning`). The report cites both. ``toothpbd
@@ -15,7 +15,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from toothpbd.config import Config, as_config, check_config
+from toothpbd.config import CONF_DIR, Config, as_config, check_config
+from toothpbd.errors import ConfigError
 from toothpbd.experiments.hypothesis import arm_policies
 from toothpbd.experiments.planning import plan_hypothesis
 from toothpbd.experiments.robustness import (
@@ -37,6 +38,18 @@ from toothpbd.reporting.robustness import (
     map_figure,
     pair_figure,
 )
+
+
+def check_hypothesis_names(c: Config, conf_dir: str | Path = CONF_DIR) -> None:
+    """Reject a hypothesis named under ``robustness.mechanisms`` or ``robustness.pairs``
+    that has no file in ``conf/hypothesis/`` (its maps would silently never be made)."""
+    known = {q.stem for q in (Path(conf_dir) / "hypothesis").glob("*.yaml")}
+    for group in ("mechanisms", "pairs"):
+        for name in getattr(c.robustness, group):
+            if name not in known:
+                raise ConfigError(f"robustness.{group}.{name}", name,
+                                  f"names no hypothesis of {Path(conf_dir) / 'hypothesis'} "
+                                  f"({', '.join(sorted(known))})")
 
 
 def mechanisms(c: Config, extra: list[str] | None = None) -> list[str]:
@@ -87,7 +100,8 @@ def robustness(cfg: Any) -> list[Path]:
                      f"run learn_gmr dataset={c.dataset.name} first")
     h = c.hypothesis
     names = mechanisms(c)
-    pairs = [list(q) for q in c.robustness.pairs]
+    check_hypothesis_names(c)
+    pairs = [list(q) for q in c.robustness.pairs.get(h.name, [])]
     maps = compute_maps(c, p.models_dir, names, pairs, c.execution.n_jobs)
     alpha = h.alpha if h.alpha is not None else c.fce.alpha
     plan = plan_hypothesis(h, alpha, c.plan)

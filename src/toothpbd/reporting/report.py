@@ -114,15 +114,24 @@ def _contour(ax, s: pd.DataFrame) -> None:
     ax.set_title("F_y–angle contour", fontsize=9)
 
 
+def _pair_text(m: dict) -> str:
+    """What a pair of a paired FCE is: the same tooth under both arms, or (with
+    ``fce.pair_difference`` > 0, ``run.pair_difference`` of its metrics) two
+    correlated teeth."""
+    d = (m.get("run") or {}).get("pair_difference") or 0.0
+    return ("the same tooth under both arms" if d == 0 else
+            f"two correlated teeth, one per arm (fce.pair_difference {d:g})")
+
+
 def with_without_figure(results: dict, name: str, arms: list[str]) -> plt.Figure:
-    """Fig 8-8: the F_y–angle contour of the same tooth under the two arms."""
+    """Fig 8-8: the F_y–angle contour of a pair's teeth under the two arms."""
     fig, axes = plt.subplots(1, len(arms), figsize=(5.5 * len(arms), 3.8), squeeze=False)
     for ax, arm in zip(axes[0], arms, strict=True):
         s = _first_trial(results, (name, arm))
         if len(s):
             _contour(ax, s)
         ax.set_title(f"{arm}", fontsize=9)
-    fig.suptitle(f"Fig 8-8: {name}, the same tooth under both arms", fontsize=10)
+    fig.suptitle(f"Fig 8-8: {name}, {_pair_text(results[name]['metrics'])}", fontsize=10)
     return fig
 
 
@@ -255,7 +264,7 @@ def markdown(results: dict, figures: list[str], header: dict[str, str] | None = 
         lines += [f"### {name}", "", f"*{m['statement']}* (Sec {m['section']})", "",
                   f"- factor: {m['factor']}",
                   f"- trials per arm: {m['trials_per_arm']}"
-                  + (f", paired (the same tooth under both arms; {m['pairs_used']} pairs "
+                  + (f", paired ({_pair_text(m)}; {m['pairs_used']} pairs "
                      "analysed)" if m["paired"] and len(m["arms"]) == 2 else ""),
                   f"- verdict: **{m['verdict']}** (p = {m['test']['p_value']:.3g}, "
                   f"opposite direction p = {m['test']['p_value_opposite']:.3g})",
