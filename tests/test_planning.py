@@ -285,7 +285,7 @@ def test_the_rigs_own_power_matches_the_planned_power_at_its_rates(tmp_path):
     ("plan.sequential.max_factor=0.5", "plan.sequential.max_factor"),
     ("plan.simulations=-1", "plan.simulations"),
     ("robustness.scales=[1.0]", "robustness.scales"),
-    ("robustness.pairs={h3_fz_crucial:[[fz_damage_effect,fz_damage_effect]]}",
+    ("++robustness.pairs={h3_fz_crucial:[[fz_damage_effect,fz_damage_effect]]}",
      "robustness.pairs.h3_fz_crucial[0]"),
     ("++robustness.set_from_thesis={fz_damage_efect:{value:0.9,source:x}}",
      "robustness.set_from_thesis.fz_damage_efect"),

@@ -266,3 +266,18 @@ def test_the_calibration_section_cites_the_rates_with_their_intervals():
               "effect": {"by_hypothesis": {}}}
     table = calibration_section(summary, "x.json", detail)
     assert f"| h3 | 9/212 = {9 / 212:.3f} [{null.low:.3f}, {null.high:.3f}] | – |" in table
+
+
+def test_a_hypothesis_named_for_the_stage_must_have_a_file():
+    from toothpbd.errors import ConfigError
+    from toothpbd.pipeline.robustness import check_hypothesis_names, mechanisms
+
+    ok = default_config("hypothesis=h3_fz_crucial",
+                        "++robustness.mechanisms.h3_fz_crucial=[damage_rate]")
+    check_hypothesis_names(ok)
+    assert mechanisms(ok) == ["fz_damage_effect", "damage_rate"]
+    for group, value in (("mechanisms", "[damage_rate]"),
+                         ("pairs", "[[damage_rate,fz_damage_effect]]")):
+        typo = default_config(f"++robustness.{group}.h3_fz_crucal={value}")
+        with pytest.raises(ConfigError, match=f"robustness.{group}.h3_fz_crucal"):
+            check_hypothesis_names(typo)
