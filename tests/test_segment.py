@@ -12,7 +12,6 @@ import ruptures as rpt
 from scipy.signal import savgol_filter
 
 from conftest import default_config
-from fast_reference import pelt_dense
 from toothpbd.analysis import pelt
 from toothpbd.analysis.analyse import movement_change_points
 from toothpbd.analysis.pelt import bic_penalty, fit_segments, pelt_linear
@@ -554,14 +553,14 @@ def _segmentation_problems(seed: int, count: int) -> list[tuple[np.ndarray, np.n
 @pytest.mark.parametrize("seed", range(3))
 def test_segmentations_solved_together_are_those_solved_one_by_one(seed, min_size):
     """``pelt_linear_many`` (the problems stacked, ends in blocks) returns, problem by
-    problem, exactly ``pelt_linear``'s segmentation and that of the dense recursion as it
-    was written before (:func:`fast_reference.pelt_dense`, one end at a time), including
-    ties, flat covariates, problems too short to split and problems beyond ``DENSE_MAX``."""
+    problem, exactly ``pelt_linear``'s segmentation (itself cross-checked against ruptures),
+    including ties, flat covariates, problems too short to split and problems beyond
+    ``DENSE_MAX``."""
     problems = _segmentation_problems(seed, 40)
     together = pelt.pelt_linear_many(problems, min_size)
     assert together == [pelt_linear(y, x, p, min_size) for y, x, p in problems]
-    dense = [i for i, (y, _, _) in enumerate(problems) if len(y) <= pelt.DENSE_MAX]
-    assert [together[i] for i in dense] == [pelt_dense(*problems[i], min_size) for i in dense]
+    assert any(len(y) <= pelt.DENSE_MAX for y, _, _ in problems)
+    assert any(len(y) > pelt.DENSE_MAX for y, _, _ in problems)
     assert any(len(e) > 2 for e in together)   # the problems hold changes
 
 

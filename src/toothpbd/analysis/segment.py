@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -275,17 +276,25 @@ def slowdown(t: np.ndarray, angle: np.ndarray, direction: int, noise_sd: float,
                            speed_ratio, min_speed, min_duration_s)
 
 
+def _solved_together(problems: list[tuple | None], min_size: int,
+                     onset: Callable[[tuple, list], int | None]) -> list[int | None]:
+    """``onset(problem, segments)`` of every segmentation ``problem`` (``(y, x, penalty,
+    ...)``; None: none, so no onset), the segmentations solved together
+    (:func:`~toothpbd.analysis.pelt.pelt_linear_many`)."""
+    ends = iter(pelt_linear_many([q[:3] for q in problems if q is not None], min_size))
+    return [None if q is None else onset(q, fit_segments(q[0], q[1], next(ends)))
+            for q in problems]
+
+
 def slowdown_onsets(movements: list[tuple[np.ndarray, np.ndarray, int]], noise_sd: float,
                     speed_ratio: float, min_speed: float, min_duration_s: float,
                     min_size: int) -> list[int | None]:
     """:func:`slowdown` of every ``(t, angle, direction)`` of ``movements``, their
     segmentations solved together (:func:`~toothpbd.analysis.pelt.pelt_linear_many`,
     the same segmentations as :func:`~toothpbd.analysis.pelt.pelt_linear`'s)."""
-    problems = [_slowdown_problem(t, a, d, noise_sd, min_size) for t, a, d in movements]
-    ends = iter(pelt_linear_many([p for p in problems if p is not None], min_size))
-    return [None if p is None else
-            _slowdown_onset(p[1], fit_segments(p[0], p[1], next(ends)), speed_ratio,
-                            min_speed, min_duration_s) for p in problems]
+    return _solved_together(
+        [_slowdown_problem(t, a, d, noise_sd, min_size) for t, a, d in movements], min_size,
+        lambda p, segs: _slowdown_onset(p[1], segs, speed_ratio, min_speed, min_duration_s))
 
 
 def _slowdown_problem(t: np.ndarray, angle: np.ndarray, direction: int, noise_sd: float,
@@ -459,11 +468,9 @@ def plateau_onsets(movements: list[tuple[np.ndarray, np.ndarray, int]], noise_sd
     """:func:`plateau_onset` of every ``(angle, torque, direction)`` of ``movements``, their
     segmentations solved together (:func:`~toothpbd.analysis.pelt.pelt_linear_many`,
     the same segmentations as :func:`~toothpbd.analysis.pelt.pelt_linear`'s)."""
-    problems = [_plateau_problem(a, tq, d, noise_sd, min_size) for a, tq, d in movements]
-    ends = iter(pelt_linear_many([p[:3] for p in problems if p is not None], min_size))
-    return [None if p is None else
-            _plateau_onset(p[1], fit_segments(p[0], p[1], next(ends)), p[3], slope_ratio,
-                           min_span, min_advance) for p in problems]
+    return _solved_together(
+        [_plateau_problem(a, tq, d, noise_sd, min_size) for a, tq, d in movements], min_size,
+        lambda p, segs: _plateau_onset(p[1], segs, p[3], slope_ratio, min_span, min_advance))
 
 
 def _plateau_problem(angle: np.ndarray, torque: np.ndarray, direction: int, noise_sd: float,
