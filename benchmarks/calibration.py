@@ -39,6 +39,7 @@ import pandas as pd
 from toothpbd.config import check_config, load_config
 from toothpbd.errors import ConfigError
 from toothpbd.experiments import calibration as cal
+from toothpbd.experiments.params import alpha_of
 from toothpbd.experiments.trials import run_trials
 from toothpbd.experiments.verdict import chosen_test
 from toothpbd.io import write_csv, write_json
@@ -102,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in names:
         hc = load_config(*overrides, f"hypothesis={name}", conf_dir=REPO / "conf")
         hyp[name] = (fce_run(hc, 1), hc.hypothesis,
-                     hc.hypothesis.alpha if hc.hypothesis.alpha is not None else hc.fce.alpha)
+                     alpha_of(hc.hypothesis, hc.fce))
     pops = list(c.populations)
 
     def designs(spec: dict[str, list[str]]) -> list[tuple[str, bool]]:

@@ -251,13 +251,14 @@ def cmd_collect(args: argparse.Namespace) -> int:
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
+    from toothpbd.experiments.params import alpha_of
     from toothpbd.experiments.planning import format_plan, plan_hypothesis, rig_power
     from toothpbd.pipeline.reproduce import fce_run
 
     args.override = [f"hypothesis={args.hypothesis}", *(args.override or [])]
     cfg = _config(args)
     h = cfg.hypothesis
-    alpha = h.alpha if h.alpha is not None else cfg.fce.alpha
+    alpha = alpha_of(h, cfg.fce)
     try:
         plan = plan_hypothesis(h, alpha, cfg.plan, args.min_effect)
     except ValueError as exc:

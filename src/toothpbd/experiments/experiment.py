@@ -19,7 +19,7 @@ from toothpbd.errors import DatasetError
 from toothpbd.experiments.control_node import policy_shapes
 from toothpbd.experiments.hypothesis import arm_policies
 from toothpbd.experiments.measures import BOOL_MEASURES, OBSERVATIONS
-from toothpbd.experiments.params import FceRun
+from toothpbd.experiments.params import FceRun, alpha_of
 from toothpbd.experiments.trials import (
     _analyse_job,
     recorded_trials,
@@ -54,7 +54,7 @@ def run_experiment(cfg: FceRun, models_dir: str | Path, raw_dir: Path) -> Experi
     """
     h = cfg.hypothesis
     policies = arm_policies(cfg)
-    alpha = h.alpha if h.alpha is not None else cfg.fce.alpha
+    alpha = alpha_of(h, cfg.fce)
     raw_dir = Path(raw_dir)
     if cfg.fce.recordings is not None:
         # a lab's own FCE runs: analyse the recordings, run nothing

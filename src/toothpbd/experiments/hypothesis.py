@@ -14,7 +14,7 @@ from typing import Any
 from toothpbd.errors import ConfigError
 from toothpbd.experiments.control_node import FZ_MODES
 from toothpbd.experiments.measures import BOOL_MEASURES, FLOAT_MEASURES, OPS
-from toothpbd.experiments.params import FcePolicyConfig, FceRun
+from toothpbd.experiments.params import FcePolicyConfig, FceRun, alpha_of
 from toothpbd.experiments.stats import TESTS, min_p_value
 from toothpbd.experiments.verdict import chosen_test, evaluate_thesis
 from toothpbd.world.params import RigConfig, RobotConfig
@@ -90,7 +90,7 @@ def arm_policies(cfg: FceRun) -> list[FcePolicyConfig]:
         to ever reach α; the key is named.
     """
     h = cfg.hypothesis
-    alpha = h.alpha if h.alpha is not None else cfg.fce.alpha
+    alpha = alpha_of(h, cfg.fce)
     if not 0 < alpha < 0.5:
         raise ConfigError("hypothesis.alpha", alpha, "must be in (0, 0.5)")
     if len(h.arms) not in (1, 2):

@@ -122,6 +122,11 @@ class FceConfig:
 
 
 
+def alpha_of(h: HypothesisConfig, fce: FceConfig) -> float:
+    """The significance level of ``h``: its own ``alpha``, else ``fce.alpha``."""
+    return h.alpha if h.alpha is not None else fce.alpha
+
+
 def check_fce(f: FceConfig) -> None:
     """Reject FCE settings that cannot be used, naming the key and value.
 

@@ -18,6 +18,7 @@ from typing import Any
 from toothpbd.config import CONF_DIR, Config, as_config, check_config
 from toothpbd.errors import ConfigError
 from toothpbd.experiments.hypothesis import arm_policies
+from toothpbd.experiments.params import alpha_of
 from toothpbd.experiments.planning import plan_hypothesis
 from toothpbd.experiments.robustness import (
     RobustnessMaps,
@@ -103,7 +104,7 @@ def robustness(cfg: Any) -> list[Path]:
     check_hypothesis_names(c)
     pairs = [list(q) for q in c.robustness.pairs.get(h.name, [])]
     maps = compute_maps(c, p.models_dir, names, pairs, c.execution.n_jobs)
-    alpha = h.alpha if h.alpha is not None else c.fce.alpha
+    alpha = alpha_of(h, c.fce)
     plan = plan_hypothesis(h, alpha, c.plan)
     out = paths.robustness(p, h.name)
     with output_set([], [out]) as tmp:
