@@ -67,7 +67,7 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
     th_f = tq_f = th_in = tq_in = 0.0
     hist: list[float] = []
     probe = None
-    stiffest, plateau, plateau_at_peak = 0.0, False, False
+    stiffest, plateau = 0.0, False
     peak, at_peak = -math.inf, 0.0
     flag = False
     out = {"theta": [], "ref": [], "torque": [], "fz": []}
@@ -84,19 +84,20 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
             watching = side > 0 and theta > 0 and n_lingual > pushes and stop == STOP_TIME
             if not watching:
                 probe, stiffest, plateau = None, 0.0, False
-                peak, plateau_at_peak = -math.inf, False
+                peak = -math.inf
             else:
                 if probe is None:
                     probe, stiffest, plateau = (th_f, tq_f), 0.0, False
                 elif th_f - probe[0] >= det.probe_rad:
                     local = (tq_f - probe[1]) / (th_f - probe[0])
                     stiffest = max(stiffest, local)
-                    plateau = plateau or (stiffest > 0 and local < det.plateau_fraction
-                                          * stiffest)
+                    plateau = plateau or (stiffest > 0 and 0.0 <= local
+                                          < det.plateau_fraction * stiffest
+                                          and led >= (1.0 - det.drop_fraction) * peak)
                     probe = (th_f, tq_f)
                 if led > peak:
-                    peak, at_peak, plateau_at_peak = led, th_f, plateau
-                if plateau_at_peak and led < (1.0 - det.drop_fraction) * peak \
+                    peak, at_peak = led, th_f
+                if plateau and led < (1.0 - det.drop_fraction) * peak \
                         and th_f >= at_peak + det.min_advance_rad:
                     flag = True
         if k % every == 0:
@@ -200,7 +201,7 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
             first_ult = k * dt
         if bone and on_l:
             tau_env = cfg.pig_bone_stiffness_factor * slope_l * theta   # the hard bone
-        elif x > cfg.plastic_onset:
+        if x > cfg.plastic_onset:
             plastic_entry = True
         omega = omega + (tau_robot - tau_env) * (1.0 / cfg.mass) * dt
         theta = theta + omega * dt

@@ -176,6 +176,23 @@ def test_pig_bone_phase_answers_the_first_lingual_pushes_elastically():
     assert np.all(tr["torque"][later, 0] / tr["theta"][later, 0] < 2.0 * 16.0 * 0.9)
 
 
+def test_a_bone_push_into_the_plastic_region_loosens_the_tooth():
+    """The demonstrations' lingual slopes fall push by push through the bone phase, so a
+    push against the bone that takes the fibres past ``plastic_onset`` loosens the tooth
+    by the learned decay, as any other; pushes short of it leave the slope as it is."""
+    m = models("pig", detector=False)
+    # range of the first lingual push: s0 · τ_max / slope (rad), τ_max on the trend
+    inv_range = 16.0 / (m.lingual.initial_slope_01 * (0.2 * 16.0 + 0.5))
+    deep = replace(SIM, pig_bone_pushes=3, pig_lingual_goal_growth_rad=0.0,
+                   pig_lingual_goal_start_rad=0.85 / inv_range)
+    short = replace(deep, pig_lingual_goal_start_rad=0.5 / inv_range)
+    s_deep = simulate(m, deep, np.ones(1), keep=1).slope_per_primitive[0]
+    s_short = simulate(m, short, np.ones(1), keep=1).slope_per_primitive[0]
+    # columns alternate lingual, buccal; the second lingual push (column 2) is still bone
+    np.testing.assert_allclose(s_deep[[0, 2, 4]], 16.0 * 0.9 ** np.arange(3), rtol=1e-12)
+    np.testing.assert_array_equal(s_short[[0, 2, 4]], [16.0, 16.0, 16.0])
+
+
 @pytest.mark.parametrize("jaw", ["pig", "plastic"])
 def test_compacting_finished_trials_changes_no_outcome(jaw):
     """Trials dropped from the arrays once finished end exactly as when they ride along."""

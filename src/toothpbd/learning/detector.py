@@ -121,9 +121,9 @@ class FallDetector:
     """Ultimate-strength detector on the robot's causally filtered signals.
 
     It fires on a watched push once (1) the push has reached its plastic region:
-    a slope of the contour over ``probe_rad`` of angle has fallen below
-    ``plateau_fraction`` of the push's stiffest one (the plateau of Fig 5-2), by
-    the time of the torque's running maximum; (2) the torque, with a share of
+    a rising slope of the contour over ``probe_rad`` of angle has fallen below
+    ``plateau_fraction`` of the push's stiffest one (the plateau of Fig 5-2) while
+    the torque still held within ``drop_fraction`` of its running maximum; (2) the torque, with a share of
     the filter's lag led back, has fallen ``drop_fraction`` below that maximum;
     (3) the angle has advanced ``min_advance_rad`` beyond where the maximum was:
     the tooth gives way while it is pushed further, not while it is held. The angle
@@ -191,8 +191,7 @@ class FallState:
     maximum of the led torque in the push (Nm) and the angle there (rad);
     ``probe_angle``, ``probe_torque``: the last point the slope was read from (NaN:
     the push has not begun); ``stiffest``: the push's stiffest slope so far
-    (Nm/rad); ``plateau``: the push has reached its plateau; ``plateau_at_peak``:
-    it had, at the running maximum.
+    (Nm/rad); ``plateau``: the push has reached its plateau before its torque fell.
     """
 
     history: np.ndarray
@@ -202,15 +201,13 @@ class FallState:
     probe_torque: np.ndarray
     stiffest: np.ndarray
     plateau: np.ndarray
-    plateau_at_peak: np.ndarray
     count: int = 0
 
     @classmethod
     def empty(cls, det: FallDetector, n: int) -> FallState:
         z = np.zeros(n)
         return cls(np.zeros((det.lead_samples + 1, 2, n)), np.full(n, -np.inf), z.copy(),
-                   np.full(n, np.nan), z.copy(), z.copy(), np.zeros(n, dtype=bool),
-                   np.zeros(n, dtype=bool))
+                   np.full(n, np.nan), z.copy(), z.copy(), np.zeros(n, dtype=bool))
 
 
 def fall_step(det: FallDetector, state: FallState, angle: np.ndarray, torque: np.ndarray,
@@ -246,8 +243,11 @@ def fall_step(det: FallDetector, state: FallState, angle: np.ndarray, torque: np
     with np.errstate(invalid="ignore", divide="ignore"):
         local = (torque - state.probe_torque) / (angle - state.probe_angle)
     state.stiffest = np.where(step, np.maximum(state.stiffest, local), state.stiffest)
-    state.plateau |= step & (state.stiffest > 0) & (local < det.plateau_fraction
-                                                    * state.stiffest)
+    # a rising step flatter than the stiffest, read before the torque has fallen: a
+    # falling step is the fall itself, not the plateau that comes before it
+    holding = led >= (1.0 - det.drop_fraction) * state.peak
+    state.plateau |= (step & holding & (state.stiffest > 0) & (local >= 0.0)
+                      & (local < det.plateau_fraction * state.stiffest))
     state.probe_angle = np.where(step, angle, state.probe_angle)
     state.probe_torque = np.where(step, torque, state.probe_torque)
     # the running maximum of the push and the fall from it
@@ -255,8 +255,7 @@ def fall_step(det: FallDetector, state: FallState, angle: np.ndarray, torque: np
     new = watching & (led > state.peak)
     state.peak = np.where(new, led, state.peak)
     state.at_peak = np.where(new, led_angle, state.at_peak)
-    state.plateau_at_peak = np.where(new, state.plateau, state.plateau_at_peak & watching)
-    return (watching & state.plateau_at_peak
+    return (watching & state.plateau
             & (led < (1.0 - det.drop_fraction) * state.peak)
             & (led_angle >= state.at_peak + det.min_advance_rad))
 

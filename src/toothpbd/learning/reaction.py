@@ -102,8 +102,12 @@ def post_peak_fall(segments) -> dict:
     From every outward movement whose torque peaks before its largest angle and
     then falls by more than 3 %: the slope of torque/peak against angle/largest
     angle after the peak (positive = falling) and the lowest torque/peak reached.
-    The medians extend the learned shape beyond the demonstrated range
-    (Sec 5-2-1: the tooth is broken past the ultimate strength).
+    They extend the learned shape beyond the demonstrated range (Sec 5-2-1: the
+    tooth is broken past the ultimate strength): the median slope, down to the
+    lowest torque/peak of all these movements. Each movement's own lowest value is
+    where the demonstrator stopped pushing, not where the tooth stops giving way
+    (their median, 0.93 on the built-in data, is a fall of a few per cent), so only
+    the deepest fall demonstrated bounds how far the torque is known to fall.
     """
     slopes, floors = [], []
     for p, s in segments:
@@ -118,7 +122,7 @@ def post_peak_fall(segments) -> dict:
         floors.append(float(tail_t.min()))
     ok = [(sl, f) for sl, f in zip(slopes, floors, strict=True) if sl > 0]
     return {"post_range_drop_slope_01": float(np.median([o[0] for o in ok])) if ok else 0.0,
-            "post_range_floor_01": float(np.median([o[1] for o in ok])) if ok else 1.0,
+            "post_range_floor_01": float(min(o[1] for o in ok)) if ok else 1.0,
             "post_peak_movements": len(ok)}
 
 

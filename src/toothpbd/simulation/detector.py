@@ -26,10 +26,9 @@ def watch(det: FallDetector, w: Watch, theta: np.ndarray, tau: np.ndarray,
     w.th_in = theta.copy()
     w.tq_in = tau.copy()
     st = FallState(w.history, w.peak, w.at_peak, w.probe_angle, w.probe_torque, w.stiffest,
-                   w.plateau, w.plateau_at_peak, w.count)
+                   w.plateau, w.count)
     fire = fall_step(det, st, w.th, w.tq, watching)
     (w.history, w.peak, w.at_peak, w.probe_angle, w.probe_torque, w.stiffest, w.plateau,
-     w.plateau_at_peak, w.count) = (st.history, st.peak, st.at_peak, st.probe_angle,
-                                    st.probe_torque, st.stiffest, st.plateau,
-                                    st.plateau_at_peak, st.count)
+     w.count) = (st.history, st.peak, st.at_peak, st.probe_angle, st.probe_torque,
+                 st.stiffest, st.plateau, st.count)
     w.fired = w.fired | fire

@@ -139,7 +139,10 @@ def react(env: Environment, motion: Motion, tooth: Tooth, out: Outcome, t: float
           bone_any: bool) -> None:
     """The tooth's torque τ_env (Nm) on the angle θ, in ``motion.tau_env``.
 
-    Also marks movements into the plastic region (``tooth.plastic_entry``) and
+    Also marks movements into the plastic region (``tooth.plastic_entry``; a push
+    against the bone that takes the fibres behind it that far loosens the tooth as
+    well, as the demonstrations' lingual slopes fall push by push through the bone
+    phase) and
     the first time ``t`` (s) a running trial's lingual angle crosses the end of
     the demonstrated range, the model's ultimate strength (``out.first_ult``).
     ``bone_any``: some trial still meets the bone.
@@ -163,6 +166,4 @@ def react(env: Environment, motion: Motion, tooth: Tooth, out: Outcome, t: float
         against_bone = tooth.bone & on_lingual
         motion.tau_env = np.where(against_bone, env.bone_factor * tooth.slope_l * theta,
                                   motion.tau_env)
-        tooth.plastic_entry |= (x_raw > env.plastic_onset) & ~against_bone
-    else:
-        tooth.plastic_entry |= x_raw > env.plastic_onset
+    tooth.plastic_entry |= x_raw > env.plastic_onset

@@ -188,7 +188,7 @@ class Watch(Batch):
     last inputs (rad, Nm). The other arrays are the detector's state of the push
     (:class:`~toothpbd.learning.detector.FallState`: ``history`` ``(m, 2, n)`` and
     ``count``, ``peak``, ``at_peak``, ``probe_angle``, ``probe_torque``,
-    ``stiffest``, ``plateau``, ``plateau_at_peak``); ``fired``: it fired since the
+    ``stiffest``, ``plateau``); ``fired``: it fired since the
     last decision; ``beyond``: the watched push has gone beyond the model's ultimate
     strength (the end of the demonstrated range).
     """
@@ -204,7 +204,6 @@ class Watch(Batch):
     probe_torque: np.ndarray
     stiffest: np.ndarray
     plateau: np.ndarray
-    plateau_at_peak: np.ndarray
     fired: np.ndarray
     beyond: np.ndarray
     count: int = 0
@@ -215,10 +214,10 @@ class Watch(Batch):
         z = np.zeros(n)
         if st is None:
             st = FallState(np.zeros((1, 2, n)), z.copy(), z.copy(), z.copy(), z.copy(), z.copy(),
-                           np.zeros(n, dtype=bool), np.zeros(n, dtype=bool))
+                           np.zeros(n, dtype=bool))
         return cls(z.copy(), z.copy(), z.copy(), z.copy(), st.history, st.peak, st.at_peak,
                    st.probe_angle, st.probe_torque, st.stiffest, st.plateau,
-                   st.plateau_at_peak, np.zeros(n, dtype=bool), np.zeros(n, dtype=bool))
+                   np.zeros(n, dtype=bool), np.zeros(n, dtype=bool))
 
 
 @dataclass(slots=True)
