@@ -70,6 +70,10 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
     stiffest, plateau = 0.0, False
     peak, at_peak = -math.inf, 0.0
     flag = False
+    # the watched push beyond the model's ultimate strength, and the tooth giving way there
+    beyond_p = gave_p = False
+    top = -math.inf
+    beyond = beyond_stopped = gave_way = gave_way_stopped = 0
     out = {"theta": [], "ref": [], "torque": [], "fz": []}
     for k in range(steps):
         if det is not None and k % every_det == 0:
@@ -85,6 +89,8 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
             if not watching:
                 probe, stiffest, plateau = None, 0.0, False
                 peak = -math.inf
+                beyond_p = gave_p = False
+                top = -math.inf
             else:
                 if probe is None:
                     probe, stiffest, plateau = (th_f, tq_f), 0.0, False
@@ -100,6 +106,10 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
                 if plateau and led < (1.0 - det.drop_fraction) * peak \
                         and th_f >= at_peak + det.min_advance_rad:
                     flag = True
+                inv_range_l = slope_l / (L.initial_slope_01 * tmax_l)
+                beyond_p = beyond_p or theta * inv_range_l >= 1.0
+                top = max(top, tau_env)
+                gave_p = gave_p or (beyond_p and tau_env < (1.0 - det.drop_fraction) * top)
         if k % every == 0:
             lingual = side > 0
             dur = cfg.primitive_duration_s
@@ -121,12 +131,18 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
                 dwell += dt_dec
             done = dwell >= cfg.dwell_s
             if det is not None:
-                if flag and lingual and theta > 0 and n_lingual > pushes and not done:
+                fire = flag and lingual and theta > 0 and n_lingual > pushes and not done
+                if fire:
                     fired += 1
                     if math.isnan(first_fire):
                         first_fire = k * dt
                     done = True
                 flag = False
+                if done and lingual and beyond_p and stop == STOP_TIME:
+                    beyond += 1
+                    beyond_stopped += fire
+                    gave_way += gave_p
+                    gave_way_stopped += gave_p and fire
             if done:
                 to_lingual = side < 0
                 if to_lingual and plastic_entry:
@@ -208,4 +224,6 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
         k_prim += 1
     return {"stop": stop, "stop_time_s": stop_t, "primitives": n_prim, "fired": fired,
             "first_ultimate_s": first_ult, "first_fired_s": first_fire,
+            "pushes_beyond": beyond, "pushes_beyond_stopped": beyond_stopped,
+            "pushes_gave_way": gave_way, "pushes_gave_way_stopped": gave_way_stopped,
             **{k: np.asarray(v) for k, v in out.items()}}

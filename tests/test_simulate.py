@@ -62,6 +62,9 @@ def test_batch_equals_scalar_reference_for_each_member(jaw):
         assert batch.stop_time_s[i] == pytest.approx(ref["stop_time_s"], abs=1e-12)
         assert batch.primitives[i] == ref["primitives"]
         assert batch.detector_fired[i] == ref["fired"]
+        for key in ("pushes_beyond", "pushes_beyond_stopped", "pushes_gave_way",
+                    "pushes_gave_way_stopped"):
+            assert getattr(batch, key)[i] == ref[key], f"{jaw} trial {i} {key}"
         for key in ("first_ultimate_s", "first_fired_s"):
             np.testing.assert_equal(getattr(batch, key)[i], ref[key])
         n = len(ref["theta"])
@@ -193,6 +196,32 @@ def test_a_bone_push_into_the_plastic_region_loosens_the_tooth():
     np.testing.assert_array_equal(s_short[[0, 2, 4]], [16.0, 16.0, 16.0])
 
 
+@pytest.mark.parametrize("blind", [False, True])
+def test_pushes_beyond_the_ultimate_strength_are_counted_alike_in_both_implementations(blind):
+    """Per trial, the watched pushes beyond the model's ultimate strength, those in which
+    the tooth then gave way, and those of each the detector stopped, as the scalar
+    reference counts them; a detector that cannot fire (it asks the angle to advance
+    10 rad past the peak) stops none of the pushes that give way."""
+    det = replace(DETECTOR, min_advance_rad=10.0) if blind else DETECTOR
+    cfg = replace(SIM, pig_lingual_goal_growth_rad=0.05, duration_s=120.0)
+    scales = np.array([1.0, 0.8, 1.25, 0.95])
+    m = models("pig", det=det)
+    batch = simulate(m, cfg, scales, keep=0)
+    keys = ("pushes_beyond", "pushes_beyond_stopped", "pushes_gave_way",
+            "pushes_gave_way_stopped")
+    for i, s in enumerate(scales):
+        ref = simulate_one(m, cfg, float(s))
+        assert [int(getattr(batch, k)[i]) for k in keys] == [ref[k] for k in keys], i
+    assert (batch.pushes_gave_way > 0).any()
+    assert (batch.pushes_gave_way <= batch.pushes_beyond).all()
+    if blind:
+        assert (batch.pushes_beyond_stopped == 0).all()
+    else:
+        assert (batch.pushes_gave_way_stopped > 0).any()
+        # a push that ends at the ultimate strength without the tooth giving way
+        assert (batch.pushes_beyond > batch.pushes_gave_way).any()
+
+
 @pytest.mark.parametrize("jaw", ["pig", "plastic"])
 def test_compacting_finished_trials_changes_no_outcome(jaw):
     """Trials dropped from the arrays once finished end exactly as when they ride along."""
@@ -204,7 +233,9 @@ def test_compacting_finished_trials_changes_no_outcome(jaw):
     assert len(np.unique(a.stop_time_s)) > 5          # trials end at different times
     for key in ("stop", "stop_time_s", "primitives", "detector_fired", "sq_error", "n_samples",
                 "static_error", "overshoot", "max_ref", "max_ref_rate", "max_fz",
-                "final_slope", "slope_per_primitive", "first_ultimate_s", "first_fired_s"):
+                "final_slope", "slope_per_primitive", "first_ultimate_s", "first_fired_s",
+                "pushes_beyond", "pushes_beyond_stopped", "pushes_gave_way",
+                "pushes_gave_way_stopped"):
         np.testing.assert_array_equal(getattr(a, key), getattr(b, key), err_msg=key)
     for key in a.traces:
         np.testing.assert_array_equal(a.traces[key], b.traces[key], err_msg=key)

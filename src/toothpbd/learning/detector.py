@@ -123,8 +123,9 @@ class FallDetector:
     It fires on a watched push once (1) the push has reached its plastic region:
     a rising slope of the contour over ``probe_rad`` of angle has fallen below
     ``plateau_fraction`` of the push's stiffest one (the plateau of Fig 5-2) while
-    the torque still held within ``drop_fraction`` of its running maximum; (2) the torque, with a share of
-    the filter's lag led back, has fallen ``drop_fraction`` below that maximum;
+    the torque still held within ``drop_fraction`` of its running maximum; (2) the
+    torque, with a share of the filter's lag led back, has fallen ``drop_fraction``
+    below that maximum;
     (3) the angle has advanced ``min_advance_rad`` beyond where the maximum was:
     the tooth gives way while it is pushed further, not while it is held. The angle
     of (3) is read through the exact inverse of the causal filter (one sample late):

@@ -92,7 +92,9 @@ def learn_summary(m: dict[str, Any]) -> Flat:
 
 def simulate_summary(m: dict[str, Any]) -> Flat:
     """The key numbers of ``metrics/simulate.json``, per jaw: how many trials removed
-    the tooth, after how many primitives, tracking, overshoot, the largest commands."""
+    the tooth, after how many primitives, tracking, overshoot, the detector (trials in
+    which it fired; the share of the pushes giving way beyond the model's ultimate
+    strength that it stopped), the largest commands."""
     out: Flat = {"n_trials": m["config"]["n_trials"]}
     for jaw in ("pig", "plastic"):
         j = m.get(jaw)
@@ -106,6 +108,8 @@ def simulate_summary(m: dict[str, Any]) -> Flat:
         out[f"{jaw}_tracking_rmse_rad"] = _num(_get(j, "tracking_rmse_rad", "median"))
         out[f"{jaw}_overshoot_fraction"] = _num(_get(j, "overshoot_fraction", "median"))
         out[f"{jaw}_detector_trials_firing"] = _num(_get(j, "detector", "trials_firing"))
+        out[f"{jaw}_detector_share_of_pushes_giving_way_stopped"] = _num(
+            _get(j, "detector", "share_of_pushes_giving_way_stopped"))
         out[f"{jaw}_max_commanded_angle_rad"] = _num(_get(j, "limits",
                                                           "max_commanded_angle_rad"))
         out[f"{jaw}_max_commanded_fz_N"] = _num(_get(j, "limits", "max_commanded_fz_N"))

@@ -115,12 +115,16 @@ def watched(d: Decision, trials: Trials) -> np.ndarray:
 def observe(d: Decision, trials: Trials) -> None:
     """The detector reads one sample of θ and τ_env of every trial (at its own rate); the
     watched pushes beyond the model's ultimate strength (θ past the end of the
-    demonstrated lingual range) are marked, for the metrics."""
+    demonstrated lingual range), and those in which the tooth then gave way (τ_env
+    ``drop_fraction`` of the detector below its largest value in the push), are
+    marked, for the metrics."""
     if d.det is not None:
-        w, theta = trials.window, trials.motion.theta
+        w, theta, tau = trials.window, trials.motion.theta, trials.motion.tau_env
         on = watched(d, trials)
-        watch(d.det, w, theta, trials.motion.tau_env, on)
+        watch(d.det, w, theta, tau, on)
         w.beyond = on & (w.beyond | (theta * trials.tooth.inv_range_l >= 1.0))
+        w.top = np.where(on, np.maximum(w.top, tau), -np.inf)
+        w.gave = on & (w.gave | (w.beyond & (tau < (1.0 - d.det.drop_fraction) * w.top)))
 
 
 def primitive_ends(d: Decision, trials: Trials, t_prim: np.ndarray, t: float) -> np.ndarray:
@@ -146,6 +150,9 @@ def primitive_ends(d: Decision, trials: Trials, t_prim: np.ndarray, t: float) ->
         ends = done & out.active & (plan.side > 0) & w.beyond
         out.beyond += ends
         out.beyond_stopped += ends & fire
+        gave = ends & w.gave
+        out.gave_way += gave
+        out.gave_way_stopped += gave & fire
     return done
 
 

@@ -24,7 +24,9 @@ def detector_metrics(r, used: bool) -> dict[str, Any]:
     (beyond it the learned shape falls, Sec 5-2-1); per trial the first lingual
     crossing and the first firing, and the delay between them; over all watched
     lingual pushes, those that went beyond it and those of them the detector
-    stopped before the push ended.
+    stopped before the push ended; and of those, the ones in which the tooth gave
+    way beyond it (τ_env fell the detector's ``drop_fraction`` below its largest
+    value in the push: a fall there was to detect) and those of them it stopped.
     """
     crossed = np.isfinite(r.first_ultimate_s)
     fired = np.isfinite(r.first_fired_s)
@@ -50,6 +52,11 @@ def detector_metrics(r, used: bool) -> dict[str, Any]:
         "share_of_pushes_beyond_it_stopped": (float(r.pushes_beyond_stopped.sum()
                                                     / r.pushes_beyond.sum())
                                               if r.pushes_beyond.sum() else None),
+        "pushes_giving_way_beyond_it": int(r.pushes_gave_way.sum()),
+        "pushes_giving_way_stopped_by_the_detector": int(r.pushes_gave_way_stopped.sum()),
+        "share_of_pushes_giving_way_stopped": (float(r.pushes_gave_way_stopped.sum()
+                                                     / r.pushes_gave_way.sum())
+                                               if r.pushes_gave_way.sum() else None),
     }
 
 

@@ -147,7 +147,10 @@ class Outcome(Batch):
     """What every trial reports: ``active`` (still running), stop reason and time (s),
     detector firings and the first firing (s), the first crossing of the model's
     ultimate strength (s), the watched lingual pushes that went beyond it (``beyond``)
-    and those of them the detector stopped (``beyond_stopped``), Σ (r − θ)² (rad²) and
+    and those of them the detector stopped (``beyond_stopped``), those beyond it in
+    which the tooth gave way (``gave_way``: τ_env fell ``drop_fraction`` of the
+    detector below its maximum in the push) and those of them the detector stopped
+    (``gave_way_stopped``), Σ (r − θ)² (rad²) and
     its count at the decision rate, the
     static error of the last finished primitive (rad), the largest overshoot beyond a
     goal (fraction of the movement), and the largest |r| (rad), |Δr|/Δt (rad/s) and
@@ -161,6 +164,8 @@ class Outcome(Batch):
     first_ult: np.ndarray
     beyond: np.ndarray
     beyond_stopped: np.ndarray
+    gave_way: np.ndarray
+    gave_way_stopped: np.ndarray
     sq: np.ndarray
     cnt: np.ndarray
     static: np.ndarray
@@ -175,7 +180,8 @@ class Outcome(Batch):
         return cls(active=np.ones(n, dtype=bool), stop=z(n, dtype=np.int64),
                    stop_t=np.full(n, duration_s), fired=z(n, dtype=np.int64),
                    first_fire=np.full(n, np.nan), first_ult=np.full(n, np.nan),
-                   beyond=z(n, dtype=np.int64), beyond_stopped=z(n, dtype=np.int64), sq=z(n),
+                   beyond=z(n, dtype=np.int64), beyond_stopped=z(n, dtype=np.int64),
+                   gave_way=z(n, dtype=np.int64), gave_way_stopped=z(n, dtype=np.int64), sq=z(n),
                    cnt=z(n), static=z(n), over=z(n), max_ref=z(n), max_rate=z(n), max_fz=z(n))
 
 
@@ -190,7 +196,9 @@ class Watch(Batch):
     ``count``, ``peak``, ``at_peak``, ``probe_angle``, ``probe_torque``,
     ``stiffest``, ``plateau``); ``fired``: it fired since the
     last decision; ``beyond``: the watched push has gone beyond the model's ultimate
-    strength (the end of the demonstrated range).
+    strength (the end of the demonstrated range); ``top``: the largest τ_env of the
+    watched push (Nm, −∞ outside one); ``gave``: beyond it, τ_env has fallen the
+    detector's ``drop_fraction`` below ``top`` (the tooth gave way).
     """
 
     th: np.ndarray
@@ -206,6 +214,8 @@ class Watch(Batch):
     plateau: np.ndarray
     fired: np.ndarray
     beyond: np.ndarray
+    top: np.ndarray
+    gave: np.ndarray
     count: int = 0
 
     @classmethod
@@ -217,7 +227,8 @@ class Watch(Batch):
                            np.zeros(n, dtype=bool))
         return cls(z.copy(), z.copy(), z.copy(), z.copy(), st.history, st.peak, st.at_peak,
                    st.probe_angle, st.probe_torque, st.stiffest, st.plateau,
-                   np.zeros(n, dtype=bool), np.zeros(n, dtype=bool))
+                   np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), np.full(n, -np.inf),
+                   np.zeros(n, dtype=bool))
 
 
 @dataclass(slots=True)
@@ -254,6 +265,8 @@ class Result:
     first_fired_s: np.ndarray | None = None
     pushes_beyond: np.ndarray | None = None
     pushes_beyond_stopped: np.ndarray | None = None
+    pushes_gave_way: np.ndarray | None = None
+    pushes_gave_way_stopped: np.ndarray | None = None
 
 
 class Recorder:
@@ -308,4 +321,5 @@ class Recorder:
                       traces={k: np.asarray(v) for k, v in self.traces.items()},
                       slope_per_primitive=slopes[:, 1:], first_ultimate_s=o.first_ult,
                       first_fired_s=o.first_fire, pushes_beyond=o.beyond,
-                      pushes_beyond_stopped=o.beyond_stopped)
+                      pushes_beyond_stopped=o.beyond_stopped, pushes_gave_way=o.gave_way,
+                      pushes_gave_way_stopped=o.gave_way_stopped)
