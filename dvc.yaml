@@ -368,6 +368,10 @@ stages:
       - conf/demonstrator/default.yaml:
     outs:
       - ${paths.processed_dir}/${paths.files.robustness}/${item.hypothesis}
+    metrics:
+      - ${paths.metrics_dir}/${paths.files.summary}/${paths.files.robustness}/${item.hypothesis}.json:
+          cache: false
+
   report:
     cmd: stages/python stages/report.py dataset=${dataset}
     deps:

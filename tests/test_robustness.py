@@ -108,6 +108,55 @@ def test_a_2d_map_of_a_known_boundary():
     assert (t["verdict"] == expected).all()
 
 
+def test_the_flat_summary_gives_the_known_changes_nearest_the_rig_value(tmp_path):
+    """A band supported on [0.25, 0.75] with the rig at 0.5: the change below lies in
+    (low, high] around 0.25 and the one above around 0.75; a mechanism whose verdict
+    never changes has no flip bounds; the grid values the rig rejects and the FCE
+    runs (the evaluator's calls) are counted. Every value is a scalar, and the
+    bounds are those of ``summary.json``."""
+    from toothpbd.experiments.robustness import RobustnessMaps
+    from toothpbd.pipeline.summary import robustness_summary, write_summary
+
+    calls: list[dict] = []
+
+    def band(values):
+        calls.append(values)
+        x = next(iter(values.values()))
+        v = SUPPORTED if 0.25 <= x <= 0.75 else NOT_SUPPORTED
+        return Outcome(v, 0.0, -0.1, 0.1, "known", 0.5)
+
+    steps = 4
+    k = map_1d(band, "h", "k", list(np.linspace(0, 1, 5)), 0.5, steps,
+               {1.5: "above the rig's bound", 1.25: "above the rig's bound"})
+    flat_map = map_1d(band, "h", "j", [0.3, 0.7], 0.5, steps)
+    pair = map_2d(band, "h", ("k", [0.0, 0.5]), ("j", [0.5, 1.0]))
+    maps = RobustnessMaps("h", [k, flat_map], [pair], [sentence(k, None)])
+    s = maps.to_dict()
+    flat = robustness_summary(s)
+    path = write_summary(flat, tmp_path / "h.json")
+    assert json.loads(path.read_text()) == flat
+    assert all(v is None or isinstance(v, int | float | str) for v in flat.values())
+    assert flat["k_flip_below_low"] < 0.25 <= flat["k_flip_below_high"]
+    assert flat["k_flip_above_low"] <= 0.75 < flat["k_flip_above_high"]
+    for side in ("below", "above"):
+        assert flat[f"k_flip_{side}_high"] - flat[f"k_flip_{side}_low"] == \
+            pytest.approx(0.25 / 2**steps)
+    assert flat["k_verdict_at_rig"] == SUPPORTED and flat["k_rig_value"] == 0.5
+    assert flat["k_flips"] == 2
+    assert (flat["k_grid_rejected"], flat["k_grid_rejected_values"]) == (2, "1.25, 1.5")
+    assert [flat[f"j_flip_{side}_{end}"] for side in ("below", "above")
+            for end in ("low", "high")] == [None] * 4
+    assert flat["j_flips"] == 0 and flat["j_grid_rejected_values"] is None
+    assert flat["fce_runs"] == len(calls) == 5 + 2 * steps + 3 + 4
+    assert flat["k_points"] + flat["j_points"] + 4 == len(calls)
+    assert (flat["hypothesis"], flat["mechanisms"], flat["pairs"]) == ("h", 2, 1)
+    (mk, _) = s["mechanisms"]
+    assert [(flat["k_flip_below_low"], flat["k_flip_below_high"]),
+            (flat["k_flip_above_low"], flat["k_flip_above_high"])] == \
+        [(pytest.approx(f["low"], rel=1e-6), pytest.approx(f["high"], rel=1e-6))
+         for f in mk["flips"]]
+
+
 # ----------------------------------------------------------- reading experiments
 
 

@@ -114,7 +114,7 @@ def test_demonstrate_then_transform_writes_samples_and_qc(tmp_path):
     r = run_stage("robustness", tmp_path, "dataset=fixture", "hypothesis=h1_working_policy",
                   "hypothesis.trials=4", "hypothesis.p0=0.1", "hypothesis.thesis.result=",
                   "hypothesis.thesis.verdict=", "hypothesis.thesis.counts=[]",
-                  "robustness.scales=[0.5,1.0]", "robustness.bisection_steps=0",
+                  "robustness.scales=[0.0,1.0]", "robustness.bisection_steps=0",
                   "plan.simulations=200")
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith("robustness h1_working_policy: 2 mechanism(s)")
@@ -123,6 +123,35 @@ def test_demonstrate_then_transform_writes_samples_and_qc(tmp_path):
                                                       "summary.json"]
     table = pd.read_parquet(maps / "map.parquet")
     assert set(table["mechanism"]) == {"plastic_damage_rate", "fz_damage_effect"}
+    # beside them, the flat summary DVC compares: the changes nearest the rig's value
+    # as summary.json names them, and as the map's own rows place them
+    flat = json.loads((tmp_path / "metrics/summary/robustness/h1_working_policy.json")
+                      .read_text())
+    assert all(not isinstance(v, dict | list) for v in flat.values())
+    assert flat["fce_runs"] == len(table) and flat["mechanisms"] == 2
+    mapped = json.loads((maps / "summary.json").read_text())["mechanisms"]
+    assert any(m["flips"] for m in mapped)   # the grid holds a change: the bounds are compared
+    for m in mapped:
+        name, rig = m["mechanism"], m["rig_value"]
+        rows = table[table["mechanism"] == name].sort_values("value")
+        assert flat[f"{name}_verdict_at_rig"] == m["verdict_at_rig_value"] == \
+            rows.loc[rows["at_rig_value"], "verdict"].item()
+        assert flat[f"{name}_points"] == len(rows)
+        x, verdict = rows["value"].tolist(), rows["verdict"].tolist()
+        changes = [(x[i], x[i + 1]) for i in range(len(x) - 1) if verdict[i] != verdict[i + 1]]
+        below = [c for c in changes if c[1] <= rig]
+        above = [c for c in changes if c[0] >= rig]
+        for side, found in (("below", below[-1] if below else None),
+                            ("above", above[0] if above else None)):
+            f = m[f"flip_{side}"]
+            got = (flat[f"{name}_flip_{side}_low"], flat[f"{name}_flip_{side}_high"])
+            if found is None:
+                assert f is None and got == (None, None)
+            else:
+                assert got == (pytest.approx(f["low"], rel=1e-6),
+                               pytest.approx(f["high"], rel=1e-6))
+                assert got == (pytest.approx(found[0], rel=1e-6),
+                               pytest.approx(found[1], rel=1e-6))
     r = run_stage("report", tmp_path, "dataset=fixture", "report.hypotheses=[h1_working_policy]")
     assert r.returncode == 0, r.stderr
     report = (tmp_path / "reports/fce.md").read_text()

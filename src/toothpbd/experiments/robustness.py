@@ -283,14 +283,21 @@ def _fmt(x: float) -> str:
     return f"{x:.3g}"
 
 
+def nearest_flips(m: Map1D) -> tuple[Flip | None, Flip | None]:
+    """The verdict changes nearest the rig's value below and above it (None: no change
+    on that side over the mapped range): the range the verdict at the rig's value
+    holds in. The rig's value is a grid point, so every change lies on one side."""
+    below = [f for f in m.flips if f.high <= m.default + 1e-12]
+    above = [f for f in m.flips if f.low >= m.default - 1e-12]
+    return (below[-1] if below else None), (above[0] if above else None)
+
+
 def sentence(m: Map1D, thesis: ThesisSetting | None) -> str:
     """The verdict at the rig's value with the range it holds in, e.g. "supported while
     fz_damage_effect ≥ 0.31 (changes between 0.28 and 0.34; rig value 0.9, set from
     the thesis: …)"."""
     here = m.verdict_at(m.default)
-    below = [f for f in m.flips if f.high <= m.default + 1e-12]
-    above = [f for f in m.flips if f.low >= m.default - 1e-12]
-    lo, hi = (below[-1] if below else None), (above[0] if above else None)
+    lo, hi = nearest_flips(m)
     name = m.mechanism
     if lo is not None and hi is not None:
         where = f"while {_fmt(lo.value)} ≤ {name} ≤ {_fmt(hi.value)}"
@@ -354,14 +361,33 @@ class RobustnessMaps:
     def table(self) -> pd.DataFrame:
         return pd.concat([m.rows for m in self.maps], ignore_index=True)
 
+    @property
+    def fce_runs(self) -> int:
+        """The points evaluated, one FCE each: every 1-D point and every 2-D cell."""
+        return sum(len(m.rows) for m in self.maps) + sum(len(t) for t in self.pairs)
+
     def to_dict(self) -> dict:
+        """``summary.json``: per mechanism the rig's value and the verdict there, every
+        located change (``flips``) and the nearest on each side of the rig's value
+        (``flip_below``, ``flip_above``: :func:`nearest_flips`, None where there is
+        none), the points run and the grid values the rig rejects (``skipped``);
+        the sentences, the number of 2-D maps and of FCE runs."""
+
+        def flip(f: Flip | None) -> dict | None:
+            return None if f is None else dataclasses.asdict(f) | {"value": f.value}
+
+        mechanisms = []
+        for m in self.maps:
+            below, above = nearest_flips(m)
+            mechanisms.append({"mechanism": m.mechanism, "rig_value": m.default,
+                               "verdict_at_rig_value": m.verdict_at(m.default),
+                               "flips": [flip(f) for f in m.flips],
+                               "flip_below": flip(below), "flip_above": flip(above),
+                               "points": len(m.rows),
+                               "skipped": {str(k): v for k, v in m.skipped.items()}})
         return {"hypothesis": self.hypothesis, "sentences": self.sentences,
-                "mechanisms": [{"mechanism": m.mechanism, "rig_value": m.default,
-                                "verdict_at_rig_value": m.verdict_at(m.default),
-                                "flips": [dataclasses.asdict(f) | {"value": f.value}
-                                          for f in m.flips],
-                                "skipped": {str(k): v for k, v in m.skipped.items()}}
-                               for m in self.maps]}
+                "mechanisms": mechanisms, "pairs": len(self.pairs),
+                "fce_runs": self.fce_runs}
 
 
 def robustness_maps(run: FceRun, evaluate: Evaluator, mechanisms: list[str],

@@ -106,6 +106,12 @@ def robustness(p: PathsConfig, hypothesis: str | None = None) -> Path:
     return root / hypothesis if hypothesis is not None else root
 
 
+def robustness_summary(p: PathsConfig, hypothesis: str) -> Path:
+    """The flat metrics of one hypothesis's robustness maps for DVC:
+    ``<metrics_dir>/<summary>/<robustness>/<h>.json``."""
+    return summary_dir(p) / p.files.robustness / f"{hypothesis}.json"
+
+
 def fce_results(p: PathsConfig, results: str) -> tuple[Path, Path]:
     """Metrics and processed directories of a set of FCE results (``fce`` or ``fce_lab``)."""
     return Path(p.metrics_dir) / results, Path(p.processed_dir) / results

@@ -27,7 +27,7 @@ from toothpbd.experiments.robustness import (
     robustness_maps,
 )
 from toothpbd.io import output_set, write_json, write_parquet
-from toothpbd.pipeline import LOG, paths, runtime
+from toothpbd.pipeline import LOG, paths, runtime, summary
 from toothpbd.pipeline.provenance import check_provenance
 from toothpbd.pipeline.reproduce import check_hypothesis_file, fce_run
 from toothpbd.reporting.figures import save
@@ -91,6 +91,7 @@ def write_maps(maps: RobustnessMaps, out: Path, title: str) -> list[Path]:
 def robustness(cfg: Any) -> list[Path]:
     """Map the verdict of ``hypothesis`` over its mechanisms on the rig and plan its
     trials; write ``<processed_dir>/robustness/<h>/`` (map, figure, sentences, plan)
+    and its flat summary for DVC (``<metrics_dir>/summary/robustness/<h>.json``)
     together. Models learned from another dataset than ``dataset`` are an error
     naming both."""
     c = as_config(cfg)
@@ -107,12 +108,13 @@ def robustness(cfg: Any) -> list[Path]:
     alpha = alpha_of(h, c.fce)
     plan = plan_hypothesis(h, alpha, c.plan)
     out = paths.robustness(p, h.name)
-    with output_set([], [out]) as tmp:
+    flat = paths.robustness_summary(p, h.name)
+    with output_set([flat], [out]) as tmp:   # maps, plan and the flat summary together
         written = write_maps(maps, tmp[out], h.name)
         written.append(write_json(plan.to_dict(), tmp[out] / PLAN))
-    LOG.info("robustness %s: %d mechanism(s), %d 2-D map(s), %d FCE runs; %s -> %s/%s",
-             h.name, len(maps.maps), len(maps.pairs),
-             sum(len(m.rows) for m in maps.maps) + sum(len(t) for t in maps.pairs),
-             " ".join(maps.sentences) or "no mechanism named", out,
+        summary.write_summary(summary.robustness_summary(maps.to_dict()), tmp[flat])
+    LOG.info("robustness %s: %d mechanism(s), %d 2-D map(s), %d FCE runs; %s -> %s/, %s%s",
+             h.name, len(maps.maps), len(maps.pairs), maps.fce_runs,
+             " ".join(maps.sentences) or "no mechanism named", out, flat,
              paths.scope_note(c.paths, p, c.dataset.name))
-    return [out / q.relative_to(tmp[out]) for q in written]
+    return [out / q.relative_to(tmp[out]) for q in written] + [flat]

@@ -130,6 +130,37 @@ def fce_summary(m: dict[str, Any]) -> Flat:
     return out
 
 
+def robustness_summary(s: dict[str, Any]) -> Flat:
+    """The key numbers of a hypothesis's robustness maps (their ``summary.json``).
+
+    Per mechanism ``<m>``: the rig's value and the verdict there; the bracket
+    (``_low``, ``_high``) of the verdict change nearest the rig's value below it
+    (``<m>_flip_below_*``) and above it (``<m>_flip_above_*``), None where the
+    verdict does not change on that side over the mapped range; the number of
+    changes located and of points run; the grid values the rig rejects (their
+    count, and the values as text, None when there is none). Beside them, the
+    number of mechanisms, of 2-D maps and of FCE runs. A flip point that moves
+    between two revisions shows in ``dvc metrics diff``.
+    """
+    out: Flat = {"hypothesis": s["hypothesis"], "mechanisms": len(s["mechanisms"]),
+                 "pairs": s["pairs"], "fce_runs": s["fce_runs"]}
+    for m in s["mechanisms"]:
+        name = m["mechanism"]
+        out[f"{name}_rig_value"] = _num(m["rig_value"])
+        out[f"{name}_verdict_at_rig"] = m["verdict_at_rig_value"]
+        for side in ("below", "above"):
+            f = m[f"flip_{side}"]
+            for end in ("low", "high"):
+                out[f"{name}_flip_{side}_{end}"] = None if f is None else _num(f[end])
+        out[f"{name}_flips"] = len(m["flips"])
+        out[f"{name}_points"] = m["points"]
+        rejected = sorted(float(v) for v in m["skipped"])
+        out[f"{name}_grid_rejected"] = len(rejected)
+        out[f"{name}_grid_rejected_values"] = (", ".join(f"{v:.6g}" for v in rejected)
+                                               if rejected else None)
+    return out
+
+
 def write_summary(flat: Flat, path: Path) -> Path:
     return write_json(flat, path)
 
