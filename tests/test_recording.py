@@ -161,6 +161,36 @@ def test_setup_parse_reports_every_missing_key():
     assert missing == {"tooth", "tooth_positions_m", "H_r2s", "rates_hz", "sensor_range"}
 
 
+def test_a_demo_id_other_than_the_directory_is_the_same_problem_on_disk_and_in_memory(
+        tmp_path):
+    """A demonstration read from its files (``load_demo``) and the same files held in
+    memory (``recording_from_memory``, the FCE's path) report a ``demo_id`` that is
+    not the directory's name as one identical problem, and a matching one not at all."""
+    import pyarrow.parquet as pq
+
+    from toothpbd.data.recording import recording_from_memory
+
+    d = write_small(tmp_path)
+    moved = d.rename(tmp_path / "renamed_demo")
+
+    def both(demo_dir: Path) -> tuple[list, list]:
+        tables = {s: pq.read_table(demo_dir / f"{s}.parquet") for s in ("pose", "wrench")}
+        _, disk = load_demo(demo_dir, TOPICS)
+        _, memory = recording_from_memory(demo_dir, (demo_dir / "setup.yaml").read_text(),
+                                          tables)
+        return disk, memory
+
+    disk, memory = both(moved)
+    assert disk == memory
+    (problem,) = [p for p in disk if p.column == "demo_id"]
+    assert (problem.file, problem.code, problem.severity) == (
+        str(moved / "setup.yaml"), "setup_invalid", "error")
+    assert problem.message == (f"demo_id {d.name!r} differs from the directory name "
+                               "'renamed_demo'")
+    edit_setup(moved, demo_id="renamed_demo")
+    assert both(moved) == ([], [])
+
+
 def test_setup_keeps_unknown_keys(tmp_path):
     d = write_small(tmp_path)
     edit_setup(d, operator="dentist A", notes="left mandible")

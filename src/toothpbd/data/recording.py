@@ -544,6 +544,18 @@ def detect_format(demo_dir: Path) -> str | None:
     return None
 
 
+def demo_id_problems(setup: Setup | None, demo_dir: Path) -> list[Problem]:
+    """A ``setup_invalid`` problem of ``<demo_dir>/setup.yaml`` when its ``demo_id``
+    is not the name of ``demo_dir`` (the name the samples, primitives and truth
+    sidecar of the demonstration are keyed by); none when they agree or the setup
+    could not be parsed (its own problems say why)."""
+    if setup is None or setup.demo_id == demo_dir.name:
+        return []
+    return [Problem(str(demo_dir / SETUP_FILE), "setup_invalid",
+                    f"demo_id {setup.demo_id!r} differs from the directory name "
+                    f"{demo_dir.name!r}", column="demo_id")]
+
+
 def load_demo(demo_dir: str | Path, topics: dict[str, str]
               ) -> tuple[Recording, list[Problem]]:
     """Read a demonstration directory; return what was read and every problem found.
@@ -579,10 +591,7 @@ def load_demo(demo_dir: str | Path, topics: dict[str, str]
     problems += [Problem(str(p), "unread_file" if p.is_file() else "unread_directory",
                          f"not read: {_unread_reason(p, fmt)}", severity="warning")
                  for p in unread_entries(demo_dir, fmt)]
-    if setup is not None and setup.demo_id != demo_dir.name:
-        problems.append(Problem(str(demo_dir / SETUP_FILE), "setup_invalid",
-                                f"demo_id {setup.demo_id!r} differs from the directory name "
-                                f"{demo_dir.name!r}", column="demo_id"))
+    problems += demo_id_problems(setup, demo_dir)
     rec = Recording(demo_dir.name, demo_dir, fmt or "unknown", setup,
                     streams["pose"], streams["wrench"])
     return rec, problems
@@ -602,10 +611,7 @@ def recording_from_memory(demo_dir: str | Path, setup_text: str,
         streams[stream], p = stream_from_table(tables[stream],
                                                str(demo_dir / f"{stream}.parquet"), stream)
         problems += p
-    if setup is not None and setup.demo_id != demo_dir.name:
-        problems.append(Problem(str(demo_dir / SETUP_FILE), "setup_invalid",
-                                f"demo_id {setup.demo_id!r} differs from the directory name "
-                                f"{demo_dir.name!r}", column="demo_id"))
+    problems += demo_id_problems(setup, demo_dir)
     return Recording(demo_dir.name, demo_dir, "parquet", setup, streams["pose"],
                      streams["wrench"]), problems
 
