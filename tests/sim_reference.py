@@ -66,6 +66,7 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
     # the detector: the robot's causal filter, then the fall of the torque (one push)
     th_f = tq_f = th_in = tq_in = 0.0
     hist: list[float] = []
+    hist_th: list[float] = []
     probe = None
     stiffest, plateau = 0.0, False
     peak, at_peak = -math.inf, 0.0
@@ -80,6 +81,10 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
             th_f, tq_f = a_f * th_f + (1.0 - a_f) * th_in, a_f * tq_f + (1.0 - a_f) * tq_in
             th_in, tq_in = theta, tau_env
             hist.append(tq_f)
+            hist_th.append(th_f)
+            # the angle without the filter's lag (its exact inverse, one sample late)
+            led_th = ((th_f - a_f * hist_th[-2]) / (1.0 - a_f) if len(hist_th) >= 2
+                      else th_f)
             n = det.lead_samples
             led = tq_f
             if len(hist) > n:
@@ -102,9 +107,9 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
                                           and led >= (1.0 - det.drop_fraction) * peak)
                     probe = (th_f, tq_f)
                 if led > peak:
-                    peak, at_peak = led, th_f
+                    peak, at_peak = led, led_th
                 if plateau and led < (1.0 - det.drop_fraction) * peak \
-                        and th_f >= at_peak + det.min_advance_rad:
+                        and led_th >= at_peak + det.min_advance_rad:
                     flag = True
                 inv_range_l = slope_l / (L.initial_slope_01 * tmax_l)
                 beyond_p = beyond_p or theta * inv_range_l >= 1.0

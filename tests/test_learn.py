@@ -178,6 +178,55 @@ def test_the_detector_fires_where_a_known_push_gives_way():
     assert det.fire_time(*_push(None, back=True)) is None
 
 
+def test_the_detector_catches_a_fast_push_whose_contour_flattens_only_at_its_peak():
+    """Known truth: a linear 20 Nm/rad contour to 0.3 rad that then gives way by 30 % over
+    0.05 rad, pushed at 0.2 rad/s through the robot's filter (τ = 0.2 s, 50 Hz). The
+    only probe step flatter than the stiffest is the one that holds the peak; read
+    while the torque still holds, it is the plateau, and the detector fires once the
+    fall shows (within 0.4 s of the give-way at 1.5 s). A plateau asked for by the
+    time of the running maximum, which the led torque reaches early on a fast push,
+    never came on this push."""
+    from toothpbd.analysis.preprocess import lowpass
+
+    dt = 0.02
+    t = np.arange(0, 2.5, dt)
+    angle = np.minimum(0.2 * t, 0.4)
+    torque = 20.0 * np.minimum(angle, 0.3) - np.clip((angle - 0.3) / 0.05, 0, 1) * 0.3 * 6.0
+    causal = lowpass(np.column_stack([angle, torque]), 0.2, dt, zero_phase=False)
+    det = calibrate_detector(CFG.learn, 0.2, 50.0)
+    fired = det.fire_time(t, causal[:, 0], causal[:, 1])
+    assert fired is not None and 1.5 <= fired <= 1.9
+    # the same contour, held at 0.3 rad where it peaks: no fall, no firing
+    held = np.minimum(angle, 0.3)
+    causal = lowpass(np.column_stack([held, 20.0 * held]), 0.2, dt, zero_phase=False)
+    assert det.fire_time(t, causal[:, 0], causal[:, 1]) is None
+
+
+def test_the_fall_past_the_ultimate_strength_is_the_median_slope_to_the_deepest_fall():
+    """Known truth: three outward movements peak at 60 % of their largest angle and fall
+    linearly to 0.9, 0.8 and 0.5 of the peak by it, a fourth never falls. The fall is
+    the median slope (torque/peak per unit of angle/largest angle: 0.25, 0.5, 1.25)
+    and the floor the deepest fall (0.5): a movement's own lowest torque is where the
+    demonstrator stopped, not where the tooth stops giving way."""
+    from toothpbd.learning.reaction import post_peak_fall
+
+    class P:
+        side = "lingual"
+
+    def movement(low: float | None) -> pd.DataFrame:
+        x = np.linspace(0.0, 1.0, 101)
+        y = np.where(x <= 0.6, x / 0.6, 1.0 - (1.0 - (low if low else 1.0)) * (x - 0.6) / 0.4)
+        if low is None:
+            y = np.tanh(3 * x) / np.tanh(3)
+        return pd.DataFrame({"ox_rad": 0.4 * x, "tx_Nm": 3.0 * y,
+                             "t_s": np.arange(101) * 0.02})
+
+    fall = post_peak_fall([(P(), movement(v)) for v in (0.9, 0.8, 0.5, None)])
+    assert fall["post_peak_movements"] == 3
+    assert fall["post_range_drop_slope_01"] == pytest.approx(0.5, abs=1e-9)
+    assert fall["post_range_floor_01"] == pytest.approx(0.5, abs=1e-9)
+
+
 def test_the_robot_view_is_the_causal_filter_of_the_samples():
     """Known truth: a signal filtered zero-phase by the analysis, then trimmed, gives back
     its causal filtering (the project's own discrete filter, Eq (4-7)) on every sample

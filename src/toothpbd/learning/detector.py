@@ -121,13 +121,13 @@ class FallDetector:
     """Ultimate-strength detector on the robot's causally filtered signals.
 
     It fires on a watched push once (1) the push has reached its plastic region:
-    a rising slope of the contour over ``probe_rad`` of angle has fallen below
-    ``plateau_fraction`` of the push's stiffest one (the plateau of Fig 5-2) while
-    the torque still held within ``drop_fraction`` of its running maximum; (2) the
-    torque, with a share of the filter's lag led back, has fallen ``drop_fraction``
-    below that maximum;
-    (3) the angle has advanced ``min_advance_rad`` beyond where the maximum was:
-    the tooth gives way while it is pushed further, not while it is held. The angle
+    a slope of the contour over ``probe_rad`` of angle that does not fall has fallen
+    below ``plateau_fraction`` of the push's stiffest one (the plateau of Fig 5-2)
+    while the torque still held within ``drop_fraction`` of its running maximum;
+    (2) the torque, with a share of the filter's lag led back, has fallen
+    ``drop_fraction`` below that maximum; (3) the angle has advanced
+    ``min_advance_rad`` beyond where the maximum was: the tooth gives way while it
+    is pushed further, not while it is held. The angle
     of (3) is read through the exact inverse of the causal filter (one sample late):
     the robot knows its own angle without the filter's lag, and through the lag a
     push that has stopped would still seem to advance for a few tenths of a second.
@@ -244,8 +244,8 @@ def fall_step(det: FallDetector, state: FallState, angle: np.ndarray, torque: np
     with np.errstate(invalid="ignore", divide="ignore"):
         local = (torque - state.probe_torque) / (angle - state.probe_angle)
     state.stiffest = np.where(step, np.maximum(state.stiffest, local), state.stiffest)
-    # a rising step flatter than the stiffest, read before the torque has fallen: a
-    # falling step is the fall itself, not the plateau that comes before it
+    # a step that does not fall and is flatter than the stiffest, read before the torque
+    # has fallen: a falling step is the fall itself, not the plateau that comes before it
     holding = led >= (1.0 - det.drop_fraction) * state.peak
     state.plateau |= (step & holding & (state.stiffest > 0) & (local >= 0.0)
                       & (local < det.plateau_fraction * state.stiffest))
