@@ -227,6 +227,43 @@ def test_the_fall_past_the_ultimate_strength_is_the_median_slope_to_the_deepest_
     assert fall["post_range_floor_01"] == pytest.approx(0.5, abs=1e-9)
 
 
+def test_the_learned_pig_loop_equals_the_scalar_reference_and_stops_what_gives_way(processed):
+    """On the models learned from the default dataset (both pig policies and reaction
+    models, the detector of ``learn:``), 20 closed-loop trials of Ch 7-1: trial by trial
+    the batched loop and the scalar reference (tests/sim_reference.py) stop alike,
+    fire alike and count alike the pushes beyond the model's ultimate strength and
+    those in which the tooth gave way; and the detector stops at least three quarters
+    of those (on the built-in data 542 of 651 over 200 trials, docs/simulate.md)."""
+    from sim_reference import simulate_one
+    from toothpbd.pipeline.simulate import jaw_generators
+    from toothpbd.simulation.closed_loop import Models, side_tables, simulate
+
+    samples, prims = processed
+    pig = prims[prims.jaw == "pig"]
+    sides = {}
+    for side in ("lingual", "buccal"):
+        segs = list(primitive_segments(samples, pig[pig.side == side]))
+        policy, _ = learn_policy("pig", side, segs, CFG.learn, seed=0)
+        reaction, _ = learn_reaction("pig", side, segs, pig, CFG.learn, seed=0)
+        sides[side] = side_tables(policy, reaction)
+    t = CFG.transform
+    models = Models("pig", sides["lingual"], sides["buccal"],
+                    calibrate_detector(CFG.learn, t.filter_tau_s, t.resample_hz))
+    s = CFG.simulate
+    scale = np.exp(jaw_generators(CFG.seed)["pig"].normal(0.0, s.slope_perturbation, 20))
+    batch = simulate(models, s, scale, keep=0)
+    keys = ("pushes_beyond", "pushes_beyond_stopped", "pushes_gave_way",
+            "pushes_gave_way_stopped")
+    for i, k in enumerate(scale):
+        ref = simulate_one(models, s, float(k))
+        assert (batch.stop[i], batch.primitives[i], batch.detector_fired[i]) == \
+            (ref["stop"], ref["primitives"], ref["fired"]), i
+        assert [int(getattr(batch, key)[i]) for key in keys] == [ref[key] for key in keys]
+        np.testing.assert_equal(batch.first_fired_s[i], ref["first_fired_s"])
+    assert batch.pushes_gave_way.sum() > 0
+    assert batch.pushes_gave_way_stopped.sum() >= 0.75 * batch.pushes_gave_way.sum()
+
+
 def test_the_robot_view_is_the_causal_filter_of_the_samples():
     """Known truth: a signal filtered zero-phase by the analysis, then trimmed, gives back
     its causal filtering (the project's own discrete filter, Eq (4-7)) on every sample
