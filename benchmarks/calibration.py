@@ -58,6 +58,14 @@ def _commit() -> dict:
             "dirty": bool(git("status", "--porcelain", "--untracked-files=no"))}
 
 
+def _shown(path: Path) -> str:
+    """``path`` relative to the repository when inside it, else as given."""
+    try:
+        return str(Path(path).resolve().relative_to(REPO))
+    except ValueError:
+        return str(path)
+
+
 def _world_job(job: tuple) -> dict:
     run, h, world, scales, models, truth = job
     outcome = cal.run_world(run, h, world, scales, models)
@@ -115,13 +123,14 @@ def main(argv: list[str] | None = None) -> int:
     for j, (name, paired, pop, d) in enumerate(fam_cells):
         run, h, alpha = hyp[name]
         w = cal.World("effect", name, paired, c.seed + c.truth_seed_offset + j, pop, d)
-        r = cal.world_run(run, h, w)
-        r = dataclasses.replace(r, rig=cal.population_rig(r, c.populations[pop], pop),
-                                hypothesis=dataclasses.replace(r.hypothesis,
+        planned = cal.world_run(run, h, w)
+        r = dataclasses.replace(planned,
+                                rig=cal.population_rig(planned, c.populations[pop], pop),
+                                hypothesis=dataclasses.replace(planned.hypothesis,
                                                                trials=c.truth_teeth),
                                 n_jobs=jobs_n)
-        truth = cal.true_rates(cal.truth_met(r, args.models), cal.world_run(run, h, w).hypothesis,
-                               alpha, c.level)
+        truth = cal.true_rates(cal.truth_met(r, args.models), planned.hypothesis, alpha,
+                               c.level)
         ok = truth.effect_low >= h.min_effect
         families.append({"hypothesis": name, "paired": paired, "population": pop,
                          "pair_difference": d, "truth_seed": w.seed, "min_effect": h.min_effect,
@@ -179,16 +188,15 @@ def _write(rows: list[dict], planned: int, families: list[dict], overrides: list
                           "the hypotheses calibrated together must share one alpha, not "
                           + ", ".join(f"{n}: {hyp[n][2]}" for n in names))
     result = cal.summarize(table, alphas.pop(), c.level)
-    models = hashlib.sha256()
-    for path in sorted(Path(args.models).glob("policy_*.npz")):
-        models.update(path.name.encode() + path.read_bytes())
-    # how the run executes (processes) changes no result, so it is not part of the record
+    # how the run executes (processes) and where the models lie change no result, so
+    # neither is part of the hashed record; the models are, by content
     config = {"calibration": dataclasses.asdict(c),
               "overrides": [o for o in overrides if not o.startswith("execution.n_jobs=")],
-              "models": str(args.models), "models_sha256": models.hexdigest(),
+              "models_sha256": cal.models_sha256(args.models),
               "fce_batch_size": cfg.execution.fce_batch_size}
     text = json.dumps(config, sort_keys=True, default=str)
     config["sha256"] = hashlib.sha256(text.encode()).hexdigest()
+    config["models"] = _shown(args.models)
     result["summary"].update({"worlds_planned": planned, "complete": len(rows) == planned,
                               "commit": commit["commit"], "dirty": commit["dirty"],
                               "config_sha256": config["sha256"]})

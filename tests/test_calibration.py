@@ -36,6 +36,28 @@ def _run(hypothesis: str, trials: int, *overrides: str):
     return fce_run(cfg, 1), cfg.hypothesis
 
 
+def test_the_models_hash_covers_what_the_fce_reads_and_not_where_it_lies(models_dir, tmp_path):
+    """models_sha256: the same for a copy of the models elsewhere; different when a
+    policy's metadata (goal, duration: read by the FCE) or arrays change; unchanged by a
+    model the FCE does not read (a reaction model)."""
+    import shutil
+
+    base = cal.models_sha256(models_dir)
+    copy = shutil.copytree(models_dir, tmp_path / "elsewhere" / "models")
+    assert cal.models_sha256(copy) == base
+    (copy / "reaction_pig_lingual.json").write_text("{}")
+    assert cal.models_sha256(copy) == base
+    meta = json.loads((copy / "policy_pig_buccal.json").read_text())
+    meta["goal_rad"] = -0.3
+    (copy / "policy_pig_buccal.json").write_text(json.dumps(meta))
+    assert cal.models_sha256(copy) != base
+    other = shutil.copytree(models_dir, tmp_path / "arrays")
+    data = dict(np.load(other / "policy_pig_buccal.npz"))
+    data["weights"] = data["weights"][::-1].copy()
+    np.savez(other / "policy_pig_buccal.npz", **data)
+    assert cal.models_sha256(other) != base
+
+
 # ------------------------------------------------------------------ the pairs
 
 

@@ -30,6 +30,7 @@ planning.power`).
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -351,3 +352,13 @@ def summarize(table: pd.DataFrame, alpha: float, level: float) -> dict:
                            sort=True)}},
     }
     return {"summary": summary, "detail": detail}
+
+
+def models_sha256(models: str | Path) -> str:
+    """SHA-256 over what the FCE reads of ``models``: every ``policy_*`` model, its arrays
+    (``.npz``) and its metadata (``.json``), each with its file name, in name order."""
+    digest = hashlib.sha256()
+    for path in sorted(p for p in Path(models).glob("policy_*")
+                       if p.suffix in (".npz", ".json")):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
