@@ -11,7 +11,8 @@ written, its segmentations solved together). The two runs give the same trial ta
 in wall and in CPU time, and the time a sweep of ``SWEEP_WORLDS`` worlds of
 ``SWEEP_TRIALS`` trials would take on two cores at each CPU throughput; and the robot +
 rig + recording part alone, where batching the simulation acts, so the share of the
-analysis is visible.
+analysis is visible; and the batched run with the BLAS and OpenMP thread pools at their
+defaults, against the one thread each job gets (``experiments.trials.single_threaded``).
 
 Run with ``.venv/bin/python benchmarks/fce_throughput.py [trials_per_arm]``; it is part
 of ``make bench`` (``benchmarks/run.py``). Quote results with the machine (2 cores here).
@@ -52,6 +53,20 @@ def _experiment(models: Path, trials: int, batch_size: int | None):
         return time.perf_counter() - t0, time.process_time() - c0, exp, cfg
     finally:
         shutil.rmtree(raw)
+
+
+def _with_default_pools(models: Path, trials: int) -> tuple[float, float]:
+    """(wall, CPU) seconds of the batched run with the jobs run as they come, the BLAS and
+    OpenMP pools left at their defaults (``run_trials`` runs each job single-threaded)."""
+    from toothpbd.experiments import trials as trials_mod
+
+    original = trials_mod.run_trials
+    trials_mod.run_trials = lambda jobs, n_jobs, job=None: [job(j) for j in jobs]
+    try:
+        w, c, _, _ = _experiment(models, trials, None)
+    finally:
+        trials_mod.run_trials = original
+    return w, c
 
 
 def _runs_only(models: Path, trials: int, batch_size: int) -> tuple[float, float, int]:
@@ -109,6 +124,10 @@ def bench_fce_throughput(trials_per_arm: int = 20, repeats: int = 3) -> None:
     print(f"  a sweep of {SWEEP_WORLDS} worlds x {SWEEP_TRIALS} trials on {SWEEP_CORES} cores at "
           f"these CPU times: per-trial reference {total * c1 / n / SWEEP_CORES / 60:.0f} min, "
           f"batched {total * cb / n / SWEEP_CORES / 60:.0f} min")
+    wp, cp = min(_with_default_pools(models, trials_per_arm) for _ in range(repeats))
+    print(f"  batched with the numerical libraries' default thread pools instead of one "
+          f"thread: {wp:.1f} s wall, {cp:.1f} s CPU ({cp / n * 1e3:.0f} ms per trial, "
+          f"{cp / cb:.2f}x the single-threaded CPU time)")
     one, batched, m = _runs_only(models, trials_per_arm, size)
     print(f"  robot + rig + recording alone: per-trial {m / one:.1f} trials/s, batched "
           f"{m / batched:.1f} trials/s -> {one / batched:.2f}x; the rest of a batched trial "

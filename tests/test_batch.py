@@ -147,6 +147,57 @@ def test_the_experiment_gives_the_same_trials_batched_or_not(models_dir, tmp_pat
         assert _files(raw) == _files(ref_raw)
 
 
+def _blas_threads(_job: tuple) -> int:
+    from threadpoolctl import threadpool_info
+
+    return max(p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas")
+
+
+@pytest.mark.parametrize("n_jobs", [1, 2])
+def test_trials_run_with_single_threaded_numerical_libraries(n_jobs):
+    """run_trials runs each job with one BLAS thread, in this process and in forked ones,
+    and leaves this process's pools as they were."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from toothpbd.experiments.trials import run_trials
+
+    with threadpool_limits(limits=2):
+        before = threadpool_info()
+        assert _blas_threads(()) == 2
+        assert run_trials([(), ()], n_jobs, _blas_threads) == [1, 1]
+        assert threadpool_info() == before
+
+
+def test_the_experiment_gives_the_same_trials_whatever_the_blas_threads(models_dir, tmp_path):
+    """The trials of a batched experiment run as run_trials runs them (one BLAS thread)
+    and with two threads per pool: the same trial table and measures, bit for bit."""
+    from threadpoolctl import threadpool_limits
+
+    from toothpbd.experiments import trials as trials_mod
+
+    cfg = fce_run(default_config("hypothesis=h3_fz_crucial", "hypothesis.trials=6"), 1)
+    for d in ("one", "two"):
+        (tmp_path / d).mkdir()
+    ref = run_experiment(cfg, models_dir, tmp_path / "one")
+
+    jobs_seen = []
+
+    def two_threads(jobs, n_jobs, job=None):
+        jobs_seen.append(len(jobs))
+        with threadpool_limits(limits=2):
+            return [job(j) for j in jobs]
+
+    original = trials_mod.run_trials
+    trials_mod.run_trials = two_threads
+    try:
+        got = run_experiment(cfg, models_dir, tmp_path / "two")
+    finally:
+        trials_mod.run_trials = original
+    assert jobs_seen
+    pd.testing.assert_frame_equal(got.trials, ref.trials, check_exact=True)
+    assert got.metrics == ref.metrics
+
+
 def _damaged(runs: list[dict]) -> list[dict]:
     """Copies of trial results, some of their recordings damaged: a repeated wrench row, a
     NaN and a short gap in the pose, a torque beyond the sensor's range, an integer

@@ -327,15 +327,32 @@ def recorded_trials(recordings: Path, h: HypothesisConfig) -> list[tuple[str, st
 
 
 
+def single_threaded(job, j: tuple):
+    """``job(j)`` with the numerical libraries' thread pools (BLAS, OpenMP) at one thread.
+
+    The FCE's parallelism is its processes (``execution.n_jobs``). On the small arrays
+    of a trial those pools' threads mostly wait, spinning: in one process they cost
+    about 1.6 times the CPU time for the same wall time on this 2-core machine, and
+    in ``n_jobs`` processes they would contend for the same cores. Results are the
+    same bytes either way (``tests/test_batch.py``)."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return job(j)
+
+
 def run_trials(jobs: list[tuple], n_jobs: int, job=_run_job) -> list[dict]:
-    """Run ``job`` on every entry of ``jobs``, in forked processes when ``n_jobs > 1``;
-    results in job order."""
+    """Run ``job`` on every entry of ``jobs``, in forked processes when ``n_jobs > 1``,
+    each single-threaded (:func:`single_threaded`); results in job order."""
     if n_jobs > 1 and len(jobs) > 1:
         from joblib import Parallel, delayed
 
         return Parallel(n_jobs=n_jobs, backend="multiprocessing")(
-            delayed(job)(j) for j in jobs)
-    return [job(j) for j in jobs]
+            delayed(single_threaded)(job, j) for j in jobs)
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return [job(j) for j in jobs]
 
 
 
