@@ -41,9 +41,7 @@ from toothpbd.learning.detector import (
     split_demos,
     watched_pushes,
 )
-from toothpbd.learning.policy import learn_policy
-from toothpbd.learning.reaction import learn_reaction
-from toothpbd.learning.segments import primitive_segments
+from toothpbd.pipeline.learn import side_models
 from toothpbd.pipeline.simulate import jaw_generators
 from toothpbd.simulation.closed_loop import Models, side_tables, simulate
 from toothpbd.world.recorder import record_dataset
@@ -86,15 +84,9 @@ def world_row(name: str, overrides: tuple[str, ...], root: Path, n_trials: int) 
     _, test = split_demos(prims, lc.detector_train_fraction)
     held = score_detector(det, list(push_segments(view, pushes[pushes.demo_id.isin(test)])),
                           load_truths(raw), lc.detector_tolerance_s)
-    # the pig models as learn_gmr learns them (its seeds), the loop as simulate runs it
-    seeds = [int(s) for s in np.random.default_rng(c.seed).integers(0, 2**31 - 1, size=16)]
-    pig = prims[prims["jaw"] == "pig"]
-    sides = {}
-    for side in ("lingual", "buccal"):
-        segs = list(primitive_segments(samples, pig[pig["side"] == side]))
-        policy, _ = learn_policy("pig", side, segs, lc, seeds[0])
-        reaction, _ = learn_reaction("pig", side, segs, pig, lc, seeds[1])
-        sides[side] = side_tables(policy, reaction)
+    # the pig models as learn_gmr learns them, the loop as simulate runs it
+    sides = {side: side_tables(m.policy, m.reaction)
+             for (_, side), m in side_models(samples, prims, lc, c.seed, ("pig",)).items()}
     s = c.simulate
     scale = np.exp(jaw_generators(c.seed)["pig"].normal(0.0, s.slope_perturbation, n_trials))
     r = simulate(Models("pig", sides["lingual"], sides["buccal"], det), s, scale)

@@ -235,17 +235,14 @@ def test_the_learned_pig_loop_equals_the_scalar_reference_and_stops_what_gives_w
     those in which the tooth gave way; and the detector stops at least three quarters
     of those (on the built-in data 542 of 651 over 200 trials, docs/simulate.md)."""
     from sim_reference import simulate_one
+    from toothpbd.pipeline.learn import side_models
     from toothpbd.pipeline.simulate import jaw_generators
     from toothpbd.simulation.closed_loop import Models, side_tables, simulate
 
     samples, prims = processed
-    pig = prims[prims.jaw == "pig"]
-    sides = {}
-    for side in ("lingual", "buccal"):
-        segs = list(primitive_segments(samples, pig[pig.side == side]))
-        policy, _ = learn_policy("pig", side, segs, CFG.learn, seed=0)
-        reaction, _ = learn_reaction("pig", side, segs, pig, CFG.learn, seed=0)
-        sides[side] = side_tables(policy, reaction)
+    sides = {side: side_tables(m.policy, m.reaction)       # as learn_gmr learns them
+             for (_, side), m in side_models(samples, prims, CFG.learn, CFG.seed,
+                                             ("pig",)).items()}
     t = CFG.transform
     models = Models("pig", sides["lingual"], sides["buccal"],
                     calibrate_detector(CFG.learn, t.filter_tau_s, t.resample_hz))

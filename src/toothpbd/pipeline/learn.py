@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -21,8 +22,9 @@ from toothpbd.learning.detector import (
     watched_pushes,
 )
 from toothpbd.learning.gmr import ModelError, save_model
-from toothpbd.learning.policy import learn_policy
-from toothpbd.learning.reaction import learn_reaction
+from toothpbd.learning.params import LearnConfig
+from toothpbd.learning.policy import PolicyModel, learn_policy
+from toothpbd.learning.reaction import ReactionModel, learn_reaction
 from toothpbd.learning.segments import primitive_segments
 from toothpbd.pipeline import LOG, paths, summary
 from toothpbd.pipeline.provenance import check_provenance, write_provenance
@@ -45,17 +47,14 @@ def learn_gmr(cfg: Any) -> dict[str, Any]:
                      f"run transform dataset={c.dataset.name} first")
     samples = pd.read_parquet(paths.samples(out_paths))
     prims = pd.read_parquet(paths.primitives(out_paths))
-    lc = c.learn
-    rng = np.random.default_rng(c.seed)
-    seeds = [int(s) for s in rng.integers(0, 2**31 - 1, size=16)]
+    seeds = model_seeds(c.seed)
     models: dict[str, tuple[dict, dict]] = {}
     metrics: dict[str, Any] = {"policy": {}, "reaction": {}, "detector": None,
                                "dmp_vs_gmr": {}}
     policies, reactions, examples = {}, {}, {}
-    for (jaw, side), g in prims.groupby(["jaw", "side"], sort=True):
-        segs = list(primitive_segments(samples, g))
-        pol, m_pol = learn_policy(jaw, side, segs, lc, seeds[0])
-        rea, m_rea = learn_reaction(jaw, side, segs, prims[prims["jaw"] == jaw], lc, seeds[1])
+    for (jaw, side), fit in side_models(samples, prims, c.learn, c.seed).items():
+        pol, m_pol, rea, m_rea, segs = (fit.policy, fit.policy_fit, fit.reaction,
+                                        fit.reaction_fit, fit.segments)
         policies[(jaw, side)] = (pol, segs)
         reactions[(jaw, side)] = (rea, segs)
         models[f"policy_{jaw}_{side}"] = (pol.gmm.to_arrays(), pol.meta() | {"fit": m_pol})
@@ -87,6 +86,41 @@ def learn_gmr(cfg: Any) -> dict[str, Any]:
              flat["detector_recall"], files[0], len(written), plots,
              paths.scope_note(c.paths, out_paths, c.dataset.name))
     return metrics
+
+
+def model_seeds(seed: int) -> list[int]:
+    """The seeds of ``learn_gmr``, drawn from ``seed``: [0] the policies' EM, [1] the
+    reaction models', [2] the thesis's detector's."""
+    rng = np.random.default_rng(seed)
+    return [int(s) for s in rng.integers(0, 2**31 - 1, size=16)]
+
+
+@dataclass(frozen=True)
+class SideModels:
+    """The policy and the reaction model of one jaw and side, with their fit metrics and
+    the primitives they were learned from."""
+
+    policy: PolicyModel
+    policy_fit: dict
+    reaction: ReactionModel
+    reaction_fit: dict
+    segments: list
+
+
+def side_models(samples: pd.DataFrame, prims: pd.DataFrame, lc: LearnConfig, seed: int,
+                jaws: tuple[str, ...] | None = None) -> dict[tuple[str, str], SideModels]:
+    """Per (jaw, side) of ``prims`` (of ``jaws``; default every one), sorted, the models
+    ``learn_gmr`` learns with the seeds of :func:`model_seeds` of ``seed``."""
+    seeds = model_seeds(seed)
+    out = {}
+    for (jaw, side), g in prims.groupby(["jaw", "side"], sort=True):
+        if jaws is not None and jaw not in jaws:
+            continue
+        segs = list(primitive_segments(samples, g))
+        pol, m_pol = learn_policy(jaw, side, segs, lc, seeds[0])
+        rea, m_rea = learn_reaction(jaw, side, segs, prims[prims["jaw"] == jaw], lc, seeds[1])
+        out[(jaw, side)] = SideModels(pol, m_pol, rea, m_rea, segs)
+    return out
 
 
 def _detectors(c, samples: pd.DataFrame, prims: pd.DataFrame, seed: int):
