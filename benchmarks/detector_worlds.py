@@ -43,7 +43,8 @@ from toothpbd.learning.detector import (
 )
 from toothpbd.pipeline.learn import side_models
 from toothpbd.pipeline.simulate import jaw_generators
-from toothpbd.simulation.closed_loop import Models, side_tables, simulate
+from toothpbd.simulation.closed_loop import Models, bone_pushes, side_tables, simulate
+from toothpbd.simulation.metrics import gave_way_by_push
 from toothpbd.world.recorder import record_dataset
 
 REPO = Path(__file__).resolve().parents[1]
@@ -89,9 +90,12 @@ def world_row(name: str, overrides: tuple[str, ...], root: Path, n_trials: int) 
              for (_, side), m in side_models(samples, prims, lc, c.seed, ("pig",)).items()}
     s = c.simulate
     scale = np.exp(jaw_generators(c.seed)["pig"].normal(0.0, s.slope_perturbation, n_trials))
-    r = simulate(Models("pig", sides["lingual"], sides["buccal"], det), s, scale)
+    models = Models("pig", sides["lingual"], sides["buccal"], det)
+    r = simulate(models, s, scale)
     gave, stopped = int(r.pushes_gave_way.sum()), int(r.pushes_gave_way_stopped.sum())
     delay = r.first_fired_s - r.first_ultimate_s
+    first = [p for p in gave_way_by_push(r, bone_pushes(models, c.simulate))
+             if p["watched_push"] == 1]
     after = np.isfinite(delay) & (delay >= 0)
     return {"dataset": name, "overrides": " ".join(overrides),
             "held_out_pushes": held["pushes_watched"], "held_out_precision": held["precision"],
@@ -107,7 +111,9 @@ def world_row(name: str, overrides: tuple[str, ...], root: Path, n_trials: int) 
             "pushes_beyond": int(r.pushes_beyond.sum()),
             "pushes_beyond_stopped": int(r.pushes_beyond_stopped.sum()),
             "pushes_giving_way": gave, "pushes_giving_way_stopped": stopped,
-            "share_giving_way_stopped": stopped / gave if gave else None}
+            "share_giving_way_stopped": stopped / gave if gave else None,
+            "first_watched_push_giving_way": first[0]["giving_way"] if first else 0,
+            "first_watched_push_stopped": first[0]["stopped"] if first else 0}
 
 
 def table(rows: list[dict]) -> str:
@@ -116,14 +122,17 @@ def table(rows: list[dict]) -> str:
 
     lines = ["| dataset | held out: precision / recall / median delay | trials firing "
              "| pushes beyond the ultimate strength: stopped / giving way / all "
-             "| share of those giving way stopped |", "|---|---|---|---|---|"]
+             "| share of those giving way stopped "
+             "| first push after the bone: stopped / giving way |",
+             "|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(
             f"| {r['dataset']} | {f(r['held_out_precision'], '.2f')} / "
             f"{f(r['held_out_recall'], '.2f')} / {f(r['held_out_median_delay_s'], '+.2f')} s "
             f"| {r['trials_firing']} of {r['simulated_trials']} "
             f"| {r['pushes_giving_way_stopped']} / {r['pushes_giving_way']} / "
-            f"{r['pushes_beyond']} | {f(r['share_giving_way_stopped'], '.2f')} |")
+            f"{r['pushes_beyond']} | {f(r['share_giving_way_stopped'], '.2f')} "
+            f"| {r['first_watched_push_stopped']} / {r['first_watched_push_giving_way']} |")
     return "\n".join(lines) + "\n"
 
 

@@ -75,6 +75,7 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
     beyond_p = gave_p = False
     top = -math.inf
     beyond = beyond_stopped = gave_way = gave_way_stopped = 0
+    gave_pushes = []    # (lingual push, stopped by the detector) of the pushes giving way
     out = {"theta": [], "ref": [], "torque": [], "fz": []}
     for k in range(steps):
         if det is not None and k % every_det == 0:
@@ -148,6 +149,8 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
                     beyond_stopped += fire
                     gave_way += gave_p
                     gave_way_stopped += gave_p and fire
+                    if gave_p:
+                        gave_pushes.append((n_lingual, bool(fire)))
             if done:
                 to_lingual = side < 0
                 if to_lingual and plastic_entry:
@@ -231,4 +234,5 @@ def simulate_one(models, cfg, slope_scale: float) -> dict:
             "first_ultimate_s": first_ult, "first_fired_s": first_fire,
             "pushes_beyond": beyond, "pushes_beyond_stopped": beyond_stopped,
             "pushes_gave_way": gave_way, "pushes_gave_way_stopped": gave_way_stopped,
+            "gave_way_pushes": gave_pushes,
             **{k: np.asarray(v) for k, v in out.items()}}

@@ -232,7 +232,7 @@ def test_the_learned_pig_loop_equals_the_scalar_reference_and_stops_what_gives_w
     models, the detector of ``learn:``), 20 closed-loop trials of Ch 7-1: trial by trial
     the batched loop and the scalar reference (tests/sim_reference.py) stop alike,
     fire alike and count alike the pushes beyond the model's ultimate strength and
-    those in which the tooth gave way; and the detector stops at least three quarters
+    those in which the tooth gave way, push by push; and the detector stops at least three quarters
     of those (on the built-in data 542 of 651 over 200 trials, docs/simulate.md)."""
     from sim_reference import simulate_one
     from toothpbd.pipeline.learn import side_models
@@ -257,6 +257,9 @@ def test_the_learned_pig_loop_equals_the_scalar_reference_and_stops_what_gives_w
             (ref["stop"], ref["primitives"], ref["fired"]), i
         assert [int(getattr(batch, key)[i]) for key in keys] == [ref[key] for key in keys]
         np.testing.assert_equal(batch.first_fired_s[i], ref["first_fired_s"])
+        pushes = np.flatnonzero(batch.gave_way_at_push[i])
+        assert [(int(j) + 1, bool(batch.gave_way_stopped_at_push[i, j])) for j in pushes] \
+            == ref["gave_way_pushes"], i
     assert batch.pushes_gave_way.sum() > 0
     assert batch.pushes_gave_way_stopped.sum() >= 0.75 * batch.pushes_gave_way.sum()
 

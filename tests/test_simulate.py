@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -212,6 +213,12 @@ def test_pushes_beyond_the_ultimate_strength_are_counted_alike_in_both_implement
     for i, s in enumerate(scales):
         ref = simulate_one(m, cfg, float(s))
         assert [int(getattr(batch, k)[i]) for k in keys] == [ref[k] for k in keys], i
+        pushes = np.flatnonzero(batch.gave_way_at_push[i])
+        assert [(int(j) + 1, bool(batch.gave_way_stopped_at_push[i, j])) for j in pushes] \
+            == ref["gave_way_pushes"], i
+    np.testing.assert_array_equal(batch.gave_way_at_push.sum(axis=1), batch.pushes_gave_way)
+    np.testing.assert_array_equal(batch.gave_way_stopped_at_push.sum(axis=1),
+                                  batch.pushes_gave_way_stopped)
     assert (batch.pushes_gave_way > 0).any()
     assert (batch.pushes_gave_way <= batch.pushes_beyond).all()
     if blind:
@@ -220,6 +227,23 @@ def test_pushes_beyond_the_ultimate_strength_are_counted_alike_in_both_implement
         assert (batch.pushes_gave_way_stopped > 0).any()
         # a push that ends at the ultimate strength without the tooth giving way
         assert (batch.pushes_beyond > batch.pushes_gave_way).any()
+
+
+def test_the_pushes_giving_way_are_tallied_push_by_push():
+    """gave_way_by_push on known outcomes: three trials, two bone pushes; the tooth gives
+    way in lingual push 3 of all three (the detector stops two) and in push 5 of one
+    (stopped); pushes in which it never gives way are left out."""
+    from toothpbd.simulation.metrics import gave_way_by_push
+
+    gave = np.zeros((3, 6), dtype=bool)
+    stopped = np.zeros_like(gave)
+    gave[:, 2] = True
+    stopped[[0, 2], 2] = True
+    gave[1, 4] = stopped[1, 4] = True
+    r = SimpleNamespace(gave_way_at_push=gave, gave_way_stopped_at_push=stopped)
+    assert gave_way_by_push(r, 2) == [
+        {"lingual_push": 3, "watched_push": 1, "giving_way": 3, "stopped": 2},
+        {"lingual_push": 5, "watched_push": 3, "giving_way": 1, "stopped": 1}]
 
 
 @pytest.mark.parametrize("jaw", ["pig", "plastic"])
@@ -235,7 +259,7 @@ def test_compacting_finished_trials_changes_no_outcome(jaw):
                 "static_error", "overshoot", "max_ref", "max_ref_rate", "max_fz",
                 "final_slope", "slope_per_primitive", "first_ultimate_s", "first_fired_s",
                 "pushes_beyond", "pushes_beyond_stopped", "pushes_gave_way",
-                "pushes_gave_way_stopped"):
+                "pushes_gave_way_stopped", "gave_way_at_push", "gave_way_stopped_at_push"):
         np.testing.assert_array_equal(getattr(a, key), getattr(b, key), err_msg=key)
     for key in a.traces:
         np.testing.assert_array_equal(a.traces[key], b.traces[key], err_msg=key)

@@ -94,7 +94,8 @@ def simulate_summary(m: dict[str, Any]) -> Flat:
     """The key numbers of ``metrics/simulate.json``, per jaw: how many trials removed
     the tooth, after how many primitives, tracking, overshoot, the detector (trials in
     which it fired; the share of the pushes giving way beyond the model's ultimate
-    strength that it stopped), the largest commands."""
+    strength that it stopped, in all and in the first push it watches, after the
+    bone), the largest commands."""
     out: Flat = {"n_trials": m["config"]["n_trials"]}
     for jaw in ("pig", "plastic"):
         j = m.get(jaw)
@@ -110,6 +111,10 @@ def simulate_summary(m: dict[str, Any]) -> Flat:
         out[f"{jaw}_detector_trials_firing"] = _num(_get(j, "detector", "trials_firing"))
         out[f"{jaw}_detector_share_of_pushes_giving_way_stopped"] = _num(
             _get(j, "detector", "share_of_pushes_giving_way_stopped"))
+        first = [p for p in (_get(j, "detector", "pushes_giving_way_by_push") or [])
+                 if p["watched_push"] == 1]
+        out[f"{jaw}_detector_share_giving_way_stopped_first_watched_push"] = _num(
+            first[0]["stopped"] / first[0]["giving_way"] if first else None)
         out[f"{jaw}_max_commanded_angle_rad"] = _num(_get(j, "limits",
                                                           "max_commanded_angle_rad"))
         out[f"{jaw}_max_commanded_fz_N"] = _num(_get(j, "limits", "max_commanded_fz_N"))

@@ -17,7 +17,18 @@ from toothpbd.simulation.closed_loop import STOP_REASONS, STOP_REMOVED, Models, 
 from toothpbd.simulation.params import SimulateConfig
 
 
-def detector_metrics(r, used: bool) -> dict[str, Any]:
+def gave_way_by_push(r: Result, bone: int) -> list[dict[str, int]]:
+    """Per lingual push in which the tooth gave way beyond the model's ultimate strength
+    in some trial: its number, its number among the pushes the detector watches (after
+    the ``bone`` pushes that meet the bone), the trials in which it gave way there and
+    those in which the detector stopped it."""
+    gave, stopped = r.gave_way_at_push, r.gave_way_stopped_at_push
+    return [{"lingual_push": j + 1, "watched_push": j + 1 - bone,
+             "giving_way": int(gave[:, j].sum()), "stopped": int(stopped[:, j].sum())}
+            for j in range(gave.shape[1]) if gave[:, j].any()]
+
+
+def detector_metrics(r, used: bool, bone: int) -> dict[str, Any]:
     """When the detector fired against when the model's ultimate strength was reached.
 
     The model's ultimate strength is the end of the demonstrated lingual range
@@ -26,7 +37,9 @@ def detector_metrics(r, used: bool) -> dict[str, Any]:
     lingual pushes, those that went beyond it and those of them the detector
     stopped before the push ended; and of those, the ones in which the tooth gave
     way beyond it (τ_env fell the detector's ``drop_fraction`` below its largest
-    value in the push: a fall there was to detect) and those of them it stopped.
+    value in the push: a fall there was to detect) and those of them it stopped, in
+    all and per push (:func:`gave_way_by_push`; ``bone``: the pushes that meet the
+    bone, which the detector does not watch).
     """
     crossed = np.isfinite(r.first_ultimate_s)
     fired = np.isfinite(r.first_fired_s)
@@ -57,6 +70,7 @@ def detector_metrics(r, used: bool) -> dict[str, Any]:
         "share_of_pushes_giving_way_stopped": (float(r.pushes_gave_way_stopped.sum()
                                                      / r.pushes_gave_way.sum())
                                                if r.pushes_gave_way.sum() else None),
+        "pushes_giving_way_by_push": gave_way_by_push(r, bone),
     }
 
 
@@ -83,7 +97,7 @@ def jaw_metrics(r: Result, models: Models, s: SimulateConfig, detector_used: boo
             else None},
         "time_until_removal_s": float(np.median(r.stop_time_s[removed]))
         if removed.any() else None,
-        "detector": detector_metrics(r, detector_used),
+        "detector": detector_metrics(r, detector_used, bone_pushes(models, s)),
         "bone_pushes": {"used": bone_pushes(models, s),
                         "source": "config" if s.pig_bone_pushes is not None else
                         "learned" if jaw == "pig" else "no bone (plastic jaw)"},

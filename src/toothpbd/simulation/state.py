@@ -267,27 +267,45 @@ class Result:
     pushes_beyond_stopped: np.ndarray | None = None
     pushes_gave_way: np.ndarray | None = None
     pushes_gave_way_stopped: np.ndarray | None = None
+    gave_way_at_push: np.ndarray | None = None
+    gave_way_stopped_at_push: np.ndarray | None = None
 
 
 class Recorder:
     """The outcomes of all ``n`` trials, filled in as trials leave the arrays.
 
-    Also the lingual slope at the start of every primitive and, for the first
-    ``keep`` trials, the trajectories at the decision rate.
+    Also the lingual slope at the start of every primitive, the lingual pushes in which
+    the tooth gave way beyond the model's ultimate strength (and whether the detector
+    stopped them) and, for the first ``keep`` trials, the trajectories at the decision
+    rate.
     """
 
     def __init__(self, trials: Trials, keep: int) -> None:
         self.full = trials.select(np.ones(len(trials.ids), dtype=bool))
         self.keep = keep
         self.slope_log: list = []
+        self.gave_log: list = []
+        n = len(trials.ids)
+        self._gave = np.zeros(n, dtype=np.int64)
+        self._gave_stopped = np.zeros(n, dtype=np.int64)
         self.traces: dict[str, list] = {name: [] for name in TRACES}
 
     def switches(self, trials: Trials, sw: np.ndarray) -> None:
-        """Log the lingual slope of the trials that have just begun a primitive."""
+        """Log the lingual slope of the trials that have just begun a primitive, and the
+        number of the lingual push that has just ended giving way, if it did."""
         if sw.any():
             idx = np.flatnonzero(sw)
-            self.slope_log.append((trials.plan.n_prim[idx].copy(), trials.ids[idx],
+            ids = trials.ids[idx]
+            self.slope_log.append((trials.plan.n_prim[idx].copy(), ids,
                                    trials.tooth.slope_l[idx].copy()))
+            out = trials.out
+            gave = out.gave_way[idx] > self._gave[ids]
+            if gave.any():
+                stopped = out.gave_way_stopped[idx] > self._gave_stopped[ids]
+                self.gave_log.append((trials.plan.n_lingual[idx][gave].copy(), ids[gave],
+                                      stopped[gave]))
+                self._gave[ids] = out.gave_way[idx]
+                self._gave_stopped[ids] = out.gave_way_stopped[idx]
 
     def trace(self, t: float, trials: Trials) -> None:
         """Append the kept trials' state at time ``t`` (s)."""
@@ -307,12 +325,20 @@ class Recorder:
 
     def result(self) -> Result:
         """The outcomes of every trial; the lingual slope per primitive is
-        ``(n, max primitives)``, NaN after a trial's end."""
+        ``(n, max primitives)``, NaN after a trial's end; whether the tooth gave way
+        beyond the model's ultimate strength in lingual push j + 1, and whether the
+        detector stopped that push, ``(n, max lingual pushes)``."""
         f = self.full
         slopes = np.full((len(f.ids), int(f.plan.n_prim.max()) + 1), np.nan)
         slopes[:, 1] = f.tooth.slope_l0
         for prim, idx, value in self.slope_log:
             slopes[idx, prim] = value
+        width = int(f.plan.n_lingual.max())
+        gave = np.zeros((len(f.ids), width), dtype=bool)
+        gave_stopped = np.zeros_like(gave)
+        for push, idx, stopped in self.gave_log:
+            gave[idx, push - 1] = True
+            gave_stopped[idx, push - 1] = stopped
         o = f.out
         return Result(stop=o.stop, stop_time_s=o.stop_t, primitives=f.plan.n_prim,
                       detector_fired=o.fired, sq_error=o.sq, n_samples=o.cnt,
@@ -322,4 +348,5 @@ class Recorder:
                       slope_per_primitive=slopes[:, 1:], first_ultimate_s=o.first_ult,
                       first_fired_s=o.first_fire, pushes_beyond=o.beyond,
                       pushes_beyond_stopped=o.beyond_stopped, pushes_gave_way=o.gave_way,
-                      pushes_gave_way_stopped=o.gave_way_stopped)
+                      pushes_gave_way_stopped=o.gave_way_stopped, gave_way_at_push=gave,
+                      gave_way_stopped_at_push=gave_stopped)
