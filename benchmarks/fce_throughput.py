@@ -3,16 +3,17 @@
 One process (``execution.n_jobs=1``) runs the same hypothesis twice: with
 ``execution.fce_batch_size=1``, the per-trial reference path (one robot, one rig tooth,
 one control node at a time; each recording written, read back from its files and
-analysed with the reference implementations: the slow-downs and plateaus segmented one
-primitive at a time), and with the configured batch size (the robots, the rig and the
-control node stepped for all trials at once; each recording ingested from memory as
-written, its segmentations solved together). The two runs give the same trial table
+analysed), and with the configured batch size (the robots, the rig and the control node
+stepped for all trials at once; each recording ingested from memory as written). Both
+analyse a recording without the events of Sec 4-4 (change points, slow-downs, plateaus,
+cracks), which no FCE measure reads. The two runs give the same trial table
 (checked here, and in ``tests/test_batch.py``). It prints both throughputs, their ratio
 in wall and in CPU time, and the time a sweep of ``SWEEP_WORLDS`` worlds of
 ``SWEEP_TRIALS`` trials would take on two cores at each CPU throughput; and the robot +
 rig + recording part alone, where batching the simulation acts, so the share of the
 analysis is visible; and the batched run with the BLAS and OpenMP thread pools at their
-defaults, against the one thread each job gets (``experiments.trials.single_threaded``).
+defaults, against the one thread each job gets (``experiments.trials.single_threaded``),
+and with the events searched for as well.
 
 Run with ``.venv/bin/python benchmarks/fce_throughput.py [trials_per_arm]``; it is part
 of ``make bench`` (``benchmarks/run.py``). Quote results with the machine (2 cores here).
@@ -61,11 +62,25 @@ def _with_default_pools(models: Path, trials: int) -> tuple[float, float]:
     from toothpbd.experiments import trials as trials_mod
 
     original = trials_mod.run_trials
-    trials_mod.run_trials = lambda jobs, n_jobs, job=None: [job(j) for j in jobs]
+    trials_mod.run_trials = lambda jobs, n_jobs, job=trials_mod._run_job: [job(j) for j in jobs]
     try:
         w, c, _, _ = _experiment(models, trials, None)
     finally:
         trials_mod.run_trials = original
+    return w, c
+
+
+def _with_events(models: Path, trials: int) -> tuple[float, float]:
+    """(wall, CPU) seconds of the batched run with each recording's events of Sec 4-4
+    searched for as well (``transform`` does; the FCE's measures do not read them)."""
+    from toothpbd.analysis.analyse import analyse_demo
+    from toothpbd.experiments import trials as trials_mod
+
+    trials_mod.analyse_demo = lambda *a, **k: analyse_demo(*a, **{**k, "events": True})
+    try:
+        w, c, _, _ = _experiment(models, trials, None)
+    finally:
+        trials_mod.analyse_demo = analyse_demo
     return w, c
 
 
@@ -128,6 +143,9 @@ def bench_fce_throughput(trials_per_arm: int = 20, repeats: int = 3) -> None:
     print(f"  batched with the numerical libraries' default thread pools instead of one "
           f"thread: {wp:.1f} s wall, {cp:.1f} s CPU ({cp / n * 1e3:.0f} ms per trial, "
           f"{cp / cb:.2f}x the single-threaded CPU time)")
+    we, ce = min(_with_events(models, trials_per_arm) for _ in range(repeats))
+    print(f"  batched with the events of Sec 4-4 searched for as well: {we:.1f} s wall, "
+          f"{ce:.1f} s CPU ({ce / n * 1e3:.0f} ms per trial, {ce / cb:.2f}x)")
     one, batched, m = _runs_only(models, trials_per_arm, size)
     print(f"  robot + rig + recording alone: per-trial {m / one:.1f} trials/s, batched "
           f"{m / batched:.1f} trials/s -> {one / batched:.2f}x; the rest of a batched trial "

@@ -344,3 +344,26 @@ def test_the_analysis_is_that_of_the_reference_segmentations_on_the_rig(result, 
         assert d.qc == ref.qc
         checked += int((ref.changepoints["kind"].isin(["slowdown", "plateau"])).any())
     assert checked >= 4   # the recordings hold slow-downs and plateaus
+
+
+def test_without_events_the_analysis_is_the_same_but_for_them(result, ingested):
+    """``analyse_demo(..., events=False)`` (what the FCE runs): the same samples,
+    primitives, raw table and QC, to the bit, without change points, slow-downs,
+    plateaus and cracks (their counts None)."""
+    names = ("changepoint_passes", "changepoint_candidates", "changepoints", "slowdowns",
+             "plateaus", "cracks")
+    for d in result.demos[:6]:
+        samples = ingested.samples[ingested.samples["demo_id"] == d.demo_id]
+        lean = analyse_demo(d.demo_id, samples.reset_index(drop=True),
+                            ingested.setups[d.demo_id], CFG.transform, events=False)
+        assert len(d.changepoints) > 0 and len(lean.changepoints) == 0
+        assert list(lean.changepoints.columns) == list(d.changepoints.columns)
+        assert len(lean.cracks) == 0
+        pd.testing.assert_frame_equal(lean.primitives, d.primitives, check_exact=True)
+        pd.testing.assert_frame_equal(lean.samples, d.samples, check_exact=True)
+        for key in ("t", "values", "filtered_untrimmed"):
+            np.testing.assert_array_equal(lean.raw[key], d.raw[key])
+        assert lean.raw["trim"] == d.raw["trim"]
+        assert {k: v for k, v in lean.qc.items() if k not in names} == \
+            {k: v for k, v in d.qc.items() if k not in names}
+        assert all(lean.qc[k] is None for k in names)

@@ -153,6 +153,12 @@ def _blas_threads(_job: tuple) -> int:
     return max(p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas")
 
 
+def _has_blas_pool() -> bool:
+    from threadpoolctl import threadpool_info
+
+    return any(p["user_api"] == "blas" for p in threadpool_info())
+
+
 @pytest.mark.parametrize("n_jobs", [1, 2])
 def test_trials_run_with_single_threaded_numerical_libraries(n_jobs):
     """run_trials runs each job with one BLAS thread, in this process and in forked ones,
@@ -161,6 +167,8 @@ def test_trials_run_with_single_threaded_numerical_libraries(n_jobs):
 
     from toothpbd.experiments.trials import run_trials
 
+    if not _has_blas_pool():
+        pytest.skip("numpy's BLAS exposes no thread pool here")
     with threadpool_limits(limits=2):
         before = threadpool_info()
         assert _blas_threads(()) == 2
@@ -182,7 +190,7 @@ def test_the_experiment_gives_the_same_trials_whatever_the_blas_threads(models_d
 
     jobs_seen = []
 
-    def two_threads(jobs, n_jobs, job=None):
+    def two_threads(jobs, n_jobs, job=trials_mod._run_job):
         jobs_seen.append(len(jobs))
         with threadpool_limits(limits=2):
             return [job(j) for j in jobs]

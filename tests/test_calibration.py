@@ -38,8 +38,8 @@ def _run(hypothesis: str, trials: int, *overrides: str):
 
 def test_the_models_hash_covers_what_the_fce_reads_and_not_where_it_lies(models_dir, tmp_path):
     """models_sha256: the same for a copy of the models elsewhere; different when a
-    policy's metadata (goal, duration: read by the FCE) or arrays change; unchanged by a
-    model the FCE does not read (a reaction model)."""
+    policy file the FCE loads changes, its metadata or its arrays; unchanged by a model
+    the FCE does not load (a reaction model)."""
     import shutil
 
     base = cal.models_sha256(models_dir)

@@ -237,7 +237,7 @@ def test_the_learned_pig_loop_equals_the_scalar_reference_and_stops_what_gives_w
     from sim_reference import simulate_one
     from toothpbd.pipeline.learn import side_models
     from toothpbd.pipeline.simulate import jaw_generators
-    from toothpbd.simulation.closed_loop import Models, side_tables, simulate
+    from toothpbd.simulation.closed_loop import Models, bone_pushes, side_tables, simulate
 
     samples, prims = processed
     sides = {side: side_tables(m.policy, m.reaction)       # as learn_gmr learns them
@@ -262,6 +262,9 @@ def test_the_learned_pig_loop_equals_the_scalar_reference_and_stops_what_gives_w
             == ref["gave_way_pushes"], i
     assert batch.pushes_gave_way.sum() > 0
     assert batch.pushes_gave_way_stopped.sum() >= 0.75 * batch.pushes_gave_way.sum()
+    bone = bone_pushes(models, s)       # the pushes that meet the bone are not watched
+    assert bone > 0 and not batch.gave_way_at_push[:, :bone].any()
+    assert batch.gave_way_at_push[:, bone].any()
 
 
 def test_the_robot_view_is_the_causal_filter_of_the_samples():

@@ -20,6 +20,7 @@ from toothpbd.simulation.closed_loop import (
     Models,
     SideTables,
     beyond_range,
+    bone_pushes,
     simulate,
 )
 from toothpbd.simulation.params import check_simulate
@@ -216,6 +217,9 @@ def test_pushes_beyond_the_ultimate_strength_are_counted_alike_in_both_implement
         pushes = np.flatnonzero(batch.gave_way_at_push[i])
         assert [(int(j) + 1, bool(batch.gave_way_stopped_at_push[i, j])) for j in pushes] \
             == ref["gave_way_pushes"], i
+    bone = bone_pushes(m, cfg)
+    assert bone > 0 and not batch.gave_way_at_push[:, :bone].any()   # the bone is not watched
+    assert batch.gave_way_at_push[:, bone:].any()
     np.testing.assert_array_equal(batch.gave_way_at_push.sum(axis=1), batch.pushes_gave_way)
     np.testing.assert_array_equal(batch.gave_way_stopped_at_push.sum(axis=1),
                                   batch.pushes_gave_way_stopped)
@@ -244,6 +248,24 @@ def test_the_pushes_giving_way_are_tallied_push_by_push():
     assert gave_way_by_push(r, 2) == [
         {"lingual_push": 3, "watched_push": 1, "giving_way": 3, "stopped": 2},
         {"lingual_push": 5, "watched_push": 3, "giving_way": 1, "stopped": 1}]
+
+
+def test_the_flat_summary_gives_the_share_stopped_of_the_first_watched_push():
+    """simulate_summary: the first watched push's share is its stopped / giving way
+    (watched_push 1, whatever its lingual number); null where no push gives way."""
+    from toothpbd.pipeline.summary import simulate_summary
+
+    def jaw(by_push):
+        return {"stop": {"removed": 3}, "detector": {
+            "trials_firing": 3, "share_of_pushes_giving_way_stopped": 0.5,
+            "pushes_giving_way_by_push": by_push}}
+
+    flat = simulate_summary({"config": {"n_trials": 3}, "pig": jaw([
+        {"lingual_push": 4, "watched_push": 1, "giving_way": 8, "stopped": 2},
+        {"lingual_push": 5, "watched_push": 2, "giving_way": 8, "stopped": 8}]),
+        "plastic": jaw([])})
+    assert flat["pig_detector_share_of_first_watched_pushes_giving_way_stopped"] == 0.25
+    assert flat["plastic_detector_share_of_first_watched_pushes_giving_way_stopped"] is None
 
 
 @pytest.mark.parametrize("jaw", ["pig", "plastic"])

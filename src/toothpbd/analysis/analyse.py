@@ -554,7 +554,7 @@ def _cracks(demo_id: str, t_raw: np.ndarray, raw: np.ndarray, setup: Setup, t: n
 
 
 def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: TransformConfig,
-                 reference: bool = False) -> DemoAnalysis:
+                 reference: bool = False, events: bool = True) -> DemoAnalysis:
     """Run the per-demonstration analysis of Ch 4 on aligned samples of one demonstration.
 
     Tooth frame (:func:`_tooth_frame_table`) → resampling and filter
@@ -565,7 +565,10 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
     (:func:`_change_points`) → cracks (:func:`_cracks`).
 
     With ``reference``, the slow-downs and plateaus are segmented one primitive at a
-    time (the reference implementation; the result is the same).
+    time (the reference implementation; the result is the same). Without ``events``
+    the change points, slow-downs, plateaus and cracks are not searched for (an empty
+    ``changepoints`` table, no cracks, their counts in ``qc`` None); everything else
+    is the same, to the bit.
 
     Raises
     ------
@@ -605,15 +608,23 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
     filt[:, block(TORQUE)] = tq
     primitives = pd.DataFrame(rows, columns=list(PRIMITIVE_COLUMNS))
 
-    movement, cp = _change_points(demo_id, t, ox, len(prims), prim_index, cfg)
-    slowdowns = _slowdowns(demo_id, t, ox_raw, ox_light, prims, cfg, reference)
-    tx_raw = transport_torque(unfilt[:, block(TORQUE)], unfilt[:, block(FORCE)],
-                              np.array([0.0, *c_all]))[:, TORQUE.index("tx_Nm")]
-    lag = max(1, math.ceil(cfg.resample_hz / float(setup.rates_hz["wrench"]) - 1e-9))
-    plateaus = _plateaus(demo_id, t, ox_raw, tx_raw, ox_light, prims, slowdowns, lag, cfg,
-                         reference)
-    cracks, t_crack = _cracks(demo_id, t_raw, raw, setup, t, vel, c_all, prim_index, cfg)
-    changepoints = pd.concat([movement, slowdowns, plateaus, cracks], ignore_index=True)
+    if events:
+        movement, cp = _change_points(demo_id, t, ox, len(prims), prim_index, cfg)
+        slowdowns = _slowdowns(demo_id, t, ox_raw, ox_light, prims, cfg, reference)
+        tx_raw = transport_torque(unfilt[:, block(TORQUE)], unfilt[:, block(FORCE)],
+                                  np.array([0.0, *c_all]))[:, TORQUE.index("tx_Nm")]
+        lag = max(1, math.ceil(cfg.resample_hz / float(setup.rates_hz["wrench"]) - 1e-9))
+        plateaus = _plateaus(demo_id, t, ox_raw, tx_raw, ox_light, prims, slowdowns, lag,
+                             cfg, reference)
+        cracks, t_crack = _cracks(demo_id, t_raw, raw, setup, t, vel, c_all, prim_index, cfg)
+        changepoints = pd.concat([movement, slowdowns, plateaus, cracks], ignore_index=True)
+        counts = {"changepoint_passes": cp.passes, "changepoint_candidates": len(cp.candidates),
+                  "changepoints": len(cp.points), "slowdowns": len(slowdowns),
+                  "plateaus": len(plateaus), "cracks": len(t_crack)}
+    else:
+        changepoints, t_crack = _events([]), np.zeros(0)
+        counts = dict.fromkeys(("changepoint_passes", "changepoint_candidates", "changepoints",
+                                "slowdowns", "plateaus", "cracks"))
 
     out = pd.DataFrame(filt, columns=list(VARIABLES))
     out.insert(0, "t_s", t)
@@ -632,12 +643,7 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
         "rest_angle_rad": theta_rest,
         "trim_overall_r": cut.overall_r,
         "primitives": len(prims),
-        "changepoint_passes": cp.passes,
-        "changepoint_candidates": len(cp.candidates),
-        "changepoints": len(cp.points),
-        "slowdowns": len(slowdowns),
-        "plateaus": len(plateaus),
-        "cracks": len(t_crack),
+        **counts,
         "rotation_centre": {"centre_y_m": float(c_all[0]), "centre_z_m": float(c_all[1]),
                             "radius_m": r_all},
         "rotation_centres_per_primitive": [

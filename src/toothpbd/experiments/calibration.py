@@ -355,8 +355,9 @@ def summarize(table: pd.DataFrame, alpha: float, level: float) -> dict:
 
 
 def models_sha256(models: str | Path) -> str:
-    """SHA-256 over what the FCE reads of ``models``: every ``policy_*`` model, its arrays
-    (``.npz``) and its metadata (``.json``), each with its file name, in name order."""
+    """SHA-256 over the files of ``models`` the FCE loads: every ``policy_*`` model, its
+    arrays (``.npz``) and its metadata (``.json``), each with its file name, in name
+    order (the FCE uses the arrays' shapes; the metadata it parses is hashed too)."""
     digest = hashlib.sha256()
     for path in sorted(p for p in Path(models).glob("policy_*")
                        if p.suffix in (".npz", ".json")):

@@ -180,13 +180,12 @@ def teeth(cfg: FceRun, policy: FcePolicyConfig, arm: int) -> list[tuple[ToothPar
 
 
 def _run_job(job: tuple) -> dict:
-    """Run one trial, write its recording into ``raw_dir`` and analyse it from there: the
-    per-trial reference path, with the reference implementations of the analysis
-    (:func:`analyse_trial` with ``reference``)."""
+    """Run one trial, write its recording into ``raw_dir`` and analyse it from there, read
+    back from its files: the per-trial reference path."""
     trial_id, arm, k, params, policy, cfg, shapes, seed, raw_dir = job
     r = run_trial(trial_id, params, policy, cfg, shapes, seed)
     write_recordings([r], raw_dir)
-    out = analyse_trial(trial_id, arm, k, policy, cfg, raw_dir, reference=True)
+    out = analyse_trial(trial_id, arm, k, policy, cfg, raw_dir)
     out["row"]["clipped_commands"] = r["clipped"]
     out.update(commands=r["commands"], actual=r["actual"], node=r["node"])
     return out
@@ -246,14 +245,14 @@ def _analyse_job(job: tuple) -> dict:
 
 
 def analyse_trial(trial_id: str, arm: str, k: int, policy: FcePolicyConfig, cfg: FceRun,
-                  raw_dir: Path, reference: bool = False,
+                  raw_dir: Path,
                   loaded: dict[str, tuple[Recording, list[Problem]]] | None = None) -> dict:
     """Ingest and analyse the recording ``raw_dir/<trial_id>``; its row of the trial table.
 
-    ``reference`` runs the reference implementations of the analysis
-    (:func:`~toothpbd.analysis.analyse.analyse_demo`'s); the result is the same.
-    ``loaded``: the recording as read from ``raw_dir`` (:func:`write_recordings`), if
-    it is in memory (:func:`~toothpbd.data.ingest.ingest_dataset`).
+    The analysis is :func:`~toothpbd.analysis.analyse.analyse_demo` without the events
+    of Sec 4-4, which no measure reads. ``loaded``: the recording as read from
+    ``raw_dir`` (:func:`write_recordings`), if it is in memory
+    (:func:`~toothpbd.data.ingest.ingest_dataset`).
     """
 
     row: dict[str, Any] = {"hypothesis": cfg.hypothesis.name, "arm": arm, "trial": k,
@@ -279,9 +278,11 @@ def analyse_trial(trial_id: str, arm: str, k: int, policy: FcePolicyConfig, cfg:
         "rows_dropped_unaligned": q["alignment"]["rows_dropped_outside_overlap"]
         + q["alignment"]["rows_dropped_in_wrench_gap"],
         "rows_aligned": q["rows_out"]})
+    # the measures read the samples, the primitives and the contour, not the events of
+    # Sec 4-4 (change points, slow-downs, plateaus, cracks), which are not searched for
     try:
         a = analyse_demo(trial_id, ing.samples.drop(columns="demo_id"), setup, cfg.transform,
-                         reference)
+                         events=False)
     except RecordingError as exc:
         row.update({"analysed": False, "analysis_error": str(exc)})
         row["met"] = meets(cfg.hypothesis.criterion, obs)

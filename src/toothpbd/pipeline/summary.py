@@ -113,7 +113,7 @@ def simulate_summary(m: dict[str, Any]) -> Flat:
             _get(j, "detector", "share_of_pushes_giving_way_stopped"))
         first = [p for p in (_get(j, "detector", "pushes_giving_way_by_push") or [])
                  if p["watched_push"] == 1]
-        out[f"{jaw}_detector_share_giving_way_stopped_first_watched_push"] = _num(
+        out[f"{jaw}_detector_share_of_first_watched_pushes_giving_way_stopped"] = _num(
             first[0]["stopped"] / first[0]["giving_way"] if first else None)
         out[f"{jaw}_max_commanded_angle_rad"] = _num(_get(j, "limits",
                                                           "max_commanded_angle_rad"))
