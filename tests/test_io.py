@@ -229,6 +229,40 @@ runpy.run_path(stage, run_name="__main__")
 '''
 
 
+def test_recordings_are_written_whole_and_flushed_only_with_their_output_set(tmp_path,
+                                                                             monkeypatch):
+    """write_recordings moves each file into place whole (a temporary, then a rename) and
+    does not fsync it; the output set that holds them fsyncs every one of them before
+    it publishes the directory."""
+    import os
+    from types import SimpleNamespace
+
+    from toothpbd import io
+    from toothpbd.experiments.trials import write_recordings
+
+    synced, moved = [], []
+    real_fsync, real_replace = os.fsync, os.replace
+    monkeypatch.setattr(io.os, "fsync", lambda fd: (synced.append(
+        os.readlink(f"/proc/self/fd/{fd}")), real_fsync(fd))[1])
+    monkeypatch.setattr(io.os, "replace", lambda a, b: (moved.append(str(b)),
+                                                         real_replace(a, b))[1])
+    frame = pd.DataFrame({"t_s": [0.0, 0.01], "x_m": [0.0, 1.0]})
+    trial = {"trial_id": "a_00", "pose": frame, "wrench": frame,
+             "setup": SimpleNamespace(to_dict=lambda: {"demo_id": "a_00"}),
+             "truth": {"outcome": {"extracted": True}}}
+    raw = tmp_path / "raw"
+    with io.output_set([], [raw]) as tmp:
+        write_recordings([trial], tmp[raw])
+        written = sorted(str(p.relative_to(tmp[raw])) for p in tmp[raw].rglob("*")
+                         if p.is_file())
+        assert written == ["a_00/pose.parquet", "a_00/setup.yaml", "a_00/wrench.parquet",
+                           "truth/a_00.json"]
+        assert len(moved) == 4 and synced == []
+    assert sorted(str(p.relative_to(raw)) for p in raw.rglob("*") if p.is_file()) == written
+    for name in written:      # flushed when the set was published, under its temporary name
+        assert any(s.endswith(name) for s in synced), name
+
+
 def test_a_killed_transform_stage_leaves_the_old_or_the_new_outputs(tmp_path):
     """The transform stage killed with SIGKILL after its first output moved into place
     (samples new, the rest old) is rolled forward to the new set by the next run's first

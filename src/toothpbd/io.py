@@ -146,12 +146,14 @@ def _replace_dir(tmp: Path, target: Path) -> None:
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
+def atomic_path(path: str | os.PathLike[str], sync: bool = True) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; move it onto ``path`` on success.
 
-    The file is flushed to disk before the move. On an exception the temporary
-    file is removed and ``path`` is untouched; temporary files of earlier,
-    killed writes of ``path`` are removed first.
+    The file is flushed to disk before the move (without ``sync``, not: for files in a
+    directory that is flushed as a whole when it is published, e.g. by
+    :func:`output_set`, or thrown away). On an exception the temporary file is removed
+    and ``path`` is untouched; temporary files of earlier, killed writes of ``path``
+    are removed first.
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -159,9 +161,11 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     tmp = _temp_file(target)
     try:
         yield tmp
-        _fsync_file(tmp)
+        if sync:
+            _fsync_file(tmp)
         os.replace(tmp, target)
-        _fsync_dir(target.parent)
+        if sync:
+            _fsync_dir(target.parent)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
@@ -296,10 +300,10 @@ def write_parquet(df: pd.DataFrame, path: str | os.PathLike[str]) -> Path:
     return write_table(table_from_frame(df), path)
 
 
-def write_table(table: pa.Table, path: str | os.PathLike[str]) -> Path:
+def write_table(table: pa.Table, path: str | os.PathLike[str], sync: bool = True) -> Path:
     """Write the Arrow ``table`` (e.g. of :func:`table_from_frame`) as :func:`write_parquet`
-    writes a frame."""
-    with atomic_path(path) as tmp:
+    writes a frame (``sync``: as :func:`atomic_path`)."""
+    with atomic_path(path, sync) as tmp:
         pq.write_table(
             table,
             tmp,
@@ -337,10 +341,11 @@ def _jsonable(obj: Any) -> Any:
     return obj
 
 
-def write_json(obj: Any, path: str | os.PathLike[str]) -> Path:
-    """Write ``obj`` as indented JSON; non-finite floats become ``null``."""
+def write_json(obj: Any, path: str | os.PathLike[str], sync: bool = True) -> Path:
+    """Write ``obj`` as indented JSON; non-finite floats become ``null`` (``sync``: as
+    :func:`atomic_path`)."""
     text = json.dumps(_jsonable(obj), indent=2, allow_nan=False) + "\n"
-    with atomic_path(path) as tmp:
+    with atomic_path(path, sync) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return Path(path)
 
@@ -355,8 +360,8 @@ def write_yaml(obj: Any, path: str | os.PathLike[str]) -> Path:
     return write_text(yaml_text(obj), path)
 
 
-def write_text(text: str, path: str | os.PathLike[str]) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` atomically."""
-    with atomic_path(path) as tmp:
+def write_text(text: str, path: str | os.PathLike[str], sync: bool = True) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically (``sync``: as :func:`atomic_path`)."""
+    with atomic_path(path, sync) as tmp:
         tmp.write_text(text, encoding="utf-8")
     return Path(path)

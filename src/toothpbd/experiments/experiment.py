@@ -51,6 +51,8 @@ def run_experiment(cfg: FceRun, models_dir: str | Path, raw_dir: Path) -> Experi
     robots and the rig stepped together, each trial then recorded and analysed; the
     batches are split over ``n_jobs`` processes (``execution.n_jobs``). A trial's result
     does not depend on its batch; ``batch_size`` 1 runs the per-trial reference path.
+    The recordings are not flushed to disk one by one (:func:`write_recordings`):
+    ``raw_dir`` is flushed by whoever publishes it (the stage's output set).
     """
     h = cfg.hypothesis
     policies = arm_policies(cfg)

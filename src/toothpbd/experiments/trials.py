@@ -361,6 +361,10 @@ def write_recordings(results: list[dict], raw_dir: Path, read_back: bool = False
                      ) -> dict[str, tuple[Recording, list[Problem]]]:
     """Write every trial in the raw format (``docs/recording-format.md``) plus its truth.
 
+    Each file is written atomically but not flushed to disk on its own: ``raw_dir`` is
+    a stage's output directory, which :func:`~toothpbd.io.output_set` flushes as a
+    whole before it publishes it, or a temporary one (robustness maps, calibration).
+
     Returns
     -------
     dict
@@ -374,10 +378,10 @@ def write_recordings(results: list[dict], raw_dir: Path, read_back: bool = False
         d = raw_dir / r["trial_id"]
         tables = {name: table_from_frame(r[name]) for name in ("pose", "wrench")}
         for name, table in tables.items():
-            write_table(table, d / f"{name}.parquet")
+            write_table(table, d / f"{name}.parquet", sync=False)
         text = yaml_text(r["setup"].to_dict())
-        write_text(text, d / SETUP_FILE)
-        write_json(r["truth"], truth_path(raw_dir, r["trial_id"]))
+        write_text(text, d / SETUP_FILE, sync=False)
+        write_json(r["truth"], truth_path(raw_dir, r["trial_id"]), sync=False)
         if read_back:
             out[r["trial_id"]] = recording_from_memory(d, text, tables)
     return out
