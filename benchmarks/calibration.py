@@ -8,7 +8,7 @@ processes. The true rates of each effect family come first (robot and rig only,
 (a flat ``summary``, the breakdowns, the effect families, the commit and configuration)
 and ``calibration_worlds.csv`` (a row per world); both are the same bytes for the same
 commit, configuration and models, whatever ``--jobs``. Not part of ``make bench``
-(about an hour on the 2 shared cores for the configured 200 + 200 worlds).
+(about 20 min on the 2 cores for the configured 200 + 200 worlds).
 
 Run with::
 
