@@ -16,7 +16,7 @@ repro: $(STAMP)  ## run the whole pipeline (dvc repro) on the built-in dataset
 	$(BIN)/dvc repro   # stage commands find .venv themselves (stages/python)
 
 test: $(STAMP)  ## run the test suite
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto   # one worker per core (pytest-xdist)
 
 lint: $(STAMP)  ## ruff and the import-linter contracts
 	$(BIN)/ruff check src tests stages benchmarks

@@ -1,6 +1,7 @@
 """Benchmarks, printed as ratios against a budget or a baseline measured in the same process.
 
-Run with ``make bench``. Quote results with the machine (2 cores here).
+Run with ``make bench`` (``benchmarks/run.py --pipeline`` adds `dvc repro` of the whole
+chain in a fresh clone). Quote results with the machine (2 cores here).
 """
 
 from __future__ import annotations
@@ -8,6 +9,7 @@ from __future__ import annotations
 import os
 import platform
 import shutil
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -325,25 +327,42 @@ def bench_parallel_ceiling(n: int = 6_000_000, tasks: int = 4) -> float:
     return ratio
 
 
-def bench_pipeline() -> None:
-    """`dvc repro` of the whole chain in a fresh clone (budget 3 min), then a no-op (3 s)."""
+def bench_pipeline(full: bool = False) -> None:
+    """A no-op `dvc repro` of this checkout (budget 3 s), when `make repro` has brought it
+    up to date (`dvc status` clean; otherwise skipped, as a repro would run stages here);
+    with ``full`` (``--pipeline``) first `dvc repro` of the whole chain in a fresh clone,
+    which is what `make repro` does and takes as long (the README gives its time)."""
+    import json
     import subprocess
-    import sys
 
-    root = Path(tempfile.mkdtemp())
-    repo = root / "clone"
-    subprocess.run(["git", "clone", "-q", str(REPO), str(repo)], check=True)
+    dvc = str(Path(sys.executable).parent / "dvc")
     env = {**os.environ, "PATH": f"{Path(sys.executable).parent}:{os.environ['PATH']}"}
-    dvc = [str(Path(sys.executable).parent / "dvc"), "repro"]
+    if full:
+        root = Path(tempfile.mkdtemp())
+        repo = root / "clone"
+        subprocess.run(["git", "clone", "-q", str(REPO), str(repo)], check=True)
+        t0 = time.perf_counter()
+        subprocess.run([dvc, "repro"], cwd=repo, env=env, check=True, capture_output=True)
+        full_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        subprocess.run([dvc, "repro"], cwd=repo, env=env, check=True, capture_output=True)
+        noop = time.perf_counter() - t0
+        shutil.rmtree(root)
+        print(f"dvc repro of the whole chain in a fresh clone: {full_s:.0f} s; no-op dvc repro "
+              f"{noop:.1f} s (budget 3 s -> {3.0 / noop:.1f}x under)")
+        return
+    status = subprocess.run([dvc, "status", "--json"], cwd=REPO, env=env, check=False,
+                            capture_output=True, text=True)
+    if status.returncode != 0 or json.loads(status.stdout or "{}"):
+        print("no-op dvc repro: skipped (this checkout is not up to date: `dvc status`; run "
+              "`make repro` first)")
+        return
     t0 = time.perf_counter()
-    subprocess.run(dvc, cwd=repo, env=env, check=True, capture_output=True)
-    full = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    subprocess.run(dvc, cwd=repo, env=env, check=True, capture_output=True)
+    subprocess.run([dvc, "repro"], cwd=REPO, env=env, check=True, capture_output=True)
     noop = time.perf_counter() - t0
-    shutil.rmtree(root)
-    print(f"dvc repro in a fresh clone: {full:.0f} s (budget 180 s -> {180 / full:.1f}x under); "
-          f"no-op dvc repro {noop:.1f} s (budget 3 s)")
+    print(f"no-op dvc repro of this checkout: {noop:.1f} s (budget 3 s -> {3.0 / noop:.1f}x "
+          "under); the whole chain: `make repro` (README), or `benchmarks/run.py --pipeline` "
+          "for a fresh clone's")
 
 
 def main() -> None:
@@ -360,7 +379,7 @@ def main() -> None:
     bench_fce()
     bench_fce_throughput()
     bench_sweep()
-    bench_pipeline()
+    bench_pipeline(full="--pipeline" in sys.argv[1:])
 
 
 if __name__ == "__main__":
