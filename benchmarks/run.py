@@ -357,12 +357,14 @@ def bench_pipeline(full: bool = False) -> None:
         print("no-op dvc repro: skipped (this checkout is not up to date: `dvc status`; run "
               "`make repro` first)")
         return
-    t0 = time.perf_counter()
-    subprocess.run([dvc, "repro"], cwd=REPO, env=env, check=True, capture_output=True)
-    noop = time.perf_counter() - t0
-    print(f"no-op dvc repro of this checkout: {noop:.1f} s (budget 3 s -> {3.0 / noop:.1f}x "
-          "under); the whole chain: `make repro` (README), or `benchmarks/run.py --pipeline` "
-          "for a fresh clone's")
+    times = []
+    for _ in range(2):   # the first may hash files whose times changed; the second may not
+        t0 = time.perf_counter()
+        subprocess.run([dvc, "repro"], cwd=REPO, env=env, check=True, capture_output=True)
+        times.append(time.perf_counter() - t0)
+    print(f"no-op dvc repro of this checkout: {times[0]:.1f} s, then {times[1]:.1f} s "
+          f"(budget 3 s -> {3.0 / times[1]:.1f}x); the whole chain: `make repro` (README), or "
+          "`benchmarks/run.py --pipeline` for a fresh clone's")
 
 
 def main() -> None:
