@@ -319,3 +319,57 @@ def test_a_killed_transform_stage_leaves_the_old_or_the_new_outputs(tmp_path):
     assert recover_output_set(targets) == "cleaned"
     assert [f.read_bytes() for f in files] == old and tau() == 0.25
     assert not [q for q in tmp_path.rglob("*") if ".tmp" in q.name or ".set.json" in q.name]
+
+
+YAML_CASES = [
+    {"floats": [0.0, -0.0, 1e-300, 1.5e300, float("nan"), float("inf"), -float("inf"),
+                0.1 + 0.2, 123456789.123456789], "ints": [0, -1, 2**62]},
+    {"strings": ["yes", "no", "1.0", "~", "null", ": x", "- a", "#c", "a: b", "é ü 漢",
+                 "line one\nline two", "   padded ", "", "'quoted'", '"dq"', "x" * 200]},
+    {"nested": {"empty_list": [], "empty_map": {}, "rows": [[1, 2.5, "a"], [3, 4.5, "b"]],
+                "maps": [{"k": 1}, {"k": [1, 2]}]}, "long": list(np.linspace(0, 1, 60))},
+    {"bools": [True, False, None], "order": {"z": 1, "a": 2, "m": 3}},
+]
+
+
+@pytest.mark.parametrize("obj", YAML_CASES)
+def test_yaml_text_is_pyyamls_safe_dump(obj):
+    import yaml
+
+    from toothpbd.io import _jsonable, yaml_text
+
+    plain = _jsonable(obj)
+    assert yaml_text(obj) == yaml.safe_dump(plain, sort_keys=False, default_flow_style=None)
+
+
+def test_yaml_text_of_every_recorded_setup_is_pyyamls_safe_dump(default_dataset):
+    """The setups the rig records (and the FCE writes) are dumped as PyYAML's pure-Python
+    emitter dumps them, so that the files do not depend on libyaml being installed."""
+    import yaml
+
+    from toothpbd.io import yaml_text
+
+    setups = sorted(default_dataset.glob("*/setup.yaml"))
+    assert setups
+    for path in setups:
+        obj = yaml.safe_load(path.read_text())
+        assert yaml_text(obj) == yaml.safe_dump(obj, sort_keys=False, default_flow_style=None)
+        assert yaml_text(obj) == path.read_text()
+
+
+def test_yaml_text_of_random_strings_is_pyyamls_safe_dump():
+    """Strings of every kind (quotes, YAML indicators, escapes, non-ASCII, long ones that
+    wrap), as values, keys and in nested flow lists."""
+    import yaml
+
+    from toothpbd.io import yaml_text
+
+    rng = np.random.default_rng(7)
+    alphabets = [[chr(c) for c in range(32, 127)], list(" :#-'\"ab\t\n"), list("ab é漢\x85"),
+                 list("a:-{}[],&*!|>'\"%@` "), list("0123456789.e-+ ")]
+    for _ in range(400):
+        chars = alphabets[rng.integers(len(alphabets))]
+        c = "".join(rng.choice(chars, size=int(rng.choice([1, 5, 20, 60, 100, 300]))))
+        for obj in ({"s": c}, {"k": [c, 1.0, c]}, {c[:10] or "x": {"n": c, "l": [[c]]}}):
+            assert yaml_text(obj) == yaml.safe_dump(obj, sort_keys=False,
+                                                    default_flow_style=None), repr(c)

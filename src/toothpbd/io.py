@@ -350,9 +350,35 @@ def write_json(obj: Any, path: str | os.PathLike[str], sync: bool = True) -> Pat
     return Path(path)
 
 
+#: libyaml's emitter where PyYAML has it: the same safe representer (the same scalars),
+#: several times faster than the pure-Python emitter
+_C_SAFE_DUMPER = getattr(yaml, "CSafeDumper", None)
+
+
+def _plain_ascii(obj: Any) -> bool:
+    """Whether every string in ``obj`` (keys too) is printable ASCII."""
+    if isinstance(obj, str):
+        return obj.isascii() and obj.isprintable()
+    if isinstance(obj, dict):
+        return all(_plain_ascii(k) and _plain_ascii(v) for k, v in obj.items())
+    if isinstance(obj, list | tuple):
+        return all(_plain_ascii(v) for v in obj)
+    return True
+
+
 def yaml_text(obj: Any) -> str:
-    """The text :func:`write_yaml` writes for ``obj``."""
-    return yaml.safe_dump(_jsonable(obj), sort_keys=False, default_flow_style=None)
+    """The text :func:`write_yaml` writes for ``obj``: ``yaml.safe_dump`` of it (keys in
+    insertion order, lists of scalars in flow style).
+
+    Emitted by libyaml when every string is printable ASCII; libyaml wraps long
+    double-quoted strings with escapes (non-ASCII, tabs, newlines) at other columns than
+    PyYAML's emitter, so those go through PyYAML's. Either way the text is PyYAML's
+    (``tests/test_io.py``), whether or not libyaml is installed.
+    """
+    plain = _jsonable(obj)
+    dumper = (_C_SAFE_DUMPER if _C_SAFE_DUMPER is not None and _plain_ascii(plain)
+              else yaml.SafeDumper)
+    return yaml.dump(plain, Dumper=dumper, sort_keys=False, default_flow_style=None)
 
 
 def write_yaml(obj: Any, path: str | os.PathLike[str]) -> Path:

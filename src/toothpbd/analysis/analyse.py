@@ -18,6 +18,7 @@ its groups, and the control-variable scores and choice (Sec 4-2, 6-1-2,
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -423,7 +424,15 @@ EVENT_COLUMNS = {"demo_id": str, "kind": str, "t_s": np.float64, "primitive": np
 
 def _events(rows: list[dict]) -> pd.DataFrame:
     """Rows of the change-point table, typed also when there are none."""
+    if not rows:
+        return _no_events().copy()
     return pd.DataFrame(rows, columns=list(EVENT_COLUMNS)).astype(EVENT_COLUMNS)
+
+
+@functools.cache
+def _no_events() -> pd.DataFrame:
+    """The empty change-point table (copied by :func:`_events`: building it costs more)."""
+    return pd.DataFrame([], columns=list(EVENT_COLUMNS)).astype(EVENT_COLUMNS)
 
 
 #: smallest noise of the slow-downs' penalty, rad: keeps a noise-free straight stretch one

@@ -227,21 +227,27 @@ def excursion_slopes(c: Contour, fce: FceConfig,
     return pd.DataFrame(rows, columns=cols)
 
 
+def _history(exc: pd.DataFrame, side: str) -> tuple[np.ndarray, ...]:
+    """The columns of :func:`slope_history` as arrays: ``t_s``, ``slope_Nm_per_rad``,
+    ``path`` and ``pushes``."""
+    on_side = (exc["side"] == side).to_numpy(dtype=bool)
+    index = np.flatnonzero(on_side)
+    t = np.concatenate([exc[f"t_{p}_s"].to_numpy(dtype=float)[on_side] for p in ("out", "in")])
+    slope = np.concatenate([exc[f"slope_{p}_Nm_per_rad"].to_numpy(dtype=float)[on_side]
+                            for p in ("out", "in")])
+    path = np.repeat(np.array(["out", "in"]), len(index))
+    pushes = np.concatenate([index, index + 1]).astype(float)
+    keep = np.flatnonzero(np.isfinite(slope) & (slope > 0))
+    order = keep[np.argsort(t[keep], kind="stable")]
+    return t[order], slope[order], path[order], pushes[order]
+
+
 def slope_history(exc: pd.DataFrame, side: str) -> pd.DataFrame:
     """Every finite slope estimate of ``side`` in time order: ``t_s``, ``slope_Nm_per_rad``,
     ``path`` (``out``/``in``) and ``pushes``, the excursions (of either side) pushed
     before it: its own excursion's index for a loading path, one more for unloading."""
-    parts = []
-    e = exc[exc["side"] == side]
-    index = np.flatnonzero((exc["side"] == side).to_numpy())
-    for path, done in (("out", 0), ("in", 1)):
-        parts.append(pd.DataFrame({"t_s": e[f"t_{path}_s"].to_numpy(dtype=float),
-                                   "slope_Nm_per_rad": e[f"slope_{path}_Nm_per_rad"]
-                                   .to_numpy(dtype=float), "path": path,
-                                   "pushes": (index + done).astype(float)}))
-    h = pd.concat(parts, ignore_index=True)
-    h = h[np.isfinite(h["slope_Nm_per_rad"]) & (h["slope_Nm_per_rad"] > 0)]
-    return h.sort_values("t_s", kind="stable").reset_index(drop=True)
+    t, slope, path, pushes = _history(exc, side)
+    return pd.DataFrame({"t_s": t, "slope_Nm_per_rad": slope, "path": path, "pushes": pushes})
 
 
 def slope_ratio(exc: pd.DataFrame, fce: FceConfig) -> tuple[float, float]:
@@ -265,15 +271,15 @@ def slope_ratio(exc: pd.DataFrame, fce: FceConfig) -> tuple[float, float]:
         the first excursion; the reference in Nm/rad.
     """
     nan = float("nan")
-    first = exc[exc["side"] == fce.slope_side].head(1)
-    h = slope_history(exc, fce.slope_side)
-    if first.empty or len(h) < 3:
+    first = np.flatnonzero((exc["side"] == fce.slope_side).to_numpy(dtype=bool))[:1]
+    _, slope, _, pushes = _history(exc, fce.slope_side)
+    if not len(first) or len(slope) < 3:
         return nan, nan
-    ref = float(first["slope_out_Nm_per_rad"].iloc[0])
+    ref = float(exc["slope_out_Nm_per_rad"].to_numpy(dtype=float)[first[0]])
     if not (np.isfinite(ref) and ref > 0):
         return nan, nan
-    last = h.tail(fce.slope_trend_estimates)
-    pp, ll = last["pushes"].to_numpy(), np.log(last["slope_Nm_per_rad"].to_numpy())
+    last = slice(max(0, len(slope) - fce.slope_trend_estimates), None)
+    pp, ll = pushes[last], np.log(slope[last])
     rate = min(0.0, float(theilslopes(ll, pp).slope)) if np.ptp(pp) > 0 else 0.0
     level = float(np.median(ll - rate * pp))
     return float(math.exp(level + rate * len(exc)) / ref), ref
@@ -333,12 +339,12 @@ def _iterations_until_loose(exc: pd.DataFrame, ref: float, samples: pd.DataFrame
                             fce: FceConfig) -> float:
     """The first primitive (1-based) with a ``slope_side`` estimate at or below
     ``loose_slope_ratio`` of the reference; NaN if none."""
-    h = slope_history(exc, fce.slope_side)
-    below = h[h["slope_Nm_per_rad"] <= fce.loose_slope_ratio * ref]
-    if below.empty or not np.isfinite(ref):
+    t_h, slope, _, _ = _history(exc, fce.slope_side)
+    below = np.flatnonzero(slope <= fce.loose_slope_ratio * ref)
+    if not len(below) or not np.isfinite(ref):
         return float("nan")
     t = samples["t_s"].to_numpy()
-    i = int(np.clip(np.searchsorted(t, below["t_s"].iloc[0]), 0, len(t) - 1))
+    i = int(np.clip(np.searchsorted(t, t_h[below[0]]), 0, len(t) - 1))
     prim = int(samples["primitive"].to_numpy()[i])
     return float(prim + 1) if prim >= 0 else float("nan")
 
