@@ -362,9 +362,18 @@ def bench_pipeline(full: bool = False) -> None:
         t0 = time.perf_counter()
         subprocess.run([dvc, "repro"], cwd=REPO, env=env, check=True, capture_output=True)
         times.append(time.perf_counter() - t0)
+    # the baseline: DVC reading dvc.lock and the params files with ruamel.yaml's pure-Python
+    # parser, as without ruamel.yaml.clib (its C parser is hidden from the import)
+    pure = ("import sys; sys.modules['_ruamel_yaml'] = None; from dvc.cli import main; "
+            "sys.exit(main(['repro']))")
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", pure], cwd=REPO, env=env, check=True,
+                   capture_output=True)
+    pure_s = time.perf_counter() - t0
     print(f"no-op dvc repro of this checkout: {times[0]:.1f} s, then {times[1]:.1f} s "
-          f"(budget 3 s -> {3.0 / times[1]:.1f}x); the whole chain: `make repro` (README), or "
-          "`benchmarks/run.py --pipeline` for a fresh clone's")
+          f"(budget 3 s -> {3.0 / times[1]:.1f}x); with ruamel.yaml's pure-Python parser "
+          f"{pure_s:.1f} s ({pure_s / times[1]:.1f}x slower); the whole chain: `make repro` "
+          "(README), or `benchmarks/run.py --pipeline` for a fresh clone's")
 
 
 def main() -> None:
