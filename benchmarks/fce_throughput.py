@@ -13,7 +13,8 @@ in wall and in CPU time, and the time a sweep of ``SWEEP_WORLDS`` worlds of
 rig + recording part alone, where batching the simulation acts, so the share of the
 analysis is visible; and the batched run with the BLAS and OpenMP thread pools at their
 defaults, against the one thread each job gets (``experiments.trials.single_threaded``),
-and with the events searched for as well.
+and with the events searched for as well; and the share of a batched trial's CPU
+spent in the measures' elastic-slope fits.
 
 Run with ``.venv/bin/python benchmarks/fce_throughput.py [trials_per_arm]``; it is part
 of ``make bench`` (``benchmarks/run.py``). Quote results with the machine (2 cores here).
@@ -84,6 +85,31 @@ def _with_events(models: Path, trials: int) -> tuple[float, float]:
     return w, c
 
 
+def _elastic_fits(models: Path, trials: int) -> tuple[float, float, int]:
+    """(CPU seconds of the batched run, CPU seconds in its elastic-slope fits, fits): the
+    batched run with ``experiments.measures.elastic_slope`` (one bounded
+    ``scipy.optimize.least_squares`` per loading or unloading path) timed call by call."""
+    from toothpbd.experiments import measures
+
+    original = measures.elastic_slope
+    spent = [0.0, 0]
+
+    def timed(*args, **kwargs):
+        c0 = time.process_time()
+        try:
+            return original(*args, **kwargs)
+        finally:
+            spent[0] += time.process_time() - c0
+            spent[1] += 1
+
+    measures.elastic_slope = timed
+    try:
+        _, c, _, _ = _experiment(models, trials, None)
+    finally:
+        measures.elastic_slope = original
+    return c, spent[0], spent[1]
+
+
 def _runs_only(models: Path, trials: int, batch_size: int) -> tuple[float, float, int]:
     """Seconds for robot + rig + recording of every trial: one at a time, and batched."""
     from toothpbd.experiments.control_node import policy_shapes
@@ -146,6 +172,10 @@ def bench_fce_throughput(trials_per_arm: int = 20, repeats: int = 3) -> None:
     we, ce = min(_with_events(models, trials_per_arm) for _ in range(repeats))
     print(f"  batched with the events of Sec 4-4 searched for as well: {we:.1f} s wall, "
           f"{ce:.1f} s CPU ({ce / n * 1e3:.0f} ms per trial, {ce / cb:.2f}x)")
+    cf, fits_s, fits = min(_elastic_fits(models, trials_per_arm) for _ in range(repeats))
+    print(f"  of a batched trial, the measures' elastic-slope fits (scipy.optimize."
+          f"least_squares, {fits / n:.0f} paths per trial): {fits_s / n * 1e3:.0f} ms of CPU, "
+          f"{fits_s / cf:.0%} of the trial's")
     one, batched, m = _runs_only(models, trials_per_arm, size)
     print(f"  robot + rig + recording alone: per-trial {m / one:.1f} trials/s, batched "
           f"{m / batched:.1f} trials/s -> {one / batched:.2f}x; the rest of a batched trial "
