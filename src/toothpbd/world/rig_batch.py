@@ -1,26 +1,27 @@
 """Many rig teeth stepped at once: :meth:`toothpbd.world.rig.Tooth.step` over a struct of arrays.
 
 :class:`TeethBatch` holds the state of N :class:`~toothpbd.world.rig.Tooth`
-objects as arrays of shape ``(n,)`` and advances all of them by one step with
-the same operations, in the same order, as the scalar :meth:`Tooth.step` (the
-reference implementation): every result is the same float, bit for bit. Two
-things make that hold:
+objects as arrays of shape ``(n,)``; :func:`step_teeth` advances all of them by
+one step with the same operations, in the same order, as the scalar
+:meth:`Tooth.step` (the reference implementation): every result is the same
+float, bit for bit. The step is compiled (Numba, no ``fastmath``: IEEE
+arithmetic, no contraction into fused multiply-adds, in the order written) and
+runs the scalar step's code row by row:
 
-- branches become masks that pick between the values both branches compute;
-  Python's ``max``/``min`` become ``np.maximum``/``np.minimum``, which give the
-  same float wherever neither operand is NaN or −0.0 — true of every operand
-  here (angles, torques, damage, times: finite and ≥ +0.0 by construction).
-  Where an operand can be −0.0 (the robot's and the control node's references)
-  :func:`_max` / :func:`_min` (``b if b > a else a``) keep Python's choice;
-- ``tanh`` and ``**`` go through the C library (:func:`math.tanh`,
-  :func:`math.pow`) element by element, as the scalar code does: NumPy's
-  vectorised ``tanh``/``power`` differ from it in the last bit on some CPUs.
+- Python's ``max(a, b)`` and ``min(a, b)`` are written out as ``b if b > a else
+  a`` and ``b if b < a else a``, so the choice between equal operands (0.0 and
+  −0.0) is Python's; :func:`_max` / :func:`_min` do the same on arrays for the
+  robot and the control node, whose references can be −0.0;
+- ``tanh`` and ``**`` are the C library's, as :func:`math.tanh` and Python's
+  ``**`` are (``tests/test_batch.py`` checks the step against the scalar one on
+  trials that tear, crack, break bone and glue, fracture roots and come out).
 
 Random draws stay per tooth: each row has its own generator, and a row draws
 exactly when and what the scalar step would (one ``random()`` per tearing step
 when cracks are on), so a tooth's outcome does not depend on which other teeth
-share its batch. Events are appended to each tooth's own list in the scalar
-order. :meth:`TeethBatch.write_back` puts the state into the
+share its batch. The draws happen in Python between the two compiled passes of
+a step. Events are appended to each tooth's own list in the scalar order.
+:meth:`TeethBatch.write_back` puts the state into the
 :class:`~toothpbd.world.rig.Tooth` objects, which the recorder and the truth
 sidecar read as after a scalar run.
 """
@@ -30,30 +31,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+import numba
 import numpy as np
 
 from toothpbd.world.params import RigConfig
 from toothpbd.world.rig import Event, Tooth
-
-
-def _libm_tanh(x: np.ndarray) -> np.ndarray:
-    """``math.tanh`` of every element (the C library's, as the scalar step uses)."""
-    return np.fromiter(map(math.tanh, x.tolist()), np.float64, len(x))
-
-
-def _libm_pow(x: np.ndarray, p: float) -> np.ndarray:
-    """``x ** p`` of every element with Python floats (the C library's ``pow``)."""
-    return np.fromiter((v ** p for v in x.tolist()), np.float64, len(x))
-
-
-def _any(mask: np.ndarray) -> bool:
-    """Whether any element of the boolean ``mask`` is true (the cheapest test NumPy has)."""
-    return np.count_nonzero(mask) > 0
-
-
-def _all(mask: np.ndarray) -> bool:
-    """Whether every element of the boolean ``mask`` is true."""
-    return np.count_nonzero(mask) == mask.size
 
 
 def _max(a, b):
@@ -163,12 +145,6 @@ class TeethBatch:
             last_sign=arr(lambda t: t._last_theta_sign),
         )
 
-    def assign(self, where: np.ndarray, part: TeethBatch) -> None:
-        """Put the rows of ``part`` (a :meth:`select` of ``where``) back into place."""
-        for f in fields(self):
-            if f.name != "side":
-                getattr(self, f.name)[..., where] = getattr(part, f.name)
-
     def select(self, keep: np.ndarray) -> TeethBatch:
         """The rows where ``keep`` is true, in order."""
         keep = np.asarray(keep, bool)
@@ -198,14 +174,168 @@ class TeethBatch:
             t._last_theta_sign = float(self.last_sign[r])
 
 
+# --------------------------------------------------------------- the step, compiled
+#
+# Two compiled passes over the rows, split where the scalar step draws a crack: the
+# draws stay with each row's NumPy generator, in Python, between them. Each pass is
+# the scalar step's code for one row, in its order; Python's max(a, b) and min(a, b)
+# are written out as ``b if b > a else a`` and ``b if b < a else a``.
+
+#: the rows of ``work`` that the first pass hands to the second
+_X, _X_EFF, _DX, _T, _BONE, _XY = range(6)
+#: the events the second pass flags, in the scalar step's order; True: on a side
+EVENT_KINDS = (("ultimate_strength", True), ("bone_fracture", True), ("glue_break", True),
+               ("gum_damage", True), ("root_fracture", True), ("loose", False),
+               ("extracted", False))
+
+
+@numba.njit(cache=True)
+def _react(theta, fz, side, damage, tu_factor, gap_per_damage, root_fractured, crack_offset,
+           bone_intact, bone_k, bone_strength, bone_angle, glue_intact, glue_T, damage_rate,
+           extracted, last_x, last_sign, glue_ramp, fz_reference, fz_effect, max_damage,
+           signed, work, lin, tear):  # pragma: no cover - compiled
+    """The reaction, the excursion change and the fibres' tearing of every row still in
+    (:meth:`Tooth._reaction`, ``_excursion_change``, ``_tear_fibres`` without the
+    cracks); the number of rows tearing."""
+    tearing = 0
+    for r in range(len(theta)):
+        if extracted[r]:
+            signed[r] = 0.0
+            tear[r] = False
+            continue
+        th_r = theta[r]
+        li = th_r >= 0.0
+        lin[r] = li
+        j = 2 * r + (1 if li else 0)
+        k0, tu0, ratio, atanh_yield = side[0, j], side[1, j], side[2, j], side[3, j]
+        drop, residual, tanh_ratio = side[4, j], side[5, j], side[6, j]
+        k = k0 * (1.0 - damage[r])
+        tu = tu0 * tu_factor[r]
+        x = abs(th_r)
+        v = x - gap_per_damage[r] * damage[r]
+        x_eff = v if v > 0.0 else 0.0
+        if root_fractured[r]:
+            torque = residual * tu * math.tanh(k * x_eff / tu)
+        elif x_eff <= 0.0:
+            torque = 0.0
+        else:
+            xu = ratio * tu / k
+            if x_eff <= xu:
+                torque = tu * math.tanh(k * x_eff / tu)
+            else:
+                a = residual * tu
+                b = tu * tanh_ratio - drop * k * (x_eff - xu)
+                torque = b if b > a else a
+        v = torque - crack_offset[r]
+        torque = v if v > 0.0 else 0.0
+        bone = 0.0
+        if li and bone_intact[r] and bone_k[r] > 0:
+            v = x - bone_angle[r]
+            bone = bone_k[r] * bone_strength[r] * (v if v > 0.0 else 0.0)
+        if glue_intact[r]:
+            torque += glue_T[r] * math.tanh(x / glue_ramp)
+        total = torque + bone
+        signed[r] = total if li else -total
+        dx = x - last_x[r] if li == (last_sign[r] >= 0.0) else x
+        last_x[r] = x
+        last_sign[r] = th_r
+        xy = atanh_yield * tu / k
+        t_r = x_eff > xy and dx > 0.0 and not root_fractured[r]
+        tear[r] = t_r
+        if t_r:
+            tearing += 1
+            v = abs(fz[r]) / fz_reference
+            fz_mult = 1.0 - fz_effect * (1.0 - (v if v < 1.0 else 1.0))
+            dd = damage_rate[r] * fz_mult * ((x_eff - xy) / xy) * (dx / xy)
+            v = damage[r] + dd * (1.0 - damage[r])
+            damage[r] = v if v < max_damage else max_damage
+        work[_X, r], work[_X_EFF, r], work[_DX, r] = x, x_eff, dx
+        work[_T, r], work[_BONE, r], work[_XY, r] = abs(signed[r]), bone, xy
+    return tearing
+
+
+@numba.njit(cache=True)
+def _respond(fz, side, k0_l, damage, tu_factor, root_fractured, crack_offset, bone_intact,
+             bone_strength, bone_angle, bone_fracture_T, glue_intact, root_T, gum_damaged,
+             loose, extracted, pull_time, excursion_peak, beyond_ultimate, max_exc_l,
+             max_exc_b, work, lin, tear, dt, p, heal_step, drop_fraction, bone_recede,
+             bone_soften, complications, glue_break, root_margin, loose_fraction, pull_N,
+             hold_s, events, values):  # pragma: no cover - compiled
+    """The rest of the scalar step on every row still in, after the cracks: healing, the
+    ultimate strength, the bone, the glue, the complications, loosening and extraction;
+    ``events`` flags (``values``: the value) what happened per :data:`EVENT_KINDS`; the
+    number of events."""
+    n_events = 0
+    for r in range(len(fz)):
+        for e in range(events.shape[0]):
+            events[e, r] = False
+        if extracted[r]:
+            continue
+        li = lin[r]
+        j = 2 * r + (1 if li else 0)
+        k0, tu0, ratio, gum = side[0, j], side[1, j], side[2, j], side[7, j]
+        x, x_eff, dx = work[_X, r], work[_X_EFF, r], work[_DX, r]
+        T, bone, xy = work[_T, r], work[_BONE, r], work[_XY, r]
+        if tear[r]:
+            tu_factor[r] = (1.0 - damage[r]) ** p
+        if crack_offset[r] > 0.0:
+            v = crack_offset[r] - heal_step
+            crack_offset[r] = v if v > 0.0 else 0.0
+        if dx > 0.0 and x_eff > xy:
+            if T > excursion_peak[r]:
+                excursion_peak[r] = T
+            elif T < (1.0 - drop_fraction) * excursion_peak[r] and not beyond_ultimate[r]:
+                beyond_ultimate[r] = True
+                events[0, r], values[0, r] = True, x
+        elif dx < 0.0:
+            excursion_peak[r] = 0.0
+            beyond_ultimate[r] = False
+        if bone > 0.0:
+            pen = x - bone_angle[r]
+            bone_angle[r] = bone_angle[r] + bone_recede * pen * dt
+            v = bone_strength[r] - bone_soften * pen * dt
+            bone_strength[r] = v if v > 0.0 else 0.0
+            if complications and bone > bone_fracture_T[r]:
+                bone_intact[r] = False
+                events[1, r], values[1, r] = True, bone
+        if glue_intact[r] and x > glue_break:
+            glue_intact[r] = False
+            events[2, r], values[2, r] = True, x
+        if complications:
+            if x > gum and not gum_damaged[r]:
+                gum_damaged[r] = True
+                events[3, r], values[3, r] = True, x
+            ua = ratio * (tu0 * tu_factor[r]) / (k0 * (1.0 - damage[r]))
+            if not root_fractured[r] and (T > root_T[r] or x_eff > ua + root_margin):
+                root_fractured[r] = True
+                events[4, r], values[4, r] = True, T
+        if li:
+            max_exc_l[r] = x if x > max_exc_l[r] else max_exc_l[r]
+        else:
+            max_exc_b[r] = x if x > max_exc_b[r] else max_exc_b[r]
+        if not loose[r] and k0_l[r] * (1.0 - damage[r]) < loose_fraction * k0_l[r]:
+            loose[r] = True
+            events[5, r], values[5, r] = True, damage[r]
+        if (loose[r] or root_fractured[r]) and fz[r] > pull_N:
+            pull_time[r] = pull_time[r] + dt
+            if pull_time[r] >= hold_s:
+                extracted[r] = True
+                events[6, r], values[6, r] = True, fz[r]
+        else:
+            pull_time[r] = 0.0
+        for e in range(events.shape[0]):
+            if events[e, r]:
+                n_events += 1
+    return n_events
+
+
 def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N: np.ndarray,
                dt: float, rngs: list[np.random.Generator], events: list[list[Event]]
                ) -> np.ndarray:
-    """Advance every tooth of ``b`` by ``dt``: :meth:`Tooth.step` on all rows at once.
+    """Advance every tooth of ``b`` by ``dt``: :meth:`Tooth.step` on every row.
 
-    Every tooth of ``b`` must still be in (an extracted tooth's step does nothing
-    and holds nothing: leave its row out, as :class:`~toothpbd.world.robot_batch.
-    BatchedRobot` does).
+    An extracted tooth's row holds nothing (torque 0) and does not change, as the
+    scalar step does nothing for it.
 
     Parameters
     ----------
@@ -225,133 +355,45 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
     ndarray, shape (n,)
         The holding torque of each row, Nm.
     """
-    lin = theta >= 0.0
     n = len(theta)
-    k0, tu0, ratio, atanh_yield, drop, residual, tanh_ratio, gum_angle = \
-        np.take(b.side, 2 * np.arange(n) + lin, axis=1)
-    p = cfg.ultimate_torque_damage_exponent
-    k = k0 * (1.0 - b.damage)
-    tu = tu0 * b.tu_factor
-
-    # _reaction
-    x = np.abs(theta)
-    x_eff = np.maximum(0.0, x - b.gap_per_damage * b.damage)
-    th = _libm_tanh(k * x_eff / tu)
-    xu = ratio * tu / k
-    peak = tu * tanh_ratio
-    beyond = np.maximum(residual * tu, peak - drop * k * (x_eff - xu))
-    fibre = np.where(x_eff <= 0.0, 0.0, np.where(x_eff <= xu, tu * th, beyond))
-    torque = np.where(b.root_fractured, residual * tu * th, fibre)
-    torque = np.maximum(0.0, torque - b.crack_offset)
-    bone_live = b.bone_intact & (b.bone_k > 0)
-    has_bone = _any(bone_live)
-    if has_bone:
-        bone = np.where(lin & bone_live,
-                        b.bone_k * b.bone_strength * np.maximum(0.0, x - b.bone_angle), 0.0)
-    else:
-        bone = np.zeros(n)
-    glued = _any(b.glue_intact)
-    if glued:
-        g = b.glue_T * _libm_tanh(x / (cfg.glue_ramp_fraction * cfg.glue_break_angle_rad))
-        torque = np.where(b.glue_intact, torque + g, torque)
-    total = torque + bone
-    signed = np.where(lin, total, -total)
-    T = np.abs(signed)
-
-    # _excursion_change
-    same = lin == (b.last_sign >= 0.0)
-    dx = np.where(same, x - b.last_x, x)
-    b.last_x = x
-    b.last_sign = theta
-
-    xy = atanh_yield * tu / k
-    plastic = x_eff > xy
-    up = (dx > 0.0) & plastic
-
-    def note(mask, kind, value, with_side=True):
-        if not _any(mask):
-            return
-        for r in np.flatnonzero(mask):
-            side = ("lingual" if lin[r] else "buccal") if with_side else None
-            events[r].append(Event(t, kind, side, float(value[r]) if np.ndim(value) else value))
-
-    # _tear_fibres
-    tear = up & ~b.root_fractured
-    if _any(tear):
-        fz_share = np.minimum(1.0, np.abs(fz_N) / cfg.fz_reference_N)
-        fz_mult = 1.0 - cfg.fz_damage_effect * (1.0 - fz_share)
-        dd = b.damage_rate * fz_mult * ((x_eff - xy) / xy) * (dx / xy)
-        b.damage = np.where(tear, np.minimum(cfg.max_damage, b.damage + dd * (1.0 - b.damage)),
-                            b.damage)
-        if cfg.crack_rate_per_s > 0.0:
-            chance = cfg.crack_rate_per_s * dt
-            for r in np.flatnonzero(tear):
-                if rngs[r].random() < chance:
-                    b.crack_offset[r] += cfg.crack_torque_drop_Nm
-                    b.damage[r] = min(cfg.max_damage, b.damage[r] + cfg.crack_damage)
-                    events[r].append(Event(t, "crack", "lingual" if lin[r] else "buccal",
-                                           cfg.crack_torque_drop_Nm))
-        b.tu_factor[tear] = _libm_pow(1.0 - b.damage[tear], p)
-
-    # _heal_cracks
-    heal = b.crack_offset > 0.0
-    if _any(heal):
-        closed = np.maximum(0.0, b.crack_offset - cfg.crack_heal_rate_per_s
-                            * cfg.crack_torque_drop_Nm * dt)
-        b.crack_offset = np.where(heal, closed, b.crack_offset)
-
-    # _track_ultimate_strength
-    rise = up & (T > b.excursion_peak)
-    fall = (up & ~rise & (T < (1.0 - cfg.ultimate_drop_fraction) * b.excursion_peak)
-            & ~b.beyond_ultimate)
-    back = ~up & (dx < 0.0)
-    b.excursion_peak = np.where(rise, T, np.where(back, 0.0, b.excursion_peak))
-    b.beyond_ultimate = (b.beyond_ultimate | fall) & ~back
-    note(fall, "ultimate_strength", x)
-
-    # _push_bone
-    push = bone > 0.0
-    if has_bone and _any(push):
-        pen = x - b.bone_angle
-        b.bone_angle = np.where(push, b.bone_angle + cfg.bone_recede_rate * pen * dt,
-                                b.bone_angle)
-        softened = np.maximum(0.0, b.bone_strength - cfg.bone_soften_rate * pen * dt)
-        b.bone_strength = np.where(push, softened, b.bone_strength)
-        if cfg.complications:
-            broke = push & (bone > b.bone_fracture_T)
-            b.bone_intact = b.bone_intact & ~broke
-            note(broke, "bone_fracture", bone)
-
-    # _break_glue
-    if glued:
-        glue = b.glue_intact & (x > cfg.glue_break_angle_rad)
-        b.glue_intact = b.glue_intact & ~glue
-        note(glue, "glue_break", x)
-
-    # _complications
-    if cfg.complications:
-        if not _all(b.gum_damaged):
-            gum = (x > gum_angle) & ~b.gum_damaged
-            b.gum_damaged = b.gum_damaged | gum
-            note(gum, "gum_damage", x)
-        ua = ratio * (tu0 * b.tu_factor) / (k0 * (1.0 - b.damage))
-        root = ~b.root_fractured & ((T > b.root_T) | (x_eff > ua + cfg.root_fracture_margin_rad))
-        b.root_fractured = b.root_fractured | root
-        note(root, "root_fracture", T)
-
-    b.max_exc_l = np.where(lin, np.maximum(b.max_exc_l, x), b.max_exc_l)
-    b.max_exc_b = np.where(lin, b.max_exc_b, np.maximum(b.max_exc_b, x))
-
-    # _loosen
-    if not _all(b.loose):
-        loosen = ~b.loose & (b.k0_l * (1.0 - b.damage) < cfg.loose_slope_fraction * b.k0_l)
-        b.loose = b.loose | loosen
-        note(loosen, "loose", b.damage, with_side=False)
-
-    # _extract
-    pulled = (b.loose | b.root_fractured) & (fz_N > cfg.extraction_pull_N)
-    b.pull_time = np.where(pulled, b.pull_time + dt, 0.0)
-    out = pulled & (b.pull_time >= cfg.extraction_hold_s)
-    b.extracted = b.extracted | out
-    note(out, "extracted", fz_N, with_side=False)
+    theta = np.ascontiguousarray(theta, dtype=np.float64)
+    fz_N = np.ascontiguousarray(fz_N, dtype=np.float64)
+    signed = np.empty(n)
+    work = np.empty((6, n))
+    lin = np.zeros(n, bool)
+    tear = np.zeros(n, bool)
+    tearing = _react(theta, fz_N, b.side, b.damage, b.tu_factor, b.gap_per_damage,
+                     b.root_fractured, b.crack_offset, b.bone_intact, b.bone_k,
+                     b.bone_strength, b.bone_angle, b.glue_intact, b.glue_T, b.damage_rate,
+                     b.extracted, b.last_x, b.last_sign,
+                     float(cfg.glue_ramp_fraction * cfg.glue_break_angle_rad),
+                     float(cfg.fz_reference_N), float(cfg.fz_damage_effect),
+                     float(cfg.max_damage), signed, work, lin, tear)
+    if tearing and cfg.crack_rate_per_s > 0.0:
+        chance = cfg.crack_rate_per_s * dt
+        for r in np.flatnonzero(tear).tolist():
+            if rngs[r].random() < chance:
+                b.crack_offset[r] += cfg.crack_torque_drop_Nm
+                b.damage[r] = min(cfg.max_damage, b.damage[r] + cfg.crack_damage)
+                events[r].append(Event(t, "crack", "lingual" if lin[r] else "buccal",
+                                       cfg.crack_torque_drop_Nm))
+    flags = np.empty((len(EVENT_KINDS), n), bool)
+    values = np.empty((len(EVENT_KINDS), n))
+    if _respond(fz_N, b.side, b.k0_l, b.damage, b.tu_factor, b.root_fractured, b.crack_offset,
+                b.bone_intact, b.bone_strength, b.bone_angle, b.bone_fracture_T, b.glue_intact,
+                b.root_T, b.gum_damaged, b.loose, b.extracted, b.pull_time, b.excursion_peak,
+                b.beyond_ultimate, b.max_exc_l, b.max_exc_b, work, lin, tear, float(dt),
+                float(cfg.ultimate_torque_damage_exponent),
+                float(cfg.crack_heal_rate_per_s * cfg.crack_torque_drop_Nm * dt),
+                float(cfg.ultimate_drop_fraction), float(cfg.bone_recede_rate),
+                float(cfg.bone_soften_rate), bool(cfg.complications),
+                float(cfg.glue_break_angle_rad), float(cfg.root_fracture_margin_rad),
+                float(cfg.loose_slope_fraction), float(cfg.extraction_pull_N),
+                float(cfg.extraction_hold_s),
+                flags, values):
+        for r in np.flatnonzero(flags.any(axis=0)).tolist():
+            for e in np.flatnonzero(flags[:, r]).tolist():
+                kind, on_side = EVENT_KINDS[e]
+                where = ("lingual" if lin[r] else "buccal") if on_side else None
+                events[r].append(Event(t, kind, where, float(values[e, r])))
     return signed

@@ -18,12 +18,13 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from toothpbd.world.demonstrator import ROCK, Trajectory, TrajectoryBuffer, approach, retreat
 from toothpbd.world.params import RigConfig, RobotConfig
 from toothpbd.world.rig import Tooth
-from toothpbd.world.rig_batch import TeethBatch, _any, _max, _min, step_teeth
+from toothpbd.world.rig_batch import TeethBatch, _max, _min, step_teeth
 from toothpbd.world.robot import CommandLog
 
 
@@ -113,39 +114,24 @@ class BatchedRobot:
         rig = self.rig
         tb, rows = self.tb, self.rows
         events = [self.events[r] for r in tb.rows]
-        h = self._h
-        theta, omega = self.theta, self.omega
-        tick = np.empty((4, self.substeps, len(rows)))
+        n = len(rows)
+        theta, omega = self.theta.copy(), self.omega.copy()
+        fz_act = self.fz_act.copy()
+        tick = np.empty((4, self.substeps, n))
         s0 = self._steps
         for i in range(self.substeps):
-            off = ~self.has_fz | (self.t < self.glitch_until)
-            self.fz_act = np.where(off, 0.0, self.fz_act + (self.fz_cmd - self.fz_act) * lag)
-            out = tb.extracted
-            if not _any(out):
-                torque = step_teeth(tb, rig, self.t, theta, self.fz_act, dt, self.rngs, events)
-            else:           # an extracted tooth holds nothing and changes no more
-                inn = ~out
-                part = tb.select(inn)
-                torque = np.zeros(len(theta))
-                torque[inn] = step_teeth(part, rig, self.t, theta[inn], self.fz_act[inn], dt,
-                                         [g for g, i in zip(self.rngs, inn, strict=True) if i],
-                                         [e for e, i in zip(events, inn, strict=True) if i])
-                tb.assign(inn, part)
-            fy = -torque / h + rig.fz_fy_coupling * self.fz_act + 0.0
-            fz = self.fz_act - rig.rocking_fz_N_per_Nm * np.abs(torque)
-            if _any(tb.extracted):
-                fy = np.where(tb.extracted, 0.0, fy)
-                fz = np.where(tb.extracted, 0.0, fz)
+            _actual_fz(fz_act, self.has_fz, self.glitch_until, self.fz_cmd, self.t, lag)
+            # an extracted tooth holds nothing (torque 0) and changes no more
+            torque = step_teeth(tb, rig, self.t, theta, fz_act, dt, self.rngs, events)
             self._t_rock[s0 + i] = self.t
-            tick[0, i], tick[1, i], tick[2, i], tick[3, i] = theta, torque, fy, fz
-            acc = (k * (self.ref - theta) - d * omega - torque) / m
-            omega = omega + acc * dt
-            theta = theta + omega * dt
+            _move(theta, omega, self.ref, torque, fz_act, self._h, tb.extracted,
+                  float(rig.fz_fy_coupling), float(rig.rocking_fz_N_per_Nm), float(k),
+                  float(d), float(m), float(dt), tick, i)
             self.t += dt
-            self._torque, self._fy, self._fz = torque, fy, fz
         self._steps += self.substeps
         self._rock[:, s0:self._steps, rows] = tick
-        self.theta, self.omega = theta, omega
+        self.theta, self.omega, self.fz_act = theta, omega, fz_act
+        self._torque, self._fy, self._fz = (tick[j, -1].copy() for j in (1, 2, 3))
         return self._reading()
 
     def observations(self) -> dict[str, np.ndarray]:
@@ -214,3 +200,32 @@ class BatchedRobot:
                   for k, v in parts.items()}
         arrays["phase"] = arrays["phase"].astype(np.int8)
         return Trajectory(**arrays, truth={"rock_start_s": self.t0_rock})
+
+
+@numba.njit(cache=True)
+def _actual_fz(fz_act, has_fz, glitch_until, fz_cmd, t, lag):  # pragma: no cover - compiled
+    """The vertical force each robot applies this step (:meth:`SimulatedRobot.wait`): none
+    without a command or during a command's glitch, else lagging the command."""
+    for r in range(len(fz_act)):
+        if not has_fz[r] or t < glitch_until[r]:
+            fz_act[r] = 0.0
+        else:
+            fz_act[r] = fz_act[r] + (fz_cmd[r] - fz_act[r]) * lag
+
+
+@numba.njit(cache=True)
+def _move(theta, omega, ref, torque, fz_act, h, extracted, coupling, rocking, k, d, m, dt,
+          tick, i):  # pragma: no cover - compiled
+    """One step of every robot after its tooth's (:meth:`SimulatedRobot.wait`): the
+    contact forces, the step's record (``tick[:, i]``: θ, torque, F_y, F_z) and the
+    compliant joint's motion."""
+    for r in range(len(theta)):
+        if extracted[r]:
+            fy, fz = 0.0, 0.0
+        else:
+            fy = -torque[r] / h[r] + coupling * fz_act[r] + 0.0
+            fz = fz_act[r] - rocking * abs(torque[r])
+        tick[0, i, r], tick[1, i, r], tick[2, i, r], tick[3, i, r] = theta[r], torque[r], fy, fz
+        acc = (k * (ref[r] - theta[r]) - d * omega[r] - torque[r]) / m
+        omega[r] = omega[r] + acc * dt
+        theta[r] = theta[r] + omega[r] * dt
