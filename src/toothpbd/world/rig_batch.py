@@ -193,7 +193,7 @@ EVENT_KINDS = (("ultimate_strength", True), ("bone_fracture", True), ("glue_brea
 def _react(theta, fz, side, damage, tu_factor, gap_per_damage, root_fractured, crack_offset,
            bone_intact, bone_k, bone_strength, bone_angle, glue_intact, glue_T, damage_rate,
            extracted, last_x, last_sign, glue_ramp, fz_reference, fz_effect, max_damage,
-           signed, work, lin, tear):  # pragma: no cover - compiled
+           signed, work, lin, tear):
     """The reaction, the excursion change and the fibres' tearing of every row still in
     (:meth:`Tooth._reaction`, ``_excursion_change``, ``_tear_fibres`` without the
     cracks); the number of rows tearing."""
@@ -260,7 +260,7 @@ def _respond(fz, side, k0_l, damage, tu_factor, root_fractured, crack_offset, bo
              loose, extracted, pull_time, excursion_peak, beyond_ultimate, max_exc_l,
              max_exc_b, work, lin, tear, dt, p, heal_step, drop_fraction, bone_recede,
              bone_soften, complications, glue_break, root_margin, loose_fraction, pull_N,
-             hold_s, events, values):  # pragma: no cover - compiled
+             hold_s, events, values):
     """The rest of the scalar step on every row still in, after the cracks: healing, the
     ultimate strength, the bone, the glue, the complications, loosening and extraction;
     ``events`` flags (``values``: the value) what happened per :data:`EVENT_KINDS`; the

@@ -203,7 +203,7 @@ class BatchedRobot:
 
 
 @numba.njit(cache=True)
-def _actual_fz(fz_act, has_fz, glitch_until, fz_cmd, t, lag):  # pragma: no cover - compiled
+def _actual_fz(fz_act, has_fz, glitch_until, fz_cmd, t, lag):
     """The vertical force each robot applies this step (:meth:`SimulatedRobot.wait`): none
     without a command or during a command's glitch, else lagging the command."""
     for r in range(len(fz_act)):
@@ -215,7 +215,7 @@ def _actual_fz(fz_act, has_fz, glitch_until, fz_cmd, t, lag):  # pragma: no cove
 
 @numba.njit(cache=True)
 def _move(theta, omega, ref, torque, fz_act, h, extracted, coupling, rocking, k, d, m, dt,
-          tick, i):  # pragma: no cover - compiled
+          tick, i):
     """One step of every robot after its tooth's (:meth:`SimulatedRobot.wait`): the
     contact forces, the step's record (``tick[:, i]``: θ, torque, F_y, F_z) and the
     compliant joint's motion."""
