@@ -1,6 +1,8 @@
 """The compiled batch step of the rig teeth against the scalar :meth:`Tooth.step`, step by step:
 the same torques, states and events, bit for bit, on teeth driven through every
-mechanism (tearing, cracks, bone, glue, gum damage, root fracture, loosening, extraction)."""
+mechanism (tearing, cracks, bone, glue, gum damage, root fracture, loosening, extraction),
+with cracks and complications on or off, and rows leaving the batch half-way as a robot's
+do when its run ends."""
 
 from __future__ import annotations
 
@@ -20,8 +22,10 @@ STATE = ("damage", "bone_angle_rad", "bone_intact", "bone_strength", "glue_intac
 
 
 def _teeth(rig, n: int, seed: int) -> list:
-    """``n`` sampled teeth of both jaws, some made to loosen fast, to break a root or the
-    bone early, or to hold no glue, so that every mechanism acts within a short run."""
+    """``n`` sampled teeth of both jaws (even: pig, odd: plastic), some made to loosen
+    fast, to break a root or the bone early, plastic ones to hold no glue or to meet a
+    bone (as the robustness maps make them), so that every mechanism acts within a short
+    run."""
     rng = np.random.default_rng(seed)
     out = []
     for i in range(n):
@@ -33,8 +37,10 @@ def _teeth(rig, n: int, seed: int) -> list:
             p = replace(p, root_fracture_torque_Nm=0.4)
         if i % 6 == 2:
             p = replace(p, bone_fracture_torque_Nm=0.2)
-        if i % 4 == 0 and jaw == "plastic":
+        if i % 4 == 1:
             p = replace(p, glue_torque_Nm=0.0)
+        if i % 4 == 3:
+            p = replace(p, bone_stiffness_Nm_per_rad=30.0)
         out.append(p)
     return out
 
@@ -53,10 +59,10 @@ def _drive(n: int, steps: int, dt: float, seed: int) -> tuple[np.ndarray, np.nda
     return theta, levels[:, block]
 
 
-@pytest.mark.parametrize("cracks", [True, False])
-def test_the_batch_step_is_the_scalar_step_bit_for_bit(cracks):
-    rig = CFG.rig if cracks else replace(CFG.rig, crack_rate_per_s=0.0)
-    rig = replace(rig, crack_rate_per_s=rig.crack_rate_per_s * 20.0) if cracks else rig
+@pytest.mark.parametrize("cracks, complications", [(True, True), (False, True), (True, False)])
+def test_the_batch_step_is_the_scalar_step_bit_for_bit(cracks, complications):
+    rig = replace(CFG.rig, complications=complications,
+                  crack_rate_per_s=CFG.rig.crack_rate_per_s * 20.0 if cracks else 0.0)
     n, steps, dt = 23, 6000, 0.002
     params = _teeth(rig, n, 3)
     theta, fz = _drive(n, steps, dt, 4)
@@ -65,12 +71,18 @@ def test_the_batch_step_is_the_scalar_step_bit_for_bit(cracks):
     b = TeethBatch.of(batched)
     rng_s = [np.random.default_rng([9, i]) for i in range(n)]
     rng_b = [np.random.default_rng([9, i]) for i in range(n)]
+    rows = np.arange(n)                  # the tooth of each row still in the batch
     for s in range(steps):
         t = s * dt
-        want = np.array([tooth.step(t, float(theta[i, s]), float(fz[i, s]), dt, rng_s[i])
-                         for i, tooth in enumerate(scalar)])
-        got = step_teeth(b, rig, t, theta[:, s].copy(), fz[:, s].copy(), dt, rng_b,
-                         [tooth.events for tooth in batched])
+        if s == steps // 2:              # some robots leave, as BatchedRobot.leave does
+            keep = rows % 3 != 1
+            b.write_back(batched, ~keep)
+            b, rows = b.select(keep), rows[keep]
+            assert b.side.flags["C_CONTIGUOUS"]
+        want = np.array([scalar[i].step(t, float(theta[i, s]), float(fz[i, s]), dt, rng_s[i])
+                         for i in rows])
+        got = step_teeth(b, rig, t, theta[rows, s], fz[rows, s], dt,
+                         [rng_b[i] for i in rows], [batched[i].events for i in rows])
         assert got.view(np.int64).tolist() == want.view(np.int64).tolist(), f"step {s}"
     b.write_back(batched)
     kinds = set()
@@ -83,10 +95,11 @@ def test_the_batch_step_is_the_scalar_step_bit_for_bit(cracks):
         assert [(e.t_s, e.kind, e.side, e.value) for e in one.events] == \
             [(e.t_s, e.kind, e.side, e.value) for e in other.events]
         kinds |= {e.kind for e in one.events}
-    # the run exercises what it claims to
-    expected = {"ultimate_strength", "bone_fracture", "glue_break", "gum_damage",
-                "root_fracture", "loose", "extracted"} | ({"crack"} if cracks else set())
-    assert expected <= kinds, expected - kinds
+    # the run exercises what it claims to, and only that
+    expected = ({"ultimate_strength", "glue_break", "loose", "extracted"}
+                | ({"crack"} if cracks else set())
+                | ({"bone_fracture", "gum_damage", "root_fracture"} if complications else set()))
+    assert kinds == expected, kinds ^ expected
     assert sum(t.extracted for t in scalar) not in (0, n)
     for g, h in zip(rng_s, rng_b, strict=True):     # the same draws, no more, no fewer
         assert g.bit_generator.state == h.bit_generator.state

@@ -13,8 +13,10 @@ runs the scalar step's code row by row:
   −0.0) is Python's; :func:`_max` / :func:`_min` do the same on arrays for the
   robot and the control node, whose references can be −0.0;
 - ``tanh`` and ``**`` are the C library's, as :func:`math.tanh` and Python's
-  ``**`` are (``tests/test_batch.py`` checks the step against the scalar one on
-  trials that tear, crack, break bone and glue, fracture roots and come out).
+  ``**`` are (``tests/test_rig_batch.py`` checks the step against the scalar one,
+  step by step, on teeth that tear, crack, break bone and glue, damage the gum,
+  fracture roots, loosen and come out; ``tests/test_batch.py`` checks whole
+  trials).
 
 Random draws stay per tooth: each row has its own generator, and a row draws
 exactly when and what the scalar step would (one ``random()`` per tearing step
@@ -149,7 +151,8 @@ class TeethBatch:
         """The rows where ``keep`` is true, in order."""
         keep = np.asarray(keep, bool)
         parts = {f.name: getattr(self, f.name)[..., keep] for f in fields(self) if f.name != "side"}
-        return TeethBatch(side=self.side[:, np.repeat(keep, 2)], **parts)
+        # C order, as :meth:`of` makes it: the compiled step is compiled for that layout
+        return TeethBatch(side=np.ascontiguousarray(self.side[:, np.repeat(keep, 2)]), **parts)
 
     def write_back(self, teeth: list[Tooth], keep: np.ndarray | None = None) -> None:
         """Put the state of every row (or of the rows where ``keep``) into ``teeth``."""
