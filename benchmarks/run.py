@@ -224,6 +224,82 @@ def bench_simulate(n_trials: int = 1000) -> None:
               f"reference {ref_rate / 1e3:.0f} k steps/s -> {rate / ref_rate:.0f}x")
 
 
+_FIRST_STEP = """
+import time, numpy as np
+t0 = time.perf_counter()
+from toothpbd.config import load_config
+from toothpbd.world.rig import Tooth, sample_tooth
+from toothpbd.world.rig_batch import TeethBatch, step_teeth
+rig = load_config(conf_dir={conf!r}).rig
+rng = np.random.default_rng(0)
+teeth = [Tooth(sample_tooth("pig", "molar", rig, rng), rig) for _ in range(3)]
+b = TeethBatch.of(teeth)
+t1 = time.perf_counter()
+step_teeth(b, rig, 0.0, np.array([0.1, -0.1, 0.2]), np.zeros(3), 1e-3, [rng] * 3, [[], [], []])
+print(time.perf_counter() - t1)
+"""
+
+
+def bench_rig_step(n_teeth: int = 40, steps: int = 2000) -> None:
+    """The FCE's compiled batch step of the rig teeth (``world.rig_batch.step_teeth``)
+    against the scalar ``Tooth.step`` it reproduces, per tooth-step, on the same teeth and
+    drive in one process (their torques compared bit for bit); and its first call in a
+    fresh process, compiling (an empty Numba cache) and loading the cached code."""
+    import math
+    import subprocess
+
+    import numpy as np
+
+    from toothpbd.world.rig import Tooth, sample_tooth
+    from toothpbd.world.rig_batch import TeethBatch, step_teeth
+
+    rig = default_config().rig
+    rng = np.random.default_rng(0)
+    params = [sample_tooth(("pig", "plastic")[i % 2], "molar", rig, rng) for i in range(n_teeth)]
+    dt = 1e-3
+    t = np.arange(steps) * dt
+    theta = (rng.uniform(0.2, 0.6, n_teeth)[:, None]
+             * np.sin(2.0 * math.pi * rng.uniform(0.5, 1.5, n_teeth)[:, None] * t[None, :]))
+    fz = np.where(np.sin(math.pi * t)[None, :] > 0, 15.0, 0.0) * np.ones((n_teeth, 1))
+
+    def batched() -> tuple[float, np.ndarray]:
+        teeth = [Tooth(p, rig) for p in params]
+        b, gens = TeethBatch.of(teeth), [np.random.default_rng(i) for i in range(n_teeth)]
+        events = [tooth.events for tooth in teeth]
+        out = np.empty((steps, n_teeth))
+        t0 = time.process_time()
+        for s in range(steps):
+            out[s] = step_teeth(b, rig, s * dt, theta[:, s], fz[:, s], dt, gens, events)
+        return time.process_time() - t0, out
+
+    def scalar() -> tuple[float, np.ndarray]:
+        teeth = [Tooth(p, rig) for p in params]
+        gens = [np.random.default_rng(i) for i in range(n_teeth)]
+        out = np.empty((steps, n_teeth))
+        t0 = time.process_time()
+        for s in range(steps):
+            out[s] = [tooth.step(s * dt, float(theta[i, s]), float(fz[i, s]), dt, gens[i])
+                      for i, tooth in enumerate(teeth)]
+        return time.process_time() - t0, out
+
+    batched()                                       # compiled or loaded once
+    tb, got = min((batched() for _ in range(3)), key=lambda r: r[0])
+    ts, want = min((scalar() for _ in range(3)), key=lambda r: r[0])
+    same = got.view(np.int64).tolist() == want.view(np.int64).tolist()
+    ticks = n_teeth * steps
+    code = _FIRST_STEP.format(conf=str(REPO / "conf"))
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        first = [float(subprocess.run([sys.executable, "-c", code], env=env, check=True,
+                                      capture_output=True, text=True).stdout)
+                 for _ in range(2)]
+    print(f"rig step (FCE batch, {n_teeth} teeth x {steps} steps): compiled "
+          f"{tb / steps * 1e6:.0f} us per step of the batch, {tb / ticks * 1e9:.0f} ns per "
+          f"tooth-step; scalar Tooth.step {ts / ticks * 1e9:.0f} ns -> {ts / tb:.0f}x; "
+          f"torques {'bit-identical' if same else 'DIFFERENT'}; its first call in a fresh "
+          f"process: {first[0]:.1f} s compiling, {first[1]:.2f} s loading the cached code")
+
+
 def bench_fce(parallel_trials: int = 40) -> None:
     """The default FCE: every hypothesis of params.yaml as its stage runs it (budget 60 s),
     and a hypothesis of ``parallel_trials`` trials with 2 processes against 1 in the same
@@ -386,6 +462,7 @@ def main() -> None:
     bench_gmr()
     bench_learn()
     bench_simulate()
+    bench_rig_step()
     bench_parallel_ceiling()
     bench_fce()
     bench_fce_throughput()
