@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from toothpbd.data.rotations import compose, from_euler
+from toothpbd.data.rotations import as_rotvec, compose, from_euler
 
 
 def _angles(rng: np.random.Generator, n: int, k: int) -> np.ndarray:
@@ -36,6 +36,27 @@ def test_compose_is_scipys_bit_for_bit():
         assert mine.single == theirs.single
         assert (mine.as_quat(canonical=False).view(np.int64).tolist()
                 == theirs.as_quat(canonical=False).view(np.int64).tolist())
+
+
+def test_as_rotvec_is_scipys_bit_for_bit():
+    rng = np.random.default_rng(5)
+    n = 60_000
+    quat = rng.normal(size=(n, 4))
+    # angles near the Taylor series' bound (1e-3 rad) and below, on both sides of w = 0
+    quat[: n // 4, :3] *= rng.uniform(0.0, 1.2e-3, size=(n // 4, 1)) / 2
+    quat[: n // 4, 3] = rng.choice([1.0, -1.0], size=n // 4)
+    # half-turns: w = 0, with the first non-zero of x, y, z of either sign
+    w0 = slice(n // 4, n // 4 + 400)
+    quat[w0, 3] = 0.0
+    quat[n // 4: n // 4 + 200, 0] = 0.0
+    quat[n // 4: n // 4 + 100, 1] = 0.0
+    quat[n // 4 + 400: n // 4 + 404] = [[0, 0, 0, 1], [0, 0, 0, -1], [-1, 0, 0, 0], [0, 0, -1, 0]]
+    r = Rotation.from_quat(quat)
+    mine, theirs = as_rotvec(r), r.as_rotvec()
+    assert mine.shape == theirs.shape == (n, 3)
+    assert mine.view(np.int64).tolist() == theirs.view(np.int64).tolist()
+    assert np.array_equal(as_rotvec(r[7]), r[7].as_rotvec()) and as_rotvec(r[7]).shape == (3,)
+    assert as_rotvec(r[:0]).shape == (0, 3)
 
 
 def test_a_bad_axis_sequence_is_refused():

@@ -31,7 +31,7 @@ import pandas as pd
 from scipy.spatial.transform import Rotation
 
 from toothpbd.data.recording import Setup, columns
-from toothpbd.data.rotations import compose, from_euler
+from toothpbd.data.rotations import as_rotvec, compose, from_euler
 
 
 def tooth_row_direction(tooth_positions_m: np.ndarray) -> np.ndarray:
@@ -113,7 +113,7 @@ def rocking_angles(rotation: Rotation, reference: Rotation | None = None) -> np.
     ``reference`` defaults to the mean orientation of all samples.
     """
     ref = rotation.mean() if reference is None else reference
-    return compose(rotation, ref.inv()).as_rotvec()
+    return as_rotvec(compose(rotation, ref.inv()))
 
 
 def transport_torque(torque: np.ndarray, force: np.ndarray, point: np.ndarray) -> np.ndarray:

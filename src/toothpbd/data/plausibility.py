@@ -41,7 +41,7 @@ from scipy.spatial.transform import Rotation
 
 from toothpbd.data.params import ValidationConfig
 from toothpbd.data.recording import Setup, columns
-from toothpbd.data.rotations import compose, from_euler
+from toothpbd.data.rotations import as_rotvec, compose, from_euler
 from toothpbd.errors import Problem
 
 #: the fewest samples in contact the rotation-centre, lag and side checks work on
@@ -187,7 +187,7 @@ def check_plausibility(setup: Setup, pose: pd.DataFrame, wrench: pd.DataFrame,
              column="H_r2s")
         return problems
 
-    theta = compose(R_s, R_s[contact].mean().inv()).as_rotvec() @ x
+    theta = as_rotvec(compose(R_s, R_s[contact].mean().inv())) @ x
 
     step = cfg.lag_resolution_s
     lo, hi = max(tp[0], tw[0]), min(tp[-1], tw[-1])

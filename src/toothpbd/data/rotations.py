@@ -1,20 +1,26 @@
-"""Two rotation operations of scipy, vectorised: the same floats, without the per-rotation cost.
+"""Three rotation operations of scipy, vectorised: the same floats, without the per-rotation cost.
 
-``scipy.spatial.transform.Rotation`` (1.17) composes rotations and builds them from
-Euler angles one rotation at a time (about 0.5 and 1.4 µs per rotation), which
-is most of the time of reading a recording's orientations. :func:`compose` and
-:func:`from_euler` do the same arithmetic, in the same order, on whole arrays:
+``scipy.spatial.transform.Rotation`` (1.17) composes rotations, builds them from
+Euler angles and turns them into rotation vectors one rotation at a time (about
+0.5, 1.4 and 0.8 µs per rotation), which is most of the time of reading a
+recording's orientations. :func:`compose`, :func:`from_euler` and
+:func:`as_rotvec` do the same arithmetic, in the same order, on whole arrays:
 
 - ``p * q``: the Hamilton product (scalar last) ``[p_w q_v + q_w p_v + p_v × q_v,
   p_w q_w − p_v · q_v]``, then divided by its norm
   ``sqrt(((x² + y²) + z²) + w²)``, as ``Rotation(quat, normalize=True)`` does;
 - ``from_euler(seq, angles)``: the elementary quaternions ``[sin(a/2) on the
   axis, cos(a/2)]`` composed left to right for intrinsic sequences (upper case),
-  right to left for extrinsic ones, not normalised.
+  right to left for extrinsic ones, not normalised;
+- ``as_rotvec()``: the canonical quaternion (w ≥ 0), the angle
+  ``2 atan2(sqrt((x² + y²) + z²), w)`` and the vector part scaled by
+  ``angle / sin(angle/2)``, or by its Taylor series ``2 + a²/12 + 7a⁴/2880`` for
+  angles up to 1e-3 rad. NumPy's ``arctan2`` and ``sin`` are not the C library's
+  to the last bit, so this one is a compiled loop (Numba, ``toothpbd.data._rotvec``).
 
-``tests/test_rotations.py`` checks both bit for bit against scipy (the version
-pinned in pyproject.toml). Everything else (matrices, rotation vectors, means)
-stays scipy's.
+``tests/test_rotations.py`` checks all three bit for bit against scipy (the version
+pinned in pyproject.toml). Everything else (matrices, means, inverses) stays
+scipy's.
 """
 
 from __future__ import annotations
@@ -82,3 +88,15 @@ def from_euler(seq: str, angles: np.ndarray) -> Rotation:
         e = elementary(i)
         quat = _product(quat, e) if intrinsic else _product(e, quat)
     return _rotation(quat[0] if single else quat)
+
+
+def as_rotvec(rotation: Rotation) -> np.ndarray:
+    """``rotation.as_rotvec()`` (radians), as scipy computes it; shape (n, 3) or (3,)."""
+    from toothpbd.data._rotvec import rotvec
+
+    quat = np.ascontiguousarray(rotation.as_quat(canonical=False), dtype=np.float64)
+    single = quat.ndim == 1
+    quat = np.atleast_2d(quat)
+    out = np.empty((len(quat), 3))
+    rotvec(quat, out)
+    return out[0] if single else out
