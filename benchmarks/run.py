@@ -129,6 +129,45 @@ def bench_transform() -> None:
 
 
 
+def bench_rotations(n: int = 20_000, repeats: int = 5) -> None:
+    """``toothpbd.data.rotations`` against the scipy ``Rotation`` methods they reproduce, per
+    rotation, on the same ``n`` rotations in one process (results compared bit for bit):
+    the orientations of a recording of a few minutes at the pose rate."""
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    from toothpbd.data.rotations import as_rotvec, compose, from_euler
+
+    rng = np.random.default_rng(0)
+    angles = rng.uniform(-np.pi, np.pi, size=(n, 3))
+    p, q = Rotation.from_euler("ZYX", angles), Rotation.from_rotvec(rng.normal(size=(n, 3)))
+    as_rotvec(p[:2])                                # compiled or loaded once
+
+    def best(f) -> tuple[float, np.ndarray]:
+        out = None
+        cost = float("inf")
+        for _ in range(repeats):
+            t0 = time.process_time()
+            out = f()
+            cost = min(cost, time.process_time() - t0)
+        return cost, out
+
+    cases = [
+        ("from_euler", lambda: from_euler("ZYX", angles).as_quat(canonical=False),
+         lambda: Rotation.from_euler("ZYX", angles).as_quat(canonical=False)),
+        ("compose", lambda: compose(p, q).as_quat(canonical=False),
+         lambda: (p * q).as_quat(canonical=False)),
+        ("as_rotvec", lambda: as_rotvec(p), lambda: p.as_rotvec()),
+    ]
+    parts = []
+    for name, mine, theirs in cases:
+        (tm, a), (ts, b) = best(mine), best(theirs)
+        same = a.view(np.int64).tolist() == b.view(np.int64).tolist()
+        parts.append(f"{name} {tm / n * 1e9:.0f} against {ts / n * 1e9:.0f} ns ({ts / tm:.0f}x, "
+                     f"{'bit-identical' if same else 'DIFFERENT'})")
+    print(f"rotations ({n} of them, per rotation, against scipy's Rotation): " + "; ".join(parts))
+
+
 def bench_gmr(n_queries: int = 10_000) -> None:
     """GMR mean + covariance vs gmr.GMM.predict (means) and per-point condition().to_mvn()."""
     import gmr as gmr_lib
@@ -459,6 +498,7 @@ def main() -> None:
     bench_changepoints()
     bench_pelt()
     bench_transform()
+    bench_rotations()
     bench_gmr()
     bench_learn()
     bench_simulate()
