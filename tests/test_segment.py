@@ -164,6 +164,45 @@ def test_a_hesitation_does_not_split_a_primitive():
     assert [p.direction for p in prims] == [1, -1]
 
 
+def _primitives_by_the_definition(angle, vel, min_speed, min_amplitude):
+    """Fig 4-4 sample by sample: runs of one moving sign, runs of small travel dropped,
+    neighbours of one direction merged; (start, end, direction) of each primitive."""
+    runs = []
+    for i, v in enumerate(vel):
+        sign = 1 if v > min_speed else -1 if v < -min_speed else 0
+        if sign == 0:
+            continue
+        if runs and runs[-1][0] == sign:
+            runs[-1][2] = i
+        else:
+            runs.append([sign, i, i])
+    kept = []
+    for r in runs:
+        if abs(angle[r[2]] - angle[r[1]]) < min_amplitude:
+            continue
+        if kept and kept[-1][0] == r[0]:
+            kept[-1][2] = r[2]
+        else:
+            kept.append(r)
+    return [(r[1], kept[i + 1][1] if i + 1 < len(kept) else len(angle), r[0])
+            for i, r in enumerate(kept)]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_primitives_are_the_definitions_sample_by_sample(seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 3000))
+    # a random walk of the angle: pauses, hesitations, tremor and single moving samples
+    vel = rng.choice([0.0, 1.0, -1.0], size=n, p=[0.3, 0.35, 0.35]) * rng.uniform(0, 0.2, n)
+    vel = np.repeat(vel, rng.integers(1, 40, n))[:n]
+    angle = np.cumsum(vel) * 0.01
+    for min_speed, min_amplitude in [(0.02, 0.0), (0.05, 0.01), (0.1, 0.05), (0.3, 0.0)]:
+        got = [(p.start, p.end, p.direction)
+               for p in segment_primitives(angle, vel, min_speed, min_amplitude)]
+        assert got == _primitives_by_the_definition(angle, vel, min_speed, min_amplitude)
+    assert segment_primitives(angle, np.zeros(n), 0.02, 0.0) == []
+
+
 def _linear_cost(y: np.ndarray, x: np.ndarray, a: int, b: int) -> float:
     """Residual sum of squares of the least-squares line on ``[a, b)`` (numpy's lstsq)."""
     design = np.column_stack([x[a:b], np.ones(b - a)])

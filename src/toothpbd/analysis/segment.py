@@ -173,12 +173,12 @@ def segment_primitives(angle: np.ndarray, velocity: np.ndarray, min_speed: float
     idx = np.flatnonzero(sign != 0)
     if len(idx) == 0:
         return []
-    runs: list[list[int]] = []  # [direction, first moving index, last moving index]
-    for i in idx:
-        if runs and runs[-1][0] == sign[i]:
-            runs[-1][2] = i
-        else:
-            runs.append([int(sign[i]), int(i), int(i)])
+    # runs of moving samples of one sign: [direction, first moving index, last moving index]
+    s = sign[idx]
+    turn = np.flatnonzero(s[1:] != s[:-1]) + 1
+    firsts, lasts = np.r_[0, turn], np.r_[turn - 1, len(idx) - 1]
+    runs = [[int(d), int(f), int(g)] for d, f, g in zip(s[firsts], idx[firsts], idx[lasts],
+                                                       strict=True)]
     # drop runs whose travel is too small (tremor, a hesitation), then re-merge
     kept: list[list[int]] = []
     for r in runs:
