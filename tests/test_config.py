@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import shutil
 import typing
 
 import pytest
@@ -13,7 +14,7 @@ from omegaconf import OmegaConf
 from omegaconf.errors import ConfigKeyError, ValidationError
 
 from conftest import REPO
-from toothpbd.config import Config, check_config, register_configs
+from toothpbd.config import Config, check_config, load_config, register_configs
 from toothpbd.errors import ConfigError
 from toothpbd.experiments.params import HypothesisConfig
 
@@ -109,6 +110,19 @@ def test_wrong_type_is_an_error_naming_the_key():
     with pytest.raises((ConfigCompositionException, ValidationError)) as info:
         _compose(["validation.min_rows=many"])
     assert "min_rows" in str(info.value) + str(info.value.__cause__)
+
+
+@pytest.mark.parametrize("text", ["", "name: h_new\nstatement: x\n"])
+def test_a_hypothesis_file_lacking_a_required_key_is_an_error_naming_it(tmp_path, text):
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf", conf)
+    (conf / "hypothesis" / "h_new.yaml").write_text(text)
+    with pytest.raises(ConfigError, match=r"config key hypothesis\.arms='\?\?\?': is missing") \
+            as info:
+        load_config("hypothesis=h_new", conf_dir=conf)
+    for key in ("arms", "criterion", "prediction", "trials"):
+        assert f"hypothesis.{key}" in str(info.value)
+    assert ("hypothesis.name" in str(info.value)) == (text == "")
 
 
 def test_unusable_value_is_rejected_by_key():

@@ -82,7 +82,8 @@ def as_config(cfg: Any) -> Config:
     Raises
     ------
     ConfigError
-        ``cfg`` holds a key the schema does not know (added with ``+key=value``).
+        ``cfg`` holds a key the schema does not know (added with ``+key=value``), or
+        lacks one the schema requires (e.g. a hypothesis file without ``criterion``).
     """
     if isinstance(cfg, Config):
         return cfg
@@ -91,6 +92,14 @@ def as_config(cfg: Any) -> Config:
         raise ConfigError(extra[0], OmegaConf.select(cfg, extra[0]),
                           "is not a setting of the schema (src/toothpbd/config/schema.py); "
                           f"unknown key(s): {', '.join(extra)}")
+    missing = sorted(k for k in OmegaConf.missing_keys(cfg)
+                     if k != "hydra" and not k.startswith("hydra."))
+    if missing:
+        where = ("a hypothesis file (conf/hypothesis/<name>.yaml, docs/fce.md) must set it"
+                 if missing[0].startswith("hypothesis.")
+                 else "the schema (src/toothpbd/config/schema.py) has no default for it")
+        raise ConfigError(missing[0], "???", f"is missing: {where}; missing key(s): "
+                          f"{', '.join(missing)}")
     obj = OmegaConf.to_object(cfg)
     assert isinstance(obj, Config)
     return resolve_derived(obj)
