@@ -56,6 +56,9 @@ def _with(h, **kw):
     ({"prediction": "more"}, "hypothesis.prediction"),
     ({"thesis": ThesisResultConfig(counts=[[3, 5], [1, 5]])}, "hypothesis.thesis.counts"),
     ({"thesis": ThesisResultConfig(counts=[[6, 5]])}, "hypothesis.thesis.counts"),
+    ({"arms": [ArmConfig(".light", {})]}, "hypothesis.arms[0].name"),
+    ({"arms": [ArmConfig("light/press", {})]}, "hypothesis.arms[0].name"),
+    ({"arms": [ArmConfig("", {})]}, "hypothesis.arms[0].name"),
 ])
 def test_bad_hypotheses_are_rejected_naming_the_key(kw, key):
     with pytest.raises(ConfigError) as err:
@@ -389,6 +392,57 @@ def test_an_invalid_lab_recording_is_an_error_naming_file_and_column(tmp_path, m
     assert "working_03" in str(err.value) and "pose.parquet" in str(err.value)
     assert "b_rad" in str(err.value)
     assert not out.exists()
+
+
+def test_a_labs_observations_must_each_be_a_yes_or_no(tmp_path, models_dir):
+    """An observation left out, not true/false, misspelled, or a trial recorded twice is
+    an error naming the file and the key before any analysis; nothing is written."""
+    import shutil
+
+    import yaml
+
+    from toothpbd.errors import RecordingError
+    from toothpbd.pipeline.reproduce import reproduce
+
+    _, raw = experiment(tmp_path, models_dir, "h1_working_policy", trials=5)
+    lab = tmp_path / "lab"
+    shutil.copytree(raw, lab, ignore=shutil.ignore_patterns("truth"))
+
+    def edit(trial: str, change) -> None:
+        path = lab / trial / "setup.yaml"
+        setup = yaml.safe_load(path.read_text())
+        change(setup)
+        path.write_text(yaml.safe_dump(setup, sort_keys=False))
+
+    edit("working_00", lambda s: s.update(observations=None))
+    edit("working_01", lambda s: s["observations"].update(gum_damage="no"))
+    edit("working_02", lambda s: s["observations"].update(
+        gum_damage_=s["observations"].pop("gum_damage")))
+    edit("working_03", lambda s: s.pop("observations"))
+    out = tmp_path / "out"
+
+    def run():
+        return reproduce(default_config("hypothesis=h1_working_policy", "hypothesis.trials=5",
+                                        f"fce.recordings={lab}", f"paths.processed_dir={out}/p",
+                                        f"paths.metrics_dir={out}/m"))
+
+    with pytest.raises(RecordingError) as err:
+        run()
+    got = {(Path(p.file).parent.name, p.code, p.column) for p in err.value.problems}
+    assert got == {("working_00", "setup_invalid", "observations"),
+                   ("working_01", "setup_invalid", "observations.gum_damage"),
+                   ("working_02", "setup_missing_key", "observations.gum_damage"),
+                   ("working_02", "setup_invalid", "observations.gum_damage_"),
+                   ("working_03", "setup_missing_key", "observations")}
+    assert not out.exists()
+    for trial in ("working_00", "working_01", "working_02", "working_03"):
+        shutil.copy(raw / trial / "setup.yaml", lab / trial / "setup.yaml")
+    shutil.copytree(lab / "working_03", lab / "working_003")
+    with pytest.raises(DatasetError, match=r"trial 3 of arm 'working' more than once: "
+                                           r"\['working_003', 'working_03'\]"):
+        run()
+    shutil.rmtree(lab / "working_003")
+    assert run()["verdict"]
 
 
 def test_a_recording_error_survives_a_process_boundary():

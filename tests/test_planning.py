@@ -256,6 +256,17 @@ def test_toothpbd_plan_prints_the_table(capsys):
     assert "type-I error" in out
     assert main(["plan", "h3_fz_crucial", "--min-effect", "2"]) == 2
     capsys.readouterr()
+    # a hypothesis reproduce would refuse is refused, naming the key, before any planning
+    for override, key in [("hypothesis.trials=0", "hypothesis.trials=0"),
+                          ("hypothesis.alpha=0.9", "hypothesis.alpha=0.9"),
+                          ("hypothesis.arms.0.name=.x", "hypothesis.arms[0].name='.x'")]:
+        assert main(["plan", "h3_fz_crucial", "-o", override]) == 2
+        assert f"config key {key}" in capsys.readouterr().err
+    assert main(["plan", "h3_fz_crucial", "--rig", "-1"]) == 2
+    assert "config key --rig=-1" in capsys.readouterr().err
+    # too few trials for the test to reach alpha is a question a plan answers
+    assert main(["plan", "h3_fz_crucial", "-o", "hypothesis.trials=4"]) == 0
+    capsys.readouterr()
     assert main(["plan", "h3_fz_crucial", "--json", "-o", "plan.simulations=100"]) == 0
     plan = json.loads(capsys.readouterr().out)
     assert plan["design"]["test"] == "mcnemar" and plan["rig"] is None

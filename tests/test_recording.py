@@ -242,6 +242,36 @@ def test_an_impossible_date_in_setup_is_a_typed_error_for_every_command(tmp_path
     assert '"valid": false' in capsys.readouterr().out
 
 
+@pytest.mark.parametrize("extra, line, first", [
+    ("jaw: plastic\n", "jaw", None),                    # a second jaw: after the first one
+    ("notes: {operator: a, operator: b}\n", "operator", "notes"),
+])
+def test_a_key_given_twice_in_setup_is_an_error_naming_it_and_both_lines(tmp_path, capsys,
+                                                                        extra, line, first):
+    d = write_small(tmp_path / "ds")
+    text = (d / "setup.yaml").read_text()
+    (d / "setup.yaml").write_text(text + extra)
+    _, problems = load_demo(d, TOPICS)
+    assert [p.code for p in problems] == ["unreadable"]
+    lines = text.splitlines()
+    n = len(lines) + 1
+    # the second occurrence is the line appended; the first the setup's own line
+    also = (next(i for i, t in enumerate(lines, 1) if t.startswith(f"{line}:"))
+            if first is None else n)
+    assert f"(line {n})" in problems[0].message
+    assert f"duplicate key '{line}' (also on line {also})" in problems[0].message
+    assert cli(["validate", str(d)]) == 1
+    assert "duplicate key" in capsys.readouterr().out
+
+
+def test_a_merge_key_may_be_overridden_in_setup(tmp_path):
+    d = write_small(tmp_path / "ds")
+    with open(d / "setup.yaml", "a") as fh:
+        fh.write("base: &b {operator: a, room: 2}\nnotes:\n  <<: *b\n  operator: b\n")
+    setup, problems = load_demo(d, TOPICS)
+    assert problems == [] and setup.setup.extra["notes"] == {"operator": "b", "room": 2}
+
+
 def test_a_corrupt_truth_sidecar_is_a_typed_error_naming_the_file(tmp_path):
     from toothpbd.data.recording import load_truths
     from toothpbd.errors import DatasetError

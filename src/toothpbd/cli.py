@@ -251,12 +251,18 @@ def cmd_collect(args: argparse.Namespace) -> int:
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
+    from toothpbd.experiments.hypothesis import arm_policies
     from toothpbd.experiments.params import alpha_of
     from toothpbd.experiments.planning import format_plan, plan_hypothesis, rig_power
-    from toothpbd.pipeline.reproduce import fce_run
+    from toothpbd.pipeline.reproduce import check_hypothesis_file, fce_run
 
     args.override = [f"hypothesis={args.hypothesis}", *(args.override or [])]
     cfg = _config(args)
+    # the checks reproduce makes before any trial: a plan for a hypothesis it would refuse
+    # would be a plan for nothing
+    check_hypothesis_file(cfg, args.hypothesis)
+    run = fce_run(cfg, cfg.execution.n_jobs)
+    arm_policies(run, reachable=False)
     h = cfg.hypothesis
     alpha = alpha_of(h, cfg.fce)
     try:
@@ -265,8 +271,11 @@ def cmd_plan(args: argparse.Namespace) -> int:
         print(f"plan: {exc}", file=sys.stderr)
         return EXIT_USAGE
     replicates = args.rig if args.rig is not None else cfg.plan.rig_replicates
-    rig = (rig_power(fce_run(cfg, cfg.execution.n_jobs), cfg.paths.models_dir, replicates,
-                     plan.design) if replicates > 0 else None)
+    if replicates < 0:
+        raise ConfigError("--rig" if args.rig is not None else "plan.rig_replicates",
+                          replicates, "must be >= 0 (0: no simulation on the rig)")
+    rig = (rig_power(run, cfg.paths.models_dir, replicates, plan.design)
+           if replicates > 0 else None)
     if args.json:
         out = plan.to_dict() | {"rig": dataclasses.asdict(rig) if rig is not None else None}
         print(json.dumps(out, indent=2))

@@ -41,7 +41,37 @@ TRUTH_DIR = "truth"
 POSE_MSGTYPE = "geometry_msgs/msg/PoseStamped"
 WRENCH_MSGTYPE = "geometry_msgs/msg/WrenchStamped"
 
-_CSafeLoader = getattr(yaml, "CSafeLoader", None)
+
+
+class _UniqueKeys:
+    """A mapping that names one key twice is an error (YAML requires unique keys; PyYAML
+    would keep the last value without a word). Keys merged in with ``<<`` may be
+    overridden, as YAML's merge key allows."""
+
+    def construct_mapping(self, node, deep=False):
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=True)  # type: ignore[attr-defined]
+            try:
+                first = seen.get(key)
+            except TypeError:   # an unhashable key: PyYAML's own error follows
+                continue
+            if first is not None:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r} (also on line {first + 1}): "
+                    "each key once", key_node.start_mark)
+            seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep)  # type: ignore[misc]
+
+
+class _SafeLoader(_UniqueKeys, yaml.SafeLoader):
+    pass
+
+
+_CSafeLoader = (type("_CSafeLoader", (_UniqueKeys, yaml.CSafeLoader), {})
+                if hasattr(yaml, "CSafeLoader") else None)
 
 
 @dataclass(frozen=True)
@@ -273,7 +303,8 @@ def setup_from_text(text: str, file: str) -> tuple[Setup | None, list[Problem]]:
 
 
 def load_yaml_text(text: str, file: str) -> tuple[Any, Problem | None]:
-    """``yaml.safe_load`` of ``text``; any failure becomes an ``unreadable`` problem.
+    """``yaml.safe_load`` of ``text``; any failure becomes an ``unreadable`` problem, and
+    so does a key given twice in one mapping.
 
     Besides :class:`yaml.YAMLError`, PyYAML's constructors raise ``ValueError``
     (an impossible date such as ``2016-02-30``, ``!!int x``), ``AttributeError``
@@ -290,7 +321,7 @@ def load_yaml_text(text: str, file: str) -> tuple[Any, Problem | None]:
         except Exception:  # reported below, by the pure-Python parser
             pass
     try:
-        return yaml.safe_load(text), None
+        return yaml.load(text, Loader=_SafeLoader), None
     except Exception as exc:  # PyYAML's constructors raise many types
         line = getattr(getattr(exc, "problem_mark", None), "line", None)
         where = f" (line {line + 1})" if line is not None else ""

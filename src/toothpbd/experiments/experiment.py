@@ -15,10 +15,11 @@ import numpy as np
 import pandas as pd
 
 from toothpbd.data.ingest import ingest_dataset
-from toothpbd.errors import DatasetError
+from toothpbd.data.recording import SETUP_FILE
+from toothpbd.errors import DatasetError, RecordingError
 from toothpbd.experiments.control_node import policy_shapes
 from toothpbd.experiments.hypothesis import arm_policies
-from toothpbd.experiments.measures import BOOL_MEASURES, OBSERVATIONS
+from toothpbd.experiments.measures import BOOL_MEASURES, OBSERVATIONS, observation_problems
 from toothpbd.experiments.params import FceRun, alpha_of
 from toothpbd.experiments.trials import (
     _analyse_job,
@@ -63,9 +64,14 @@ def run_experiment(cfg: FceRun, models_dir: str | Path, raw_dir: Path) -> Experi
         policy_of = {a.name: p for a, p in zip(h.arms, policies, strict=True)}
         found = recorded_trials(raw_dir, h)
         # every problem of every recording at once, before any analysis
-        ingest_dataset(raw_dir, cfg.validation, cfg.repair, cfg.align,
-                       {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench},
-                       only=[f[0] for f in found])
+        ing = ingest_dataset(raw_dir, cfg.validation, cfg.repair, cfg.align,
+                             {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench},
+                             only=[f[0] for f in found])
+        problems = [p for tid, _, _ in found
+                    for p in observation_problems(str(raw_dir / tid / SETUP_FILE),
+                                                  ing.setups[tid].extra)]
+        if problems:
+            raise RecordingError(problems)
         jobs = [(tid, arm, k, policy_of[arm], cfg, raw_dir) for tid, arm, k in found]
         results = run_trials(jobs, cfg.n_jobs, _analyse_job)
     else:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from typing import Any
 
 from toothpbd.errors import ConfigError
@@ -79,8 +80,11 @@ def check_policy(p: FcePolicyConfig, robot: RobotConfig, rig: RigConfig, key: st
 
 
 
-def arm_policies(cfg: FceRun) -> list[FcePolicyConfig]:
+def arm_policies(cfg: FceRun, reachable: bool = True) -> list[FcePolicyConfig]:
     """The policy of every arm of ``cfg.hypothesis``: ``fce.policy`` with the arm's factor.
+
+    ``reachable`` False accepts a number of trials too small for the test to ever
+    reach α (a plan answers how many it needs).
 
     Raises
     ------
@@ -97,6 +101,12 @@ def arm_policies(cfg: FceRun) -> list[FcePolicyConfig]:
         raise ConfigError("hypothesis.arms", len(h.arms),
                           "needs 1 arm (against p0) or 2 arms (control, treatment)")
     names = [a.name for a in h.arms]
+    for i, name in enumerate(names):
+        # an arm's recordings are the directories <name>_<trial>/ (docs/fce.md)
+        if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_\-]*", name):
+            raise ConfigError(f"hypothesis.arms[{i}].name", name,
+                              "must be letters, digits, '_' or '-', starting with a letter or "
+                              "digit: its recordings are the directories <name>_<trial>/")
     if len(set(names)) != len(names):
         raise ConfigError("hypothesis.arms", names, "arm names must differ")
     known = {f.name: getattr(cfg.fce.policy, f.name)
@@ -152,7 +162,7 @@ def arm_policies(cfg: FceRun) -> list[FcePolicyConfig]:
         raise ConfigError("hypothesis.trials", h.trials, "must be >= 1")
     evaluate_thesis(h, alpha)
     best = min_p_value(test, h.trials, h.p0 if h.p0 is not None else 0.5, h.prediction)
-    if best >= alpha:
+    if reachable and best >= alpha:
         raise ConfigError("hypothesis.trials", h.trials,
                           f"too few for the {test} test: even the most extreme outcome gives "
                           f"p = {best:.3g} >= alpha = {alpha}")

@@ -34,6 +34,7 @@ from scipy.stats import theilslopes
 
 from toothpbd.analysis.analyse import COLUMN, FORCE, TORQUE, DemoAnalysis, block
 from toothpbd.analysis.frames import transport_torque
+from toothpbd.errors import Problem
 from toothpbd.experiments.params import FceConfig, FcePolicyConfig
 
 OBSERVATIONS = ("extracted", "gum_damage", "root_fracture", "bone_fracture")
@@ -352,6 +353,36 @@ def _iterations_until_loose(exc: pd.DataFrame, ref: float, samples: pd.DataFrame
 def observed(observations: dict[str, Any]) -> dict[str, bool]:
     """The experimenter's yes/no observations of a trial (absent: not seen, False)."""
     return {k: bool(observations.get(k, False)) for k in OBSERVATIONS}
+
+
+def observation_problems(setup_file: str, setup_extra: dict[str, Any]) -> list[Problem]:
+    """What is wrong with the ``observations`` of a lab's FCE recording (``setup.yaml``).
+
+    Each of :data:`OBSERVATIONS` must be there as ``true`` or ``false``: an observation
+    left out is not a "no" (a hypothesis on it would count the trial wrong), a string
+    such as ``"no"`` is not a yes/no, and an unknown key (a misspelling) would be
+    ignored.
+    """
+    def problem(code: str, message: str, key: str) -> Problem:
+        return Problem(setup_file, code, message, column=key)
+
+    listed = ", ".join(OBSERVATIONS)
+    if "observations" not in setup_extra:
+        return [problem("setup_missing_key", "the experimenter's observations are missing: "
+                        f"observations: {{{', '.join(k + ': false' for k in OBSERVATIONS)}}} "
+                        "with what was seen (docs/fce.md)", "observations")]
+    obs = setup_extra["observations"]
+    if not isinstance(obs, dict):
+        return [problem("setup_invalid", f"must map each of {listed} to true or false, got "
+                        f"{obs!r}", "observations")]
+    found = [problem("setup_missing_key", "missing: say true or false (not seen is false)",
+                     f"observations.{k}") for k in OBSERVATIONS if k not in obs]
+    found += [problem("setup_invalid", f"must be true or false, got {obs[k]!r}",
+                      f"observations.{k}") for k in OBSERVATIONS
+              if k in obs and not isinstance(obs[k], bool)]
+    found += [problem("setup_invalid", f"is not an observation (one of {listed})",
+                      f"observations.{k}") for k in obs if k not in OBSERVATIONS]
+    return found
 
 
 def trial_measures(contour: Contour, primitives: pd.DataFrame, samples: pd.DataFrame,

@@ -303,10 +303,9 @@ def recorded_trials(recordings: Path, h: HypothesisConfig) -> list[tuple[str, st
     Raises
     ------
     DatasetError
-        A recording that belongs to no arm of the hypothesis, or an arm without any.
+        A recording that belongs to no arm of the hypothesis, an arm without any, or
+        two recordings of one trial (e.g. ``with_fz_5/`` and ``with_fz_05/``).
     """
-
-
     if not recordings.is_dir():
         raise DatasetError(f"fce.recordings: {recordings} is not a directory")
     names = {a.name for a in h.arms}
@@ -320,6 +319,14 @@ def recorded_trials(recordings: Path, h: HypothesisConfig) -> list[tuple[str, st
     if stray:
         raise DatasetError(f"fce.recordings: {recordings} holds recordings of no arm of "
                            f"{h.name} ({sorted(names)}): {stray}; name them <arm>_<trial>")
+    claims: dict[tuple[str, int], list[str]] = {}
+    for name, arm, k in found:
+        claims.setdefault((arm, k), []).append(name)
+    twice = {key: dirs for key, dirs in claims.items() if len(dirs) > 1}
+    if twice:
+        (arm, k), dirs = min(twice.items())
+        raise DatasetError(f"fce.recordings: {recordings} holds trial {k} of arm {arm!r} "
+                           f"more than once: {dirs}; each trial is one recording <arm>_<trial>/")
     for a in sorted(names):
         if not any(f[1] == a for f in found):
             raise DatasetError(f"fce.recordings: {recordings} has no recording of arm {a!r} "
