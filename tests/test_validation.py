@@ -315,6 +315,48 @@ def test_short_gaps_are_filled_only_when_asked_and_counted(tmp_path):
     np.testing.assert_allclose(vd.wrench["t_s"], original["t_s"], atol=1e-9)
 
 
+@pytest.mark.parametrize("jitter", [0.0, 0.33])
+def test_rows_are_inserted_only_in_holes_of_the_streams_own_sampling(jitter):
+    """A stream at 60 Hz whose setup says 100 Hz, its stamps jittered by up to a third
+    of a period: no row is missing, none is inserted; rows taken out (holes of 1, 2 and
+    3 rows) are put back, one each."""
+    from toothpbd.data.recording import Stream
+    from toothpbd.data.validation import fill_short_gaps
+
+    rng = np.random.default_rng(7)
+    period = 1 / 60
+    t = np.arange(600) * period + rng.uniform(-jitter / 2, jitter / 2, 600) * period
+    values = np.sin(t)
+
+    def stream(keep):
+        return Stream("wrench", "wrench.parquet",
+                      pd.DataFrame({"t_s": t[keep], "fx_N": values[keep]}))
+
+    whole = stream(np.ones(600, bool))
+    assert fill_short_gaps(whole, 3) == (0, 0, 0)
+    assert np.array_equal(whole.data["t_s"], t)
+    keep = np.ones(600, bool)
+    keep[[100, 200, 201, 300, 301, 302]] = False
+    holed = stream(keep)
+    assert fill_short_gaps(holed, 3) == (0, 0, 6)
+    assert len(holed.data) == 600
+    np.testing.assert_allclose(holed.data["t_s"], t, atol=0.2 * period + jitter * period)
+
+
+def test_a_stream_slower_than_its_stated_rate_gets_no_rows_inserted(tmp_path):
+    """rates_hz may state a rate within rate_tolerance of the stream's; the holes are
+    judged against the stream's own sampling, not the stated rate."""
+    import yaml
+
+    d = write_small(tmp_path / "ds", timestamp_jitter_s=0.0)
+    rates = yaml.safe_load((d / "setup.yaml").read_text())["rates_hz"]
+    edit_setup(d, rates_hz={**rates, "wrench": rates["wrench"] * 1.6,
+                            "pose": rates["pose"] * 1.6})
+    vd = validate_demo(d, CFG.validation, replace(CFG.repair, fill_gaps_max_samples=3), TOPICS)
+    assert vd.repairs["wrench"].rows_inserted == 0 and vd.repairs["pose"].rows_inserted == 0
+    assert len(vd.wrench) == vd.rows_read["wrench"]
+
+
 def test_info_summarises_every_demonstration(tmp_path, capsys):
     import json
 

@@ -273,13 +273,23 @@ def drop_duplicate_rows(stream: Stream) -> int:
     return int(same.sum())
 
 
-def fill_short_gaps(stream: Stream, rate_hz: float, max_samples: int) -> tuple[int, int, int]:
+#: a time step longer than this many sampling periods is a hole of missing rows
+HOLE_PERIODS = 1.75
+
+
+def fill_short_gaps(stream: Stream, max_samples: int) -> tuple[int, int, int]:
     """Fill short holes by linear interpolation in time.
 
     Two kinds of hole, both up to ``max_samples`` samples long: runs of null/NaN
     values inside a column (with finite neighbours), and missing rows (a time
-    step of ``k + 1`` nominal periods with ``k <= max_samples`` inserts ``k``
+    step of about ``k + 1`` sampling periods, ``k <= max_samples``, inserts ``k``
     rows). Longer holes are left for validation to report.
+
+    The sampling period is the stream's own median step, not the nominal rate's
+    (which ``rates_hz`` may state within ``validation.rate_tolerance``: a stream at
+    60 Hz declared as 100 Hz has no missing rows), and a step counts as a hole
+    only beyond 1.75 periods, so that time stamps jittered by up to a third of a
+    period do not read as holes either.
 
     Returns
     -------
@@ -309,10 +319,10 @@ def fill_short_gaps(stream: Stream, rate_hz: float, max_samples: int) -> tuple[i
         data[col] = v
         if col in stream.null:
             stream.null[col] = stream.null[col] & ~np.isfinite(v)
-    period = 1.0 / rate_hz
-    steps = np.rint(np.diff(t) / period).astype(np.int64)
-    missing = steps - 1
-    fill = (missing >= 1) & (missing <= max_samples) & (np.diff(t) > 1.5 * period)
+    dt = np.diff(t)
+    period = float(np.median(dt))
+    missing = np.rint(dt / period).astype(np.int64) - 1
+    fill = (missing >= 1) & (missing <= max_samples) & (dt > HOLE_PERIODS * period)
     inserted = 0
     if fill.any():
         new_t = [t]
@@ -344,7 +354,7 @@ def repair_stream(stream: Stream, rate_hz: float | None, cfg: RepairConfig) -> R
         counts.duplicate_rows_dropped = drop_duplicate_rows(stream)
     if cfg.fill_gaps_max_samples > 0 and rate_hz is not None:
         counts.values_filled, counts.rows_filled, counts.rows_inserted = fill_short_gaps(
-            stream, rate_hz, cfg.fill_gaps_max_samples)
+            stream, cfg.fill_gaps_max_samples)
     return counts
 
 
