@@ -82,3 +82,8 @@ def test_a_wrong_setting_exits_2_naming_it(tmp_path, capsys):
     assert "min_rowz" in capsys.readouterr().err
     assert cli(["info", str(tmp_path / "ds"), "-o", "validation.min_rows=-1"]) == EXIT_USAGE
     assert "validation.min_rows" in capsys.readouterr().err
+    # a value of the wrong type: the key and the reason, not only "Error merging override"
+    assert cli(["validate", str(tmp_path / "ds"), "-o", "transform.resample_hz=abc"]) \
+        == EXIT_USAGE
+    err = capsys.readouterr().err
+    assert "transform.resample_hz=abc" in err and "could not be converted to Float" in err

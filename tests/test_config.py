@@ -129,6 +129,9 @@ def test_unusable_value_is_rejected_by_key():
     cfg = OmegaConf.to_object(_compose(["validation.max_gap_factor=-1"]))
     with pytest.raises(ConfigError, match=r"validation\.max_gap_factor=-1\.0"):
         check_config(cfg)
+    cfg = OmegaConf.to_object(_compose(["validation.max_gap_factor=0.5"]))
+    with pytest.raises(ConfigError, match=r"validation\.max_gap_factor=0\.5: must be > 1"):
+        check_config(cfg)
     cfg = OmegaConf.to_object(_compose(["dataset=kinematic", "dataset.kinematic.pose_rate_hz=0"]))
     with pytest.raises(ConfigError, match=r"dataset\.kinematic\.pose_rate_hz"):
         check_config(cfg)

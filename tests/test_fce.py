@@ -59,6 +59,10 @@ def _with(h, **kw):
     ({"arms": [ArmConfig(".light", {})]}, "hypothesis.arms[0].name"),
     ({"arms": [ArmConfig("light/press", {})]}, "hypothesis.arms[0].name"),
     ({"arms": [ArmConfig("", {})]}, "hypothesis.arms[0].name"),
+    ({"arms": [ArmConfig("a", {}), ArmConfig("b", {})], "paired": True, "min_effect": 0.25,
+      "p0": None}, "hypothesis.arms"),
+    ({"arms": [ArmConfig("a", {}), ArmConfig("b", {"fz_mode": "none"})], "paired": True,
+      "min_effect": 0.25, "p0": 0.3}, "hypothesis.p0"),
 ])
 def test_bad_hypotheses_are_rejected_naming_the_key(kw, key):
     with pytest.raises(ConfigError) as err:
@@ -443,6 +447,24 @@ def test_a_labs_observations_must_each_be_a_yes_or_no(tmp_path, models_dir):
         run()
     shutil.rmtree(lab / "working_003")
     assert run()["verdict"]
+
+
+def test_a_labs_unequal_arms_are_counted_and_the_trials_left_unpaired_named(tmp_path,
+                                                                           models_dir):
+    import shutil
+
+    from toothpbd.pipeline.reproduce import reproduce
+
+    _, raw = experiment(tmp_path, models_dir, "h3_fz_crucial", trials=6)
+    lab = tmp_path / "lab"
+    shutil.copytree(raw, lab, ignore=shutil.ignore_patterns("truth"))
+    shutil.rmtree(lab / "without_fz_02")
+    m = reproduce(default_config("hypothesis=h3_fz_crucial", "hypothesis.trials=6",
+                                 f"fce.recordings={lab}", f"paths.processed_dir={tmp_path}/p",
+                                 f"paths.metrics_dir={tmp_path}/m"))
+    assert m["trials_per_arm"] is None
+    assert {a: s["trials"] for a, s in m["arms"].items()} == {"with_fz": 6, "without_fz": 5}
+    assert m["trials_without_pair"] == ["with_fz_02"] and m["pairs_used"] <= 5
 
 
 def test_a_recording_error_survives_a_process_boundary():

@@ -497,7 +497,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{args.command}: {exc}", file=sys.stderr)
         return EXIT_INVALID
     except (HydraException, OmegaConfBaseException) as exc:   # an unknown key, a wrong type
-        print(f"{args.command}: {exc}", file=sys.stderr)
+        # Hydra's "Error merging override k=v" keeps the reason in the exception's cause
+        cause = exc.__cause__
+        reason = f"\n{cause}" if cause is not None and str(cause) not in str(exc) else ""
+        print(f"{args.command}: {exc}{reason}", file=sys.stderr)
         return EXIT_USAGE
 
 

@@ -94,6 +94,9 @@ def check_data_params(v: ValidationConfig, r: RepairConfig, a: AlignConfig) -> N
     require(v.first_side in (None, "lingual", "buccal"), "validation.first_side", v.first_side,
             "must be 'lingual', 'buccal' or null")
     require(v.min_rows >= 2, "validation.min_rows", v.min_rows, "must be >= 2")
+    require(v.max_gap_factor > 1, "validation.max_gap_factor", v.max_gap_factor,
+            "must be > 1: a time step above this many nominal periods is a gap, and every "
+            "step of a stream is about one period")
     require(0 < v.saturation_fraction <= 1, "validation.saturation_fraction",
             v.saturation_fraction, "must be in (0, 1]")
     require(v.saturation_run >= 2, "validation.saturation_run", v.saturation_run, "must be >= 2")

@@ -95,9 +95,13 @@ def run_experiment(cfg: FceRun, models_dir: str | Path, raw_dir: Path) -> Experi
     observation = h.criterion.measure in OBSERVATIONS
     trials["measured"] = trials["met"].notna() & (observation | trials["analysed"])
     analysed = trials[trials["measured"]]
+    without_pair = None
     if len(h.arms) == 2 and h.paired:
         ok = analysed.groupby("trial")["arm"].nunique()
-        analysed = analysed[analysed["trial"].isin(ok[ok == 2].index)]
+        paired = analysed["trial"].isin(ok[ok == 2].index)
+        # a trial whose partner is missing or was not measured is left out of the test
+        without_pair = sorted(analysed.loc[~paired, "trial_id"].tolist())
+        analysed = analysed[paired]
     if analysed.empty or any((analysed["arm"] == a.name).sum() == 0 for a in h.arms):
         failed = trials[~trials["analysed"]]
         reasons = "; ".join(f"{r.trial_id}: {r.analysis_error.splitlines()[-1].strip()}"
@@ -143,13 +147,17 @@ def run_experiment(cfg: FceRun, models_dir: str | Path, raw_dir: Path) -> Experi
         "qc": qc,
         "factor": h.factor, "criterion": dataclasses.asdict(h.criterion),
         "prediction": h.prediction, "p0": h.p0 if len(h.arms) == 1 else None,
-        "min_effect": h.min_effect, "paired": h.paired, "trials_per_arm": h.trials,
+        "min_effect": h.min_effect, "paired": h.paired,
+        # a lab's recordings: as many as there are (each arm's count is in "arms")
+        "trials_per_arm": (h.trials if cfg.fce.recordings is None
+                           else _common({a: s["trials"] for a, s in summary.items()})),
         "alpha": alpha, "loose_slope_ratio": cfg.fce.loose_slope_ratio,
         "arms": summary, "test": result.to_dict(), "verdict": result.verdict,
         "continuous": continuous.to_dict() if continuous is not None else None,
         "thesis": dataclasses.asdict(h.thesis) | {"test": evaluate_thesis(h, alpha)},
         "depends_on": list(h.depends_on),
         "pairs_used": int(len(analysed) // 2) if len(h.arms) == 2 and h.paired else None,
+        "trials_without_pair": without_pair,
     }
     if cfg.fce.recordings is None:
         commands = pd.concat([r["commands"] for r in results], ignore_index=True)
@@ -169,6 +177,12 @@ def run_experiment(cfg: FceRun, models_dir: str | Path, raw_dir: Path) -> Experi
     prims_all = pd.concat(prims, ignore_index=True) if prims else pd.DataFrame()
     return Experiment(trials, commands, node, samples, prims_all, metrics)
 
+
+
+def _common(counts: dict[str, int]) -> int | None:
+    """The count every arm has, or None if the arms' counts differ."""
+    values = set(counts.values())
+    return values.pop() if len(values) == 1 else None
 
 
 def _median(df: pd.DataFrame, col: str) -> float | None:

@@ -125,6 +125,10 @@ def arm_policies(cfg: FceRun, reachable: bool = True) -> list[FcePolicyConfig]:
         check_policy(p, cfg.robot, cfg.rig, f"hypothesis.arms[{i}].policy" if values
                      else "fce.policy")
         policies.append(p)
+    if len(policies) == 2 and policies[0] == policies[1]:
+        raise ConfigError("hypothesis.arms", names,
+                          "the two arms run the same policy: a hypothesis changes one factor "
+                          "of it between its arms (hypothesis.arms[1].policy)")
     c = h.criterion
     if c.measure in BOOL_MEASURES:
         if c.op is not None or c.threshold is not None:
@@ -158,6 +162,9 @@ def arm_policies(cfg: FceRun, reachable: bool = True) -> list[FcePolicyConfig]:
                           f"does not fit {len(h.arms)} arm(s) with paired={h.paired}")
     if len(h.arms) == 1 and (h.p0 is None or not 0 < h.p0 < 1):
         raise ConfigError("hypothesis.p0", h.p0, "a one-arm hypothesis needs p0 in (0, 1)")
+    if len(h.arms) == 2 and h.p0 is not None:
+        raise ConfigError("hypothesis.p0", h.p0, "is the reference rate of a one-arm "
+                          "hypothesis; a two-arm one compares its arms (remove p0)")
     if h.trials < 1:
         raise ConfigError("hypothesis.trials", h.trials, "must be >= 1")
     evaluate_thesis(h, alpha)

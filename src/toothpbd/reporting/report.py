@@ -114,6 +114,13 @@ def _contour(ax, s: pd.DataFrame) -> None:
     ax.set_title("F_y–angle contour", fontsize=9)
 
 
+def _trials_text(m: dict) -> str:
+    """The trials per arm, or each arm's count where they differ (a lab's recordings)."""
+    if m["trials_per_arm"] is not None:
+        return str(m["trials_per_arm"])
+    return ", ".join(f"{arm} {a['trials']}" for arm, a in m["arms"].items())
+
+
 def _pair_text(m: dict) -> str:
     """What a pair of a paired FCE is: the same tooth under both arms, or (with
     ``fce.pair_difference`` > 0, ``run.pair_difference`` of its metrics) two
@@ -263,9 +270,12 @@ def markdown(results: dict, figures: list[str], header: dict[str, str] | None = 
         m = r["metrics"]
         lines += [f"### {name}", "", f"*{m['statement']}* (Sec {m['section']})", "",
                   f"- factor: {m['factor']}",
-                  f"- trials per arm: {m['trials_per_arm']}"
+                  f"- trials per arm: {_trials_text(m)}"
                   + (f", paired ({_pair_text(m)}; {m['pairs_used']} pairs "
                      "analysed)" if m["paired"] and len(m["arms"]) == 2 else ""),
+                  *([f"- left out of the paired test, their partner missing or not "
+                     f"measured: {', '.join(m['trials_without_pair'])}"]
+                    if m.get("trials_without_pair") else []),
                   f"- verdict: **{m['verdict']}** (p = {m['test']['p_value']:.3g}, "
                   f"opposite direction p = {m['test']['p_value_opposite']:.3g})",
                   *(f"- over the rig's mechanisms: {text.removeprefix(f'{name}: ')}"
