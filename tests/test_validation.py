@@ -186,8 +186,23 @@ def _teeth_in_z_only(d):
     edit_setup(d, tooth_positions_m=teeth)
 
 
+def _missing_wrench_rate(d):
+    import yaml
+
+    rates = yaml.safe_load((d / "setup.yaml").read_text())["rates_hz"]
+    edit_setup(d, rates_hz={"pose": rates["pose"]})
+
+
+def _rates_as_a_list(d):
+    edit_setup(d, rates_hz=[80.0, 400.0])
+
+
 # (case, mutation, code, file, column, row)
 CASES = [
+    ("missing nested setup key", _missing_wrench_rate, "setup_missing_key", "setup.yaml",
+     "rates_hz.wrench", None),
+    ("setup section not a mapping", _rates_as_a_list, "setup_invalid", "setup.yaml", "rates_hz",
+     None),
     ("NaN in H_r2s", _nan_in_h, "setup_invalid", "setup.yaml", "H_r2s", None),
     ("inf tooth position", _inf_tooth, "setup_invalid", "setup.yaml", "tooth_positions_m.target",
      None),
@@ -249,6 +264,18 @@ def test_bad_case_is_rejected_with_location(tmp_path, capsys, case, mutate, code
         assert file in out
         if column is not None:
             assert f"column {column}" in out
+
+
+def test_an_unquoted_numeric_demo_id_is_named_with_the_quoting_it_needs(tmp_path):
+    src = write_small(tmp_path / "ds")
+    d = src.rename(src.parent / "007")
+    text = (d / "setup.yaml").read_text()
+    (d / "setup.yaml").write_text(text.replace(f"demo_id: {src.name}", "demo_id: 007"))
+    with pytest.raises(RecordingError) as info:
+        validate_demo(d, CFG.validation, CFG.repair, TOPICS)
+    [p] = [p for p in info.value.problems if p.column == "demo_id"]
+    assert "demo_id '7' differs from the directory name '007'" in p.message
+    assert 'write demo_id: "007"' in p.message
 
 
 def test_valid_recordings_pass_in_every_format(tmp_path, capsys):

@@ -211,13 +211,23 @@ def parse_setup(mapping: Any, file: str) -> tuple[Setup | None, list[Problem]]:
     if not isinstance(tooth, str) or not tooth:
         bad("tooth", f"expected a non-empty string, got {tooth!r}")
 
-    teeth = mapping["tooth_positions_m"]
+    def section(key: str, keys: tuple[str, ...]) -> dict:
+        """The mapping under ``key``, its missing keys named; {} if it is not one."""
+        value = mapping[key]
+        if not isinstance(value, dict):
+            bad(key, f"expected a mapping with keys {list(keys)}, got "
+                f"{type(value).__name__} {value!r}")
+            return {}
+        for k in keys:
+            if k not in value:
+                bad(f"{key}.{k}", "required key is missing", "setup_missing_key")
+        return value
+
+    teeth = section("tooth_positions_m", TOOTH_KEYS)
     positions = np.full((3, 3), np.nan)
-    if not isinstance(teeth, dict):
-        bad("tooth_positions_m", f"expected a mapping with keys {list(TOOTH_KEYS)}")
-    else:
-        for i, k in enumerate(TOOTH_KEYS):
-            v = teeth.get(k)
+    for i, k in enumerate(TOOTH_KEYS):
+        if k in teeth:
+            v = teeth[k]
             if not _number_list(v, 3):
                 bad(f"tooth_positions_m.{k}", f"expected [x, y, z] in m (finite numbers), "
                     f"got {v!r}")
@@ -232,18 +242,22 @@ def parse_setup(mapping: Any, file: str) -> tuple[Setup | None, list[Problem]]:
         H_arr = np.asarray(H, dtype=float)
 
     rates: dict[str, float] = {}
-    r = mapping["rates_hz"]
+    r = section("rates_hz", STREAMS)
     for k in STREAMS:
-        v = r.get(k) if isinstance(r, dict) else None
+        if k not in r:
+            continue
+        v = r[k]
         if not _is_number(v) or v <= 0:
             bad(f"rates_hz.{k}", f"expected a positive rate in Hz, got {v!r}")
         else:
             rates[k] = float(v)
 
     sensor: dict[str, float] = {}
-    s = mapping["sensor_range"]
+    s = section("sensor_range", ("force_N", "torque_Nm"))
     for k in ("force_N", "torque_Nm"):
-        v = s.get(k) if isinstance(s, dict) else None
+        if k not in s:
+            continue
+        v = s[k]
         if not _is_number(v) or v <= 0:
             bad(f"sensor_range.{k}", f"expected a positive range, got {v!r}")
         else:
@@ -582,9 +596,21 @@ def demo_id_problems(setup: Setup | None, demo_dir: Path) -> list[Problem]:
     could not be parsed (its own problems say why)."""
     if setup is None or setup.demo_id == demo_dir.name:
         return []
+    # YAML reads an unquoted 007 as the number 7 (and 1e3 as a string, 0x1f as 31)
+    hint = (f"; YAML reads an unquoted {demo_dir.name} as a number: write "
+            f"demo_id: \"{demo_dir.name}\"" if _reads_as_number(demo_dir.name) else "")
     return [Problem(str(demo_dir / SETUP_FILE), "setup_invalid",
                     f"demo_id {setup.demo_id!r} differs from the directory name "
-                    f"{demo_dir.name!r}", column="demo_id")]
+                    f"{demo_dir.name!r}{hint}", column="demo_id")]
+
+
+def _reads_as_number(text: str) -> bool:
+    """Whether YAML reads ``text``, unquoted, as a number."""
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return False
+    return _is_number(value) and str(value) != text
 
 
 def load_demo(demo_dir: str | Path, topics: dict[str, str]
