@@ -59,8 +59,6 @@ def _with(h, **kw):
     ({"arms": [ArmConfig(".light", {})]}, "hypothesis.arms[0].name"),
     ({"arms": [ArmConfig("light/press", {})]}, "hypothesis.arms[0].name"),
     ({"arms": [ArmConfig("", {})]}, "hypothesis.arms[0].name"),
-    ({"arms": [ArmConfig("a", {}), ArmConfig("b", {})], "paired": True, "min_effect": 0.25,
-      "p0": None}, "hypothesis.arms"),
     ({"arms": [ArmConfig("a", {}), ArmConfig("b", {"fz_mode": "none"})], "paired": True,
       "min_effect": 0.25, "p0": 0.3}, "hypothesis.p0"),
 ])

@@ -125,10 +125,6 @@ def arm_policies(cfg: FceRun, reachable: bool = True) -> list[FcePolicyConfig]:
         check_policy(p, cfg.robot, cfg.rig, f"hypothesis.arms[{i}].policy" if values
                      else "fce.policy")
         policies.append(p)
-    if len(policies) == 2 and policies[0] == policies[1]:
-        raise ConfigError("hypothesis.arms", names,
-                          "the two arms run the same policy: a hypothesis changes one factor "
-                          "of it between its arms (hypothesis.arms[1].policy)")
     c = h.criterion
     if c.measure in BOOL_MEASURES:
         if c.op is not None or c.threshold is not None:
