@@ -132,10 +132,12 @@ def bench_transform() -> None:
 def bench_rotations(n: int = 20_000, repeats: int = 5) -> None:
     """``toothpbd.data.rotations`` against the scipy ``Rotation`` methods they reproduce, per
     rotation, on the same ``n`` rotations in one process (results compared bit for bit):
-    the orientations of a recording of a few minutes at the pose rate."""
+    the orientations of a recording of a few minutes at the pose rate. ``as_rotvec`` is
+    the compiled loop the FCE's processes run (where Numba is loaded anyway)."""
     import numpy as np
     from scipy.spatial.transform import Rotation
 
+    import toothpbd.data._rotvec  # noqa: F401  (Numba loaded, as in the FCE: the compiled loop)
     from toothpbd.data.rotations import as_rotvec, compose, from_euler
 
     rng = np.random.default_rng(0)

@@ -82,6 +82,7 @@ validation:
 repair:
   drop_duplicate_rows: false
   fill_gaps_max_samples: 0
+  fill_gaps_min_periods: 1.75   # a step beyond this many median steps is a hole (of about k + 1 for k rows)
 
 align:
   max_interval_s: null        # null: max_gap_factor wrench periods

@@ -421,6 +421,9 @@ def test_a_labs_observations_must_each_be_a_yes_or_no(tmp_path, models_dir):
     edit("working_02", lambda s: s["observations"].update(
         gum_damage_=s["observations"].pop("gum_damage")))
     edit("working_03", lambda s: s.pop("observations"))
+    # a stream the ingest rejects does not hide the other recordings' observations
+    pose = lab / "working_04" / "pose.parquet"
+    pd.read_parquet(pose).drop(columns="b_rad").to_parquet(pose)
     out = tmp_path / "out"
 
     def run():
@@ -435,10 +438,12 @@ def test_a_labs_observations_must_each_be_a_yes_or_no(tmp_path, models_dir):
                    ("working_01", "setup_invalid", "observations.gum_damage"),
                    ("working_02", "setup_missing_key", "observations.gum_damage"),
                    ("working_02", "setup_invalid", "observations.gum_damage_"),
-                   ("working_03", "setup_missing_key", "observations")}
+                   ("working_03", "setup_missing_key", "observations"),
+                   ("working_04", "missing_column", "b_rad")}
     assert not out.exists()
     for trial in ("working_00", "working_01", "working_02", "working_03"):
         shutil.copy(raw / trial / "setup.yaml", lab / trial / "setup.yaml")
+    shutil.copy(raw / "working_04" / "pose.parquet", pose)
     shutil.copytree(lab / "working_03", lab / "working_003")
     with pytest.raises(DatasetError, match=r"trial 3 of arm 'working' more than once: "
                                            r"\['working_003', 'working_03'\]"):
@@ -462,7 +467,7 @@ def test_a_labs_unequal_arms_are_counted_and_the_trials_left_unpaired_named(tmp_
                                  f"paths.metrics_dir={tmp_path}/m"))
     assert m["trials_per_arm"] is None
     assert {a: s["trials"] for a, s in m["arms"].items()} == {"with_fz": 6, "without_fz": 5}
-    assert m["trials_without_pair"] == ["with_fz_02"] and m["pairs_used"] <= 5
+    assert m["trials_without_pair"] == ["with_fz_02"] and m["pairs_used"] == 5
 
 
 def test_a_recording_error_survives_a_process_boundary():

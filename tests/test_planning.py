@@ -263,7 +263,7 @@ def test_toothpbd_plan_prints_the_table(capsys):
         assert main(["plan", "h3_fz_crucial", "-o", override]) == 2
         assert f"config key {key}" in capsys.readouterr().err
     assert main(["plan", "h3_fz_crucial", "--rig", "-1"]) == 2
-    assert "config key --rig=-1" in capsys.readouterr().err
+    assert "--rig -1: must be >= 0" in capsys.readouterr().err
     # too few trials for the test to reach alpha is a question a plan answers
     assert main(["plan", "h3_fz_crucial", "-o", "hypothesis.trials=4"]) == 0
     capsys.readouterr()

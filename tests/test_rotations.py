@@ -39,6 +39,8 @@ def test_compose_is_scipys_bit_for_bit():
 
 
 def test_as_rotvec_is_scipys_bit_for_bit():
+    import toothpbd.data._rotvec  # noqa: F401  (Numba loaded: the compiled loop runs)
+
     rng = np.random.default_rng(5)
     n = 60_000
     quat = rng.normal(size=(n, 4))

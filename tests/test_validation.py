@@ -342,17 +342,18 @@ def test_short_gaps_are_filled_only_when_asked_and_counted(tmp_path):
     np.testing.assert_allclose(vd.wrench["t_s"], original["t_s"], atol=1e-9)
 
 
-@pytest.mark.parametrize("jitter", [0.0, 0.33])
+@pytest.mark.parametrize("jitter", [0.0, 1 / 6, 1 / 3])
 def test_rows_are_inserted_only_in_holes_of_the_streams_own_sampling(jitter):
-    """A stream at 60 Hz whose setup says 100 Hz, its stamps jittered by up to a third
-    of a period: no row is missing, none is inserted; rows taken out (holes of 1, 2 and
-    3 rows) are put back, one each."""
+    """A stream at 60 Hz, each stamp jittered by up to ``jitter`` of a period (a third at
+    most: repair.fill_gaps_min_periods 1.75): no row is missing, none is inserted; rows
+    taken out (holes of 1, 2 and 3 rows) are put back, one each, where the jitter leaves
+    them apart from the stream's steps (up to a sixth of a period here)."""
     from toothpbd.data.recording import Stream
     from toothpbd.data.validation import fill_short_gaps
 
     rng = np.random.default_rng(7)
     period = 1 / 60
-    t = np.arange(600) * period + rng.uniform(-jitter / 2, jitter / 2, 600) * period
+    t = np.arange(600) * period + rng.uniform(-jitter, jitter, 600) * period
     values = np.sin(t)
 
     def stream(keep):
@@ -360,12 +361,14 @@ def test_rows_are_inserted_only_in_holes_of_the_streams_own_sampling(jitter):
                       pd.DataFrame({"t_s": t[keep], "fx_N": values[keep]}))
 
     whole = stream(np.ones(600, bool))
-    assert fill_short_gaps(whole, 3) == (0, 0, 0)
+    assert fill_short_gaps(whole, 3, CFG.repair.fill_gaps_min_periods) == (0, 0, 0)
     assert np.array_equal(whole.data["t_s"], t)
+    if jitter > 1 / 6:
+        return
     keep = np.ones(600, bool)
     keep[[100, 200, 201, 300, 301, 302]] = False
     holed = stream(keep)
-    assert fill_short_gaps(holed, 3) == (0, 0, 6)
+    assert fill_short_gaps(holed, 3, CFG.repair.fill_gaps_min_periods) == (0, 0, 6)
     assert len(holed.data) == 600
     np.testing.assert_allclose(holed.data["t_s"], t, atol=0.2 * period + jitter * period)
 

@@ -256,6 +256,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from toothpbd.experiments.planning import format_plan, plan_hypothesis, rig_power
     from toothpbd.pipeline.reproduce import check_hypothesis_file, fce_run
 
+    if args.rig is not None and args.rig < 0:
+        print(f"plan: --rig {args.rig}: must be >= 0 (0: no simulation on the rig)",
+              file=sys.stderr)
+        return EXIT_USAGE
     args.override = [f"hypothesis={args.hypothesis}", *(args.override or [])]
     cfg = _config(args)
     # the checks reproduce makes before any trial: a plan for a hypothesis it would refuse
@@ -271,9 +275,6 @@ def cmd_plan(args: argparse.Namespace) -> int:
         print(f"plan: {exc}", file=sys.stderr)
         return EXIT_USAGE
     replicates = args.rig if args.rig is not None else cfg.plan.rig_replicates
-    if replicates < 0:
-        raise ConfigError("--rig" if args.rig is not None else "plan.rig_replicates",
-                          replicates, "must be >= 0 (0: no simulation on the rig)")
     rig = (rig_power(run, cfg.paths.models_dir, replicates, plan.design)
            if replicates > 0 else None)
     if args.json:

@@ -95,11 +95,11 @@ def as_config(cfg: Any) -> Config:
     missing = sorted(k for k in OmegaConf.missing_keys(cfg)
                      if k != "hydra" and not k.startswith("hydra."))
     if missing:
-        where = ("a hypothesis file (conf/hypothesis/<name>.yaml, docs/fce.md) must set it"
-                 if missing[0].startswith("hypothesis.")
-                 else "the schema (src/toothpbd/config/schema.py) has no default for it")
-        raise ConfigError(missing[0], "???", f"is missing: {where}; missing key(s): "
-                          f"{', '.join(missing)}")
+        where = ("the hypothesis file, conf/hypothesis/<name>.yaml (docs/fce.md)"
+                 if missing[0].startswith("hypothesis.") else
+                 "conf/config.yaml or its group's file in conf/ (docs/configuration.md)")
+        raise ConfigError(missing[0], "???", f"is missing: set it in {where}; missing "
+                          f"key(s): {', '.join(missing)}")
     obj = OmegaConf.to_object(cfg)
     assert isinstance(obj, Config)
     return resolve_derived(obj)

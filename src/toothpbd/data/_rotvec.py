@@ -1,7 +1,7 @@
 """The compiled loop of :func:`toothpbd.data.rotations.as_rotvec`.
 
-A module of its own so that Numba (about 0.4 s to import) is loaded only by the
-stages that turn orientations into rotation vectors, when they first do.
+A module of its own, imported only where Numba is already loaded (about 0.4 s to
+import), so that the other stages never pay for it.
 """
 
 from __future__ import annotations

@@ -59,6 +59,9 @@ class RepairConfig:
 
     drop_duplicate_rows: bool
     fill_gaps_max_samples: int
+    #: a time step longer than this many of the stream's median steps is a hole of
+    #: missing rows (``fill_short_gaps``)
+    fill_gaps_min_periods: float
 
 
 @dataclass
@@ -102,6 +105,9 @@ def check_data_params(v: ValidationConfig, r: RepairConfig, a: AlignConfig) -> N
     require(v.saturation_run >= 2, "validation.saturation_run", v.saturation_run, "must be >= 2")
     require(r.fill_gaps_max_samples >= 0, "repair.fill_gaps_max_samples",
             r.fill_gaps_max_samples, "must be >= 0")
+    require(1.5 <= r.fill_gaps_min_periods < 2, "repair.fill_gaps_min_periods",
+            r.fill_gaps_min_periods, "must be in [1.5, 2): a step of two periods is one "
+            "missing row, one of 1.5 or less is a jittered sample")
     if a.max_interval_s is not None:
         require(a.max_interval_s > 0, "align.max_interval_s",
                  a.max_interval_s, "must be > 0 or null")

@@ -598,19 +598,21 @@ def demo_id_problems(setup: Setup | None, demo_dir: Path) -> list[Problem]:
         return []
     # YAML reads an unquoted 007 as the number 7 (and 1e3 as a string, 0x1f as 31)
     hint = (f"; YAML reads an unquoted {demo_dir.name} as a number: write "
-            f"demo_id: \"{demo_dir.name}\"" if _reads_as_number(demo_dir.name) else "")
+            f"demo_id: \"{demo_dir.name}\"" if setup.demo_id == _as_yaml_reads(demo_dir.name)
+            else "")
     return [Problem(str(demo_dir / SETUP_FILE), "setup_invalid",
                     f"demo_id {setup.demo_id!r} differs from the directory name "
                     f"{demo_dir.name!r}{hint}", column="demo_id")]
 
 
-def _reads_as_number(text: str) -> bool:
-    """Whether YAML reads ``text``, unquoted, as a number."""
+def _as_yaml_reads(text: str) -> str | None:
+    """``text`` as a ``demo_id`` of it reads, unquoted, where YAML reads it as a number
+    (``007`` as 7); None where it reads it as the text itself."""
     try:
         value = yaml.safe_load(text)
     except yaml.YAMLError:
-        return False
-    return _is_number(value) and str(value) != text
+        return None
+    return str(value) if _is_number(value) and str(value) != text else None
 
 
 def load_demo(demo_dir: str | Path, topics: dict[str, str]

@@ -16,7 +16,8 @@ recording's orientations. :func:`compose`, :func:`from_euler` and
   ``2 atan2(sqrt((x² + y²) + z²), w)`` and the vector part scaled by
   ``angle / sin(angle/2)``, or by its Taylor series ``2 + a²/12 + 7a⁴/2880`` for
   angles up to 1e-3 rad. NumPy's ``arctan2`` and ``sin`` are not the C library's
-  to the last bit, so this one is a compiled loop (Numba, ``toothpbd.data._rotvec``).
+  to the last bit, so this one is a compiled loop (Numba, ``toothpbd.data._rotvec``),
+  used where Numba is loaded anyway.
 
 ``tests/test_rotations.py`` checks all three bit for bit against scipy (the version
 pinned in pyproject.toml). Everything else (matrices, means, inverses) stays
@@ -26,6 +27,7 @@ scipy's.
 from __future__ import annotations
 
 import itertools
+import sys
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -91,7 +93,16 @@ def from_euler(seq: str, angles: np.ndarray) -> Rotation:
 
 
 def as_rotvec(rotation: Rotation) -> np.ndarray:
-    """``rotation.as_rotvec()`` (radians), as scipy computes it; shape (n, 3) or (3,)."""
+    """``rotation.as_rotvec()`` (radians), as scipy computes it; shape (n, 3) or (3,).
+
+    The compiled loop runs where Numba is already loaded, as in the FCE's processes,
+    which step their robots with it and analyse many recordings each. Elsewhere
+    (a transform stage, ``toothpbd validate``) scipy's own gives the same floats
+    without Numba's import (about 0.4 s) and the loop's loading (about 0.4 s more),
+    which would cost more than scipy's 0.4–0.8 µs per rotation saves.
+    """
+    if "numba" not in sys.modules:
+        return rotation.as_rotvec()
     from toothpbd.data._rotvec import rotvec
 
     quat = np.ascontiguousarray(rotation.as_quat(canonical=False), dtype=np.float64)

@@ -273,11 +273,8 @@ def drop_duplicate_rows(stream: Stream) -> int:
     return int(same.sum())
 
 
-#: a time step longer than this many sampling periods is a hole of missing rows
-HOLE_PERIODS = 1.75
-
-
-def fill_short_gaps(stream: Stream, max_samples: int) -> tuple[int, int, int]:
+def fill_short_gaps(stream: Stream, max_samples: int, min_periods: float
+                    ) -> tuple[int, int, int]:
     """Fill short holes by linear interpolation in time.
 
     Two kinds of hole, both up to ``max_samples`` samples long: runs of null/NaN
@@ -288,8 +285,8 @@ def fill_short_gaps(stream: Stream, max_samples: int) -> tuple[int, int, int]:
     The sampling period is the stream's own median step, not the nominal rate's
     (which ``rates_hz`` may state within ``validation.rate_tolerance``: a stream at
     60 Hz declared as 100 Hz has no missing rows), and a step counts as a hole
-    only beyond 1.75 periods, so that time stamps jittered by up to a third of a
-    period do not read as holes either.
+    only beyond ``min_periods`` periods (``repair.fill_gaps_min_periods``, 1.75: time
+    stamps jittered by up to a third of a period do not read as holes either).
 
     Returns
     -------
@@ -322,7 +319,7 @@ def fill_short_gaps(stream: Stream, max_samples: int) -> tuple[int, int, int]:
     dt = np.diff(t)
     period = float(np.median(dt))
     missing = np.rint(dt / period).astype(np.int64) - 1
-    fill = (missing >= 1) & (missing <= max_samples) & (dt > HOLE_PERIODS * period)
+    fill = (missing >= 1) & (missing <= max_samples) & (dt > min_periods * period)
     inserted = 0
     if fill.any():
         new_t = [t]
@@ -347,14 +344,14 @@ def fill_short_gaps(stream: Stream, max_samples: int) -> tuple[int, int, int]:
     return values_filled, int(touched.sum()), inserted
 
 
-def repair_stream(stream: Stream, rate_hz: float | None, cfg: RepairConfig) -> RepairCounts:
+def repair_stream(stream: Stream, cfg: RepairConfig) -> RepairCounts:
     """Apply the repairs that ``cfg`` asks for, in place; return the counts."""
     counts = RepairCounts()
     if cfg.drop_duplicate_rows:
         counts.duplicate_rows_dropped = drop_duplicate_rows(stream)
-    if cfg.fill_gaps_max_samples > 0 and rate_hz is not None:
+    if cfg.fill_gaps_max_samples > 0:
         counts.values_filled, counts.rows_filled, counts.rows_inserted = fill_short_gaps(
-            stream, cfg.fill_gaps_max_samples)
+            stream, cfg.fill_gaps_max_samples, cfg.fill_gaps_min_periods)
     return counts
 
 
@@ -417,7 +414,7 @@ def _inspect_demo(
             continue
         rows_read[name] = len(stream.data)
         rate = setup.rates_hz.get(name) if setup is not None else None
-        repairs[name] = repair_stream(stream, rate, rcfg)
+        repairs[name] = repair_stream(stream, rcfg)
         problems += check_values(stream)
         problems += check_time(stream, rate, vcfg)
         problems += check_units(stream, setup, vcfg)

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from toothpbd.data.ingest import ingest_dataset
-from toothpbd.data.recording import SETUP_FILE
+from toothpbd.data.recording import SETUP_FILE, read_setup
 from toothpbd.errors import DatasetError, RecordingError
 from toothpbd.experiments.control_node import policy_shapes
 from toothpbd.experiments.hypothesis import arm_policies
@@ -63,13 +63,19 @@ def run_experiment(cfg: FceRun, models_dir: str | Path, raw_dir: Path) -> Experi
         # a lab's own FCE runs: analyse the recordings, run nothing
         policy_of = {a.name: p for a, p in zip(h.arms, policies, strict=True)}
         found = recorded_trials(raw_dir, h)
-        # every problem of every recording at once, before any analysis
-        ing = ingest_dataset(raw_dir, cfg.validation, cfg.repair, cfg.align,
-                             {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench},
-                             only=[f[0] for f in found])
-        problems = [p for tid, _, _ in found
-                    for p in observation_problems(str(raw_dir / tid / SETUP_FILE),
-                                                  ing.setups[tid].extra)]
+        # every problem of every recording at once, before any analysis: the
+        # observations of every setup.yaml that parses, and what ingest finds
+        problems = []
+        for tid, _, _ in found:
+            setup, _ = read_setup(raw_dir / tid / SETUP_FILE)
+            if setup is not None:
+                problems += observation_problems(str(raw_dir / tid / SETUP_FILE), setup.extra)
+        try:
+            ingest_dataset(raw_dir, cfg.validation, cfg.repair, cfg.align,
+                           {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench},
+                           only=[f[0] for f in found])
+        except RecordingError as exc:
+            problems = exc.problems + problems
         if problems:
             raise RecordingError(problems)
         jobs = [(tid, arm, k, policy_of[arm], cfg, raw_dir) for tid, arm, k in found]

@@ -89,9 +89,10 @@ def arm_policies(cfg: FceRun, reachable: bool = True) -> list[FcePolicyConfig]:
     Raises
     ------
     ConfigError
-        An unknown factor, a value of the wrong type or outside the robot's or
-        rig's limits, an unknown measure or test, or too few trials for the test
-        to ever reach α; the key is named.
+        An arm name that is not a plain name, arms of the same name, an unknown
+        factor, a value of the wrong type or outside the robot's or rig's limits, an
+        unknown measure or test, ``p0`` on a two-arm hypothesis or none on a one-arm
+        one, or too few trials for the test to ever reach α; the key is named.
     """
     h = cfg.hypothesis
     alpha = alpha_of(h, cfg.fce)

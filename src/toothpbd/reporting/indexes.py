@@ -16,7 +16,7 @@ from bokeh.models import ColumnDataSource, HoverTool, OpenURL, TapTool, Whisker
 from bokeh.plotting import figure
 
 from toothpbd.reporting.demo_record import DemoRecord, mark_counts, median_rate
-from toothpbd.reporting.page import esc, fmt, render_page, table
+from toothpbd.reporting.page import esc, fmt, render_page, table, trials_per_arm_text
 
 JAW_COLOURS = {"pig": "#d95f02", "plastic": "#1b9e77"}
 
@@ -236,7 +236,10 @@ def experiment_page(metrics: dict, trials: pd.DataFrame, hrefs: dict[str, str],
              f"(Sec {esc(metrics.get('section', ''))})</p>"]
     info = [("factor", metrics.get("factor")), ("criterion", c),
             ("prediction", metrics.get("prediction")), ("p0", metrics.get("p0")),
-            ("paired", metrics.get("paired")), ("trials per arm", metrics.get("trials_per_arm")),
+            ("paired", metrics.get("paired")), ("trials per arm", trials_per_arm_text(metrics)),
+            *([("left out of the paired test (no partner)",
+                ", ".join(metrics["trials_without_pair"]))]
+              if metrics.get("trials_without_pair") else []),
             ("α", metrics.get("alpha")), ("test", test.get("test")),
             ("p (predicted direction)", test.get("p_value")),
             ("p (opposite direction)", test.get("p_value_opposite")),

@@ -150,3 +150,11 @@ def fmt(value: object) -> str:
             return "–"
         return f"{value:.4g}"
     return str(value)
+
+
+def trials_per_arm_text(metrics: dict) -> str:
+    """An FCE's trials per arm, or each arm's count where they differ (a lab's
+    recordings, ``trials_per_arm`` null)."""
+    if metrics.get("trials_per_arm") is not None:
+        return str(metrics["trials_per_arm"])
+    return ", ".join(f"{arm} {a['trials']}" for arm, a in (metrics.get("arms") or {}).items())

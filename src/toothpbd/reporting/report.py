@@ -16,6 +16,7 @@ import pandas as pd
 from toothpbd.errors import DatasetError
 from toothpbd.io import atomic_path
 from toothpbd.reporting.figures import plt, save, trend
+from toothpbd.reporting.page import trials_per_arm_text
 from toothpbd.reporting.robustness import (
     RobustnessResults,
     calibration_section,
@@ -112,13 +113,6 @@ def _contour(ax, s: pd.DataFrame) -> None:
     ax.set_xlabel("angle [rad]")
     ax.set_ylabel("F_y [N]")
     ax.set_title("F_y–angle contour", fontsize=9)
-
-
-def _trials_text(m: dict) -> str:
-    """The trials per arm, or each arm's count where they differ (a lab's recordings)."""
-    if m["trials_per_arm"] is not None:
-        return str(m["trials_per_arm"])
-    return ", ".join(f"{arm} {a['trials']}" for arm, a in m["arms"].items())
 
 
 def _pair_text(m: dict) -> str:
@@ -270,7 +264,7 @@ def markdown(results: dict, figures: list[str], header: dict[str, str] | None = 
         m = r["metrics"]
         lines += [f"### {name}", "", f"*{m['statement']}* (Sec {m['section']})", "",
                   f"- factor: {m['factor']}",
-                  f"- trials per arm: {_trials_text(m)}"
+                  f"- trials per arm: {trials_per_arm_text(m)}"
                   + (f", paired ({_pair_text(m)}; {m['pairs_used']} pairs "
                      "analysed)" if m["paired"] and len(m["arms"]) == 2 else ""),
                   *([f"- left out of the paired test, their partner missing or not "
