@@ -193,6 +193,13 @@ def _missing_wrench_rate(d):
     edit_setup(d, rates_hz={"pose": rates["pose"]})
 
 
+def _imu_rate(d):
+    import yaml
+
+    rates = yaml.safe_load((d / "setup.yaml").read_text())["rates_hz"]
+    edit_setup(d, rates_hz={**rates, "imu": 400.0})
+
+
 def _rates_as_a_list(d):
     edit_setup(d, rates_hz=[80.0, 400.0])
 
@@ -201,6 +208,8 @@ def _rates_as_a_list(d):
 CASES = [
     ("missing nested setup key", _missing_wrench_rate, "setup_missing_key", "setup.yaml",
      "rates_hz.wrench", None),
+    ("unknown nested setup key", _imu_rate, "setup_invalid", "setup.yaml", "rates_hz.imu",
+     None),
     ("setup section not a mapping", _rates_as_a_list, "setup_invalid", "setup.yaml", "rates_hz",
      None),
     ("NaN in H_r2s", _nan_in_h, "setup_invalid", "setup.yaml", "H_r2s", None),

@@ -221,7 +221,16 @@ def parse_setup(mapping: Any, file: str) -> tuple[Setup | None, list[Problem]]:
         for k in keys:
             if k not in value:
                 bad(f"{key}.{k}", "required key is missing", "setup_missing_key")
+        unknown_in(key, value, keys)
         return value
+
+    def unknown_in(key: str, value: dict, keys: tuple[str, ...]) -> None:
+        """Name each key of section ``key`` that the format does not define: a typo
+        or a value meant for another section would otherwise be dropped unread."""
+        for k in value:
+            if k not in keys:
+                bad(f"{key}.{k}", f"unknown key (the keys of {key} are {list(keys)}); "
+                    "further metadata goes at the top level of setup.yaml")
 
     teeth = section("tooth_positions_m", TOOTH_KEYS)
     positions = np.full((3, 3), np.nan)
@@ -274,6 +283,7 @@ def parse_setup(mapping: Any, file: str) -> tuple[Setup | None, list[Problem]]:
     ):
         bad("topics", f"expected a mapping of pose/wrench topic names, got {topics!r}")
         topics = {}
+    unknown_in("topics", topics, STREAMS)
 
     if problems:
         return None, problems
