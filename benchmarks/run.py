@@ -129,11 +129,27 @@ def bench_transform() -> None:
 
 
 
+_FIRST_ROTVEC = """
+import time, numpy as np
+from scipy.spatial.transform import Rotation
+t0 = time.perf_counter()
+import toothpbd.data._rotvec
+t1 = time.perf_counter()
+from toothpbd.data.rotations import as_rotvec
+as_rotvec(Rotation.from_rotvec(np.array([[0.1, 0.2, 0.3]])))
+print(t1 - t0, time.perf_counter() - t1)
+"""
+
+
 def bench_rotations(n: int = 20_000, repeats: int = 5) -> None:
     """``toothpbd.data.rotations`` against the scipy ``Rotation`` methods they reproduce, per
     rotation, on the same ``n`` rotations in one process (results compared bit for bit):
     the orientations of a recording of a few minutes at the pose rate. ``as_rotvec`` is
-    the compiled loop the FCE's processes run (where Numba is loaded anyway)."""
+    the compiled loop the FCE's processes run (where Numba is loaded anyway); what it
+    costs a fresh process (importing Numba with it, then its first call, compiling into
+    an empty cache and loading the cached code) is why other processes call scipy's."""
+    import subprocess
+
     import numpy as np
     from scipy.spatial.transform import Rotation
 
@@ -167,7 +183,15 @@ def bench_rotations(n: int = 20_000, repeats: int = 5) -> None:
         same = a.view(np.int64).tolist() == b.view(np.int64).tolist()
         parts.append(f"{name} {tm / n * 1e9:.0f} against {ts / n * 1e9:.0f} ns ({ts / tm:.0f}x, "
                      f"{'bit-identical' if same else 'DIFFERENT'})")
-    print(f"rotations ({n} of them, per rotation, against scipy's Rotation): " + "; ".join(parts))
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        first = [[float(x) for x in subprocess.run(
+            [sys.executable, "-c", _FIRST_ROTVEC], env=env, check=True, capture_output=True,
+            text=True).stdout.split()] for _ in range(2)]
+    print(f"rotations ({n} of them, per rotation, against scipy's Rotation): " + "; ".join(parts)
+          + f"; the compiled as_rotvec in a fresh process: {first[1][0]:.2f} s importing Numba "
+          f"with it, then its first call {first[0][1]:.2f} s compiling, {first[1][1]:.2f} s "
+          "loading the cached code")
 
 
 def bench_gmr(n_queries: int = 10_000) -> None:

@@ -351,35 +351,43 @@ def test_short_gaps_are_filled_only_when_asked_and_counted(tmp_path):
     np.testing.assert_allclose(vd.wrench["t_s"], original["t_s"], atol=1e-9)
 
 
-@pytest.mark.parametrize("jitter", [0.0, 1 / 6, 1 / 3])
-def test_rows_are_inserted_only_in_holes_of_the_streams_own_sampling(jitter):
-    """A stream at 60 Hz, each stamp jittered by up to ``jitter`` of a period (a third at
-    most: repair.fill_gaps_min_periods 1.75): no row is missing, none is inserted; rows
-    taken out (holes of 1, 2 and 3 rows) are put back, one each, where the jitter leaves
-    them apart from the stream's steps (up to a sixth of a period here)."""
+def _jittered_60hz_stream(jitter, keep=None):
+    """A 600-row wrench stream at 60 Hz, each stamp moved by up to ``jitter`` of a
+    period; the rows where ``keep`` is False taken out. Returns it and the full stamps."""
     from toothpbd.data.recording import Stream
-    from toothpbd.data.validation import fill_short_gaps
 
     rng = np.random.default_rng(7)
     period = 1 / 60
     t = np.arange(600) * period + rng.uniform(-jitter, jitter, 600) * period
-    values = np.sin(t)
+    keep = np.ones(600, bool) if keep is None else keep
+    return Stream("wrench", "wrench.parquet",
+                  pd.DataFrame({"t_s": t[keep], "fx_N": np.sin(t)[keep]})), t
 
-    def stream(keep):
-        return Stream("wrench", "wrench.parquet",
-                      pd.DataFrame({"t_s": t[keep], "fx_N": values[keep]}))
 
-    whole = stream(np.ones(600, bool))
+@pytest.mark.parametrize("jitter", [0.0, 1 / 6, 1 / 3])
+def test_a_complete_jittered_stream_gets_no_rows_inserted(jitter):
+    """No row is missing, so none is inserted, with stamps jittered by up to a third of
+    a period (repair.fill_gaps_min_periods 1.75: a step up to 1 + 2/3 periods is no hole)."""
+    from toothpbd.data.validation import fill_short_gaps
+
+    whole, t = _jittered_60hz_stream(jitter)
     assert fill_short_gaps(whole, 3, CFG.repair.fill_gaps_min_periods) == (0, 0, 0)
     assert np.array_equal(whole.data["t_s"], t)
-    if jitter > 1 / 6:
-        return
+
+
+@pytest.mark.parametrize("jitter", [0.0, 1 / 6])
+def test_holes_of_one_two_and_three_rows_get_one_row_each(jitter):
+    """Rows taken out of a 60 Hz stream (holes of 1, 2 and 3 rows) are put back, one
+    each, near the stamps they had, where the jitter (up to a sixth of a period) leaves
+    the holes apart from the stream's own steps."""
+    from toothpbd.data.validation import fill_short_gaps
+
     keep = np.ones(600, bool)
     keep[[100, 200, 201, 300, 301, 302]] = False
-    holed = stream(keep)
+    holed, t = _jittered_60hz_stream(jitter, keep)
     assert fill_short_gaps(holed, 3, CFG.repair.fill_gaps_min_periods) == (0, 0, 6)
     assert len(holed.data) == 600
-    np.testing.assert_allclose(holed.data["t_s"], t, atol=0.2 * period + jitter * period)
+    np.testing.assert_allclose(holed.data["t_s"], t, atol=(0.2 + jitter) / 60)
 
 
 def test_a_stream_slower_than_its_stated_rate_gets_no_rows_inserted(tmp_path):
