@@ -466,8 +466,20 @@ def _wrench_sign_reversed(d):
     _edit(d, "wrench", fn)
 
 
+def _no_rocking(d):
+    """The handle held in contact without rocking: its pose still, but for a jitter of
+    10 µm and 10 µrad (the wrench as recorded)."""
+    def fn(df):
+        rng = np.random.default_rng(0)
+        for c in df.columns[1:]:
+            df[c] = df[c].iloc[0] + rng.normal(0.0, 1e-5, len(df))
+        return df
+    _edit(d, "pose", fn)
+
+
 # (case, mutation, code, words of the likely cause in the message)
 WRONG_BUT_VALID = [
+    ("no rocking", _no_rocking, "no_rocking", "a demonstration rocks the tooth"),
     ("wrench sign reversed", _wrench_sign_reversed, "torque_sign", "opposite sign convention"),
     ("clock offset off by 2 s", _offset_off, "clock_offset_suspect", "off by -2"),
     ("H_r2s inverted", _h_inverted, "rotation_centre_far", "H_r2s looks inverted"),

@@ -10,6 +10,13 @@ sensor's x-y plane, ``z`` up and ``y = z × x`` (lingual), as in Eq (4-1):
 
 - **force units**: the peak force of an extraction is tens of newtons; a peak
   below ``min_peak_force_N`` means the forces are not in N (kN, say).
+- **rocking**: the checks below read the handle's rocking. Where the handle,
+  while in contact, never turns ``first_side_amplitude_rad`` away from its
+  orientation at first contact (the angle by which the first rocking movement
+  is judged), there is no rocking movement to read: one warning says so, and
+  the rotation centre, torque sign, clock and side are not checked (a fixed
+  point of a handle that does not turn is not determined, and would be blamed
+  on ``H_r2s``).
 - **rotation centre**: the handle rocks the tooth about a centre near its root
   (Sec 4-2, App B), so the pivot point fitted to the pose stream in the sensor
   frame (``c = p(t) + R(t) r`` for a fixed handle offset ``r``, least squares
@@ -137,7 +144,7 @@ def check_plausibility(setup: Setup, pose: pd.DataFrame, wrench: pd.DataFrame,
     Returns
     -------
     list of Problem
-        Warnings (``force_units``, ``rotation_centre_far``, ``torque_sign``,
+        Warnings (``force_units``, ``no_rocking``, ``rotation_centre_far``, ``torque_sign``,
         ``clock_offset_suspect``, ``first_side``).
     """
     problems: list[Problem] = []
@@ -169,6 +176,19 @@ def check_plausibility(setup: Setup, pose: pd.DataFrame, wrench: pd.DataFrame,
     H = setup.H_r2s
     # the orientations once, for the pivot (the rows in contact) and the clock check
     R_r = from_euler("ZYX", columns(pose, ("a_rad", "b_rad", "c_rad")))
+    first = int(np.flatnonzero(contact)[0])
+    # how far the handle turns from its first contact, about any axis: the same in any frame
+    turned = float(np.linalg.norm(
+        as_rotvec(compose(R_r[contact], R_r[first].inv())), axis=1).max())
+    if turned < cfg.first_side_amplitude_rad:
+        warn("no_rocking",
+             f"while in contact the handle turns at most {turned:.3g} rad from its orientation "
+             f"at first contact (t_s={tp[first]:.6g}), less than the "
+             f"validation.first_side_amplitude_rad={cfg.first_side_amplitude_rad:g} rad by which "
+             "a rocking movement is judged: a demonstration rocks the tooth (Sec 4-2); the "
+             "rotation centre, torque sign, clock offset and first side are not checked",
+             column="a_rad")
+        return problems
     R_s = compose(Rotation.from_matrix(H[:3, :3]), R_r)
     p_c = columns(pose, ("x_m", "y_m", "z_m"))[contact]
     distance = _pivot_distance(setup, H, p_c, R_s[contact], y, z)
@@ -218,7 +238,6 @@ def check_plausibility(setup: Setup, pose: pd.DataFrame, wrench: pd.DataFrame,
             return problems
 
     if cfg.first_side is not None:
-        first = int(np.flatnonzero(contact)[0])
         moved = np.flatnonzero(np.abs(theta[first:] - theta[first]) > cfg.first_side_amplitude_rad)
         if len(moved):
             i = first + int(moved[0])
