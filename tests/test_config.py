@@ -125,6 +125,42 @@ def test_a_hypothesis_file_lacking_a_required_key_is_an_error_naming_it(tmp_path
     assert ("hypothesis.name" in str(info.value)) == (text == "")
 
 
+H3_ARMS = ("arms:\n  - name: with_fz\n    policy: {}\n"
+           "  - name: without_fz\n    policy: {fz_mode: none}\n")
+
+
+@pytest.mark.parametrize(("arms", "key"), [
+    ("arms:\n  - name: with_fz\n  - name: without_fz\n    polcy: {fz_mode: none}\n",
+     "hypothesis.arms[1].polcy"),
+    ("arms:\n  - name: with_fz\n  - policy: {fz_mode: none}\n", "hypothesis.arms[1].name"),
+    ("arms:\n  - name: with_fz\n  - name: b\n    policy: [fz_mode, none]\n",
+     "hypothesis.arms[1].policy"),
+    ("arms:\n  - with_fz\n  - without_fz\n", "hypothesis.arms[0]"),
+])
+def test_a_malformed_arm_is_an_error_naming_it(tmp_path, arms, key):
+    """An arm of a hypothesis file is checked where it is built, so that the message
+    names the arm (OmegaConf's own named only the key, e.g. polcy)."""
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf", conf)
+    text = (conf / "hypothesis" / "h3_fz_crucial.yaml").read_text()
+    assert H3_ARMS in text
+    (conf / "hypothesis" / "h3_fz_crucial.yaml").write_text(text.replace(H3_ARMS, arms))
+    with pytest.raises(ConfigError) as info:
+        load_config("hypothesis=h3_fz_crucial", conf_dir=conf)
+    assert info.value.key == key
+
+
+def test_an_arm_without_a_policy_or_with_an_empty_one_is_the_working_policy(tmp_path):
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf", conf)
+    text = (conf / "hypothesis" / "h3_fz_crucial.yaml").read_text()
+    arms = ("arms:\n  - name: a\n    policy:\n  - name: b\n"
+            "  - name: c\n    policy: {fz_mode: none}\n")
+    (conf / "hypothesis" / "h3_fz_crucial.yaml").write_text(text.replace(H3_ARMS, arms))
+    got = load_config("hypothesis=h3_fz_crucial", conf_dir=conf).hypothesis.arms
+    assert [(a.name, a.policy) for a in got] == [("a", {}), ("b", {}), ("c", {"fz_mode": "none"})]
+
+
 def test_unusable_value_is_rejected_by_key():
     cfg = OmegaConf.to_object(_compose(["validation.max_gap_factor=-1"]))
     with pytest.raises(ConfigError, match=r"validation\.max_gap_factor=-1\.0"):

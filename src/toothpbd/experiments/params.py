@@ -13,7 +13,7 @@ from typing import Any
 
 from toothpbd.analysis.params import TransformConfig
 from toothpbd.data.params import AlignConfig, RepairConfig, TopicsConfig, ValidationConfig
-from toothpbd.errors import require, require_finite
+from toothpbd.errors import ConfigError, require, require_finite
 from toothpbd.world.params import DemonstratorConfig, RigConfig, RobotConfig
 
 
@@ -44,6 +44,40 @@ class ArmConfig:
 
     name: str
     policy: dict[str, Any] = field(default_factory=dict)
+
+
+def arm_config(arm: Any, index: int) -> ArmConfig:
+    """``hypothesis.arms[index]`` as an :class:`ArmConfig`: a mapping of ``name`` and
+    optionally ``policy`` (left empty or null: the working policy, as ``{}``).
+
+    The schema types ``arms`` loosely so that these checks, not OmegaConf's, name
+    the arm: a misspelled ``policy`` is ``hypothesis.arms[1].polcy``.
+
+    Raises
+    ------
+    ConfigError
+        An arm that is not a mapping, has a key other than ``name`` and ``policy``,
+        lacks ``name``, or whose ``policy`` is not a mapping.
+    """
+    if isinstance(arm, ArmConfig):
+        return arm
+    key = f"hypothesis.arms[{index}]"
+    if not isinstance(arm, dict):
+        raise ConfigError(key, arm, "an arm is a mapping of name and policy "
+                          "(e.g. {name: without_fz, policy: {fz_mode: none}})")
+    for k in arm:
+        if k not in ("name", "policy"):
+            raise ConfigError(f"{key}.{k}", arm[k], "is not a key of an arm: an arm has a "
+                              "name and a policy (a mapping of fce.policy keys to override)")
+    if "name" not in arm:
+        raise ConfigError(f"{key}.name", None, "is missing: every arm has a name")
+    policy = arm.get("policy")
+    if policy is None:
+        policy = {}
+    if not isinstance(policy, dict):
+        raise ConfigError(f"{key}.policy", policy, "expected a mapping of fce.policy keys to "
+                          "override ({} for the working policy)")
+    return ArmConfig(arm["name"], dict(policy))
 
 
 @dataclass
@@ -83,7 +117,8 @@ class HypothesisConfig:
 
     name: str
     statement: str
-    arms: list[ArmConfig]
+    #: ArmConfig each once constructed (:func:`arm_config`); a list of anything to OmegaConf
+    arms: list[Any]
     criterion: CriterionConfig
     prediction: str
     trials: int
@@ -96,6 +131,9 @@ class HypothesisConfig:
     alpha: float | None = None
     depends_on: list[str] = field(default_factory=list)
     thesis: ThesisResultConfig = field(default_factory=ThesisResultConfig)
+
+    def __post_init__(self) -> None:
+        self.arms = [arm_config(a, i) for i, a in enumerate(self.arms)]
 
 
 @dataclass
