@@ -75,7 +75,8 @@ validation:
   lag_resolution_s: 0.02      # ... on a grid of this step
   min_lag_correlation: 0.3    # ... and judged only if the peak correlation reaches this
   first_side: lingual         # the first rocking movement goes this way (null: not checked)
-  first_side_amplitude_rad: 0.05  # ... judged where the angle first leaves its start by this
+  first_side_amplitude_rad: 0.05  # ... judged where the angle first leaves its start by this; a
+                                  # handle never turning this far in contact is no_rocking
   max_window_fraction: 0.5    # transform.trim_window_s above this fraction of a demonstration: no trimming
 
 # Repairs, each off unless asked for; every repaired row is counted in metrics

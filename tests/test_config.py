@@ -16,7 +16,7 @@ from omegaconf.errors import ConfigKeyError, ValidationError
 from conftest import REPO
 from toothpbd.config import Config, check_config, load_config, register_configs
 from toothpbd.errors import ConfigError
-from toothpbd.experiments.params import HypothesisConfig
+from toothpbd.experiments.params import ArmConfig, HypothesisConfig
 
 
 def _compose(overrides, raw_root="data/raw"):
@@ -60,6 +60,7 @@ def test_every_setting_has_its_default_in_exactly_one_place():
     hypothesis file, which no file repeats with the schema's value."""
     classes = _schema_classes(Config)
     assert len(classes) >= 20
+    classes.setdefault(ArmConfig, "hypothesis.arms[i].")   # built by arm_config, not OmegaConf
     for cls, where in classes.items():
         defaulted = {f.name for f in dataclasses.fields(cls)
                      if f.default is not dataclasses.MISSING
@@ -136,6 +137,9 @@ H3_ARMS = ("arms:\n  - name: with_fz\n    policy: {}\n"
     ("arms:\n  - name: with_fz\n  - name: b\n    policy: [fz_mode, none]\n",
      "hypothesis.arms[1].policy"),
     ("arms:\n  - with_fz\n  - without_fz\n", "hypothesis.arms[0]"),
+    ("arms:\n  - name: with_fz\n  - name:\n", "hypothesis.arms[1].name"),
+    ("arms:\n  - name: with_fz\n  - name: [a]\n", "hypothesis.arms[1].name"),
+    ("arms:\n  - name: with_fz\n  - name: true\n", "hypothesis.arms[1].name"),
 ])
 def test_a_malformed_arm_is_an_error_naming_it(tmp_path, arms, key):
     """An arm of a hypothesis file is checked where it is built, so that the message
@@ -159,6 +163,18 @@ def test_an_arm_without_a_policy_or_with_an_empty_one_is_the_working_policy(tmp_
     (conf / "hypothesis" / "h3_fz_crucial.yaml").write_text(text.replace(H3_ARMS, arms))
     got = load_config("hypothesis=h3_fz_crucial", conf_dir=conf).hypothesis.arms
     assert [(a.name, a.policy) for a in got] == [("a", {}), ("b", {}), ("c", {"fz_mode": "none"})]
+
+
+def test_an_arm_named_by_a_number_is_named_by_its_text(tmp_path):
+    """As OmegaConf's str field did: an arm ``name: 3`` is the arm "3" (its recordings
+    ``3_<trial>/``)."""
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf", conf)
+    text = (conf / "hypothesis" / "h3_fz_crucial.yaml").read_text()
+    arms = "arms:\n  - name: 3\n  - name: 4.5\n    policy: {fz_mode: none}\n"
+    (conf / "hypothesis" / "h3_fz_crucial.yaml").write_text(text.replace(H3_ARMS, arms))
+    got = load_config("hypothesis=h3_fz_crucial", conf_dir=conf).hypothesis.arms
+    assert [a.name for a in got] == ["3", "4.5"]
 
 
 def test_unusable_value_is_rejected_by_key():

@@ -513,6 +513,27 @@ def test_a_valid_but_wrong_recording_is_flagged_with_its_likely_cause(
     assert info.value.codes == {code}
 
 
+@pytest.mark.parametrize("demo", ["pig_03", "plastic_02"])
+def test_a_recording_that_starts_mid_rocking_is_not_taken_for_one_without(
+        default_dataset, tmp_path, demo):
+    """Cut to start at 20, 40 or 60 % of the demonstration (first contact mid-rocking):
+    the handle still turns far from its first orientation in contact, so no no_rocking
+    (the side check may then warn: the first movement seen is not the first made)."""
+    from toothpbd.data.validation import inspect_demo
+
+    for start in (0.2, 0.4, 0.6):
+        d = _copy_demo(default_dataset / demo, tmp_path / f"cut_{start}")
+        t0 = {}
+        for stream in ("pose", "wrench"):
+            t = pd.read_parquet(d / f"{stream}.parquet")["t_s"]
+            t0[stream] = float(t.iloc[0] + start * (t.iloc[-1] - t.iloc[0]))
+        for stream in ("pose", "wrench"):
+            _edit(d, stream, lambda df, s=stream: df[df["t_s"] >= t0[s]].reset_index(drop=True))
+        _, problems, _, _ = inspect_demo(d, CFG.validation, CFG.repair, TOPICS)
+        assert not [p for p in problems if p.is_error], (start, problems)
+        assert "no_rocking" not in {p.code for p in problems}, (start, problems)
+
+
 def test_no_false_alarm_on_the_built_in_and_generated_datasets(default_dataset, tmp_path):
     from toothpbd.data.ingest import ingest_dataset
     from toothpbd.world.kinematic import generate_dataset

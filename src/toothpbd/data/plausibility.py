@@ -185,8 +185,10 @@ def check_plausibility(setup: Setup, pose: pd.DataFrame, wrench: pd.DataFrame,
              f"while in contact the handle turns at most {turned:.3g} rad from its orientation "
              f"at first contact (t_s={tp[first]:.6g}), less than the "
              f"validation.first_side_amplitude_rad={cfg.first_side_amplitude_rad:g} rad by which "
-             "a rocking movement is judged: a demonstration rocks the tooth (Sec 4-2); the "
-             "rotation centre, torque sign, clock offset and first side are not checked",
+             "a rocking movement is judged: a demonstration rocks the tooth (Sec 4-2). Is this "
+             "a rocking extraction, and does the pose stream (a_rad, b_rad, c_rad) follow the "
+             "handle? The rotation centre, torque sign, clock offset and first side are not "
+             "checked",
              column="a_rad")
         return problems
     R_s = compose(Rotation.from_matrix(H[:3, :3]), R_r)

@@ -229,8 +229,8 @@ def parse_setup(mapping: Any, file: str) -> tuple[Setup | None, list[Problem]]:
         or a value meant for another section would otherwise be dropped unread."""
         for k in value:
             if k not in keys:
-                bad(f"{key}.{k}", f"unknown key (the keys of {key} are {list(keys)}); "
-                    "further metadata goes at the top level of setup.yaml")
+                bad(f"{key}.{k}", f"unknown key {k}: {value[k]!r} (the keys of {key} are "
+                    f"{list(keys)}); further metadata goes at the top level of setup.yaml")
 
     teeth = section("tooth_positions_m", TOOTH_KEYS)
     positions = np.full((3, 3), np.nan)

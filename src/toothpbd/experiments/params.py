@@ -8,6 +8,7 @@ the automatic test, …) have that meaning as their default here, and nowhere el
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -57,12 +58,13 @@ def arm_config(arm: Any, index: int) -> ArmConfig:
     ------
     ConfigError
         An arm that is not a mapping, has a key other than ``name`` and ``policy``,
-        lacks ``name``, or whose ``policy`` is not a mapping.
+        lacks ``name`` or has one that is not text (a number is taken as its text), or
+        whose ``policy`` is not a mapping.
     """
     if isinstance(arm, ArmConfig):
         return arm
     key = f"hypothesis.arms[{index}]"
-    if not isinstance(arm, dict):
+    if not isinstance(arm, Mapping):
         raise ConfigError(key, arm, "an arm is a mapping of name and policy "
                           "(e.g. {name: without_fz, policy: {fz_mode: none}})")
     for k in arm:
@@ -71,13 +73,18 @@ def arm_config(arm: Any, index: int) -> ArmConfig:
                               "name and a policy (a mapping of fce.policy keys to override)")
     if "name" not in arm:
         raise ConfigError(f"{key}.name", None, "is missing: every arm has a name")
+    name = arm["name"]
+    # a number is named by its text, as OmegaConf does for a str field
+    if isinstance(name, bool) or not isinstance(name, str | int | float):
+        raise ConfigError(f"{key}.name", name, "expected a name (text): its recordings are "
+                          "the directories <name>_<trial>/")
     policy = arm.get("policy")
     if policy is None:
         policy = {}
-    if not isinstance(policy, dict):
+    if not isinstance(policy, Mapping):
         raise ConfigError(f"{key}.policy", policy, "expected a mapping of fce.policy keys to "
                           "override ({} for the working policy)")
-    return ArmConfig(arm["name"], dict(policy))
+    return ArmConfig(str(name), dict(policy))
 
 
 @dataclass
