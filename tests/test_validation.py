@@ -523,12 +523,10 @@ def test_a_recording_that_starts_mid_rocking_is_not_taken_for_one_without(
 
     for start in (0.2, 0.4, 0.6):
         d = _copy_demo(default_dataset / demo, tmp_path / f"cut_{start}")
-        t0 = {}
         for stream in ("pose", "wrench"):
             t = pd.read_parquet(d / f"{stream}.parquet")["t_s"]
-            t0[stream] = float(t.iloc[0] + start * (t.iloc[-1] - t.iloc[0]))
-        for stream in ("pose", "wrench"):
-            _edit(d, stream, lambda df, s=stream: df[df["t_s"] >= t0[s]].reset_index(drop=True))
+            cut = float(t.iloc[0] + start * (t.iloc[-1] - t.iloc[0]))
+            _edit(d, stream, lambda df, cut=cut: df[df["t_s"] >= cut].reset_index(drop=True))
         _, problems, _, _ = inspect_demo(d, CFG.validation, CFG.repair, TOPICS)
         assert not [p for p in problems if p.is_error], (start, problems)
         assert "no_rocking" not in {p.code for p in problems}, (start, problems)
