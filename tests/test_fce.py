@@ -77,13 +77,20 @@ def test_an_unpaired_hypothesis_predicting_below_is_accepted(test):
     assert len(arm_policies(fce_run(cfg, 1))) == 2
 
 
-def test_a_bad_hypothesis_stops_the_stage_before_any_trial(tmp_path):
+@pytest.mark.parametrize(("override", "key"), [
+    ("hypothesis.arms.1.policy.fz_mod=none", "hypothesis.arms[1].policy.fz_mod"),
+    ("+hypothesis.arms.1.polcy={fz_mode:none}",
+     "hypothesis.arms[1].polcy={'fz_mode': 'none'}: is not a key of an arm"),
+])
+def test_a_bad_hypothesis_stops_the_stage_before_any_trial(tmp_path, override, key):
+    """An unknown factor (found by arm_policies) and a misspelled arm key (by arm_config,
+    as the configuration is built): the stage names it and writes nothing."""
     r = subprocess.run(
         [sys.executable, str(REPO / "stages" / "reproduce.py"), "hypothesis=h3_fz_crucial",
-         "hypothesis.arms.1.policy.fz_mod=none"],
+         override],
         cwd=tmp_path, capture_output=True, text=True, check=False)
     assert r.returncode == 1
-    assert "hypothesis.arms[1].policy.fz_mod" in r.stderr
+    assert key in r.stderr, r.stderr
     assert not (tmp_path / "data").exists() and not (tmp_path / "metrics").exists()
 
 
