@@ -247,6 +247,7 @@ stages:
       - src/toothpbd/data
       - src/toothpbd/experiments/__init__.py
       - src/toothpbd/experiments/control_node.py
+      - src/toothpbd/experiments/contour_fit.py
       - src/toothpbd/experiments/experiment.py
       - src/toothpbd/experiments/hypothesis.py
       - src/toothpbd/experiments/measures.py
@@ -313,6 +314,7 @@ stages:
       - src/toothpbd/data
       - src/toothpbd/experiments/__init__.py
       - src/toothpbd/experiments/control_node.py
+      - src/toothpbd/experiments/contour_fit.py
       - src/toothpbd/experiments/experiment.py
       - src/toothpbd/experiments/hypothesis.py
       - src/toothpbd/experiments/measures.py

@@ -14,7 +14,8 @@ rig + recording part alone, where batching the simulation acts, so the share of 
 analysis is visible; and the batched run with the BLAS and OpenMP thread pools at their
 defaults, against the one thread each job gets (``experiments.trials.single_threaded``),
 and with the events searched for as well; and the share of a batched trial's CPU
-spent in the measures' elastic-slope fits.
+spent in the measures' elastic-slope fits, and one fit's cost against scipy's
+``least_squares`` on the same paths.
 
 Run with ``.venv/bin/python benchmarks/fce_throughput.py [trials_per_arm]``; it is part
 of ``make bench`` (``benchmarks/run.py``). Quote results with the machine (2 cores here).
@@ -85,14 +86,19 @@ def _with_events(models: Path, trials: int) -> tuple[float, float]:
     return w, c
 
 
-def _elastic_fits(models: Path, trials: int) -> tuple[float, float, int]:
-    """(CPU seconds of the batched run, CPU seconds in its elastic-slope fits, fits): the
-    batched run with ``experiments.measures.elastic_slope`` (one bounded
-    ``scipy.optimize.least_squares`` per loading or unloading path) timed call by call."""
+def _elastic_fits(models: Path, trials: int) -> tuple[float, float, int, float, float]:
+    """(CPU seconds of the batched run, CPU seconds in its elastic-slope fits, fits, and
+    the seconds of the same fits by the compiled fit and by ``scipy.optimize.least_squares``
+    run back to back on the paths the run fitted): the batched run with
+    ``experiments.measures.elastic_slope`` timed call by call."""
+    import numpy as np
+    from scipy.optimize import least_squares
+
     from toothpbd.experiments import measures
 
-    original = measures.elastic_slope
+    original, original_fit = measures.elastic_slope, measures.fit_elastic_contour
     spent = [0.0, 0]
+    paths = []
 
     def timed(*args, **kwargs):
         c0 = time.process_time()
@@ -102,12 +108,40 @@ def _elastic_fits(models: Path, trials: int) -> tuple[float, float, int]:
             spent[0] += time.process_time() - c0
             spent[1] += 1
 
+    def kept(*args):
+        paths.append(args)
+        return original_fit(*args)
+
     measures.elastic_slope = timed
     try:
         _, c, _, _ = _experiment(models, trials, None)
-    finally:
         measures.elastic_slope = original
-    return c, spent[0], spent[1]
+        measures.fit_elastic_contour = kept
+        _experiment(models, 1, None)          # the inputs of a few trials' fits
+    finally:
+        measures.elastic_slope, measures.fit_elastic_contour = original, original_fit
+
+    def scipy_fit(x, y, start, lo, hi):
+        def residual(p):
+            return p[0] * np.tanh(p[1] * np.maximum(0.0, x - p[2]) / p[0]) - y
+
+        def jacobian(p):
+            u = np.maximum(0.0, x - p[2])
+            z = p[1] * u / p[0]
+            th = np.tanh(z)
+            sech2 = 1.0 - th * th
+            return np.column_stack([th - z * sech2, u * sech2, -p[1] * sech2 * (x > p[2])])
+
+        return least_squares(residual, start, jac=jacobian, bounds=(lo, hi)).x
+
+    t0 = time.process_time()
+    for args in paths:
+        original_fit(*args)
+    compiled = time.process_time() - t0
+    t0 = time.process_time()
+    for args in paths:
+        scipy_fit(*args)
+    return c, spent[0], spent[1], compiled / len(paths), (time.process_time() - t0) / len(paths)
 
 
 def _runs_only(models: Path, trials: int, batch_size: int) -> tuple[float, float, int]:
@@ -172,10 +206,13 @@ def bench_fce_throughput(trials_per_arm: int = 20, repeats: int = 3) -> None:
     we, ce = min(_with_events(models, trials_per_arm) for _ in range(repeats))
     print(f"  batched with the events of Sec 4-4 searched for as well: {we:.1f} s wall, "
           f"{ce:.1f} s CPU ({ce / n * 1e3:.0f} ms per trial, {ce / cb:.2f}x)")
-    cf, fits_s, fits = min(_elastic_fits(models, trials_per_arm) for _ in range(repeats))
-    print(f"  of a batched trial, the measures' elastic-slope fits (scipy.optimize."
-          f"least_squares, {fits / n:.0f} paths per trial): {fits_s / n * 1e3:.0f} ms of CPU, "
-          f"{fits_s / cf:.0%} of the trial's")
+    cf, fits_s, fits, one_fit, one_scipy = min(_elastic_fits(models, trials_per_arm)
+                                               for _ in range(repeats))
+    print(f"  of a batched trial, the measures' elastic-slope fits (the compiled "
+          f"least_squares of experiments.contour_fit, {fits / n:.0f} paths per trial): "
+          f"{fits_s / n * 1e3:.1f} ms of CPU, {fits_s / cf:.0%} of the trial's; one fit "
+          f"{one_fit * 1e6:.0f} us against scipy.optimize.least_squares' {one_scipy * 1e6:.0f} "
+          f"us on the same paths -> {one_scipy / one_fit:.1f}x")
     one, batched, m = _runs_only(models, trials_per_arm, size)
     print(f"  robot + rig + recording alone: per-trial {m / one:.1f} trials/s, batched "
           f"{m / batched:.1f} trials/s -> {one / batched:.2f}x; the rest of a batched trial "

@@ -570,3 +570,72 @@ def test_the_side_asymmetry_sees_a_stiffer_lingual_side():
     assert side_asymmetry(excursion_slopes(c2, fce), c2, fce) > np.log(3.0)
 
 
+
+
+def _scipy_contour_fit(x, y, start, lo, hi):
+    """The elastic-plastic contour fit as scipy's ``least_squares`` does it (the reference
+    of :mod:`toothpbd.experiments.contour_fit`)."""
+    from scipy.optimize import least_squares
+
+    def residual(p):
+        a, k, t0 = p
+        return a * np.tanh(k * np.maximum(0.0, x - t0) / a) - y
+
+    def jacobian(p):
+        a, k, t0 = p
+        u = np.maximum(0.0, x - t0)
+        z = k * u / a
+        th = np.tanh(z)
+        sech2 = 1.0 - th * th
+        return np.column_stack([th - z * sech2, u * sech2, -k * sech2 * (x > t0)])
+
+    r = least_squares(residual, start, jac=jacobian, bounds=(lo, hi))
+    return r.x, r.success
+
+
+def test_the_compiled_contour_fit_is_scipys_least_squares(monkeypatch):
+    """Reference library: the compiled Trust Region Reflective fit gives scipy's
+    ``least_squares`` result (same success, parameters to a relative 1e-6) on 300
+    contours that bend, stay straight (the plateau pinned to its upper bound), start
+    at the dead zone's bound or are mostly noise, and on every path that
+    :func:`excursion_slopes` fits on a noisy known contour."""
+    from toothpbd.experiments import measures
+    from toothpbd.experiments.contour_fit import fit_elastic_contour
+
+    rng = np.random.default_rng(7)
+    cases, pinned = [], 0
+    for i in range(300):
+        kind = i % 4
+        m = int(rng.integers(15, 400))
+        a, k, t0 = rng.uniform(0.2, 3.0), rng.uniform(5.0, 80.0), rng.uniform(0.0, 0.02)
+        x = np.sort(rng.uniform(0.0, rng.uniform(0.02, 0.2), m))
+        if kind == 1:                              # straight: no bend within the push
+            y = k * np.maximum(0.0, x - t0) * rng.uniform(0.5, 1.0)
+        else:
+            y = a * np.tanh(k * np.maximum(0.0, x - t0) / a)
+        y = y + rng.normal(0.0, (0.5 if kind == 3 else 0.01) * max(np.ptp(y), 1e-3), m)
+        span = max(np.ptp(y), 1e-3)
+        k0 = k * rng.uniform(0.5, 1.5)
+        lo = np.array([0.3 * span, 0.2 * k0, x.min() - 1.0])
+        hi = np.array([10.0 * span, 5.0 * k0, x.max()])
+        guess = x.min() - 1.0 if kind == 2 else t0 + rng.normal(0.0, 0.005)
+        cases.append((x, y, np.clip([span, k0, guess], lo, hi), lo, hi))
+    seen = []
+    original = measures.fit_elastic_contour
+
+    def capture(x, y, start, lo, hi):
+        seen.append((x.copy(), y.copy(), start.copy(), lo.copy(), hi.copy()))
+        return original(x, y, start, lo, hi)
+
+    monkeypatch.setattr(measures, "fit_elastic_contour", capture)
+    measures.excursion_slopes(_contour([12.0 * 0.92 ** i for i in range(12)], gap=0.03,
+                                       offset=-0.2, noise=1.0), CFG.fce)
+    assert len(seen) >= 12
+    for x, y, start, lo, hi in cases + seen:
+        want, ok = _scipy_contour_fit(x, y, start, lo, hi)
+        got, status = fit_elastic_contour(x, y, start, lo, hi)
+        assert (status > 0) == ok
+        assert np.all(np.abs(got - want) <= 1e-6 * np.abs(want) + 1e-12 * (hi - lo)), (
+            got, want)
+        pinned += bool(np.isclose(want[0], hi[0], rtol=1e-6))
+    assert pinned >= 20                          # the plateau's bound was exercised

@@ -29,12 +29,12 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from scipy.optimize import least_squares
 from scipy.stats import theilslopes
 
 from toothpbd.analysis.analyse import COLUMN, FORCE, TORQUE, DemoAnalysis, block
 from toothpbd.analysis.frames import transport_torque
 from toothpbd.errors import Problem
+from toothpbd.experiments.contour_fit import fit_elastic_contour
 from toothpbd.experiments.params import FceConfig, FcePolicyConfig
 
 OBSERVATIONS = ("extracted", "gum_damage", "root_fracture", "bone_fracture")
@@ -141,7 +141,9 @@ def elastic_slope(x: np.ndarray, y: np.ndarray, y_smooth: np.ndarray, floor: flo
     T = T_floor + A tanh(k max(0, θ − θ₀) / A). It is fitted by least squares to
     the raw samples whose smoothed torque is below ``slope_fit_fraction`` of the
     way from the floor to the peak (below the yield, where the push does not yet
-    tear fibres), starting from the straight line of :func:`_band_slope`; a
+    tear fibres), starting from the straight line of :func:`_band_slope` (the bounded
+    Trust Region Reflective fit of ``scipy.optimize.least_squares``, compiled:
+    :mod:`toothpbd.experiments.contour_fit`); a
     straight line through a bending contour would read a slope that depends on
     how far the push went.
     """
@@ -153,23 +155,12 @@ def elastic_slope(x: np.ndarray, y: np.ndarray, y_smooth: np.ndarray, floor: flo
     xf, yf = x[fit], y[fit] - floor
     theta0 = float(x[band].min() - fce.slope_band_low_fraction * span / k0)
 
-    def residual(p: np.ndarray) -> np.ndarray:
-        a, k, t0 = p
-        return a * np.tanh(k * np.maximum(0.0, xf - t0) / a) - yf
-
-    def jacobian(p: np.ndarray) -> np.ndarray:
-        a, k, t0 = p
-        u = np.maximum(0.0, xf - t0)
-        z = k * u / a
-        th = np.tanh(z)
-        sech2 = 1.0 - th * th
-        return np.column_stack([th - z * sech2, u * sech2, -k * sech2 * (xf > t0)])
-
-    lo = [0.3 * span, 0.2 * k0, float(x.min()) - 1.0]
-    hi = [10.0 * span, 5.0 * k0, float(x.max())]
+    lo = np.array([0.3 * span, 0.2 * k0, float(x.min()) - 1.0])
+    hi = np.array([10.0 * span, 5.0 * k0, float(x.max())])
     start = np.clip([span, k0, theta0], lo, hi)
-    r = least_squares(residual, start, jac=jacobian, bounds=(lo, hi))
-    return (float(r.x[1]) if r.success else k0), float(band.mean())
+    p, status = fit_elastic_contour(np.ascontiguousarray(xf, dtype=float),
+                                    np.ascontiguousarray(yf, dtype=float), start, lo, hi)
+    return (float(p[1]) if status > 0 else k0), float(band.mean())
 
 
 def excursion_slopes(c: Contour, fce: FceConfig,
