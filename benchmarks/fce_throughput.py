@@ -109,15 +109,12 @@ def _elastic_fits(models: Path, trials: int) -> tuple[float, float, int, float, 
             spent[1] += 1
 
     def kept(*args):
-        paths.append(args)
+        paths.append(args)                  # the arrays themselves: no copy
         return original_fit(*args)
 
-    measures.elastic_slope = timed
+    measures.elastic_slope, measures.fit_elastic_contour = timed, kept
     try:
         _, c, _, _ = _experiment(models, trials, None)
-        measures.elastic_slope = original
-        measures.fit_elastic_contour = kept
-        _experiment(models, 1, None)          # the inputs of a few trials' fits
     finally:
         measures.elastic_slope, measures.fit_elastic_contour = original, original_fit
 
