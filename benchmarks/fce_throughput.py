@@ -88,7 +88,7 @@ def _with_events(models: Path, trials: int) -> tuple[float, float]:
 
 def _elastic_fits(models: Path, trials: int) -> tuple[float, float, int, float, float]:
     """(CPU seconds of the batched run, CPU seconds in its elastic-slope fits, fits, and
-    the seconds of the same fits by the compiled fit and by ``scipy.optimize.least_squares``
+    the CPU seconds per fit of the compiled fit and of ``scipy.optimize.least_squares``,
     run back to back on the paths the run fitted): the batched run with
     ``experiments.measures.elastic_slope`` timed call by call."""
     import numpy as np

@@ -570,9 +570,7 @@ def test_the_side_asymmetry_sees_a_stiffer_lingual_side():
     assert side_asymmetry(excursion_slopes(c2, fce), c2, fce) > np.log(3.0)
 
 
-
-
-def _scipy_contour_fit(x, y, start, lo, hi):
+def _scipy_contour_fit(x, y, start, lo, hi, **kwargs):
     """The elastic-plastic contour fit as scipy's ``least_squares`` does it (the reference
     of :mod:`toothpbd.experiments.contour_fit`)."""
     from scipy.optimize import least_squares
@@ -589,8 +587,7 @@ def _scipy_contour_fit(x, y, start, lo, hi):
         sech2 = 1.0 - th * th
         return np.column_stack([th - z * sech2, u * sech2, -k * sech2 * (x > t0)])
 
-    r = least_squares(residual, start, jac=jacobian, bounds=(lo, hi))
-    return r.x, r.success
+    return least_squares(residual, start, jac=jacobian, bounds=(lo, hi), **kwargs)
 
 
 def test_the_compiled_contour_fit_is_scipys_least_squares(monkeypatch):
@@ -598,12 +595,15 @@ def test_the_compiled_contour_fit_is_scipys_least_squares(monkeypatch):
     ``least_squares`` result (same success, parameters to a relative 1e-6) on 300
     contours that bend, stay straight (the plateau pinned to its upper bound), start
     at the dead zone's bound or are mostly noise, and on every path that
-    :func:`excursion_slopes` fits on a noisy known contour."""
+    :func:`excursion_slopes` fits on a noisy known contour; it takes the same steps
+    (the same termination status and number of evaluations in all but 2 % of the
+    fits, where rounding tips a yes/no test), stops at the same point when the
+    budget runs out, and refuses what ``least_squares`` refuses."""
     from toothpbd.experiments import measures
     from toothpbd.experiments.contour_fit import fit_elastic_contour
 
     rng = np.random.default_rng(7)
-    cases, pinned = [], 0
+    cases = []
     for i in range(300):
         kind = i % 4
         m = int(rng.integers(15, 400))
@@ -631,11 +631,29 @@ def test_the_compiled_contour_fit_is_scipys_least_squares(monkeypatch):
     measures.excursion_slopes(_contour([12.0 * 0.92 ** i for i in range(12)], gap=0.03,
                                        offset=-0.2, noise=1.0), CFG.fce)
     assert len(seen) >= 12
+    same_steps, active = 0, np.zeros((2, 3), dtype=int)
     for x, y, start, lo, hi in cases + seen:
-        want, ok = _scipy_contour_fit(x, y, start, lo, hi)
-        got, status = fit_elastic_contour(x, y, start, lo, hi)
-        assert (status > 0) == ok
-        assert np.all(np.abs(got - want) <= 1e-6 * np.abs(want) + 1e-12 * (hi - lo)), (
-            got, want)
-        pinned += bool(np.isclose(want[0], hi[0], rtol=1e-6))
-    assert pinned >= 20                          # the plateau's bound was exercised
+        want = _scipy_contour_fit(x, y, start, lo, hi)
+        got, status, nfev = fit_elastic_contour(x, y, start, lo, hi)
+        assert (status > 0) == want.success
+        assert np.all(np.abs(got - want.x) <= 1e-6 * np.abs(want.x) + 1e-12 * (hi - lo)), (
+            got, want.x)
+        same_steps += status == want.status and nfev == want.nfev
+        active[0] += want.active_mask == -1
+        active[1] += want.active_mask == 1
+    assert same_steps >= 0.98 * len(cases + seen), same_steps
+    # the bounds were exercised: the plateau at both of its bounds, the dead zone's
+    # end at its lower one
+    assert active[1, 0] >= 20 and active[0, 0] >= 5 and active[0, 2] >= 20, active
+    for x, y, start, lo, hi in cases[:40]:        # the budget runs out
+        want = _scipy_contour_fit(x, y, start, lo, hi, max_nfev=3)
+        got, status, nfev = fit_elastic_contour(x, y, start, lo, hi, 3)
+        assert status == want.status and nfev == want.nfev <= 3
+        assert np.all(np.abs(got - want.x) <= 1e-6 * np.abs(want.x) + 1e-12 * (hi - lo))
+    x, y, start, lo, hi = cases[0]
+    for bad in ((x, np.where(np.arange(len(y)) == 3, np.nan, y), start, lo, hi),
+                (x, y, hi + 1.0, lo, hi), (x, y, start, lo, np.where([1, 0, 0], lo, hi))):
+        with pytest.raises(ValueError):
+            _scipy_contour_fit(*bad)
+        with pytest.raises(ValueError):
+            fit_elastic_contour(*bad)

@@ -6,9 +6,9 @@ trust-region solver (one SVD of the augmented Jacobian per iteration and
 Moré's iteration for the Levenberg-Marquardt parameter; the SVD here by
 one-sided Jacobi rotations, scipy's by LAPACK), ``x_scale`` 1, the
 linear loss, ``ftol = xtol = gtol = 1e-8`` and at most 100 evaluations per
-parameter. :func:`fit_elastic_contour` runs the same algorithm, step for step
+parameter. :func:`fit_elastic_contour` takes the same steps, to rounding
 (scipy's ``trf_bounds``, ``select_step`` and ``solve_lsq_trust_region`` and
-their helpers in ``scipy.optimize._lsq``), for the one residual
+their helpers in ``scipy.optimize._lsq``, in their order), for the one residual
 ``A tanh(k max(0, θ − θ₀) / A) − y`` and its analytic Jacobian, compiled with
 Numba: one fit costs microseconds where scipy's Python loop costs
 milliseconds, and an FCE trial fits two paths per excursion.
@@ -17,7 +17,10 @@ It is not bit-identical to scipy (sums over the samples run in another order
 and the SVD is computed otherwise), so ``tests/test_fce.py`` checks it against
 ``least_squares`` on contours that bend, that stay straight (the plateau at its
 bound), that start at the dead zone's bound and that are mostly noise: the
-same success and the same parameters to a relative 1e-6.
+same success and the same parameters to a relative 1e-6, the same termination
+status and number of evaluations in all but a few, and the same point when the
+budget runs out. Division follows NumPy (``error_model="numpy"``: inf or NaN,
+not an exception), as scipy's arrays do.
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ _TOL = 1e-8          # ftol, xtol and gtol: least_squares' defaults
 _NOT_DONE = -99      # termination status "None" in scipy's loop
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _residual(p, x, y):
     a, k, t0 = p[0], p[1], p[2]
     r = np.empty(len(x))
@@ -44,7 +47,7 @@ def _residual(p, x, y):
     return r
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _jacobian(p, x):
     a, k, t0 = p[0], p[1], p[2]
     jac = np.empty((len(x), 3))
@@ -61,7 +64,7 @@ def _jacobian(p, x):
     return jac
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _dot(u, v):
     s = 0.0
     for i in range(len(u)):
@@ -69,12 +72,12 @@ def _dot(u, v):
     return s
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _norm(u):
     return math.sqrt(_dot(u, u))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _strictly_feasible(x, lb, ub, rstep):
     """scipy's ``make_strictly_feasible`` (finite bounds)."""
     out = x.copy()
@@ -102,7 +105,7 @@ def _strictly_feasible(x, lb, ub, rstep):
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _scaling_vector(x, g, lb, ub):
     """scipy's ``CL_scaling_vector`` (finite bounds)."""
     v = np.ones(len(x))
@@ -117,7 +120,7 @@ def _scaling_vector(x, g, lb, ub):
     return v, dv
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _step_to_bound(x, s, lb, ub):
     """scipy's ``step_size_to_bound``: the step along ``s`` to the first bound, and the hits."""
     n = len(x)
@@ -133,7 +136,7 @@ def _step_to_bound(x, s, lb, ub):
     return m, hits
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _quadratic_1d(jh, g, s, diag, s0):
     """scipy's ``build_quadratic_1d`` with ``s0`` given: a, b, c of f(t) along s0 + t s."""
     v = _matvec(jh, s)
@@ -144,7 +147,7 @@ def _quadratic_1d(jh, g, s, diag, s0):
     return a, b, c
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _min_quadratic_1d(a, b, lo, hi, c):
     """scipy's ``minimize_quadratic_1d``: the first minimum over lo, hi and the extremum."""
     t_best, y_best = lo, lo * (a * lo + b) + c
@@ -160,21 +163,21 @@ def _min_quadratic_1d(a, b, lo, hi, c):
     return t_best, y_best
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _eval_quadratic(jh, g, s, diag):
     js = _matvec(jh, s)
     return 0.5 * (_dot(js, js) + _dot(s * diag, s)) + _dot(s, g)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _in_bounds(x, lb, ub):
     for i in range(len(x)):
-        if x[i] < lb[i] or x[i] > ub[i]:
+        if not (x[i] >= lb[i] and x[i] <= ub[i]):       # NaN is out of bounds
             return False
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _select_step(x, jh, diag_h, g_h, p, p_h, d, delta, lb, ub, theta):
     """scipy's ``select_step`` of the Trust Region Reflective method."""
     if _in_bounds(x + p, lb, ub):
@@ -235,7 +238,7 @@ def _select_step(x, jh, diag_h, g_h, p, p_h, d, delta, lb, ub, theta):
     return ag, ag_h, -ag_value
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _phi(alpha, suf, s, delta):
     p_norm = 0.0
     dsum = 0.0
@@ -247,7 +250,7 @@ def _phi(alpha, suf, s, delta):
     return p_norm - delta, -dsum / p_norm
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _solve_trust_region(n, m, uf, s, v, delta, alpha):
     """scipy's ``solve_lsq_trust_region`` (rtol 0.01, 10 iterations)."""
     suf = s * uf
@@ -281,7 +284,7 @@ def _solve_trust_region(n, m, uf, s, v, delta, alpha):
     return p, alpha
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _grad(jac, f):
     g = np.zeros(jac.shape[1])
     for i in range(jac.shape[0]):
@@ -290,7 +293,7 @@ def _grad(jac, f):
     return g
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _matvec(a, u):
     out = np.zeros(a.shape[0])
     for i in range(a.shape[0]):
@@ -299,7 +302,7 @@ def _matvec(a, u):
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _thin_svd_projection(a, f):
     """Singular values (descending), right singular vectors V and Uᵀf of a tall ``a``.
 
@@ -363,8 +366,8 @@ def _thin_svd_projection(a, f):
     return s, vs, uf
 
 
-@numba.njit(cache=True)
-def fit_elastic_contour(x, y, start, lb, ub):
+@numba.njit(cache=True, error_model="numpy")
+def fit_elastic_contour(x, y, start, lb, ub, max_nfev=300):
     """Least-squares fit of ``y ≈ A tanh(k max(0, x − θ₀) / A)`` within the bounds.
 
     Parameters
@@ -373,17 +376,32 @@ def fit_elastic_contour(x, y, start, lb, ub):
         The samples' angle (rad) and torque above the floor (Nm), float64.
     start, lb, ub : ndarray
         ``[A, k, θ₀]`` to start from (within the bounds) and the bounds.
+    max_nfev : int
+        The budget of residual evaluations (``least_squares``' default for three
+        parameters, 300).
 
     Returns
     -------
     tuple
-        The parameters and scipy's termination status (> 0: converged;
-        0: the evaluation budget ran out).
+        The parameters, scipy's termination status (> 0: converged; 0: the
+        evaluation budget ran out) and the residual evaluations made.
+
+    Raises
+    ------
+    ValueError
+        As ``least_squares`` does: a lower bound not below its upper bound, a start
+        outside the bounds, or residuals that are not finite at the start.
     """
     n, m = 3, len(x)
-    max_nfev = 100 * n
+    for i in range(n):
+        if not lb[i] < ub[i]:
+            raise ValueError("Each lower bound must be strictly less than each upper bound.")
+    if not _in_bounds(start, lb, ub):
+        raise ValueError("Initial guess is outside of provided bounds")
     xk = _strictly_feasible(start, lb, ub, 1e-10)
     f = _residual(xk, x, y)
+    if not np.all(np.isfinite(f)):
+        raise ValueError("Residuals are not finite in the initial point.")
     jac = _jacobian(xk, x)
     nfev = 1
     cost = 0.5 * _dot(f, f)
@@ -468,4 +486,4 @@ def fit_elastic_contour(x, y, start, lb, ub):
             g = _grad(jac, f)
     if status == _NOT_DONE:
         status = 0
-    return xk, status
+    return xk, status, nfev

@@ -158,7 +158,7 @@ def elastic_slope(x: np.ndarray, y: np.ndarray, y_smooth: np.ndarray, floor: flo
     lo = np.array([0.3 * span, 0.2 * k0, float(x.min()) - 1.0])
     hi = np.array([10.0 * span, 5.0 * k0, float(x.max())])
     start = np.clip([span, k0, theta0], lo, hi)
-    p, status = fit_elastic_contour(np.ascontiguousarray(xf, dtype=float),
+    p, status, _ = fit_elastic_contour(np.ascontiguousarray(xf, dtype=float),
                                     np.ascontiguousarray(yf, dtype=float), start, lo, hi)
     return (float(p[1]) if status > 0 else k0), float(band.mean())
 
