@@ -86,10 +86,11 @@ def _with_events(models: Path, trials: int) -> tuple[float, float]:
     return w, c
 
 
-def _elastic_fits(models: Path, trials: int) -> tuple[float, float, int, float, float]:
-    """(CPU seconds of the batched run, CPU seconds in its elastic-slope fits, fits, and
-    the CPU seconds per fit of the compiled fit and of ``scipy.optimize.least_squares``,
-    run back to back on the paths the run fitted): the batched run with
+def _elastic_fits(models: Path, trials: int) -> tuple[float, float, int, float, float, float]:
+    """(CPU seconds of the batched run, CPU seconds in its elastic-slope fits, fits, the
+    CPU seconds per fit of the compiled fit and of ``scipy.optimize.least_squares``, run
+    back to back on the paths the run fitted, and the largest relative difference of
+    their slopes on those paths): the batched run with
     ``experiments.measures.elastic_slope`` timed call by call."""
     import numpy as np
     from scipy.optimize import least_squares
@@ -132,13 +133,14 @@ def _elastic_fits(models: Path, trials: int) -> tuple[float, float, int, float, 
         return least_squares(residual, start, jac=jacobian, bounds=(lo, hi)).x
 
     t0 = time.process_time()
-    for args in paths:
-        original_fit(*args)
+    ours = [original_fit(*args)[0] for args in paths]
     compiled = time.process_time() - t0
     t0 = time.process_time()
-    for args in paths:
-        scipy_fit(*args)
-    return c, spent[0], spent[1], compiled / len(paths), (time.process_time() - t0) / len(paths)
+    theirs = [scipy_fit(*args) for args in paths]
+    reference = time.process_time() - t0
+    # the slope k of every path, compiled against scipy's: the largest relative difference
+    worst = max(abs(a[1] - b[1]) / abs(b[1]) for a, b in zip(ours, theirs, strict=True))
+    return c, spent[0], spent[1], compiled / len(paths), reference / len(paths), worst
 
 
 def _runs_only(models: Path, trials: int, batch_size: int) -> tuple[float, float, int]:
@@ -203,13 +205,14 @@ def bench_fce_throughput(trials_per_arm: int = 20, repeats: int = 3) -> None:
     we, ce = min(_with_events(models, trials_per_arm) for _ in range(repeats))
     print(f"  batched with the events of Sec 4-4 searched for as well: {we:.1f} s wall, "
           f"{ce:.1f} s CPU ({ce / n * 1e3:.0f} ms per trial, {ce / cb:.2f}x)")
-    cf, fits_s, fits, one_fit, one_scipy = min(_elastic_fits(models, trials_per_arm)
-                                               for _ in range(repeats))
+    cf, fits_s, fits, one_fit, one_scipy, worst = min(_elastic_fits(models, trials_per_arm)
+                                                      for _ in range(repeats))
     print(f"  of a batched trial, the measures' elastic-slope fits (the compiled "
           f"least_squares of experiments.contour_fit, {fits / n:.0f} paths per trial): "
           f"{fits_s / n * 1e3:.1f} ms of CPU, {fits_s / cf:.0%} of the trial's; one fit "
           f"{one_fit * 1e6:.0f} us against scipy.optimize.least_squares' {one_scipy * 1e6:.0f} "
-          f"us on the same paths -> {one_scipy / one_fit:.1f}x")
+          f"us on the same paths -> {one_scipy / one_fit:.1f}x; their slopes differ by at most "
+          f"{worst:.1e} (relative)")
     one, batched, m = _runs_only(models, trials_per_arm, size)
     print(f"  robot + rig + recording alone: per-trial {m / one:.1f} trials/s, batched "
           f"{m / batched:.1f} trials/s -> {one / batched:.2f}x; the rest of a batched trial "

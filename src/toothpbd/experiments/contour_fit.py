@@ -285,16 +285,8 @@ def _solve_trust_region(n, m, uf, s, v, delta, alpha):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _grad(jac, f):
-    g = np.zeros(jac.shape[1])
-    for i in range(jac.shape[0]):
-        for j in range(jac.shape[1]):
-            g[j] += jac[i, j] * f[i]
-    return g
-
-
-@numba.njit(cache=True, error_model="numpy")
 def _matvec(a, u):
+    """a u, summed in index order (Jᵀf as ``_matvec(jac.T, f)``)."""
     out = np.zeros(a.shape[0])
     for i in range(a.shape[0]):
         for j in range(a.shape[1]):
@@ -310,7 +302,7 @@ def _thin_svd_projection(a, f):
     V, until every pair of columns is orthogonal to working precision; the singular
     values are then the column norms and U the normalised columns. It is as
     accurate as LAPACK's SVD for these three columns and needs no LAPACK (whose
-    bindings cost about a second to load in every process).
+    bindings took 0.6–1.0 s to load in a fresh process here, cached code or not).
     """
     m, n = a.shape
     w = a.copy()
@@ -405,7 +397,7 @@ def fit_elastic_contour(x, y, start, lb, ub, max_nfev=300):
     jac = _jacobian(xk, x)
     nfev = 1
     cost = 0.5 * _dot(f, f)
-    g = _grad(jac, f)
+    g = _matvec(jac.T, f)
     v, dv = _scaling_vector(xk, g, lb, ub)
     delta = _norm(xk / v ** 0.5)
     if delta == 0:
@@ -483,7 +475,7 @@ def fit_elastic_contour(x, y, start, lb, ub, max_nfev=300):
             f = f_new
             cost = cost_new
             jac = _jacobian(xk, x)
-            g = _grad(jac, f)
+            g = _matvec(jac.T, f)
     if status == _NOT_DONE:
         status = 0
     return xk, status, nfev
