@@ -92,10 +92,8 @@ def _elastic_fits(models: Path, trials: int) -> tuple[float, float, int, float, 
     back to back on the paths the run fitted, and the largest relative difference of
     their slopes on those paths): the batched run with
     ``experiments.measures.elastic_slope`` timed call by call."""
-    import numpy as np
-    from scipy.optimize import least_squares
-
     from toothpbd.experiments import measures
+    from toothpbd.experiments.contour_fit import least_squares_reference
 
     original, original_fit = measures.elastic_slope, measures.fit_elastic_contour
     spent = [0.0, 0]
@@ -119,24 +117,11 @@ def _elastic_fits(models: Path, trials: int) -> tuple[float, float, int, float, 
     finally:
         measures.elastic_slope, measures.fit_elastic_contour = original, original_fit
 
-    def scipy_fit(x, y, start, lo, hi):
-        def residual(p):
-            return p[0] * np.tanh(p[1] * np.maximum(0.0, x - p[2]) / p[0]) - y
-
-        def jacobian(p):
-            u = np.maximum(0.0, x - p[2])
-            z = p[1] * u / p[0]
-            th = np.tanh(z)
-            sech2 = 1.0 - th * th
-            return np.column_stack([th - z * sech2, u * sech2, -p[1] * sech2 * (x > p[2])])
-
-        return least_squares(residual, start, jac=jacobian, bounds=(lo, hi)).x
-
     t0 = time.process_time()
     ours = [original_fit(*args)[0] for args in paths]
     compiled = time.process_time() - t0
     t0 = time.process_time()
-    theirs = [scipy_fit(*args) for args in paths]
+    theirs = [least_squares_reference(*args).x for args in paths]
     reference = time.process_time() - t0
     # the slope k of every path, compiled against scipy's: the largest relative difference
     worst = max(abs(a[1] - b[1]) / abs(b[1]) for a, b in zip(ours, theirs, strict=True))

@@ -570,26 +570,6 @@ def test_the_side_asymmetry_sees_a_stiffer_lingual_side():
     assert side_asymmetry(excursion_slopes(c2, fce), c2, fce) > np.log(3.0)
 
 
-def _scipy_contour_fit(x, y, start, lo, hi, **kwargs):
-    """The elastic-plastic contour fit as scipy's ``least_squares`` does it (the reference
-    of :mod:`toothpbd.experiments.contour_fit`)."""
-    from scipy.optimize import least_squares
-
-    def residual(p):
-        a, k, t0 = p
-        return a * np.tanh(k * np.maximum(0.0, x - t0) / a) - y
-
-    def jacobian(p):
-        a, k, t0 = p
-        u = np.maximum(0.0, x - t0)
-        z = k * u / a
-        th = np.tanh(z)
-        sech2 = 1.0 - th * th
-        return np.column_stack([th - z * sech2, u * sech2, -k * sech2 * (x > t0)])
-
-    return least_squares(residual, start, jac=jacobian, bounds=(lo, hi), **kwargs)
-
-
 def test_the_compiled_contour_fit_is_scipys_least_squares(monkeypatch):
     """Reference library: the compiled Trust Region Reflective fit gives scipy's
     ``least_squares`` result (same success, parameters to a relative 1e-6) on 300
@@ -600,7 +580,7 @@ def test_the_compiled_contour_fit_is_scipys_least_squares(monkeypatch):
     fits, where rounding tips a yes/no test), stops at the same point when the
     budget runs out, and refuses what ``least_squares`` refuses."""
     from toothpbd.experiments import measures
-    from toothpbd.experiments.contour_fit import fit_elastic_contour
+    from toothpbd.experiments.contour_fit import fit_elastic_contour, least_squares_reference
 
     rng = np.random.default_rng(7)
     cases = []
@@ -633,7 +613,7 @@ def test_the_compiled_contour_fit_is_scipys_least_squares(monkeypatch):
     assert len(seen) >= 12
     same_steps, active = 0, np.zeros((2, 3), dtype=int)
     for x, y, start, lo, hi in cases + seen:
-        want = _scipy_contour_fit(x, y, start, lo, hi)
+        want = least_squares_reference(x, y, start, lo, hi)
         got, status, nfev = fit_elastic_contour(x, y, start, lo, hi)
         assert (status > 0) == want.success
         assert np.all(np.abs(got - want.x) <= 1e-6 * np.abs(want.x) + 1e-12 * (hi - lo)), (
@@ -646,7 +626,7 @@ def test_the_compiled_contour_fit_is_scipys_least_squares(monkeypatch):
     # end at its lower one
     assert active[1, 0] >= 20 and active[0, 0] >= 5 and active[0, 2] >= 20, active
     for x, y, start, lo, hi in cases[:40]:        # the budget runs out
-        want = _scipy_contour_fit(x, y, start, lo, hi, max_nfev=3)
+        want = least_squares_reference(x, y, start, lo, hi, max_nfev=3)
         got, status, nfev = fit_elastic_contour(x, y, start, lo, hi, 3)
         assert status == want.status and nfev == want.nfev <= 3
         assert np.all(np.abs(got - want.x) <= 1e-6 * np.abs(want.x) + 1e-12 * (hi - lo))
@@ -654,6 +634,6 @@ def test_the_compiled_contour_fit_is_scipys_least_squares(monkeypatch):
     for bad in ((x, np.where(np.arange(len(y)) == 3, np.nan, y), start, lo, hi),
                 (x, y, hi + 1.0, lo, hi), (x, y, start, lo, np.where([1, 0, 0], lo, hi))):
         with pytest.raises(ValueError):
-            _scipy_contour_fit(*bad)
+            least_squares_reference(*bad)
         with pytest.raises(ValueError):
             fit_elastic_contour(*bad)

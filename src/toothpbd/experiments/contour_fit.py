@@ -29,6 +29,7 @@ import math
 
 import numba
 import numpy as np
+from scipy.optimize import OptimizeResult, least_squares
 
 _EPS = float(np.finfo(float).eps)
 _TOL = 1e-8          # ftol, xtol and gtol: least_squares' defaults
@@ -479,3 +480,23 @@ def fit_elastic_contour(x, y, start, lb, ub, max_nfev=300):
     if status == _NOT_DONE:
         status = 0
     return xk, status, nfev
+
+
+def least_squares_reference(x: np.ndarray, y: np.ndarray, start: np.ndarray, lb: np.ndarray,
+                            ub: np.ndarray, **kwargs) -> OptimizeResult:
+    """The same fit by ``scipy.optimize.least_squares`` itself (keyword arguments go to
+    it): the reference :func:`fit_elastic_contour` is checked and timed against."""
+
+    def residual(p: np.ndarray) -> np.ndarray:
+        a, k, t0 = p
+        return a * np.tanh(k * np.maximum(0.0, x - t0) / a) - y
+
+    def jacobian(p: np.ndarray) -> np.ndarray:
+        a, k, t0 = p
+        u = np.maximum(0.0, x - t0)
+        z = k * u / a
+        th = np.tanh(z)
+        sech2 = 1.0 - th * th
+        return np.column_stack([th - z * sech2, u * sech2, -k * sech2 * (x > t0)])
+
+    return least_squares(residual, start, jac=jacobian, bounds=(lb, ub), **kwargs)

@@ -141,11 +141,10 @@ def elastic_slope(x: np.ndarray, y: np.ndarray, y_smooth: np.ndarray, floor: flo
     T = T_floor + A tanh(k max(0, θ − θ₀) / A). It is fitted by least squares to
     the raw samples whose smoothed torque is below ``slope_fit_fraction`` of the
     way from the floor to the peak (below the yield, where the push does not yet
-    tear fibres), starting from the straight line of :func:`_band_slope` (the bounded
-    Trust Region Reflective fit of ``scipy.optimize.least_squares``, compiled:
-    :mod:`toothpbd.experiments.contour_fit`); a
-    straight line through a bending contour would read a slope that depends on
-    how far the push went.
+    tear fibres), starting from the straight line of :func:`_band_slope`, by the
+    bounded Trust Region Reflective method of ``scipy.optimize.least_squares``,
+    compiled (:mod:`toothpbd.experiments.contour_fit`). A straight line through a
+    bending contour would read a slope that depends on how far the push went.
     """
     k0, band = _band_slope(x, y, y_smooth, floor, peak, fce)
     if not np.isfinite(k0) or k0 <= 0:
@@ -159,7 +158,7 @@ def elastic_slope(x: np.ndarray, y: np.ndarray, y_smooth: np.ndarray, floor: flo
     hi = np.array([10.0 * span, 5.0 * k0, float(x.max())])
     start = np.clip([span, k0, theta0], lo, hi)
     p, status, _ = fit_elastic_contour(np.ascontiguousarray(xf, dtype=float),
-                                    np.ascontiguousarray(yf, dtype=float), start, lo, hi)
+                                       np.ascontiguousarray(yf, dtype=float), start, lo, hi)
     return (float(p[1]) if status > 0 else k0), float(band.mean())
 
 
