@@ -14,7 +14,7 @@ import pytest
 from conftest import CFG, TOPICS, default_config, edit_setup, write_small
 from toothpbd.cli import main as cli
 from toothpbd.data.validation import validate_demo
-from toothpbd.errors import RecordingError
+from toothpbd.errors import DatasetError, RecordingError
 from toothpbd.io import write_parquet
 
 
@@ -588,6 +588,39 @@ def test_files_that_are_not_read_are_listed_counted_and_strict_rejects_them(tmp_
     with pytest.raises(RecordingError) as info:
         ingest_dataset(ds, replace(CFG.validation, strict=True), CFG.repair, CFG.align, TOPICS)
     assert info.value.codes == {"unread_file", "unread_directory"}
+
+
+def test_one_demonstration_of_a_dataset_is_ingested_alone_with_or_without_the_survey(tmp_path):
+    """``only`` reads the named demonstrations and looks at no other; the entries that are
+    not read are still listed (and strict still rejects them) unless ``survey`` is off,
+    for a directory already surveyed."""
+    from toothpbd.data.ingest import ingest_dataset
+
+    ds = tmp_path / "ds"
+    write_small(ds)                                     # demo_00
+    other = write_small(tmp_path / "tmp2", seed=3)
+    other.rename(ds / "demo_01")
+    edit_setup(ds / "demo_01", demo_id="demo_01")
+    (ds / "readme.md").write_text("lab notes")
+    (ds / "demo_02").mkdir()                            # an unread directory, not named
+    whole = ingest_dataset(ds, CFG.validation, CFG.repair, CFG.align, TOPICS)
+    one = ingest_dataset(ds, CFG.validation, CFG.repair, CFG.align, TOPICS, only=["demo_01"])
+    assert list(one.setups) == ["demo_01"]
+    pd.testing.assert_frame_equal(
+        one.samples, whole.samples[whole.samples["demo_id"] == "demo_01"].reset_index(drop=True))
+    assert sorted(Path(w["file"]).name for w in one.qc["warnings"]) == ["demo_02", "readme.md"]
+    alone = ingest_dataset(ds, CFG.validation, CFG.repair, CFG.align, TOPICS,
+                           only=["demo_01"], survey=False)
+    pd.testing.assert_frame_equal(alone.samples, one.samples)
+    assert alone.qc["warnings"] == [] and alone.qc["totals"]["unread_entries"] == 0
+    strict = replace(CFG.validation, strict=True)
+    with pytest.raises(RecordingError) as info:
+        ingest_dataset(ds, strict, CFG.repair, CFG.align, TOPICS, only=["demo_01"])
+    assert info.value.codes == {"unread_file", "unread_directory"}
+    ingest_dataset(ds, strict, CFG.repair, CFG.align, TOPICS, only=["demo_01"], survey=False)
+    # a name that is no demonstration of the dataset reads nothing
+    with pytest.raises(DatasetError, match="holds no demonstration"):
+        ingest_dataset(ds, CFG.validation, CFG.repair, CFG.align, TOPICS, only=["demo_02"])
 
 
 # ------------------------------------------------------- every setting checked

@@ -49,6 +49,7 @@ def ingest_dataset(
     topics: dict[str, str],
     only: list[str] | None = None,
     loaded: dict[str, tuple[Recording, list[Problem]]] | None = None,
+    survey: bool = True,
 ) -> IngestResult:
     """Read, validate and align every demonstration of ``dataset_dir``.
 
@@ -70,19 +71,20 @@ def ingest_dataset(
     ``only`` restricts the run to the demonstrations with these names; ``loaded`` holds
     demonstrations already read, by name, as :func:`~toothpbd.data.recording.load_demo`
     reads them (e.g. recordings just written, kept in memory: the same checks, repairs
-    and alignment, without reading their files again).
+    and alignment, without reading their files again). ``survey`` False skips the
+    warnings for the entries of ``dataset_dir`` that are not read
+    (:func:`~toothpbd.data.recording.survey_dataset`), for a directory already surveyed
+    (one recording of a dataset ingested whole, or of one this package wrote).
     """
     vcfg, acfg = validation, align
     dataset_dir = Path(dataset_dir)
     if not dataset_dir.is_dir():
         raise DatasetError(f"dataset directory {dataset_dir} does not exist")
-    demos = list_demos(dataset_dir)
-    if only is not None:
-        demos = [d for d in demos if d.name in set(only)]
+    demos = list_demos(dataset_dir, only)
     if not demos:
         raise DatasetError(f"dataset directory {dataset_dir} holds no demonstration "
                            "(no sub-directory with a setup.yaml)")
-    surveyed = apply_strict(survey_dataset(dataset_dir), vcfg)
+    surveyed = apply_strict(survey_dataset(dataset_dir), vcfg) if survey else []
     problems: list[Problem] = errors(surveyed)
     noted: list[Problem] = warnings(surveyed)
     frames: list[pd.DataFrame] = []

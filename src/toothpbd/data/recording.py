@@ -757,14 +757,19 @@ def survey_dataset(dataset_dir: str | Path) -> list[Problem]:
     return problems
 
 
-def list_demos(dataset_dir: str | Path) -> list[Path]:
-    """Demonstration directories of a dataset (those holding ``setup.yaml``), sorted."""
+def is_demo_dir(p: Path) -> bool:
+    """Whether the entry ``p`` of a dataset directory is a demonstration: a directory
+    holding ``setup.yaml``, neither hidden nor the truth directory."""
+    return (p.is_dir() and not p.name.startswith(".") and p.name != TRUTH_DIR
+            and (p / SETUP_FILE).exists())
+
+
+def list_demos(dataset_dir: str | Path, only: list[str] | None = None) -> list[Path]:
+    """Demonstration directories of a dataset (those holding ``setup.yaml``), sorted;
+    with ``only``, those of these names (the others are not looked at)."""
     dataset_dir = Path(dataset_dir)
-    return sorted(
-        p for p in dataset_dir.iterdir()
-        if p.is_dir() and not p.name.startswith(".") and p.name != TRUTH_DIR
-        and (p / SETUP_FILE).exists()
-    )
+    entries = dataset_dir.iterdir() if only is None else (dataset_dir / n for n in set(only))
+    return sorted(p for p in entries if is_demo_dir(p))
 
 
 def truth_path(dataset_dir: str | Path, demo_id: str) -> Path:

@@ -276,11 +276,12 @@ def slope_ratio(exc: pd.DataFrame, fce: FceConfig) -> tuple[float, float]:
     return float(math.exp(level + rate * len(exc)) / ref), ref
 
 
-def _loading_path(c: Contour, row, n: int) -> tuple[np.ndarray, np.ndarray]:
+def _loading_path(c: Contour, side: str, row, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Smoothed angle and torque (side-signed, torque from the excursion's floor) of the
-    loading path of excursion ``row`` of :func:`excursion_slopes`; ``n``: samples of the
+    loading path of the excursion of ``side`` whose ``t_start_s``, ``t_end_s`` and
+    ``floor_torque_Nm`` (:func:`excursion_slopes`) ``row`` holds; ``n``: samples of the
     moving mean."""
-    s = 1.0 if row["side"] == "lingual" else -1.0
+    s = 1.0 if side == "lingual" else -1.0
     seg = (c.t_s >= row["t_start_s"]) & (c.t_s <= row["t_end_s"])
     xs = _moving_mean(s * c.angle_rad[seg], n)
     ys = _moving_mean(s * c.torque_Nm[seg], n) - row["floor_torque_Nm"]
@@ -314,13 +315,17 @@ def side_asymmetry(exc: pd.DataFrame, c: Contour, fce: FceConfig) -> float:
     without a full-goal excursion on both sides.
     """
     n = _smoothing_samples(c, fce)
+    sides = exc["side"].to_numpy(dtype=object)
+    reach = exc["max_angle_rad"].to_numpy(dtype=float)
     k = {}
     for side in ("lingual", "buccal"):
-        e = exc[exc["side"] == side]
-        if e.empty:
+        on = np.flatnonzero(sides == side)
+        if not len(on):
             return float("nan")
-        first = e[e["max_angle_rad"] >= fce.full_goal_fraction * e["max_angle_rad"].max()]
-        k[side] = stiffest_slope(*_loading_path(c, first.iloc[0], n), fce.asymmetry_step_rad)
+        first = on[reach[on] >= fce.full_goal_fraction * reach[on].max()][0]
+        row = {col: exc[col].to_numpy()[first] for col in ("t_start_s", "t_end_s",
+                                                          "floor_torque_Nm")}
+        k[side] = stiffest_slope(*_loading_path(c, side, row, n), fce.asymmetry_step_rad)
     if not (k["lingual"] > 0 and k["buccal"] > 0):
         return float("nan")
     return abs(math.log(k["lingual"] / k["buccal"]))

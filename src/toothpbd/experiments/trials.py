@@ -252,7 +252,9 @@ def analyse_trial(trial_id: str, arm: str, k: int, policy: FcePolicyConfig, cfg:
     The analysis is :func:`~toothpbd.analysis.analyse.analyse_demo` without the events
     of Sec 4-4, which no measure reads. ``loaded``: the recording as read from
     ``raw_dir`` (:func:`write_recordings`), if it is in memory
-    (:func:`~toothpbd.data.ingest.ingest_dataset`).
+    (:func:`~toothpbd.data.ingest.ingest_dataset`). The entries of ``raw_dir`` that are
+    not read are not surveyed here: :func:`~toothpbd.experiments.experiment.run_experiment`
+    ingests a lab's directory whole first, and writes its own.
     """
 
     row: dict[str, Any] = {"hypothesis": cfg.hypothesis.name, "arm": arm, "trial": k,
@@ -263,7 +265,7 @@ def analyse_trial(trial_id: str, arm: str, k: int, policy: FcePolicyConfig, cfg:
     # one the analysis cannot use (e.g. the tooth came out in the first push) is a result
     ing = ingest_dataset(raw_dir, cfg.validation, cfg.repair, cfg.align,
                          {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench},
-                         only=[trial_id], loaded=loaded)
+                         only=[trial_id], loaded=loaded, survey=False)
     setup = ing.setups[trial_id]
     # the experimenter's observations hold whether or not the analysis can use the recording
     obs = observed(setup.extra.get("observations", {}))
