@@ -392,9 +392,17 @@ def bench_fce(parallel_trials: int = 40) -> None:
                        capture_output=True)
         trials += len(list((out / "raw").glob("*_*")))
     total = time.perf_counter() - t0
+    # a stage process's fixed cost: its imports and Hydra's composition of its config
+    # (``--cfg job`` prints the job's config and returns before the stage runs)
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, str(REPO / "stages" / "reproduce.py"), "--cfg", "job",
+                    f"hypothesis={names[0]}"], cwd=REPO, check=True, capture_output=True)
+    start = time.perf_counter() - t0
     print(f"fce: {len(names)} hypotheses, {trials} trials (run, recorded, analysed), each "
           f"stage in its own process: {total:.1f} s; budget 60 s -> {60.0 / total:.1f}x under "
-          "budget")
+          f"budget; a stage process's start-up alone (imports and Hydra's composition, "
+          f"`--cfg job`) {start:.1f} s, {len(names)} of them {len(names) * start:.0f} s "
+          f"({len(names) * start / total:.0%})")
     cfg = default_config(f"hypothesis={names[0]}", f"hypothesis.trials={parallel_trials}")
     timings = {}
     for n_jobs in (1, 2):
