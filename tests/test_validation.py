@@ -618,9 +618,11 @@ def test_one_demonstration_of_a_dataset_is_ingested_alone_with_or_without_the_su
         ingest_dataset(ds, strict, CFG.repair, CFG.align, TOPICS, only=["demo_01"])
     assert info.value.codes == {"unread_file", "unread_directory"}
     ingest_dataset(ds, strict, CFG.repair, CFG.align, TOPICS, only=["demo_01"], survey=False)
-    # a name that is no demonstration of the dataset reads nothing
-    with pytest.raises(DatasetError, match="holds no demonstration"):
-        ingest_dataset(ds, CFG.validation, CFG.repair, CFG.align, TOPICS, only=["demo_02"])
+    # a name that is no demonstration of the dataset reads nothing, nor one outside it
+    outside = write_small(tmp_path / "outside")
+    for name in ("demo_02", f"../outside/{outside.name}", str(outside), "..", ""):
+        with pytest.raises(DatasetError, match="holds no demonstration"):
+            ingest_dataset(ds, CFG.validation, CFG.repair, CFG.align, TOPICS, only=[name])
 
 
 # ------------------------------------------------------- every setting checked

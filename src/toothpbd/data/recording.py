@@ -766,9 +766,11 @@ def is_demo_dir(p: Path) -> bool:
 
 def list_demos(dataset_dir: str | Path, only: list[str] | None = None) -> list[Path]:
     """Demonstration directories of a dataset (those holding ``setup.yaml``), sorted;
-    with ``only``, those of these names (the others are not looked at)."""
+    with ``only``, those of these names, entries of ``dataset_dir`` itself (the others
+    are not looked at; a name with a path separator names none)."""
     dataset_dir = Path(dataset_dir)
-    entries = dataset_dir.iterdir() if only is None else (dataset_dir / n for n in set(only))
+    entries = dataset_dir.iterdir() if only is None else (
+        dataset_dir / n for n in set(only) if n and Path(n).name == n)
     return sorted(p for p in entries if is_demo_dir(p))
 
 
