@@ -75,9 +75,9 @@ def bench_changepoints(repeats: int = 3) -> None:
         raise SystemExit("change points differ from ruptures")
 
 
-def bench_pelt(n: int = 30_000) -> None:
+def bench_pelt(n: int = 12_000) -> None:
     """The penalised piecewise-linear search (``pelt_linear``, the slow-downs' engine) on
-    30,000 samples of an angle-like signal (a new speed every 0.6–1.4 s at 50 Hz, 2 mrad of
+    12,000 samples of an angle-like signal (a new speed every 0.6–1.4 s at 50 Hz, 2 mrad of
     noise, the BIC penalty) vs ``ruptures.Pelt(model="linear", min_size=3, jump=1)`` with
     the same penalty, once each."""
     import numpy as np
