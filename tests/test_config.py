@@ -194,3 +194,18 @@ def test_a_dataset_directory_is_selectable_without_a_config_file(tmp_path):
     cfg = _compose(["dataset=lab_2026"], raw_root=tmp_path)
     assert cfg.dataset.name == "lab_2026"
     assert cfg.dataset.generator is None
+
+
+def test_a_hypothesis_file_that_is_not_yaml_is_a_config_error_naming_it(tmp_path):
+    # PyYAML names no file; the error does, and the other hypotheses still compose
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf", conf)
+    (conf / "hypothesis" / "h_broken.yaml").write_text("name: h_broken\ntrials: [12\n")
+    with pytest.raises(ConfigError) as err:
+        load_config("hypothesis=h_broken", conf_dir=conf)
+    assert err.value.key == "hypothesis.h_broken"
+    assert "h_broken.yaml is not valid YAML" in str(err.value) and "line 2" in str(err.value)
+    from toothpbd.pipeline.reproduce import check_hypothesis_file
+
+    cfg = load_config("hypothesis=h3_fz_crucial", conf_dir=conf)
+    check_hypothesis_file(cfg, "h3_fz_crucial", conf)      # the broken sibling is not read

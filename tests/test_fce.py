@@ -61,6 +61,8 @@ def _with(h, **kw):
     ({"arms": [ArmConfig("", {})]}, "hypothesis.arms[0].name"),
     ({"arms": [ArmConfig("a", {}), ArmConfig("b", {"fz_mode": "none"})], "paired": True,
       "min_effect": 0.25, "p0": 0.3}, "hypothesis.p0"),
+    ({"arms": [ArmConfig("a", {})], "p0": 0.3, "min_effect": 0.4}, "hypothesis.min_effect"),
+    ({"arms": [ArmConfig("a", {})], "p0": 0.3, "paired": True}, "hypothesis.paired"),
 ])
 def test_bad_hypotheses_are_rejected_naming_the_key(kw, key):
     with pytest.raises(ConfigError) as err:

@@ -373,3 +373,20 @@ def test_yaml_text_of_random_strings_is_pyyamls_safe_dump():
         for obj in ({"s": c}, {"k": [c, 1.0, c]}, {c[:10] or "x": {"n": c, "l": [[c]]}}):
             assert yaml_text(obj) == yaml.safe_dump(obj, sort_keys=False,
                                                     default_flow_style=None), repr(c)
+
+
+def test_nullable_yes_no_and_counts_are_written_with_parquet_nulls(tmp_path):
+    # the FCE's trial table: `met` is missing (pd.NA) for a trial whose recording the
+    # analysis could not use
+    df = pd.DataFrame({"met": pd.array([True, None, False], dtype="boolean"),
+                       "k": pd.array([3, None, 1], dtype="Int64"),
+                       "all": pd.array([True, False, True], dtype="boolean")})
+    write_parquet(df, tmp_path / "t.parquet")
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(tmp_path / "t.parquet")
+    assert [str(f.type) for f in table.schema] == ["bool", "int64", "bool"]
+    assert table.column("met").to_pylist() == [True, None, False]
+    assert table.column("k").to_pylist() == [3, None, 1]
+    assert table.column("all").null_count == 0
+

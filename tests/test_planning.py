@@ -256,6 +256,9 @@ def test_toothpbd_plan_prints_the_table(capsys):
     assert "type-I error" in out
     assert main(["plan", "h3_fz_crucial", "--min-effect", "2"]) == 2
     capsys.readouterr()
+    # an effect against the prediction is no effect to plan for (as plan.min_effect)
+    assert main(["plan", "h1_working_policy", "--min-effect=-0.25"]) == 2
+    assert "--min-effect -0.25: must be in (0, 1)" in capsys.readouterr().err
     # a hypothesis reproduce would refuse is refused, naming the key, before any planning
     for override, key in [("hypothesis.trials=0", "hypothesis.trials=0"),
                           ("hypothesis.alpha=0.9", "hypothesis.alpha=0.9"),

@@ -211,7 +211,7 @@ def test_a_bag_whose_metadata_is_not_utf8_is_unreadable_not_a_traceback(tmp_path
     meta.write_bytes(b"\xff\xfe" + meta.read_bytes()[2:])
     _, problems = load_demo(d, TOPICS)
     assert [p.code for p in problems] == ["unreadable"]
-    assert problems[0].file.endswith("bag")
+    assert problems[0].file.endswith("bag/metadata.yaml")
     assert cli(["validate", str(d)]) == 1
     assert cli(["info", str(d)]) == 0
     assert "[unreadable]" in capsys.readouterr().out
@@ -280,3 +280,38 @@ def test_a_corrupt_truth_sidecar_is_a_typed_error_naming_the_file(tmp_path):
     (tmp_path / "truth" / "demo_00.json").write_bytes(b'{"demonstrator": \xff}')
     with pytest.raises(DatasetError, match=r"demo_00\.json"):
         load_truths(tmp_path)
+
+
+@pytest.mark.parametrize("storage", [StoragePlugin.SQLITE3, StoragePlugin.MCAP])
+def test_a_bag_holding_fewer_messages_than_its_metadata_counts_is_unreadable(tmp_path, storage):
+    # a storage file corrupted mid-way can end rosbags' messages early without an exception:
+    # the messages read are held against metadata.yaml's count of the topic
+    demo = small_demo()
+    d = write_small(tmp_path)
+    for f in ("pose.parquet", "wrench.parquet"):
+        (d / f).unlink()
+    write_rosbag(d / "bag", demo.pose, demo.wrench, storage)
+    meta = d / "bag" / "metadata.yaml"
+    n = len(demo.wrench)
+    text = meta.read_text()
+    assert f"message_count: {n}\n" in text
+    meta.write_text(text.replace(f"message_count: {n}\n", f"message_count: {n + 7}\n", 1))
+    _, problems = load_demo(d, TOPICS)
+    [p] = problems
+    assert p.code == "unreadable" and p.column == "/ft_sensor/wrench"
+    assert f"{n} messages read" in p.message and f"counts {n + 7}" in p.message
+
+
+def test_a_parquet_column_given_twice_is_a_typed_error_not_a_traceback(tmp_path, capsys):
+    import pyarrow.parquet as pq
+
+    d = write_small(tmp_path)
+    table = pq.read_table(d / "pose.parquet")
+    pq.write_table(table.append_column("x_m", table.column("x_m")), d / "pose.parquet")
+    _, problems = load_demo(d, TOPICS)
+    [p] = [p for p in problems if p.column == "x_m"]
+    assert p.code == "extra_column" and "given 2 times" in p.message
+    assert p.file.endswith("pose.parquet")
+    assert cli(["validate", str(d)]) == 1
+    assert cli(["info", str(d)]) == 0          # info summarises: the demonstration is invalid
+    assert "no (1)" in capsys.readouterr().out

@@ -191,6 +191,22 @@ def test_the_mechanisms_a_shipped_hypothesis_names():
     assert all(got.values()), got   # every shipped hypothesis names at least one
 
 
+def test_a_misspelled_rig_key_in_depends_on_is_an_error_naming_the_key_it_resembles():
+    from dataclasses import replace
+
+    from toothpbd.errors import ConfigError
+
+    cfg = default_config("hypothesis=h1_working_policy")
+    h = replace(cfg.hypothesis, depends_on=["rig: fz_damage_effect, plastic_damage_rat (typo)"])
+    with pytest.raises(ConfigError) as err:
+        mechanisms_of(h, cfg.rig)
+    assert err.value.key == "hypothesis.depends_on[0]"
+    assert "'plastic_damage_rat'" in str(err.value) and "'plastic_damage_rate'" in str(err.value)
+    # prose around the keys stays prose: |F_z| (h5) is no misspelled key
+    h = replace(cfg.hypothesis, depends_on=["rig: fz_damage_effect depends on |F_z| only"])
+    assert mechanisms_of(h, cfg.rig) == ["fz_damage_effect"]
+
+
 def test_grids_scale_the_rig_value_or_take_the_given_values():
     cfg = default_config()
     r = cfg.robustness

@@ -666,3 +666,61 @@ def test_a_stage_rejects_a_key_added_with_plus(tmp_path):
     assert r.returncode == 1
     assert "transform.trim_windw_s" in r.stderr and "Traceback" not in r.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_step_back_in_time_or_a_nan_stamp_hides_no_other_time_problem(tmp_path):
+    # the gap and the rate mismatch are found beside a back-step and a NaN time stamp, at
+    # the rows of the file
+    d = write_small(tmp_path / "ds")
+    _gap(d)                                                  # wrench rows 400..449 missing
+
+    def back_and_nan(df):
+        df.loc[100, "t_s"], df.loc[101, "t_s"] = df.loc[101, "t_s"], df.loc[100, "t_s"]
+        df.loc[700, "t_s"] = np.nan
+        return df
+    _edit(d, "wrench", back_and_nan)
+    with pytest.raises(RecordingError) as info:
+        validate_demo(d, CFG.validation, CFG.repair, TOPICS)
+    by_code = {p.code: p for p in info.value.problems if p.file.endswith("wrench.parquet")}
+    assert {"non_monotonic_time", "gap", "nan"} <= set(by_code)
+    assert by_code["non_monotonic_time"].row == 101
+    assert by_code["gap"].row == 400                        # the first row after the hole
+    assert by_code["nan"].row == 700
+
+
+def test_time_stamps_in_epoch_seconds_are_named_to_the_microsecond(tmp_path):
+    d = write_small(tmp_path / "ds")
+    epoch = 1_700_000_000.0
+    edit_setup(d, clock_offset_s=0.0)
+    for stream in ("pose", "wrench"):
+        _edit(d, stream, lambda df: df.assign(t_s=df["t_s"] + epoch))
+    _set("wrench", "fz_N", [33], np.nan)(d)
+    t33 = pd.read_parquet(d / "wrench.parquet")["t_s"].iloc[33]
+    with pytest.raises(RecordingError) as info:
+        validate_demo(d, CFG.validation, CFG.repair, TOPICS)
+    [p] = [p for p in info.value.problems if p.code == "nan"]
+    assert f"t_s={t33:.6f}".rstrip("0").rstrip(".") in p.message
+    assert "e+09" not in p.message
+
+
+def test_fill_gaps_fills_null_and_nan_but_leaves_inf_an_error(tmp_path):
+    d = write_small(tmp_path / "ds")
+    _set("wrench", "fy_N", [50, 51], np.inf)(d)
+    _set("wrench", "fz_N", [60, 61], np.nan)(d)
+    repair = replace(CFG.repair, fill_gaps_max_samples=3)
+    with pytest.raises(RecordingError) as info:
+        validate_demo(d, CFG.validation, repair, TOPICS)
+    [p] = [p for p in info.value.problems if p.code == "inf"]
+    assert p.column == "fy_N" and p.row == 50
+    assert not any(p.column == "fz_N" for p in info.value.problems)     # the NaN was filled
+
+
+def test_the_summary_counts_demonstrations_not_the_dataset_listing(tmp_path, capsys):
+    write_small(tmp_path / "ds")
+    (tmp_path / "ds" / "notes.txt").write_text("a stray file")
+    assert cli(["validate", str(tmp_path / "ds")]) == 0
+    out = capsys.readouterr().out
+    assert "1 valid, 0 invalid, 1 warning(s)" in out
+    assert cli(["validate", str(tmp_path / "ds"), "-o", "validation.strict=true"]) == 1
+    out = capsys.readouterr().out
+    assert "1 valid, 0 invalid" in out and "invalid dataset listing(s)" in out

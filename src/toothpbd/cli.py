@@ -120,21 +120,22 @@ def cmd_validate(args: argparse.Namespace) -> int:
             continue
         demos = _demo_dirs(path)
         if demos is None:
-            items = [(path, _check_file(path, vcfg))]
+            items = [(path, "file", _check_file(path, vcfg))]
         elif not demos:
-            items = [(path, [Problem(str(path), "missing_file",
-                                     "no demonstration (no sub-directory with setup.yaml)")])]
+            items = [(path, "dataset", [Problem(
+                str(path), "missing_file", "no demonstration (no sub-directory with setup.yaml)")])]
         else:
             items = []
             if not (path / SETUP_FILE).exists():
+                # the dataset's own entries (unread files beside the demonstrations)
                 surveyed = apply_strict(survey_dataset(path), vcfg)
                 if surveyed:
-                    items.append((path, surveyed))
+                    items.append((path, "dataset", surveyed))
             for d in demos:
                 _, problems, _, _ = inspect_demo(d, vcfg, rcfg, topics)
-                items.append((d, problems))
-        for p, problems in items:
-            report.append({"path": str(p), "valid": not errors(problems),
+                items.append((d, "demonstration", problems))
+        for p, kind, problems in items:
+            report.append({"path": str(p), "kind": kind, "valid": not errors(problems),
                            "problems": [dict(q.__dict__) for q in problems]})
     if args.json:
         print(json.dumps(report, indent=2))
@@ -155,7 +156,12 @@ def cmd_validate(args: argparse.Namespace) -> int:
     n_bad = sum(not i["valid"] for i in report)
     n_warn = sum(q.get("severity") == "warning" for i in report for q in i["problems"])
     if not args.json:
-        print(f"{len(report) - n_bad} valid, {n_bad} invalid, {n_warn} warning(s)")
+        # the counts are of demonstrations and files; a dataset's own listing is not one
+        checked = [i for i in report if i.get("kind") != "dataset"]
+        bad = sum(not i["valid"] for i in checked)
+        datasets = [i["path"] for i in report if i.get("kind") == "dataset" and not i["valid"]]
+        print(f"{len(checked) - bad} valid, {bad} invalid, {n_warn} warning(s)"
+              + (f"; invalid dataset listing(s): {', '.join(datasets)}" if datasets else ""))
     return EXIT_INVALID if n_bad else EXIT_OK
 
 
@@ -260,6 +266,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
         print(f"plan: --rig {args.rig}: must be >= 0 (0: no simulation on the rig)",
               file=sys.stderr)
         return EXIT_USAGE
+    if args.min_effect is not None and not 0 < args.min_effect < 1:
+        print(f"plan: --min-effect {args.min_effect}: must be in (0, 1), the effect in the "
+              "predicted direction (as plan.min_effect)", file=sys.stderr)
+        return EXIT_USAGE
     args.override = [f"hypothesis={args.hypothesis}", *(args.override or [])]
     cfg = _config(args)
     # the checks reproduce makes before any trial: a plan for a hypothesis it would refuse
@@ -295,6 +305,10 @@ def cmd_robustness(args: argparse.Namespace) -> int:
         write_maps,
     )
 
+    if args.min_effect is not None and not 0 < args.min_effect < 1:
+        print(f"plan: --min-effect {args.min_effect}: must be in (0, 1), the effect in the "
+              "predicted direction (as plan.min_effect)", file=sys.stderr)
+        return EXIT_USAGE
     args.override = [f"hypothesis={args.hypothesis}", *(args.override or [])]
     cfg = _config(args)
     check_hypothesis_names(cfg)

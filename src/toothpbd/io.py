@@ -286,7 +286,14 @@ def table_from_frame(df: pd.DataFrame) -> pa.Table:
     """
     arrays, names = [], []
     for name in df.columns:
-        values = df[name].to_numpy()
+        col = df[name]
+        if isinstance(col.dtype, pd.BooleanDtype | pd.Int64Dtype):
+            # pandas' nullable yes/no and counts: a missing value is Parquet's null
+            kind = pa.bool_() if isinstance(col.dtype, pd.BooleanDtype) else pa.int64()
+            arrays.append(pa.array(col.to_numpy(dtype=object, na_value=None), type=kind))
+            names.append(str(name))
+            continue
+        values = col.to_numpy()
         if values.dtype.kind in "fiub":
             arrays.append(pa.array(values, from_pandas=False))
         else:

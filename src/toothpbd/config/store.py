@@ -128,5 +128,21 @@ def load_config(*overrides: str, conf_dir: str | Path | None = None,
     if hydra.is_initialized():
         hydra.clear()
     with initialize_config_dir(config_dir=str(conf.resolve()), version_base="1.3"):
-        composed = compose(config_name="config", overrides=list(overrides))
+        try:
+            composed = compose(config_name="config", overrides=list(overrides))
+        except yaml.YAMLError as exc:
+            raise unparsable_config(conf, exc) from exc
     return as_config(composed)
+
+
+def unparsable_config(conf: Path, exc: yaml.YAMLError) -> ConfigError:
+    """The typed error of a composition that met YAML that does not parse: PyYAML names
+    no file, so the files of ``conf`` are parsed again to name the first that fails."""
+    for path in sorted(conf.rglob("*.yaml")):
+        try:
+            yaml.safe_load(path.read_text(encoding="utf-8"))
+        except (yaml.YAMLError, UnicodeDecodeError) as err:
+            where = str(err).replace('"<unicode string>"', str(path))
+            return ConfigError(str(path.relative_to(conf).with_suffix("")).replace("/", "."),
+                               path.name, f"{path} is not valid YAML: {where}")
+    return ConfigError("conf", str(conf), f"a file of the configuration is not valid YAML: {exc}")

@@ -402,11 +402,18 @@ def stream_from_table(table: pa.Table, file: str, stream: str
 
     Columns must be float64 (``double``); nulls are recorded separately from NaN.
     """
-    problems = _schema_problems(file, stream, table.column_names)
+    names = table.column_names
+    problems = _schema_problems(file, stream, names)
     cols: dict[str, np.ndarray] = {}
     null: dict[str, np.ndarray] = {}
     for name in STREAM_COLUMNS[stream]:
-        if name not in table.column_names:
+        if name not in names:
+            continue
+        if names.count(name) > 1:
+            # Parquet allows a name twice; which of the columns is the stream's is unknown
+            problems.append(Problem(file, "extra_column",
+                                    f"column is given {names.count(name)} times; the "
+                                    f"{stream} stream has each column once", column=name))
             continue
         col = table.column(name)
         if not pa.types.is_float64(col.type):
@@ -489,6 +496,16 @@ def _rosbag_storage(bag: Path) -> str:
         return "unknown"
 
 
+def _not_utf8(path: Path) -> bool:
+    try:
+        path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError:
+        return True
+    except OSError:
+        return False
+    return False
+
+
 def read_rosbag2(
     bag: str | Path, topics: dict[str, str]
 ) -> tuple[dict[str, Stream], list[Problem]]:
@@ -548,7 +565,19 @@ def read_rosbag2(
                     f, m = msg.wrench.force, msg.wrench.torque
                     rows["wrench"].append((t, f.x, f.y, f.z, m.x, m.y, m.z))
     except Exception as exc:  # rosbags raises many unrelated types on corrupt bags
+        meta = Path(bag) / "metadata.yaml"
+        if isinstance(exc, UnicodeDecodeError) and _not_utf8(meta):
+            return {}, [Problem(str(meta), "unreadable",
+                                f"cannot read rosbag2: metadata.yaml is not UTF-8: {exc}")]
         return {}, [Problem(file, "unreadable", f"cannot read rosbag2: {exc}")]
+    for stream, conn in conns.items():
+        # a corrupt chunk can end the storage's messages early without an exception
+        if len(rows[stream]) != conn.msgcount:
+            return {}, [Problem(file, "unreadable",
+                                f"cannot read rosbag2: {len(rows[stream])} messages read on "
+                                f"topic {conn.topic!r}, metadata.yaml counts {conn.msgcount} "
+                                "(a corrupt or truncated storage file)",
+                                column=conn.topic)]
 
     out: dict[str, Stream] = {}
     for stream in STREAMS:

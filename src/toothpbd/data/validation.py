@@ -20,8 +20,14 @@ from toothpbd.data.recording import Recording, Setup, Stream, load_demo
 from toothpbd.errors import Problem, RecordingError
 
 
+def _t_text(t: float) -> str:
+    """A time stamp to the microsecond, however large (epoch seconds included)."""
+    text = f"{t:.6f}".rstrip("0").rstrip(".")
+    return "0" if text in ("", "-0") else text
+
+
 def _fmt_t(t: float | None) -> str:
-    return "" if t is None else f", t_s={t:.6g}"
+    return "" if t is None else f", t_s={_t_text(t)}"
 
 
 def _t_at(data: pd.DataFrame, row: int) -> float | None:
@@ -69,50 +75,56 @@ def check_time(stream: Stream, rate_hz: float | None, cfg: ValidationConfig) -> 
     data = stream.data
     if "t_s" not in data:
         return []
-    t = data["t_s"].to_numpy()
+    t_all = data["t_s"].to_numpy()
     problems: list[Problem] = []
-    finite = np.isfinite(t)
-    n = len(t)
+    n = len(t_all)
     if n < cfg.min_rows:
         problems.append(Problem(stream.file, "too_short",
                                 f"has {n} rows, at least {cfg.min_rows} are needed",
                                 column="t_s"))
-    if n < 2 or not finite.all():
+    # the time checks run on the finite stamps (a null or NaN stamp is check_values'); a
+    # problem names the row of the file
+    rows = np.flatnonzero(np.isfinite(t_all))
+    t = t_all[rows]
+    if len(t) < 2:
         return problems
     dt = np.diff(t)
     dup = dt == 0
     back = dt < 0
     if dup.any():
-        row = int(np.flatnonzero(dup)[0]) + 1
+        i = int(np.flatnonzero(dup)[0]) + 1
+        row = int(rows[i])
         problems.append(Problem(stream.file, "duplicate_time",
                                 f"has {int(dup.sum())} duplicate time stamp(s) "
-                                f"(first at row {row}{_fmt_t(t[row])})",
-                                column="t_s", row=row, t_s=float(t[row])))
+                                f"(first at row {row}{_fmt_t(t[i])})",
+                                column="t_s", row=row, t_s=float(t[i])))
     if back.any():
-        row = int(np.flatnonzero(back)[0]) + 1
+        i = int(np.flatnonzero(back)[0]) + 1
+        row = int(rows[i])
         problems.append(Problem(stream.file, "non_monotonic_time",
                                 f"goes back in time {int(back.sum())} time(s) (first at row "
-                                f"{row}: t_s={t[row]:.6g} after {t[row - 1]:.6g})",
-                                column="t_s", row=row, t_s=float(t[row])))
+                                f"{row}: t_s={_t_text(t[i])} after {_t_text(t[i - 1])})",
+                                column="t_s", row=row, t_s=float(t[i])))
     duration = float(t.max() - t.min())
     if duration < cfg.min_duration_s:
         problems.append(Problem(stream.file, "too_short",
                                 f"lasts {duration:.3g} s, at least {cfg.min_duration_s:g} s "
                                 "are needed", column="t_s"))
-    if rate_hz is not None and not back.any():
+    if rate_hz is not None:
         period = 1.0 / rate_hz
         gap = dt > cfg.max_gap_factor * period
         if gap.any():
             idx = np.flatnonzero(gap)
-            row = int(idx[0]) + 1
+            i = int(idx[0]) + 1
             longest = int(idx[np.argmax(dt[idx])]) + 1
+            row = int(rows[i])
             problems.append(Problem(
                 stream.file, "gap",
                 f"has {len(idx)} gap(s) longer than {cfg.max_gap_factor:g} sample periods "
-                f"({cfg.max_gap_factor * period:.4g} s): first {dt[row - 1]:.4g} s before row "
-                f"{row}{_fmt_t(t[row])}; longest {dt[longest - 1]:.4g} s before row {longest} "
-                f"(t_s={t[longest]:.6g})",
-                column="t_s", row=row, t_s=float(t[row])))
+                f"({cfg.max_gap_factor * period:.4g} s): first {dt[i - 1]:.4g} s before row "
+                f"{row}{_fmt_t(t[i])}; longest {dt[longest - 1]:.4g} s before row "
+                f"{int(rows[longest])} (t_s={_t_text(t[longest])})",
+                column="t_s", row=row, t_s=float(t[i])))
         positive = dt[dt > 0]
         if len(positive):
             observed = 1.0 / float(np.median(positive))
@@ -235,9 +247,10 @@ def check_overlap(rec: Recording, cfg: ValidationConfig) -> list[Problem]:
     if overlap < cfg.min_overlap_s:
         return [Problem(
             str(rec.path), "no_overlap",
-            f"pose [{tp.min():.6g}, {tp.max():.6g}] s and wrench (minus clock_offset_s="
-            f"{rec.setup.clock_offset_s:g}) [{tw.min():.6g}, {tw.max():.6g}] s overlap for "
-            f"{max(overlap, 0.0):.3g} s, at least {cfg.min_overlap_s:g} s are needed")]
+            f"pose [{_t_text(tp.min())}, {_t_text(tp.max())}] s and wrench (minus "
+            f"clock_offset_s={rec.setup.clock_offset_s:g}) [{_t_text(tw.min())}, "
+            f"{_t_text(tw.max())}] s overlap for {max(overlap, 0.0):.3g} s, at least "
+            f"{cfg.min_overlap_s:g} s are needed")]
     return []
 
 
@@ -304,10 +317,13 @@ def fill_short_gaps(stream: Stream, max_samples: int, min_periods: float
         if col == "t_s":
             continue
         v = data[col].to_numpy().copy()
-        bad = ~np.isfinite(v)
+        # null and NaN are holes; ±inf is a value the sensor gave, an error, not filled
+        bad = np.isnan(v)
         starts, lengths = _runs(bad)
         for s, n in zip(starts, lengths, strict=True):
             if s == 0 or s + n >= len(v) or n > max_samples:
+                continue
+            if not (np.isfinite(v[s - 1]) and np.isfinite(v[s + n])):
                 continue
             seg = slice(s, s + n)
             v[seg] = np.interp(t[seg], [t[s - 1], t[s + n]], [v[s - 1], v[s + n]])

@@ -159,6 +159,13 @@ def arm_policies(cfg: FceRun, reachable: bool = True) -> list[FcePolicyConfig]:
                           f"does not fit {len(h.arms)} arm(s) with paired={h.paired}")
     if len(h.arms) == 1 and (h.p0 is None or not 0 < h.p0 < 1):
         raise ConfigError("hypothesis.p0", h.p0, "a one-arm hypothesis needs p0 in (0, 1)")
+    if len(h.arms) == 1:
+        for key, value in (("min_effect", h.min_effect), ("paired", h.paired)):
+            if value is not None:
+                raise ConfigError(f"hypothesis.{key}", value,
+                                  "belongs to a two-arm hypothesis; a one-arm one compares "
+                                  f"its rate with p0 (remove {key}; `toothpbd plan` takes "
+                                  "the effect to plan for from plan.min_effect)")
     if len(h.arms) == 2 and h.p0 is not None:
         raise ConfigError("hypothesis.p0", h.p0, "is the reference rate of a one-arm "
                           "hypothesis; a two-arm one compares its arms (remove p0)")

@@ -19,6 +19,7 @@ mechanism.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import itertools
 import math
 import re
@@ -111,17 +112,28 @@ def rig_keys(rig: RigConfig) -> list[str]:
 
 def mechanisms_of(h: HypothesisConfig, rig: RigConfig) -> list[str]:
     """The rig keys a hypothesis names in its ``depends_on`` entries that start with
-    ``rig:`` (before any parenthesis), in order."""
-    known = set(rig_keys(rig))
+    ``rig:`` (before any parenthesis), in order.
+
+    The words around them are prose; a word that is nearly a rig key (a misspelling,
+    e.g. ``plastic_damage_rat``) is an error naming the key it resembles, since it
+    would otherwise drop the mechanism from the robustness map unnoticed.
+    """
+    known = rig_keys(rig)
     out: list[str] = []
-    for entry in h.depends_on:
+    for i, entry in enumerate(h.depends_on):
         text = entry.strip()
         if not text.startswith("rig:"):
             continue
         head = text[4:].split("(")[0]
         for token in re.findall(r"[A-Za-z_][A-Za-z0-9_.]*", head):
-            if token in known and token not in out:
-                out.append(token)
+            if token in known:
+                if token not in out:
+                    out.append(token)
+            elif "_" in token or "." in token:
+                near = difflib.get_close_matches(token, known, n=1, cutoff=0.8)
+                if near:
+                    raise ConfigError(f"hypothesis.depends_on[{i}]", entry,
+                                      f"{token!r} is not a rig key; did you mean {near[0]!r}?")
     return out
 
 

@@ -89,7 +89,11 @@ def check_hypothesis_file(c: Config, choice: str | None,
     for path in sorted(folder.glob("*.yaml")):
         if path.stem == own:
             continue
-        other = (yaml.safe_load(path.read_text()) or {}).get("thesis")
+        try:
+            loaded = yaml.safe_load(path.read_text(encoding="utf-8"))
+        except (yaml.YAMLError, UnicodeDecodeError):
+            continue    # another hypothesis's broken file is its own composition's error
+        other = loaded.get("thesis") if isinstance(loaded, dict) else None
         if isinstance(other, dict) and other.get("result") == thesis["result"] \
                 and other.get("counts", []) == thesis["counts"]:
             raise ConfigError("hypothesis.thesis.result", thesis["result"],
