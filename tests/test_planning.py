@@ -259,6 +259,10 @@ def test_toothpbd_plan_prints_the_table(capsys):
     # an effect against the prediction is no effect to plan for (as plan.min_effect)
     assert main(["plan", "h1_working_policy", "--min-effect=-0.25"]) == 2
     assert "--min-effect -0.25: must be in (0, 1)" in capsys.readouterr().err
+    # the hypothesis's file names it too, as --help says ("a conf/hypothesis/<name>.yaml")
+    for arg in ("h1_working_policy.yaml", "conf/hypothesis/h1_working_policy.yaml"):
+        assert main(["plan", arg, "--json", "-o", "plan.simulations=100"]) == 0
+        assert json.loads(capsys.readouterr().out)["design"]["test"] == "binomial"
     # a hypothesis reproduce would refuse is refused, naming the key, before any planning
     for override, key in [("hypothesis.trials=0", "hypothesis.trials=0"),
                           ("hypothesis.alpha=0.9", "hypothesis.alpha=0.9"),

@@ -315,3 +315,22 @@ def test_a_parquet_column_given_twice_is_a_typed_error_not_a_traceback(tmp_path,
     assert cli(["validate", str(d)]) == 1
     assert cli(["info", str(d)]) == 0          # info summarises: the demonstration is invalid
     assert "no (1)" in capsys.readouterr().out
+
+
+def test_yaml_1_2_floats_in_setup_are_numbers_and_strings_like_them_stay_strings(tmp_path):
+    # `6.6e2` and `1e-3` are floats in YAML 1.2 (PyYAML, YAML 1.1, reads them as strings)
+    from toothpbd.data.recording import read_setup
+    from toothpbd.io import yaml_text
+
+    d = write_small(tmp_path)
+    text = (d / "setup.yaml").read_text()
+    setup, problems = read_setup(d / "setup.yaml")
+    assert not problems
+    force = setup.sensor_range["force_N"]
+    edited = text.replace(f"force_N: {yaml_text(force).strip()}", "force_N: 6.6e2")
+    assert edited != text
+    (d / "setup.yaml").write_text(edited)
+    setup, problems = read_setup(d / "setup.yaml")
+    assert not problems and setup.sensor_range["force_N"] == 660.0
+    # the writers quote a string that would read as such a float
+    assert yaml_text({"operator": "1e5"}).strip() == "{operator: '1e5'}"

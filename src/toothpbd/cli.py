@@ -256,6 +256,13 @@ def cmd_collect(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _hypothesis_name(arg: str) -> str:
+    """The hypothesis a ``plan`` or ``robustness`` argument names: ``h3_fz_crucial``, or
+    its file ``h3_fz_crucial.yaml`` / ``conf/hypothesis/h3_fz_crucial.yaml`` (the file's
+    name without ``.yaml``: Hydra's choice of ``conf/hypothesis/``)."""
+    return Path(arg).stem if arg.endswith(".yaml") else arg
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
     from toothpbd.experiments.hypothesis import arm_policies
     from toothpbd.experiments.params import alpha_of
@@ -270,6 +277,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         print(f"plan: --min-effect {args.min_effect}: must be in (0, 1), the effect in the "
               "predicted direction (as plan.min_effect)", file=sys.stderr)
         return EXIT_USAGE
+    args.hypothesis = _hypothesis_name(args.hypothesis)
     args.override = [f"hypothesis={args.hypothesis}", *(args.override or [])]
     cfg = _config(args)
     # the checks reproduce makes before any trial: a plan for a hypothesis it would refuse
@@ -305,10 +313,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
         write_maps,
     )
 
-    if args.min_effect is not None and not 0 < args.min_effect < 1:
-        print(f"plan: --min-effect {args.min_effect}: must be in (0, 1), the effect in the "
-              "predicted direction (as plan.min_effect)", file=sys.stderr)
-        return EXIT_USAGE
+    args.hypothesis = _hypothesis_name(args.hypothesis)
     args.override = [f"hypothesis={args.hypothesis}", *(args.override or [])]
     cfg = _config(args)
     check_hypothesis_names(cfg)

@@ -25,6 +25,7 @@ import contextlib
 import json
 import math
 import os
+import re
 import shutil
 import tempfile
 from collections.abc import Iterator
@@ -357,9 +358,25 @@ def write_json(obj: Any, path: str | os.PathLike[str], sync: bool = True) -> Pat
     return Path(path)
 
 
+#: YAML 1.2's floats that YAML 1.1, and so PyYAML, reads as strings: an exponent without a
+#: dot in the mantissa or without a sign (``1e-3``, ``6.6e2``). The setup reader resolves
+#: them as floats (:func:`toothpbd.data.recording.load_yaml_text`), so the writers quote a
+#: string that looks like one
+YAML12_FLOAT = re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$")
+YAML12_FLOAT_FIRST = list("-+0123456789")
+
+
+def _quoting_yaml12_floats(dumper: type) -> type:
+    out = type(dumper.__name__, (dumper,), {})
+    out.add_implicit_resolver("tag:yaml.org,2002:float", YAML12_FLOAT, YAML12_FLOAT_FIRST)
+    return out
+
+
+_SAFE_DUMPER = _quoting_yaml12_floats(yaml.SafeDumper)
 #: libyaml's emitter where PyYAML has it: the same safe representer (the same scalars),
 #: several times faster than the pure-Python emitter
-_C_SAFE_DUMPER = getattr(yaml, "CSafeDumper", None)
+_C_SAFE_DUMPER = (_quoting_yaml12_floats(yaml.CSafeDumper) if hasattr(yaml, "CSafeDumper")
+                  else None)
 
 
 def _plain_ascii(obj: Any) -> bool:
@@ -384,7 +401,7 @@ def yaml_text(obj: Any) -> str:
     """
     plain = _jsonable(obj)
     dumper = (_C_SAFE_DUMPER if _C_SAFE_DUMPER is not None and _plain_ascii(plain)
-              else yaml.SafeDumper)
+              else _SAFE_DUMPER)
     return yaml.dump(plain, Dumper=dumper, sort_keys=False, default_flow_style=None)
 
 

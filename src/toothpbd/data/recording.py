@@ -28,6 +28,7 @@ import pyarrow.parquet as pq
 import yaml
 
 from toothpbd.errors import DatasetError, Problem
+from toothpbd.io import YAML12_FLOAT, YAML12_FLOAT_FIRST
 
 POSE_COLUMNS: tuple[str, ...] = ("t_s", "x_m", "y_m", "z_m", "a_rad", "b_rad", "c_rad")
 WRENCH_COLUMNS: tuple[str, ...] = ("t_s", "fx_N", "fy_N", "fz_N", "tx_Nm", "ty_Nm", "tz_Nm")
@@ -72,6 +73,12 @@ class _SafeLoader(_UniqueKeys, yaml.SafeLoader):
 
 _CSafeLoader = (type("_CSafeLoader", (_UniqueKeys, yaml.CSafeLoader), {})
                 if hasattr(yaml, "CSafeLoader") else None)
+
+# YAML 1.2's floats that YAML 1.1, and so PyYAML, reads as strings (``1e-3``, ``6.6e2``)
+for _loader in (_SafeLoader, _CSafeLoader):
+    if _loader is not None:
+        _loader.add_implicit_resolver("tag:yaml.org,2002:float", YAML12_FLOAT,
+                                      YAML12_FLOAT_FIRST)
 
 
 @dataclass(frozen=True)
