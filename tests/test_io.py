@@ -359,10 +359,19 @@ def test_yaml_text_of_every_recorded_setup_is_pyyamls_safe_dump(default_dataset)
 
 def test_yaml_text_of_random_strings_is_pyyamls_safe_dump():
     """Strings of every kind (quotes, YAML indicators, escapes, non-ASCII, long ones that
-    wrap), as values, keys and in nested flow lists."""
+    wrap), as values, keys and in nested flow lists: PyYAML's pure-Python emitter's text,
+    with strings that YAML 1.2 reads as floats (``1e5``) quoted, and read back by the
+    setup reader as the same strings."""
     import yaml
 
-    from toothpbd.io import yaml_text
+    from toothpbd.data.recording import load_yaml_text
+    from toothpbd.io import YAML12_FLOAT, YAML12_FLOAT_FIRST, yaml_text
+
+    class Reference(yaml.SafeDumper):
+        pass
+
+    Reference.add_implicit_resolver("tag:yaml.org,2002:float", YAML12_FLOAT,
+                                    YAML12_FLOAT_FIRST)
 
     rng = np.random.default_rng(7)
     alphabets = [[chr(c) for c in range(32, 127)], list(" :#-'\"ab\t\n"), list("ab é漢\x85"),
@@ -371,8 +380,11 @@ def test_yaml_text_of_random_strings_is_pyyamls_safe_dump():
         chars = alphabets[rng.integers(len(alphabets))]
         c = "".join(rng.choice(chars, size=int(rng.choice([1, 5, 20, 60, 100, 300]))))
         for obj in ({"s": c}, {"k": [c, 1.0, c]}, {c[:10] or "x": {"n": c, "l": [[c]]}}):
-            assert yaml_text(obj) == yaml.safe_dump(obj, sort_keys=False,
-                                                    default_flow_style=None), repr(c)
+            text = yaml_text(obj)
+            assert text == yaml.dump(obj, Dumper=Reference, sort_keys=False,
+                                     default_flow_style=None), repr(c)
+            assert load_yaml_text(text, "x") == (obj, None), repr(c)
+    assert yaml_text({"s": "94889e8036"}) == "{s: '94889e8036'}\n"
 
 
 def test_nullable_yes_no_and_counts_are_written_with_parquet_nulls(tmp_path):
