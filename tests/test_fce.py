@@ -63,6 +63,9 @@ def _with(h, **kw):
       "min_effect": 0.25, "p0": 0.3}, "hypothesis.p0"),
     ({"arms": [ArmConfig("a", {})], "p0": 0.3, "min_effect": 0.4}, "hypothesis.min_effect"),
     ({"arms": [ArmConfig("a", {})], "p0": 0.3, "paired": True}, "hypothesis.paired"),
+    # F_z's peak is the trend's larger end plus the oscillation: the end set is named
+    ({"arms": [ArmConfig("a", {"fz_trend_min_N": -45.0})]},
+     "hypothesis.arms[0].policy.fz_trend_min_N"),
 ])
 def test_bad_hypotheses_are_rejected_naming_the_key(kw, key):
     with pytest.raises(ConfigError) as err:
@@ -639,3 +642,35 @@ def test_the_compiled_contour_fit_is_scipys_least_squares(monkeypatch):
             least_squares_reference(*bad)
         with pytest.raises(ValueError):
             fit_elastic_contour(*bad)
+
+
+def test_trials_the_analysis_cannot_use_are_kept_and_the_trial_table_is_written(
+        tmp_path, models_dir):
+    """Roots that fracture at 5 Nm: some runs end before the criterion's measure can be
+    taken. Those trials stay in the table, `met` missing (a Parquet null), out of the
+    test; the table is written as the stage writes it."""
+    import pyarrow.parquet as pq
+
+    from toothpbd.io import write_parquet
+
+    exp, _ = experiment(tmp_path, models_dir, "h3_fz_crucial", "rig.root_fracture_torque_Nm=5.0",
+                        trials=8)
+    t = exp.trials
+    assert t["met"].isna().any() and t["met"].notna().any()
+    assert not t.loc[t["met"].isna(), "measured"].any()
+    assert exp.metrics["qc"]["trials_not_measured"] == int(t["met"].isna().sum())
+    write_parquet(t, tmp_path / "trials.parquet")
+    back = pq.read_table(tmp_path / "trials.parquet")
+    assert str(back.schema.field("met").type) == "bool"
+    assert back.column("met").null_count == int(t["met"].isna().sum()) > 0
+
+
+def test_an_arms_unknown_policy_shape_names_the_arms_key(tmp_path, models_dir):
+    cfg = default_config("hypothesis=h3_fz_crucial", "hypothesis.trials=6")
+    control, treatment = cfg.hypothesis.arms
+    arms = [control, ArmConfig(treatment.name, {**dict(treatment.policy), "shape": "nope"})]
+    cfg = replace(cfg, hypothesis=replace(cfg.hypothesis, arms=arms))
+    with pytest.raises(ConfigError) as err:
+        run_experiment(fce_run(cfg, 1), models_dir, tmp_path)
+    assert err.value.key == "hypothesis.arms[1].policy.shape" and err.value.value == "nope"
+

@@ -223,13 +223,21 @@ def test_files_beside_a_bag_are_listed_and_the_bag_itself_is_read(tmp_path):
     for f in ("pose.parquet", "wrench.parquet"):
         (d / f).unlink()
     write_rosbag(d / "bag", demo.pose, demo.wrench, StoragePlugin.SQLITE3)
-    (d / "bag" / "notes.txt").write_text("not part of the bag")   # inside the bag: read as bag
+    # inside the bag, what its metadata.yaml does not list is not read either
+    (d / "bag" / "notes.txt").write_text("not part of the bag")
+    (d / "bag" / "old_run.mcap").write_bytes(b"an earlier bag's storage")
     (d / "old_bag").mkdir()
     (d / "pose.csv.bak").write_text("t_s\n")
-    _, problems = load_demo(d, TOPICS)
-    unread = sorted((Path(p.file).name, p.code, p.severity) for p in problems)
-    assert unread == [("old_bag", "unread_directory", "warning"),
+    vd = validate_demo(d, CFG.validation, CFG.repair, TOPICS)
+    assert len(vd.pose) == len(demo.pose)                              # the bag is read
+    unread = sorted((str(Path(p.file).relative_to(d)), p.code, p.severity)
+                    for p in vd.warnings)
+    assert unread == [("bag/notes.txt", "unread_file", "warning"),
+                      ("bag/old_run.mcap", "unread_file", "warning"),
+                      ("old_bag", "unread_directory", "warning"),
                       ("pose.csv.bak", "unread_file", "warning")]
+    [p] = [p for p in vd.warnings if p.file.endswith("old_run.mcap")]
+    assert "not one of the files its metadata.yaml lists" in p.message
 
 
 def test_an_impossible_date_in_setup_is_a_typed_error_for_every_command(tmp_path, capsys):

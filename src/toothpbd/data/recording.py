@@ -733,20 +733,47 @@ def unread_entries(demo_dir: Path, fmt: str | None) -> list[Path]:
     dot) are never listed.
     """
     read = {SETUP_FILE}
+    inside: list[Path] = []
     if fmt in ("parquet", "csv"):
         read |= {f"{s}.{fmt}" for s in STREAMS}
     elif fmt is not None and fmt.startswith("rosbag2"):
         bag = find_rosbag(demo_dir)
-        if bag == demo_dir:
-            read |= {p.name for p in demo_dir.iterdir()
-                     if p.name == "metadata.yaml" or p.suffix in ROSBAG_SUFFIXES}
-        elif bag is not None:
-            read.add(bag.name)
-    return sorted(p for p in demo_dir.iterdir()
-                  if not p.name.startswith(".") and p.name not in read)
+        if bag is not None:
+            own = _bag_files(bag)
+            if bag == demo_dir:
+                read |= own
+            else:
+                read.add(bag.name)
+                inside = [p for p in bag.iterdir()
+                          if not p.name.startswith(".") and p.name not in own]
+    return sorted([p for p in demo_dir.iterdir()
+                   if not p.name.startswith(".") and p.name not in read] + inside)
+
+
+def _bag_files(bag: Path) -> set[str]:
+    """The entries of a rosbag2 directory its reader opens: ``metadata.yaml`` and the
+    storage files it lists (``relative_file_paths``), or, where ``metadata.yaml`` does
+    not say (it is unreadable, which :func:`read_rosbag2` reports), every storage file
+    with a rosbag2 suffix and its SQLite companions."""
+    names = {p.name for p in bag.iterdir() if p.suffix in ROSBAG_SUFFIXES}
+    try:
+        meta, problem = load_yaml_text((bag / "metadata.yaml").read_text(encoding="utf-8"),
+                                       str(bag))
+        listed = meta["rosbag2_bagfile_information"]["relative_file_paths"]
+    except (OSError, UnicodeDecodeError, KeyError, TypeError):
+        return {"metadata.yaml"} | names
+    if problem is not None or not isinstance(listed, list):
+        return {"metadata.yaml"} | names
+    files = {str(f) for f in listed}
+    # SQLite's write-ahead log and shared memory belong to their database
+    files |= {f"{f}{x}" for f in files for x in ("-shm", "-wal")}
+    return {"metadata.yaml"} | files
 
 
 def _unread_reason(p: Path, fmt: str | None) -> str:
+    if (p.parent / "metadata.yaml").is_file() and fmt is not None and fmt.startswith("rosbag2"):
+        return ("in the rosbag2 directory, but not one of the files its metadata.yaml lists "
+                "(relative_file_paths)")
     if p.is_dir():
         return "a directory inside a demonstration (only a rosbag2 directory is read)"
     stem, suffix = p.stem, p.suffix

@@ -42,7 +42,7 @@ from scipy import stats
 
 from toothpbd.errors import ConfigError
 from toothpbd.experiments.control_node import policy_shapes
-from toothpbd.experiments.hypothesis import arm_policies
+from toothpbd.experiments.hypothesis import arm_policies, shape_key
 from toothpbd.experiments.params import ArmConfig, FceRun, HypothesisConfig
 from toothpbd.experiments.planning import Design, power
 from toothpbd.experiments.robustness import (
@@ -197,7 +197,8 @@ def truth_met(run: FceRun, models_dir: str | Path) -> list[np.ndarray]:
         raise ConfigError("hypothesis.criterion.measure", h.criterion.measure,
                           f"has no truth outcome on the rig; known: {sorted(TRUTH_OF)}")
     policies = arm_policies(run)
-    shapes = {p.shape: policy_shapes(models_dir, p.shape) for p in policies}
+    shapes = {p.shape: policy_shapes(models_dir, p.shape, shape_key(h, i))
+              for i, p in enumerate(policies)}
     jobs = []
     for i, (arm, policy) in enumerate(zip(h.arms, policies, strict=True)):
         jobs += [(f"{arm.name}_{k:03d}", params, policy, shapes[policy.shape], seed)

@@ -50,11 +50,13 @@ class PolicyShapes:
 
 
 
-def policy_shapes(models_dir: str | Path, name: str) -> PolicyShapes:
-    """The shapes of ``models/policy_<name>`` (e.g. ``pig_buccal``)."""
+def policy_shapes(models_dir: str | Path, name: str,
+                  key: str = "fce.policy.shape") -> PolicyShapes:
+    """The shapes of ``models/policy_<name>`` (e.g. ``pig_buccal``); ``key``: the setting
+    that chose ``name``, which an unknown one names."""
     path = Path(models_dir) / f"policy_{name}"
     if not path.with_suffix(".npz").exists():
-        raise ConfigError("fce.policy.shape", name,
+        raise ConfigError(key, name,
                           f"no learned policy {path}.npz (run learn_gmr first; known: "
                           f"{sorted(p.stem[7:] for p in Path(models_dir).glob('policy_*.npz'))})")
     model = load_policy(path)

@@ -18,7 +18,7 @@ from toothpbd.data.ingest import ingest_dataset
 from toothpbd.data.recording import SETUP_FILE, read_setup
 from toothpbd.errors import DatasetError, RecordingError
 from toothpbd.experiments.control_node import policy_shapes
-from toothpbd.experiments.hypothesis import arm_policies
+from toothpbd.experiments.hypothesis import arm_policies, shape_key
 from toothpbd.experiments.measures import BOOL_MEASURES, OBSERVATIONS, observation_problems
 from toothpbd.experiments.params import FceRun, alpha_of
 from toothpbd.experiments.trials import (
@@ -81,7 +81,8 @@ def run_experiment(cfg: FceRun, models_dir: str | Path, raw_dir: Path) -> Experi
         jobs = [(tid, arm, k, policy_of[arm], cfg, raw_dir) for tid, arm, k in found]
         results = run_trials(jobs, cfg.n_jobs, _analyse_job)
     else:
-        shapes = {p.shape: policy_shapes(models_dir, p.shape) for p in policies}
+        shapes = {p.shape: policy_shapes(models_dir, p.shape, shape_key(h, i))
+                  for i, p in enumerate(policies)}
         jobs = []
         for i, (arm, policy) in enumerate(zip(h.arms, policies, strict=True)):
             for k, (params, seed) in enumerate(teeth(cfg, policy, i)):

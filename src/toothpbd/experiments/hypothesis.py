@@ -70,14 +70,26 @@ def check_policy(p: FcePolicyConfig, robot: RobotConfig, rig: RigConfig, key: st
     peak = {"periodic": max(abs(p.fz_trend_min_N), abs(p.fz_trend_max_N)) + p.fz_oscillation_N,
             "constant": abs(p.fz_constant_N), "none": 0.0}[p.fz_mode]
     if peak > robot.max_fz_N:
-        name = "fz_constant_N" if p.fz_mode == "constant" else "fz_oscillation_N"
-        raise bad(name, getattr(p, name), f"F_z would reach {peak:g} N, above "
+        if p.fz_mode == "constant":
+            name, how = "fz_constant_N", ""
+        else:
+            # the trend's larger end plus the oscillation: the key named is that end
+            name = ("fz_trend_min_N" if abs(p.fz_trend_min_N) >= abs(p.fz_trend_max_N)
+                    else "fz_trend_max_N")
+            how = f" (|{name}| + fz_oscillation_N={p.fz_oscillation_N:g})"
+        raise bad(name, getattr(p, name), f"F_z would reach {peak:g} N{how}, above "
                   f"robot.max_fz_N={robot.max_fz_N}")
     if p.fz_oscillation_N < 0:
         raise bad("fz_oscillation_N", p.fz_oscillation_N, "must be >= 0")
     if not 0 < p.pull_slope_fraction < 1:
         raise bad("pull_slope_fraction", p.pull_slope_fraction, "must be in (0, 1)")
 
+
+
+def shape_key(h, i: int) -> str:
+    """The setting that chose arm ``i``'s policy shape: the arm's own, else ``fce.policy``'s."""
+    return (f"hypothesis.arms[{i}].policy.shape" if "shape" in dict(h.arms[i].policy)
+            else "fce.policy.shape")
 
 
 def arm_policies(cfg: FceRun, reachable: bool = True) -> list[FcePolicyConfig]:
