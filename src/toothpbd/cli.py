@@ -13,8 +13,9 @@ gives the power and sample sizes of a hypothesis's test and a sequential design;
 they reach the verdict the ``transform`` stage reaches.
 
 Exit codes, the same for every command: 0 success; 1 the data is invalid or there
-is none (every problem is printed); 2 the command line or a setting is wrong (an
-unknown option, key or value, named).
+is none (every problem is printed; ``info``, a summary, exits 1 only when it finds no
+demonstration, and marks the invalid ones in its table); 2 the command line or a
+setting is wrong (an unknown option, key or value, named).
 """
 
 from __future__ import annotations
@@ -433,8 +434,8 @@ def cmd_view(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="toothpbd", description=__doc__.split("\n\n")[0],
-        epilog="exit codes: 0 success; 1 invalid data or none found; 2 a wrong option or "
-        "setting")
+        epilog="exit codes: 0 success; 1 invalid data or none found (info: none found; "
+        "its table marks the invalid); 2 a wrong option or setting")
     parser.add_argument("--version", action="version", version=f"toothpbd {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     v = sub.add_parser("validate", help="check recordings against the raw-recording format")
