@@ -204,6 +204,10 @@ def _rates_as_a_list(d):
     edit_setup(d, rates_hz=[80.0, 400.0])
 
 
+def _empty_topic(d):
+    edit_setup(d, topics={"pose": "", "wrench": "/ft_sensor/wrench"})
+
+
 # (case, mutation, code, file, column, row)
 CASES = [
     ("missing nested setup key", _missing_wrench_rate, "setup_missing_key", "setup.yaml",
@@ -244,6 +248,7 @@ CASES = [
     ("missing setup key", _missing_setup_key, "setup_missing_key", "setup.yaml",
      "sensor_range", None),
     ("unknown jaw", _bad_jaw, "setup_invalid", "setup.yaml", "jaw", None),
+    ("empty topic name", _empty_topic, "setup_invalid", "setup.yaml", "topics", None),
 ]
 
 
@@ -285,6 +290,25 @@ def test_an_unquoted_numeric_demo_id_is_named_with_the_quoting_it_needs(tmp_path
     [p] = [p for p in info.value.problems if p.column == "demo_id"]
     assert "demo_id '7' differs from the directory name '007'" in p.message
     assert 'write demo_id: "007"' in p.message
+
+
+def test_a_null_clock_offset_is_the_optional_key_left_out(tmp_path):
+    d = write_small(tmp_path / "ds")
+    import yaml
+
+    mapping = yaml.safe_load((d / "setup.yaml").read_text())
+    mapping["clock_offset_s"] = None
+    (d / "setup.yaml").write_text(yaml.safe_dump(mapping))
+    assert "clock_offset_s: null" in (d / "setup.yaml").read_text()
+    vd = validate_demo(d, CFG.validation, CFG.repair, TOPICS)
+    assert vd.recording.setup.clock_offset_s == 0.0
+
+
+def test_an_empty_topic_on_the_command_line_is_a_setting_error(tmp_path, capsys):
+    d = write_small(tmp_path / "ds")
+    assert cli(["validate", str(d), "--pose-topic="]) == 2
+    err = capsys.readouterr().err
+    assert "topics.pose" in err
 
 
 def test_valid_recordings_pass_in_every_format(tmp_path, capsys):

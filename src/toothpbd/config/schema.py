@@ -201,6 +201,10 @@ def check_config(cfg: Config) -> None:
     """
     require_finite(cfg, "")
     check_paths(cfg.paths)
+    for stream in ("pose", "wrench"):
+        name = getattr(cfg.topics, stream)
+        require(bool(name.strip()), f"topics.{stream}", name,
+                "must be a topic name (a rosbag2 stream is read from that topic)")
     check_data_params(cfg.validation, cfg.repair, cfg.align)
     check_dataset(cfg.dataset, cfg.rig)
     check_rig(cfg.rig, cfg.demonstrator)

@@ -279,14 +279,16 @@ def parse_setup(mapping: Any, file: str) -> tuple[Setup | None, list[Problem]]:
         else:
             sensor[k] = float(v)
 
-    offset = mapping.get("clock_offset_s", 0.0)
-    if not _is_number(offset):
+    offset = mapping.get("clock_offset_s")
+    if offset is None:  # absent or null: the clocks agree
+        offset = 0.0
+    elif not _is_number(offset):
         bad("clock_offset_s", f"expected a number of seconds, got {offset!r}")
         offset = 0.0
 
     topics = mapping.get("topics", {}) or {}
     if not isinstance(topics, dict) or not all(
-        isinstance(topics.get(k, ""), str) for k in STREAMS
+        isinstance(name, str) and name.strip() for k, name in topics.items() if k in STREAMS
     ):
         bad("topics", f"expected a mapping of pose/wrench topic names, got {topics!r}")
         topics = {}
