@@ -292,6 +292,19 @@ def test_an_unquoted_numeric_demo_id_is_named_with_the_quoting_it_needs(tmp_path
     assert 'write demo_id: "007"' in p.message
 
 
+@pytest.mark.parametrize(("stream", "column"), [("pose", "y_m"), ("pose", "b_rad"),
+                                               ("wrench", "fz_N"), ("wrench", "tx_Nm")])
+def test_an_infinite_value_is_one_problem_not_also_a_unit_or_range_one(tmp_path, stream,
+                                                                       column):
+    d = write_small(tmp_path / "ds")
+    _set(stream, column, [40, 41, 42, 43, 44], np.inf)(d)
+    with pytest.raises(RecordingError) as info:
+        validate_demo(d, CFG.validation, CFG.repair, TOPICS)
+    at_column = [p for p in info.value.problems if p.column == column]
+    assert [p.code for p in at_column] == ["inf"]
+    assert "5" in at_column[0].message
+
+
 def test_a_null_clock_offset_is_the_optional_key_left_out(tmp_path):
     d = write_small(tmp_path / "ds")
     import yaml

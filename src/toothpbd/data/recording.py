@@ -865,7 +865,6 @@ def load_truth(dataset_dir: str | Path, demo_id: str) -> dict:
         return json.loads(raw.decode("utf-8"))
     except ValueError as exc:   # UnicodeDecodeError and JSONDecodeError
         raise DatasetError(f"truth sidecar {path}: not valid JSON: {exc}") from exc
-        raise DatasetError(f"truth sidecar {path}: not valid JSON: {exc}") from exc
 
 
 def load_truths(dataset_dir: str | Path) -> dict[str, dict]:

@@ -145,7 +145,7 @@ def check_units(stream: Stream, setup: Setup | None, cfg: ValidationConfig) -> l
         if col not in data:
             return
         v = data[col].to_numpy()
-        over = np.abs(v) > limit
+        over = np.isfinite(v) & (np.abs(v) > limit)  # NaN and ±inf are check_values' to count
         if over.any():
             row = int(np.flatnonzero(over)[0])
             problems.append(Problem(
@@ -172,7 +172,7 @@ def check_units(stream: Stream, setup: Setup | None, cfg: ValidationConfig) -> l
             continue
         first_over(col, limit, "out_of_range", "beyond the sensor range in setup.yaml")
         v = data[col].to_numpy()
-        near = np.abs(v) >= cfg.saturation_fraction * limit
+        near = np.isfinite(v) & (np.abs(v) >= cfg.saturation_fraction * limit)
         starts, lengths = _runs(near)
         long = lengths >= cfg.saturation_run
         if long.any():
