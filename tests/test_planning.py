@@ -280,6 +280,25 @@ def test_toothpbd_plan_prints_the_table(capsys):
     assert [s["first"] for s in plan["sample_sizes"]] == [37, 47]
 
 
+def test_plan_refuses_an_arm_whose_policy_shape_was_not_learned(models_dir, tmp_path,
+                                                                capsys):
+    from toothpbd.cli import main
+
+    typo = "++hypothesis.arms.1.policy.shape=pig_buccl"
+    args = ["plan", "h3_fz_crucial", "-o", "plan.simulations=100", "-o", typo]
+    assert main([*args, "-o", f"paths.models_dir={models_dir}"]) == 2
+    err = capsys.readouterr().err
+    assert "config key hypothesis.arms[1].policy.shape='pig_buccl'" in err
+    assert "known: ['pig_buccal']" in err
+    # the shape the other arm takes from fce.policy is there: only the typo is refused
+    assert main([*args[:-1], "++hypothesis.arms.1.policy.shape=pig_buccal", "-o",
+                 f"paths.models_dir={models_dir}"]) == 0
+    capsys.readouterr()
+    # before learn_gmr has written any model a plan is made: it needs no policy
+    assert main([*args, "-o", f"paths.models_dir={tmp_path / 'not_learned'}"]) == 0
+    assert "needed for power 0.8" in capsys.readouterr().out
+
+
 def test_the_rigs_own_power_matches_the_planned_power_at_its_rates(tmp_path):
     """H1 with 6 trials, run 3 times on the rig with new seeds: the share supported is
     the exact power at the rates the runs show together, within its Monte-Carlo error

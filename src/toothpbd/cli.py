@@ -265,7 +265,8 @@ def _hypothesis_name(arg: str) -> str:
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    from toothpbd.experiments.hypothesis import arm_policies
+    from toothpbd.experiments.control_node import policy_shapes
+    from toothpbd.experiments.hypothesis import arm_policies, shape_key
     from toothpbd.experiments.params import alpha_of
     from toothpbd.experiments.planning import format_plan, plan_hypothesis, rig_power
     from toothpbd.pipeline.reproduce import check_hypothesis_file, fce_run
@@ -285,8 +286,13 @@ def cmd_plan(args: argparse.Namespace) -> int:
     # would be a plan for nothing
     check_hypothesis_file(cfg, args.hypothesis)
     run = fce_run(cfg, cfg.execution.n_jobs)
-    arm_policies(run, reachable=False)
     h = cfg.hypothesis
+    models = Path(cfg.paths.models_dir)
+    if models.is_dir():   # as reproduce does: every arm's learned policy shape exists
+        for i, policy in enumerate(arm_policies(run, reachable=False)):
+            policy_shapes(models, policy.shape, shape_key(h, i))
+    else:                 # a plan made before learn_gmr has run
+        arm_policies(run, reachable=False)
     alpha = alpha_of(h, cfg.fce)
     try:
         plan = plan_hypothesis(h, alpha, cfg.plan, args.min_effect)
