@@ -380,6 +380,33 @@ def test_a_labs_own_fce_recordings_are_analysed_without_running_anything(tmp_pat
                                  f"paths.metrics_dir={tmp_path}/m"))
 
 
+def test_a_trials_plausibility_finding_counts_where_it_is_an_error(tmp_path, models_dir):
+    """The plausibility checks' warnings do not reach a trial's row, so a trial's ingest
+    makes them only under validation.strict, where they are errors: a trial recording
+    with the wrench's sign reversed is analysed as it is, and refused under strict."""
+    import pandas as pd
+
+    from toothpbd.errors import RecordingError
+    from toothpbd.experiments.trials import analyse_trial
+
+    _, raw = experiment(tmp_path, models_dir, "h1_working_policy", trials=5)
+    wrench = raw / "working_02" / "wrench.parquet"
+    df = pd.read_parquet(wrench)
+    df[df.columns[1:]] = -df[df.columns[1:]]
+    df.to_parquet(wrench)
+    cfg = default_config("hypothesis=h1_working_policy", "hypothesis.trials=5")
+    [policy] = arm_policies(fce_run(cfg, 1))
+    out = analyse_trial("working_02", "working", 2, policy, fce_run(cfg, 1), raw)
+    assert out["row"]["trial_id"] == "working_02" and "analysed" in out["row"]
+    strict = default_config("hypothesis=h1_working_policy", "hypothesis.trials=5",
+                            "validation.strict=true")
+    with pytest.raises(RecordingError) as err:
+        analyse_trial("working_02", "working", 2, policy, fce_run(strict, 1), raw)
+    assert err.value.codes == {"torque_sign"}
+    # and on the unchanged recordings strict finds nothing
+    analyse_trial("working_03", "working", 3, policy, fce_run(strict, 1), raw)
+
+
 def test_an_invalid_lab_recording_is_an_error_naming_file_and_column(tmp_path, models_dir):
     import shutil
 

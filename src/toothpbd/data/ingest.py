@@ -50,6 +50,7 @@ def ingest_dataset(
     only: list[str] | None = None,
     loaded: dict[str, tuple[Recording, list[Problem]]] | None = None,
     survey: bool = True,
+    plausibility: bool = True,
 ) -> IngestResult:
     """Read, validate and align every demonstration of ``dataset_dir``.
 
@@ -75,6 +76,9 @@ def ingest_dataset(
     warnings for the entries of ``dataset_dir`` that are not read
     (:func:`~toothpbd.data.recording.survey_dataset`), for a directory already surveyed
     (one recording of a dataset ingested whole, or of one this package wrote).
+    ``plausibility`` False leaves out the plausibility checks
+    (:mod:`toothpbd.data.plausibility`), whose findings are warnings unless
+    ``validation.strict``, for a caller that would not keep them.
     """
     vcfg, acfg = validation, align
     dataset_dir = Path(dataset_dir)
@@ -92,7 +96,8 @@ def ingest_dataset(
     setups: dict[str, Setup] = {}
     for demo_dir in demos:
         rec, found, rows_read, repairs = inspect_demo(demo_dir, vcfg, repair, topics,
-                                                      (loaded or {}).get(demo_dir.name))
+                                                      (loaded or {}).get(demo_dir.name),
+                                                      plausibility)
         noted += warnings(found)
         if errors(found):
             problems += errors(found)

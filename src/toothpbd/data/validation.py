@@ -393,6 +393,7 @@ def inspect_demo(
     repair: RepairConfig,
     topics: dict[str, str],
     loaded: tuple[Recording, list[Problem]] | None = None,
+    plausibility: bool = True,
 ) -> tuple[Recording, list[Problem], dict[str, int], dict[str, RepairCounts]]:
     """Read, repair (if asked) and check one demonstration; never raises on bad content.
 
@@ -402,11 +403,12 @@ def inspect_demo(
     ``validation.strict`` every warning is an error. ``loaded`` is the recording
     and its problems as :func:`~toothpbd.data.recording.load_demo` reads them (e.g.
     :func:`~toothpbd.data.recording.recording_from_memory`), if already read.
+    ``plausibility`` False leaves the plausibility checks out (their warnings only).
     """
     # the values are checked and reported explicitly (NaN, ±inf, signalling NaNs from a
     # corrupt file): numpy's floating-point warnings about them say nothing more
     with np.errstate(all="ignore"):
-        return _inspect_demo(demo_dir, validation, repair, topics, loaded)
+        return _inspect_demo(demo_dir, validation, repair, topics, loaded, plausibility)
 
 
 def _inspect_demo(
@@ -415,6 +417,7 @@ def _inspect_demo(
     repair: RepairConfig,
     topics: dict[str, str],
     loaded: tuple[Recording, list[Problem]] | None,
+    plausibility: bool,
 ) -> tuple[Recording, list[Problem], dict[str, int], dict[str, RepairCounts]]:
     vcfg, rcfg = validation, repair
     rec, problems = load_demo(demo_dir, topics) if loaded is None else loaded
@@ -435,7 +438,7 @@ def _inspect_demo(
         problems += check_time(stream, rate, vcfg)
         problems += check_units(stream, setup, vcfg)
     problems += check_overlap(rec, vcfg)
-    if not any(p.is_error for p in problems):
+    if plausibility and not any(p.is_error for p in problems):
         assert setup is not None and rec.pose is not None and rec.wrench is not None
         problems += check_plausibility(setup, rec.pose.data, rec.wrench.data, vcfg,
                                        str(Path(demo_dir)))

@@ -263,9 +263,12 @@ def analyse_trial(trial_id: str, arm: str, k: int, policy: FcePolicyConfig, cfg:
                            "samples": None, "primitives": None}
     # an invalid recording is an error (RecordingError, naming file, column and row);
     # one the analysis cannot use (e.g. the tooth came out in the first push) is a result
+    # the plausibility checks' warnings have no place in the trial table: they are made
+    # where they are errors (validation.strict), and by `toothpbd validate` on raw_dir
     ing = ingest_dataset(raw_dir, cfg.validation, cfg.repair, cfg.align,
                          {"pose": cfg.topics.pose, "wrench": cfg.topics.wrench},
-                         only=[trial_id], loaded=loaded, survey=False)
+                         only=[trial_id], loaded=loaded, survey=False,
+                         plausibility=cfg.validation.strict)
     setup = ing.setups[trial_id]
     # the experimenter's observations hold whether or not the analysis can use the recording
     obs = observed(setup.extra.get("observations", {}))
