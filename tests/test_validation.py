@@ -305,6 +305,18 @@ def test_an_infinite_value_is_one_problem_not_also_a_unit_or_range_one(tmp_path,
     assert "5" in at_column[0].message
 
 
+def test_a_csv_row_with_a_cell_too_many_is_named_by_row_and_line(tmp_path):
+    d = write_small(tmp_path / "ds", fmt="csv")
+    lines = (d / "pose.csv").read_text().splitlines()
+    lines[11] += ",0.5"                     # the header is line 1, so this is row 10
+    (d / "pose.csv").write_text("\n".join(lines) + "\n")
+    with pytest.raises(RecordingError) as info:
+        validate_demo(d, CFG.validation, CFG.repair, TOPICS)
+    [p] = [p for p in info.value.problems if p.code == "unreadable"]
+    assert p.file.endswith("pose.csv") and p.row == 10
+    assert "line 12 is row 10" in p.message
+
+
 def test_a_null_clock_offset_is_the_optional_key_left_out(tmp_path):
     d = write_small(tmp_path / "ds")
     import yaml

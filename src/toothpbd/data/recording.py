@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -450,7 +451,13 @@ def read_csv_stream(path: str | Path, stream: str) -> tuple[Stream | None, list[
     except FileNotFoundError:
         return None, [Problem(file, "missing_file", f"{stream} file not found")]
     except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        return None, [Problem(file, "unreadable", f"cannot read CSV: {exc}")]
+        # the parser counts the file's lines from 1, the header being line 1: name the row
+        # too, counted as every other message counts them (the first data row is row 0)
+        ragged = re.search(r"Expected \d+ fields in line (\d+), saw \d+", str(exc))
+        row = int(ragged.group(1)) - 2 if ragged else None
+        where = f" (the file's line {row + 2} is row {row})" if row is not None else ""
+        return None, [Problem(file, "unreadable", f"cannot read CSV: {exc}{where}",
+                              row=row)]
     names = [str(c).strip() for c in raw.columns]
     raw.columns = names
     problems = _schema_problems(file, stream, names)
