@@ -380,13 +380,16 @@ def test_a_labs_own_fce_recordings_are_analysed_without_running_anything(tmp_pat
                                  f"paths.metrics_dir={tmp_path}/m"))
 
 
-def test_a_trials_plausibility_finding_counts_where_it_is_an_error(tmp_path, models_dir):
+def test_a_trials_plausibility_finding_counts_where_it_is_an_error(tmp_path, models_dir,
+                                                                   monkeypatch):
     """The plausibility checks' warnings do not reach a trial's row, so a trial's ingest
     makes them only under validation.strict, where they are errors: a trial recording
-    with the wrench's sign reversed is analysed as it is, and refused under strict."""
+    with the wrench's sign reversed gets the row it gets with the checks made, and is
+    refused under strict."""
     import pandas as pd
 
     from toothpbd.errors import RecordingError
+    from toothpbd.experiments import trials
     from toothpbd.experiments.trials import analyse_trial
 
     _, raw = experiment(tmp_path, models_dir, "h1_working_policy", trials=5)
@@ -396,8 +399,13 @@ def test_a_trials_plausibility_finding_counts_where_it_is_an_error(tmp_path, mod
     df.to_parquet(wrench)
     cfg = default_config("hypothesis=h1_working_policy", "hypothesis.trials=5")
     [policy] = arm_policies(fce_run(cfg, 1))
-    out = analyse_trial("working_02", "working", 2, policy, fce_run(cfg, 1), raw)
-    assert out["row"]["trial_id"] == "working_02" and "analysed" in out["row"]
+    row = analyse_trial("working_02", "working", 2, policy, fce_run(cfg, 1), raw)["row"]
+    ingest = trials.ingest_dataset
+    with monkeypatch.context() as m:
+        m.setattr(trials, "ingest_dataset",
+                  lambda *a, **k: ingest(*a, **{**k, "plausibility": True}))
+        checked = analyse_trial("working_02", "working", 2, policy, fce_run(cfg, 1), raw)
+    pd.testing.assert_series_equal(pd.Series(row), pd.Series(checked["row"]))
     strict = default_config("hypothesis=h1_working_policy", "hypothesis.trials=5",
                             "validation.strict=true")
     with pytest.raises(RecordingError) as err:

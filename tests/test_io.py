@@ -385,6 +385,10 @@ def test_yaml_text_of_random_strings_is_pyyamls_safe_dump():
                                      default_flow_style=None), repr(c)
             assert load_yaml_text(text, "x") == (obj, None), repr(c)
     assert yaml_text({"s": "94889e8036"}) == "{s: '94889e8036'}\n"
+    # YAML 1.2's floats with a leading dot, read as numbers and so written quoted as text
+    assert yaml_text({"s": ".5e3"}) == "{s: '.5e3'}\n"
+    assert load_yaml_text("a: .5e3\nb: -.5E-3\nc: .inf\nd: .5e\n", "x") == (
+        {"a": 500.0, "b": -0.0005, "c": float("inf"), "d": ".5e"}, None)
 
 
 def test_nullable_yes_no_and_counts_are_written_with_parquet_nulls(tmp_path):

@@ -295,8 +295,14 @@ def test_plan_refuses_an_arm_whose_policy_shape_was_not_learned(models_dir, tmp_
                  f"paths.models_dir={models_dir}"]) == 0
     capsys.readouterr()
     # before learn_gmr has written any model a plan is made: it needs no policy
-    assert main([*args, "-o", f"paths.models_dir={tmp_path / 'not_learned'}"]) == 0
-    assert "needed for power 0.8" in capsys.readouterr().out
+    (tmp_path / "empty").mkdir()
+    for models in (tmp_path / "not_learned", tmp_path / "empty"):
+        assert main([*args, "-o", f"paths.models_dir={models}"]) == 0
+        assert "needed for power 0.8" in capsys.readouterr().out
+    # nor does a plan for a lab's own recordings, which reproduce analyses without a policy
+    assert main([*args, "-o", f"paths.models_dir={models_dir}", "-o",
+                 f"fce.recordings={tmp_path / 'lab'}"]) == 0
+    capsys.readouterr()
 
 
 def test_the_rigs_own_power_matches_the_planned_power_at_its_rates(tmp_path):

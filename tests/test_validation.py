@@ -301,20 +301,28 @@ def test_an_infinite_value_is_one_problem_not_also_a_unit_or_range_one(tmp_path,
     with pytest.raises(RecordingError) as info:
         validate_demo(d, CFG.validation, CFG.repair, TOPICS)
     at_column = [p for p in info.value.problems if p.column == column]
-    assert [p.code for p in at_column] == ["inf"]
-    assert "5" in at_column[0].message
+    assert [p.code for p in at_column] == ["inf"] and at_column[0].row == 40
+    assert "has 5 infinite value(s)" in at_column[0].message
 
 
-def test_a_csv_row_with_a_cell_too_many_is_named_by_row_and_line(tmp_path):
+@pytest.mark.parametrize(("case", "row"), [("row 10", 10), ("blank lines above", 10),
+                                           ("row 0", 0), ("header a name short", 0)])
+def test_a_csv_row_with_a_cell_too_many_is_named_by_its_row(tmp_path, case, row):
     d = write_small(tmp_path / "ds", fmt="csv")
     lines = (d / "pose.csv").read_text().splitlines()
-    lines[11] += ",0.5"                     # the header is line 1, so this is row 10
+    if case == "header a name short":
+        lines[0] = lines[0].split(",", 1)[1]
+    else:
+        lines[1 + row] += ",0.5"            # the header is the file's first line
+    if case == "blank lines above":         # counted by the parser as lines, not rows
+        lines[5:5] = ["", "  "]
+        lines.insert(0, "")
     (d / "pose.csv").write_text("\n".join(lines) + "\n")
     with pytest.raises(RecordingError) as info:
         validate_demo(d, CFG.validation, CFG.repair, TOPICS)
-    [p] = [p for p in info.value.problems if p.code == "unreadable"]
-    assert p.file.endswith("pose.csv") and p.row == 10
-    assert "line 12 is row 10" in p.message
+    [p] = [p for p in info.value.problems if p.file.endswith("pose.csv")]
+    assert p.code == "unreadable" and p.row == row
+    assert f"row {row}" in p.message
 
 
 def test_a_null_clock_offset_is_the_optional_key_left_out(tmp_path):
@@ -334,6 +342,21 @@ def test_an_empty_topic_on_the_command_line_is_a_setting_error(tmp_path, capsys)
     assert cli(["validate", str(d), "--pose-topic="]) == 2
     err = capsys.readouterr().err
     assert "topics.pose" in err
+
+
+@pytest.mark.parametrize(("name", "reads"), [("94889e8036", "inf"), ("1e3", "1000.0")])
+def test_an_unquoted_demo_id_yaml_reads_as_a_float_is_named_with_the_quoting_it_needs(
+        tmp_path, name, reads):
+    src = write_small(tmp_path / "ds")
+    d = src.rename(src.parent / name)
+    text = (d / "setup.yaml").read_text()
+    (d / "setup.yaml").write_text(text.replace(f"demo_id: {src.name}", f"demo_id: {name}"))
+    with pytest.raises(RecordingError) as info:
+        validate_demo(d, CFG.validation, CFG.repair, TOPICS)
+    [p] = [p for p in info.value.problems if p.column == "demo_id"]
+    assert f"got {reads}" in p.message and f'write demo_id: "{name}"' in p.message
+    (d / "setup.yaml").write_text(text.replace(f"demo_id: {src.name}", f'demo_id: "{name}"'))
+    validate_demo(d, CFG.validation, CFG.repair, TOPICS)
 
 
 def test_valid_recordings_pass_in_every_format(tmp_path, capsys):

@@ -269,6 +269,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from toothpbd.experiments.hypothesis import arm_policies, shape_key
     from toothpbd.experiments.params import alpha_of
     from toothpbd.experiments.planning import format_plan, plan_hypothesis, rig_power
+    from toothpbd.pipeline.paths import for_run
     from toothpbd.pipeline.reproduce import check_hypothesis_file, fce_run
 
     if args.rig is not None and args.rig < 0:
@@ -287,12 +288,13 @@ def cmd_plan(args: argparse.Namespace) -> int:
     check_hypothesis_file(cfg, args.hypothesis)
     run = fce_run(cfg, cfg.execution.n_jobs)
     h = cfg.hypothesis
-    models = Path(cfg.paths.models_dir)
-    if models.is_dir():   # as reproduce does: every arm's learned policy shape exists
-        for i, policy in enumerate(arm_policies(run, reachable=False)):
+    models = Path(for_run(cfg.paths, cfg.dataset.name).models_dir)
+    policies = arm_policies(run, reachable=False)
+    # as reproduce does when the robot runs here: every arm's learned policy shape exists
+    # (not for a lab's own recordings, nor before learn_gmr has learned any policy)
+    if cfg.fce.recordings is None and any(models.glob("policy_*.npz")):
+        for i, policy in enumerate(policies):
             policy_shapes(models, policy.shape, shape_key(h, i))
-    else:                 # a plan made before learn_gmr has run
-        arm_policies(run, reachable=False)
     alpha = alpha_of(h, cfg.fce)
     try:
         plan = plan_hypothesis(h, alpha, cfg.plan, args.min_effect)
@@ -300,7 +302,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         print(f"plan: {exc}", file=sys.stderr)
         return EXIT_USAGE
     replicates = args.rig if args.rig is not None else cfg.plan.rig_replicates
-    rig = (rig_power(run, cfg.paths.models_dir, replicates, plan.design)
+    rig = (rig_power(run, models, replicates, plan.design)
            if replicates > 0 else None)
     if args.json:
         out = plan.to_dict() | {"rig": dataclasses.asdict(rig) if rig is not None else None}

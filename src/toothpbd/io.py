@@ -359,11 +359,12 @@ def write_json(obj: Any, path: str | os.PathLike[str], sync: bool = True) -> Pat
 
 
 #: YAML 1.2's floats that YAML 1.1, and so PyYAML, reads as strings: an exponent without a
-#: dot in the mantissa or without a sign (``1e-3``, ``6.6e2``). The setup reader resolves
-#: them as floats (:func:`toothpbd.data.recording.load_yaml_text`), so the writers quote a
-#: string that looks like one
-YAML12_FLOAT = re.compile(r"^[-+]?[0-9][0-9_]*(?:\.[0-9_]*)?[eE][-+]?[0-9]+$")
-YAML12_FLOAT_FIRST = list("-+0123456789")
+#: dot in the mantissa or without a sign (``1e-3``, ``6.6e2``, ``.5e3``). The setup reader
+#: resolves them as floats (:func:`toothpbd.data.recording.load_yaml_text`), so the writers
+#: quote a string that looks like one
+YAML12_FLOAT = re.compile(
+    r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9][0-9_]*)[eE][-+]?[0-9]+$")
+YAML12_FLOAT_FIRST = list("-+.0123456789")
 
 
 def _quoting_yaml12_floats(dumper: type) -> type:

@@ -213,7 +213,11 @@ def parse_setup(mapping: Any, file: str) -> tuple[Setup | None, list[Problem]]:
 
     demo_id, jaw, tooth = mapping["demo_id"], mapping["jaw"], mapping["tooth"]
     if not isinstance(demo_id, str | int) or str(demo_id) == "":
-        bad("demo_id", f"expected a non-empty string, got {demo_id!r}")
+        name = Path(file).parent.name
+        # an unquoted 94889e8036 or 1e3 is a YAML 1.2 float (docs/recording-format.md)
+        hint = (f"; YAML reads an unquoted {name} as a number: write demo_id: \"{name}\""
+                if isinstance(demo_id, float) and _as_yaml_reads(name, demo_id) else "")
+        bad("demo_id", f"expected a non-empty string, got {demo_id!r}{hint}")
     if jaw not in JAWS:
         bad("jaw", f"expected one of {list(JAWS)}, got {jaw!r}")
     if not isinstance(tooth, str) or not tooth:
@@ -439,6 +443,17 @@ def stream_from_table(table: pa.Table, file: str, stream: str
     return Stream(stream, file, data, null), problems
 
 
+def _csv_row_of_line(path: str | Path, line: int) -> int | None:
+    """The data row (0: the first after the header) of the file's ``line`` (from 1, as
+    pandas' parser counts them): blank lines count as lines, not as rows."""
+    try:
+        lines = Path(path).read_text(encoding="utf-8").splitlines()[:line - 1]
+    except (OSError, UnicodeDecodeError):
+        return None
+    before = sum(1 for text in lines if text.strip())   # the header and the rows above
+    return before - 1 if before >= 1 else None
+
+
 def read_csv_stream(path: str | Path, stream: str) -> tuple[Stream | None, list[Problem]]:
     """Read one stream from a CSV file with a header row.
 
@@ -451,13 +466,18 @@ def read_csv_stream(path: str | Path, stream: str) -> tuple[Stream | None, list[
     except FileNotFoundError:
         return None, [Problem(file, "missing_file", f"{stream} file not found")]
     except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        # the parser counts the file's lines from 1, the header being line 1: name the row
-        # too, counted as every other message counts them (the first data row is row 0)
         ragged = re.search(r"Expected \d+ fields in line (\d+), saw \d+", str(exc))
-        row = int(ragged.group(1)) - 2 if ragged else None
-        where = f" (the file's line {row + 2} is row {row})" if row is not None else ""
-        return None, [Problem(file, "unreadable", f"cannot read CSV: {exc}{where}",
-                              row=row)]
+        row = _csv_row_of_line(path, int(ragged.group(1))) if ragged else None
+        where = f" (that line is row {row})" if row is not None else ""
+        return None, [Problem(file, "unreadable",
+                              f"cannot read CSV: {str(exc).strip()}{where}", row=row)]
+    if not isinstance(raw.index, pd.RangeIndex):
+        # every row has a cell more than the header names: pandas would take the first
+        # column for an index and shift the others left under the wrong names
+        return None, [Problem(file, "unreadable",
+                              f"cannot read CSV: the header names {len(raw.columns)} "
+                              f"column(s), but row 0 has {len(raw.columns) + 1} cells",
+                              row=0)]
     names = [str(c).strip() for c in raw.columns]
     raw.columns = names
     problems = _schema_problems(file, stream, names)
@@ -651,23 +671,26 @@ def demo_id_problems(setup: Setup | None, demo_dir: Path) -> list[Problem]:
     could not be parsed (its own problems say why)."""
     if setup is None or setup.demo_id == demo_dir.name:
         return []
-    # YAML reads an unquoted 007 as the number 7 (and 1e3 as a string, 0x1f as 31)
+    # YAML reads an unquoted 007 as the number 7 (0x1f as 31; 1e3 as a float, refused)
     hint = (f"; YAML reads an unquoted {demo_dir.name} as a number: write "
-            f"demo_id: \"{demo_dir.name}\"" if setup.demo_id == _as_yaml_reads(demo_dir.name)
+            f"demo_id: \"{demo_dir.name}\"" if _as_yaml_reads(demo_dir.name, setup.demo_id)
             else "")
     return [Problem(str(demo_dir / SETUP_FILE), "setup_invalid",
                     f"demo_id {setup.demo_id!r} differs from the directory name "
                     f"{demo_dir.name!r}{hint}", column="demo_id")]
 
 
-def _as_yaml_reads(text: str) -> str | None:
-    """``text`` as a ``demo_id`` of it reads, unquoted, where YAML reads it as a number
-    (``007`` as 7); None where it reads it as the text itself."""
-    try:
-        value = yaml.safe_load(text)
-    except yaml.YAMLError:
-        return None
-    return str(value) if _is_number(value) and str(value) != text else None
+def _as_yaml_reads(text: str, value: Any) -> bool:
+    """Whether ``text``, unquoted, is what the setup reader reads as the number ``value``
+    (``007`` as 7, ``1e3`` as 1000.0, ``94889e8036`` as inf) or as its text ``value``
+    (``007`` as "7"): a ``demo_id`` that needs quotes."""
+    read, problem = load_yaml_text(f"demo_id: {text}\n", "")
+    if problem is not None or not isinstance(read, dict):
+        return False
+    number = read.get("demo_id")
+    if not isinstance(number, int | float) or isinstance(number, bool) or str(number) == text:
+        return False
+    return number == value or str(number) == str(value)
 
 
 def load_demo(demo_dir: str | Path, topics: dict[str, str]
