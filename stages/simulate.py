@@ -2,11 +2,10 @@
 
 import hydra
 
-from toothpbd.config import register_configs
-from toothpbd.pipeline import run
+from toothpbd.pipeline import register_stage_configs, run
 from toothpbd.pipeline.simulate import simulate
 
-register_configs()
+register_stage_configs(__file__)
 
 
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")

@@ -240,6 +240,33 @@ def test_override_with_a_typo_fails_naming_the_key(tmp_path):
     assert "min_rowz" in r.stderr
 
 
+def test_a_selected_conf_file_that_is_not_yaml_fails_the_stage_naming_it(tmp_path):
+    """A hypothesis file with a YAML syntax error: the stage names it, its line and
+    column, without a traceback, and writes nothing; a broken file the command does not
+    select stops nothing."""
+    shutil.copytree(REPO / "conf", tmp_path / "conf")
+    shutil.copytree(REPO / "stages", tmp_path / "stages")
+    broken = tmp_path / "conf" / "hypothesis" / "h9_broken.yaml"
+    broken.write_text("name: h9_broken\narms: [{name: a, policy: {}}\ntrials: 10\n")
+    out = tmp_path / "out"
+    for args in (["hypothesis=h9_broken"], ["-m", "hypothesis=h1_working_policy,h9_broken"]):
+        r = subprocess.run([PY, str(tmp_path / "stages" / "reproduce.py"), *args,
+                            f"paths.processed_dir={out}/p", f"paths.metrics_dir={out}/m"],
+                           cwd=tmp_path, capture_output=True, text=True, check=False)
+        assert r.returncode == 1, r.stderr
+        assert "Traceback" not in r.stderr
+        assert f"reproduce: config key hypothesis.h9_broken='h9_broken.yaml': {broken} is " \
+               "not valid YAML" in r.stderr
+        assert "line 3, column 1" in r.stderr
+        assert not out.exists()
+    # the other stages, and this one for another hypothesis, do not read it
+    r = subprocess.run([PY, str(tmp_path / "stages" / "reproduce.py"),
+                        "hypothesis=h1_working_policy", "--cfg", "job"],
+                       cwd=tmp_path, capture_output=True, text=True, check=False)
+    assert r.returncode == 0, r.stderr
+    assert "name: h1_working_policy" in r.stdout
+
+
 @pytest.mark.slow
 def test_dvc_repro_on_a_fresh_copy_builds_everything_then_is_a_no_op(tmp_path):
     """`dvc repro` in a clean git checkout: no Hydra files in the repo, second run does nothing."""

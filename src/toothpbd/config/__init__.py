@@ -6,7 +6,13 @@ registers the schema with Hydra and composes ``conf/`` (:func:`load_config`).
 """
 
 from toothpbd.config.schema import Config, check_config
-from toothpbd.config.store import CONF_DIR, as_config, load_config, register_configs
+from toothpbd.config.store import (
+    CONF_DIR,
+    as_config,
+    check_selected_yaml,
+    load_config,
+    register_configs,
+)
 
-__all__ = ["CONF_DIR", "Config", "as_config", "check_config", "load_config",
-           "register_configs"]
+__all__ = ["CONF_DIR", "Config", "as_config", "check_config", "check_selected_yaml",
+           "load_config", "register_configs"]

@@ -135,6 +135,51 @@ def load_config(*overrides: str, conf_dir: str | Path | None = None,
     return as_config(composed)
 
 
+def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None) -> None:
+    """Parse, as YAML, ``conf/config.yaml`` and the file of each of its groups that the
+    command line ``overrides`` select (``hypothesis=h3_fz_crucial``, a sweep's
+    ``hypothesis=h1,h3``), else its default's.
+
+    A stage script runs this before ``@hydra.main``, which reports a YAML syntax error
+    as a traceback; a broken file no command selects is left to the command that does.
+
+    Raises
+    ------
+    ConfigError
+        Naming the first such file that is not valid YAML, with PyYAML's line and column.
+    """
+    conf = Path(conf_dir) if conf_dir is not None else CONF_DIR
+    selected: dict[str, list[str]] = {}
+    try:
+        root = yaml.safe_load((conf / "config.yaml").read_text(encoding="utf-8")) or {}
+        for entry in root.get("defaults", []) if isinstance(root, dict) else []:
+            if isinstance(entry, dict):
+                for group, option in entry.items():
+                    if isinstance(group, str) and isinstance(option, str):
+                        selected[group] = [option]
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise _not_yaml(conf, conf / "config.yaml", exc) from exc
+    for arg in overrides:
+        key, eq, value = arg.lstrip("+~").partition("=")
+        if eq and "." not in key and "/" not in key and "(" not in value:
+            selected[key] = [v.strip() for v in value.split(",") if v.strip()]
+    for group, options in selected.items():
+        for option in options:
+            path = conf / group / f"{option}.yaml"
+            if group == "hydra" or not path.is_file():
+                continue      # Hydra's own groups; an unknown option is Hydra's to name
+            try:
+                yaml.safe_load(path.read_text(encoding="utf-8"))
+            except (yaml.YAMLError, UnicodeDecodeError) as exc:
+                raise _not_yaml(conf, path, exc) from exc
+
+
+def _not_yaml(conf: Path, path: Path, exc: Exception) -> ConfigError:
+    where = str(exc).replace('"<unicode string>"', str(path))
+    return ConfigError(str(path.relative_to(conf).with_suffix("")).replace("/", "."),
+                       path.name, f"{path} is not valid YAML: {where}")
+
+
 def unparsable_config(conf: Path, exc: yaml.YAMLError) -> ConfigError:
     """The typed error of a composition that met YAML that does not parse: PyYAML names
     no file, so the files of ``conf`` are parsed again to name the first that fails."""
@@ -142,7 +187,5 @@ def unparsable_config(conf: Path, exc: yaml.YAMLError) -> ConfigError:
         try:
             yaml.safe_load(path.read_text(encoding="utf-8"))
         except (yaml.YAMLError, UnicodeDecodeError) as err:
-            where = str(err).replace('"<unicode string>"', str(path))
-            return ConfigError(str(path.relative_to(conf).with_suffix("")).replace("/", "."),
-                               path.name, f"{path} is not valid YAML: {where}")
+            return _not_yaml(conf, path, err)
     return ConfigError("conf", str(conf), f"a file of the configuration is not valid YAML: {exc}")

@@ -18,11 +18,27 @@ from __future__ import annotations
 import logging
 import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 from toothpbd.errors import ToothpbdError
 
 LOG = logging.getLogger("toothpbd.pipeline")
+
+
+def register_stage_configs(script: str) -> None:
+    """What the stage script ``script`` (its ``__file__``) does before ``@hydra.main``:
+    register the schema and the datasets (:func:`~toothpbd.config.register_configs`),
+    and check that the files of its ``../conf`` its command line selects are YAML
+    (else name the file, line and column, and exit 1: Hydra would end in a traceback)."""
+    from toothpbd.config import check_selected_yaml, register_configs
+
+    register_configs()
+    try:
+        check_selected_yaml(sys.argv[1:], Path(script).resolve().parents[1] / "conf")
+    except ToothpbdError as exc:
+        print(f"{Path(script).stem}: {exc}", file=sys.stderr)
+        sys.exit(1)
 
 
 def run(stage: Callable[[Any], Any], cfg: Any) -> None:
