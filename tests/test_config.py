@@ -209,3 +209,14 @@ def test_a_hypothesis_file_that_is_not_yaml_is_a_config_error_naming_it(tmp_path
 
     cfg = load_config("hypothesis=h3_fz_crucial", conf_dir=conf)
     check_hypothesis_file(cfg, "h3_fz_crucial", conf)      # the broken sibling is not read
+
+    # a key given twice (OmegaConf refuses it, PyYAML would keep the last) names this
+    # file and the line, not the broken sibling that sorts before it
+    (conf / "hypothesis" / "h_twice.yaml").write_text(
+        (conf / "hypothesis" / "h3_fz_crucial.yaml").read_text()
+        .replace("name: h3_fz_crucial", "name: h_twice") + "min_effect: 0.5\n")
+    with pytest.raises(ConfigError) as err:
+        load_config("hypothesis=h_twice", conf_dir=conf)
+    assert err.value.key == "hypothesis.h_twice"
+    assert "found duplicate key 'min_effect'" in str(err.value)
+    assert "h_twice.yaml, line" in str(err.value)

@@ -63,6 +63,9 @@ def _with(h, **kw):
       "min_effect": 0.25, "p0": 0.3}, "hypothesis.p0"),
     ({"arms": [ArmConfig("a", {})], "p0": 0.3, "min_effect": 0.4}, "hypothesis.min_effect"),
     ({"arms": [ArmConfig("a", {})], "p0": 0.3, "paired": True}, "hypothesis.paired"),
+    # fewer primitives than the analysis needs: no trial could ever be analysed
+    ({"arms": [ArmConfig("a", {"max_primitives": 1})]},
+     "hypothesis.arms[0].policy.max_primitives"),
     # F_z's peak is the trend's larger end plus the oscillation: the end set is named
     ({"arms": [ArmConfig("a", {"fz_trend_min_N": -45.0})]},
      "hypothesis.arms[0].policy.fz_trend_min_N"),
@@ -500,7 +503,9 @@ def test_a_labs_observations_must_each_be_a_yes_or_no(tmp_path, models_dir):
 
 
 def test_a_labs_unequal_arms_are_counted_and_the_trials_left_unpaired_named(tmp_path,
-                                                                           models_dir):
+                                                                           models_dir, caplog):
+    import logging
+    import re
     import shutil
 
     from toothpbd.pipeline.reproduce import reproduce
@@ -515,6 +520,14 @@ def test_a_labs_unequal_arms_are_counted_and_the_trials_left_unpaired_named(tmp_
     assert m["trials_per_arm"] is None
     assert {a: s["trials"] for a, s in m["arms"].items()} == {"with_fz": 6, "without_fz": 5}
     assert m["trials_without_pair"] == ["with_fz_02"] and m["pairs_used"] == 5
+    # the stage's line says the test used 5 of with_fz's 6 trials
+    with caplog.at_level(logging.INFO, logger="toothpbd.pipeline"):
+        reproduce(default_config("hypothesis=h3_fz_crucial", "hypothesis.trials=6",
+                                 f"fce.recordings={lab}", f"paths.processed_dir={tmp_path}/q",
+                                 f"paths.metrics_dir={tmp_path}/n"))
+    line = next(r.getMessage() for r in caplog.records if "reproduce h3_fz_crucial" in
+                r.getMessage())
+    assert re.search(r"with_fz \d/5 of 6 trials, without_fz \d/5\)", line), line
 
 
 def test_a_recording_error_survives_a_process_boundary():
@@ -545,11 +558,17 @@ def test_the_observations_of_every_trial_count_analysed_or_not(tmp_path, models_
     assert exp.metrics["test"]["rates"][0]["n"] == 8
     assert exp.metrics["verdict"] == SUPPORTED
     assert exp.metrics["continuous"] is None           # an observation: yes/no by nature
+    on_recording = replace(h, criterion=CriterionConfig("slope_ratio", "<=", 0.5))
+    # more primitives than a trial can have: refused before any trial
+    with pytest.raises(ConfigError, match=r"fce\.policy\.max_primitives=16"):
+        run_experiment(fce_run(replace(cfg, hypothesis=on_recording), 1), models_dir,
+                       tmp_path / "unused")
+    # as many as a trial can have, but the roots fracture first: found only after the trials
     raw2 = tmp_path / "raw2"
     raw2.mkdir()
+    cfg16 = replace(cfg, transform=replace(cfg.transform, min_primitives=16))
     with pytest.raises(DatasetError, match="slope_ratio"):
-        run_experiment(fce_run(replace(cfg, hypothesis=replace(
-            h, criterion=CriterionConfig("slope_ratio", "<=", 0.5))), 1), models_dir, raw2)
+        run_experiment(fce_run(replace(cfg16, hypothesis=on_recording), 1), models_dir, raw2)
 
 
 def _contour(slopes: list[float], gap: float = 0.0, offset: float = 0.0,
@@ -709,3 +728,20 @@ def test_an_arms_unknown_policy_shape_names_the_arms_key(tmp_path, models_dir):
         run_experiment(fce_run(cfg, 1), models_dir, tmp_path)
     assert err.value.key == "hypothesis.arms[1].policy.shape" and err.value.value == "nope"
 
+
+
+def test_a_failed_stage_names_the_robots_recordings_where_they_would_have_been(tmp_path):
+    """The robot's recordings are written into the stage's temporary directory, which is
+    removed when the stage fails: its errors name the published place instead."""
+    from toothpbd.errors import Problem, RecordingError
+    from toothpbd.pipeline.reproduce import unwritten
+
+    tmp, raw = tmp_path / ".h3.x1y2.tmp", tmp_path / "h3"
+    e = RecordingError([
+        Problem(str(tmp / "a_00" / "wrench.parquet"), "saturated", "plateaus", column="tx_Nm"),
+        Problem(str(tmp / "a_00"), "too_short", f"{tmp / 'a_00'} is short")])
+    out = unwritten(e, tmp, raw)
+    assert [p.file for p in out.problems] == [str(raw / "a_00" / "wrench.parquet"),
+                                              str(raw / "a_00")]
+    assert str(tmp) not in str(out) and "not kept" in out.problems[0].message
+    assert out.codes == e.codes and out.problems[0].column == "tx_Nm"

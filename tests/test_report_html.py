@@ -131,3 +131,21 @@ def test_each_hypothesis_keeps_its_own_robustness_and_calibration_comes_once(tmp
     assert "Over 212 null worlds" in plain(calib)
     assert plain(page).count("Over 212 null worlds") == 1
     assert list(found).index("Calibration of the verdicts") == len(found) - 1
+
+
+def test_an_arm_with_trials_left_out_says_how_many_the_test_used(tmp_path):
+    """A hypothesis file without the optional section and factor prints neither, and an
+    arm whose measure some trials lack says how many trials the test has."""
+    from toothpbd.reporting.report import markdown
+
+    m = fce_metrics(UNMAPPED, 2, trials=10)
+    m.update(section="", factor="")
+    m["arms"]["working"].update(not_measured=8, met=0)
+    m["criterion"]["measure"] = "iterations_until_loose"
+    results = {UNMAPPED: {"metrics": m}}
+    text = markdown(results, [])
+    assert "(Sec )" not in text and "- factor:" not in text
+    assert ("10/10 analysed, 2 with `iterations_until_loose` measured (the others are not "
+            "in the test)") in text
+    m["arms"]["working"]["not_measured"] = 0
+    assert "measured (the others" not in markdown(results, [])

@@ -191,7 +191,7 @@ def test_the_mechanisms_a_shipped_hypothesis_names():
     assert all(got.values()), got   # every shipped hypothesis names at least one
 
 
-def test_a_misspelled_rig_key_in_depends_on_is_an_error_naming_the_key_it_resembles():
+def test_a_misspelled_rig_key_in_depends_on_is_an_error_naming_the_key_it_resembles(capsys):
     from dataclasses import replace
 
     from toothpbd.errors import ConfigError
@@ -205,6 +205,17 @@ def test_a_misspelled_rig_key_in_depends_on_is_an_error_naming_the_key_it_resemb
     # prose around the keys stays prose: |F_z| (h5) is no misspelled key
     h = replace(cfg.hypothesis, depends_on=["rig: fz_damage_effect depends on |F_z| only"])
     assert mechanisms_of(h, cfg.rig) == ["fz_damage_effect"]
+    # reproduce and plan refuse it too, before any trial (check_hypothesis_file)
+    from toothpbd.cli import main
+    from toothpbd.pipeline.reproduce import check_hypothesis_file
+
+    typo = replace(cfg, hypothesis=replace(cfg.hypothesis, depends_on=["rig: fz_damage_efect"]))
+    with pytest.raises(ConfigError) as err:
+        check_hypothesis_file(typo, "h1_working_policy")
+    assert "did you mean 'fz_damage_effect'" in str(err.value)
+    assert main(["plan", "h1_working_policy", "-o",
+                 "hypothesis.depends_on=[rig: fz_damage_efect]"]) == 2
+    assert "config key hypothesis.depends_on[0]" in capsys.readouterr().err
 
 
 def test_grids_scale_the_rig_value_or_take_the_given_values():

@@ -25,6 +25,30 @@ CONF_DIR = Path(__file__).resolve().parents[3] / "conf"
 RECORDED_DATASET = {"generator": None, "groups": [], "leak_free": 0, "kinematic": None}
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """PyYAML's safe loader refusing a key given twice in one mapping, as OmegaConf's
+    does (PyYAML itself keeps the last)."""
+
+    def construct_mapping(self, node, deep=False):  # type: ignore[no-untyped-def]
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            try:
+                first = seen.get(key)
+            except TypeError:   # an unhashable key: PyYAML's own error follows
+                continue
+            if first is not None:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"found duplicate key {key!r} (also on line {first + 1})",
+                    key_node.start_mark)
+            seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep)
+
+
+def _parse(path: Path) -> Any:
+    return yaml.load(path.read_text(encoding="utf-8"), Loader=_UniqueKeyLoader)
+
+
 def configured_raw_root(conf_dir: str | Path | None = None) -> Path:
     """``paths.raw_root`` as ``conf/config.yaml`` sets it."""
     conf = Path(conf_dir) if conf_dir is not None else CONF_DIR
@@ -124,6 +148,7 @@ def load_config(*overrides: str, conf_dir: str | Path | None = None,
     """
     conf = Path(conf_dir) if conf_dir is not None else CONF_DIR
     register_configs(raw_root, conf)
+    check_selected_yaml(list(overrides), conf)   # the file the overrides select, named
     hydra = GlobalHydra.instance()
     if hydra.is_initialized():
         hydra.clear()
@@ -151,7 +176,7 @@ def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None
     conf = Path(conf_dir) if conf_dir is not None else CONF_DIR
     selected: dict[str, list[str]] = {}
     try:
-        root = yaml.safe_load((conf / "config.yaml").read_text(encoding="utf-8")) or {}
+        root = _parse(conf / "config.yaml") or {}
         for entry in root.get("defaults", []) if isinstance(root, dict) else []:
             if isinstance(entry, dict):
                 for group, option in entry.items():
@@ -169,7 +194,7 @@ def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None
             if group == "hydra" or not path.is_file():
                 continue      # Hydra's own groups; an unknown option is Hydra's to name
             try:
-                yaml.safe_load(path.read_text(encoding="utf-8"))
+                _parse(path)
             except (yaml.YAMLError, UnicodeDecodeError) as exc:
                 raise _not_yaml(conf, path, exc) from exc
 
@@ -185,7 +210,7 @@ def unparsable_config(conf: Path, exc: yaml.YAMLError) -> ConfigError:
     no file, so the files of ``conf`` are parsed again to name the first that fails."""
     for path in sorted(conf.rglob("*.yaml")):
         try:
-            yaml.safe_load(path.read_text(encoding="utf-8"))
+            _parse(path)
         except (yaml.YAMLError, UnicodeDecodeError) as err:
             return _not_yaml(conf, path, err)
     return ConfigError("conf", str(conf), f"a file of the configuration is not valid YAML: {exc}")

@@ -14,7 +14,7 @@ from typing import Any
 
 from toothpbd.errors import ConfigError
 from toothpbd.experiments.control_node import FZ_MODES
-from toothpbd.experiments.measures import BOOL_MEASURES, FLOAT_MEASURES, OPS
+from toothpbd.experiments.measures import BOOL_MEASURES, FLOAT_MEASURES, OBSERVATIONS, OPS
 from toothpbd.experiments.params import FcePolicyConfig, FceRun, alpha_of
 from toothpbd.experiments.stats import TESTS, min_p_value
 from toothpbd.experiments.verdict import chosen_test, evaluate_thesis
@@ -137,6 +137,16 @@ def arm_policies(cfg: FceRun, reachable: bool = True) -> list[FcePolicyConfig]:
         p = dataclasses.replace(base, **values)
         check_policy(p, cfg.robot, cfg.rig, f"hypothesis.arms[{i}].policy" if values
                      else "fce.policy")
+        # a measure of the recording needs its analysis; an observation does not
+        if h.criterion.measure not in OBSERVATIONS \
+                and p.max_primitives < cfg.transform.min_primitives:
+            where = (f"hypothesis.arms[{i}].policy" if "max_primitives" in values
+                     else "fce.policy")
+            raise ConfigError(f"{where}.max_primitives", p.max_primitives,
+                              f"a trial of at most {p.max_primitives} primitive(s) cannot be "
+                              "analysed: the analysis needs at least "
+                              f"transform.min_primitives={cfg.transform.min_primitives}, and "
+                              f"{h.criterion.measure!r} is a measure of the recording")
         policies.append(p)
     c = h.criterion
     if c.measure in BOOL_MEASURES:

@@ -13,9 +13,10 @@ import yaml
 
 from toothpbd.config import CONF_DIR, Config, as_config, check_config
 from toothpbd.config.schema import PathsConfig
-from toothpbd.errors import ConfigError
+from toothpbd.errors import ConfigError, RecordingError
 from toothpbd.experiments.experiment import run_experiment
 from toothpbd.experiments.params import FceRun
+from toothpbd.experiments.robustness import mechanisms_of
 from toothpbd.io import output_set, write_json, write_parquet, write_yaml
 from toothpbd.pipeline import LOG, paths, runtime, summary
 from toothpbd.pipeline.provenance import check_provenance
@@ -64,6 +65,18 @@ def fce_paths(c: Config, p: PathsConfig | None = None) -> tuple[Path, Path, Path
     return paths.fce(p or c.paths, c.hypothesis.name, lab=c.fce.recordings is not None)
 
 
+def unwritten(exc: RecordingError, tmp: Path, raw: Path) -> RecordingError:
+    """``exc`` with the robot's recordings named where the stage would have published them:
+    ``tmp``, their directory while the stage runs, is removed when it fails."""
+    problems = [dataclasses.replace(
+        q, file=q.file.replace(str(tmp), str(raw)),
+        message=q.message.replace(str(tmp), str(raw))) for q in exc.problems]
+    first = problems[0]
+    problems[0] = dataclasses.replace(
+        first, message=f"{first.message} (not kept: a stage that fails writes nothing)")
+    return RecordingError(problems)
+
+
 def check_hypothesis_file(c: Config, choice: str | None,
                           conf_dir: str | Path = CONF_DIR) -> None:
     """Reject a hypothesis whose ``name`` is not its file's name (it would write over
@@ -82,6 +95,7 @@ def check_hypothesis_file(c: Config, choice: str | None,
                           f"must equal its file's name: {folder / (choice + '.yaml')} names "
                           f"itself {name!r} (its outputs would go to those of {name!r}); "
                           f"set `name: {choice}`")
+    mechanisms_of(c.hypothesis, c.rig)   # a near-miss rig key in depends_on is an error
     thesis = dataclasses.asdict(c.hypothesis.thesis)
     if not any(thesis.values()):
         return
@@ -128,8 +142,13 @@ def reproduce(cfg: Any) -> dict[str, Any]:
         files.append(paths.fce_summary(p, name, lab=lab))
     dirs = [processed] if lab else [raw, processed]
     with output_set(files, dirs) as tmp:   # recordings, tables and metrics together
-        exp = run_experiment(run, p.models_dir,
-                             Path(c.fce.recordings) if lab else tmp[raw])
+        try:
+            exp = run_experiment(run, p.models_dir,
+                                 Path(c.fce.recordings) if lab else tmp[raw])
+        except RecordingError as exc:
+            if lab:
+                raise
+            raise unwritten(exc, tmp[raw], raw) from exc
         tables = c.paths.files.fce_tables
         for key in ("trials", "commands", "node", "samples", "primitives"):
             write_parquet(getattr(exp, key), tmp[processed] / tables[key])
@@ -142,8 +161,11 @@ def reproduce(cfg: Any) -> dict[str, Any]:
         if not in_sweep:
             summary.write_summary(flat, tmp[files[1]])
         write_json(metrics, tmp[metrics_path])
-    rates = ", ".join(f"{arm} {flat[f'arm{i}_met']}/{flat[f'arm{i}_analysed']}"
-                      for i, arm in enumerate(metrics["arms"], start=1))
+    # the trials the test used, and of how many where it left some out (not measured)
+    rates = ", ".join(
+        f"{arm} {flat[f'arm{i}_met']}/{flat[f'arm{i}_analysed']}"
+        + (f" of {s['trials']} trials" if flat[f"arm{i}_analysed"] < s["trials"] else "")
+        for i, (arm, s) in enumerate(metrics["arms"].items(), start=1))
     LOG.info("reproduce %s: %s (%s, p = %s; %s) -> %s, %s/, %s/%s", name, flat["verdict"],
              flat["test"], flat["p_value"], rates, metrics_path, processed,
              raw if not lab else c.fce.recordings,

@@ -262,8 +262,10 @@ def markdown(results: dict, figures: list[str], header: dict[str, str] | None = 
     lines += ["", "## Each hypothesis", ""]
     for name, r in results.items():
         m = r["metrics"]
-        lines += [f"### {name}", "", f"*{m['statement']}* (Sec {m['section']})", "",
-                  f"- factor: {m['factor']}",
+        # section and factor are optional keys of a hypothesis file: left out when empty
+        lines += [f"### {name}", "",
+                  f"*{m['statement']}*" + (f" (Sec {m['section']})" if m["section"] else ""),
+                  "", *([f"- factor: {m['factor']}"] if m["factor"] else []),
                   f"- trials per arm: {trials_per_arm_text(m)}"
                   + (f", paired ({_pair_text(m)}; {m['pairs_used']} pairs "
                      "analysed)" if m["paired"] and len(m["arms"]) == 2 else ""),
@@ -285,7 +287,10 @@ def markdown(results: dict, figures: list[str], header: dict[str, str] | None = 
         for arm, s in m["arms"].items():
             lines.append(
                 f"- arm `{arm}` ({s['fz_mode']} F_z, overrides {s['policy'] or '{}'}): "
-                f"{s['analysed']}/{s['trials']} analysed; loosened {s['loosened']}, "
+                f"{s['analysed']}/{s['trials']} analysed"
+                + (f", {s['trials'] - s['not_measured']} with `{m['criterion']['measure']}` "
+                   "measured (the others are not in the test)" if s.get("not_measured") else "")
+                + f"; loosened {s['loosened']}, "
                 f"extracted {s['extracted']}, gum damage {s['gum_damage']}, root fracture "
                 f"{s['root_fracture']}; median iterations until loose "
                 f"{_num(s['iterations_until_loose_median'])}, slope ratio "
