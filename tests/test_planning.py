@@ -269,6 +269,13 @@ def test_toothpbd_plan_prints_the_table(capsys):
                           ("hypothesis.arms.0.name=.x", "hypothesis.arms[0].name='.x'")]:
         assert main(["plan", "h3_fz_crucial", "-o", override]) == 2
         assert f"config key {key}" in capsys.readouterr().err
+    # an effect that moves a planned rate out of [0, 1] names the settings behind it
+    assert main(["plan", "h3_fz_crucial", "-o", "hypothesis.min_effect=1.0"]) == 2
+    err = capsys.readouterr().err
+    assert "outside [0, 1]: the effect is hypothesis.min_effect" in err and "--min-effect" in err
+    assert main(["plan", "h1_working_policy", "--min-effect", "0.6"]) == 2
+    assert "the effect is --min-effect, the rate it moves hypothesis.p0" in \
+        capsys.readouterr().err
     assert main(["plan", "h3_fz_crucial", "--rig", "-1"]) == 2
     assert "--rig -1: must be >= 0" in capsys.readouterr().err
     # too few trials for the test to reach alpha is a question a plan answers

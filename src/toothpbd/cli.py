@@ -299,7 +299,14 @@ def cmd_plan(args: argparse.Namespace) -> int:
     try:
         plan = plan_hypothesis(h, alpha, cfg.plan, args.min_effect)
     except ValueError as exc:
-        print(f"plan: {exc}", file=sys.stderr)
+        # the settings that made the planned rates: the effect, and the rate it moves
+        given = ("--min-effect" if args.min_effect is not None else
+                 "plan.min_effect" if len(h.arms) == 1 else "hypothesis.min_effect")
+        base = ("hypothesis.p0" if len(h.arms) == 1 else
+                "plan.opposite_rate" if h.paired else "plan.control_rate")
+        hint = "; plan for a smaller one with --min-effect" if args.min_effect is None else ""
+        print(f"plan: {exc}: the effect is {given}, the rate it moves {base}{hint}",
+              file=sys.stderr)
         return EXIT_USAGE
     replicates = args.rig if args.rig is not None else cfg.plan.rig_replicates
     rig = (rig_power(run, models, replicates, plan.design)
