@@ -14,13 +14,13 @@ import yaml
 
 from conftest import REPO, default_config
 from fce_models import write_policy
+from toothpbd.experiments.hypothesis import mechanisms_of
 from toothpbd.experiments.robustness import (
     Outcome,
     fce_evaluator,
     grid,
     map_1d,
     map_2d,
-    mechanisms_of,
     outcome_of,
     rig_value,
     robustness_maps,

@@ -8,6 +8,7 @@ policy itself against a reference rate.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import re
 from typing import Any
@@ -15,10 +16,10 @@ from typing import Any
 from toothpbd.errors import ConfigError
 from toothpbd.experiments.control_node import FZ_MODES
 from toothpbd.experiments.measures import BOOL_MEASURES, FLOAT_MEASURES, OBSERVATIONS, OPS
-from toothpbd.experiments.params import FcePolicyConfig, FceRun, alpha_of
+from toothpbd.experiments.params import FcePolicyConfig, FceRun, HypothesisConfig, alpha_of
 from toothpbd.experiments.stats import TESTS, min_p_value
 from toothpbd.experiments.verdict import chosen_test, evaluate_thesis
-from toothpbd.world.params import RigConfig, RobotConfig
+from toothpbd.world.params import RigConfig, RobotConfig, SideConfig
 
 
 def _coerce(key: str, value: Any, default: Any) -> Any:
@@ -201,3 +202,41 @@ def arm_policies(cfg: FceRun, reachable: bool = True) -> list[FcePolicyConfig]:
                           f"p = {best:.3g} >= alpha = {alpha}")
     return policies
 
+
+def rig_keys(rig: RigConfig) -> list[str]:
+    """Every number of the rig a map can scale: top-level keys and ``<side>.<key>``."""
+    out = []
+    for f in dataclasses.fields(rig):
+        v = getattr(rig, f.name)
+        if isinstance(v, SideConfig):
+            out += [f"{f.name}.{g.name}" for g in dataclasses.fields(v)]
+        elif isinstance(v, int | float) and not isinstance(v, bool):
+            out.append(f.name)
+    return out
+
+
+def mechanisms_of(h: HypothesisConfig, rig: RigConfig) -> list[str]:
+    """The rig keys a hypothesis names in its ``depends_on`` entries that start with
+    ``rig:`` (before any parenthesis), in order.
+
+    The words around them are prose; a word that is nearly a rig key (a misspelling,
+    e.g. ``plastic_damage_rat``) is an error naming the key it resembles, since it
+    would otherwise drop the mechanism from the robustness map unnoticed.
+    """
+    known = rig_keys(rig)
+    out: list[str] = []
+    for i, entry in enumerate(h.depends_on):
+        text = entry.strip()
+        if not text.startswith("rig:"):
+            continue
+        head = text[4:].split("(")[0]
+        for token in re.findall(r"[A-Za-z_][A-Za-z0-9_.]*", head):
+            if token in known:
+                if token not in out:
+                    out.append(token)
+            elif "_" in token or "." in token:
+                near = difflib.get_close_matches(token, known, n=1, cutoff=0.8)
+                if near:
+                    raise ConfigError(f"hypothesis.depends_on[{i}]", entry,
+                                      f"{token!r} is not a rig key; did you mean {near[0]!r}?")
+    return out

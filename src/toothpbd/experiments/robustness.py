@@ -19,10 +19,8 @@ mechanism.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import itertools
 import math
-import re
 import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -32,8 +30,9 @@ import numpy as np
 import pandas as pd
 
 from toothpbd.errors import ConfigError, ToothpbdError
-from toothpbd.experiments.params import FceRun, HypothesisConfig, ThesisSetting
-from toothpbd.world.params import RigConfig, SideConfig, check_rig
+from toothpbd.experiments.hypothesis import rig_keys
+from toothpbd.experiments.params import FceRun, ThesisSetting
+from toothpbd.world.params import RigConfig, check_rig
 
 
 @dataclass(frozen=True)
@@ -96,45 +95,6 @@ def outcome_of(metrics: dict) -> Outcome:
 
 
 # --------------------------------------------------------------- mechanisms
-
-
-def rig_keys(rig: RigConfig) -> list[str]:
-    """Every number of the rig a map can scale: top-level keys and ``<side>.<key>``."""
-    out = []
-    for f in dataclasses.fields(rig):
-        v = getattr(rig, f.name)
-        if isinstance(v, SideConfig):
-            out += [f"{f.name}.{g.name}" for g in dataclasses.fields(v)]
-        elif isinstance(v, int | float) and not isinstance(v, bool):
-            out.append(f.name)
-    return out
-
-
-def mechanisms_of(h: HypothesisConfig, rig: RigConfig) -> list[str]:
-    """The rig keys a hypothesis names in its ``depends_on`` entries that start with
-    ``rig:`` (before any parenthesis), in order.
-
-    The words around them are prose; a word that is nearly a rig key (a misspelling,
-    e.g. ``plastic_damage_rat``) is an error naming the key it resembles, since it
-    would otherwise drop the mechanism from the robustness map unnoticed.
-    """
-    known = rig_keys(rig)
-    out: list[str] = []
-    for i, entry in enumerate(h.depends_on):
-        text = entry.strip()
-        if not text.startswith("rig:"):
-            continue
-        head = text[4:].split("(")[0]
-        for token in re.findall(r"[A-Za-z_][A-Za-z0-9_.]*", head):
-            if token in known:
-                if token not in out:
-                    out.append(token)
-            elif "_" in token or "." in token:
-                near = difflib.get_close_matches(token, known, n=1, cutoff=0.8)
-                if near:
-                    raise ConfigError(f"hypothesis.depends_on[{i}]", entry,
-                                      f"{token!r} is not a rig key; did you mean {near[0]!r}?")
-    return out
 
 
 def rig_value(rig: RigConfig, name: str) -> float:

@@ -15,8 +15,8 @@ from toothpbd.config import CONF_DIR, Config, as_config, check_config
 from toothpbd.config.schema import PathsConfig
 from toothpbd.errors import ConfigError, RecordingError
 from toothpbd.experiments.experiment import run_experiment
+from toothpbd.experiments.hypothesis import mechanisms_of
 from toothpbd.experiments.params import FceRun
-from toothpbd.experiments.robustness import mechanisms_of
 from toothpbd.io import output_set, write_json, write_parquet, write_yaml
 from toothpbd.pipeline import LOG, paths, runtime, summary
 from toothpbd.pipeline.provenance import check_provenance

@@ -17,13 +17,12 @@ from typing import Any
 
 from toothpbd.config import CONF_DIR, Config, as_config, check_config
 from toothpbd.errors import ConfigError
-from toothpbd.experiments.hypothesis import arm_policies
+from toothpbd.experiments.hypothesis import arm_policies, mechanisms_of
 from toothpbd.experiments.params import alpha_of
 from toothpbd.experiments.planning import plan_hypothesis
 from toothpbd.experiments.robustness import (
     RobustnessMaps,
     fce_evaluator,
-    mechanisms_of,
     robustness_maps,
 )
 from toothpbd.io import output_set, write_json, write_parquet
