@@ -218,5 +218,5 @@ def test_a_hypothesis_file_that_is_not_yaml_is_a_config_error_naming_it(tmp_path
     with pytest.raises(ConfigError) as err:
         load_config("hypothesis=h_twice", conf_dir=conf)
     assert err.value.key == "hypothesis.h_twice"
-    assert "found duplicate key 'min_effect'" in str(err.value)
+    assert "duplicate key 'min_effect' (also on line" in str(err.value)
     assert "h_twice.yaml, line" in str(err.value)

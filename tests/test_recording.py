@@ -199,14 +199,20 @@ def test_setup_keeps_unknown_keys(tmp_path):
     assert vd.setup.to_dict()["operator"] == "dentist A"
 
 
-@pytest.mark.parametrize("storage", [StoragePlugin.SQLITE3, StoragePlugin.MCAP])
-def test_a_bag_whose_metadata_is_not_utf8_is_unreadable_not_a_traceback(tmp_path, capsys,
-                                                                          storage):
+def _bag_demo(tmp_path, storage):
+    """The small demonstration recorded as a rosbag2 in ``storage`` instead of Parquet."""
     demo = small_demo()
     d = write_small(tmp_path)
     for f in ("pose.parquet", "wrench.parquet"):
         (d / f).unlink()
     write_rosbag(d / "bag", demo.pose, demo.wrench, storage)
+    return demo, d
+
+
+@pytest.mark.parametrize("storage", [StoragePlugin.SQLITE3, StoragePlugin.MCAP])
+def test_a_bag_whose_metadata_is_not_utf8_is_unreadable_not_a_traceback(tmp_path, capsys,
+                                                                          storage):
+    _, d = _bag_demo(tmp_path, storage)
     meta = d / "bag" / "metadata.yaml"
     meta.write_bytes(b"\xff\xfe" + meta.read_bytes()[2:])
     _, problems = load_demo(d, TOPICS)
@@ -294,11 +300,7 @@ def test_a_corrupt_truth_sidecar_is_a_typed_error_naming_the_file(tmp_path):
 def test_a_bag_holding_fewer_messages_than_its_metadata_counts_is_unreadable(tmp_path, storage):
     # a storage file corrupted mid-way can end rosbags' messages early without an exception:
     # the messages read are held against metadata.yaml's count of the topic
-    demo = small_demo()
-    d = write_small(tmp_path)
-    for f in ("pose.parquet", "wrench.parquet"):
-        (d / f).unlink()
-    write_rosbag(d / "bag", demo.pose, demo.wrench, storage)
+    demo, d = _bag_demo(tmp_path, storage)
     meta = d / "bag" / "metadata.yaml"
     n = len(demo.wrench)
     text = meta.read_text()

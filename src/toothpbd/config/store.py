@@ -19,30 +19,16 @@ from hydra.core.global_hydra import GlobalHydra
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from toothpbd.config.schema import Config
+from toothpbd.data.recording import UniqueKeys
 from toothpbd.errors import ConfigError
 
 CONF_DIR = Path(__file__).resolve().parents[3] / "conf"
 RECORDED_DATASET = {"generator": None, "groups": [], "leak_free": 0, "kinematic": None}
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
+class _UniqueKeyLoader(UniqueKeys, yaml.SafeLoader):
     """PyYAML's safe loader refusing a key given twice in one mapping, as OmegaConf's
     does (PyYAML itself keeps the last)."""
-
-    def construct_mapping(self, node, deep=False):  # type: ignore[no-untyped-def]
-        seen: dict[Any, int] = {}
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=deep)
-            try:
-                first = seen.get(key)
-            except TypeError:   # an unhashable key: PyYAML's own error follows
-                continue
-            if first is not None:
-                raise yaml.constructor.ConstructorError(
-                    None, None, f"found duplicate key {key!r} (also on line {first + 1})",
-                    key_node.start_mark)
-            seen[key] = key_node.start_mark.line
-        return super().construct_mapping(node, deep)
 
 
 def _parse(path: Path) -> Any:

@@ -45,7 +45,7 @@ WRENCH_MSGTYPE = "geometry_msgs/msg/WrenchStamped"
 
 
 
-class _UniqueKeys:
+class UniqueKeys:
     """A mapping that names one key twice is an error (YAML requires unique keys; PyYAML
     would keep the last value without a word). Keys merged in with ``<<`` may be
     overridden, as YAML's merge key allows."""
@@ -68,11 +68,11 @@ class _UniqueKeys:
         return super().construct_mapping(node, deep)  # type: ignore[misc]
 
 
-class _SafeLoader(_UniqueKeys, yaml.SafeLoader):
+class _SafeLoader(UniqueKeys, yaml.SafeLoader):
     pass
 
 
-_CSafeLoader = (type("_CSafeLoader", (_UniqueKeys, yaml.CSafeLoader), {})
+_CSafeLoader = (type("_CSafeLoader", (UniqueKeys, yaml.CSafeLoader), {})
                 if hasattr(yaml, "CSafeLoader") else None)
 
 # YAML 1.2's floats that YAML 1.1, and so PyYAML, reads as strings (``1e-3``, ``6.6e2``)
