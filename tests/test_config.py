@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 import shutil
 import typing
 
@@ -194,6 +195,52 @@ def test_a_dataset_directory_is_selectable_without_a_config_file(tmp_path):
     cfg = _compose(["dataset=lab_2026"], raw_root=tmp_path)
     assert cfg.dataset.name == "lab_2026"
     assert cfg.dataset.generator is None
+
+
+@pytest.mark.parametrize(("file", "old", "new", "key", "near"), [
+    ("hypothesis/h3_fz_crucial.yaml", "paired: true", "paried: true", "hypothesis.paried",
+     "paired"),
+    ("hypothesis/h3_fz_crucial.yaml", "  measure: loosened", "  meaure: loosened",
+     "hypothesis.criterion.meaure", "measure"),
+    ("hypothesis/h3_fz_crucial.yaml", "  verdict: supported", "  verdict: supported\n  n: 3",
+     "hypothesis.thesis.n", None),
+    ("rig/default.yaml", "loose_slope_fraction:", "loose_slope_fractoin:",
+     "rig.loose_slope_fractoin", "loose_slope_fraction"),
+    ("config.yaml", "\nseed: 0\n", "\nseed: 0\nsed: 1\n", "sed", "seed"),
+])
+def test_a_key_the_schema_does_not_declare_is_named_with_its_file_and_line(
+        tmp_path, file, old, new, key, near):
+    """Hydra's ConfigKeyError names the key only; the error names the file, its line and
+    the declared key nearest to it."""
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf", conf)
+    path = conf / file
+    text = path.read_text()
+    assert text.count(old) == 1
+    path.write_text(text.replace(old, new))
+    name = key.rsplit(".", 1)[-1]
+    line = 1 + path.read_text()[:re.search(rf"^ *{name}:", path.read_text(), re.M).start()] \
+        .count("\n")
+    with pytest.raises(ConfigError) as err:
+        load_config("hypothesis=h3_fz_crucial", conf_dir=conf)
+    assert err.value.key == key
+    assert f"({path}, line {line})" in str(err.value)
+    assert (f"did you mean {near!r}?" in str(err.value)) if near else \
+        "did you mean" not in str(err.value)
+
+
+def test_a_thesis_verdict_is_one_of_the_verdicts_the_tests_give(tmp_path):
+    from toothpbd.experiments import stats
+    from toothpbd.experiments.params import THESIS_VERDICTS
+
+    assert set(THESIS_VERDICTS) == {stats.SUPPORTED, stats.NOT_SUPPORTED, stats.INCONCLUSIVE, ""}
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf", conf)
+    path = conf / "hypothesis" / "h3_fz_crucial.yaml"
+    path.write_text(path.read_text().replace("verdict: supported", "verdict: Supported"))
+    with pytest.raises(ConfigError) as err:
+        load_config("hypothesis=h3_fz_crucial", conf_dir=conf)
+    assert err.value.key == "hypothesis.thesis.verdict" and err.value.value == "Supported"
 
 
 def test_a_hypothesis_file_that_is_not_yaml_is_a_config_error_naming_it(tmp_path):

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -118,21 +119,31 @@ def _set_key(mapping, key, value):
     node[int(last) if isinstance(node, list) else last] = value
 
 
-@settings(max_examples=60, deadline=None)
-@given(data=st.data(), value=st.sampled_from([float("nan"), float("inf"), -float("inf"),
-                                              10**400, "1.0", None, True]))
-def test_a_non_finite_or_non_number_anywhere_in_setup_is_named(data, value):
+#: values no number in setup.yaml may take (``null`` is named too, except where the
+#: format gives it a meaning: ``clock_offset_s: null`` means the clocks agree)
+_NOT_A_NUMBER = [float("nan"), float("inf"), -float("inf"), 10**400, "1.0", None, True]
+_NULL_MEANS_DEFAULT = {"clock_offset_s"}
+
+
+@pytest.mark.parametrize("value", _NOT_A_NUMBER, ids=repr)
+def test_a_non_finite_or_non_number_anywhere_in_setup_is_named(value):
+    """Every number of setup.yaml, in turn, set to ``value``: refused and named."""
     import copy
 
     from toothpbd.data.recording import parse_setup
     from toothpbd.world.kinematic import generate_demo
 
     base = generate_demo("demo_00", SMALL, np.random.default_rng(0)).setup.to_dict()
-    key = data.draw(st.sampled_from(sorted(_number_keys(base))))
-    mapping = copy.deepcopy(base)
-    _set_key(mapping, key, value)
-    setup, problems = parse_setup(mapping, "setup.yaml")
-    assert setup is None, f"{key}={value!r} was accepted"
-    named = {p.column for p in problems}
-    assert any(key == c or key.startswith(f"{c}.") or key.startswith(f"{c}[") for c in named), \
-        (key, named)
+    keys = sorted(_number_keys(base))
+    assert "H_r2s[1][3]" in keys and "clock_offset_s" in keys and len(keys) > 20
+    for key in keys:
+        mapping = copy.deepcopy(base)
+        _set_key(mapping, key, value)
+        setup, problems = parse_setup(mapping, "setup.yaml")
+        if value is None and key in _NULL_MEANS_DEFAULT:
+            assert setup is not None and setup.clock_offset_s == 0.0, problems
+            continue
+        assert setup is None, f"{key}={value!r} was accepted"
+        named = {p.column for p in problems}
+        assert any(key == c or key.startswith(f"{c}.") or key.startswith(f"{c}[") for c in named), \
+            (key, named)

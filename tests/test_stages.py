@@ -240,6 +240,26 @@ def test_override_with_a_typo_fails_naming_the_key(tmp_path):
     assert "min_rowz" in r.stderr
 
 
+def test_a_misspelled_key_of_a_selected_conf_file_fails_the_stage_naming_it(tmp_path):
+    """``paried: true`` in a hypothesis file: the stage names the key, the file and its
+    line, and the key meant, where Hydra's ConfigKeyError named neither file nor line."""
+    shutil.copytree(REPO / "conf", tmp_path / "conf")
+    shutil.copytree(REPO / "stages", tmp_path / "stages")
+    path = tmp_path / "conf" / "hypothesis" / "h3_fz_crucial.yaml"
+    text = path.read_text()
+    path.write_text(text.replace("\npaired: true", "\nparied: true"))
+    line = text[:text.index("\npaired: true")].count("\n") + 2
+    out = tmp_path / "out"
+    r = subprocess.run([PY, str(tmp_path / "stages" / "reproduce.py"), "hypothesis=h3_fz_crucial",
+                        f"paths.processed_dir={out}/p", f"paths.metrics_dir={out}/m"],
+                       cwd=tmp_path, capture_output=True, text=True, check=False)
+    assert r.returncode == 1, r.stderr
+    assert "Traceback" not in r.stderr and "ConfigKeyError" not in r.stderr
+    assert f"reproduce: config key hypothesis.paried=True: is not a setting ({path}, line " \
+           f"{line}); did you mean 'paired'?" in r.stderr
+    assert not out.exists()
+
+
 def test_a_selected_conf_file_that_is_not_yaml_fails_the_stage_naming_it(tmp_path):
     """A hypothesis file with a YAML syntax error: the stage names it, its line and
     column, without a traceback, and writes nothing; a broken file the command does not

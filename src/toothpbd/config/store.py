@@ -9,6 +9,9 @@ which composes the same ``conf/`` with the same schema.
 from __future__ import annotations
 
 import dataclasses
+import difflib
+import types
+import typing
 from pathlib import Path
 from typing import Any
 
@@ -183,6 +186,64 @@ def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None
                 _parse(path)
             except (yaml.YAMLError, UnicodeDecodeError) as exc:
                 raise _not_yaml(conf, path, exc) from exc
+            schema = typing.get_type_hints(Config).get(group)
+            if schema is not None:
+                check_keys(path, schema, group)
+    check_keys(conf / "config.yaml", Config, "")
+
+
+def check_keys(path: Path, schema: Any, group: str) -> None:
+    """Refuse a key of the YAML file ``path`` that its ``schema`` does not declare,
+    naming it with its file and line and the nearest declared key (``paried``: did you
+    mean ``paired``?), where Hydra would name neither file nor line.
+
+    ``group``: the key the file's content sits under (``hypothesis``), ``""`` for
+    ``conf/config.yaml`` (whose ``defaults`` and ``hydra`` are Hydra's).
+
+    Raises
+    ------
+    ConfigError
+        For the first unknown key, in the order of the file.
+    """
+    node = yaml.compose(path.read_text(encoding="utf-8"), Loader=_UniqueKeyLoader)
+    for key, line, value, known in _undeclared(node, schema, group):
+        if not group and key.split(".")[0] in ("defaults", "hydra"):
+            continue
+        name = key.rsplit(".", 1)[-1]
+        near = difflib.get_close_matches(name, known, n=1)
+        hint = f"; did you mean {near[0]!r}?" if near else ""
+        where = "docs/fce.md" if key.startswith("hypothesis.") else "docs/configuration.md"
+        raise ConfigError(key, value, f"is not a setting ({path}, line {line}){hint} "
+                          f"The settings here: {', '.join(sorted(known))} ({where})")
+
+
+def _undeclared(node: Any, schema: Any, key: str) -> list[tuple[str, int, Any, list[str]]]:
+    """(dotted key, line, value, the declared keys beside it) of every key of the YAML
+    ``node`` that the dataclass ``schema`` (or one nested in it) does not declare;
+    a field typed ``Any`` is not looked into."""
+    args = [a for a in typing.get_args(schema) if a is not type(None)]
+    if typing.get_origin(schema) in (typing.Union, types.UnionType) and len(args) == 1:
+        schema = args[0]
+    origin, found = typing.get_origin(schema), []
+    if dataclasses.is_dataclass(schema) and isinstance(node, yaml.MappingNode):
+        hints = typing.get_type_hints(schema)
+        for k_node, v_node in node.value:
+            if k_node.tag == "tag:yaml.org,2002:merge" or not isinstance(k_node.value, str):
+                continue
+            name = f"{key}.{k_node.value}" if key else k_node.value
+            if k_node.value in hints:
+                found += _undeclared(v_node, hints[k_node.value], name)
+            else:
+                value = (yaml.safe_load(yaml.serialize(v_node))
+                         if isinstance(v_node, yaml.ScalarNode) else "...")
+                found.append((name, k_node.start_mark.line + 1, value, list(hints)))
+    elif origin is list and isinstance(node, yaml.SequenceNode):
+        for i, item in enumerate(node.value):
+            found += _undeclared(item, typing.get_args(schema)[0], f"{key}[{i}]")
+    elif origin is dict and isinstance(node, yaml.MappingNode):
+        for k_node, v_node in node.value:
+            found += _undeclared(v_node, typing.get_args(schema)[1], f"{key}.{k_node.value}")
+    return found
 
 
 def _not_yaml(conf: Path, path: Path, exc: Exception) -> ConfigError:

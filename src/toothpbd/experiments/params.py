@@ -39,6 +39,11 @@ class FcePolicyConfig:
     pull_slope_fraction: float
 
 
+#: the verdicts a hypothesis file's ``thesis.verdict`` may record (those of
+#: :mod:`toothpbd.experiments.stats`), or ``""`` when the thesis gives none
+THESIS_VERDICTS = ("supported", "not supported", "inconclusive", "")
+
+
 @dataclass
 class ArmConfig:
     """One arm of a hypothesis: a name and overrides of ``fce.policy`` keys."""
@@ -108,6 +113,11 @@ class ThesisResultConfig:
     result: str = ""
     verdict: str = ""
     counts: list[list[int]] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        # compared word for word with ours in the report's "agrees" column
+        require(self.verdict in THESIS_VERDICTS, "hypothesis.thesis.verdict", self.verdict,
+                f"must be one of {list(THESIS_VERDICTS)} ('': the thesis gives none)")
 
 
 @dataclass
