@@ -1,12 +1,13 @@
 """FCE throughput: trials run, recorded and analysed per second, per-trial path vs batched.
 
-One process (``execution.n_jobs=1``) runs the same hypothesis twice: with
+One process (``execution.n_jobs=1``) runs the same hypothesis three ways: with
 ``execution.fce_batch_size=1``, the per-trial reference path (one robot, one rig tooth,
 one control node at a time; each recording written, read back from its files and
 analysed), and with the configured batch size (the robots, the rig and the control node
-stepped for all trials at once; each recording ingested from memory as written). Both
+stepped for all trials at once; each recording ingested from memory as written), and
+batched with ``fce.keep_recordings=false`` (nothing written: a sweep's setting). All
 analyse a recording without the events of Sec 4-4 (change points, slow-downs, plateaus,
-cracks), which no FCE measure reads. The two runs give the same trial table
+cracks), which no FCE measure reads. The runs give the same trial table
 (checked here, and in ``tests/test_batch.py``). It prints both throughputs, their ratio
 in wall and in CPU time, and the time a sweep of ``SWEEP_WORLDS`` worlds of
 ``SWEEP_TRIALS`` trials would take on two cores at each CPU throughput; and the robot +
@@ -41,13 +42,15 @@ HYPOTHESIS = "h3_fz_crucial"
 SWEEP_WORLDS, SWEEP_TRIALS, SWEEP_CORES = 1000, 40, 2
 
 
-def _experiment(models: Path, trials: int, batch_size: int | None):
+def _experiment(models: Path, trials: int, batch_size: int | None, keep: bool = True):
     from toothpbd.experiments.experiment import run_experiment
     from toothpbd.pipeline.reproduce import fce_run
 
     overrides = [f"hypothesis={HYPOTHESIS}", f"hypothesis.trials={trials}"]
     if batch_size is not None:
         overrides.append(f"execution.fce_batch_size={batch_size}")
+    if not keep:
+        overrides.append("fce.keep_recordings=false")
     cfg = load_config(*overrides, conf_dir=REPO / "conf")
     raw = Path(tempfile.mkdtemp())
     try:
@@ -160,29 +163,39 @@ def bench_fce_throughput(trials_per_arm: int = 20, repeats: int = 3) -> None:
     if not (models / "policy_pig_buccal.npz").exists():
         print("fce throughput: skipped (no models/; run `make repro` first)")
         return
-    wall = {1: [], None: []}
-    cpu = {1: [], None: []}
+    runs = {"per-trial": (1, True), "batched": (None, True), "not kept": (None, False)}
+    wall: dict[str, list[float]] = {k: [] for k in runs}
+    cpu: dict[str, list[float]] = {k: [] for k in runs}
     for _ in range(repeats):
-        for size in (1, None):
-            w, c, exp, cfg = _experiment(models, trials_per_arm, size)
-            wall[size].append(w)
-            cpu[size].append(c)
-            if size == 1:
+        for name, (size, keep) in runs.items():
+            w, c, exp, run_cfg = _experiment(models, trials_per_arm, size, keep)
+            wall[name].append(w)
+            cpu[name].append(c)
+            if name == "per-trial":
                 ref = exp
             else:
                 pd.testing.assert_frame_equal(exp.trials, ref.trials, check_exact=True)
+            if name == "batched":
+                cfg = run_cfg
     n = len(ref.trials)
     size = cfg.execution.fce_batch_size
-    w1, wb, c1, cb = min(wall[1]), min(wall[None]), min(cpu[1]), min(cpu[None])
+    w1, wb, c1, cb = (min(wall["per-trial"]), min(wall["batched"]), min(cpu["per-trial"]),
+                      min(cpu["batched"]))
+    wk, ck = min(wall["not kept"]), min(cpu["not kept"])
     print(f"fce throughput ({HYPOTHESIS}, {n} trials run, recorded and analysed, 1 process, "
           f"best of {repeats}): per-trial reference path {n / w1:.1f} trials/s ({w1:.1f} s), "
           f"batched (execution.fce_batch_size={size}) {n / wb:.1f} trials/s ({wb:.1f} s) -> "
           f"{w1 / wb:.2f}x; CPU time {c1:.1f} s vs {cb:.1f} s ({c1 / n * 1e3:.0f} vs "
           f"{cb / n * 1e3:.0f} ms per trial) -> {c1 / cb:.2f}x; trial tables identical")
+    print(f"  batched, the recordings analysed in memory and not written "
+          f"(fce.keep_recordings=false, a sweep's setting): {n / wk:.1f} trials/s "
+          f"({wk:.1f} s) -> {w1 / wk:.2f}x the per-trial path; CPU {ck / n * 1e3:.0f} ms per "
+          f"trial -> {c1 / ck:.2f}x; trial table identical")
     total = SWEEP_WORLDS * SWEEP_TRIALS
     print(f"  a sweep of {SWEEP_WORLDS} worlds x {SWEEP_TRIALS} trials on {SWEEP_CORES} cores at "
           f"these CPU times: per-trial reference {total * c1 / n / SWEEP_CORES / 60:.0f} min, "
-          f"batched {total * cb / n / SWEEP_CORES / 60:.0f} min")
+          f"batched {total * cb / n / SWEEP_CORES / 60:.0f} min, batched with the recordings "
+          f"not kept {total * ck / n / SWEEP_CORES / 60:.1f} min")
     wp, cp = min(_with_default_pools(models, trials_per_arm) for _ in range(repeats))
     print(f"  batched with the numerical libraries' default thread pools instead of one "
           f"thread: {wp:.1f} s wall, {cp:.1f} s CPU ({cp / n * 1e3:.0f} ms per trial, "

@@ -241,6 +241,8 @@ fce:
   full_goal_fraction: 0.75      # full-goal excursion: at least this fraction of the side's largest
   asymmetry_step_rad: 0.02      # side asymmetry: the stiffest slope over this angle step
   keep_samples: 3               # analysed trials per arm kept for the report figures
+  keep_recordings: true         # false: each robot recording is analysed in memory, not written
+                                # (a sweep of many worlds: ~1.3 MB a trial); the results are the same
   pair_difference: 0.0          # paired arms: how far the second tooth of a pair differs from the
                                 # first, sds of independent variation (0: the same tooth; 1: unrelated)
   out_dir: null                 # null: DVC paths; a sweep writes under its own directory

@@ -147,6 +147,33 @@ def test_the_experiment_gives_the_same_trials_batched_or_not(models_dir, tmp_pat
         assert _files(raw) == _files(ref_raw)
 
 
+
+def test_recordings_not_kept_give_the_trials_of_recordings_written_and_read_back(
+        models_dir, tmp_path):
+    """``fce.keep_recordings=false`` (a sweep of many worlds): each recording is analysed
+    as it would be written, nothing is written, and the experiment is the one whose
+    recordings were written and read back from their files, per trial or batched; the
+    setting leaves the run's config hash alone."""
+    from toothpbd.pipeline.reproduce import config_sha256
+
+    def run(size, keep):
+        cfg = default_config("hypothesis=h3_fz_crucial", "hypothesis.trials=6",
+                             f"execution.fce_batch_size={size}", f"fce.keep_recordings={keep}")
+        raw = tmp_path / f"raw_{size}_{keep}"
+        raw.mkdir()
+        return run_experiment(fce_run(cfg, 1), models_dir, raw), raw, cfg
+
+    ref, ref_raw, ref_cfg = run(1, "true")
+    assert len(_files(ref_raw)) == 12 * 4     # pose, wrench, setup.yaml and truth per trial
+    for size in (1, 64):
+        got, raw, cfg = run(size, "false")
+        assert _files(raw) == {}
+        for table in ("trials", "commands", "node", "samples", "primitives"):
+            pd.testing.assert_frame_equal(getattr(got, table), getattr(ref, table),
+                                          check_exact=True)
+        assert got.metrics == ref.metrics
+        assert config_sha256(cfg) == config_sha256(ref_cfg)
+
 def _blas_threads(_job: tuple) -> int:
     from threadpoolctl import threadpool_info
 

@@ -72,7 +72,8 @@ def ingest_dataset(
     ``only`` restricts the run to the demonstrations with these names; ``loaded`` holds
     demonstrations already read, by name, as :func:`~toothpbd.data.recording.load_demo`
     reads them (e.g. recordings just written, kept in memory: the same checks, repairs
-    and alignment, without reading their files again). ``survey`` False skips the
+    and alignment, without reading their files again; or never written,
+    ``fce.keep_recordings`` false). ``survey`` False skips the
     warnings for the entries of ``dataset_dir`` that are not read
     (:func:`~toothpbd.data.recording.survey_dataset`), for a directory already surveyed
     (one recording of a dataset ingested whole, or of one this package wrote).
@@ -84,7 +85,9 @@ def ingest_dataset(
     dataset_dir = Path(dataset_dir)
     if not dataset_dir.is_dir():
         raise DatasetError(f"dataset directory {dataset_dir} does not exist")
-    demos = list_demos(dataset_dir, only)
+    # a recording in ``loaded`` is taken whether or not its files were written
+    demos = sorted({*list_demos(dataset_dir, only),
+                    *(dataset_dir / n for n in loaded or {} if only is None or n in only)})
     if not demos:
         raise DatasetError(f"dataset directory {dataset_dir} holds no demonstration "
                            "(no sub-directory with a setup.yaml)")

@@ -44,6 +44,13 @@ class Experiment:
 
 
 
+def in_memory(cfg: FceRun) -> FceRun:
+    """``cfg`` with the robot's recordings analysed in memory, not written
+    (``fce.keep_recordings`` false): for runs whose recordings no one reads (robustness
+    maps, the planner's simulations), whose results are the same."""
+    return dataclasses.replace(cfg, fce=dataclasses.replace(cfg.fce, keep_recordings=False))
+
+
 def run_experiment(cfg: FceRun, models_dir: str | Path, raw_dir: Path) -> Experiment:
     """Run hypothesis ``cfg.hypothesis``: trials, recordings into ``raw_dir``, analysis, test.
 

@@ -170,6 +170,7 @@ class FceConfig:
     full_goal_fraction: float
     asymmetry_step_rad: float
     keep_samples: int
+    keep_recordings: bool
     pair_difference: float
     out_dir: str | None
     recordings: str | None

@@ -521,14 +521,14 @@ def rig_power(run: FceRun, models_dir: str | Path, replicates: int, design: Desi
     """Run the hypothesis's FCE ``replicates`` times on the rig, each with its own seed
     (``run.seed + 1``, ``+ 2``, …), and compare the share supported with the exact
     power at the rates the runs show together."""
-    from toothpbd.experiments.experiment import run_experiment
+    from toothpbd.experiments.experiment import in_memory, run_experiment
     from toothpbd.experiments.stats import SUPPORTED, wilson
 
     results = []
     for r in range(replicates):
         with tempfile.TemporaryDirectory() as tmp:
-            exp = run_experiment(dataclasses.replace(run, seed=run.seed + r + 1), models_dir,
-                                 Path(tmp))
+            exp = run_experiment(in_memory(dataclasses.replace(run, seed=run.seed + r + 1)),
+                                 models_dir, Path(tmp))
         results.append(exp.metrics)
     won = sum(m["verdict"] == SUPPORTED for m in results)
     ci = wilson(won, replicates, 0.95)

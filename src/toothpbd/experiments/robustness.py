@@ -303,7 +303,7 @@ def fce_evaluator(run: FceRun, models_dir: str | Path) -> Evaluator:
     """Run the hypothesis's FCE on the rig with the mechanisms set (recordings into a
     temporary directory, removed after), and read its :class:`Outcome`. Results are
     cached by the values."""
-    from toothpbd.experiments.experiment import run_experiment
+    from toothpbd.experiments.experiment import in_memory, run_experiment
 
     cache: dict[tuple, Outcome] = {}
 
@@ -314,7 +314,8 @@ def fce_evaluator(run: FceRun, models_dir: str | Path) -> Evaluator:
             for k, v in values.items():
                 rig = with_value(rig, k, v)
             with tempfile.TemporaryDirectory() as tmp:
-                exp = run_experiment(dataclasses.replace(run, rig=rig), models_dir, Path(tmp))
+                exp = run_experiment(in_memory(dataclasses.replace(run, rig=rig)), models_dir,
+                                     Path(tmp))
             cache[key] = outcome_of(exp.metrics)
         return cache[key]
 

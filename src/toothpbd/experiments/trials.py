@@ -181,11 +181,16 @@ def teeth(cfg: FceRun, policy: FcePolicyConfig, arm: int) -> list[tuple[ToothPar
 
 def _run_job(job: tuple) -> dict:
     """Run one trial, write its recording into ``raw_dir`` and analyse it from there, read
-    back from its files: the per-trial reference path."""
+    back from its files: the per-trial reference path. Without ``fce.keep_recordings``
+    the recording is analysed as it would be written, and not written."""
     trial_id, arm, k, params, policy, cfg, shapes, seed, raw_dir = job
     r = run_trial(trial_id, params, policy, cfg, shapes, seed)
-    write_recordings([r], raw_dir)
-    out = analyse_trial(trial_id, arm, k, policy, cfg, raw_dir)
+    if cfg.fce.keep_recordings:
+        write_recordings([r], raw_dir)
+        out = analyse_trial(trial_id, arm, k, policy, cfg, raw_dir)
+    else:
+        out = analyse_trial(trial_id, arm, k, policy, cfg, raw_dir,
+                            loaded=write_recordings([r], raw_dir, read_back=True, write=False))
     out["row"]["clipped_commands"] = r["clipped"]
     out.update(commands=r["commands"], actual=r["actual"], node=r["node"])
     return out
@@ -201,7 +206,8 @@ def _run_batch_job(batch: list[tuple]) -> list[dict]:
                             for tid, _, _, params, policy, _, shapes, seed, _ in batch], cfg)
     out = []
     for (trial_id, arm, k, _, policy, _, _, _, _), r in zip(batch, runs, strict=True):
-        loaded = write_recordings([r], raw_dir, read_back=True)
+        loaded = write_recordings([r], raw_dir, read_back=True,
+                                  write=cfg.fce.keep_recordings)
         o = analyse_trial(trial_id, arm, k, policy, cfg, raw_dir, loaded=loaded)
         o["row"]["clipped_commands"] = r["clipped"]
         o.update(commands=r["commands"], actual=r["actual"], node=r["node"])
@@ -369,13 +375,15 @@ def run_trials(jobs: list[tuple], n_jobs: int, job=_run_job) -> list[dict]:
 
 
 
-def write_recordings(results: list[dict], raw_dir: Path, read_back: bool = False
-                     ) -> dict[str, tuple[Recording, list[Problem]]]:
+def write_recordings(results: list[dict], raw_dir: Path, read_back: bool = False,
+                     write: bool = True) -> dict[str, tuple[Recording, list[Problem]]]:
     """Write every trial in the raw format (``docs/recording-format.md``) plus its truth.
 
     Each file is written atomically but not flushed to disk on its own: ``raw_dir`` is
     a stage's output directory, which :func:`~toothpbd.io.output_set` flushes as a
-    whole before it publishes it, or a temporary one (robustness maps, calibration).
+    whole before it publishes it, or a temporary one. Without ``write`` nothing is
+    written: with ``read_back``, each recording is what would have been read back
+    (``fce.keep_recordings`` false; the robustness maps, the planner's simulations).
 
     Returns
     -------
@@ -389,11 +397,12 @@ def write_recordings(results: list[dict], raw_dir: Path, read_back: bool = False
     for r in results:
         d = raw_dir / r["trial_id"]
         tables = {name: table_from_frame(r[name]) for name in ("pose", "wrench")}
-        for name, table in tables.items():
-            write_table(table, d / f"{name}.parquet", sync=False)
         text = yaml_text(r["setup"].to_dict())
-        write_text(text, d / SETUP_FILE, sync=False)
-        write_json(r["truth"], truth_path(raw_dir, r["trial_id"]), sync=False)
+        if write:
+            for name, table in tables.items():
+                write_table(table, d / f"{name}.parquet", sync=False)
+            write_text(text, d / SETUP_FILE, sync=False)
+            write_json(r["truth"], truth_path(raw_dir, r["trial_id"]), sync=False)
         if read_back:
             out[r["trial_id"]] = recording_from_memory(d, text, tables)
     return out

@@ -38,13 +38,14 @@ def fce_run(c: Config, n_jobs: int) -> FceRun:
 
 def config_sha256(c: Config) -> str:
     """SHA-256 of the settings an FCE result depends on (:data:`RESULT_GROUPS`), as
-    canonical JSON; where its output goes (``fce.out_dir``, ``fce.recordings``) and
-    how many processes run it are left out."""
+    canonical JSON; where its output goes (``fce.out_dir``, ``fce.recordings``), whether
+    the robot's recordings are kept (``fce.keep_recordings``) and how many processes
+    run it are left out."""
     values = {g: getattr(c, g) for g in RESULT_GROUPS}
     values = {g: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v
               for g, v in values.items()}
-    values["fce"] = {k: v for k, v in values["fce"].items() if k not in ("out_dir",
-                                                                          "recordings")}
+    values["fce"] = {k: v for k, v in values["fce"].items()
+                     if k not in ("out_dir", "recordings", "keep_recordings")}
     text = json.dumps(values, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -166,8 +167,9 @@ def reproduce(cfg: Any) -> dict[str, Any]:
         f"{arm} {flat[f'arm{i}_met']}/{flat[f'arm{i}_analysed']}"
         + (f" of {s['trials']} trials" if flat[f"arm{i}_analysed"] < s["trials"] else "")
         for i, (arm, s) in enumerate(metrics["arms"].items(), start=1))
-    LOG.info("reproduce %s: %s (%s, p = %s; %s) -> %s, %s/, %s/%s", name, flat["verdict"],
-             flat["test"], flat["p_value"], rates, metrics_path, processed,
-             raw if not lab else c.fce.recordings,
+    recordings = (f"{c.fce.recordings}/" if lab else f"{raw}/" if c.fce.keep_recordings
+                  else "the recordings not kept (fce.keep_recordings=false)")
+    LOG.info("reproduce %s: %s (%s, p = %s; %s) -> %s, %s/, %s%s", name, flat["verdict"],
+             flat["test"], flat["p_value"], rates, metrics_path, processed, recordings,
              paths.scope_note(c.paths, p, c.dataset.name))
     return metrics
