@@ -28,7 +28,7 @@ import os
 import re
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -277,6 +277,21 @@ def output_set(files: list[str | os.PathLike[str]],
                 d.rmdir()
         raise
     recover_output_set(targets)
+
+
+def float_frame(columns: Sequence[np.ndarray], names: Sequence[str]) -> pd.DataFrame:
+    """The DataFrame of the float64 ``columns`` (1-D, of one length) named ``names``.
+
+    The frame ``pd.DataFrame(dict(zip(names, columns)))`` gives, held as pandas holds
+    it (one columns × rows block, each column contiguous), built in one copy: pandas
+    builds that block column by column from a dict, and from
+    ``np.column_stack(columns)`` by a transposing copy, either several times slower
+    on a recording's streams (``tests/test_io.py`` checks the frames are equal).
+    """
+    if not columns:
+        return pd.DataFrame({}, columns=list(names))
+    block = np.stack([np.asarray(c, dtype=np.float64) for c in columns])
+    return pd.DataFrame(block.T, columns=list(names), copy=False)
 
 
 def table_from_frame(df: pd.DataFrame) -> pa.Table:

@@ -31,7 +31,7 @@ import pandas as pd
 from scipy.spatial.transform import Rotation
 
 from toothpbd.data.recording import Setup, columns
-from toothpbd.data.rotations import as_rotvec, compose, from_euler
+from toothpbd.data.rotations import as_rotvec, compose, cross, from_euler
 
 
 def tooth_row_direction(tooth_positions_m: np.ndarray) -> np.ndarray:
@@ -103,7 +103,7 @@ def to_tooth_frame(samples: pd.DataFrame, setup: Setup) -> ToothFrameData:
     tau_s = columns(samples, ("tx_Nm", "ty_Nm", "tz_Nm"))
     target = setup.tooth_positions_m[1]
     force = f_s @ R_s2t.T
-    torque = (tau_s - np.cross(target, f_s)) @ R_s2t.T
+    torque = (tau_s - cross(target, f_s)) @ R_s2t.T
     return ToothFrameData(position, rotation, force, torque)
 
 
@@ -118,7 +118,7 @@ def rocking_angles(rotation: Rotation, reference: Rotation | None = None) -> np.
 
 def transport_torque(torque: np.ndarray, force: np.ndarray, point: np.ndarray) -> np.ndarray:
     """Torque about ``point`` from the torque about the origin: ``τ_p = τ − p × F``."""
-    return torque - np.cross(np.asarray(point, dtype=float), force)
+    return torque - cross(np.asarray(point, dtype=float), force)
 
 
 def fit_circle(u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, float]:

@@ -29,7 +29,7 @@ import pyarrow.parquet as pq
 import yaml
 
 from toothpbd.errors import DatasetError, Problem
-from toothpbd.io import YAML12_FLOAT, YAML12_FLOAT_FIRST
+from toothpbd.io import YAML12_FLOAT, YAML12_FLOAT_FIRST, float_frame
 
 POSE_COLUMNS: tuple[str, ...] = ("t_s", "x_m", "y_m", "z_m", "a_rad", "b_rad", "c_rad")
 WRENCH_COLUMNS: tuple[str, ...] = ("t_s", "fx_N", "fy_N", "fz_N", "tx_Nm", "ty_Nm", "tz_Nm")
@@ -435,12 +435,13 @@ def stream_from_table(table: pa.Table, file: str, stream: str
                                     f"has type {col.type}, expected double (float64)",
                                     column=name))
             continue
-        mask = pc.is_null(col).to_numpy(zero_copy_only=False)
+        mask = (pc.is_null(col).to_numpy(zero_copy_only=False) if col.null_count
+                else np.zeros(len(col), dtype=bool))
         null[name] = mask
         cols[name] = col.to_numpy(zero_copy_only=False).astype(np.float64, copy=True)
         cols[name][mask] = np.nan
-    data = pd.DataFrame(cols, columns=[c for c in STREAM_COLUMNS[stream] if c in cols])
-    return Stream(stream, file, data, null), problems
+    kept = [c for c in STREAM_COLUMNS[stream] if c in cols]
+    return Stream(stream, file, float_frame([cols[c] for c in kept], kept), null), problems
 
 
 def _csv_row_of_line(path: str | Path, line: int) -> int | None:
@@ -501,8 +502,8 @@ def read_csv_stream(path: str | Path, stream: str) -> tuple[Stream | None, list[
             continue
         null[name] = mask
         cols[name] = values
-    data = pd.DataFrame(cols, columns=[c for c in STREAM_COLUMNS[stream] if c in cols])
-    return Stream(stream, file, data, null), problems
+    kept = [c for c in STREAM_COLUMNS[stream] if c in cols]
+    return Stream(stream, file, float_frame([cols[c] for c in kept], kept), null), problems
 
 
 def find_rosbag(demo_dir: Path) -> Path | None:

@@ -26,8 +26,8 @@ import pandas as pd
 from scipy.spatial.transform import Rotation
 
 from toothpbd.data.recording import POSE_COLUMNS, WRENCH_COLUMNS, Setup, truth_path
-from toothpbd.data.rotations import compose, from_euler
-from toothpbd.io import write_json, write_parquet, write_yaml
+from toothpbd.data.rotations import compose, cross, from_euler
+from toothpbd.io import float_frame, write_json, write_parquet, write_yaml
 from toothpbd.world.demonstrator import APPROACH, RETREAT, Trajectory, demonstrate
 from toothpbd.world.params import DemoGroupConfig, DemonstratorConfig, RigConfig
 from toothpbd.world.rig import Tooth, sample_tooth
@@ -153,8 +153,7 @@ def record(traj: Trajectory, tooth: Tooth, session: Session, rig: RigConfig,
     p_R = (p_S - t_r2s) @ R_r2s
     R_R = compose(Rotation.from_matrix(R_r2s.T @ session.R_t2s), R_T)
     abc = R_R.as_euler("ZYX")
-    pose = pd.DataFrame(np.column_stack([tp + session.t_start_s, p_R, abc]),
-                        columns=list(POSE_COLUMNS))
+    pose = float_frame([tp + session.t_start_s, *p_R.T, *abc.T], POSE_COLUMNS)
 
     # Wrench stream: at the rotation centre in the tooth frame, moved to the
     # sensor origin and expressed in the sensor frame (torque shift c × F).
@@ -169,15 +168,14 @@ def record(traj: Trajectory, tooth: Tooth, session: Session, rig: RigConfig,
     c_T = np.column_stack([shift_w, zeros, zeros]) + centre_T
     c_S = c_T @ session.R_t2s.T + session.target_S
     f_S = f_T @ session.R_t2s.T
-    tau_S = tau_T @ session.R_t2s.T + np.cross(c_S, f_S)
+    tau_S = tau_T @ session.R_t2s.T + cross(c_S, f_S)
     f_S = f_S + session.force_bias_N + rng.normal(0.0, sens.force_noise_N, size=f_S.shape)
     tau_S = tau_S + session.torque_bias_Nm + rng.normal(0.0, sens.torque_noise_Nm,
                                                         size=tau_S.shape)
     f_S = np.clip(f_S, -sens.force_range_N, sens.force_range_N)
     tau_S = np.clip(tau_S, -sens.torque_range_Nm, sens.torque_range_Nm)
-    wrench = pd.DataFrame(
-        np.column_stack([tw + session.t_start_s + session.clock_offset_s, f_S, tau_S]),
-        columns=list(WRENCH_COLUMNS))
+    wrench = float_frame([tw + session.t_start_s + session.clock_offset_s, *f_S.T, *tau_S.T],
+                         WRENCH_COLUMNS)
     return pose, wrench
 
 
