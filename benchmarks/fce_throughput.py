@@ -16,7 +16,9 @@ analysis is visible; and the batched run with the BLAS and OpenMP thread pools a
 defaults, against the one thread each job gets (``experiments.trials.single_threaded``),
 and with the events searched for as well; and the share of a batched trial's CPU
 spent in the measures' elastic-slope fits, and one fit's cost against scipy's
-``least_squares`` on the same paths.
+``least_squares`` on the same paths. Last, the sweep itself: ``stages/reproduce.py -m``
+over 4 and 16 worlds through the joblib launcher, timed, extrapolated to
+``SWEEP_WORLDS`` worlds (:func:`bench_sweep_wall`).
 
 Run with ``.venv/bin/python benchmarks/fce_throughput.py [trials_per_arm]``; it is part
 of ``make bench`` (``benchmarks/run.py``). Quote results with the machine (2 cores here).
@@ -155,6 +157,56 @@ def _runs_only(models: Path, trials: int, batch_size: int) -> tuple[float, float
     return one, time.perf_counter() - t0, len(jobs)
 
 
+def _hydra_sweep(models: Path, worlds: int, trials_per_arm: int) -> float:
+    """Wall seconds of a ``reproduce`` multirun of ``HYPOTHESIS`` over ``worlds`` rig worlds
+    (values of ``rig.fz_damage_effect``), as a user runs it: the joblib launcher (2 jobs at
+    a time), ``fce.keep_recordings=false``."""
+    import subprocess
+
+    values = ",".join(f"{0.3 + 0.6 * i / max(1, worlds - 1):.4f}" for i in range(worlds))
+    root = Path(tempfile.mkdtemp())
+    try:
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, str(REPO / "stages" / "reproduce.py"), "-m",
+                        f"hypothesis={HYPOTHESIS}", f"hypothesis.trials={trials_per_arm}",
+                        f"rig.fz_damage_effect={values}", "fce.keep_recordings=false",
+                        f"paths.models_dir={models}", f"hydra.sweep.dir={root / 'sweep'}"],
+                       cwd=root, check=True, capture_output=True)
+        wall = time.perf_counter() - t0
+        assert len(list((root / "sweep").glob("*/metrics.json"))) == worlds
+        return wall
+    finally:
+        shutil.rmtree(root)
+
+
+def bench_sweep_wall(trials_per_arm: int = 20, small: int = 4, large: int = 16) -> None:
+    """The sweep itself, through Hydra: ``small`` and ``large`` worlds of
+    ``2 * trials_per_arm`` trials, timed; the wall time per world beyond the first
+    ``small``, extrapolated to ``SWEEP_WORLDS`` worlds; and the cost of composing one
+    job's configuration, which Hydra does twice per job (its sweeper checks every job's
+    overrides in the launching process, one job after the other, before any runs; then
+    each job composes its own)."""
+    models = REPO / "models"
+    if not (models / "policy_pig_buccal.npz").exists():
+        print("fce sweep: skipped (no models/; run `make repro` first)")
+        return
+    w_small, w_large = (_hydra_sweep(models, w, trials_per_arm) for w in (small, large))
+    per_world = (w_large - w_small) / (large - small)
+    fixed = max(0.0, w_small - small * per_world)
+    t0 = time.process_time()
+    for _ in range(5):
+        load_config(f"hypothesis={HYPOTHESIS}", f"hypothesis.trials={trials_per_arm}",
+                    conf_dir=REPO / "conf")
+    compose = (time.process_time() - t0) / 5
+    print(f"  the sweep through Hydra (stages/reproduce.py -m, joblib launcher, "
+          f"fce.keep_recordings=false, {2 * trials_per_arm} trials a world): {small} worlds "
+          f"{w_small:.1f} s, {large} worlds {w_large:.1f} s -> {per_world:.2f} s per world "
+          f"(+{fixed:.1f} s start-up); {SWEEP_WORLDS} worlds "
+          f"{(fixed + SWEEP_WORLDS * per_world) / 60:.1f} min; composing one job's "
+          f"configuration (load_config: Hydra's composition and the schema checks) {compose:.2f} s "
+          f"of CPU, which Hydra does twice per job, once in the launching process")
+
+
 def bench_fce_throughput(trials_per_arm: int = 20, repeats: int = 3) -> None:
     """Trials per second of ``HYPOTHESIS`` (``trials_per_arm`` per arm), one process; the
     two paths alternate ``repeats`` times and the best run of each counts (the machine is
@@ -192,8 +244,9 @@ def bench_fce_throughput(trials_per_arm: int = 20, repeats: int = 3) -> None:
           f"({wk:.1f} s) -> {w1 / wk:.2f}x the per-trial path; CPU {ck / n * 1e3:.0f} ms per "
           f"trial -> {c1 / ck:.2f}x; trial table identical")
     total = SWEEP_WORLDS * SWEEP_TRIALS
-    print(f"  a sweep of {SWEEP_WORLDS} worlds x {SWEEP_TRIALS} trials on {SWEEP_CORES} cores at "
-          f"these CPU times: per-trial reference {total * c1 / n / SWEEP_CORES / 60:.0f} min, "
+    print(f"  the trials alone of a sweep of {SWEEP_WORLDS} worlds x {SWEEP_TRIALS} trials, on "
+          f"{SWEEP_CORES} cores at these CPU times: per-trial reference "
+          f"{total * c1 / n / SWEEP_CORES / 60:.0f} min, "
           f"batched {total * cb / n / SWEEP_CORES / 60:.0f} min, batched with the recordings "
           f"not kept {total * ck / n / SWEEP_CORES / 60:.1f} min")
     wp, cp = min(_with_default_pools(models, trials_per_arm) for _ in range(repeats))
@@ -220,7 +273,9 @@ def bench_fce_throughput(trials_per_arm: int = 20, repeats: int = 3) -> None:
 def main() -> None:
     print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
           f"{platform.python_version()}")
-    bench_fce_throughput(int(sys.argv[1]) if len(sys.argv) > 1 else 20)
+    trials = int(sys.argv[1]) if len(sys.argv) > 1 else 20
+    bench_fce_throughput(trials)
+    bench_sweep_wall(trials)
 
 
 if __name__ == "__main__":

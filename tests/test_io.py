@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from toothpbd.io import atomic_directory, atomic_path, write_json, write_parquet
+from toothpbd.io import atomic_directory, atomic_path, float_frame, write_json, write_parquet
 
 
 def test_failed_write_leaves_target_and_directory_untouched(tmp_path):
@@ -406,3 +406,20 @@ def test_nullable_yes_no_and_counts_are_written_with_parquet_nulls(tmp_path):
     assert table.column("k").to_pylist() == [3, None, 1]
     assert table.column("all").null_count == 0
 
+
+
+@pytest.mark.parametrize("n", [0, 1, 20_000])
+def test_a_float_frame_is_the_frame_pandas_builds_from_the_columns(n):
+    rng = np.random.default_rng(0)
+    names = ["t_s", "x_m", "y_m"]
+    columns = [rng.normal(size=n), np.full(n, np.nan), rng.normal(size=n) * 1e-310]
+    got = float_frame(columns, names)
+    expected = pd.DataFrame(dict(zip(names, columns, strict=True)), columns=names)
+    pd.testing.assert_frame_equal(got, expected, check_exact=True)
+    assert list(got.dtypes) == [np.float64] * 3 and isinstance(got.index, pd.RangeIndex)
+    for name, column in zip(names, columns, strict=True):
+        assert got[name].to_numpy().tobytes() == column.tobytes()
+        assert got[name].to_numpy().flags["C_CONTIGUOUS"]   # one column, one stretch
+    columns[0][:] = 1.0    # the frame holds its own copy
+    assert n == 0 or not (got["t_s"] == 1.0).all()
+    pd.testing.assert_frame_equal(float_frame([], []), pd.DataFrame({}, columns=[]))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from toothpbd.data.rotations import as_rotvec, compose, from_euler
+from toothpbd.data.rotations import as_rotvec, compose, cross, from_euler
 
 
 def _angles(rng: np.random.Generator, n: int, k: int) -> np.ndarray:
@@ -59,6 +59,22 @@ def test_as_rotvec_is_scipys_bit_for_bit():
     assert mine.view(np.int64).tolist() == theirs.view(np.int64).tolist()
     assert np.array_equal(as_rotvec(r[7]), r[7].as_rotvec()) and as_rotvec(r[7]).shape == (3,)
     assert as_rotvec(r[:0]).shape == (0, 3)
+
+
+def test_cross_is_numpys_bit_for_bit():
+    """Rows against rows, one vector against rows (either side), and the values that
+    test a sign: zeros of both signs, infinities, NaN, subnormals."""
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=(5000, 3)) * 10.0 ** rng.integers(-300, 300, size=(5000, 1))
+    b = rng.normal(size=(5000, 3))
+    special = np.array([0.0, -0.0, np.inf, -np.inf, np.nan, 5e-324, -5e-324, 1.0])
+    a[:512] = special[rng.integers(0, len(special), size=(512, 3))]
+    b[:512] = special[rng.integers(0, len(special), size=(512, 3))]
+    v = np.array([0.01, -0.02, 0.03])
+    with np.errstate(all="ignore"):
+        for x, y in ((a, b), (v, b), (a, v), (v, v)):
+            assert cross(x, y).tobytes() == np.cross(x, y).tobytes()
+            assert cross(x, y).shape == np.cross(x, y).shape
 
 
 def test_a_bad_axis_sequence_is_refused():
