@@ -296,6 +296,31 @@ def test_a_corrupt_truth_sidecar_is_a_typed_error_naming_the_file(tmp_path):
         load_truths(tmp_path)
 
 
+
+@pytest.mark.parametrize("content", [b'{"demonstrator": \xff}', b'{"loose": tru', b""])
+def test_validate_names_a_truth_sidecar_that_is_not_json(tmp_path, content, capsys):
+    """``toothpbd validate`` on the dataset: the sidecar transform would fail on is an
+    error of the dataset's listing, named, where it was not looked at."""
+    from toothpbd.cli import EXIT_INVALID, EXIT_OK
+    from toothpbd.cli import main as cli
+    from toothpbd.data.recording import survey_dataset
+
+    write_small(tmp_path / "ds")
+    (tmp_path / "ds" / "truth").mkdir(exist_ok=True)
+    good = tmp_path / "ds" / "truth" / "demo_00.json"
+    good.write_text('{"loose": true}\n')
+    assert survey_dataset(tmp_path / "ds") == []
+    assert cli(["validate", str(tmp_path / "ds")]) == EXIT_OK
+    good.write_bytes(content)
+    problems = survey_dataset(tmp_path / "ds")
+    assert [(p.file, p.code, p.severity) for p in problems] == [(str(good), "unreadable",
+                                                                 "error")]
+    capsys.readouterr()
+    assert cli(["validate", str(tmp_path / "ds")]) == EXIT_INVALID
+    out = capsys.readouterr().out
+    assert f"{good}: truth sidecar is not valid JSON" in out and "[unreadable]" in out
+
+
 @pytest.mark.parametrize("storage", [StoragePlugin.SQLITE3, StoragePlugin.MCAP])
 def test_a_bag_holding_fewer_messages_than_its_metadata_counts_is_unreadable(tmp_path, storage):
     # a storage file corrupted mid-way can end rosbags' messages early without an exception:

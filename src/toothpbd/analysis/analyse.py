@@ -52,6 +52,7 @@ from toothpbd.analysis.segment import (
 )
 from toothpbd.data.recording import Setup
 from toothpbd.errors import Problem, RecordingError
+from toothpbd.io import float_frame
 
 ORIENTATION: tuple[str, ...] = ("ox_rad", "oy_rad", "oz_rad")
 POSITION: tuple[str, ...] = ("px_m", "py_m", "pz_m")
@@ -635,12 +636,9 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
         counts = dict.fromkeys(("changepoint_passes", "changepoint_candidates", "changepoints",
                                 "slowdowns", "plateaus", "cracks"))
 
-    out = pd.DataFrame(filt, columns=list(VARIABLES))
-    out.insert(0, "t_s", t)
+    # the columns of SAMPLE_COLUMNS, the floats in one block
+    out = float_frame([t, *filt.T, vel, acc, unfilt[:, COLUMN["fy_N"]]], SAMPLE_COLUMNS[1:-1])
     out.insert(0, "demo_id", demo_id)
-    out["ox_vel_rad_s"] = vel
-    out["ox_acc_rad_s2"] = acc
-    out["fy_raw_N"] = unfilt[:, COLUMN["fy_N"]]
     out["primitive"] = prim_index
     qc = {
         "samples_resampled": n,
@@ -659,7 +657,7 @@ def analyse_demo(demo_id: str, samples: pd.DataFrame, setup: Setup, cfg: Transfo
             {"index": r["index"], "centre_y_m": r["centre_y_m"], "centre_z_m": r["centre_z_m"],
              "radius_m": r["radius_m"]} for r in rows],
     }
-    return DemoAnalysis(demo_id, setup.jaw, setup.tooth, out[list(SAMPLE_COLUMNS)], primitives,
+    return DemoAnalysis(demo_id, setup.jaw, setup.tooth, out, primitives,
                         changepoints, t_crack, qc,
                         raw={"t": t_raw, "values": raw, "trim": (t[0], t[-1]),
                              "filtered_untrimmed": untrimmed})

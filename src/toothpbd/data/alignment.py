@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from toothpbd.data.recording import POSE_COLUMNS, WRENCH_COLUMNS
+from toothpbd.io import float_frame
 
 SAMPLE_COLUMNS: tuple[str, ...] = ("demo_id", *POSE_COLUMNS, *WRENCH_COLUMNS[1:])
 
@@ -76,6 +77,7 @@ def align_streams(
     for c in WRENCH_COLUMNS[1:]:
         v = wrench[c].to_numpy()
         out[c] = ((1.0 - w) * v[lo] + w * v[hi])[keep]
-    samples = pd.DataFrame(out, columns=[*POSE_COLUMNS, *WRENCH_COLUMNS[1:]])
+    names = [*POSE_COLUMNS, *WRENCH_COLUMNS[1:]]
+    samples = float_frame([np.asarray(out[c], dtype=np.float64) for c in names], names)
     counts = AlignCounts(int(keep.sum()), int(outside.sum()), int(in_gap.sum()))
     return samples, counts

@@ -822,11 +822,14 @@ def _unread_reason(p: Path, fmt: str | None) -> str:
 
 
 def survey_dataset(dataset_dir: str | Path) -> list[Problem]:
-    """Warnings for every entry of a dataset directory that is not read, sorted.
+    """Warnings for every entry of a dataset directory that is not read, sorted, and an
+    error for a truth sidecar that does not parse.
 
     Files beside the demonstrations, directories without ``setup.yaml`` (naming
     a metadata file of another name such as ``setup.yml``), and files in
-    ``truth/`` that are not ``<demo_id>.json``. Hidden entries are not listed.
+    ``truth/`` that are not ``<demo_id>.json``. Hidden entries are not listed. A
+    ``truth/<demo_id>.json`` that is not UTF-8 JSON is ``unreadable`` (an error:
+    ``transform`` reads every sidecar to score its analysis, :func:`load_truths`).
     """
     dataset_dir = Path(dataset_dir)
     problems: list[Problem] = []
@@ -834,10 +837,19 @@ def survey_dataset(dataset_dir: str | Path) -> list[Problem]:
         if p.name.startswith("."):
             continue
         if p.name == TRUTH_DIR and p.is_dir():
-            problems += [Problem(str(q), "unread_file", "not read: the truth directory holds "
-                                 "only <demo_id>.json files", severity="warning")
-                         for q in sorted(p.iterdir()) if not q.name.startswith(".")
-                         and not (q.is_file() and q.suffix == ".json")]
+            for q in sorted(p.iterdir()):
+                if q.name.startswith("."):
+                    continue
+                if not (q.is_file() and q.suffix == ".json"):
+                    problems.append(Problem(str(q), "unread_file", "not read: the truth "
+                                            "directory holds only <demo_id>.json files",
+                                            severity="warning"))
+                    continue
+                try:
+                    json.loads(q.read_bytes().decode("utf-8"))
+                except ValueError as exc:   # UnicodeDecodeError and JSONDecodeError
+                    problems.append(Problem(str(q), "unreadable",
+                                            f"truth sidecar is not valid JSON: {exc}"))
         elif p.is_file():
             problems.append(Problem(str(p), "unread_file",
                                     "not read: a dataset holds demonstration directories only",

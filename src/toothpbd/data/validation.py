@@ -46,10 +46,29 @@ def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return starts, ends - starts
 
 
+def _all_finite(data: pd.DataFrame) -> bool:
+    """Every value of the float table ``data`` is finite (no NaN, no ±inf)."""
+    return bool(np.isfinite(data.to_numpy(dtype=np.float64, copy=False)).all())
+
+
+def _beyond(data: pd.DataFrame, limits: dict[str, float]) -> set[str]:
+    """The columns of ``limits`` in ``data`` holding a finite value whose magnitude is at
+    least ``limit`` (one pass over the table; NaN and ±inf are never beyond)."""
+    cols = [c for c in limits if c in data]
+    if not cols:
+        return set()
+    v = data[cols].to_numpy(dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        hit = (np.abs(v) >= np.array([limits[c] for c in cols])) & np.isfinite(v)
+    return {c for c, h in zip(cols, hit.any(axis=0), strict=True) if h}
+
+
 def check_values(stream: Stream) -> list[Problem]:
     """Null, NaN and ±inf in any column, each counted with its first row and time."""
     problems = []
     data = stream.data
+    if _all_finite(data) and not any(m.any() for m in stream.null.values()):
+        return problems     # the common case, found on the whole table at once
     for col in data.columns:
         values = data[col].to_numpy()
         null = stream.null.get(col, np.zeros(len(values), dtype=bool))
@@ -155,11 +174,18 @@ def check_units(stream: Stream, setup: Setup | None, cfg: ValidationConfig) -> l
                 column=col, row=row, t_s=_t_at(data, row)))
 
     if stream.name == "pose":
+        # the columns worth a closer look, found on the table at once (>= keeps every
+        # column with a value > limit)
+        closer = _beyond(data, {"a_rad": cfg.max_angle_rad, "b_rad": cfg.max_angle_rad,
+                                "c_rad": cfg.max_angle_rad, "x_m": cfg.max_position_m,
+                                "y_m": cfg.max_position_m, "z_m": cfg.max_position_m})
         for col in ("a_rad", "b_rad", "c_rad"):
-            first_over(col, cfg.max_angle_rad, "angle_units", "angles look like degrees")
+            if col in closer:
+                first_over(col, cfg.max_angle_rad, "angle_units", "angles look like degrees")
         for col in ("x_m", "y_m", "z_m"):
-            first_over(col, cfg.max_position_m, "position_units",
-                       "positions look like millimetres")
+            if col in closer:
+                first_over(col, cfg.max_position_m, "position_units",
+                           "positions look like millimetres")
         return problems
 
     if setup is None:
@@ -167,8 +193,10 @@ def check_units(stream: Stream, setup: Setup | None, cfg: ValidationConfig) -> l
     limits = {"fx_N": setup.sensor_range["force_N"], "fy_N": setup.sensor_range["force_N"],
               "fz_N": setup.sensor_range["force_N"], "tx_Nm": setup.sensor_range["torque_Nm"],
               "ty_Nm": setup.sensor_range["torque_Nm"], "tz_Nm": setup.sensor_range["torque_Nm"]}
+    # near the limit: at least saturation_fraction of it, which includes beyond it
+    closer = _beyond(data, {c: cfg.saturation_fraction * limit for c, limit in limits.items()})
     for col, limit in limits.items():
-        if col not in data:
+        if col not in closer:
             continue
         first_over(col, limit, "out_of_range", "beyond the sensor range in setup.yaml")
         v = data[col].to_numpy()

@@ -21,6 +21,10 @@ from toothpbd.io import output_set, write_json, write_parquet, write_yaml
 from toothpbd.pipeline import LOG, paths, runtime, summary
 from toothpbd.pipeline.provenance import check_provenance
 
+#: the other hypothesis files are read by libyaml where PyYAML has it (a sweep's jobs each
+#: read them all)
+SAFE_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
 #: what an FCE result depends on, besides its hypothesis: the groups hashed into
 #: ``run.config_sha256`` of its metrics (paths and process counts excluded)
 RESULT_GROUPS = ("seed", "dataset", "rig", "demonstrator", "robot", "fce", "topics",
@@ -105,7 +109,7 @@ def check_hypothesis_file(c: Config, choice: str | None,
         if path.stem == own:
             continue
         try:
-            loaded = yaml.safe_load(path.read_text(encoding="utf-8"))
+            loaded = yaml.load(path.read_text(encoding="utf-8"), Loader=SAFE_LOADER)
         except (yaml.YAMLError, UnicodeDecodeError):
             continue    # another hypothesis's broken file is its own composition's error
         other = loaded.get("thesis") if isinstance(loaded, dict) else None
