@@ -229,6 +229,28 @@ def test_a_key_the_schema_does_not_declare_is_named_with_its_file_and_line(
         "did you mean" not in str(err.value)
 
 
+def test_the_key_check_leaves_hydra_s_own_keys_and_package_headers_alone(tmp_path):
+    """A group file inheriting another (``defaults``) and one placed by a ``# @package``
+    header compose as Hydra composes them; under ``_global_`` a misspelled key is still
+    named."""
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf", conf)
+    (conf / "rig" / "stiff.yaml").write_text("defaults:\n  - default\n  - _self_\n"
+                                             "fz_damage_effect: 0.2\n")
+    assert load_config("rig=stiff", conf_dir=conf).rig.fz_damage_effect == 0.2
+    body = (conf / "hypothesis" / "h3_fz_crucial.yaml").read_text() \
+        .replace("name: h3_fz_crucial", "name: h_glob")
+    nested = "".join(f"  {line}\n" if line else "\n" for line in body.splitlines())
+    path = conf / "hypothesis" / "h_glob.yaml"
+    path.write_text(f"# @package _global_\nhypothesis:\n{nested}")
+    assert load_config("hypothesis=h_glob", conf_dir=conf).hypothesis.name == "h_glob"
+    path.write_text(f"# @package _global_\nhypothesis:\n{nested}".replace("  paired:",
+                                                                          "  paried:"))
+    with pytest.raises(ConfigError) as err:
+        load_config("hypothesis=h_glob", conf_dir=conf)
+    assert err.value.key == "hypothesis.paried" and f"({path}, line " in str(err.value)
+
+
 def test_a_thesis_verdict_is_one_of_the_verdicts_the_tests_give(tmp_path):
     from toothpbd.experiments import stats
     from toothpbd.experiments.params import THESIS_VERDICTS

@@ -320,6 +320,14 @@ def test_validate_names_a_truth_sidecar_that_is_not_json(tmp_path, content, caps
     out = capsys.readouterr().out
     assert f"{good}: truth sidecar is not valid JSON" in out and "[unreadable]" in out
 
+    # a hidden file is neither surveyed nor read as a sidecar (macOS's ._demo_00.json)
+    from toothpbd.data.recording import load_truths
+
+    good.write_text('{"loose": true}\n')
+    (good.parent / "._demo_00.json").write_bytes(b"\x00\x05\x16\x07")
+    assert survey_dataset(tmp_path / "ds") == []
+    assert load_truths(tmp_path / "ds") == {"demo_00": {"loose": True}}
+
 
 @pytest.mark.parametrize("storage", [StoragePlugin.SQLITE3, StoragePlugin.MCAP])
 def test_a_bag_holding_fewer_messages_than_its_metadata_counts_is_unreadable(tmp_path, storage):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import re
 import types
 import typing
 from pathlib import Path
@@ -186,32 +187,53 @@ def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None
                 _parse(path)
             except (yaml.YAMLError, UnicodeDecodeError) as exc:
                 raise _not_yaml(conf, path, exc) from exc
-            schema = typing.get_type_hints(Config).get(group)
-            if schema is not None:
-                check_keys(path, schema, group)
-    check_keys(conf / "config.yaml", Config, "")
+            check_keys(path, group)
+    check_keys(conf / "config.yaml", "")
 
 
-def check_keys(path: Path, schema: Any, group: str) -> None:
-    """Refuse a key of the YAML file ``path`` that its ``schema`` does not declare,
-    naming it with its file and line and the nearest declared key (``paried``: did you
-    mean ``paired``?), where Hydra would name neither file nor line.
+def _package(text: str) -> str | None:
+    """The ``# @package`` of a config file's header (its comment lines before any
+    content, as Hydra reads them), or None."""
+    for line in text.splitlines():
+        line = line.strip()
+        if line and not line.startswith("#"):
+            break
+        m = re.fullmatch(r"#\s*@package\s+(\S+)\s*", line)
+        if m:
+            return m.group(1)
+    return None
 
-    ``group``: the key the file's content sits under (``hypothesis``), ``""`` for
-    ``conf/config.yaml`` (whose ``defaults`` and ``hydra`` are Hydra's).
+
+def check_keys(path: Path, group: str) -> None:
+    """Refuse a key of the YAML file ``path`` that the schema does not declare, naming
+    it with its file and line and the nearest declared key (``paried``: did you mean
+    ``paired``?), where Hydra would name neither file nor line.
+
+    ``group``: the config group of the file (``hypothesis``), ``""`` for
+    ``conf/config.yaml``. Its content sits under the group, or where a ``# @package``
+    header puts it (``_global_``: the root; another package is not checked here).
+    ``defaults`` (and, at the root, ``hydra``) are Hydra's keys.
 
     Raises
     ------
     ConfigError
         For the first unknown key, in the order of the file.
     """
-    node = yaml.compose(path.read_text(encoding="utf-8"), Loader=_UniqueKeyLoader)
-    for key, line, value, known in _undeclared(node, schema, group):
-        if not group and key.split(".")[0] in ("defaults", "hydra"):
+    text = path.read_text(encoding="utf-8")
+    package = _package(text)
+    prefix = group if package in (None, "_group_") else "" if package == "_global_" else None
+    schema = Config if prefix == "" else typing.get_type_hints(Config).get(prefix or "")
+    if prefix is None or schema is None:
+        return
+    node = yaml.compose(text, Loader=_UniqueKeyLoader)
+    hydra_keys = ("defaults", "hydra") if prefix == "" else ("defaults",)
+    for key, line, value, known in _undeclared(node, schema, prefix):
+        own = key[len(prefix) + 1:] if prefix else key      # the key as the file spells it
+        if re.split(r"[.\[]", own)[0] in hydra_keys:
             continue
         name = key.rsplit(".", 1)[-1]
         near = difflib.get_close_matches(name, known, n=1)
-        hint = f"; did you mean {near[0]!r}?" if near else ""
+        hint = f"; did you mean {near[0]!r}?" if near else "."
         where = "docs/fce.md" if key.startswith("hypothesis.") else "docs/configuration.md"
         raise ConfigError(key, value, f"is not a setting ({path}, line {line}){hint} "
                           f"The settings here: {', '.join(sorted(known))} ({where})")

@@ -911,6 +911,8 @@ def load_truth(dataset_dir: str | Path, demo_id: str) -> dict:
 
 
 def load_truths(dataset_dir: str | Path) -> dict[str, dict]:
-    """Every truth sidecar of a dataset, by demo_id in sorted order (empty for recorded data)."""
+    """Every truth sidecar of a dataset, by demo_id in sorted order (empty for recorded data).
+    Hidden files (a leading dot, e.g. ``._demo_00.json``) are not sidecars."""
     return {p.stem: load_truth(dataset_dir, p.stem)
-            for p in sorted((Path(dataset_dir) / TRUTH_DIR).glob("*.json"))}
+            for p in sorted((Path(dataset_dir) / TRUTH_DIR).glob("*.json"))
+            if not p.name.startswith(".") and p.is_file()}

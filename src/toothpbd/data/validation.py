@@ -194,7 +194,8 @@ def check_units(stream: Stream, setup: Setup | None, cfg: ValidationConfig) -> l
               "fz_N": setup.sensor_range["force_N"], "tx_Nm": setup.sensor_range["torque_Nm"],
               "ty_Nm": setup.sensor_range["torque_Nm"], "tz_Nm": setup.sensor_range["torque_Nm"]}
     # near the limit: at least saturation_fraction of it, which includes beyond it
-    closer = _beyond(data, {c: cfg.saturation_fraction * limit for c, limit in limits.items()})
+    fraction = min(cfg.saturation_fraction, 1.0)
+    closer = _beyond(data, {c: fraction * limit for c, limit in limits.items()})
     for col, limit in limits.items():
         if col not in closer:
             continue
