@@ -207,7 +207,9 @@ def _package(text: str) -> str | None:
 def check_keys(path: Path, group: str) -> None:
     """Refuse a key of the YAML file ``path`` that the schema does not declare, naming
     it with its file and line and the nearest declared key (``paried``: did you mean
-    ``paired``?), where Hydra would name neither file nor line.
+    ``paired``?), where Hydra would name neither file nor line. It reads the file, before
+    Hydra composes it (which stops at such a key); :func:`unknown_keys` checks the composed
+    configuration for keys added on the command line (``+key=value``).
 
     ``group``: the config group of the file (``hypothesis``), ``""`` for
     ``conf/config.yaml``. Its content sits under the group, or where a ``# @package``
@@ -256,8 +258,7 @@ def _undeclared(node: Any, schema: Any, key: str) -> list[tuple[str, int, Any, l
             if k_node.value in hints:
                 found += _undeclared(v_node, hints[k_node.value], name)
             else:
-                value = (yaml.safe_load(yaml.serialize(v_node))
-                         if isinstance(v_node, yaml.ScalarNode) else "...")
+                value = yaml.safe_load(yaml.serialize(v_node))
                 found.append((name, k_node.start_mark.line + 1, value, list(hints)))
     elif origin is list and isinstance(node, yaml.SequenceNode):
         for i, item in enumerate(node.value):

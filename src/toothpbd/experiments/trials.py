@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 
 from toothpbd.analysis.analyse import analyse_demo
 from toothpbd.data.ingest import ingest_dataset
@@ -190,7 +191,7 @@ def _run_job(job: tuple) -> dict:
         out = analyse_trial(trial_id, arm, k, policy, cfg, raw_dir)
     else:
         out = analyse_trial(trial_id, arm, k, policy, cfg, raw_dir,
-                            loaded=write_recordings([r], raw_dir, read_back=True, write=False))
+                            loaded={trial_id: recording_as_written(r, raw_dir)})
     out["row"]["clipped_commands"] = r["clipped"]
     out.update(commands=r["commands"], actual=r["actual"], node=r["node"])
     return out
@@ -206,8 +207,8 @@ def _run_batch_job(batch: list[tuple]) -> list[dict]:
                             for tid, _, _, params, policy, _, shapes, seed, _ in batch], cfg)
     out = []
     for (trial_id, arm, k, _, policy, _, _, _, _), r in zip(batch, runs, strict=True):
-        loaded = write_recordings([r], raw_dir, read_back=True,
-                                  write=cfg.fce.keep_recordings)
+        loaded = (write_recordings([r], raw_dir, read_back=True) if cfg.fce.keep_recordings
+                  else {trial_id: recording_as_written(r, raw_dir)})
         o = analyse_trial(trial_id, arm, k, policy, cfg, raw_dir, loaded=loaded)
         o["row"]["clipped_commands"] = r["clipped"]
         o.update(commands=r["commands"], actual=r["actual"], node=r["node"])
@@ -375,15 +376,30 @@ def run_trials(jobs: list[tuple], n_jobs: int, job=_run_job) -> list[dict]:
 
 
 
-def write_recordings(results: list[dict], raw_dir: Path, read_back: bool = False,
-                     write: bool = True) -> dict[str, tuple[Recording, list[Problem]]]:
+def _raw_forms(r: dict) -> tuple[dict[str, pa.Table], str]:
+    """The Arrow tables of a trial's pose and wrench streams and its ``setup.yaml`` text,
+    as the raw format (``docs/recording-format.md``) holds them."""
+    return ({name: table_from_frame(r[name]) for name in ("pose", "wrench")},
+            yaml_text(r["setup"].to_dict()))
+
+
+def recording_as_written(r: dict, raw_dir: Path) -> tuple[Recording, list[Problem]]:
+    """The recording of the trial ``r`` and its problems as
+    :func:`~toothpbd.data.recording.load_demo` would read them back from
+    ``raw_dir/<trial_id>`` once :func:`write_recordings` wrote it, without writing
+    anything (``fce.keep_recordings`` false; the robustness maps, the planner's
+    simulations)."""
+    tables, text = _raw_forms(r)
+    return recording_from_memory(raw_dir / r["trial_id"], text, tables)
+
+
+def write_recordings(results: list[dict], raw_dir: Path, read_back: bool = False
+                     ) -> dict[str, tuple[Recording, list[Problem]]]:
     """Write every trial in the raw format (``docs/recording-format.md``) plus its truth.
 
     Each file is written atomically but not flushed to disk on its own: ``raw_dir`` is
     a stage's output directory, which :func:`~toothpbd.io.output_set` flushes as a
-    whole before it publishes it, or a temporary one. Without ``write`` nothing is
-    written: with ``read_back``, each recording is what would have been read back
-    (``fce.keep_recordings`` false; the robustness maps, the planner's simulations).
+    whole before it publishes it, or a temporary one.
 
     Returns
     -------
@@ -396,13 +412,11 @@ def write_recordings(results: list[dict], raw_dir: Path, read_back: bool = False
     out = {}
     for r in results:
         d = raw_dir / r["trial_id"]
-        tables = {name: table_from_frame(r[name]) for name in ("pose", "wrench")}
-        text = yaml_text(r["setup"].to_dict())
-        if write:
-            for name, table in tables.items():
-                write_table(table, d / f"{name}.parquet", sync=False)
-            write_text(text, d / SETUP_FILE, sync=False)
-            write_json(r["truth"], truth_path(raw_dir, r["trial_id"]), sync=False)
+        tables, text = _raw_forms(r)
+        for name, table in tables.items():
+            write_table(table, d / f"{name}.parquet", sync=False)
+        write_text(text, d / SETUP_FILE, sync=False)
+        write_json(r["truth"], truth_path(raw_dir, r["trial_id"]), sync=False)
         if read_back:
             out[r["trial_id"]] = recording_from_memory(d, text, tables)
     return out
