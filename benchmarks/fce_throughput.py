@@ -44,6 +44,10 @@ HYPOTHESIS = "h3_fz_crucial"
 SWEEP_WORLDS, SWEEP_TRIALS, SWEEP_CORES = 1000, 40, 2
 
 
+#: bytes the last run wrote into its raw directory, by fce.keep_recordings
+_WRITTEN: dict[bool, int] = {}
+
+
 def _experiment(models: Path, trials: int, batch_size: int | None, keep: bool = True):
     from toothpbd.experiments.experiment import run_experiment
     from toothpbd.pipeline.reproduce import fce_run
@@ -58,7 +62,9 @@ def _experiment(models: Path, trials: int, batch_size: int | None, keep: bool = 
     try:
         t0, c0 = time.perf_counter(), time.process_time()
         exp = run_experiment(fce_run(cfg, 1), models, raw)
-        return time.perf_counter() - t0, time.process_time() - c0, exp, cfg
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        _WRITTEN[keep] = sum(p.stat().st_size for p in raw.rglob("*") if p.is_file())
+        return wall, cpu, exp, cfg
     finally:
         shutil.rmtree(raw)
 
@@ -242,7 +248,10 @@ def bench_fce_throughput(trials_per_arm: int = 20, repeats: int = 3) -> None:
     print(f"  batched, the recordings analysed in memory and not written "
           f"(fce.keep_recordings=false, a sweep's setting): {n / wk:.1f} trials/s "
           f"({wk:.1f} s) -> {w1 / wk:.2f}x the per-trial path; CPU {ck / n * 1e3:.0f} ms per "
-          f"trial -> {c1 / ck:.2f}x; trial table identical")
+          f"trial -> {c1 / ck:.2f}x; trial table identical; written "
+          f"{_WRITTEN[False] / n / 1e6:.2f} MB per trial against {_WRITTEN[True] / n / 1e6:.2f} MB "
+          f"kept ({_WRITTEN[True] / n * SWEEP_WORLDS * SWEEP_TRIALS / 1e9:.0f} GB for a sweep of "
+          f"{SWEEP_WORLDS} worlds x {SWEEP_TRIALS} trials)")
     total = SWEEP_WORLDS * SWEEP_TRIALS
     print(f"  the trials alone of a sweep of {SWEEP_WORLDS} worlds x {SWEEP_TRIALS} trials, on "
           f"{SWEEP_CORES} cores at these CPU times: per-trial reference "
