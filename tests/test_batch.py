@@ -83,6 +83,8 @@ def test_the_reference_trials_end_in_every_way(reference):
     assert (False, False, False) in ends                                # ran to the end
     assert {t[2].jaw for t in trials} == {"pig", "plastic"}
     assert {t[2].fz_mode for t in trials} == {"periodic", "none", "constant"}
+    # the compiled steps draw the cracks from each trial's generator: some teeth crack
+    assert sum(len(r["truth"]["events"].get("crack", [])) for r in ref) >= 5
 
 
 @pytest.mark.parametrize("size", [1, 7, 14])

@@ -21,8 +21,10 @@ runs the scalar step's code row by row:
 Random draws stay per tooth: each row has its own generator, and a row draws
 exactly when and what the scalar step would (one ``random()`` per tearing step
 when cracks are on), so a tooth's outcome does not depend on which other teeth
-share its batch. The draws happen in Python between the two compiled passes of
-a step. Events are appended to each tooth's own list in the scalar order.
+share its batch. The draws come from each row's NumPy generator between the two
+compiled passes of a step (Numba draws from a ``numpy.random.Generator`` exactly as
+NumPy does, and advances its state). Events are recorded in arrays and appended to
+each tooth's own list in the scalar order.
 :meth:`TeethBatch.write_back` puts the state into the
 :class:`~toothpbd.world.rig.Tooth` objects, which the recorder and the truth
 sidecar read as after a scalar run.
@@ -35,6 +37,7 @@ from dataclasses import dataclass, fields
 
 import numba
 import numpy as np
+from numba.typed import List
 
 from toothpbd.world.params import RigConfig
 from toothpbd.world.rig import Event, Tooth
@@ -154,6 +157,10 @@ class TeethBatch:
         # C order, as :meth:`of` makes it: the compiled step is compiled for that layout
         return TeethBatch(side=np.ascontiguousarray(self.side[:, np.repeat(keep, 2)]), **parts)
 
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """Every array but ``rows``, in the order of the fields (the compiled step's)."""
+        return tuple(getattr(self, f.name) for f in fields(self)[1:])
+
     def write_back(self, teeth: list[Tooth], keep: np.ndarray | None = None) -> None:
         """Put the state of every row (or of the rows where ``keep``) into ``teeth``."""
         for r in np.flatnonzero(np.ones(len(self.rows), bool) if keep is None else keep):
@@ -180,7 +187,7 @@ class TeethBatch:
 # --------------------------------------------------------------- the step, compiled
 #
 # Two compiled passes over the rows, split where the scalar step draws a crack: the
-# draws stay with each row's NumPy generator, in Python, between them. Each pass is
+# draws come from each row's NumPy generator between them (step_rows). Each pass is
 # the scalar step's code for one row, in its order; Python's max(a, b) and min(a, b)
 # are written out as ``b if b > a else a`` and ``b if b < a else a``.
 
@@ -332,10 +339,100 @@ def _respond(fz, side, k0_l, damage, tu_factor, root_fractured, crack_offset, bo
     return n_events
 
 
+#: the event code of a crack in the compiled step's event records (after EVENT_KINDS)
+CRACK = len(EVENT_KINDS)
+#: the rig's numbers the compiled step reads, in the order of :func:`step_parameters`
+_GLUE_RAMP, _FZ_REF, _FZ_EFFECT, _MAX_DAMAGE, _CRACK_RATE, _CRACK_DROP, _CRACK_DAMAGE, \
+    _TU_EXPONENT, _HEAL, _DROP_FRACTION, _BONE_RECEDE, _BONE_SOFTEN, _GLUE_BREAK, \
+    _ROOT_MARGIN, _LOOSE_FRACTION, _PULL_N, _HOLD_S = range(17)
+
+
+def step_parameters(cfg: RigConfig) -> np.ndarray:
+    """The rig's numbers of the compiled step, computed as the scalar step computes them."""
+    return np.array([
+        cfg.glue_ramp_fraction * cfg.glue_break_angle_rad, cfg.fz_reference_N,
+        cfg.fz_damage_effect, cfg.max_damage, cfg.crack_rate_per_s, cfg.crack_torque_drop_Nm,
+        cfg.crack_damage, cfg.ultimate_torque_damage_exponent,
+        cfg.crack_heal_rate_per_s * cfg.crack_torque_drop_Nm, cfg.ultimate_drop_fraction,
+        cfg.bone_recede_rate, cfg.bone_soften_rate, cfg.glue_break_angle_rad,
+        cfg.root_fracture_margin_rad, cfg.loose_slope_fraction, cfg.extraction_pull_N,
+        cfg.extraction_hold_s], dtype=np.float64)
+
+
+def event_records(n: int) -> tuple[np.ndarray, ...]:
+    """Room for the events of ``n`` row steps (each at most a crack and one of every
+    kind): their clock, row, code (:data:`EVENT_KINDS` index or :data:`CRACK`), whether
+    on the lingual side, and value."""
+    m = n * (len(EVENT_KINDS) + 1)
+    return (np.empty(m), np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m, bool),
+            np.empty(m))
+
+
+def append_events(records: tuple[np.ndarray, ...], count: int, events: list[list[Event]]
+                  ) -> None:
+    """Append the first ``count`` event records to each row's list of ``events``, in
+    their order (per row, the scalar step's)."""
+    t, row, code, lingual, value = records
+    for j in range(count):
+        kind, on_side = ("crack", True) if code[j] == CRACK else EVENT_KINDS[code[j]]
+        where = ("lingual" if lingual[j] else "buccal") if on_side else None
+        events[row[j]].append(Event(float(t[j]), kind, where, float(value[j])))
+
+
+@numba.njit(cache=True)
+def step_rows(t, theta, fz, dt, side, k0_l, damage_rate, gap_per_damage, bone_k,
+              bone_fracture_T, glue_T, root_T, damage, tu_factor, bone_angle, bone_intact,
+              bone_strength, glue_intact, loose, extracted, root_fractured, gum_damaged,
+              pull_time, crack_offset, max_exc_l, max_exc_b, beyond_ultimate, excursion_peak,
+              last_x, last_sign, par, complications, rngs, signed, ev_t, ev_row, ev_code,
+              ev_lingual, ev_value, n_ev):
+    """One step of every row (the arrays of :class:`TeethBatch` after ``rows``, in its
+    order; ``par``: :func:`step_parameters`): the first pass, each tearing row's crack
+    draw from its own generator (``rngs``), the second pass. The holding torques go
+    into ``signed``; the events are recorded from index ``n_ev`` on (:func:`event_records`);
+    returns the new count."""
+    n = len(theta)
+    work = np.empty((6, n))
+    lin = np.zeros(n, np.bool_)
+    tear = np.zeros(n, np.bool_)
+    tearing = _react(theta, fz, side, damage, tu_factor, gap_per_damage, root_fractured,
+                     crack_offset, bone_intact, bone_k, bone_strength, bone_angle, glue_intact,
+                     glue_T, damage_rate, extracted, last_x, last_sign, par[_GLUE_RAMP],
+                     par[_FZ_REF], par[_FZ_EFFECT], par[_MAX_DAMAGE], signed, work, lin, tear)
+    if tearing and par[_CRACK_RATE] > 0.0:
+        chance = par[_CRACK_RATE] * dt
+        for r in range(n):
+            if tear[r] and rngs[r].random() < chance:
+                crack_offset[r] += par[_CRACK_DROP]
+                v = damage[r] + par[_CRACK_DAMAGE]
+                damage[r] = v if v < par[_MAX_DAMAGE] else par[_MAX_DAMAGE]
+                ev_t[n_ev], ev_row[n_ev], ev_code[n_ev] = t, r, CRACK
+                ev_lingual[n_ev], ev_value[n_ev] = lin[r], par[_CRACK_DROP]
+                n_ev += 1
+    flags = np.empty((len(EVENT_KINDS), n), np.bool_)
+    values = np.empty((len(EVENT_KINDS), n))
+    if _respond(fz, side, k0_l, damage, tu_factor, root_fractured, crack_offset, bone_intact,
+                bone_strength, bone_angle, bone_fracture_T, glue_intact, root_T, gum_damaged,
+                loose, extracted, pull_time, excursion_peak, beyond_ultimate, max_exc_l,
+                max_exc_b, work, lin, tear, dt, par[_TU_EXPONENT], par[_HEAL] * dt,
+                par[_DROP_FRACTION], par[_BONE_RECEDE], par[_BONE_SOFTEN], complications,
+                par[_GLUE_BREAK], par[_ROOT_MARGIN], par[_LOOSE_FRACTION], par[_PULL_N],
+                par[_HOLD_S], flags, values):
+        for r in range(n):
+            for e in range(len(EVENT_KINDS)):
+                if flags[e, r]:
+                    ev_t[n_ev], ev_row[n_ev], ev_code[n_ev] = t, r, e
+                    ev_lingual[n_ev], ev_value[n_ev] = lin[r], values[e, r]
+                    n_ev += 1
+    return n_ev
+
+
 def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N: np.ndarray,
                dt: float, rngs: list[np.random.Generator], events: list[list[Event]]
                ) -> np.ndarray:
-    """Advance every tooth of ``b`` by ``dt``: :meth:`Tooth.step` on every row.
+    """Advance every tooth of ``b`` by ``dt``: :meth:`Tooth.step` on every row
+    (:func:`step_rows`, which :class:`~toothpbd.world.robot_batch.BatchedRobot` runs for
+    all the steps of a command tick at once).
 
     An extracted tooth's row holds nothing (torque 0) and does not change, as the
     scalar step does nothing for it.
@@ -359,44 +456,13 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
         The holding torque of each row, Nm.
     """
     n = len(theta)
-    theta = np.ascontiguousarray(theta, dtype=np.float64)
-    fz_N = np.ascontiguousarray(fz_N, dtype=np.float64)
     signed = np.empty(n)
-    work = np.empty((6, n))
-    lin = np.zeros(n, bool)
-    tear = np.zeros(n, bool)
-    tearing = _react(theta, fz_N, b.side, b.damage, b.tu_factor, b.gap_per_damage,
-                     b.root_fractured, b.crack_offset, b.bone_intact, b.bone_k,
-                     b.bone_strength, b.bone_angle, b.glue_intact, b.glue_T, b.damage_rate,
-                     b.extracted, b.last_x, b.last_sign,
-                     float(cfg.glue_ramp_fraction * cfg.glue_break_angle_rad),
-                     float(cfg.fz_reference_N), float(cfg.fz_damage_effect),
-                     float(cfg.max_damage), signed, work, lin, tear)
-    if tearing and cfg.crack_rate_per_s > 0.0:
-        chance = cfg.crack_rate_per_s * dt
-        for r in np.flatnonzero(tear).tolist():
-            if rngs[r].random() < chance:
-                b.crack_offset[r] += cfg.crack_torque_drop_Nm
-                b.damage[r] = min(cfg.max_damage, b.damage[r] + cfg.crack_damage)
-                events[r].append(Event(t, "crack", "lingual" if lin[r] else "buccal",
-                                       cfg.crack_torque_drop_Nm))
-    flags = np.empty((len(EVENT_KINDS), n), bool)
-    values = np.empty((len(EVENT_KINDS), n))
-    if _respond(fz_N, b.side, b.k0_l, b.damage, b.tu_factor, b.root_fractured, b.crack_offset,
-                b.bone_intact, b.bone_strength, b.bone_angle, b.bone_fracture_T, b.glue_intact,
-                b.root_T, b.gum_damaged, b.loose, b.extracted, b.pull_time, b.excursion_peak,
-                b.beyond_ultimate, b.max_exc_l, b.max_exc_b, work, lin, tear, float(dt),
-                float(cfg.ultimate_torque_damage_exponent),
-                float(cfg.crack_heal_rate_per_s * cfg.crack_torque_drop_Nm * dt),
-                float(cfg.ultimate_drop_fraction), float(cfg.bone_recede_rate),
-                float(cfg.bone_soften_rate), bool(cfg.complications),
-                float(cfg.glue_break_angle_rad), float(cfg.root_fracture_margin_rad),
-                float(cfg.loose_slope_fraction), float(cfg.extraction_pull_N),
-                float(cfg.extraction_hold_s),
-                flags, values):
-        for r in np.flatnonzero(flags.any(axis=0)).tolist():
-            for e in np.flatnonzero(flags[:, r]).tolist():
-                kind, on_side = EVENT_KINDS[e]
-                where = ("lingual" if lin[r] else "buccal") if on_side else None
-                events[r].append(Event(t, kind, where, float(values[e, r])))
+    if n == 0:
+        return signed
+    records = event_records(n)
+    count = step_rows(float(t), np.ascontiguousarray(theta, dtype=np.float64),
+                      np.ascontiguousarray(fz_N, dtype=np.float64), float(dt), *b.arrays(),
+                      step_parameters(cfg), bool(cfg.complications), List(rngs),
+                      signed, *records, 0)
+    append_events(records, count, events)
     return signed

@@ -20,11 +20,13 @@ import math
 
 import numba
 import numpy as np
+from numba.typed import List
 
 from toothpbd.world.demonstrator import ROCK, Trajectory, TrajectoryBuffer, approach, retreat
 from toothpbd.world.params import RigConfig, RobotConfig
 from toothpbd.world.rig import Tooth
-from toothpbd.world.rig_batch import TeethBatch, _max, _min, step_teeth
+from toothpbd.world.rig_batch import (TeethBatch, _max, _min, append_events, event_records,
+                                      step_parameters, step_rows)
 from toothpbd.world.robot import CommandLog
 
 
@@ -61,6 +63,8 @@ class BatchedRobot:
         self.events = [t.events for t in teeth]
         self.rows = np.arange(n)
         self.rngs = list(self.all_rngs)
+        self._rng_list = List(self.rngs)
+        self._par = step_parameters(self.rig)
         self._approach = TrajectoryBuffer()
         self.t = approach(self._approach, 0.0, c.approach_s, c.dt_s)
         self.t0_rock = self.t
@@ -107,27 +111,26 @@ class BatchedRobot:
         self._ticks += 1
 
     def wait(self) -> dict[str, np.ndarray]:
-        """:meth:`SimulatedRobot.wait` of every robot."""
+        """:meth:`SimulatedRobot.wait` of every robot: the steps of one command tick,
+        compiled (:func:`_steps`)."""
         c = self.cfg
         dt, k, d, m = c.dt_s, c.stiffness_Nm_per_rad, self.damping, c.inertia
         lag = dt / max(c.fz_lag_s, dt)
         rig = self.rig
         tb, rows = self.tb, self.rows
-        events = [self.events[r] for r in tb.rows]
         n = len(rows)
         theta, omega = self.theta.copy(), self.omega.copy()
         fz_act = self.fz_act.copy()
         tick = np.empty((4, self.substeps, n))
         s0 = self._steps
-        for i in range(self.substeps):
-            _actual_fz(fz_act, self.has_fz, self.glitch_until, self.fz_cmd, self.t, lag)
-            # an extracted tooth holds nothing (torque 0) and changes no more
-            torque = step_teeth(tb, rig, self.t, theta, fz_act, dt, self.rngs, events)
-            self._t_rock[s0 + i] = self.t
-            _move(theta, omega, self.ref, torque, fz_act, self._h, tb.extracted,
-                  float(rig.fz_fy_coupling), float(rig.rocking_fz_N_per_Nm), float(k),
-                  float(d), float(m), float(dt), tick, i)
-            self.t += dt
+        records = event_records(n * self.substeps)
+        self.t, count = _steps(self.substeps, self.t, float(dt), lag, theta, omega, fz_act,
+                               self.has_fz, self.glitch_until, self.fz_cmd, self.ref, self._h,
+                               float(rig.fz_fy_coupling), float(rig.rocking_fz_N_per_Nm),
+                               float(k), float(d), float(m), tick, self._t_rock, s0,
+                               *tb.arrays(), self._par, bool(rig.complications),
+                               self._rng_list, *records)
+        append_events(records, count, [self.events[r] for r in tb.rows])
         self._steps += self.substeps
         self._rock[:, s0:self._steps, rows] = tick
         self.theta, self.omega, self.fz_act = theta, omega, fz_act
@@ -156,6 +159,8 @@ class BatchedRobot:
         keep = ~done
         self.tb = tb.select(keep)
         self.rngs = [g for g, k in zip(self.rngs, keep, strict=True) if k]
+        if self.rngs:
+            self._rng_list = List(self.rngs)
         self.rows = self.rows[keep]
         for name in ("theta", "omega", "ref", "has_fz", "fz_cmd", "fz_act", "glitch_until",
                      "_torque", "_fy", "_fz", "_h"):
@@ -167,9 +172,8 @@ class BatchedRobot:
         noise = self.rig.sensor.force_noise_N
         n = len(self.rows)
         r = np.zeros((n, 2))
-        if noise > 0:
-            for i, g in enumerate(self.rngs):
-                r[i] = g.normal(0.0, noise, size=2)
+        if noise > 0 and n:
+            _sensor_noise(self._rng_list, float(noise), r)
         return {"t_s": self.t, "theta_rad": self.theta.copy(), "omega_rad_s": self.omega.copy(),
                 "torque_Nm": self._torque, "fy_N": self._fy + r[:, 0], "fz_N": self._fz + r[:, 1]}
 
@@ -200,6 +204,44 @@ class BatchedRobot:
                   for k, v in parts.items()}
         arrays["phase"] = arrays["phase"].astype(np.int8)
         return Trajectory(**arrays, truth={"rock_start_s": self.t0_rock})
+
+
+@numba.njit(cache=True)
+def _steps(substeps, t, dt, lag, theta, omega, fz_act, has_fz, glitch_until, fz_cmd, ref, h,
+           coupling, rocking, k, d, m, tick, t_rock, s0, side, k0_l, damage_rate, gap_per_damage,
+           bone_k, bone_fracture_T, glue_T, root_T, damage, tu_factor, bone_angle, bone_intact,
+           bone_strength, glue_intact, loose, extracted, root_fractured, gum_damaged, pull_time,
+           crack_offset, max_exc_l, max_exc_b, beyond_ultimate, excursion_peak, last_x,
+           last_sign, par, complications, rngs, ev_t, ev_row, ev_code, ev_lingual, ev_value):
+    """The ``substeps`` steps of one command tick of every robot (:meth:`SimulatedRobot.wait`):
+    the force applied, the teeth's step (:func:`~toothpbd.world.rig_batch.step_rows`), the
+    step's record and the joint's motion; the clock after them and the events recorded."""
+    torque = np.empty(len(theta))
+    n_ev = 0
+    for i in range(substeps):
+        _actual_fz(fz_act, has_fz, glitch_until, fz_cmd, t, lag)
+        # an extracted tooth holds nothing (torque 0) and changes no more
+        n_ev = step_rows(t, theta, fz_act, dt, side, k0_l, damage_rate, gap_per_damage, bone_k,
+                         bone_fracture_T, glue_T, root_T, damage, tu_factor, bone_angle,
+                         bone_intact, bone_strength, glue_intact, loose, extracted,
+                         root_fractured, gum_damaged, pull_time, crack_offset, max_exc_l,
+                         max_exc_b, beyond_ultimate, excursion_peak, last_x, last_sign, par,
+                         complications, rngs, torque, ev_t, ev_row, ev_code, ev_lingual,
+                         ev_value, n_ev)
+        t_rock[s0 + i] = t
+        _move(theta, omega, ref, torque, fz_act, h, extracted, coupling, rocking, k, d, m, dt,
+              tick, i)
+        t += dt
+    return t, n_ev
+
+
+@numba.njit(cache=True)
+def _sensor_noise(rngs, noise, out):
+    """Each robot's force-sensor noise on F_y and F_z, from its own generator (as
+    ``normal(0, noise, size=2)``)."""
+    for i in range(len(rngs)):
+        v = rngs[i].normal(0.0, noise, size=2)
+        out[i, 0], out[i, 1] = v[0], v[1]
 
 
 @numba.njit(cache=True)
