@@ -9,6 +9,7 @@ defaults:
   - override hydra/job_logging: toothpbd   # one line per stage on stdout
   - override hydra/output: toothpbd   # run in place, sweeps under multirun/
   - override hydra/launcher: local   # sweeps (-m) run in parallel: conf/hydra/launcher/
+  - override hydra/sweeper: toothpbd   # checks a batch of jobs before any runs: src/hydra_plugins/
   - _self_
 
 seed: 0

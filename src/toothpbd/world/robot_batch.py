@@ -25,8 +25,15 @@ from numba.typed import List
 from toothpbd.world.demonstrator import ROCK, Trajectory, TrajectoryBuffer, approach, retreat
 from toothpbd.world.params import RigConfig, RobotConfig
 from toothpbd.world.rig import Tooth
-from toothpbd.world.rig_batch import (TeethBatch, _max, _min, append_events, event_records,
-                                      step_parameters, step_rows)
+from toothpbd.world.rig_batch import (
+    TeethBatch,
+    _max,
+    _min,
+    append_events,
+    event_records,
+    step_parameters,
+    step_rows,
+)
 from toothpbd.world.robot import CommandLog
 
 
