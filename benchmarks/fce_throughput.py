@@ -18,7 +18,8 @@ and with the events searched for as well; and the share of a batched trial's CPU
 spent in the measures' elastic-slope fits, and one fit's cost against scipy's
 ``least_squares`` on the same paths. Last, the sweep itself: ``stages/reproduce.py -m``
 over 4 and 16 worlds through the joblib launcher, timed, extrapolated to
-``SWEEP_WORLDS`` worlds (:func:`bench_sweep_wall`).
+``SWEEP_WORLDS`` worlds (:func:`bench_sweep_wall`), and the check of its jobs before any
+runs, Hydra's basic sweeper against the project's (:func:`bench_sweep_check`).
 
 Run with ``.venv/bin/python benchmarks/fce_throughput.py [trials_per_arm]``; it is part
 of ``make bench`` (``benchmarks/run.py``). Quote results with the machine (2 cores here).
@@ -189,9 +190,9 @@ def bench_sweep_wall(trials_per_arm: int = 20, small: int = 4, large: int = 16) 
     """The sweep itself, through Hydra: ``small`` and ``large`` worlds of
     ``2 * trials_per_arm`` trials, timed; the wall time per world beyond the first
     ``small``, extrapolated to ``SWEEP_WORLDS`` worlds; and the cost of composing one
-    job's configuration, which Hydra does twice per job (its sweeper checks every job's
-    overrides in the launching process, one job after the other, before any runs; then
-    each job composes its own)."""
+    job's configuration, which each job does (Hydra's launchers compose it where the job
+    runs; the sweeper's check before any job starts, :func:`bench_sweep_check`, composes
+    one job per set of group options)."""
     models = REPO / "models"
     if not (models / "policy_pig_buccal.npz").exists():
         print("fce sweep: skipped (no models/; run `make repro` first)")
@@ -210,7 +211,47 @@ def bench_sweep_wall(trials_per_arm: int = 20, small: int = 4, large: int = 16) 
           f"(+{fixed:.1f} s start-up); {SWEEP_WORLDS} worlds "
           f"{(fixed + SWEEP_WORLDS * per_world) / 60:.1f} min; composing one job's "
           f"configuration (load_config: Hydra's composition and the schema checks) {compose:.2f} s "
-          f"of CPU, which Hydra does twice per job, once in the launching process")
+          f"of CPU, which every job does")
+
+
+def bench_sweep_check(worlds: int = SWEEP_WORLDS) -> None:
+    """The check of a sweep's jobs before any runs, in the launching process, one core:
+    Hydra's ``BasicSweeper`` (every job composed) against the project's sweeper
+    (``hydra/sweeper: toothpbd``: one job composed per set of group options, the other
+    jobs' values applied to it), on ``worlds`` jobs of ``rig.fz_damage_effect`` values;
+    both accept the batch. Hydra's is timed on a tenth of the jobs and scaled."""
+    from hydra import initialize_config_dir
+    from hydra._internal.callbacks import Callbacks
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.types import HydraContext, RunMode
+
+    from toothpbd.config import register_configs
+
+    register_configs()
+    base = [f"hypothesis={HYPOTHESIS}", "fce.keep_recordings=false"]
+    jobs = [[*base, f"rig.fz_damage_effect={0.3 + 0.6 * i / (worlds - 1):.4f}"]
+            for i in range(worlds)]
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        hydra = GlobalHydra.instance().hydra
+        cfg = hydra.compose_config("config", base, run_mode=RunMode.MULTIRUN,
+                                   with_log_configuration=False)
+        context = HydraContext(config_loader=hydra.config_loader, callbacks=Callbacks(cfg))
+        # after Hydra's plugin scan, which executes the plugin modules again
+        from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+
+        from hydra_plugins.toothpbd_sweeper.sweeper import ToothpbdSweeper
+
+        cpu = {}
+        for cls, batch in ((ToothpbdSweeper, jobs), (BasicSweeper, jobs[::10])):
+            sweeper = cls(max_batch_size=None)
+            sweeper.setup(hydra_context=context, task_function=lambda c: None, config=cfg)
+            t0 = time.process_time()
+            sweeper.validate_batch_is_legal(batch)
+            cpu[cls.__name__] = (time.process_time() - t0) * len(jobs) / len(batch)
+    ours, basic = cpu["ToothpbdSweeper"], cpu["BasicSweeper"]
+    print(f"  checking the {worlds} jobs of the sweep before any runs (the launching process, "
+          f"one core): Hydra's BasicSweeper {basic:.0f} s of CPU (timed on {len(jobs[::10])} "
+          f"jobs), the project's sweeper {ours:.2f} s -> {basic / ours:.0f}x")
 
 
 def bench_fce_throughput(trials_per_arm: int = 20, repeats: int = 3) -> None:
@@ -284,6 +325,7 @@ def main() -> None:
           f"{platform.python_version()}")
     trials = int(sys.argv[1]) if len(sys.argv) > 1 else 20
     bench_fce_throughput(trials)
+    bench_sweep_check()
     bench_sweep_wall(trials)
 
 

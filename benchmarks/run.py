@@ -14,7 +14,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from fce_throughput import bench_fce_throughput, bench_sweep_wall
+from fce_throughput import bench_fce_throughput, bench_sweep_check, bench_sweep_wall
 from toothpbd.config import load_config
 from toothpbd.world.recorder import record_dataset
 
@@ -540,6 +540,7 @@ def main() -> None:
     bench_parallel_ceiling()
     bench_fce()
     bench_fce_throughput()
+    bench_sweep_check()
     bench_sweep_wall()
     bench_sweep()
     bench_pipeline(full="--pipeline" in sys.argv[1:])

@@ -1,0 +1,1 @@
+"""The sweeper of ``-m`` runs (``hydra/sweeper: toothpbd`` in conf/config.yaml)."""

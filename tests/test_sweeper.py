@@ -1,0 +1,106 @@
+"""The sweeper of `-m` runs (src/hydra_plugins/toothpbd_sweeper): it checks a batch of jobs
+as Hydra's BasicSweeper does, composing fewer of them."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+from hydra._internal.callbacks import Callbacks
+from hydra.core.global_hydra import GlobalHydra
+from hydra.types import HydraContext, RunMode
+
+from conftest import REPO
+from toothpbd.config import register_configs
+
+BASE = ["hypothesis=h3_fz_crucial"]
+
+
+@pytest.fixture(scope="module")
+def sweepers():
+    """The toothpbd sweeper and Hydra's basic one, set up on one multirun configuration."""
+    from hydra import initialize_config_dir
+
+    register_configs()
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        hydra = GlobalHydra.instance().hydra
+        cfg = hydra.compose_config("config", BASE, run_mode=RunMode.MULTIRUN,
+                                   with_log_configuration=False)
+        assert cfg.hydra.sweeper._target_.endswith("ToothpbdSweeper")   # conf/config.yaml
+        context = HydraContext(config_loader=hydra.config_loader, callbacks=Callbacks(cfg))
+        # after Hydra's plugin scan, which executes the plugin modules again
+        from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+
+        from hydra_plugins.toothpbd_sweeper.sweeper import ToothpbdSweeper
+
+        out = []
+        for cls in (ToothpbdSweeper, BasicSweeper):
+            s = cls(max_batch_size=None)
+            s.setup(hydra_context=context, task_function=lambda c: None, config=cfg)
+            out.append(s)
+        yield out
+
+
+def _outcome(sweeper, batch):
+    """None if ``batch`` passes the check, else the exception's type and message."""
+    try:
+        sweeper.validate_batch_is_legal(batch)
+    except Exception as exc:   # whatever Hydra raises, compared between the two sweepers
+        return type(exc).__name__, str(exc)
+    return None
+
+
+def _jobs(*values):
+    return [[*BASE, f"rig.fz_damage_effect={v}", "hypothesis.trials=10"] for v in values]
+
+
+BATCHES = {
+    "values": _jobs(0.3, 0.45, 0.6, 0.75),
+    "a value the schema refuses, third": _jobs(0.3, 0.45, "abc", 0.75),
+    "an integer key given a float": [[*BASE, f"hypothesis.trials={n}"] for n in (10, 12.5)],
+    "a key the schema does not declare": [[*BASE, "rig.fz_damage_efect=0.3"],
+                                          [*BASE, "rig.fz_damage_efect=0.4"]],
+    "group options": [["hypothesis=h3_fz_crucial", "seed=1"],
+                      ["hypothesis=h1_working_policy", "seed=1"],
+                      ["hypothesis=h3_fz_crucial", "seed=2"]],
+    "an option that does not exist": [["hypothesis=h3_fz_crucial"], ["hypothesis=h99_none"]],
+    "an added key (refused in the job, by toothpbd.config)": [[*BASE, "+extra=1"],
+                                                              [*BASE, "+extra=2"]],
+    "a deleted key": [[*BASE, "~seed"], [*BASE, "seed=3"]],
+    "a deleted key that is not there": [[*BASE, "~nothing"]],
+    "different keys per job": [[*BASE, "seed=1"], [*BASE, "rig.max_damage=0.9"],
+                               [*BASE, "rig.max_damage=x"]],
+}
+
+
+@pytest.mark.parametrize("name", list(BATCHES))
+def test_a_batch_passes_or_fails_the_check_as_with_hydras_sweeper(sweepers, name):
+    ours, basic = sweepers
+    got, want = _outcome(ours, BATCHES[name]), _outcome(basic, BATCHES[name])
+    assert got == want
+    failing = {"a value the schema refuses, third", "an integer key given a float",
+               "a key the schema does not declare", "an option that does not exist",
+               "a deleted key that is not there", "different keys per job"}
+    assert (got is not None) == (name in failing), got
+
+
+def test_jobs_that_differ_only_in_values_are_composed_once(sweepers):
+    ours, _ = sweepers
+    ours.validate_batch_is_legal(_jobs(*[0.3 + 0.01 * i for i in range(50)]))
+    assert ours.composed_jobs == 1
+    ours.validate_batch_is_legal(BATCHES["group options"])
+    assert ours.composed_jobs == 2      # one per option of hypothesis
+    ours.validate_batch_is_legal(BATCHES["a deleted key"])
+    assert ours.composed_jobs == 2      # a deletion composed in full, then the plain job
+
+
+def test_a_sweep_with_a_bad_value_fails_before_any_job_runs(tmp_path, models_dir):
+    r = subprocess.run(
+        [sys.executable, str(REPO / "stages" / "reproduce.py"), "-m",
+         *BASE, "hypothesis.trials=10", "rig.fz_damage_effect=0.3,0.5,abc",
+         f"paths.models_dir={models_dir}", f"hydra.sweep.dir={tmp_path / 'sweep'}"],
+        cwd=tmp_path, capture_output=True, text=True, check=False)
+    assert r.returncode == 1
+    assert "fz_damage_effect" in r.stderr and "abc" in r.stderr
+    assert not list((tmp_path / "sweep").glob("*/metrics.json"))    # no job ran
