@@ -745,3 +745,17 @@ def test_a_failed_stage_names_the_robots_recordings_where_they_would_have_been(t
                                               str(raw / "a_00")]
     assert str(tmp) not in str(out) and "not kept" in out.problems[0].message
     assert out.codes == e.codes and out.problems[0].column == "tx_Nm"
+
+
+def test_the_theil_sen_slope_is_scipys_to_the_bit():
+    from scipy.stats import theilslopes
+
+    from toothpbd.experiments.measures import theil_sen_slope
+
+    rng = np.random.default_rng(4)
+    for n in range(2, 40):
+        x = rng.integers(0, max(2, n // 2), n).astype(float)   # ties in x, as pushes have
+        if np.ptp(x) == 0:
+            continue
+        y = np.log(rng.uniform(10.0, 300.0, n))
+        assert theil_sen_slope(y, x) == float(theilslopes(y, x).slope), n

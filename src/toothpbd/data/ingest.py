@@ -128,7 +128,9 @@ def ingest_dataset(
         }
     if problems:
         raise RecordingError(problems)
-    samples = pd.concat(frames, ignore_index=True)[list(SAMPLE_COLUMNS)]
+    # one demonstration: its frame is the table (its columns are SAMPLE_COLUMNS, in order)
+    samples = (frames[0] if len(frames) == 1 else
+               pd.concat(frames, ignore_index=True)[list(SAMPLE_COLUMNS)])
     totals = {
         "demos": len(per_demo),
         "pose_rows_read": sum(d["rows_read"]["pose"] for d in per_demo.values()),

@@ -57,7 +57,7 @@ def _beyond(data: pd.DataFrame, limits: dict[str, float]) -> set[str]:
     cols = [c for c in limits if c in data]
     if not cols:
         return set()
-    v = data[cols].to_numpy(dtype=np.float64)
+    v = np.column_stack([data[c].to_numpy(dtype=np.float64) for c in cols])
     with np.errstate(invalid="ignore"):
         hit = (np.abs(v) >= np.array([limits[c] for c in cols])) & np.isfinite(v)
     return {c for c, h in zip(cols, hit.any(axis=0), strict=True) if h}

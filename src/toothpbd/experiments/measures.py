@@ -29,7 +29,6 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-from scipy.stats import theilslopes
 
 from toothpbd.analysis.analyse import COLUMN, FORCE, TORQUE, DemoAnalysis, block
 from toothpbd.analysis.frames import transport_torque
@@ -241,6 +240,15 @@ def slope_history(exc: pd.DataFrame, side: str) -> pd.DataFrame:
     return pd.DataFrame({"t_s": t, "slope_Nm_per_rad": slope, "path": path, "pushes": pushes})
 
 
+def theil_sen_slope(y: np.ndarray, x: np.ndarray) -> float:
+    """The Theil–Sen slope of ``y`` on ``x``: the median of the slopes between every two
+    points of different ``x`` (the slope of ``scipy.stats.theilslopes``, the same float,
+    without its intercept and confidence interval; ``x`` must not be constant)."""
+    dx = x[:, np.newaxis] - x
+    dy = y[:, np.newaxis] - y
+    return float(np.median(dy[dx > 0] / dx[dx > 0]))
+
+
 def slope_ratio(exc: pd.DataFrame, fce: FceConfig) -> tuple[float, float]:
     """The elastic slope of ``slope_side`` after the recording's last push over its first one.
 
@@ -271,7 +279,7 @@ def slope_ratio(exc: pd.DataFrame, fce: FceConfig) -> tuple[float, float]:
         return nan, nan
     last = slice(max(0, len(slope) - fce.slope_trend_estimates), None)
     pp, ll = pushes[last], np.log(slope[last])
-    rate = min(0.0, float(theilslopes(ll, pp).slope)) if np.ptp(pp) > 0 else 0.0
+    rate = min(0.0, theil_sen_slope(ll, pp)) if np.ptp(pp) > 0 else 0.0
     level = float(np.median(ll - rate * pp))
     return float(math.exp(level + rate * len(exc)) / ref), ref
 

@@ -293,8 +293,7 @@ def analyse_trial(trial_id: str, arm: str, k: int, policy: FcePolicyConfig, cfg:
     # the measures read the samples, the primitives and the contour, not the events of
     # Sec 4-4 (change points, slow-downs, plateaus, cracks), which are not searched for
     try:
-        a = analyse_demo(trial_id, ing.samples.drop(columns="demo_id"), setup, cfg.transform,
-                         events=False)
+        a = analyse_demo(trial_id, ing.samples, setup, cfg.transform, events=False)
     except RecordingError as exc:
         row.update({"analysed": False, "analysis_error": str(exc)})
         row["met"] = meets(cfg.hypothesis.criterion, obs)
