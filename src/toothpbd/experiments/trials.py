@@ -148,9 +148,9 @@ def _trial_result(trial_id: str, params: ToothParams, policy: FcePolicyConfig, c
     every = slice(None, None, 10)   # the actual angle at every 10th step, for the command log
     actual = pd.DataFrame({"trial_id": trial_id, "t_s": traj.t[every] + t0,
                            "theta_rad": traj.theta[every], "phase": traj.phase[every]})
-    node = pd.DataFrame(prims)
-    node.insert(0, "trial_id", trial_id)
-    node[["t_start_s", "t_end_s"]] += t0
+    node = pd.DataFrame([{"trial_id": trial_id} | p | {"t_start_s": p["t_start_s"] + t0,
+                                                       "t_end_s": p["t_end_s"] + t0}
+                         for p in prims])
     return {"trial_id": trial_id, "setup": setup, "pose": pose, "wrench": wrench,
             "truth": truth, "commands": commands, "actual": actual, "node": node,
             "clipped": log.clipped}

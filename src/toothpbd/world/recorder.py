@@ -106,10 +106,15 @@ def _tremor(t: np.ndarray, amplitude: float, hz: float, rng: np.random.Generator
             dims: int = 3) -> np.ndarray:
     """Band-limited tremor around ``hz``: three sinusoids per axis with random phases."""
     out = np.zeros((len(t), dims))
+    arg = np.empty((len(t), dims))     # sin(2π hz factor t + phase) / 3, in place
     for factor in (0.8, 1.0, 1.25):
         phase = rng.uniform(0.0, 2 * np.pi, size=dims)
-        out += np.sin(2 * np.pi * hz * factor * t[:, None] + phase) / 3.0
-    return amplitude * out
+        np.add(2 * np.pi * hz * factor * t[:, None], phase, out=arg)
+        np.sin(arg, out=arg)
+        arg /= 3.0
+        out += arg
+    out *= amplitude
+    return out
 
 
 def record(traj: Trajectory, tooth: Tooth, session: Session, rig: RigConfig,
