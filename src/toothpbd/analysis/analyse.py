@@ -36,6 +36,7 @@ from toothpbd.analysis.preprocess import (
     resample,
     robust_spread,
     trim_by_correlation,
+    window_sums,
 )
 from toothpbd.analysis.segment import (
     ChangePoints,
@@ -180,10 +181,12 @@ def trim(demo_id: str, filt: np.ndarray, cfg: TransformConfig) -> Trim:
     first, last = 0, n
     for _ in range(cfg.trim_iterations):
         f_new, l_new = first, last
+        a = ox[first:last]
+        sums_a = window_sums(a, window) if len(a) >= window >= 3 else None
         for name in partners:
-            a, b = ox[first:last], pos[name][first:last]
+            b = pos[name][first:last]
             overall = abs(np.corrcoef(a, b)[0, 1])
-            f_k, l_k, _ = trim_by_correlation(a, b, window, float(overall))
+            f_k, l_k, _ = trim_by_correlation(a, b, window, float(overall), sums_a)
             f_new, l_new = max(f_new, first + f_k), min(l_new, first + l_k)
         if (f_new, l_new) == (first, last) or l_new - f_new < window:
             break

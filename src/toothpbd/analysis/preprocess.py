@@ -115,8 +115,18 @@ def correlation_groups(names: list[str], r: np.ndarray, threshold: float) -> lis
     return sorted(groups.values(), key=lambda g: names.index(g[0]))
 
 
-def sliding_correlation(a: np.ndarray, b: np.ndarray, window: int) -> np.ndarray:
-    """|r| of ``a`` and ``b`` in a centred window around every sample (NaN at the edges)."""
+def window_sums(a: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """Sums of ``a`` and of ``a²`` over every full window of ``window`` samples."""
+    a = np.asarray(a, dtype=np.float64)
+    k = np.ones(window)
+    return np.convolve(a, k, "valid"), np.convolve(a * a, k, "valid")
+
+
+def sliding_correlation(a: np.ndarray, b: np.ndarray, window: int,
+                        sums_a: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """|r| of ``a`` and ``b`` in a centred window around every sample (NaN at the edges).
+
+    ``sums_a``: :func:`window_sums` of ``a``, when several ``b`` are correlated with it."""
     n = len(a)
     out = np.full(n, np.nan)
     if window < 3 or n < window:
@@ -124,9 +134,8 @@ def sliding_correlation(a: np.ndarray, b: np.ndarray, window: int) -> np.ndarray
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
     k = np.ones(window)
-    sa = np.convolve(a, k, "valid")
+    sa, saa = window_sums(a, window) if sums_a is None else sums_a
     sb = np.convolve(b, k, "valid")
-    saa = np.convolve(a * a, k, "valid")
     sbb = np.convolve(b * b, k, "valid")
     sab = np.convolve(a * b, k, "valid")
     cov = sab - sa * sb / window
@@ -139,7 +148,8 @@ def sliding_correlation(a: np.ndarray, b: np.ndarray, window: int) -> np.ndarray
     return out
 
 
-def trim_by_correlation(a: np.ndarray, b: np.ndarray, window: int, overall: float
+def trim_by_correlation(a: np.ndarray, b: np.ndarray, window: int, overall: float,
+                        sums_a: tuple[np.ndarray, np.ndarray] | None = None
                         ) -> tuple[int, int, np.ndarray]:
     """Trim the start and the end where the two variables stop being correlated (Sec 4-1-5).
 
@@ -156,7 +166,7 @@ def trim_by_correlation(a: np.ndarray, b: np.ndarray, window: int, overall: floa
     good : ndarray of bool
         Windows above the overall coefficient.
     """
-    r = sliding_correlation(a, b, window)
+    r = sliding_correlation(a, b, window, sums_a)
     good = r >= overall
     idx = np.flatnonzero(good)
     if len(idx) == 0:

@@ -22,6 +22,7 @@ The output is the internal trajectory at ``internal_dt_s``; the recorder
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -86,6 +87,12 @@ class TrajectoryBuffer:
         self.lift.append(lift)
         self.shift_x.append(shift_x)
 
+    def extend(self, n: int, **values) -> None:
+        """Append ``n`` samples to every column but ``t``: a value repeated, or a list of
+        ``n``."""
+        for name, v in values.items():
+            getattr(self, name).extend(v if isinstance(v, list) else [v] * n)
+
     def trajectory(self, truth: dict) -> Trajectory:
         """The samples so far as a :class:`Trajectory` (float64 arrays, ``phase`` int8)."""
         arrays = {k: np.asarray(v, dtype=np.float64) for k, v in self.__dict__.items()}
@@ -118,9 +125,9 @@ def approach(buf: TrajectoryBuffer, t: float, duration_s: float, dt: float) -> f
         The clock after the approach, s.
     """
     n = max(1, round(duration_s / dt))
-    for i in range(n):
-        buf.add(t, 0.0, 0.0, 0.0, 0.0, APPROACH, min_jerk(i / n), 0.0, 0.0)
-        t += dt
+    t = _clock(buf, t, dt, n)
+    buf.extend(n, theta=0.0, torque=0.0, fy=0.0, fz=0.0, phase=APPROACH, lift=0.0, shift_x=0.0,
+               blend=list(_blend(n, 0)))
     return t
 
 
@@ -139,11 +146,26 @@ def retreat(buf: TrajectoryBuffer, t: float, theta: float, lift_m: float, shift_
         The clock after the retreat, s.
     """
     n = max(1, round(duration_s / dt))
-    for i in range(n):
-        s = min_jerk((i + 1) / n)
-        buf.add(t, theta, 0.0, 0.0, 0.0, RETREAT, 1.0 - s, lift_m * s, shift_m)
+    t = _clock(buf, t, dt, n)
+    rise = _blend(n, 1)
+    buf.extend(n, theta=theta, torque=0.0, fy=0.0, fz=0.0, phase=RETREAT, shift_x=shift_m,
+               blend=[1.0 - s for s in rise], lift=[lift_m * s for s in rise])
+    return t
+
+
+def _clock(buf: TrajectoryBuffer, t: float, dt: float, n: int) -> float:
+    """Append the clock of ``n`` samples from ``t`` on, ``dt`` apart (summed one step at a
+    time, as a sample-by-sample loop does); the clock after them."""
+    for _ in range(n):
+        buf.t.append(t)
         t += dt
     return t
+
+
+@functools.lru_cache(maxsize=16)
+def _blend(n: int, first: int) -> tuple[float, ...]:
+    """``min_jerk(i / n)`` for ``i = first … first + n − 1`` (the same for every robot)."""
+    return tuple(min_jerk((i + first) / n) for i in range(n))
 
 
 @dataclass(frozen=True)
