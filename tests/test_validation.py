@@ -796,3 +796,20 @@ def test_the_summary_counts_demonstrations_not_the_dataset_listing(tmp_path, cap
     assert cli(["validate", str(tmp_path / "ds"), "-o", "validation.strict=true"]) == 1
     out = capsys.readouterr().out
     assert "1 valid, 0 invalid" in out and "invalid dataset listing(s)" in out
+
+
+def test_the_columns_beyond_a_limit_are_those_with_a_finite_value_that_far_out():
+    from toothpbd.data.validation import _beyond
+
+    rng = np.random.default_rng(11)
+    specials = [np.nan, np.inf, -np.inf, -0.0, 0.0]
+    for case in range(300):
+        n = int(rng.integers(0, 6))
+        data = pd.DataFrame({c: rng.normal(0.0, 2.0, n) for c in "abc"})
+        for c in "abc":
+            for i in np.flatnonzero(rng.random(n) < 0.3):
+                data.loc[i, c] = specials[rng.integers(len(specials))]
+        limits = {c: float(rng.choice([0.0, 1.0, 3.0, np.inf])) for c in "abd"}
+        want = {c for c in limits if c in data
+                and any(np.isfinite(v) and abs(v) >= limits[c] for v in data[c])}
+        assert _beyond(data, limits) == want, (case, data, limits)

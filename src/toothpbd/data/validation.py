@@ -54,13 +54,22 @@ def _all_finite(data: pd.DataFrame) -> bool:
 def _beyond(data: pd.DataFrame, limits: dict[str, float]) -> set[str]:
     """The columns of ``limits`` in ``data`` holding a finite value whose magnitude is at
     least ``limit`` (one pass over the table; NaN and ±inf are never beyond)."""
-    cols = [c for c in limits if c in data]
-    if not cols:
-        return set()
-    v = np.column_stack([data[c].to_numpy(dtype=np.float64) for c in cols])
-    with np.errstate(invalid="ignore"):
-        hit = (np.abs(v) >= np.array([limits[c] for c in cols])) & np.isfinite(v)
-    return {c for c, h in zip(cols, hit.any(axis=0), strict=True) if h}
+    out = set()
+    for c in limits:
+        if c not in data:
+            continue
+        v = np.abs(data[c].to_numpy(dtype=np.float64))
+        if not len(v):
+            continue
+        peak = v.max()
+        if np.isfinite(peak):     # all finite: the largest decides
+            beyond = peak >= limits[c]
+        else:
+            with np.errstate(invalid="ignore"):
+                beyond = bool(((v >= limits[c]) & np.isfinite(v)).any())
+        if beyond:
+            out.add(c)
+    return out
 
 
 def check_values(stream: Stream) -> list[Problem]:
@@ -103,8 +112,9 @@ def check_time(stream: Stream, rate_hz: float | None, cfg: ValidationConfig) -> 
                                 column="t_s"))
     # the time checks run on the finite stamps (a null or NaN stamp is check_values'); a
     # problem names the row of the file
-    rows = np.flatnonzero(np.isfinite(t_all))
-    t = t_all[rows]
+    finite = np.isfinite(t_all)
+    rows = np.arange(n) if finite.all() else np.flatnonzero(finite)
+    t = t_all if len(rows) == n else t_all[rows]
     if len(t) < 2:
         return problems
     dt = np.diff(t)
