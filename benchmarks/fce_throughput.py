@@ -17,7 +17,7 @@ defaults, against the one thread each job gets (``experiments.trials.single_thre
 and with the events searched for as well; and the share of a batched trial's CPU
 spent in the measures' elastic-slope fits, and one fit's cost against scipy's
 ``least_squares`` on the same paths. Last, the sweep itself: ``stages/reproduce.py -m``
-over 4 and 16 worlds through the joblib launcher, timed, extrapolated to
+over 4 and 28 worlds through the joblib launcher, timed, extrapolated to
 ``SWEEP_WORLDS`` worlds (:func:`bench_sweep_wall`), and the check of its jobs before any
 runs, Hydra's basic sweeper against the project's (:func:`bench_sweep_check`).
 
@@ -186,7 +186,7 @@ def _hydra_sweep(models: Path, worlds: int, trials_per_arm: int) -> float:
         shutil.rmtree(root)
 
 
-def bench_sweep_wall(trials_per_arm: int = 20, small: int = 4, large: int = 16) -> None:
+def bench_sweep_wall(trials_per_arm: int = 20, small: int = 4, large: int = 28) -> None:
     """The sweep itself, through Hydra: ``small`` and ``large`` worlds of
     ``2 * trials_per_arm`` trials, timed; the wall time per world beyond the first
     ``small``, extrapolated to ``SWEEP_WORLDS`` worlds; and the cost of composing one
