@@ -314,6 +314,7 @@ def bench_rig_step(n_teeth: int = 40, steps: int = 2000) -> None:
     import subprocess
 
     import numpy as np
+    from numba.typed import List
 
     from toothpbd.world.rig import Tooth, sample_tooth
     from toothpbd.world.rig_batch import TeethBatch, step_teeth
@@ -329,7 +330,9 @@ def bench_rig_step(n_teeth: int = 40, steps: int = 2000) -> None:
 
     def batched() -> tuple[float, np.ndarray]:
         teeth = [Tooth(p, rig) for p in params]
-        b, gens = TeethBatch.of(teeth), [np.random.default_rng(i) for i in range(n_teeth)]
+        b = TeethBatch.of(teeth)
+        # as the batched robot holds them: one typed list for all the steps
+        gens = List([np.random.default_rng(i) for i in range(n_teeth)])
         events = [tooth.events for tooth in teeth]
         out = np.empty((steps, n_teeth))
         t0 = time.process_time()

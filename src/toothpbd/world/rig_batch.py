@@ -446,7 +446,8 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
     theta, fz_N : ndarray, shape (n,)
         Imposed angle (rad, + lingual) and vertical force (N, + up) of each row.
     rngs : list of numpy.random.Generator, one per row
-        Each row's crack draws.
+        Each row's crack draws (a ``numba.typed.List`` of them is taken as it is, for a
+        caller stepping the same rows many times).
     events : list of lists of Event, one per row
         Each row's events are appended here.
 
@@ -462,7 +463,8 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
     records = event_records(n)
     count = step_rows(float(t), np.ascontiguousarray(theta, dtype=np.float64),
                       np.ascontiguousarray(fz_N, dtype=np.float64), float(dt), *b.arrays(),
-                      step_parameters(cfg), bool(cfg.complications), List(rngs),
+                      step_parameters(cfg), bool(cfg.complications),
+                      rngs if isinstance(rngs, List) else List(rngs),
                       signed, *records, 0)
     append_events(records, count, events)
     return signed
