@@ -192,7 +192,7 @@ def bench_sweep_wall(trials_per_arm: int = 20, small: int = 4, large: int = 28) 
     ``small``, extrapolated to ``SWEEP_WORLDS`` worlds; and the cost of composing one
     job's configuration, which each job does (Hydra's launchers compose it where the job
     runs; the sweeper's check before any job starts, :func:`bench_sweep_check`, composes
-    one job per set of group options)."""
+    the configuration once per set of group options)."""
     models = REPO / "models"
     if not (models / "policy_pig_buccal.npz").exists():
         print("fce sweep: skipped (no models/; run `make repro` first)")
@@ -217,9 +217,10 @@ def bench_sweep_wall(trials_per_arm: int = 20, small: int = 4, large: int = 28) 
 def bench_sweep_check(worlds: int = SWEEP_WORLDS) -> None:
     """The check of a sweep's jobs before any runs, in the launching process, one core:
     Hydra's ``BasicSweeper`` (every job composed) against the project's sweeper
-    (``hydra/sweeper: toothpbd``: one job composed per set of group options, the other
-    jobs' values applied to it), on ``worlds`` jobs of ``rig.fz_damage_effect`` values;
-    both accept the batch. Hydra's is timed on a tenth of the jobs and scaled."""
+    (``hydra/sweeper: toothpbd``: the configuration composed once per set of group
+    options, each job's values applied to it), on ``worlds`` jobs of
+    ``rig.fz_damage_effect`` values; both accept the batch. Hydra's is timed on a tenth
+    of the jobs and scaled."""
     from hydra import initialize_config_dir
     from hydra._internal.callbacks import Callbacks
     from hydra.core.global_hydra import GlobalHydra

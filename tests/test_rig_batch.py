@@ -103,3 +103,18 @@ def test_the_batch_step_is_the_scalar_step_bit_for_bit(cracks, complications):
     assert sum(t.extracted for t in scalar) not in (0, n)
     for g, h in zip(rng_s, rng_b, strict=True):     # the same draws, no more, no fewer
         assert g.bit_generator.state == h.bit_generator.state
+
+
+def test_a_batch_of_no_robots_steps_its_clock():
+    from toothpbd.world.robot_batch import BatchedRobot
+
+    cfg = CFG
+    robot = BatchedRobot(cfg.robot, cfg.rig, [], 10)
+    robot.reset([])
+    t0 = robot.t
+    robot.command(np.zeros(0), np.zeros(0), np.zeros(0, bool))
+    reading = robot.wait()
+    assert len(reading["theta_rad"]) == 0
+    assert robot.t == pytest.approx(t0 + robot.substeps * cfg.robot.dt_s)
+    assert len(step_teeth(TeethBatch.of([]), cfg.rig, 0.0, np.zeros(0), np.zeros(0), 1e-3,
+                          [], [])) == 0

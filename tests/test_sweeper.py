@@ -71,6 +71,19 @@ BATCHES = {
     "a deleted key that is not there": [[*BASE, "~nothing"]],
     "different keys per job": [[*BASE, "seed=1"], [*BASE, "rig.max_damage=0.9"],
                                [*BASE, "rig.max_damage=x"]],
+    # a job that sets a mapping (or null where one is) must not change what the next is
+    # checked against
+    "a mapping set to null, then to a mapping": [
+        [*BASE, "hypothesis.arms.1.policy=null"],
+        [*BASE, "hypothesis.arms.1.policy={lingual_goal_rad: 0.3}"]],
+    "a number where a mapping is, then a mapping": [
+        [*BASE, "hypothesis.arms.1.policy=5"],
+        [*BASE, "hypothesis.arms.1.policy={lingual_goal_rad: 0.3}"]],
+    "a group's mapping set to null, then in part": [
+        ["dataset=kinematic", "dataset.kinematic=null"],
+        ["dataset=kinematic", "dataset.kinematic={n_demos: 2}"]],
+    "null on a number the schema requires": [[*BASE, "rig.fz_damage_effect=null"],
+                                             [*BASE, "rig.fz_damage_effect=0.4"]],
 }
 
 
@@ -81,18 +94,23 @@ def test_a_batch_passes_or_fails_the_check_as_with_hydras_sweeper(sweepers, name
     assert got == want
     failing = {"a value the schema refuses, third", "an integer key given a float",
                "a key the schema does not declare", "an option that does not exist",
-               "a deleted key that is not there", "different keys per job"}
+               "a deleted key that is not there", "different keys per job",
+               "a mapping set to null, then to a mapping",
+               "a number where a mapping is, then a mapping",
+               "null on a number the schema requires"}
     assert (got is not None) == (name in failing), got
 
 
-def test_jobs_that_differ_only_in_values_are_composed_once(sweepers):
+def test_jobs_that_set_leaves_are_checked_on_one_composition_per_group_options(sweepers):
     ours, _ = sweepers
     ours.validate_batch_is_legal(_jobs(*[0.3 + 0.01 * i for i in range(50)]))
     assert ours.composed_jobs == 1
     ours.validate_batch_is_legal(BATCHES["group options"])
     assert ours.composed_jobs == 2      # one per option of hypothesis
     ours.validate_batch_is_legal(BATCHES["a deleted key"])
-    assert ours.composed_jobs == 2      # a deletion composed in full, then the plain job
+    assert ours.composed_jobs == 2      # a deletion composed in full, then the options
+    ours.validate_batch_is_legal(BATCHES["a group's mapping set to null, then in part"])
+    assert ours.composed_jobs == 3      # the options, then each job in full
 
 
 def test_a_sweep_with_a_bad_value_fails_before_any_job_runs(tmp_path, models_dir):

@@ -7,28 +7,31 @@ tenth of a second, and the launcher composes each job again where the job runs:
 over a sweep of 1,000 rig worlds the launching process spends minutes while
 the workers wait.
 
-:class:`ToothpbdSweeper` checks the same thing for less. Jobs whose overrides
-select the same config-group options and set the same keys differ only in
-values; it composes the first job of each such set with Hydra's config loader
-and applies each other job's values to that configuration with the function
-Hydra's own composition applies overrides with, so a value the schema refuses
-(``rig.fz_damage_effect=abc``) fails exactly as it would in the job. A job whose
-overrides add, delete or re-package a key (``+key``, ``~key``, ``key@pkg``) is
-composed in full. The jobs, their order and their overrides are Hydra's.
+:class:`ToothpbdSweeper` checks the same thing for less. For each set of
+config-group options the batch's jobs select, it composes the configuration once,
+without the jobs' values. A job whose other overrides each set an existing leaf
+of that configuration (a number, a string, a boolean or null, not a mapping or a
+list) to a value that is not a mapping or a list is checked by applying them to
+it with the function Hydra's own composition applies overrides with: a value the
+schema refuses (``rig.fz_damage_effect=abc``) fails as it would in the job, and
+the configuration keeps its shape for the next job. Any other job is composed in
+full, as Hydra would: one that adds, deletes or re-packages a key (``+key``,
+``~key``, ``key@pkg``), sets a mapping, a list or a key the configuration does not
+have, or sets a ``hydra.*`` key. The jobs, their order and their overrides are
+Hydra's.
 """
 
 # no `from __future__ import annotations`: dataclasses would look the module up in
 # sys.modules, where Hydra's plugin scan does not put it
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 from hydra._internal.config_loader_impl import ConfigLoaderImpl
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.config_store import ConfigStore
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.override_parser.types import Override, OverrideType
-from omegaconf import DictConfig
+from omegaconf import DictConfig, ListConfig, OmegaConf, ValueNode
 
 
 @dataclass
@@ -44,39 +47,61 @@ ConfigStore.instance().store(group="hydra/sweeper", name="toothpbd", node=Toothp
 
 class ToothpbdSweeper(BasicSweeper):
     """:class:`~hydra._internal.core_plugins.basic_sweeper.BasicSweeper` whose check of a
-    batch composes one job per set of group choices and keys (see the module)."""
+    batch composes one configuration per set of group options (see the module)."""
 
-    composed_jobs: int = 0   # jobs the last check composed in full
+    composed_jobs: int = 0   # compositions the last check made
 
-    def _value_only(self, override: Override) -> bool:
-        """``key=value`` on a key of the composed configuration (not a config group)."""
-        loader = self.hydra_context.config_loader
-        return (_plain(override)
-                and not loader.repository.group_exists(override.key_or_group))
+    def _is_group(self, override: Override) -> bool:
+        return self.hydra_context.config_loader.repository.group_exists(override.key_or_group)
+
+    def _compose(self, overrides: Sequence[str]) -> DictConfig:
+        self.composed_jobs += 1
+        return self.hydra_context.config_loader.load_sweep_config(
+            master_config=self.config, sweep_overrides=list(overrides))
 
     def validate_batch_is_legal(self, batch: Sequence[Sequence[str]]) -> None:
         loader = self.hydra_context.config_loader
         assert isinstance(loader, ConfigLoaderImpl) and self.config is not None
         parser = OverridesParser.create(config_loader=loader)
-        composed: dict[Any, DictConfig] = {}
+        bases: dict[tuple[str, ...], DictConfig | None] = {}
         self.composed_jobs = 0
         for overrides in batch:
             parsed = parser.parse_overrides(list(overrides))
-            values = [o for o in parsed if self._value_only(o)]
-            shape = None   # adds, deletes or packages: composed as Hydra would
-            if all(_plain(o) for o in parsed):
-                shape = (tuple(o.input_line for o in parsed if o not in values),
-                         tuple(o.key_or_group for o in values))
-            if shape is None or shape not in composed:
-                cfg = loader.load_sweep_config(master_config=self.config,
-                                               sweep_overrides=list(overrides))
-                self.composed_jobs += 1
-                if shape is not None:
-                    composed[shape] = cfg
+            values = [o for o in parsed if not self._is_group(o)]
+            groups = tuple(o.input_line for o in parsed if self._is_group(o))
+            if not all(_plain(o) for o in parsed) or any(o.is_hydra_override() for o in parsed):
+                self._compose(overrides)
                 continue
-            ConfigLoaderImpl._apply_overrides_to_config(values, composed[shape])
+            if groups not in bases:
+                try:
+                    bases[groups] = self._compose(groups)
+                except Exception:   # the job's own composition says what is wrong
+                    bases[groups] = None
+            base = bases[groups]
+            if base is None or not all(_sets_a_leaf(base, o) for o in values):
+                self._compose(overrides)
+                continue
+            ConfigLoaderImpl._apply_overrides_to_config(values, base)
 
 
 def _plain(override: Override) -> bool:
     """``key=value`` or ``group=option``: neither adds, deletes nor re-packages."""
     return override.type == OverrideType.CHANGE and override.package is None
+
+
+def _sets_a_leaf(cfg: DictConfig, override: Override) -> bool:
+    """``override`` sets a leaf of ``cfg`` (a value node, not a mapping or a list, which
+    may be null) to a value that is neither a mapping nor a list."""
+    if isinstance(override.value(), dict | list):
+        return False
+    parent_key, _, last = override.key_or_group.rpartition(".")
+    parent = OmegaConf.select(cfg, parent_key, throw_on_missing=False) if parent_key else cfg
+    if isinstance(parent, ListConfig):
+        if not last.isdigit() or int(last) >= len(parent):
+            return False
+        node = parent._get_node(int(last))
+    elif isinstance(parent, DictConfig) and last in parent:
+        node = parent._get_node(last)
+    else:
+        return False
+    return isinstance(node, ValueNode)

@@ -347,6 +347,15 @@ _GLUE_RAMP, _FZ_REF, _FZ_EFFECT, _MAX_DAMAGE, _CRACK_RATE, _CRACK_DROP, _CRACK_D
     _ROOT_MARGIN, _LOOSE_FRACTION, _PULL_N, _HOLD_S = range(17)
 
 
+#: Numba's type of a NumPy generator (an empty typed list of them needs it)
+_GENERATOR = numba.typeof(np.random.default_rng(0))
+
+
+def generators(rngs: list[np.random.Generator]) -> List:
+    """``rngs`` as the typed list the compiled step draws from (the same generators)."""
+    return List(rngs) if rngs else List.empty_list(_GENERATOR)
+
+
 def step_parameters(cfg: RigConfig) -> np.ndarray:
     """The rig's numbers of the compiled step, computed as the scalar step computes them."""
     return np.array([
@@ -464,7 +473,7 @@ def step_teeth(b: TeethBatch, cfg: RigConfig, t: float, theta: np.ndarray, fz_N:
     count = step_rows(float(t), np.ascontiguousarray(theta, dtype=np.float64),
                       np.ascontiguousarray(fz_N, dtype=np.float64), float(dt), *b.arrays(),
                       step_parameters(cfg), bool(cfg.complications),
-                      rngs if isinstance(rngs, List) else List(rngs),
+                      rngs if isinstance(rngs, List) else generators(rngs),
                       signed, *records, 0)
     append_events(records, count, events)
     return signed

@@ -3,7 +3,8 @@ as a struct of arrays.
 
 :class:`BatchedRobot` runs one robot per tooth in lockstep (the same command
 ticks, the same clock) with the state of all of them in arrays of shape
-``(n,)``, stepping the rig through :func:`~toothpbd.world.rig_batch.step_teeth`.
+``(n,)``, all the steps of a command tick in one compiled loop (:func:`_steps`, the
+rig's step :func:`~toothpbd.world.rig_batch.step_rows`).
 It computes what N :class:`SimulatedRobot` objects compute, in the same
 order and with the same floats; each robot keeps its own generator (the
 force-sensor noise of its readings and its tooth's cracks), so a trial's run
@@ -20,7 +21,6 @@ import math
 
 import numba
 import numpy as np
-from numba.typed import List
 
 from toothpbd.world.demonstrator import ROCK, Trajectory, TrajectoryBuffer, approach, retreat
 from toothpbd.world.params import RigConfig, RobotConfig
@@ -31,6 +31,7 @@ from toothpbd.world.rig_batch import (
     _min,
     append_events,
     event_records,
+    generators,
     step_parameters,
     step_rows,
 )
@@ -70,7 +71,7 @@ class BatchedRobot:
         self.events = [t.events for t in teeth]
         self.rows = np.arange(n)
         self.rngs = list(self.all_rngs)
-        self._rng_list = List(self.rngs)
+        self._rng_list = generators(self.rngs)
         self._par = step_parameters(self.rig)
         self._approach = TrajectoryBuffer()
         self.t = approach(self._approach, 0.0, c.approach_s, c.dt_s)
@@ -166,8 +167,7 @@ class BatchedRobot:
         keep = ~done
         self.tb = tb.select(keep)
         self.rngs = [g for g, k in zip(self.rngs, keep, strict=True) if k]
-        if self.rngs:
-            self._rng_list = List(self.rngs)
+        self._rng_list = generators(self.rngs)
         self.rows = self.rows[keep]
         for name in ("theta", "omega", "ref", "has_fz", "fz_cmd", "fz_act", "glitch_until",
                      "_torque", "_fy", "_fz", "_h"):
