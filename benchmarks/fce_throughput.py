@@ -221,23 +221,12 @@ def bench_sweep_check(worlds: int = SWEEP_WORLDS) -> None:
     options, each job's values applied to it), on ``worlds`` jobs of
     ``rig.fz_damage_effect`` values; both accept the batch. Hydra's is timed on a tenth
     of the jobs and scaled."""
-    from hydra import initialize_config_dir
-    from hydra._internal.callbacks import Callbacks
-    from hydra.core.global_hydra import GlobalHydra
-    from hydra.types import HydraContext, RunMode
+    from toothpbd.config import sweep_context
 
-    from toothpbd.config import register_configs
-
-    register_configs()
     base = [f"hypothesis={HYPOTHESIS}", "fce.keep_recordings=false"]
     jobs = [[*base, f"rig.fz_damage_effect={0.3 + 0.6 * i / (worlds - 1):.4f}"]
             for i in range(worlds)]
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        hydra = GlobalHydra.instance().hydra
-        cfg = hydra.compose_config("config", base, run_mode=RunMode.MULTIRUN,
-                                   with_log_configuration=False)
-        context = HydraContext(config_loader=hydra.config_loader, callbacks=Callbacks(cfg))
-        # after Hydra's plugin scan, which executes the plugin modules again
+    with sweep_context(*base, conf_dir=REPO / "conf") as (cfg, context):
         from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 
         from hydra_plugins.toothpbd_sweeper.sweeper import ToothpbdSweeper

@@ -7,12 +7,9 @@ import subprocess
 import sys
 
 import pytest
-from hydra._internal.callbacks import Callbacks
-from hydra.core.global_hydra import GlobalHydra
-from hydra.types import HydraContext, RunMode
 
 from conftest import REPO
-from toothpbd.config import register_configs
+from toothpbd.config import sweep_context
 
 BASE = ["hypothesis=h3_fz_crucial"]
 
@@ -20,16 +17,8 @@ BASE = ["hypothesis=h3_fz_crucial"]
 @pytest.fixture(scope="module")
 def sweepers():
     """The toothpbd sweeper and Hydra's basic one, set up on one multirun configuration."""
-    from hydra import initialize_config_dir
-
-    register_configs()
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        hydra = GlobalHydra.instance().hydra
-        cfg = hydra.compose_config("config", BASE, run_mode=RunMode.MULTIRUN,
-                                   with_log_configuration=False)
+    with sweep_context(*BASE, conf_dir=REPO / "conf") as (cfg, context):
         assert cfg.hydra.sweeper._target_.endswith("ToothpbdSweeper")   # conf/config.yaml
-        context = HydraContext(config_loader=hydra.config_loader, callbacks=Callbacks(cfg))
-        # after Hydra's plugin scan, which executes the plugin modules again
         from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 
         from hydra_plugins.toothpbd_sweeper.sweeper import ToothpbdSweeper

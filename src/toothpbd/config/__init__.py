@@ -12,7 +12,8 @@ from toothpbd.config.store import (
     check_selected_yaml,
     load_config,
     register_configs,
+    sweep_context,
 )
 
 __all__ = ["CONF_DIR", "Config", "as_config", "check_config", "check_selected_yaml",
-           "load_config", "register_configs"]
+           "load_config", "register_configs", "sweep_context"]

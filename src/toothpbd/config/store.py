@@ -8,11 +8,13 @@ which composes the same ``conf/`` with the same schema.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import difflib
 import re
 import types
 import typing
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -148,6 +150,29 @@ def load_config(*overrides: str, conf_dir: str | Path | None = None,
         except yaml.YAMLError as exc:
             raise unparsable_config(conf, exc) from exc
     return as_config(composed)
+
+
+@contextlib.contextmanager
+def sweep_context(*overrides: str, conf_dir: str | Path | None = None
+                  ) -> Iterator[tuple[DictConfig, Any]]:
+    """Hydra as ``-m`` sets it up, for code that drives its sweeper (the benchmark of
+    the sweep's check, its tests): the multirun configuration of ``conf/`` with
+    ``overrides``, and the ``HydraContext`` (config loader, callbacks) a sweeper's
+    ``setup`` takes. Plugins imported inside the context are those Hydra instantiates
+    (its plugin scan executes their modules again)."""
+    from hydra._internal.callbacks import Callbacks
+    from hydra.types import HydraContext, RunMode
+
+    conf = Path(conf_dir) if conf_dir is not None else CONF_DIR
+    register_configs(None, conf)
+    hydra = GlobalHydra.instance()
+    if hydra.is_initialized():
+        hydra.clear()
+    with initialize_config_dir(config_dir=str(conf.resolve()), version_base="1.3"):
+        app = GlobalHydra.instance().hydra
+        cfg = app.compose_config("config", list(overrides), run_mode=RunMode.MULTIRUN,
+                                 with_log_configuration=False)
+        yield cfg, HydraContext(config_loader=app.config_loader, callbacks=Callbacks(cfg))
 
 
 def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None) -> None:
