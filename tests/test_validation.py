@@ -306,6 +306,7 @@ def test_an_infinite_value_is_one_problem_not_also_a_unit_or_range_one(tmp_path,
 
 
 @pytest.mark.parametrize(("case", "row"), [("row 10", 10), ("blank lines above", 10),
+                                           ("quoted line breaks above", 10),
                                            ("row 0", 0), ("header a name short", 0)])
 def test_a_csv_row_with_a_cell_too_many_is_named_by_its_row(tmp_path, case, row):
     d = write_small(tmp_path / "ds", fmt="csv")
@@ -317,12 +318,19 @@ def test_a_csv_row_with_a_cell_too_many_is_named_by_its_row(tmp_path, case, row)
     if case == "blank lines above":         # counted by the parser as lines, not rows
         lines[5:5] = ["", "  "]
         lines.insert(0, "")
-    (d / "pose.csv").write_text("\n".join(lines) + "\n")
+    if case == "quoted line breaks above":  # one row over three lines, one of them blank
+        first, rest = lines[3].split(",", 1)
+        lines[3] = f'"{first}\n\n",{rest}'
+    text = "\n".join(lines) + "\n"
+    (d / "pose.csv").write_text(text)
     with pytest.raises(RecordingError) as info:
         validate_demo(d, CFG.validation, CFG.repair, TOPICS)
     [p] = [p for p in info.value.problems if p.file.endswith("pose.csv")]
     assert p.code == "unreadable" and p.row == row
-    assert f"row {row}" in p.message
+    assert f"row {row} " in p.message
+    if case != "header a name short":
+        line = 1 + next(i for i, t in enumerate(text.splitlines()) if t.endswith(",0.5"))
+        assert f"(line {line} of the file) has " in p.message
 
 
 def test_a_null_clock_offset_is_the_optional_key_left_out(tmp_path):

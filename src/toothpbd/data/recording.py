@@ -13,6 +13,7 @@ problems of a demonstration at once.
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import re
@@ -444,15 +445,33 @@ def stream_from_table(table: pa.Table, file: str, stream: str
     return Stream(stream, file, float_frame([cols[c] for c in kept], kept), null), problems
 
 
-def _csv_row_of_line(path: str | Path, line: int) -> int | None:
-    """The data row (0: the first after the header) of the file's ``line`` (from 1, as
-    pandas' parser counts them): blank lines count as lines, not as rows."""
+def _csv_cell_too_many(path: str | Path) -> tuple[int, int, int, int] | None:
+    """The first data row with more cells than the header: ``(row, line, cells,
+    header cells)``; ``row`` from 0 (the first after the header), ``line`` the file's
+    line it starts on (from 1). Rows are read as pandas' parser reads them: a quoted
+    cell may hold line breaks, and blank or blank-looking lines are not rows."""
     try:
-        lines = Path(path).read_text(encoding="utf-8").splitlines()[:line - 1]
-    except (OSError, UnicodeDecodeError):
+        with open(path, newline="", encoding="utf-8") as fh:
+            reader = csv.reader(fh, skipinitialspace=True)
+            header, row, start = None, -1, 1
+            for cells in reader:
+                line, start = start, reader.line_num + 1
+                if not cells or (len(cells) == 1 and not cells[0].strip()):
+                    continue
+                if header is None:
+                    header = len(cells)
+                    continue
+                row += 1
+                if len(cells) > header:
+                    return row, line, len(cells), header
+    except (OSError, UnicodeDecodeError, csv.Error):
         return None
-    before = sum(1 for text in lines if text.strip())   # the header and the rows above
-    return before - 1 if before >= 1 else None
+    return None
+
+
+def _cells_too_many(file: str, row: int, line: int, cells: int, header: int) -> Problem:
+    return Problem(file, "unreadable", f"cannot read CSV: row {row} (line {line} of the file) "
+                   f"has {cells} cells, the header names {header} column(s)", row=row)
 
 
 def read_csv_stream(path: str | Path, stream: str) -> tuple[Stream | None, list[Problem]]:
@@ -467,18 +486,18 @@ def read_csv_stream(path: str | Path, stream: str) -> tuple[Stream | None, list[
     except FileNotFoundError:
         return None, [Problem(file, "missing_file", f"{stream} file not found")]
     except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        ragged = re.search(r"Expected \d+ fields in line (\d+), saw \d+", str(exc))
-        row = _csv_row_of_line(path, int(ragged.group(1))) if ragged else None
-        where = f" (that line is row {row})" if row is not None else ""
-        return None, [Problem(file, "unreadable",
-                              f"cannot read CSV: {str(exc).strip()}{where}", row=row)]
+        ragged = (_csv_cell_too_many(path)
+                  if re.search(r"Expected \d+ fields in line \d+", str(exc)) else None)
+        if ragged is None:
+            return None, [Problem(file, "unreadable", f"cannot read CSV: {str(exc).strip()}")]
+        return None, [_cells_too_many(file, *ragged)]
     if not isinstance(raw.index, pd.RangeIndex):
-        # every row has a cell more than the header names: pandas would take the first
+        # row 0 has a cell more than the header names: pandas would take the first
         # column for an index and shift the others left under the wrong names
-        return None, [Problem(file, "unreadable",
-                              f"cannot read CSV: the header names {len(raw.columns)} "
-                              f"column(s), but row 0 has {len(raw.columns) + 1} cells",
-                              row=0)]
+        ragged = _csv_cell_too_many(path)
+        return None, [_cells_too_many(file, *ragged) if ragged else Problem(
+            file, "unreadable", f"cannot read CSV: the header names {len(raw.columns)} "
+            f"column(s), but row 0 has {len(raw.columns) + 1} cells", row=0)]
     names = [str(c).strip() for c in raw.columns]
     raw.columns = names
     problems = _schema_problems(file, stream, names)
