@@ -176,6 +176,28 @@ def test_the_measures_follow_the_truth_in_every_arm_of_every_shipped_hypothesis(
     assert agree >= 0.9 * trials, (agree, trials)
 
 
+def test_the_slope_ratio_follows_the_truth_in_worlds_it_was_not_tuned_on(tmp_path, models_dir):
+    """H3 (plastic jaw) and H7 (pig jaw), 20 teeth per arm, in each of the rig worlds of
+    ``slope_worlds.UNTUNED_WORLDS``: against the truth sidecar's final slope fraction,
+    the slope ratio's median error is within 0.05 in every arm (a seventh of the rig's
+    loose fraction, 0.35) and within 0.02 in at least 80 % of them; a tooth it does not
+    measure (NaN) is at most 1 in 10 of an arm."""
+    from slope_worlds import HYPOTHESES, UNTUNED_WORLDS, slope_errors
+
+    medians = {}
+    for world, overrides in UNTUNED_WORLDS.items():
+        for hyp in HYPOTHESES:
+            raw = tmp_path / f"{hyp}_{len(medians)}"
+            raw.mkdir()
+            for arm, err in slope_errors(hyp, overrides, 20, models_dir, raw).items():
+                assert err.isna().sum() <= len(err) / 10, (world, hyp, arm)
+                medians[(world, hyp, arm)] = err.median()
+    assert len(medians) == 4 * len(UNTUNED_WORLDS)
+    assert all(abs(m) <= 0.05 for m in medians.values()), medians
+    close = [k for k, m in medians.items() if abs(m) <= 0.02]
+    assert len(close) >= 0.8 * len(medians), medians
+
+
 def test_loosened_is_the_rigs_own_loose():
     """The threshold of "loosened" is the rig's definition of loose, not a value fitted
     to the thesis: changing the rig's changes it."""

@@ -1,0 +1,42 @@
+"""Rig worlds the slope measure was not tuned on, shared by ``tests/test_fce.py`` and
+``benchmarks/slope_worlds.py``: each mechanism the slope ratio reads through scaled,
+other seeds and tooth populations (``docs/fce.md``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from toothpbd.config import load_config
+from toothpbd.data.recording import load_truth
+from toothpbd.experiments.experiment import run_experiment
+from toothpbd.pipeline.reproduce import fce_run
+
+REPO = Path(__file__).resolve().parents[1]
+
+UNTUNED_WORLDS = {
+    "seed 1": ("seed=1",),
+    "damage rates x2": ("rig.plastic_damage_rate=0.8", "rig.damage_rate=2.0"),
+    "sensor noise x2": ("rig.sensor.force_noise_N=0.8", "rig.sensor.torque_noise_Nm=0.06"),
+    "dead zone x2": ("rig.gap_per_damage_rad=0.08", "rig.plastic_gap_per_damage_rad=0.2"),
+    "cracks x2.5": ("rig.crack_rate_per_s=0.2",),
+    "tooth variation x2, seed 2": ("rig.tooth_variation=0.25", "seed=2"),
+    "sensor bias x4": ("rig.sensor.torque_bias_Nm=0.2", "rig.sensor.force_bias_N=2.0"),
+}
+
+HYPOTHESES = ("h3_fz_crucial", "h7_pig_fz_crucial")   # a plastic jaw, a pig jaw
+
+
+def slope_errors(hypothesis: str, overrides: tuple[str, ...], trials: int, models_dir: Path,
+                 raw: Path) -> dict[str, pd.Series]:
+    """Per arm of ``hypothesis`` (``trials`` per arm) in the world of ``overrides``, the
+    slope ratio of each trial minus the truth sidecar's final slope fraction (NaN: not
+    measured); the recordings are written under ``raw``."""
+    cfg = load_config(f"hypothesis={hypothesis}", f"hypothesis.trials={trials}", *overrides,
+                      conf_dir=REPO / "conf")
+    exp = run_experiment(fce_run(cfg, cfg.execution.n_jobs), models_dir, raw)
+    t = exp.trials.set_index("trial_id")
+    truth = pd.Series({tid: load_truth(raw, tid)["outcome"]["final_lingual_slope_fraction"]
+                       for tid in t.index})
+    return {str(arm): err for arm, err in (t["slope_ratio"] - truth).groupby(t["arm"])}
