@@ -6,11 +6,14 @@ import json
 import subprocess
 import sys
 
+import numpy as np
+import pandas as pd
 import pytest
 
 from conftest import REPO, write_small
 from toothpbd.cli import EXIT_INVALID, EXIT_OK, EXIT_USAGE, info_table
 from toothpbd.cli import main as cli
+from toothpbd.io import write_parquet
 
 
 def run_stage(stage: str, cwd, *overrides: str) -> subprocess.CompletedProcess:
@@ -39,6 +42,42 @@ def test_validate_and_info_reach_the_verdict_of_the_transform_stage(tmp_path, ov
     flags = [] if override is None else ["-o", override]
     assert cli(["validate", str(tmp_path / "data/raw/mylab"), *flags]) == verdict
     assert cli(["info", str(tmp_path / "data/raw/mylab"), *flags]) == EXIT_OK
+
+
+def _pose_still(columns, jitter):
+    """The pose columns ``columns`` held at their first value, plus a normal jitter of
+    ``jitter`` (m or rad)."""
+    def edit(demo):
+        path = demo / "pose.parquet"
+        df = pd.read_parquet(path)
+        rng = np.random.default_rng(0)
+        for c in columns:
+            df[c] = df[c].iloc[0] + (rng.normal(0.0, jitter, len(df)) if jitter else 0.0)
+        write_parquet(df, path)
+    return edit
+
+
+@pytest.mark.parametrize("edit, codes", [
+    # the handle held still: the format checks pass, the analysis finds no rocking
+    (_pose_still(["x_m", "y_m", "z_m", "a_rad", "b_rad", "c_rad"], 1e-6),
+     {"no_rocking", "over_trimmed", "too_few_primitives"}),
+    # the positions exact constants: so is each tooth-frame position channel
+    (_pose_still(["x_m", "y_m", "z_m"], 0.0), {"constant_channel"}),
+])
+def test_validate_rejects_what_the_transform_stage_rejects_in_its_analysis(
+        tmp_path, capsys, edit, codes):
+    demo = write_small(tmp_path / "data/raw/mylab")
+    edit(demo)
+    stage = run_stage("transform", tmp_path, "dataset=mylab")
+    assert stage.returncode == 1, stage.stderr
+    assert any(f"[{c}]" in stage.stderr for c in codes), stage.stderr
+    capsys.readouterr()
+    assert cli(["validate", "--json", str(tmp_path / "data/raw/mylab")]) == EXIT_INVALID
+    [item] = json.loads(capsys.readouterr().out)
+    found = [q for q in item["problems"] if q["severity"] == "error"]
+    assert found and all(q["file"] == str(demo) for q in found)
+    assert all("the transform stage rejects it" in q["message"] for q in found)
+    assert {q["code"] for q in found} <= {c for c in codes if f"[{c}]" in stage.stderr}
 
 
 def test_info_prints_a_table_and_json_on_request(tmp_path, capsys):

@@ -705,6 +705,29 @@ def test_one_demonstration_of_a_dataset_is_ingested_alone_with_or_without_the_su
             ingest_dataset(ds, CFG.validation, CFG.repair, CFG.align, TOPICS, only=[name])
 
 
+def test_a_dataset_whose_only_metadata_files_are_misnamed_says_so(tmp_path, capsys):
+    """Every demonstration's ``setup.yaml`` named ``setup.yml``: no demonstration, and the
+    stages' and ``validate``'s messages name the folders and the file name they need."""
+    from toothpbd.cli import main as cli
+    from toothpbd.data.ingest import ingest_dataset
+
+    ds = tmp_path / "ds"
+    ds.mkdir()
+    for name in ("demo_00", "demo_01"):
+        write_small(tmp_path / name).rename(ds / name)
+        (ds / name / "setup.yaml").rename(ds / name / "setup.yml")
+    with pytest.raises(DatasetError) as info:
+        ingest_dataset(ds, CFG.validation, CFG.repair, CFG.align, TOPICS)
+    message = str(info.value)
+    assert "holds no demonstration" in message
+    assert "must be named setup.yaml" in message
+    names = sorted(p.name for p in ds.iterdir())
+    assert all(f"{n}/ holds setup.yml" in message for n in names) and len(names) == 2
+    assert cli(["validate", str(ds)]) == 1
+    out = capsys.readouterr().out
+    assert f"{names[0]}/ holds setup.yml" in out and "must be named setup.yaml" in out
+
+
 # ------------------------------------------------------- every setting checked
 
 @pytest.mark.parametrize(("override", "key"), [

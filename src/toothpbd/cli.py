@@ -39,6 +39,7 @@ from toothpbd.data.recording import (
     STREAMS,
     find_rosbag,
     list_demos,
+    no_demonstration,
     read_csv_stream,
     read_parquet_stream,
     read_setup,
@@ -53,7 +54,7 @@ from toothpbd.data.validation import (
     errors,
     inspect_demo,
 )
-from toothpbd.errors import ConfigError, DatasetError, Problem, ToothpbdError
+from toothpbd.errors import ConfigError, DatasetError, Problem, RecordingError, ToothpbdError
 
 #: exit codes of every command (module docstring, README "Command line")
 EXIT_OK, EXIT_INVALID, EXIT_USAGE = 0, 1, 2
@@ -108,6 +109,24 @@ def _config(args: argparse.Namespace) -> Config:
     return cfg
 
 
+def _transform_problems(d: Path, cfg: Config, topics: dict[str, str]) -> list[Problem]:
+    """The rejections of the ``transform`` stage's analysis (Ch 4: no rocking, too few
+    primitives, a constant tooth-frame channel, trimmed too far) of the valid
+    demonstration ``d``, as the stage makes them, with the directory for their file."""
+    from toothpbd.analysis.analyse import analyse_demo
+    from toothpbd.data.ingest import ingest_dataset
+
+    try:
+        ing = ingest_dataset(d.parent, cfg.validation, cfg.repair, cfg.align, topics,
+                             only=[d.name], survey=False, plausibility=False)
+        analyse_demo(d.name, ing.samples, ing.setups[d.name], cfg.transform)
+    except RecordingError as exc:
+        return [dataclasses.replace(q, file=str(d),
+                                    message=f"the transform stage rejects it: {q.message}")
+                for q in exc.problems]
+    return []
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
     cfg = _config(args)
     vcfg, rcfg = cfg.validation, cfg.repair
@@ -124,7 +143,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
             items = [(path, "file", _check_file(path, vcfg))]
         elif not demos:
             items = [(path, "dataset", [Problem(
-                str(path), "missing_file", "no demonstration (no sub-directory with setup.yaml)")])]
+                str(path), "missing_file", f"no demonstration: {no_demonstration(path)}")])]
         else:
             items = []
             if not (path / SETUP_FILE).exists():
@@ -134,6 +153,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
                     items.append((path, "dataset", surveyed))
             for d in demos:
                 _, problems, _, _ = inspect_demo(d, vcfg, rcfg, topics)
+                if not errors(problems):
+                    problems += _transform_problems(d, cfg, topics)
                 items.append((d, "demonstration", problems))
         for p, kind, problems in items:
             report.append({"path": str(p), "kind": kind, "valid": not errors(problems),
@@ -225,7 +246,7 @@ def cmd_info(args: argparse.Namespace) -> int:
         demos = _demo_dirs(path) if path.exists() else []
         if not demos:
             missing.append(raw)
-            print(f"info: {raw}: no demonstration found (no directory with setup.yaml)",
+            print(f"info: {raw}: no demonstration found: {no_demonstration(path)}",
                   file=sys.stderr)
             continue
         rows += [_info_row(d, cfg, topics) for d in demos]

@@ -139,7 +139,9 @@ def _check_channels(demo_id: str, values: np.ndarray) -> None:
         column = values[:, COLUMN[name]]
         if np.ptp(column) == 0.0:
             raise _bad(demo_id, "constant_channel",
-                       f"channel {name} is constant ({column[0]:g}) over the whole recording")
+                       f"the tooth-frame channel {name} (Eq (4-1)-(4-5), computed from the "
+                       f"pose and wrench streams) is constant ({column[0]:g}) over the whole "
+                       "recording")
 
 
 def _resample_and_filter(t_raw: np.ndarray, values: np.ndarray, cfg: TransformConfig

@@ -15,7 +15,13 @@ import pandas as pd
 
 from toothpbd.data.alignment import SAMPLE_COLUMNS, align_streams
 from toothpbd.data.params import AlignConfig, RepairConfig, ValidationConfig
-from toothpbd.data.recording import Recording, Setup, list_demos, survey_dataset
+from toothpbd.data.recording import (
+    Recording,
+    Setup,
+    list_demos,
+    no_demonstration,
+    survey_dataset,
+)
 from toothpbd.data.validation import apply_strict, errors, inspect_demo, warnings
 from toothpbd.errors import DatasetError, Problem, RecordingError
 
@@ -89,8 +95,8 @@ def ingest_dataset(
     demos = sorted({*list_demos(dataset_dir, only),
                     *(dataset_dir / n for n in loaded or {} if only is None or n in only)})
     if not demos:
-        raise DatasetError(f"dataset directory {dataset_dir} holds no demonstration "
-                           "(no sub-directory with a setup.yaml)")
+        raise DatasetError(f"dataset directory {dataset_dir} holds no demonstration: "
+                           f"{no_demonstration(dataset_dir)}")
     surveyed = apply_strict(survey_dataset(dataset_dir), vcfg) if survey else []
     problems: list[Problem] = errors(surveyed)
     noted: list[Problem] = warnings(surveyed)

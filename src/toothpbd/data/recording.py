@@ -874,14 +874,37 @@ def survey_dataset(dataset_dir: str | Path) -> list[Problem]:
                                     "not read: a dataset holds demonstration directories only",
                                     severity="warning"))
         elif not (p / SETUP_FILE).exists():
-            near = sorted(q.name for q in p.iterdir()
-                          if q.is_file() and q.stem.lower() == "setup" and q.name != SETUP_FILE)
+            near = _misnamed_setup(p)
             hint = (f"; it holds {', '.join(near)}: the metadata file must be named setup.yaml"
                     if near else "")
             problems.append(Problem(str(p), "unread_directory",
                                     f"not read as a demonstration: no setup.yaml{hint}",
                                     severity="warning"))
     return problems
+
+
+def no_demonstration(dataset_dir: str | Path) -> str:
+    """Why ``dataset_dir`` holds no demonstration, for its error: no sub-directory holds a
+    ``setup.yaml``; those that hold a metadata file of another name named (up to three)."""
+    dataset_dir = Path(dataset_dir)
+    misnamed = ([f"{p.name}/ holds {', '.join(_misnamed_setup(p))}"
+                 for p in sorted(dataset_dir.iterdir())
+                 if p.is_dir() and not p.name.startswith(".") and _misnamed_setup(p)]
+                if dataset_dir.is_dir() else [])
+    text = "no sub-directory with a setup.yaml"
+    if misnamed:
+        more = f" (and {len(misnamed) - 3} more)" if len(misnamed) > 3 else ""
+        text += f"; {'; '.join(misnamed[:3])}{more}: the metadata file must be named setup.yaml"
+    return text
+
+
+def _misnamed_setup(demo_dir: Path) -> list[str]:
+    """The files of ``demo_dir`` that look like its metadata file under another name
+    (``setup.yml``, ``Setup.yaml``, …), when it has no ``setup.yaml``."""
+    if (demo_dir / SETUP_FILE).exists():
+        return []
+    return sorted(q.name for q in demo_dir.iterdir()
+                  if q.is_file() and q.stem.lower() == "setup" and q.name != SETUP_FILE)
 
 
 def is_demo_dir(p: Path) -> bool:
