@@ -80,6 +80,41 @@ def test_validate_rejects_what_the_transform_stage_rejects_in_its_analysis(
     assert {q["code"] for q in found} <= {c for c in codes if f"[{c}]" in stage.stderr}
 
 
+def test_a_dataset_outside_data_raw_is_selected_by_overriding_raw_root(tmp_path):
+    """Recordings under another root, no ``conf/dataset/<name>.yaml``: ``paths.raw_root=``
+    on the command line registers the datasets under it, as ``conf/config.yaml``'s does."""
+    from toothpbd.config import load_config
+
+    root = tmp_path / "elsewhere"
+    write_small(root / "extlab")
+    stage = run_stage("transform", tmp_path, f"paths.raw_root={root}", "dataset=extlab")
+    assert stage.returncode == 0, stage.stderr
+    assert "extlab: 1 demonstrations" in stage.stdout
+    cfg = load_config(f"paths.raw_root={root}", "dataset=extlab")
+    assert (cfg.dataset.name, cfg.paths.raw_root) == ("extlab", str(root))
+    assert cfg.dataset.generator is None
+
+
+def test_the_commands_compose_the_conf_of_the_working_directory(tmp_path, monkeypatch,
+                                                                 capsys):
+    """A checkout's ``conf/`` in the working directory is the one ``validate`` composes
+    (here one whose ``validation.min_rows`` the recording does not meet); elsewhere, the
+    package's own."""
+    import shutil
+
+    demo = write_small(tmp_path / "ds")
+    monkeypatch.chdir(tmp_path)
+    assert cli(["validate", str(demo)]) == EXIT_OK
+    shutil.copytree(REPO / "conf", tmp_path / "conf")
+    text = (tmp_path / "conf" / "config.yaml").read_text()
+    assert text.count("\n  min_rows: 50\n") == 1
+    (tmp_path / "conf" / "config.yaml").write_text(
+        text.replace("\n  min_rows: 50\n", "\n  min_rows: 100000\n"))
+    capsys.readouterr()
+    assert cli(["validate", str(demo)]) == EXIT_INVALID
+    assert "[too_short]" in capsys.readouterr().out
+
+
 def test_info_prints_a_table_and_json_on_request(tmp_path, capsys):
     write_small(tmp_path / "ds", seed=1)
     assert cli(["info", str(tmp_path / "ds")]) == EXIT_OK

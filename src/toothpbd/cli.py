@@ -33,6 +33,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 from toothpbd import __version__
 from toothpbd.config import Config, check_config, load_config
+from toothpbd.config.store import CONF_DIR
 from toothpbd.data.params import ValidationConfig
 from toothpbd.data.recording import (
     SETUP_FILE,
@@ -104,9 +105,16 @@ def _config(args: argparse.Namespace) -> Config:
             overrides.append(f"{key}={value}")
     if getattr(args, "drop_duplicate_rows", False):
         overrides.append("repair.drop_duplicate_rows=true")
-    cfg = load_config(*overrides)
+    cfg = load_config(*overrides, conf_dir=conf_dir())
     check_config(cfg)
     return cfg
+
+
+def conf_dir() -> Path:
+    """The ``conf/`` the commands compose: the working directory's, as a stage script run
+    there composes its checkout's; else (no ``conf/config.yaml`` there) the package's."""
+    here = Path.cwd() / "conf"
+    return here if (here / "config.yaml").is_file() else CONF_DIR
 
 
 def _transform_problems(d: Path, cfg: Config, topics: dict[str, str]) -> list[Problem]:

@@ -47,6 +47,17 @@ def configured_raw_root(conf_dir: str | Path | None = None) -> Path:
     return Path(yaml.safe_load((conf / "config.yaml").read_text())["paths"]["raw_root"])
 
 
+def raw_root_override(overrides: list[str] | tuple[str, ...]) -> str | None:
+    """The value of the last ``paths.raw_root=...`` among command-line ``overrides`` (the
+    one Hydra applies), for registering the datasets under it; None if none sets it."""
+    value = None
+    for o in overrides:
+        m = re.fullmatch(r"(?:\+\+|\+)?paths\.raw_root=(.*)", o.strip())
+        if m:
+            value = m.group(1).strip().strip("'\"")
+    return value or None
+
+
 def register_configs(raw_root: str | Path | None = None,
                      conf_dir: str | Path | None = None) -> None:
     """Register the schema, and every dataset directory that has no YAML of its own.
@@ -54,8 +65,9 @@ def register_configs(raw_root: str | Path | None = None,
     A lab's recordings under ``<raw_root>/<name>/`` are then selectable as
     ``dataset=<name>`` without writing a config file (a recorded dataset: no
     generator). ``raw_root`` defaults to ``paths.raw_root`` of ``conf/config.yaml``,
-    relative to the working directory (the repository root under ``dvc repro``);
-    ``conf_dir`` defaults to the repository's ``conf/``.
+    relative to the working directory (the repository root under ``dvc repro``), or
+    the value a command line gives it (:func:`raw_root_override`); ``conf_dir``
+    defaults to the repository's ``conf/``.
     """
     cs = ConfigStore.instance()
     cs.store(name="config_schema", node=Config)
@@ -139,7 +151,7 @@ def load_config(*overrides: str, conf_dir: str | Path | None = None,
     schema), for use outside a Hydra app.
     """
     conf = Path(conf_dir) if conf_dir is not None else CONF_DIR
-    register_configs(raw_root, conf)
+    register_configs(raw_root if raw_root is not None else raw_root_override(overrides), conf)
     check_selected_yaml(list(overrides), conf)   # the file the overrides select, named
     hydra = GlobalHydra.instance()
     if hydra.is_initialized():
