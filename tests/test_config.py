@@ -229,6 +229,33 @@ def test_a_key_the_schema_does_not_declare_is_named_with_its_file_and_line(
         "did you mean" not in str(err.value)
 
 
+@pytest.mark.parametrize(("file", "old", "new", "key", "kind"), [
+    ("hypothesis/h3_fz_crucial.yaml", "paired: true", 'paired: "no"', "hypothesis.paired",
+     "bool"),
+    ("hypothesis/h3_fz_crucial.yaml", "trials: 20", "trials: '10'", "hypothesis.trials", "int"),
+    ("hypothesis/h3_fz_crucial.yaml", "min_effect: 0.25", 'min_effect: "0.25"',
+     "hypothesis.min_effect", "float"),
+    ("rig/default.yaml", "crack_rate_per_s: 0.08", "crack_rate_per_s: '0.08'",
+     "rig.crack_rate_per_s", "float"),
+])
+def test_a_boolean_or_number_written_as_quoted_text_is_named(tmp_path, file, old, new, key,
+                                                             kind):
+    """OmegaConf would read ``paired: "no"`` as false and ``trials: '10'`` as 10 without a
+    word; the error names the key, the text, the file and its line, and the type."""
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf", conf)
+    path = conf / file
+    text = path.read_text()
+    assert text.count(old) == 1
+    path.write_text(text.replace(old, new))
+    line = 1 + path.read_text()[:path.read_text().index(new)].count("\n")
+    with pytest.raises(ConfigError) as err:
+        load_config("hypothesis=h3_fz_crucial", conf_dir=conf)
+    assert err.value.key == key
+    assert f"{path}, line {line}" in str(err.value) and f"is a {kind}" in str(err.value)
+    assert repr(new.split(": ")[1].strip("'\"")) in str(err.value)
+
+
 def test_the_key_check_leaves_hydra_s_own_keys_and_package_headers_alone(tmp_path):
     """A group file inheriting another (``defaults``) and one placed by a ``# @package``
     header compose as Hydra composes them; under ``_global_`` a misspelled key is still

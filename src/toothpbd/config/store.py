@@ -266,6 +266,7 @@ def check_keys(path: Path, group: str) -> None:
         return
     node = yaml.compose(text, Loader=_UniqueKeyLoader)
     hydra_keys = ("defaults", "hydra") if prefix == "" else ("defaults",)
+    where = "docs/fce.md" if prefix.startswith("hypothesis") else "docs/configuration.md"
     for key, line, value, known in _undeclared(node, schema, prefix):
         own = key[len(prefix) + 1:] if prefix else key      # the key as the file spells it
         if re.split(r"[.\[]", own)[0] in hydra_keys:
@@ -273,15 +274,35 @@ def check_keys(path: Path, group: str) -> None:
         name = key.rsplit(".", 1)[-1]
         near = difflib.get_close_matches(name, known, n=1)
         hint = f"; did you mean {near[0]!r}?" if near else "."
-        where = "docs/fce.md" if key.startswith("hypothesis.") else "docs/configuration.md"
         raise ConfigError(key, value, f"is not a setting ({path}, line {line}){hint} "
                           f"The settings here: {', '.join(sorted(known))} ({where})")
+    for key, line, text, kind in _quoted_scalars(node, schema, prefix):
+        raise ConfigError(key, text, f"is quoted text in {path}, line {line}, where the "
+                          f"setting is a {kind}: write it without quotes ({where})")
 
 
 def _undeclared(node: Any, schema: Any, key: str) -> list[tuple[str, int, Any, list[str]]]:
     """(dotted key, line, value, the declared keys beside it) of every key of the YAML
     ``node`` that the dataclass ``schema`` (or one nested in it) does not declare;
     a field typed ``Any`` is not looked into."""
+    return [(name, line, yaml.safe_load(yaml.serialize(v_node)), known)
+            for name, line, v_node, _, known in _walk(node, schema, key) if known is not None]
+
+
+def _quoted_scalars(node: Any, schema: Any, key: str) -> list[tuple[str, int, str, str]]:
+    """(dotted key, line, text, type) of every boolean or number of the schema that the
+    YAML ``node`` gives as quoted text (``paired: "no"``, ``trials: "10"``), which
+    OmegaConf would convert without a word."""
+    return [(name, line, v_node.value, kind.__name__)
+            for name, line, v_node, kind, known in _walk(node, schema, key)
+            if known is None and kind in (bool, int, float)
+            and isinstance(v_node, yaml.ScalarNode) and v_node.style in ("'", '"')]
+
+
+def _walk(node: Any, schema: Any, key: str) -> list[tuple[str, int, Any, Any, list[str] | None]]:
+    """(dotted key, line, value node, declared type, None) of every key of the YAML
+    ``node`` that the dataclass ``schema`` (or one nested in it) declares as a leaf, and
+    (…, None, the declared keys beside it) of every key it does not declare."""
     args = [a for a in typing.get_args(schema) if a is not type(None)]
     if typing.get_origin(schema) in (typing.Union, types.UnionType) and len(args) == 1:
         schema = args[0]
@@ -293,16 +314,17 @@ def _undeclared(node: Any, schema: Any, key: str) -> list[tuple[str, int, Any, l
                 continue
             name = f"{key}.{k_node.value}" if key else k_node.value
             if k_node.value in hints:
-                found += _undeclared(v_node, hints[k_node.value], name)
+                found += _walk(v_node, hints[k_node.value], name)
             else:
-                value = yaml.safe_load(yaml.serialize(v_node))
-                found.append((name, k_node.start_mark.line + 1, value, list(hints)))
+                found.append((name, k_node.start_mark.line + 1, v_node, None, list(hints)))
     elif origin is list and isinstance(node, yaml.SequenceNode):
         for i, item in enumerate(node.value):
-            found += _undeclared(item, typing.get_args(schema)[0], f"{key}[{i}]")
+            found += _walk(item, typing.get_args(schema)[0], f"{key}[{i}]")
     elif origin is dict and isinstance(node, yaml.MappingNode):
         for k_node, v_node in node.value:
-            found += _undeclared(v_node, typing.get_args(schema)[1], f"{key}.{k_node.value}")
+            found += _walk(v_node, typing.get_args(schema)[1], f"{key}.{k_node.value}")
+    elif isinstance(node, yaml.ScalarNode):
+        found.append((key, node.start_mark.line + 1, node, schema, None))
     return found
 
 
