@@ -69,6 +69,9 @@ def _with(h, **kw):
     # F_z's peak is the trend's larger end plus the oscillation: the end set is named
     ({"arms": [ArmConfig("a", {"fz_trend_min_N": -45.0})]},
      "hypothesis.arms[0].policy.fz_trend_min_N"),
+    # ... or the oscillation, when that is what the arm sets (the end is fce.policy's)
+    ({"arms": [ArmConfig("a", {"fz_oscillation_N": 30.0})]},
+     "hypothesis.arms[0].policy.fz_oscillation_N"),
 ])
 def test_bad_hypotheses_are_rejected_naming_the_key(kw, key):
     with pytest.raises(ConfigError) as err:

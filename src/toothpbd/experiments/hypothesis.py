@@ -11,6 +11,7 @@ import dataclasses
 import difflib
 import math
 import re
+from collections.abc import Collection
 from typing import Any
 
 from toothpbd.errors import ConfigError
@@ -37,11 +38,22 @@ def _coerce(key: str, value: Any, default: Any) -> Any:
 
 
 
-def check_policy(p: FcePolicyConfig, robot: RobotConfig, rig: RigConfig, key: str) -> None:
-    """Reject a policy that the robot must not run, naming the key."""
+def check_policy(p: FcePolicyConfig, robot: RobotConfig, rig: RigConfig, key: str,
+                 own: Collection[str] | None = None) -> None:
+    """Reject a policy that the robot must not run, naming the key.
+
+    ``own``: the factors an arm sets, named under ``key``; the others are named as
+    ``fce.policy``'s. None: every factor is named under ``key``. Where several factors
+    together break a limit, the one named is one the arm sets, if any."""
+
+    def where(name: str) -> str:
+        return f"{key}.{name}" if own is None or name in own else f"fce.policy.{name}"
+
+    def pick(*names: str) -> str:
+        return next((n for n in names if own is not None and n in own), names[0])
 
     def bad(name: str, value: Any, reason: str) -> ConfigError:
-        return ConfigError(f"{key}.{name}", value, reason)
+        return ConfigError(where(name), value, reason)
 
     if p.jaw not in ("plastic", "pig"):
         raise bad("jaw", p.jaw, "must be 'plastic' or 'pig'")
@@ -64,7 +76,8 @@ def check_policy(p: FcePolicyConfig, robot: RobotConfig, rig: RigConfig, key: st
         raise bad("half_goal_primitives", p.half_goal_primitives, "must be >= 0")
     speed = (p.lingual_goal_rad + p.buccal_goal_rad) / p.primitive_duration_s
     if speed > robot.max_velocity_rad_s:
-        raise bad("primitive_duration_s", p.primitive_duration_s,
+        name = pick("primitive_duration_s", "lingual_goal_rad", "buccal_goal_rad")
+        raise bad(name, getattr(p, name),
                   f"moving {p.lingual_goal_rad + p.buccal_goal_rad:g} rad from goal to goal in "
                   f"it needs {speed:.3g} rad/s on average, above robot.max_velocity_rad_s="
                   f"{robot.max_velocity_rad_s}")
@@ -74,10 +87,12 @@ def check_policy(p: FcePolicyConfig, robot: RobotConfig, rig: RigConfig, key: st
         if p.fz_mode == "constant":
             name, how = "fz_constant_N", ""
         else:
-            # the trend's larger end plus the oscillation: the key named is that end
-            name = ("fz_trend_min_N" if abs(p.fz_trend_min_N) >= abs(p.fz_trend_max_N)
-                    else "fz_trend_max_N")
-            how = f" (|{name}| + fz_oscillation_N={p.fz_oscillation_N:g})"
+            # the trend's larger end plus the oscillation
+            end = ("fz_trend_min_N" if abs(p.fz_trend_min_N) >= abs(p.fz_trend_max_N)
+                   else "fz_trend_max_N")
+            name = pick(end, "fz_oscillation_N")
+            how = (f" (|{end}|={abs(getattr(p, end)):g} + "
+                   f"fz_oscillation_N={p.fz_oscillation_N:g})")
         raise bad(name, getattr(p, name), f"F_z would reach {peak:g} N{how}, above "
                   f"robot.max_fz_N={robot.max_fz_N}")
     if p.fz_oscillation_N < 0:
@@ -136,8 +151,7 @@ def arm_policies(cfg: FceRun, reachable: bool = True) -> list[FcePolicyConfig]:
             values[k] = _coerce(key, v, known[k])
         base = dataclasses.replace(cfg.fce.policy)
         p = dataclasses.replace(base, **values)
-        check_policy(p, cfg.robot, cfg.rig, f"hypothesis.arms[{i}].policy" if values
-                     else "fce.policy")
+        check_policy(p, cfg.robot, cfg.rig, f"hypothesis.arms[{i}].policy", own=values)
         # a measure of the recording needs its analysis; an observation does not
         if h.criterion.measure not in OBSERVATIONS \
                 and p.max_primitives < cfg.transform.min_primitives:
