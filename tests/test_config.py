@@ -237,11 +237,14 @@ def test_a_key_the_schema_does_not_declare_is_named_with_its_file_and_line(
      "hypothesis.min_effect", "float"),
     ("rig/default.yaml", "crack_rate_per_s: 0.08", "crack_rate_per_s: '0.08'",
      "rig.crack_rate_per_s", "float"),
+    # plain text that is no number: OmegaConf refuses it, without the file's line
+    ("hypothesis/h3_fz_crucial.yaml", "trials: 20", "trials: ten", "hypothesis.trials", "int"),
 ])
 def test_a_boolean_or_number_written_as_quoted_text_is_named(tmp_path, file, old, new, key,
                                                              kind):
     """OmegaConf would read ``paired: "no"`` as false and ``trials: '10'`` as 10 without a
-    word; the error names the key, the text, the file and its line, and the type."""
+    word, and name no line for ``trials: ten``; the error names the key, the text, the
+    file and its line, and the type."""
     conf = tmp_path / "conf"
     shutil.copytree(REPO / "conf", conf)
     path = conf / file

@@ -276,9 +276,10 @@ def check_keys(path: Path, group: str) -> None:
         hint = f"; did you mean {near[0]!r}?" if near else "."
         raise ConfigError(key, value, f"is not a setting ({path}, line {line}){hint} "
                           f"The settings here: {', '.join(sorted(known))} ({where})")
-    for key, line, text, kind in _quoted_scalars(node, schema, prefix):
-        raise ConfigError(key, text, f"is quoted text in {path}, line {line}, where the "
-                          f"setting is a {kind}: write it without quotes ({where})")
+    for key, line, text, kind, quoted in _text_for_number(node, schema, prefix):
+        fix = "write it without quotes" if quoted else f"write a {kind}"
+        raise ConfigError(key, text, f"is {'quoted ' if quoted else ''}text in {path}, line "
+                          f"{line}, where the setting is a {kind}: {fix} ({where})")
 
 
 def _undeclared(node: Any, schema: Any, key: str) -> list[tuple[str, int, Any, list[str]]]:
@@ -289,14 +290,28 @@ def _undeclared(node: Any, schema: Any, key: str) -> list[tuple[str, int, Any, l
             for name, line, v_node, _, known in _walk(node, schema, key) if known is not None]
 
 
-def _quoted_scalars(node: Any, schema: Any, key: str) -> list[tuple[str, int, str, str]]:
-    """(dotted key, line, text, type) of every boolean or number of the schema that the
-    YAML ``node`` gives as quoted text (``paired: "no"``, ``trials: "10"``), which
-    OmegaConf would convert without a word."""
-    return [(name, line, v_node.value, kind.__name__)
-            for name, line, v_node, kind, known in _walk(node, schema, key)
-            if known is None and kind in (bool, int, float)
-            and isinstance(v_node, yaml.ScalarNode) and v_node.style in ("'", '"')]
+def _text_for_number(node: Any, schema: Any, key: str) -> list[tuple[str, int, str, str, bool]]:
+    """(dotted key, line, text, type, quoted) of every boolean or number of the schema
+    that the YAML ``node`` gives as text: quoted (``paired: "no"``, ``trials: "10"``),
+    which OmegaConf would convert without a word, or plain text that is no number
+    (``trials: ten``), which it refuses without the file's line."""
+    found = []
+    for name, line, v_node, kind, known in _walk(node, schema, key):
+        if known is not None or kind not in (bool, int, float) \
+                or not isinstance(v_node, yaml.ScalarNode):
+            continue
+        quoted = v_node.style in ("'", '"')
+        if quoted or (v_node.tag == "tag:yaml.org,2002:str" and not _is_number(v_node.value)):
+            found.append((name, line, v_node.value, kind.__name__, quoted))
+    return found
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _walk(node: Any, schema: Any, key: str) -> list[tuple[str, int, Any, Any, list[str] | None]]:
