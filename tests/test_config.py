@@ -259,6 +259,26 @@ def test_a_boolean_or_number_written_as_quoted_text_is_named(tmp_path, file, old
     assert repr(new.split(": ")[1].strip("'\"")) in str(err.value)
 
 
+@pytest.mark.parametrize(("old", "new", "key", "what"), [
+    ("  counts: [[9, 10], [0, 5]]", "  counts: [9, 10]", "hypothesis.thesis.counts[0]", "a list"),
+])
+def test_a_single_value_where_a_list_or_mapping_belongs_is_named(tmp_path, old, new, key,
+                                                                  what):
+    """OmegaConf refuses ``counts: [9, 10]`` (pairs meant) naming ``full_key: 0``; the
+    error names the key, the file and its line."""
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf", conf)
+    path = conf / "hypothesis" / "h3_fz_crucial.yaml"
+    text = path.read_text()
+    assert text.count(old) == 1
+    path.write_text(text.replace(old, new))
+    line = 1 + path.read_text()[:path.read_text().index(new)].count("\n")
+    with pytest.raises(ConfigError) as err:
+        load_config("hypothesis=h3_fz_crucial", conf_dir=conf)
+    assert err.value.key == key
+    assert f"{path}, line {line}, where the setting is {what}" in str(err.value)
+
+
 def test_the_key_check_leaves_hydra_s_own_keys_and_package_headers_alone(tmp_path):
     """A group file inheriting another (``defaults``) and one placed by a ``# @package``
     header compose as Hydra composes them; under ``_global_`` a misspelled key is still

@@ -276,6 +276,9 @@ def check_keys(path: Path, group: str) -> None:
         hint = f"; did you mean {near[0]!r}?" if near else "."
         raise ConfigError(key, value, f"is not a setting ({path}, line {line}){hint} "
                           f"The settings here: {', '.join(sorted(known))} ({where})")
+    for key, line, value, what in _scalar_for_container(node, schema, prefix):
+        raise ConfigError(key, value, f"is a single value in {path}, line {line}, where the "
+                          f"setting is {what} ({where})")
     for key, line, text, kind, quoted in _text_for_number(node, schema, prefix):
         fix = "write it without quotes" if quoted else f"write a {kind}"
         raise ConfigError(key, text, f"is {'quoted ' if quoted else ''}text in {path}, line "
@@ -303,6 +306,20 @@ def _text_for_number(node: Any, schema: Any, key: str) -> list[tuple[str, int, s
         quoted = v_node.style in ("'", '"')
         if quoted or (v_node.tag == "tag:yaml.org,2002:str" and not _is_number(v_node.value)):
             found.append((name, line, v_node.value, kind.__name__, quoted))
+    return found
+
+
+def _scalar_for_container(node: Any, schema: Any, key: str) -> list[tuple[str, int, Any, str]]:
+    """(dotted key, line, value, what the schema declares) of every single value the YAML
+    ``node`` gives where the schema declares a list or a mapping (``counts: [9, 10]``
+    where ``[[9, 10], [0, 5]]`` is meant), which OmegaConf refuses naming no key."""
+    found = []
+    for name, line, v_node, kind, known in _walk(node, schema, key):
+        container = typing.get_origin(kind) in (list, dict) or dataclasses.is_dataclass(kind)
+        if known is None and container and isinstance(v_node, yaml.ScalarNode) \
+                and v_node.tag != "tag:yaml.org,2002:null":
+            what = "a list" if typing.get_origin(kind) is list else "a mapping"
+            found.append((name, line, yaml.safe_load(yaml.serialize(v_node)), what))
     return found
 
 
