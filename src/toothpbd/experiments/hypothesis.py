@@ -199,10 +199,11 @@ def arm_policies(cfg: FceRun, reachable: bool = True) -> list[FcePolicyConfig]:
     if len(h.arms) == 1:
         for key, value in (("min_effect", h.min_effect), ("paired", h.paired)):
             if value is not None:
+                plan = ("; `toothpbd plan` takes the effect to plan for from "
+                        "plan.min_effect" if key == "min_effect" else "")
                 raise ConfigError(f"hypothesis.{key}", value,
                                   "belongs to a two-arm hypothesis; a one-arm one compares "
-                                  f"its rate with p0 (remove {key}; `toothpbd plan` takes "
-                                  "the effect to plan for from plan.min_effect)")
+                                  f"its rate with p0 (remove {key}{plan})")
     if len(h.arms) == 2 and h.p0 is not None:
         raise ConfigError("hypothesis.p0", h.p0, "is the reference rate of a one-arm "
                           "hypothesis; a two-arm one compares its arms (remove p0)")
