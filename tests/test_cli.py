@@ -115,6 +115,17 @@ def test_the_commands_compose_the_conf_of_the_working_directory(tmp_path, monkey
     assert "[too_short]" in capsys.readouterr().out
 
 
+def test_validate_and_info_take_the_demonstration_directory_as_dot(tmp_path, monkeypatch):
+    """``validate .`` inside a demonstration: its setup.yaml's demo_id is checked against
+    the directory's own name, not against the empty name of ``.``."""
+    demo = write_small(tmp_path / "ds")
+    monkeypatch.chdir(demo)
+    assert cli(["validate", "."]) == EXIT_OK
+    assert cli(["info", "."]) == EXIT_OK
+    monkeypatch.chdir(demo / "..")
+    assert cli(["validate", f"{demo.name}/../{demo.name}"]) == EXIT_OK
+
+
 def test_info_prints_a_table_and_json_on_request(tmp_path, capsys):
     write_small(tmp_path / "ds", seed=1)
     assert cli(["info", str(tmp_path / "ds")]) == EXIT_OK

@@ -66,7 +66,8 @@ def _demo_dirs(path: Path) -> list[Path] | None:
     if path.is_file():
         return None
     if (path / SETUP_FILE).exists():
-        return [path]
+        # "." or "x/..": the directory's own name is the one its setup.yaml must give
+        return [path.resolve() if path.name in ("", "..") else path]
     return list_demos(path)
 
 
@@ -124,10 +125,11 @@ def _transform_problems(d: Path, cfg: Config, topics: dict[str, str]) -> list[Pr
     from toothpbd.analysis.analyse import analyse_demo
     from toothpbd.data.ingest import ingest_dataset
 
+    where = d.resolve()
     try:
-        ing = ingest_dataset(d.parent, cfg.validation, cfg.repair, cfg.align, topics,
-                             only=[d.name], survey=False, plausibility=False)
-        analyse_demo(d.name, ing.samples, ing.setups[d.name], cfg.transform)
+        ing = ingest_dataset(where.parent, cfg.validation, cfg.repair, cfg.align, topics,
+                             only=[where.name], survey=False, plausibility=False)
+        analyse_demo(where.name, ing.samples, ing.setups[where.name], cfg.transform)
     except RecordingError as exc:
         return [dataclasses.replace(q, file=str(d),
                                     message=f"the transform stage rejects it: {q.message}")
