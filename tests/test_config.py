@@ -231,14 +231,18 @@ def test_a_key_the_schema_does_not_declare_is_named_with_its_file_and_line(
 
 @pytest.mark.parametrize(("file", "old", "new", "key", "kind"), [
     ("hypothesis/h3_fz_crucial.yaml", "paired: true", 'paired: "no"', "hypothesis.paired",
-     "bool"),
-    ("hypothesis/h3_fz_crucial.yaml", "trials: 20", "trials: '10'", "hypothesis.trials", "int"),
+     "a boolean"),
+    ("hypothesis/h3_fz_crucial.yaml", "trials: 20", "trials: '10'", "hypothesis.trials",
+     "an integer"),
     ("hypothesis/h3_fz_crucial.yaml", "min_effect: 0.25", 'min_effect: "0.25"',
-     "hypothesis.min_effect", "float"),
+     "hypothesis.min_effect", "a number"),
     ("rig/default.yaml", "crack_rate_per_s: 0.08", "crack_rate_per_s: '0.08'",
-     "rig.crack_rate_per_s", "float"),
-    # plain text that is no number: OmegaConf refuses it, without the file's line
-    ("hypothesis/h3_fz_crucial.yaml", "trials: 20", "trials: ten", "hypothesis.trials", "int"),
+     "rig.crack_rate_per_s", "a number"),
+    # plain text that is none: OmegaConf refuses it, without the file's line
+    ("hypothesis/h3_fz_crucial.yaml", "trials: 20", "trials: ten", "hypothesis.trials",
+     "an integer"),
+    ("hypothesis/h3_fz_crucial.yaml", "paired: true", "paired: maybe", "hypothesis.paired",
+     "a boolean"),
 ])
 def test_a_boolean_or_number_written_as_quoted_text_is_named(tmp_path, file, old, new, key,
                                                              kind):
@@ -255,8 +259,37 @@ def test_a_boolean_or_number_written_as_quoted_text_is_named(tmp_path, file, old
     with pytest.raises(ConfigError) as err:
         load_config("hypothesis=h3_fz_crucial", conf_dir=conf)
     assert err.value.key == key
-    assert f"{path}, line {line}" in str(err.value) and f"is a {kind}" in str(err.value)
+    assert f"{path}, line {line}" in str(err.value)
+    assert f"where the setting is {kind}" in str(err.value)
     assert repr(new.split(": ")[1].strip("'\"")) in str(err.value)
+
+
+@pytest.mark.parametrize(("old", "new", "value"), [
+    ("trials: 20", "trials: ${oc.env:TOOTHPBD_NO_SUCH_VAR,12}", 12),
+    ("trials: 20", "trials: '${oc.env:TOOTHPBD_NO_SUCH_VAR,12}'", 12),
+    ("trials: 20", "trials: !!int '14'", 14),
+    ("paired: true", "paired: y", True),
+    ("paired: true", "paired: 'off'", None),     # quoted: refused (see above)
+    ("min_effect: 0.25", "min_effect: 2.5e-1", 0.25),
+    ("min_effect: 0.25", "min_effect: ${rig.loose_slope_fraction}", 0.35),
+])
+def test_what_omegaconf_reads_as_the_setting_s_type_still_composes(tmp_path, old, new, value):
+    """Interpolations, explicit tags, OmegaConf's own boolean words and YAML-1.2 numbers
+    pass the file's type check and compose as OmegaConf reads them; only quoted text for
+    a boolean or number is refused."""
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf", conf)
+    path = conf / "hypothesis" / "h3_fz_crucial.yaml"
+    text = path.read_text()
+    assert text.count(old) == 1
+    path.write_text(text.replace(old, new))
+    key = old.split(":")[0]
+    if value is None:
+        with pytest.raises(ConfigError, match="is quoted text"):
+            load_config("hypothesis=h3_fz_crucial", conf_dir=conf)
+        return
+    cfg = load_config("hypothesis=h3_fz_crucial", conf_dir=conf)
+    assert getattr(cfg.hypothesis, key) == value
 
 
 @pytest.mark.parametrize(("old", "new", "key", "what"), [

@@ -242,11 +242,16 @@ def _package(text: str) -> str | None:
 
 
 def check_keys(path: Path, group: str) -> None:
-    """Refuse a key of the YAML file ``path`` that the schema does not declare, naming
-    it with its file and line and the nearest declared key (``paried``: did you mean
-    ``paired``?), where Hydra would name neither file nor line. It reads the file, before
-    Hydra composes it (which stops at such a key); :func:`unknown_keys` checks the composed
-    configuration for keys added on the command line (``+key=value``).
+    """Refuse what the YAML file ``path`` gives that its schema cannot take, naming the key
+    with its file and line, where Hydra would name neither: a key the schema does not
+    declare, with the nearest declared key (``paried``: did you mean ``paired``?); a
+    boolean or number given as quoted text (``paired: "no"``, ``trials: '10'``), which
+    OmegaConf would convert without a word, or as plain text that is none
+    (``trials: ten``); a single value where the schema declares a list or a mapping
+    (``counts: [9, 10]`` for ``[[9, 10], [0, 5]]``). Interpolations (``${...}``) and
+    ``???`` are left to OmegaConf. It reads the file before Hydra composes it;
+    :func:`unknown_keys` checks the composed configuration for keys added on the command
+    line (``+key=value``).
 
     ``group``: the config group of the file (``hypothesis``), ``""`` for
     ``conf/config.yaml``. Its content sits under the group, or where a ``# @package``
@@ -256,7 +261,7 @@ def check_keys(path: Path, group: str) -> None:
     Raises
     ------
     ConfigError
-        For the first unknown key, in the order of the file.
+        For the first such key, in the order of the file.
     """
     text = path.read_text(encoding="utf-8")
     package = _package(text)
@@ -266,64 +271,47 @@ def check_keys(path: Path, group: str) -> None:
         return
     node = yaml.compose(text, Loader=_UniqueKeyLoader)
     hydra_keys = ("defaults", "hydra") if prefix == "" else ("defaults",)
-    where = "docs/fce.md" if prefix.startswith("hypothesis") else "docs/configuration.md"
-    for key, line, value, known in _undeclared(node, schema, prefix):
+    for key, line, v_node, kind, known in _walk(node, schema, prefix):
         own = key[len(prefix) + 1:] if prefix else key      # the key as the file spells it
         if re.split(r"[.\[]", own)[0] in hydra_keys:
             continue
-        name = key.rsplit(".", 1)[-1]
-        near = difflib.get_close_matches(name, known, n=1)
-        hint = f"; did you mean {near[0]!r}?" if near else "."
-        raise ConfigError(key, value, f"is not a setting ({path}, line {line}){hint} "
-                          f"The settings here: {', '.join(sorted(known))} ({where})")
-    for key, line, value, what in _scalar_for_container(node, schema, prefix):
-        raise ConfigError(key, value, f"is a single value in {path}, line {line}, where the "
-                          f"setting is {what} ({where})")
-    for key, line, text, kind, quoted in _text_for_number(node, schema, prefix):
-        fix = "write it without quotes" if quoted else f"write a {kind}"
-        raise ConfigError(key, text, f"is {'quoted ' if quoted else ''}text in {path}, line "
-                          f"{line}, where the setting is a {kind}: {fix} ({where})")
-
-
-def _undeclared(node: Any, schema: Any, key: str) -> list[tuple[str, int, Any, list[str]]]:
-    """(dotted key, line, value, the declared keys beside it) of every key of the YAML
-    ``node`` that the dataclass ``schema`` (or one nested in it) does not declare;
-    a field typed ``Any`` is not looked into."""
-    return [(name, line, yaml.safe_load(yaml.serialize(v_node)), known)
-            for name, line, v_node, _, known in _walk(node, schema, key) if known is not None]
-
-
-def _text_for_number(node: Any, schema: Any, key: str) -> list[tuple[str, int, str, str, bool]]:
-    """(dotted key, line, text, type, quoted) of every boolean or number of the schema
-    that the YAML ``node`` gives as text: quoted (``paired: "no"``, ``trials: "10"``),
-    which OmegaConf would convert without a word, or plain text that is no number
-    (``trials: ten``), which it refuses without the file's line."""
-    found = []
-    for name, line, v_node, kind, known in _walk(node, schema, key):
-        if known is not None or kind not in (bool, int, float) \
-                or not isinstance(v_node, yaml.ScalarNode):
+        where = "docs/fce.md" if key.startswith("hypothesis.") else "docs/configuration.md"
+        if known is not None:
+            name = key.rsplit(".", 1)[-1]
+            near = difflib.get_close_matches(name, known, n=1)
+            hint = f"; did you mean {near[0]!r}?" if near else "."
+            raise ConfigError(key, yaml.safe_load(yaml.serialize(v_node)),
+                              f"is not a setting ({path}, line {line}){hint} The settings "
+                              f"here: {', '.join(sorted(known))} ({where})")
+        if not isinstance(v_node, yaml.ScalarNode) or v_node.tag == "tag:yaml.org,2002:null" \
+                or "${" in v_node.value or v_node.value == "???":
             continue
-        quoted = v_node.style in ("'", '"')
-        if quoted or (v_node.tag == "tag:yaml.org,2002:str" and not _is_number(v_node.value)):
-            found.append((name, line, v_node.value, kind.__name__, quoted))
-    return found
-
-
-def _scalar_for_container(node: Any, schema: Any, key: str) -> list[tuple[str, int, Any, str]]:
-    """(dotted key, line, value, what the schema declares) of every single value the YAML
-    ``node`` gives where the schema declares a list or a mapping (``counts: [9, 10]``
-    where ``[[9, 10], [0, 5]]`` is meant), which OmegaConf refuses naming no key."""
-    found = []
-    for name, line, v_node, kind, known in _walk(node, schema, key):
         container = typing.get_origin(kind) in (list, dict) or dataclasses.is_dataclass(kind)
-        if known is None and container and isinstance(v_node, yaml.ScalarNode) \
-                and v_node.tag != "tag:yaml.org,2002:null":
+        if container:
             what = "a list" if typing.get_origin(kind) is list else "a mapping"
-            found.append((name, line, yaml.safe_load(yaml.serialize(v_node)), what))
-    return found
+            raise ConfigError(key, yaml.safe_load(yaml.serialize(v_node)),
+                              f"is a single value in {path}, line {line}, where the setting "
+                              f"is {what} ({where})")
+        if kind in _SCALAR_WORDS and v_node.tag == "tag:yaml.org,2002:str":
+            quoted = v_node.style in ("'", '"')
+            if quoted or not _reads_as(v_node.value, kind):
+                fix = "write it without quotes" if quoted else f"write {_SCALAR_WORDS[kind]}"
+                raise ConfigError(key, v_node.value,
+                                  f"is {'quoted ' if quoted else ''}text in {path}, line "
+                                  f"{line}, where the setting is {_SCALAR_WORDS[kind]}: "
+                                  f"{fix} ({where})")
 
 
-def _is_number(text: str) -> bool:
+_SCALAR_WORDS = {bool: "a boolean (true/false)", int: "an integer", float: "a number"}
+# the texts OmegaConf itself reads as booleans (BooleanNode), any case
+_BOOL_TEXTS = {"y", "n", "yes", "no", "true", "false", "on", "off"}
+
+
+def _reads_as(text: str, kind: type) -> bool:
+    """Whether OmegaConf reads the plain YAML text ``text`` as a ``kind`` of its own (a
+    number YAML 1.1 leaves as text, such as ``1e2``; a boolean word such as ``y``)."""
+    if kind is bool:
+        return text.strip().lower() in _BOOL_TEXTS
     try:
         float(text)
     except ValueError:
