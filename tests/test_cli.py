@@ -93,6 +93,14 @@ def test_a_dataset_outside_data_raw_is_selected_by_overriding_raw_root(tmp_path)
     cfg = load_config(f"paths.raw_root={root}", "dataset=extlab")
     assert (cfg.dataset.name, cfg.paths.raw_root) == ("extlab", str(root))
     assert cfg.dataset.generator is None
+    # a sweep over two roots: the datasets under each are registered
+    other = tmp_path / "other"
+    write_small(other / "extlab", seed=1)
+    sweep = run_stage("transform", tmp_path, "-m", "hydra/launcher=basic",
+                      f"hydra.sweep.dir={tmp_path / 'sweep'}", f"paths.raw_root={root},{other}",
+                      "dataset=extlab")
+    assert sweep.returncode == 0, sweep.stderr
+    assert sweep.stdout.count("extlab: 1 demonstrations") == 2, sweep.stdout
 
 
 def test_the_commands_compose_the_conf_of_the_working_directory(tmp_path, monkeypatch,

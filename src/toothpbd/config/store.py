@@ -47,15 +47,27 @@ def configured_raw_root(conf_dir: str | Path | None = None) -> Path:
     return Path(yaml.safe_load((conf / "config.yaml").read_text())["paths"]["raw_root"])
 
 
-def raw_root_override(overrides: list[str] | tuple[str, ...]) -> str | None:
-    """The value of the last ``paths.raw_root=...`` among command-line ``overrides`` (the
-    one Hydra applies), for registering the datasets under it; None if none sets it."""
-    value = None
-    for o in overrides:
-        m = re.fullmatch(r"(?:\+\+|\+)?paths\.raw_root=(.*)", o.strip())
-        if m:
-            value = m.group(1).strip().strip("'\"")
-    return value or None
+def raw_root_overrides(overrides: list[str] | tuple[str, ...]) -> list[str]:
+    """The values of ``paths.raw_root`` among command-line ``overrides``, as Hydra parses
+    them: the last one's, or each of a sweep's (``-m paths.raw_root=/a,/b``), for
+    registering the datasets under them; empty if none sets it. Arguments that are no
+    override (``-m``, a flag's value) or do not parse are passed over: Hydra names those."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
+    parser = OverridesParser.create()
+    values: list[str] = []
+    for arg in overrides:
+        if "paths.raw_root" not in arg or arg.startswith("-"):
+            continue
+        try:
+            [o] = parser.parse_overrides([arg])
+        except HydraException:
+            continue
+        if o.key_or_group == "paths.raw_root" and not o.is_delete():
+            values = (list(o.sweep_string_iterator()) if o.is_sweep_override()
+                      else [str(o.value())])
+    return [v for v in values if v]
 
 
 def register_configs(raw_root: str | Path | None = None,
@@ -65,9 +77,9 @@ def register_configs(raw_root: str | Path | None = None,
     A lab's recordings under ``<raw_root>/<name>/`` are then selectable as
     ``dataset=<name>`` without writing a config file (a recorded dataset: no
     generator). ``raw_root`` defaults to ``paths.raw_root`` of ``conf/config.yaml``,
-    relative to the working directory (the repository root under ``dvc repro``), or
-    the value a command line gives it (:func:`raw_root_override`); ``conf_dir``
-    defaults to the repository's ``conf/``.
+    relative to the working directory (the repository root under ``dvc repro``);
+    :func:`raw_root_overrides` gives those of a command line; ``conf_dir`` defaults to
+    the repository's ``conf/``.
     """
     cs = ConfigStore.instance()
     cs.store(name="config_schema", node=Config)
@@ -151,7 +163,8 @@ def load_config(*overrides: str, conf_dir: str | Path | None = None,
     schema), for use outside a Hydra app.
     """
     conf = Path(conf_dir) if conf_dir is not None else CONF_DIR
-    register_configs(raw_root if raw_root is not None else raw_root_override(overrides), conf)
+    for root in [raw_root] if raw_root is not None else raw_root_overrides(overrides) or [None]:
+        register_configs(root, conf)
     check_selected_yaml(list(overrides), conf)   # the file the overrides select, named
     hydra = GlobalHydra.instance()
     if hydra.is_initialized():

@@ -32,9 +32,10 @@ def register_stage_configs(script: str) -> None:
     and check that the files of its ``../conf`` its command line selects are YAML
     (else name the file, line and column, and exit 1: Hydra would end in a traceback)."""
     from toothpbd.config import check_selected_yaml, register_configs
-    from toothpbd.config.store import raw_root_override
+    from toothpbd.config.store import raw_root_overrides
 
-    register_configs(raw_root_override(sys.argv[1:]))
+    for root in raw_root_overrides(sys.argv[1:]) or [None]:
+        register_configs(root)
     try:
         check_selected_yaml(sys.argv[1:], Path(script).resolve().parents[1] / "conf")
     except ToothpbdError as exc:
