@@ -78,6 +78,28 @@ def test_validate_rejects_what_the_transform_stage_rejects_in_its_analysis(
     assert found and all(q["file"] == str(demo) for q in found)
     assert all("the transform stage rejects it" in q["message"] for q in found)
     assert {q["code"] for q in found} <= {c for c in codes if f"[{c}]" in stage.stderr}
+    # a stage that leaves such demonstrations out: warnings, as its metrics count them
+    assert cli(["validate", "--json", str(tmp_path / "data/raw/mylab"),
+                "-o", "transform.exclude_bad_demos=true"]) == EXIT_OK
+    [item] = json.loads(capsys.readouterr().out)
+    left_out = [q for q in item["problems"] if "leaves it out" in q["message"]]
+    assert {q["code"] for q in left_out} == {q["code"] for q in found}
+    assert all(q["severity"] == "warning" for q in left_out)
+
+
+def test_validate_names_a_trimming_window_too_long_for_a_demonstration(tmp_path, capsys):
+    """``transform.trim_window_s`` at least half a demonstration: the stage's warning, an
+    error under ``validation.strict`` for both the stage and ``validate``."""
+    demo = write_small(tmp_path / "data/raw/mylab")
+    long_window = ["transform.trim_window_s=6", "validation.strict=true"]
+    stage = run_stage("transform", tmp_path, "dataset=mylab", *long_window)
+    assert stage.returncode == 1 and "[window_too_long]" in stage.stderr, stage.stderr
+    flags = [f for o in long_window for f in ("-o", o)]
+    capsys.readouterr()
+    assert cli(["validate", str(demo), *flags]) == EXIT_INVALID
+    assert "[window_too_long]" in capsys.readouterr().out
+    assert cli(["validate", str(demo), *flags[:2]]) == EXIT_OK
+    assert "warning: transform.trim_window_s=6 s" in capsys.readouterr().out
 
 
 def test_a_dataset_outside_data_raw_is_selected_by_overriding_raw_root(tmp_path):

@@ -119,22 +119,37 @@ def conf_dir() -> Path:
 
 
 def _transform_problems(d: Path, cfg: Config, topics: dict[str, str]) -> list[Problem]:
-    """The rejections of the ``transform`` stage's analysis (Ch 4: no rocking, too few
-    primitives, a constant tooth-frame channel, trimmed too far) of the valid
-    demonstration ``d``, as the stage makes them, with the directory for their file."""
+    """What the ``transform`` stage finds in the valid demonstration ``d`` beyond
+    validation, as the stage finds it, with the directory for their file: the rejections
+    of its analysis (Ch 4: no rocking, too few primitives, a constant tooth-frame
+    channel, trimmed too far), warnings where ``transform.exclude_bad_demos`` makes the
+    stage leave the demonstration out instead; and a trimming window too long for it
+    (``window_too_long``, an error under ``validation.strict``). A demonstration the
+    stage does not read (a hidden or ``truth`` directory) has none."""
     from toothpbd.analysis.analyse import analyse_demo
     from toothpbd.data.ingest import ingest_dataset
+    from toothpbd.data.plausibility import check_window
 
     where = d.resolve()
     try:
         ing = ingest_dataset(where.parent, cfg.validation, cfg.repair, cfg.align, topics,
                              only=[where.name], survey=False, plausibility=False)
+    except (DatasetError, RecordingError):
+        return []
+    t = ing.samples["t_s"].to_numpy()
+    found = [dataclasses.replace(q, file=str(d)) for q in apply_strict(check_window(
+        "transform.trim_window_s", cfg.transform.trim_window_s,
+        {where.name: float(t.max() - t.min())}, cfg.validation), cfg.validation)]
+    try:
         analyse_demo(where.name, ing.samples, ing.setups[where.name], cfg.transform)
     except RecordingError as exc:
-        return [dataclasses.replace(q, file=str(d),
-                                    message=f"the transform stage rejects it: {q.message}")
-                for q in exc.problems]
-    return []
+        excluded = cfg.transform.exclude_bad_demos
+        what = ("the transform stage leaves it out (transform.exclude_bad_demos)" if excluded
+                else "the transform stage rejects it")
+        found += [dataclasses.replace(q, file=str(d), message=f"{what}: {q.message}",
+                                      severity="warning" if excluded else q.severity)
+                  for q in exc.problems]
+    return found
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
