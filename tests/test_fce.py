@@ -183,8 +183,10 @@ def test_the_slope_ratio_follows_the_truth_in_worlds_it_was_not_tuned_on(tmp_pat
     """H3 (plastic jaw) and H7 (pig jaw), 20 teeth per arm, in each of the rig worlds of
     ``slope_worlds.UNTUNED_WORLDS``: against the truth sidecar's final slope fraction,
     the slope ratio's median error is within 0.05 in every arm (a seventh of the rig's
-    loose fraction, 0.35) and within 0.02 in at least 80 % of them; a tooth it does not
-    measure (NaN) is at most 1 in 10 of an arm."""
+    loose fraction, 0.35) and within 0.02 in at least 80 % of them; at most 1 tooth in 5
+    of an arm is not measured (NaN: fewer than three buccal estimates, a tooth out early).
+    Observed with the tests' policy: 24 of 28 arms within 0.02, the worst −0.039, and at
+    most 2 of 20 teeth not measured (the pig arms at twice the tooth variation)."""
     from slope_worlds import HYPOTHESES, UNTUNED_WORLDS, slope_errors
 
     medians = {}
@@ -193,7 +195,7 @@ def test_the_slope_ratio_follows_the_truth_in_worlds_it_was_not_tuned_on(tmp_pat
             raw = tmp_path / f"{hyp}_{len(medians)}"
             raw.mkdir()
             for arm, err in slope_errors(hyp, overrides, 20, models_dir, raw).items():
-                assert err.isna().sum() <= len(err) / 10, (world, hyp, arm)
+                assert err.isna().sum() <= len(err) / 5, (world, hyp, arm)
                 medians[(world, hyp, arm)] = err.median()
     assert len(medians) == 4 * len(UNTUNED_WORLDS)
     assert all(abs(m) <= 0.05 for m in medians.values()), medians

@@ -307,6 +307,7 @@ def test_an_infinite_value_is_one_problem_not_also_a_unit_or_range_one(tmp_path,
 
 @pytest.mark.parametrize(("case", "row"), [("row 10", 10), ("blank lines above", 10),
                                            ("quoted line breaks above", 10),
+                                           ("a row of one empty quoted cell above", 11),
                                            ("row 0", 0), ("header a name short", 0)])
 def test_a_csv_row_with_a_cell_too_many_is_named_by_its_row(tmp_path, case, row):
     d = write_small(tmp_path / "ds", fmt="csv")
@@ -314,7 +315,10 @@ def test_a_csv_row_with_a_cell_too_many_is_named_by_its_row(tmp_path, case, row)
     if case == "header a name short":
         lines[0] = lines[0].split(",", 1)[1]
     else:
-        lines[1 + row] += ",0.5"            # the header is the file's first line
+        above = case == "a row of one empty quoted cell above"
+        lines[row if above else 1 + row] += ",0.5"      # the header is the file's first line
+    if case == "a row of one empty quoted cell above":  # a row to the parser, not a blank
+        lines.insert(3, '""')
     if case == "blank lines above":         # counted by the parser as lines, not rows
         lines[5:5] = ["", "  "]
         lines.insert(0, "")

@@ -449,21 +449,30 @@ def _csv_cell_too_many(path: str | Path) -> tuple[int, int, int, int] | None:
     """The first data row with more cells than the header: ``(row, line, cells,
     header cells)``; ``row`` from 0 (the first after the header), ``line`` the file's
     line it starts on (from 1). Rows are read as pandas' parser reads them: a quoted
-    cell may hold line breaks, and blank or blank-looking lines are not rows."""
+    cell may hold line breaks, and a line of nothing but blanks is not a row (a line
+    holding ``""`` is one)."""
+    taken: list[str] = []
+
+    def lines(fh):
+        for text in fh:
+            taken.append(text)
+            yield text
+
     try:
         with open(path, newline="", encoding="utf-8") as fh:
-            reader = csv.reader(fh, skipinitialspace=True)
-            header, row, start = None, -1, 1
-            for cells in reader:
-                line, start = start, reader.line_num + 1
-                if not cells or (len(cells) == 1 and not cells[0].strip()):
+            header, row, line = None, -1, 1
+            for cells in csv.reader(lines(fh), skipinitialspace=True):
+                start, blank = line, not "".join(taken).strip()
+                line += len(taken)
+                taken.clear()
+                if blank:
                     continue
                 if header is None:
                     header = len(cells)
                     continue
                 row += 1
                 if len(cells) > header:
-                    return row, line, len(cells), header
+                    return row, start, len(cells), header
     except (OSError, UnicodeDecodeError, csv.Error):
         return None
     return None
