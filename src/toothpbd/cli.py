@@ -113,9 +113,11 @@ def _config(args: argparse.Namespace) -> Config:
 
 def conf_dir() -> Path:
     """The ``conf/`` the commands compose: the working directory's, as a stage script run
-    there composes its checkout's; else (no ``conf/config.yaml`` there) the package's."""
+    there composes its checkout's; else (no ``conf/`` of this project there: its
+    ``config.yaml`` and ``hypothesis/``) the package's."""
     here = Path.cwd() / "conf"
-    return here if (here / "config.yaml").is_file() else CONF_DIR
+    ours = (here / "config.yaml").is_file() and (here / "hypothesis").is_dir()
+    return here if ours else CONF_DIR
 
 
 def _transform_problems(d: Path, cfg: Config, topics: dict[str, str]) -> list[Problem]:

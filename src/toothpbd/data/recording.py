@@ -896,9 +896,8 @@ def no_demonstration(dataset_dir: str | Path) -> str:
     """Why ``dataset_dir`` holds no demonstration, for its error: no sub-directory holds a
     ``setup.yaml``; those that hold a metadata file of another name named (up to three)."""
     dataset_dir = Path(dataset_dir)
-    misnamed = ([f"{p.name}/ holds {', '.join(_misnamed_setup(p))}"
-                 for p in sorted(dataset_dir.iterdir())
-                 if p.is_dir() and not p.name.startswith(".") and _misnamed_setup(p)]
+    misnamed = ([f"{p.name}/ holds {', '.join(near)}" for p in sorted(dataset_dir.iterdir())
+                 if p.is_dir() and not p.name.startswith(".") and (near := _misnamed_setup(p))]
                 if dataset_dir.is_dir() else [])
     text = "no sub-directory with a setup.yaml"
     if misnamed:

@@ -85,12 +85,12 @@ def check_policy(p: FcePolicyConfig, robot: RobotConfig, rig: RigConfig, key: st
             "constant": abs(p.fz_constant_N), "none": 0.0}[p.fz_mode]
     if peak > robot.max_fz_N:
         if p.fz_mode == "constant":
-            name, how = "fz_constant_N", ""
+            name, how = pick("fz_constant_N", "fz_mode"), ""
         else:
             # the trend's larger end plus the oscillation
             end = ("fz_trend_min_N" if abs(p.fz_trend_min_N) >= abs(p.fz_trend_max_N)
                    else "fz_trend_max_N")
-            name = pick(end, "fz_oscillation_N")
+            name = pick(end, "fz_oscillation_N", "fz_mode")
             how = (f" (|{end}|={abs(getattr(p, end)):g} + "
                    f"fz_oscillation_N={p.fz_oscillation_N:g})")
         raise bad(name, getattr(p, name), f"F_z would reach {peak:g} N{how}, above "
