@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from conftest import REPO, write_small
+from conftest import REPO, edit_setup, write_small
 from toothpbd.cli import EXIT_INVALID, EXIT_OK, EXIT_USAGE, info_table
 from toothpbd.cli import main as cli
 from toothpbd.io import write_parquet
@@ -78,13 +78,25 @@ def test_validate_rejects_what_the_transform_stage_rejects_in_its_analysis(
     assert found and all(q["file"] == str(demo) for q in found)
     assert all("the transform stage rejects it" in q["message"] for q in found)
     assert {q["code"] for q in found} <= {c for c in codes if f"[{c}]" in stage.stderr}
-    # a stage that leaves such demonstrations out: warnings, as its metrics count them
-    assert cli(["validate", "--json", str(tmp_path / "data/raw/mylab"),
-                "-o", "transform.exclude_bad_demos=true"]) == EXIT_OK
-    [item] = json.loads(capsys.readouterr().out)
-    left_out = [q for q in item["problems"] if "leaves it out" in q["message"]]
+    # a stage that leaves such demonstrations out: warnings, as its metrics count them;
+    # with none left it stops, and so does validate
+    exclude = ["-o", "transform.exclude_bad_demos=true"]
+    excluding = run_stage("transform", tmp_path, "dataset=mylab", exclude[1])
+    assert excluding.returncode == 1 and "[no_demonstration]" in excluding.stderr
+    assert cli(["validate", "--json", str(tmp_path / "data/raw/mylab"), *exclude]) \
+        == EXIT_INVALID
+    demo_item, dataset_item = json.loads(capsys.readouterr().out)
+    left_out = [q for q in demo_item["problems"] if "leaves it out" in q["message"]]
     assert {q["code"] for q in left_out} == {q["code"] for q in found}
-    assert all(q["severity"] == "warning" for q in left_out)
+    assert all(q["severity"] == "warning" for q in left_out) and demo_item["valid"]
+    assert [q["code"] for q in dataset_item["problems"]] == ["no_demonstration"]
+    # beside a good one, it is left out and the stage goes on
+    good = write_small(tmp_path / "good")
+    edit_setup(good, demo_id="demo_01")
+    good.rename(tmp_path / "data/raw/mylab/demo_01")
+    assert run_stage("transform", tmp_path, "dataset=mylab", exclude[1]).returncode == 0
+    assert cli(["validate", str(tmp_path / "data/raw/mylab"), *exclude]) == EXIT_OK
+    assert "leaves it out" in capsys.readouterr().out
 
 
 def test_validate_names_a_trimming_window_too_long_for_a_demonstration(tmp_path, capsys):

@@ -120,6 +120,10 @@ def conf_dir() -> Path:
     return here if ours else CONF_DIR
 
 
+#: the codes of the transform stage's analysis rejecting a demonstration
+ANALYSIS_CODES = ("no_rocking", "too_few_primitives", "constant_channel", "over_trimmed")
+
+
 def _transform_problems(d: Path, cfg: Config, topics: dict[str, str]) -> list[Problem]:
     """What the ``transform`` stage finds in the valid demonstration ``d`` beyond
     validation, as the stage finds it, with the directory for their file: the rejections
@@ -178,11 +182,19 @@ def cmd_validate(args: argparse.Namespace) -> int:
                 surveyed = apply_strict(survey_dataset(path), vcfg)
                 if surveyed:
                     items.append((path, "dataset", surveyed))
+            left_out = 0
             for d in demos:
                 _, problems, _, _ = inspect_demo(d, vcfg, rcfg, topics)
                 if not errors(problems):
-                    problems += _transform_problems(d, cfg, topics)
+                    found = _transform_problems(d, cfg, topics)
+                    left_out += any(q.code in ANALYSIS_CODES for q in found)
+                    problems += found
                 items.append((d, "demonstration", problems))
+            if cfg.transform.exclude_bad_demos and left_out == len(demos):
+                # the stage leaves each of them out, then has none to analyse
+                items.append((path, "dataset", [Problem(
+                    str(path), "no_demonstration", "the transform stage would leave out every "
+                    "demonstration (transform.exclude_bad_demos) and stop: none is left")]))
         for p, kind, problems in items:
             report.append({"path": str(p), "kind": kind, "valid": not errors(problems),
                            "problems": [dict(q.__dict__) for q in problems]})
