@@ -190,8 +190,9 @@ def cmd_validate(args: argparse.Namespace) -> int:
                     left_out += any(q.code in ANALYSIS_CODES for q in found)
                     problems += found
                 items.append((d, "demonstration", problems))
-            if cfg.transform.exclude_bad_demos and left_out == len(demos):
-                # the stage leaves each of them out, then has none to analyse
+            if cfg.transform.exclude_bad_demos and left_out == len(demos) \
+                    and not (path / SETUP_FILE).exists():
+                # the stage leaves each of the dataset's out, then has none to analyse
                 items.append((path, "dataset", [Problem(
                     str(path), "no_demonstration", "the transform stage would leave out every "
                     "demonstration (transform.exclude_bad_demos) and stop: none is left")]))
