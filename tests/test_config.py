@@ -6,6 +6,7 @@ import dataclasses
 import re
 import shutil
 import typing
+from pathlib import Path
 
 import pytest
 import yaml
@@ -197,6 +198,18 @@ def test_a_dataset_directory_is_selectable_without_a_config_file(tmp_path):
     assert cfg.dataset.generator is None
 
 
+def _conf_edited(tmp_path: Path, file: str, old: str, new: str) -> tuple[Path, Path]:
+    """A copy of ``conf/`` with the one ``old`` of ``file`` replaced by ``new``: the copy's
+    directory and the file edited."""
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf", conf)
+    path = conf / file
+    text = path.read_text()
+    assert text.count(old) == 1
+    path.write_text(text.replace(old, new))
+    return conf, path
+
+
 @pytest.mark.parametrize(("file", "old", "new", "key", "near"), [
     ("hypothesis/h3_fz_crucial.yaml", "paired: true", "paried: true", "hypothesis.paried",
      "paired"),
@@ -212,12 +225,7 @@ def test_a_key_the_schema_does_not_declare_is_named_with_its_file_and_line(
         tmp_path, file, old, new, key, near):
     """Hydra's ConfigKeyError names the key only; the error names the file, its line and
     the declared key nearest to it."""
-    conf = tmp_path / "conf"
-    shutil.copytree(REPO / "conf", conf)
-    path = conf / file
-    text = path.read_text()
-    assert text.count(old) == 1
-    path.write_text(text.replace(old, new))
+    conf, path = _conf_edited(tmp_path, file, old, new)
     name = key.rsplit(".", 1)[-1]
     line = 1 + path.read_text()[:re.search(rf"^ *{name}:", path.read_text(), re.M).start()] \
         .count("\n")
@@ -249,12 +257,7 @@ def test_a_boolean_or_number_written_as_quoted_text_is_named(tmp_path, file, old
     """OmegaConf would read ``paired: "no"`` as false and ``trials: '10'`` as 10 without a
     word, and name no line for ``trials: ten``; the error names the key, the text, the
     file and its line, and the type."""
-    conf = tmp_path / "conf"
-    shutil.copytree(REPO / "conf", conf)
-    path = conf / file
-    text = path.read_text()
-    assert text.count(old) == 1
-    path.write_text(text.replace(old, new))
+    conf, path = _conf_edited(tmp_path, file, old, new)
     line = 1 + path.read_text()[:path.read_text().index(new)].count("\n")
     with pytest.raises(ConfigError) as err:
         load_config("hypothesis=h3_fz_crucial", conf_dir=conf)
@@ -277,12 +280,7 @@ def test_what_omegaconf_reads_as_the_setting_s_type_still_composes(tmp_path, old
     """Interpolations, explicit tags, OmegaConf's own boolean words and YAML-1.2 numbers
     pass the file's type check and compose as OmegaConf reads them; only quoted text for
     a boolean or number is refused."""
-    conf = tmp_path / "conf"
-    shutil.copytree(REPO / "conf", conf)
-    path = conf / "hypothesis" / "h3_fz_crucial.yaml"
-    text = path.read_text()
-    assert text.count(old) == 1
-    path.write_text(text.replace(old, new))
+    conf, _ = _conf_edited(tmp_path, "hypothesis/h3_fz_crucial.yaml", old, new)
     key = old.split(":")[0]
     if value is None:
         with pytest.raises(ConfigError, match="is quoted text"):
@@ -299,12 +297,7 @@ def test_a_single_value_where_a_list_or_mapping_belongs_is_named(tmp_path, old, 
                                                                   what):
     """OmegaConf refuses ``counts: [9, 10]`` (pairs meant) naming ``full_key: 0``; the
     error names the key, the file and its line."""
-    conf = tmp_path / "conf"
-    shutil.copytree(REPO / "conf", conf)
-    path = conf / "hypothesis" / "h3_fz_crucial.yaml"
-    text = path.read_text()
-    assert text.count(old) == 1
-    path.write_text(text.replace(old, new))
+    conf, path = _conf_edited(tmp_path, "hypothesis/h3_fz_crucial.yaml", old, new)
     line = 1 + path.read_text()[:path.read_text().index(new)].count("\n")
     with pytest.raises(ConfigError) as err:
         load_config("hypothesis=h3_fz_crucial", conf_dir=conf)
