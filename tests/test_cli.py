@@ -99,6 +99,17 @@ def test_validate_rejects_what_the_transform_stage_rejects_in_its_analysis(
     assert "leaves it out" in capsys.readouterr().out
 
 
+def test_validate_knows_every_rejection_the_analysis_raises():
+    """``cli.ANALYSIS_CODES`` (a dataset ``validate`` finds wholly left out) are the codes
+    ``analyse_demo`` rejects a demonstration with, read from its source."""
+    import re
+
+    from toothpbd.cli import ANALYSIS_CODES
+
+    source = (REPO / "src" / "toothpbd" / "analysis" / "analyse.py").read_text()
+    assert set(re.findall(r'_bad\(demo_id, "([a-z_]+)"', source)) == set(ANALYSIS_CODES)
+
+
 def test_validate_names_a_trimming_window_too_long_for_a_demonstration(tmp_path, capsys):
     """``transform.trim_window_s`` at least half a demonstration: the stage's warning, an
     error under ``validation.strict`` for both the stage and ``validate``."""
