@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import pytest
+from omegaconf import OmegaConf
 
 from conftest import REPO
 from toothpbd.config import sweep_context
@@ -111,3 +112,57 @@ def test_a_sweep_with_a_bad_value_fails_before_any_job_runs(tmp_path, models_dir
     assert r.returncode == 1
     assert "fz_damage_effect" in r.stderr and "abc" in r.stderr
     assert not list((tmp_path / "sweep").glob("*/metrics.json"))    # no job ran
+
+
+def _composed(compose, cfg, overrides):
+    """The job's configuration as YAML (unresolved), or the exception's type and message."""
+    try:
+        return OmegaConf.to_yaml(compose(cfg, list(overrides)))
+    except Exception as exc:   # whatever Hydra raises, compared between the two loaders
+        return type(exc).__name__, str(exc)
+
+
+def test_each_job_gets_the_configuration_hydra_composes_for_it(monkeypatch):
+    """The loader the sweeper hands the launcher (ReusingConfigLoader) against Hydra's
+    composition, job after job in one process: every batch above (cache hits, group
+    options, refused values, added and deleted keys, mappings and nulls), then a job
+    whose configuration was handed out and changed by its task."""
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+
+    from hydra_plugins.toothpbd_sweeper import _compose
+    from hydra_plugins.toothpbd_sweeper.sweeper import ToothpbdSweeper
+
+    jobs = [job for batch in BATCHES.values() for job in batch]
+    jobs += [*_jobs(0.3, 0.45), ["hypothesis=h1_working_policy", "seed=1", "paths.raw_root=x"]]
+    with sweep_context(*BASE, conf_dir=REPO / "conf") as (cfg, context):
+        sweeper = ToothpbdSweeper(max_batch_size=None)
+        sweeper.setup(hydra_context=context, task_function=lambda c: None, config=cfg)
+        loader = sweeper.launcher.hydra_context.config_loader
+        assert isinstance(loader, _compose.ReusingConfigLoader)
+
+        def hydras(c, overrides):
+            return ConfigLoaderImpl.load_sweep_config(loader, c, overrides)
+
+        full = 0
+        original = ConfigLoaderImpl.load_configuration
+
+        def counted(self, *args, **kwargs):
+            nonlocal full
+            full += 1
+            return original(self, *args, **kwargs)
+
+        for job in jobs:
+            want = _composed(hydras, cfg, job)
+            monkeypatch.setattr(ConfigLoaderImpl, "load_configuration", counted)
+            got = _composed(loader.load_sweep_config, cfg, job)
+            monkeypatch.setattr(ConfigLoaderImpl, "load_configuration", original)
+            assert got == want, job
+        # one composition per set of group options, plus each job that is not all leaves
+        # (the deletions, the mappings, the additions) or whose group options do not compose
+        assert full < len(jobs) // 2, (full, len(jobs))
+
+        job = _jobs(0.6)[0]
+        handed = loader.load_sweep_config(cfg, job)
+        handed.rig.fz_damage_effect = 0.9
+        assert _composed(loader.load_sweep_config, cfg, job) == _composed(hydras, cfg, job)
+        assert loader.load_sweep_config(cfg, job).rig.fz_damage_effect == 0.6

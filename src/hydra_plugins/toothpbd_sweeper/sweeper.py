@@ -19,6 +19,18 @@ full, as Hydra would: one that adds, deletes or re-packages a key (``+key``,
 ``~key``, ``key@pkg``), sets a mapping, a list or a key the configuration does not
 have, or sets a ``hydra.*`` key. The jobs, their order and their overrides are
 Hydra's.
+
+The launcher composes each job's configuration once more where the job runs
+(``load_sweep_config`` of the config loader it is handed): another tenth of a
+second, about a tenth of the CPU time of a 40-trial FCE job. The sweeper hands the
+launcher a :class:`~hydra_plugins.toothpbd_sweeper._compose.ReusingConfigLoader`,
+which composes it the same way for less: in each process that
+runs jobs (a joblib worker, a Ray worker; a SLURM job is a process of its own) it
+composes the configuration once per set of group options of the sweep, and gives
+each job whose overrides set leaves a copy of it with the job's values applied
+and the job's own ``hydra.overrides.task`` and ``hydra.job.override_dirname``,
+which is the configuration Hydra composes for that job (``tests/test_sweeper.py``
+compares the two). Any other job is composed in full.
 """
 
 # no `from __future__ import annotations`: dataclasses would look the module up in
@@ -30,8 +42,13 @@ from hydra._internal.config_loader_impl import ConfigLoaderImpl
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.config_store import ConfigStore
 from hydra.core.override_parser.overrides_parser import OverridesParser
-from hydra.core.override_parser.types import Override, OverrideType
-from omegaconf import DictConfig, ListConfig, OmegaConf, ValueNode
+from hydra.core.override_parser.types import Override
+from hydra.types import HydraContext, TaskFunction
+from omegaconf import DictConfig
+
+# a module whose name starts with "_" is not executed again by Hydra's plugin scan, which
+# each job's start repeats, so what it keeps between a process's jobs stays
+from hydra_plugins.toothpbd_sweeper._compose import ReusingConfigLoader, plain, sets_a_leaf
 
 
 @dataclass
@@ -51,13 +68,23 @@ class ToothpbdSweeper(BasicSweeper):
 
     composed_jobs: int = 0   # compositions the last check made
 
+    def setup(self, *, hydra_context: HydraContext, task_function: TaskFunction,
+              config: DictConfig) -> None:
+        loader = hydra_context.config_loader
+        if isinstance(loader, ConfigLoaderImpl) and not isinstance(loader, ReusingConfigLoader):
+            hydra_context = HydraContext(config_loader=ReusingConfigLoader.of(loader),
+                                         callbacks=hydra_context.callbacks)
+        super().setup(hydra_context=hydra_context, task_function=task_function, config=config)
+
     def _is_group(self, override: Override) -> bool:
         return self.hydra_context.config_loader.repository.group_exists(override.key_or_group)
 
     def _compose(self, overrides: Sequence[str]) -> DictConfig:
         self.composed_jobs += 1
-        return self.hydra_context.config_loader.load_sweep_config(
-            master_config=self.config, sweep_overrides=list(overrides))
+        # Hydra's own composition, in full (not the jobs' ReusingConfigLoader.load_sweep_config)
+        return ConfigLoaderImpl.load_sweep_config(self.hydra_context.config_loader,
+                                                  master_config=self.config,
+                                                  sweep_overrides=list(overrides))
 
     def validate_batch_is_legal(self, batch: Sequence[Sequence[str]]) -> None:
         loader = self.hydra_context.config_loader
@@ -69,7 +96,7 @@ class ToothpbdSweeper(BasicSweeper):
             parsed = parser.parse_overrides(list(overrides))
             values = [o for o in parsed if not self._is_group(o)]
             groups = tuple(o.input_line for o in parsed if self._is_group(o))
-            if not all(_plain(o) for o in parsed) or any(o.is_hydra_override() for o in parsed):
+            if not all(plain(o) for o in parsed) or any(o.is_hydra_override() for o in parsed):
                 self._compose(overrides)
                 continue
             if groups not in bases:
@@ -78,30 +105,7 @@ class ToothpbdSweeper(BasicSweeper):
                 except Exception:   # the job's own composition says what is wrong
                     bases[groups] = None
             base = bases[groups]
-            if base is None or not all(_sets_a_leaf(base, o) for o in values):
+            if base is None or not all(sets_a_leaf(base, o) for o in values):
                 self._compose(overrides)
                 continue
             ConfigLoaderImpl._apply_overrides_to_config(values, base)
-
-
-def _plain(override: Override) -> bool:
-    """``key=value`` or ``group=option``: neither adds, deletes nor re-packages."""
-    return override.type == OverrideType.CHANGE and override.package is None
-
-
-def _sets_a_leaf(cfg: DictConfig, override: Override) -> bool:
-    """``override`` sets a leaf of ``cfg`` (a value node, not a mapping or a list, which
-    may be null) to a value that is neither a mapping nor a list."""
-    if isinstance(override.value(), dict | list):
-        return False
-    parent_key, _, last = override.key_or_group.rpartition(".")
-    parent = OmegaConf.select(cfg, parent_key, throw_on_missing=False) if parent_key else cfg
-    if isinstance(parent, ListConfig):
-        if not last.isdigit() or int(last) >= len(parent):
-            return False
-        node = parent._get_node(int(last))
-    elif isinstance(parent, DictConfig) and last in parent:
-        node = parent._get_node(last)
-    else:
-        return False
-    return isinstance(node, ValueNode)
