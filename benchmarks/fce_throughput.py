@@ -190,9 +190,8 @@ def bench_sweep_wall(trials_per_arm: int = 20, small: int = 4, large: int = 28) 
     """The sweep itself, through Hydra: ``small`` and ``large`` worlds of
     ``2 * trials_per_arm`` trials, timed; the wall time per world beyond the first
     ``small``, extrapolated to ``SWEEP_WORLDS`` worlds; and the cost of composing one
-    job's configuration, which each job does (Hydra's launchers compose it where the job
-    runs; the sweeper's check before any job starts, :func:`bench_sweep_check`, composes
-    the configuration once per set of group options)."""
+    job's configuration where the job runs (:func:`_job_composition`; the sweeper's check
+    before any job starts is :func:`bench_sweep_check`)."""
     models = REPO / "models"
     if not (models / "policy_pig_buccal.npz").exists():
         print("fce sweep: skipped (no models/; run `make repro` first)")
@@ -200,18 +199,42 @@ def bench_sweep_wall(trials_per_arm: int = 20, small: int = 4, large: int = 28) 
     w_small, w_large = (_hydra_sweep(models, w, trials_per_arm) for w in (small, large))
     per_world = (w_large - w_small) / (large - small)
     fixed = max(0.0, w_small - small * per_world)
-    t0 = time.process_time()
-    for _ in range(5):
-        load_config(f"hypothesis={HYPOTHESIS}", f"hypothesis.trials={trials_per_arm}",
-                    conf_dir=REPO / "conf")
-    compose = (time.process_time() - t0) / 5
+    hydras, ours = _job_composition(trials_per_arm)
     print(f"  the sweep through Hydra (stages/reproduce.py -m, joblib launcher, "
           f"fce.keep_recordings=false, {2 * trials_per_arm} trials a world): {small} worlds "
           f"{w_small:.1f} s, {large} worlds {w_large:.1f} s -> {per_world:.2f} s per world "
           f"(+{fixed:.1f} s start-up); {SWEEP_WORLDS} worlds "
-          f"{(fixed + SWEEP_WORLDS * per_world) / 60:.1f} min; composing one job's "
-          f"configuration (load_config: Hydra's composition and the schema checks) {compose:.2f} s "
-          f"of CPU, which every job does")
+          f"{(fixed + SWEEP_WORLDS * per_world) / 60:.1f} min; composing a job's configuration "
+          f"where it runs: Hydra's composition {hydras:.3f} s of CPU, the sweep's config loader "
+          f"(ReusingConfigLoader: once per set of group options in a process, then a copy with "
+          f"the job's values) {ours:.3f} s -> {hydras / ours:.0f}x")
+
+
+def _job_composition(trials_per_arm: int, jobs: int = 10) -> tuple[float, float]:
+    """CPU seconds of composing one sweep job's configuration, as a launcher does where the
+    job runs (``load_sweep_config``): Hydra's composition, and the config loader the
+    project's sweeper hands the launcher, over ``jobs`` jobs of one process (the first
+    composes, the others copy)."""
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+
+    from toothpbd.config import sweep_context
+
+    base = [f"hypothesis={HYPOTHESIS}", f"hypothesis.trials={trials_per_arm}",
+            "fce.keep_recordings=false"]
+    with sweep_context(*base, conf_dir=REPO / "conf") as (cfg, context):
+        from hydra_plugins.toothpbd_sweeper.sweeper import ToothpbdSweeper
+
+        sweeper = ToothpbdSweeper(max_batch_size=None)
+        sweeper.setup(hydra_context=context, task_function=lambda c: None, config=cfg)
+        loader = sweeper.launcher.hydra_context.config_loader
+        cpu = []
+        for compose in (lambda o: ConfigLoaderImpl.load_sweep_config(loader, cfg, o),
+                        lambda o: loader.load_sweep_config(cfg, o)):
+            t0 = time.process_time()
+            for i in range(jobs):
+                compose([*base, f"rig.fz_damage_effect={0.3 + 0.05 * i:.2f}"])
+            cpu.append((time.process_time() - t0) / jobs)
+    return cpu[0], cpu[1]
 
 
 def bench_sweep_check(worlds: int = SWEEP_WORLDS) -> None:
