@@ -21,6 +21,7 @@ setting is wrong (an unknown option, key or value, named).
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import json
 import sys
@@ -38,8 +39,10 @@ from toothpbd.data.params import ValidationConfig
 from toothpbd.data.recording import (
     SETUP_FILE,
     STREAMS,
+    Recording,
     find_rosbag,
     list_demos,
+    load_demo,
     no_demonstration,
     read_csv_stream,
     read_parquet_stream,
@@ -124,22 +127,30 @@ def conf_dir() -> Path:
 ANALYSIS_CODES = ("no_rocking", "too_few_primitives", "constant_channel", "over_trimmed")
 
 
-def _transform_problems(d: Path, cfg: Config, topics: dict[str, str]) -> list[Problem]:
+def _transform_problems(d: Path, cfg: Config, topics: dict[str, str],
+                        loaded: tuple[Recording, list[Problem]]) -> list[Problem]:
     """What the ``transform`` stage finds in the valid demonstration ``d`` beyond
     validation, as the stage finds it, with the directory for their file: the rejections
     of its analysis (Ch 4: no rocking, too few primitives, a constant tooth-frame
     channel, trimmed too far), warnings where ``transform.exclude_bad_demos`` makes the
     stage leave the demonstration out instead; and a trimming window too long for it
     (``window_too_long``, an error under ``validation.strict``). A demonstration the
-    stage does not read (a hidden or ``truth`` directory) has none."""
+    stage does not read (a hidden or ``truth`` directory) has none. ``loaded``: ``d``
+    as :func:`~toothpbd.data.recording.load_demo` read it (ingested here, not read
+    again). The analysis runs without the search for the events of Sec 4-4, which
+    rejects nothing: every rejection comes before it, and the rest of the analysis is
+    the same without it (:func:`~toothpbd.analysis.analyse.analyse_demo`)."""
     from toothpbd.analysis.analyse import analyse_demo
     from toothpbd.data.ingest import ingest_dataset
     from toothpbd.data.plausibility import check_window
 
     where = d.resolve()
+    if not list_demos(where.parent, [where.name]):
+        return []
     try:
         ing = ingest_dataset(where.parent, cfg.validation, cfg.repair, cfg.align, topics,
-                             only=[where.name], survey=False, plausibility=False)
+                             only=[where.name], loaded={where.name: loaded}, survey=False,
+                             plausibility=False)
     except (DatasetError, RecordingError):
         return []
     t = ing.samples["t_s"].to_numpy()
@@ -147,7 +158,8 @@ def _transform_problems(d: Path, cfg: Config, topics: dict[str, str]) -> list[Pr
         "transform.trim_window_s", cfg.transform.trim_window_s,
         {where.name: float(t.max() - t.min())}, cfg.validation), cfg.validation)]
     try:
-        analyse_demo(where.name, ing.samples, ing.setups[where.name], cfg.transform)
+        analyse_demo(where.name, ing.samples, ing.setups[where.name], cfg.transform,
+                     events=False)
     except RecordingError as exc:
         excluded = cfg.transform.exclude_bad_demos
         what = ("the transform stage leaves it out (transform.exclude_bad_demos)" if excluded
@@ -184,9 +196,12 @@ def cmd_validate(args: argparse.Namespace) -> int:
                     items.append((path, "dataset", surveyed))
             left_out = 0
             for d in demos:
-                _, problems, _, _ = inspect_demo(d, vcfg, rcfg, topics)
+                loaded = load_demo(d, topics)
+                # inspect_demo repairs the streams in place: the stage's ingest gets them
+                # as read
+                _, problems, _, _ = inspect_demo(d, vcfg, rcfg, topics, copy.deepcopy(loaded))
                 if not errors(problems):
-                    found = _transform_problems(d, cfg, topics)
+                    found = _transform_problems(d, cfg, topics, loaded)
                     left_out += any(q.code in ANALYSIS_CODES for q in found)
                     problems += found
                 items.append((d, "demonstration", problems))
