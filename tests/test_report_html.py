@@ -149,3 +149,24 @@ def test_an_arm_with_trials_left_out_says_how_many_the_test_used(tmp_path):
             "in the test)") in text
     m["arms"]["working"]["not_measured"] = 0
     assert "measured (the others" not in markdown(results, [])
+
+
+def test_an_arm_line_says_how_many_teeth_reached_the_loose_ratio_and_their_km_median(tmp_path):
+    """The report's arm line: the teeth whose slope reached the loose ratio, of those
+    measured, and the Kaplan–Meier median (not the median of the reached alone)."""
+    name = UNMAPPED
+    metrics = fce_metrics(name, MET[name])
+    arm = metrics["arms"]["working"]
+    arm.update(iterations_until_loose_median=16.0, iterations_until_loose_reached=6,
+               iterations_until_loose_not_reached=14, iterations_until_loose_km_median=None)
+    results = {name: {"metrics": metrics, "trials": pd.DataFrame(),
+                      "commands": pd.DataFrame(), "samples": pd.DataFrame()}}
+    write_report(results, tmp_path, None, "figures")
+    text = (tmp_path / "fce.md").read_text(encoding="utf-8")
+    assert "the slope reached the loose ratio in 6/20 teeth (median not reached;" in text
+    assert "16" not in text.split("arm `working`")[1].split("\n")[0]
+    arm.update(iterations_until_loose_reached=12, iterations_until_loose_not_reached=8,
+               iterations_until_loose_km_median=9.0)
+    write_report(results, tmp_path, None, "figures")
+    text = (tmp_path / "fce.md").read_text(encoding="utf-8")
+    assert "in 12/20 teeth (median primitive 9;" in text

@@ -13,6 +13,7 @@ from toothpbd.experiments.stats import (
     NOT_SUPPORTED,
     SUPPORTED,
     TESTS,
+    censored_median,
     min_p_value,
     one_arm,
     paired,
@@ -336,3 +337,55 @@ def test_the_shift_bound_covers_the_true_shift():
     slack = 3.1 * np.sqrt(alpha * (1 - alpha) / reps)
     assert miss["paired"] / reps <= alpha + slack
     assert miss["unpaired"] / reps <= alpha + slack
+
+
+# Kaplan–Meier medians worked out by hand: S(t) = Π over event times ≤ t of (1 − d/n),
+# n the units still at risk (a unit censored at t is at risk at t)
+KM_CASES = {
+    # 5 at risk: S(2) = 4/5, S(3) = 4/5 · 3/4 = 0.6, S(4) = 0.6 · 2/3 = 0.4
+    "censored after the events": ([2, 3, 4, 5, 6], [1, 1, 1, 0, 0], 4.0),
+    # the unit censored at 2 leaves the risk set: S(3) = 2/3, S(4) = 2/3 · 1/2 = 1/3
+    "censored before an event": ([3, 2, 4, 5], [1, 0, 1, 1], 4.0),
+    # two events among 4 at risk at 3 (one more censored there): S(3) = 1/2 exactly
+    "at one half exactly": ([3, 3, 3, 4], [1, 1, 0, 1], 3.0),
+    # S(4) = 8/10 · 6/8 · 5/6 = 1/2 in exact arithmetic, 0.5000000000000001 as
+    # scipy's product (the next event time, 6, would be the median without a tolerance)
+    "one half by a product": ([4, 1, 3, 6, 6, 1, 7, 5, 3, 7], [1, 1, 1, 1, 0, 1, 1, 0, 1, 1],
+                              4.0),
+    # S(2) = 3/4 and nothing after: fewer than half reach the event
+    "not reached": ([2, 5, 5, 5], [1, 0, 0, 0], None),
+    "no event": ([4, 5], [0, 0], None),
+    # without censoring the Kaplan–Meier median is the lower median of the times
+    "no censoring": ([5, 1, 4, 2], [1, 1, 1, 1], 2.0),
+}
+
+
+@pytest.mark.parametrize("name", list(KM_CASES))
+def test_censored_median_is_the_kaplan_meier_median_worked_out_by_hand(name):
+    times, reached, want = KM_CASES[name]
+    assert censored_median(np.array(times, float), np.array(reached, bool)) == want
+
+
+def test_an_arms_iterations_until_loose_count_the_teeth_that_never_reach_the_ratio():
+    """Per arm: the teeth whose slope was measured (slope_ratio finite) that reached the
+    loose ratio, those that did not (censored at their primitives), and the
+    Kaplan–Meier median, which the median of the reached alone overstates as an arm's."""
+    import pandas as pd
+
+    from toothpbd.experiments.experiment import _loose_by
+
+    nan = float("nan")
+    trials = pd.DataFrame({
+        "iterations_until_loose": [3.0, nan, 5.0, nan, nan, nan],
+        "primitives": [16.0, 16.0, 16.0, 12.0, 16.0, 16.0],
+        "slope_ratio": [0.3, 0.5, 0.32, 0.6, nan, 0.7],   # the fifth: slope not measured
+    })
+    got = _loose_by(trials)
+    assert got == {"iterations_until_loose_reached": 2,
+                   "iterations_until_loose_not_reached": 3,
+                   "iterations_until_loose_km_median": None}   # S(5) = 4/5 · 3/4 = 0.6
+    two_more = pd.concat([trials, pd.DataFrame({"iterations_until_loose": [4.0, 6.0],
+                                                "primitives": [16.0, 16.0],
+                                                "slope_ratio": [0.2, 0.3]})])
+    # 7 measured: S(3) = 6/7, S(4) = 5/7, S(5) = 4/7, S(6) = 3/7
+    assert _loose_by(two_more)["iterations_until_loose_km_median"] == 6.0

@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -21,6 +22,7 @@ from toothpbd.experiments.control_node import policy_shapes
 from toothpbd.experiments.hypothesis import arm_policies, shape_key
 from toothpbd.experiments.measures import BOOL_MEASURES, OBSERVATIONS, observation_problems
 from toothpbd.experiments.params import FceRun, alpha_of
+from toothpbd.experiments.stats import censored_median
 from toothpbd.experiments.trials import (
     _analyse_job,
     recorded_trials,
@@ -141,7 +143,10 @@ def run_experiment(cfg: FceRun, models_dir: str | Path, raw_dir: Path) -> Experi
             **{k: int(t[k].sum()) for k in OBSERVATIONS},
             **{k: int(a_ok[k].fillna(False).sum()) for k in BOOL_MEASURES
                if k not in OBSERVATIONS},
+            # of the teeth that reached the loose ratio; and over every tooth whose slope
+            # was measured, those that never reached it censored at their last primitive
             "iterations_until_loose_median": _median(a_ok, "iterations_until_loose"),
+            **_loose_by(a_ok),
             "slope_ratio_median": _median(a_ok, "slope_ratio"),
             "fy_trend_ratio_median": _median(a_ok, "fy_trend_ratio"),
             "fz_trend_N_median": _median(a_ok, "fz_trend_N"),
@@ -197,6 +202,24 @@ def _common(counts: dict[str, int]) -> int | None:
     """The count every arm has, or None if the arms' counts differ."""
     values = set(counts.values())
     return values.pop() if len(values) == 1 else None
+
+
+def _loose_by(analysed: pd.DataFrame) -> dict[str, Any]:
+    """How many of the ``analysed`` trials' teeth whose slope was measured reached the
+    loose ratio (``iterations_until_loose``), how many never did within their
+    primitives, and the Kaplan–Meier median of the primitive at which they reached it
+    (:func:`~toothpbd.experiments.stats.censored_median`; None when fewer than half
+    did)."""
+    keys = ("iterations_until_loose_reached", "iterations_until_loose_not_reached",
+            "iterations_until_loose_km_median")
+    if "iterations_until_loose" not in analysed or "primitives" not in analysed:
+        return dict.fromkeys(keys)
+    measured = np.isfinite(analysed["slope_ratio"].to_numpy(dtype=float))
+    it = analysed["iterations_until_loose"].to_numpy(dtype=float)[measured]
+    reached = np.isfinite(it)
+    times = np.where(reached, it, analysed["primitives"].to_numpy(dtype=float)[measured])
+    return dict(zip(keys, (int(reached.sum()), int((~reached).sum()),
+                           censored_median(times, reached)), strict=True))
 
 
 def _median(df: pd.DataFrame, col: str) -> float | None:

@@ -351,3 +351,26 @@ def shift(measure: str, direction: str, alpha: float, *, values: np.ndarray | No
     verdict = SUPPORTED if p < alpha else NOT_SUPPORTED if p_opp < alpha else INCONCLUSIVE
     return ShiftResult(measure, test, direction, reference, n, est, lo, hi, 1 - 2 * alpha,
                        p, p_opp, medians, verdict)
+
+
+def censored_median(times: np.ndarray, reached: np.ndarray) -> float | None:
+    """The Kaplan–Meier median of times to an event some units never reach.
+
+    ``times[i]`` is when unit ``i`` reached the event if ``reached[i]``, else the last
+    time it was seen without it (right-censored); e.g. the primitive at which a tooth's
+    slope first reached the loose ratio, or the number of primitives of a tooth whose
+    slope never did. The median is the first event time at which the product-limit
+    survival estimate (``scipy.stats.ecdf`` of the censored data; a unit censored at an
+    event time still counts as at risk then) is at or below 1/2 (to rounding); None when it never is
+    (fewer than half reached the event within the times seen, or none did). The median
+    of the reached times alone would leave out the units that never reached it and
+    read low.
+    """
+    times = np.asarray(times, dtype=float)
+    reached = np.asarray(reached, dtype=bool)
+    if not reached.any():
+        return None
+    sf = stats.ecdf(stats.CensoredData(uncensored=times[reached],
+                                       right=times[~reached])).sf
+    at_half = np.flatnonzero(sf.probabilities <= 0.5 + 1e-12)   # e.g. 3/4 · 2/3
+    return float(sf.quantiles[at_half[0]]) if len(at_half) else None

@@ -292,8 +292,7 @@ def markdown(results: dict, figures: list[str], header: dict[str, str] | None = 
                    "measured (the others are not in the test)" if s.get("not_measured") else "")
                 + f"; loosened {s['loosened']}, "
                 f"extracted {s['extracted']}, gum damage {s['gum_damage']}, root fracture "
-                f"{s['root_fracture']}; median iterations until loose "
-                f"{_num(s['iterations_until_loose_median'])}, slope ratio "
+                f"{s['root_fracture']}; {_loose_by(s)}, slope ratio "
                 f"{_num(s['slope_ratio_median'])}, F_y/F_z trend ratio "
                 f"{_num(s['fy_trend_ratio_median'])}, residual |F_z| "
                 f"{_num(s['fz_residual_N_median'])} N")
@@ -330,6 +329,19 @@ def _thesis_test(thesis: dict) -> str:
         return "no counts"
     counts = ", ".join(f"{c[0]}/{c[1]}" for c in thesis["counts"])
     return f"{counts}: {t['verdict']} (p = {t['p_value']:.3g}, {t['test']})"
+
+
+def _loose_by(s: dict) -> str:
+    """When an arm's teeth reached the loose ratio: how many did, and the Kaplan–Meier
+    median primitive (those that never did censored at their last one)."""
+    k, never = s.get("iterations_until_loose_reached"), s.get("iterations_until_loose_not_reached")
+    if k is None or never is None:
+        return f"median iterations until loose {_num(s['iterations_until_loose_median'])}"
+    km = s["iterations_until_loose_km_median"]
+    median = (f"median primitive {_num(km)}" if km is not None
+              else "median not reached" if k else "no median")
+    return (f"the slope reached the loose ratio in {k}/{k + never} teeth ({median}; "
+            "Kaplan–Meier, the others censored at their last primitive)")
 
 
 def _num(v) -> str:
