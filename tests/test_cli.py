@@ -99,6 +99,22 @@ def test_validate_rejects_what_the_transform_stage_rejects_in_its_analysis(
     assert "leaves it out" in capsys.readouterr().out
 
 
+def test_validate_analyses_a_demonstration_linked_into_the_dataset(tmp_path, capsys):
+    """A dataset entry that is a symbolic link to a demonstration kept elsewhere is the
+    demonstration of the link's name (the one its setup.yaml gives, and the one the
+    transform stage reads it by): validate analyses it under that name."""
+    store = write_small(tmp_path / "store")
+    edit_setup(store, demo_id="linked")
+    _pose_still(["x_m", "y_m", "z_m", "a_rad", "b_rad", "c_rad"], 1e-6)(store)
+    (tmp_path / "ds").mkdir()
+    (tmp_path / "ds" / "linked").symlink_to(store, target_is_directory=True)
+    assert cli(["validate", "--json", str(tmp_path / "ds")]) == EXIT_INVALID
+    [item] = json.loads(capsys.readouterr().out)
+    found = [q for q in item["problems"] if q["severity"] == "error"]
+    assert {q["code"] for q in found} & {"no_rocking", "over_trimmed", "too_few_primitives"}
+    assert all("the transform stage rejects it" in q["message"] for q in found), found
+
+
 def test_validate_knows_every_rejection_the_analysis_raises():
     """``cli.ANALYSIS_CODES`` (a dataset ``validate`` finds wholly left out) are the codes
     ``analyse_demo`` rejects a demonstration with, read from its source."""

@@ -163,7 +163,8 @@ def test_an_arm_line_says_how_many_teeth_reached_the_loose_ratio_and_their_km_me
                       "commands": pd.DataFrame(), "samples": pd.DataFrame()}}
     write_report(results, tmp_path, None, "figures")
     text = (tmp_path / "fce.md").read_text(encoding="utf-8")
-    assert "the slope reached the loose ratio in 6/20 teeth (median not reached;" in text
+    assert ("the slope reached the loose ratio (or the tooth came out) in 6/20 teeth "
+            "(median not reached;") in text
     assert "16" not in text.split("arm `working`")[1].split("\n")[0]
     arm.update(iterations_until_loose_reached=12, iterations_until_loose_not_reached=8,
                iterations_until_loose_km_median=9.0)

@@ -389,3 +389,19 @@ def test_an_arms_iterations_until_loose_count_the_teeth_that_never_reach_the_rat
                                                 "slope_ratio": [0.2, 0.3]})])
     # 7 measured: S(3) = 6/7, S(4) = 5/7, S(5) = 4/7, S(6) = 3/7
     assert _loose_by(two_more)["iterations_until_loose_km_median"] == 6.0
+    # censored at its own primitives: a tooth whose trial ended after 4 (a root fracture)
+    # leaves the risk set before the event at 5; one extracted after 4 without its slope
+    # reaching the ratio was loose by then
+    ended = pd.DataFrame({"iterations_until_loose": [3.0, nan, 5.0, nan],
+                          "primitives": [16.0, 4.0, 16.0, 16.0],
+                          "slope_ratio": [0.3, 0.5, 0.3, 0.6],
+                          "extracted": [False, False, False, False]})
+    # S(3) = 3/4, S(5) = 3/4 · 1/2 = 3/8 (at risk at 5: two, the one censored at 4 gone)
+    assert _loose_by(ended) == {"iterations_until_loose_reached": 2,
+                                "iterations_until_loose_not_reached": 2,
+                                "iterations_until_loose_km_median": 5.0}
+    ended.loc[1, "extracted"] = True
+    # S(3) = 3/4, S(4) = 3/4 · 2/3 = 1/2
+    assert _loose_by(ended) == {"iterations_until_loose_reached": 3,
+                                "iterations_until_loose_not_reached": 1,
+                                "iterations_until_loose_km_median": 4.0}

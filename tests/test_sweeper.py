@@ -74,6 +74,10 @@ BATCHES = {
         ["dataset=kinematic", "dataset.kinematic={n_demos: 2}"]],
     "null on a number the schema requires": [[*BASE, "rig.fz_damage_effect=null"],
                                              [*BASE, "rig.fz_damage_effect=0.4"]],
+    # a mapping given to a group is merged as a value, in command-line order
+    "a mapping given to a group, before and after a value": [
+        [*BASE, "rig.fz_damage_effect=0.4", "rig={fz_damage_effect: 0.5}"],
+        [*BASE, "rig={fz_damage_effect: 0.5}", "rig.fz_damage_effect=0.4"]],
 }
 
 

@@ -24,6 +24,7 @@ import argparse
 import copy
 import dataclasses
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -144,7 +145,8 @@ def _transform_problems(d: Path, cfg: Config, topics: dict[str, str],
     from toothpbd.data.ingest import ingest_dataset
     from toothpbd.data.plausibility import check_window
 
-    where = d.resolve()
+    # absolute, not resolved: a demonstration linked into the dataset keeps its own name
+    where = Path(os.path.abspath(d))
     if not list_demos(where.parent, [where.name]):
         return []
     try:

@@ -17,7 +17,8 @@ from hydra.core.utils import JobRuntime
 from omegaconf import DictConfig, ListConfig, OmegaConf, ValueNode
 
 #: the configurations a :class:`ReusingConfigLoader` composed in this process, of one
-#: sweep (its ``sweep`` token), by the composition's circumstances and group options
+#: sweep (its ``sweep`` token, which starts the key), by the composition's circumstances
+#: and group options; a new sweep's first job empties it
 _BASES: dict[tuple, DictConfig] = {}
 _BASES_OF: list[str] = [""]
 
@@ -43,10 +44,9 @@ class ReusingConfigLoader(ConfigLoaderImpl):
         if not all(plain(o) and not o.is_hydra_override() and not o.is_sweep_override()
                    for o in parsed):
             return super().load_sweep_config(master_config, list(sweep_overrides))
-        groups = tuple(o.input_line for o in parsed
-                       if self.repository.group_exists(o.key_or_group))
-        values = [o for o in parsed if not self.repository.group_exists(o.key_or_group)]
-        key = (master_config.hydra.job.config_name,
+        groups = tuple(o.input_line for o in parsed if selects_option(self, o))
+        values = [o for o in parsed if not selects_option(self, o)]
+        key = (self.sweep, master_config.hydra.job.config_name,
                tuple(master_config.hydra.overrides.hydra), os.getcwd(),
                JobRuntime().get("name"), groups)
         if _BASES_OF[0] != self.sweep:
@@ -69,6 +69,14 @@ class ReusingConfigLoader(ConfigLoaderImpl):
             exclude_keys=job.config.override_dirname.exclude_keys)
         OmegaConf.copy_cache(from_config=master_config, to_config=cfg)
         return cfg
+
+
+def selects_option(loader: ConfigLoaderImpl, override: Override) -> bool:
+    """``override`` chooses an option of a config group (``hypothesis=h3_fz_crucial``); a
+    mapping given to a group (``rig={fz_damage_effect: 0.5}``) is a value, which Hydra
+    merges in the order of the command line."""
+    return (loader.repository.group_exists(override.key_or_group)
+            and not isinstance(override.value(), dict))
 
 
 def plain(override: Override) -> bool:

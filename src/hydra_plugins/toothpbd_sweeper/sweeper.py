@@ -24,9 +24,10 @@ The launcher composes each job's configuration once more where the job runs
 (``load_sweep_config`` of the config loader it is handed): another tenth of a
 second, about a tenth of the CPU time of a 40-trial FCE job. The sweeper hands the
 launcher a :class:`~hydra_plugins.toothpbd_sweeper._compose.ReusingConfigLoader`,
-which composes it the same way for less: in each process that
-runs jobs (a joblib worker, a Ray worker; a SLURM job is a process of its own) it
-composes the configuration once per set of group options of the sweep, and gives
+which composes it the same way for less: in each process that composes jobs (a
+joblib worker; under Ray the launching process, which composes every job; a SLURM
+job is a process of its own) it composes the configuration once per set of group
+options of the sweep, and gives
 each job whose overrides set leaves a copy of it with the job's values applied
 and the job's own ``hydra.overrides.task`` and ``hydra.job.override_dirname``,
 which is the configuration Hydra composes for that job (``tests/test_sweeper.py``
@@ -48,7 +49,12 @@ from omegaconf import DictConfig
 
 # a module whose name starts with "_" is not executed again by Hydra's plugin scan, which
 # each job's start repeats, so what it keeps between a process's jobs stays
-from hydra_plugins.toothpbd_sweeper._compose import ReusingConfigLoader, plain, sets_a_leaf
+from hydra_plugins.toothpbd_sweeper._compose import (
+    ReusingConfigLoader,
+    plain,
+    selects_option,
+    sets_a_leaf,
+)
 
 
 @dataclass
@@ -77,7 +83,7 @@ class ToothpbdSweeper(BasicSweeper):
         super().setup(hydra_context=hydra_context, task_function=task_function, config=config)
 
     def _is_group(self, override: Override) -> bool:
-        return self.hydra_context.config_loader.repository.group_exists(override.key_or_group)
+        return selects_option(self.hydra_context.config_loader, override)
 
     def _compose(self, overrides: Sequence[str]) -> DictConfig:
         self.composed_jobs += 1

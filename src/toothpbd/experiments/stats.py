@@ -361,10 +361,12 @@ def censored_median(times: np.ndarray, reached: np.ndarray) -> float | None:
     slope first reached the loose ratio, or the number of primitives of a tooth whose
     slope never did. The median is the first event time at which the product-limit
     survival estimate (``scipy.stats.ecdf`` of the censored data; a unit censored at an
-    event time still counts as at risk then) is at or below 1/2 (to rounding); None when it never is
-    (fewer than half reached the event within the times seen, or none did). The median
-    of the reached times alone would leave out the units that never reached it and
-    read low.
+    event time still counts as at risk then) is at or below 1/2, to rounding (the
+    convention of lifelines; R's ``survfit`` takes the midpoint to the next event time
+    where the estimate is 1/2 exactly); None when the estimate stays above 1/2 over the
+    times seen (with early censoring it can fall below with fewer than half the units
+    reaching the event). The median of the reached times alone would leave out the
+    units that never reached it and read low.
     """
     times = np.asarray(times, dtype=float)
     reached = np.asarray(reached, dtype=bool)

@@ -254,7 +254,7 @@ def experiment_page(metrics: dict, trials: pd.DataFrame, hrefs: dict[str, str],
     arm_rows = []
     keys = ["trials", "analysed", "met", "loosened", "extracted", "gum_damage", "root_fracture",
             "bone_fracture", "slope_ratio_median", "iterations_until_loose_reached",
-            "iterations_until_loose_km_median"]
+            "iterations_until_loose_not_reached", "iterations_until_loose_km_median"]
     for arm, s in (metrics.get("arms") or {}).items():
         arm_rows.append([arm, s.get("fz_mode"), str(s.get("policy") or {}),
                          *[s.get(k) for k in keys]])
