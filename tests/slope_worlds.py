@@ -40,3 +40,23 @@ def slope_errors(hypothesis: str, overrides: tuple[str, ...], trials: int, model
     truth = pd.Series({tid: load_truth(raw, tid)["outcome"]["final_lingual_slope_fraction"]
                        for tid in t.index})
     return {str(arm): err for arm, err in (t["slope_ratio"] - truth).groupby(t["arm"])}
+
+
+def loose_primitives(hypothesis: str, overrides: tuple[str, ...], trials: int,
+                     models_dir: Path, raw: Path) -> pd.DataFrame:
+    """Per trial of ``hypothesis`` (``trials`` per arm) in the world of ``overrides``: the
+    measured ``iterations_until_loose`` and ``loosened``, and the truth's: the
+    primitive (1-based, of those the analysis found) the rig's ``loose`` event falls in,
+    None for a tooth the rig never made loose; the recordings are written under ``raw``."""
+    cfg = load_config(f"hypothesis={hypothesis}", f"hypothesis.trials={trials}", *overrides,
+                      conf_dir=REPO / "conf")
+    exp = run_experiment(fce_run(cfg, cfg.execution.n_jobs), models_dir, raw)
+    rows = []
+    for r in exp.trials.itertuples():
+        loose = load_truth(raw, r.trial_id)["events"].get("loose", [])
+        starts = exp.primitives.loc[exp.primitives["demo_id"] == r.trial_id, "t_start_s"]
+        k_true = (max(1, int((starts.to_numpy() <= loose[0]["t_s"]).sum()))
+                  if loose and len(starts) else None)
+        rows.append({"trial_id": r.trial_id, "measured": r.iterations_until_loose,
+                     "loosened": r.loosened, "truth": k_true})
+    return pd.DataFrame(rows)

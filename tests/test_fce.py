@@ -203,6 +203,40 @@ def test_the_slope_ratio_follows_the_truth_in_worlds_it_was_not_tuned_on(tmp_pat
     assert len(close) >= 0.8 * len(medians), medians
 
 
+def test_iterations_until_loose_follow_the_truth_in_worlds_it_was_not_chosen_on(
+        tmp_path, models_dir):
+    """``iterations_until_loose`` against the primitive of the rig's ``loose`` event
+    (truth sidecar), H3, H5 (constant F_z) and H7, 20 teeth per arm, in rig worlds its
+    definition was not chosen on (that was seeds 0 and 1 of the default rig): seed 3,
+    damage rates, tooth variation and sensor noise doubled. A tooth counts as loose by
+    the measure exactly when it is ``loosened``; over all trials the measure's loose
+    teeth agree with the rig's at F1 ≥ 0.8 and, where both say loose, the primitive is
+    within one of the truth's for at least 60 %. Observed with the tests' policy: F1 0.92
+    (11 teeth called loose that the rig had not made loose, 11 missed), 72 % within
+    one; with the shipped policies 0.88 and 74 %. The first single slope estimate at
+    the ratio, which it replaced, gave 0.63 and 62 % with the shipped policies."""
+    from slope_worlds import UNTUNED_WORLDS, loose_primitives
+
+    worlds = {"seed 3": ("seed=3",), **{w: UNTUNED_WORLDS[w] for w in (
+        "damage rates x2", "tooth variation x2, seed 2", "sensor noise x2")}}
+    parts = []
+    for world, overrides in worlds.items():
+        for hyp in ("h3_fz_crucial", "h5_constant_fz", "h7_pig_fz_crucial"):
+            raw = tmp_path / f"{hyp}_{len(parts)}"
+            raw.mkdir()
+            parts.append(loose_primitives(hyp, overrides, 20, models_dir, raw).assign(world=world))
+    d = pd.concat(parts, ignore_index=True)
+    measured = np.isfinite(d["measured"].to_numpy(dtype=float))
+    assert (measured == (d["loosened"] == True).to_numpy()).all()   # noqa: E712 (nullable)
+    truth = d["truth"].notna().to_numpy()
+    tp, fp, fn = (measured & truth).sum(), (measured & ~truth).sum(), (~measured & truth).sum()
+    assert tp >= 40, (tp, fp, fn)
+    assert 2 * tp / (2 * tp + fp + fn) >= 0.8, (tp, fp, fn)
+    both = d[measured & truth]
+    err = (both["measured"] - both["truth"].astype(float)).abs()
+    assert (err <= 1).mean() >= 0.6, err.value_counts().to_dict()
+
+
 def test_loosened_is_the_rigs_own_loose():
     """The threshold of "loosened" is the rig's definition of loose, not a value fitted
     to the thesis: changing the rig's changes it."""

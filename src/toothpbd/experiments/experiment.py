@@ -143,8 +143,8 @@ def run_experiment(cfg: FceRun, models_dir: str | Path, raw_dir: Path) -> Experi
             **{k: int(t[k].sum()) for k in OBSERVATIONS},
             **{k: int(a_ok[k].fillna(False).sum()) for k in BOOL_MEASURES
                if k not in OBSERVATIONS},
-            # of the teeth that reached the loose ratio; and over every tooth whose slope
-            # was measured, those that never reached it censored at their last primitive
+            # of the teeth that loosened; and over every tooth whose slope was measured,
+            # those that did not censored at their last primitive
             "iterations_until_loose_median": _median(a_ok, "iterations_until_loose"),
             **_loose_by(a_ok),
             "slope_ratio_median": _median(a_ok, "slope_ratio"),
@@ -206,7 +206,7 @@ def _common(counts: dict[str, int]) -> int | None:
 
 def _loose_by(analysed: pd.DataFrame) -> dict[str, Any]:
     """When the ``analysed`` trials' teeth got loose, of those whose slope was measured:
-    how many reached the loose ratio (``iterations_until_loose``) or came out first (a
+    how many loosened (``iterations_until_loose`` measured) or came out first (a
     trial ends at extraction: loose at its last primitive), how many did neither within
     their primitives (censored there; a root or bone fracture ends a trial so), and the
     Kaplan–Meier median primitive (:func:`~toothpbd.experiments.stats.censored_median`;

@@ -278,10 +278,16 @@ def slope_ratio(exc: pd.DataFrame, fce: FceConfig) -> tuple[float, float]:
     if not (np.isfinite(ref) and ref > 0):
         return nan, nan
     last = slice(max(0, len(slope) - fce.slope_trend_estimates), None)
-    pp, ll = pushes[last], np.log(slope[last])
-    rate = min(0.0, theil_sen_slope(ll, pp)) if np.ptp(pp) > 0 else 0.0
-    level = float(np.median(ll - rate * pp))
-    return float(math.exp(level + rate * len(exc)) / ref), ref
+    return _trend_end(slope[last], pushes[last], len(exc)) / ref, ref
+
+
+def _trend_end(slope: np.ndarray, pushes: np.ndarray, at: int) -> float:
+    """The Theil–Sen line of ln(``slope``) against ``pushes`` (its slope clipped at 0, its
+    level the median of the residuals; :func:`slope_ratio`), after ``at`` pushes."""
+    ll = np.log(slope)
+    rate = min(0.0, theil_sen_slope(ll, pushes)) if np.ptp(pushes) > 0 else 0.0
+    level = float(np.median(ll - rate * pushes))
+    return float(math.exp(level + rate * at))
 
 
 def _loading_path(c: Contour, side: str, row, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -339,18 +345,36 @@ def side_asymmetry(exc: pd.DataFrame, c: Contour, fce: FceConfig) -> float:
     return abs(math.log(k["lingual"] / k["buccal"]))
 
 
-def _iterations_until_loose(exc: pd.DataFrame, ref: float, samples: pd.DataFrame,
-                            fce: FceConfig) -> float:
-    """The first primitive (1-based) with a ``slope_side`` estimate at or below
-    ``loose_slope_ratio`` of the reference; NaN if none."""
-    t_h, slope, _, _ = _history(exc, fce.slope_side)
-    below = np.flatnonzero(slope <= fce.loose_slope_ratio * ref)
-    if not len(below) or not np.isfinite(ref):
-        return float("nan")
+def _iterations_until_loose(exc: pd.DataFrame, ratio: float, ref: float,
+                            samples: pd.DataFrame, fce: FceConfig) -> float:
+    """The primitive (1-based) from which the tooth stays loose: the slope ratio of
+    :func:`slope_ratio`, taken after each excursion from the estimates made by its end
+    (the last ``slope_trend_estimates`` of them, evaluated after its pushes), is at or
+    below ``loose_slope_ratio`` from this excursion to the last; the primitive is the
+    last one the excursion's samples belong to. NaN when the tooth is not loose at the
+    end (``ratio``, the whole recording's, above the ratio, or not measured), so a
+    tooth counts as reaching the ratio exactly when it is ``loosened``. Damage does not
+    heal (Sec 5-2-2): a dip of the estimates that the later ones undo is noise, which
+    the first single estimate at the ratio often was."""
+    nan = float("nan")
+    if not (np.isfinite(ratio) and ratio <= fce.loose_slope_ratio):
+        return nan
+    t_h, slope, _, pushes = _history(exc, fce.slope_side)
+    t_end = exc["t_end_s"].to_numpy(dtype=float)
+    running = np.full(len(exc), np.nan)
+    for j in range(len(exc)):
+        made = np.flatnonzero(t_h <= t_end[j])
+        if len(made) >= 3:
+            last = made[max(0, len(made) - fce.slope_trend_estimates):]
+            running[j] = _trend_end(slope[last], pushes[last], j + 1) / ref
+    measured = np.flatnonzero(np.isfinite(running))
+    above = measured[running[measured] > fce.loose_slope_ratio]
+    later = measured[measured > above[-1]] if len(above) else measured
+    j = int(later[0]) if len(later) else len(exc) - 1
     t = samples["t_s"].to_numpy()
-    i = int(np.clip(np.searchsorted(t, t_h[below[0]]), 0, len(t) - 1))
-    prim = int(samples["primitive"].to_numpy()[i])
-    return float(prim + 1) if prim >= 0 else float("nan")
+    own = (t >= exc["t_start_s"].to_numpy(dtype=float)[j]) & (t <= t_end[j])
+    prim = int(samples["primitive"].to_numpy()[own].max()) if own.any() else -1
+    return float(prim + 1) if prim >= 0 else nan
 
 
 def observed(observations: dict[str, Any]) -> dict[str, bool]:
@@ -401,8 +425,9 @@ def trial_measures(contour: Contour, primitives: pd.DataFrame, samples: pd.DataF
     - ``loosened``: ``slope_ratio ≤ fce.loose_slope_ratio`` (the rig's own
       definition of loose, ``rig.loose_slope_fraction``); None (not measured)
       when the slope ratio is.
-    - ``iterations_until_loose``: the first primitive (1-based) with a slope
-      estimate at that ratio.
+    - ``iterations_until_loose``: the primitive (1-based) from which the slope ratio,
+      taken after each excursion, stays at that ratio (:func:`_iterations_until_loose`);
+      measured exactly when ``loosened`` is true.
     - ``fy_trend_ratio``: |b| of the least-squares fit F_y ≈ a T_x + a' |T_x| +
       b F_z + c — the F_y that follows F_z, per N of it, once the rocking (T_x)
       and the socket's vertical reaction to it (|T_x|) are accounted for; so the
@@ -420,7 +445,7 @@ def trial_measures(contour: Contour, primitives: pd.DataFrame, samples: pd.DataF
     ratio, ref = slope_ratio(exc, fce)
     out["slope_ratio"] = ratio
     out["loosened"] = bool(ratio <= fce.loose_slope_ratio) if np.isfinite(ratio) else None
-    out["iterations_until_loose"] = _iterations_until_loose(exc, ref, samples, fce)
+    out["iterations_until_loose"] = _iterations_until_loose(exc, ratio, ref, samples, fce)
     out["side_asymmetry"] = side_asymmetry(exc, contour, fce)
     out["primitives"] = float(len(primitives))
     fy = samples["fy_N"].to_numpy()

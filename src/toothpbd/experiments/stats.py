@@ -357,10 +357,10 @@ def censored_median(times: np.ndarray, reached: np.ndarray) -> float | None:
     """The Kaplan–Meier median of times to an event some units never reach.
 
     ``times[i]`` is when unit ``i`` reached the event if ``reached[i]``, else the last
-    time it was seen without it (right-censored); e.g. the primitive at which a tooth's
-    slope first reached the loose ratio, or the number of primitives of a tooth whose
-    slope never did. The median is the first event time at which the product-limit
-    survival estimate (``scipy.stats.ecdf`` of the censored data; a unit censored at an
+    time it was seen without it (right-censored); e.g. the primitive from which a tooth
+    stays loose, or the number of primitives of a tooth that never got loose. The
+    median is the first event time at which the product-limit survival estimate
+    (``scipy.stats.ecdf`` of the censored data; a unit censored at an
     event time still counts as at risk then) is at or below 1/2, to rounding (the
     convention of lifelines; R's ``survfit`` takes the midpoint to the next event time
     where the estimate is 1/2 exactly); None when the estimate stays above 1/2 over the

@@ -332,8 +332,8 @@ def _thesis_test(thesis: dict) -> str:
 
 
 def _loose_by(s: dict) -> str:
-    """When an arm's teeth got loose: how many reached the loose ratio (or came out
-    first), of those whose slope was measured, and the Kaplan–Meier median primitive."""
+    """When an arm's teeth got loose: how many loosened (or came out first), of those
+    whose slope was measured, and the Kaplan–Meier median primitive."""
     k, never = s.get("iterations_until_loose_reached"), s.get("iterations_until_loose_not_reached")
     if k is None or never is None:
         return f"median iterations until loose {_num(s['iterations_until_loose_median'])}"
@@ -341,8 +341,8 @@ def _loose_by(s: dict) -> str:
         return "no tooth's slope measured, so no iterations until loose"
     km = s["iterations_until_loose_km_median"]
     median = f"median primitive {_num(km)}" if km is not None else "median not reached"
-    return (f"the slope reached the loose ratio (or the tooth came out) in {k}/{k + never} "
-            f"teeth ({median}; Kaplan–Meier, the others censored at their last primitive)")
+    return (f"loose or out in {k}/{k + never} teeth, by primitive ({median}; Kaplan–Meier, "
+            "the others censored at their last primitive)")
 
 
 def _num(v) -> str:
