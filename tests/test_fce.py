@@ -210,11 +210,13 @@ def test_iterations_until_loose_follow_the_truth_in_worlds_it_was_not_chosen_on(
     definition was not chosen on (that was seeds 0 and 1 of the default rig): seed 3,
     damage rates, tooth variation and sensor noise doubled. A tooth counts as loose by
     the measure exactly when it is ``loosened``; over all trials the measure's loose
-    teeth agree with the rig's at F1 ≥ 0.8 and, where both say loose, the primitive is
-    within one of the truth's for at least 60 %. Observed with the tests' policy: F1 0.92
-    (11 teeth called loose that the rig had not made loose, 11 missed), 72 % within
-    one; with the shipped policies 0.88 and 74 %. The first single slope estimate at
-    the ratio, which it replaced, gave 0.63 and 62 % with the shipped policies."""
+    teeth agree with the rig's at F1 ≥ 0.8, at most 1 in 10 of the teeth the rig did not
+    make loose is called loose, and, where both say loose, the primitive is within one
+    of the truth's for at least 60 % (a floor, not a guard against the old measure).
+    Observed with the tests' policy: F1 0.92 (11 of 265 called loose that the rig had
+    not made loose, 11 missed), 72 % within one; with the shipped policies 0.88 and
+    74 %. The first single slope estimate at the ratio, which it replaced, gave F1 0.61
+    and 65 % with the tests' policy (0.63 and 62 %, 89 called loose, with the shipped)."""
     from slope_worlds import UNTUNED_WORLDS, loose_primitives
 
     worlds = {"seed 3": ("seed=3",), **{w: UNTUNED_WORLDS[w] for w in (
@@ -232,6 +234,7 @@ def test_iterations_until_loose_follow_the_truth_in_worlds_it_was_not_chosen_on(
     tp, fp, fn = (measured & truth).sum(), (measured & ~truth).sum(), (~measured & truth).sum()
     assert tp >= 40, (tp, fp, fn)
     assert 2 * tp / (2 * tp + fp + fn) >= 0.8, (tp, fp, fn)
+    assert fp <= 0.1 * (~truth).sum(), (fp, (~truth).sum())
     both = d[measured & truth]
     err = (both["measured"] - both["truth"].astype(float)).abs()
     assert (err <= 1).mean() >= 0.6, err.value_counts().to_dict()

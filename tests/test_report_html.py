@@ -151,7 +151,7 @@ def test_an_arm_with_trials_left_out_says_how_many_the_test_used(tmp_path):
     assert "measured (the others" not in markdown(results, [])
 
 
-def test_an_arm_line_says_how_many_teeth_reached_the_loose_ratio_and_their_km_median(tmp_path):
+def test_an_arm_line_says_how_many_teeth_got_loose_and_their_km_median(tmp_path):
     """The report's arm line: the teeth that loosened or came out, of those whose slope
     was measured, and the Kaplan–Meier median (not the median of the loose alone)."""
     name = UNMAPPED
@@ -163,10 +163,10 @@ def test_an_arm_line_says_how_many_teeth_reached_the_loose_ratio_and_their_km_me
                       "commands": pd.DataFrame(), "samples": pd.DataFrame()}}
     write_report(results, tmp_path, None, "figures")
     text = (tmp_path / "fce.md").read_text(encoding="utf-8")
-    assert "loose or out in 6/20 teeth, by primitive (median not reached;" in text
+    assert "loose or out in 6/20 teeth (Kaplan–Meier median not reached;" in text
     assert "16" not in text.split("arm `working`")[1].split("\n")[0]
     arm.update(iterations_until_loose_reached=12, iterations_until_loose_not_reached=8,
                iterations_until_loose_km_median=9.0)
     write_report(results, tmp_path, None, "figures")
     text = (tmp_path / "fce.md").read_text(encoding="utf-8")
-    assert "loose or out in 12/20 teeth, by primitive (median primitive 9;" in text
+    assert "loose or out in 12/20 teeth (Kaplan–Meier median primitive 9;" in text

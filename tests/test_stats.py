@@ -366,7 +366,7 @@ def test_censored_median_is_the_kaplan_meier_median_worked_out_by_hand(name):
     assert censored_median(np.array(times, float), np.array(reached, bool)) == want
 
 
-def test_an_arms_iterations_until_loose_count_the_teeth_that_never_reach_the_ratio():
+def test_an_arms_iterations_until_loose_count_the_teeth_that_never_got_loose():
     """Per arm: the teeth whose slope was measured (slope_ratio finite) that reached the
     loose ratio, those that did not (censored at their primitives), and the
     Kaplan–Meier median, which the median of the reached alone overstates as an arm's."""

@@ -351,9 +351,9 @@ def _iterations_until_loose(exc: pd.DataFrame, ratio: float, ref: float,
     :func:`slope_ratio`, taken after each excursion from the estimates made by its end
     (the last ``slope_trend_estimates`` of them, evaluated after its pushes), is at or
     below ``loose_slope_ratio`` from this excursion to the last; the primitive is the
-    last one the excursion's samples belong to. NaN when the tooth is not loose at the
-    end (``ratio``, the whole recording's, above the ratio, or not measured), so a
-    tooth counts as reaching the ratio exactly when it is ``loosened``. Damage does not
+    last one begun by the excursion's end (the first, should none be). NaN when the
+    tooth is not loose at the end (``ratio``, the whole recording's, above the ratio,
+    or not measured), so it is measured exactly when ``loosened``. Damage does not
     heal (Sec 5-2-2): a dip of the estimates that the later ones undo is noise, which
     the first single estimate at the ratio often was."""
     nan = float("nan")
@@ -370,11 +370,12 @@ def _iterations_until_loose(exc: pd.DataFrame, ratio: float, ref: float,
     measured = np.flatnonzero(np.isfinite(running))
     above = measured[running[measured] > fce.loose_slope_ratio]
     later = measured[measured > above[-1]] if len(above) else measured
+    # the last excursion's running ratio is ``ratio`` (every estimate is made by its end)
     j = int(later[0]) if len(later) else len(exc) - 1
+    # the last primitive begun by the excursion's end (one that holds its samples)
     t = samples["t_s"].to_numpy()
-    own = (t >= exc["t_start_s"].to_numpy(dtype=float)[j]) & (t <= t_end[j])
-    prim = int(samples["primitive"].to_numpy()[own].max()) if own.any() else -1
-    return float(prim + 1) if prim >= 0 else nan
+    begun = samples["primitive"].to_numpy()[: np.searchsorted(t, t_end[j], side="right")]
+    return float(max(0, int(begun.max(initial=-1))) + 1)
 
 
 def observed(observations: dict[str, Any]) -> dict[str, bool]:

@@ -340,9 +340,10 @@ def _loose_by(s: dict) -> str:
     if not k + never:
         return "no tooth's slope measured, so no iterations until loose"
     km = s["iterations_until_loose_km_median"]
-    median = f"median primitive {_num(km)}" if km is not None else "median not reached"
-    return (f"loose or out in {k}/{k + never} teeth, by primitive ({median}; Kaplan–Meier, "
-            "the others censored at their last primitive)")
+    median = (f"Kaplan–Meier median primitive {_num(km)}" if km is not None
+              else "Kaplan–Meier median not reached")
+    return (f"loose or out in {k}/{k + never} teeth ({median}; the others censored at their "
+            "last primitive)")
 
 
 def _num(v) -> str:
