@@ -27,6 +27,12 @@ UNTUNED_WORLDS = {
 
 HYPOTHESES = ("h3_fz_crucial", "h7_pig_fz_crucial")   # a plastic jaw, a pig jaw
 
+# where ``iterations_until_loose`` is checked against the rig's loose event: worlds its
+# definition was not chosen on (that was seeds 0 and 1 of the default rig)
+LOOSE_WORLDS = {"seed 3": ("seed=3",), **{w: UNTUNED_WORLDS[w] for w in (
+    "damage rates x2", "tooth variation x2, seed 2", "sensor noise x2")}}
+LOOSE_HYPOTHESES = ("h3_fz_crucial", "h5_constant_fz", "h7_pig_fz_crucial")
+
 
 def slope_errors(hypothesis: str, overrides: tuple[str, ...], trials: int, models_dir: Path,
                  raw: Path) -> dict[str, pd.Series]:
@@ -60,3 +66,21 @@ def loose_primitives(hypothesis: str, overrides: tuple[str, ...], trials: int,
         rows.append({"trial_id": r.trial_id, "measured": r.iterations_until_loose,
                      "loosened": r.loosened, "truth": k_true})
     return pd.DataFrame(rows)
+
+
+def loose_scores(d: pd.DataFrame) -> dict:
+    """How :func:`loose_primitives`'s measured primitives match the truth's: true and false
+    positives and misses of "loose" (measured or not against the rig's loose event), F1,
+    and, of the teeth both call loose, the share whose primitive is within one of the
+    truth's."""
+    measured = d["measured"].astype(float).notna().to_numpy()
+    truth = d["truth"].notna().to_numpy()
+    tp = int((measured & truth).sum())
+    fp = int((measured & ~truth).sum())
+    fn = int((~measured & truth).sum())
+    both = d[measured & truth]
+    err = (both["measured"].astype(float) - both["truth"].astype(float)).abs()
+    return {"teeth": len(d), "truly_loose": int(truth.sum()), "true_positives": tp,
+            "false_positives": fp, "missed": fn,
+            "f1": 2 * tp / (2 * tp + fp + fn) if tp + fp + fn else float("nan"),
+            "within_one": float((err <= 1).mean()) if len(err) else float("nan")}

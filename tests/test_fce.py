@@ -217,27 +217,22 @@ def test_iterations_until_loose_follow_the_truth_in_worlds_it_was_not_chosen_on(
     not made loose, 11 missed), 72 % within one; with the shipped policies 0.88 and
     74 %. The first single slope estimate at the ratio, which it replaced, gave F1 0.61
     and 65 % with the tests' policy (0.63 and 62 %, 89 called loose, with the shipped)."""
-    from slope_worlds import UNTUNED_WORLDS, loose_primitives
+    from slope_worlds import LOOSE_HYPOTHESES, LOOSE_WORLDS, loose_primitives, loose_scores
 
-    worlds = {"seed 3": ("seed=3",), **{w: UNTUNED_WORLDS[w] for w in (
-        "damage rates x2", "tooth variation x2, seed 2", "sensor noise x2")}}
     parts = []
-    for world, overrides in worlds.items():
-        for hyp in ("h3_fz_crucial", "h5_constant_fz", "h7_pig_fz_crucial"):
+    for world, overrides in LOOSE_WORLDS.items():
+        for hyp in LOOSE_HYPOTHESES:
             raw = tmp_path / f"{hyp}_{len(parts)}"
             raw.mkdir()
             parts.append(loose_primitives(hyp, overrides, 20, models_dir, raw).assign(world=world))
     d = pd.concat(parts, ignore_index=True)
     measured = np.isfinite(d["measured"].to_numpy(dtype=float))
     assert (measured == (d["loosened"] == True).to_numpy()).all()   # noqa: E712 (nullable)
-    truth = d["truth"].notna().to_numpy()
-    tp, fp, fn = (measured & truth).sum(), (measured & ~truth).sum(), (~measured & truth).sum()
-    assert tp >= 40, (tp, fp, fn)
-    assert 2 * tp / (2 * tp + fp + fn) >= 0.8, (tp, fp, fn)
-    assert fp <= 0.1 * (~truth).sum(), (fp, (~truth).sum())
-    both = d[measured & truth]
-    err = (both["measured"] - both["truth"].astype(float)).abs()
-    assert (err <= 1).mean() >= 0.6, err.value_counts().to_dict()
+    s = loose_scores(d)
+    assert s["true_positives"] >= 40, s
+    assert s["f1"] >= 0.8, s
+    assert s["false_positives"] <= 0.1 * (s["teeth"] - s["truly_loose"]), s
+    assert s["within_one"] >= 0.6, s
 
 
 def test_loosened_is_the_rigs_own_loose():
