@@ -198,7 +198,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
                     items.append((path, "dataset", surveyed))
             left_out = 0
             for d in demos:
-                loaded = load_demo(d, topics)
+                with np.errstate(all="ignore"):   # as inspect_demo reads it
+                    loaded = load_demo(d, topics)
                 # inspect_demo repairs the streams in place: the stage's ingest gets them
                 # as read
                 _, problems, _, _ = inspect_demo(d, vcfg, rcfg, topics, copy.deepcopy(loaded))
