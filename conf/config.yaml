@@ -70,6 +70,7 @@ validation:
   # plausibility: physical evidence that a valid recording is also right (warnings)
   min_peak_force_N: 2.0       # peak |F| of a demonstration below this: forces in kN?
   contact_fraction: 0.1       # in contact: |T_x| above this fraction of its peak
+  euler_fit_ratio: 1.25       # another Euler reading of a/b/c fitting the pivot this many times better than ZYX: wrong convention
   max_pivot_distance_m: 0.05  # fitted rotation centre at most this far from the target tooth
   max_clock_lag_s: 0.5        # pose–torque cross-correlation peak at most this far from 0 ...
   clock_lag_search_s: 5.0     # ... searched over ± this lag

@@ -561,8 +561,23 @@ def _no_rocking(d):
     _edit(d, "pose", fn)
 
 
+def _euler_angles_as(seq):
+    """The orientations written as ``seq`` Euler angles (in a_rad, b_rad, c_rad)."""
+    from scipy.spatial.transform import Rotation
+
+    def fn(df):
+        cols = ["a_rad", "b_rad", "c_rad"]
+        df[cols] = Rotation.from_euler("ZYX", df[cols].to_numpy()).as_euler(seq)
+        return df
+    return lambda d: _edit(d, "pose", fn)
+
+
 # (case, mutation, code, words of the likely cause in the message)
 WRONG_BUT_VALID = [
+    ("Euler angles XYZ", _euler_angles_as("XYZ"), "euler_convention",
+     "look like intrinsic XYZ angles"),
+    ("Euler angles reversed", _euler_angles_as("xyz"), "euler_convention",
+     "the ZYX angles in the column order c, b, a"),
     ("no rocking", _no_rocking, "no_rocking", "a demonstration rocks the tooth"),
     ("wrench sign reversed", _wrench_sign_reversed, "torque_sign", "opposite sign convention"),
     ("clock offset off by 2 s", _offset_off, "clock_offset_suspect", "off by -2"),
@@ -747,6 +762,7 @@ def test_a_dataset_whose_only_metadata_files_are_misnamed_says_so(tmp_path, caps
     ("fce.keep_samples=-1", "fce.keep_samples"),
     ("rig.sensor.force_range_N=inf", "rig.sensor.force_range_N"),
     ("validation.max_pivot_distance_m=-1", "validation.max_pivot_distance_m"),
+    ("validation.euler_fit_ratio=1.0", "validation.euler_fit_ratio"),
     ("validation.first_side=left", "validation.first_side"),
     ("paths.files.samples=''", "paths.files.samples"),
     ("+robot.gain=3", "robot.gain"),

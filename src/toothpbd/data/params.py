@@ -44,6 +44,7 @@ class ValidationConfig:
     min_peak_force_N: float
     contact_fraction: float
     max_pivot_distance_m: float
+    euler_fit_ratio: float
     max_clock_lag_s: float
     clock_lag_search_s: float
     lag_resolution_s: float
@@ -94,6 +95,8 @@ def check_data_params(v: ValidationConfig, r: RepairConfig, a: AlignConfig) -> N
     require(v.clock_lag_search_s <= 1000 * v.lag_resolution_s, "validation.clock_lag_search_s",
             v.clock_lag_search_s, "must be at most 1000 validation.lag_resolution_s steps "
             f"({1000 * v.lag_resolution_s:g} s)")
+    require(v.euler_fit_ratio > 1, "validation.euler_fit_ratio", v.euler_fit_ratio,
+            "must be > 1")
     require(v.first_side in (None, "lingual", "buccal"), "validation.first_side", v.first_side,
             "must be 'lingual', 'buccal' or null")
     require(v.min_rows >= 2, "validation.min_rows", v.min_rows, "must be >= 2")

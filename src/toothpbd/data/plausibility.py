@@ -14,9 +14,16 @@ sensor's x-y plane, ``z`` up and ``y = z × x`` (lingual), as in Eq (4-1):
   while in contact, never turns ``first_side_amplitude_rad`` away from its
   orientation at first contact (the angle by which the first rocking movement
   is judged), there is no rocking movement to read: one warning says so, and
-  the rotation centre, torque sign, clock and side are not checked (a fixed
-  point of a handle that does not turn is not determined, and would be blamed
-  on ``H_r2s``).
+  the Euler convention, rotation centre, torque sign, clock and side are not
+  checked (a fixed point of a handle that does not turn is not determined, and
+  would be blamed on ``H_r2s``).
+- **Euler convention**: the handle is rigid and turns about a fixed point, so its
+  positions and orientations fit ``c = p(t) + R(t) r`` (below) closely. Read as
+  ZYX angles (the raw format's), orientations written in another Euler
+  convention do not: where another of the twelve readings of the three angle
+  columns (each axis order, intrinsic or extrinsic) leaves an RMS misfit
+  ``euler_fit_ratio`` times smaller, the angles are in that convention. The
+  misfit is the same in any frame, so ``H_r2s`` plays no part.
 - **rotation centre**: the handle rocks the tooth about a centre near its root
   (Sec 4-2, App B), so the pivot point fitted to the pose stream in the sensor
   frame (``c = p(t) + R(t) r`` for a fixed handle offset ``r``, least squares
@@ -41,6 +48,8 @@ naming the likely cause; ``validation.strict`` makes it an error.
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pandas as pd
 from scipy.signal import correlate
@@ -53,6 +62,11 @@ from toothpbd.errors import Problem
 
 #: the fewest samples in contact the rotation-centre, lag and side checks work on
 MIN_CONTACT_SAMPLES = 20
+
+#: the readings of the three angle columns the Euler-convention check tries (in column
+#: order a, b, c): the six axis orders, intrinsic (upper case) and extrinsic (lower case)
+EULER_SEQUENCES = tuple(o for p in itertools.permutations("XYZ")
+                        for o in ("".join(p), "".join(p).lower()))
 
 
 def row_frame(setup: Setup) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -86,10 +100,28 @@ def fit_pivot(position: np.ndarray, rotation: Rotation) -> np.ndarray:
         determined; ``lstsq``'s minimum-norm solution is returned, so only its
         distance across that axis is meaningful.
     """
+    return _pivot_fit(position, rotation)[2][:3]
+
+
+def _pivot_fit(position: np.ndarray, rotation: Rotation
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The system ``[I, -R(t)] [c; r] = p(t)`` of :func:`fit_pivot`, and its solution."""
     n = len(position)
     A = np.hstack([np.tile(np.eye(3), (n, 1)), -rotation.as_matrix().reshape(3 * n, 3)])
-    sol = np.linalg.lstsq(A, position.reshape(-1), rcond=None)[0]
-    return sol[:3]
+    b = position.reshape(-1)
+    return A, b, np.linalg.lstsq(A, b, rcond=None)[0]
+
+
+def pivot_residual(position: np.ndarray, rotation: Rotation) -> float:
+    """RMS distance, m, by which the points ``p(t) + R(t) r`` of :func:`fit_pivot`'s
+    least-squares pivot and handle offset miss the pivot: 0 for a rigid body turning
+    about a fixed point."""
+    A, b, sol = _pivot_fit(position, rotation)
+    return float(np.sqrt(np.mean((A @ sol - b) ** 2) * 3.0))
+
+
+def _sequence_name(seq: str) -> str:
+    return f"{'intrinsic' if seq.isupper() else 'extrinsic'} {seq}"
 
 
 def _pivot_distance(setup: Setup, H: np.ndarray, p_r: np.ndarray, R_s: Rotation,
@@ -144,8 +176,8 @@ def check_plausibility(setup: Setup, pose: pd.DataFrame, wrench: pd.DataFrame,
     Returns
     -------
     list of Problem
-        Warnings (``force_units``, ``no_rocking``, ``rotation_centre_far``, ``torque_sign``,
-        ``clock_offset_suspect``, ``first_side``).
+        Warnings (``force_units``, ``no_rocking``, ``euler_convention``,
+        ``rotation_centre_far``, ``torque_sign``, ``clock_offset_suspect``, ``first_side``).
     """
     problems: list[Problem] = []
 
@@ -187,12 +219,30 @@ def check_plausibility(setup: Setup, pose: pd.DataFrame, wrench: pd.DataFrame,
              f"validation.first_side_amplitude_rad={cfg.first_side_amplitude_rad:g} rad by which "
              "a rocking movement is judged: a demonstration rocks the tooth (Sec 4-2). Is this "
              "a rocking extraction, and does the pose stream (a_rad, b_rad, c_rad) follow the "
-             "handle? The rotation centre, torque sign, clock offset and first side are not "
-             "checked",
+             "handle? The Euler convention, rotation centre, torque sign, clock offset and first "
+             "side are not checked",
              column="a_rad")
         return problems
-    R_s = compose(Rotation.from_matrix(H[:3, :3]), R_r)
     p_c = columns(pose, ("x_m", "y_m", "z_m"))[contact]
+    # a rigid handle turning about a fixed point: does another reading of the angles fit it
+    # far better than the documented ZYX? (in the robot frame: H_r2s is not involved)
+    angles = columns(pose, ("a_rad", "b_rad", "c_rad"))[contact]
+    rms = {seq: pivot_residual(p_c, R_r[contact] if seq == "ZYX" else from_euler(seq, angles))
+           for seq in EULER_SEQUENCES}
+    best = min(rms, key=lambda seq: rms[seq])
+    if rms["ZYX"] > cfg.euler_fit_ratio * rms[best]:
+        reversed_ = " (the ZYX angles in the column order c, b, a)" if best == "xyz" else ""
+        warn("euler_convention",
+             f"the orientations read as intrinsic ZYX Euler angles (yaw a, pitch b, roll c; the "
+             f"raw format's) turn the handle about no fixed point: the pivot fit leaves "
+             f"{rms['ZYX'] * 1000:.3g} mm RMS over the samples in contact; read as "
+             f"{_sequence_name(best)}, {rms[best] * 1000:.3g} mm (less than "
+             f"1/validation.euler_fit_ratio={cfg.euler_fit_ratio:g} of that): a_rad, b_rad, "
+             f"c_rad look like {_sequence_name(best)} angles{reversed_} "
+             "(docs/recording-format.md), or are not the orientations of the handle whose "
+             "positions x_m, y_m, z_m are", column="a_rad")
+        return problems
+    R_s = compose(Rotation.from_matrix(H[:3, :3]), R_r)
     distance = _pivot_distance(setup, H, p_c, R_s[contact], y, z)
     if distance > cfg.max_pivot_distance_m:
         H_inv = np.linalg.inv(H)
