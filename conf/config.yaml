@@ -59,6 +59,7 @@ validation:
   min_duration_s: 5.0
   min_rows: 50
   min_overlap_s: 5.0          # pose and wrench must overlap at least this long
+  min_overlap_fraction: 0.8   # fewer of the pose rows than this inside the wrench stream: a warning
   max_angle_rad: 6.283185307179586   # |angle| above 2π looks like degrees
   max_position_m: 2.0         # |position| above 2 m looks like millimetres
   saturation_fraction: 0.995  # |value| at this fraction of the sensor range ...

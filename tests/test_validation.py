@@ -10,6 +10,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+import yaml
 
 from conftest import CFG, TOPICS, default_config, edit_setup, write_small
 from toothpbd.cli import main as cli
@@ -610,6 +611,26 @@ def test_a_valid_but_wrong_recording_is_flagged_with_its_likely_cause(
     with pytest.raises(RecordingError) as info:
         validate_demo(d, replace(CFG.validation, strict=True), CFG.repair, TOPICS)
     assert info.value.codes == {code}
+
+
+def test_a_wrench_stream_covering_part_of_the_pose_stream_is_flagged_with_its_count(
+        default_dataset, tmp_path):
+    """The sensor's recording stopped at 40 % of the pose stream: a warning naming how
+    many pose rows the alignment drops, the number the stage counts."""
+    from toothpbd.data.ingest import ingest_dataset
+
+    d = _copy_demo(default_dataset / "pig_03", tmp_path / "ds")
+    tp = pd.read_parquet(d / "pose.parquet")["t_s"].to_numpy()
+    offset = float(yaml.safe_load((d / "setup.yaml").read_text())["clock_offset_s"])
+    stop = tp[0] + 0.4 * (tp[-1] - tp[0])
+    _edit(d, "wrench", lambda df: df[df["t_s"] - offset <= stop].reset_index(drop=True))
+    found = _warnings(d)
+    assert [p.code for p in found] == ["partial_overlap"], found
+    qc = ingest_dataset(tmp_path / "ds", CFG.validation, CFG.repair, CFG.align, TOPICS).qc
+    dropped = qc["demos"]["pig_03"]["alignment"]["rows_dropped_outside_overlap"]
+    assert 0.5 * len(tp) < dropped < 0.7 * len(tp)
+    assert found[0].message.startswith(f"{dropped} of the {len(tp)} pose rows")
+    assert qc["totals"]["warnings"] == 1
 
 
 @pytest.mark.parametrize("demo", ["pig_03", "plastic_02"])

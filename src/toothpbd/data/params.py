@@ -33,6 +33,7 @@ class ValidationConfig:
     min_duration_s: float
     min_rows: int
     min_overlap_s: float
+    min_overlap_fraction: float
     max_angle_rad: float
     max_position_m: float
     saturation_fraction: float
@@ -87,7 +88,8 @@ def check_data_params(v: ValidationConfig, r: RepairConfig, a: AlignConfig) -> N
                 "lag_resolution_s", "first_side_amplitude_rad"):
         value = getattr(v, key)
         require(value > 0, f"validation.{key}", value, "must be > 0")
-    for key in ("contact_fraction", "min_lag_correlation", "max_window_fraction"):
+    for key in ("contact_fraction", "min_lag_correlation", "max_window_fraction",
+                "min_overlap_fraction"):
         value = getattr(v, key)
         require(0 < value < 1, f"validation.{key}", value, "must be in (0, 1)")
     require(v.clock_lag_search_s > v.max_clock_lag_s, "validation.clock_lag_search_s",

@@ -271,7 +271,8 @@ def check_setup(setup: Setup, file: str, cfg: ValidationConfig) -> list[Problem]
 
 
 def check_overlap(rec: Recording, cfg: ValidationConfig) -> list[Problem]:
-    """Pose and wrench (after the clock offset) must overlap in time."""
+    """Pose and wrench (after the clock offset) must overlap in time (an error), and over
+    most of the pose stream (a warning: the rest is dropped at alignment)."""
     if rec.pose is None or rec.wrench is None or rec.setup is None:
         return []
     tp = rec.pose.data.get("t_s")
@@ -290,6 +291,18 @@ def check_overlap(rec: Recording, cfg: ValidationConfig) -> list[Problem]:
             f"clock_offset_s={rec.setup.clock_offset_s:g}) [{_t_text(tw.min())}, "
             f"{_t_text(tw.max())}] s overlap for {max(overlap, 0.0):.3g} s, at least "
             f"{cfg.min_overlap_s:g} s are needed")]
+    inside = int(((tp >= lo) & (tp <= hi)).sum())
+    if inside < cfg.min_overlap_fraction * len(tp):
+        return [Problem(
+            str(rec.path), "partial_overlap",
+            f"{len(tp) - inside} of the {len(tp)} pose rows ({1 - inside / len(tp):.0%}) lie "
+            f"outside the wrench stream (minus clock_offset_s={rec.setup.clock_offset_s:g}: "
+            f"[{_t_text(tw.min())}, {_t_text(tw.max())}] s; pose [{_t_text(tp.min())}, "
+            f"{_t_text(tp.max())}] s) and are dropped when the streams are aligned, where "
+            f"validation.min_overlap_fraction={cfg.min_overlap_fraction:g} of them should lie "
+            "inside: did the sensor's recording start late or stop early, or is "
+            "clock_offset_s off?",
+            column="t_s", severity="warning")]
     return []
 
 
