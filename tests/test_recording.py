@@ -223,6 +223,41 @@ def test_a_bag_whose_metadata_is_not_utf8_is_unreadable_not_a_traceback(tmp_path
     assert "[unreadable]" in capsys.readouterr().out
 
 
+@pytest.mark.parametrize("storage", [StoragePlugin.SQLITE3, StoragePlugin.MCAP])
+def test_a_bag_without_its_metadata_is_named_as_such(tmp_path, storage):
+    """A recorder stopped before it wrote metadata.yaml leaves the storage file alone:
+    the demonstration has no recording, and the message says what the file is."""
+    _, d = _bag_demo(tmp_path, storage)
+    (d / "bag" / "metadata.yaml").unlink()
+    for f in (d / "bag").iterdir():
+        f.rename(d / f.name)
+    (d / "bag").rmdir()
+    _, problems = load_demo(d, TOPICS)
+    by_code = {p.code: p for p in problems}
+    assert sorted(by_code) == ["missing_file", "unread_file"], problems
+    for p in problems:
+        assert "without the bag's metadata.yaml" in p.message
+        assert "ros2 bag reindex" in p.message
+
+
+def test_a_second_format_or_bag_in_a_demonstration_is_named_as_such(tmp_path):
+    demo, d = _bag_demo(tmp_path, StoragePlugin.SQLITE3)
+    write_rosbag(d / "bag_retry", demo.pose, demo.wrench, StoragePlugin.MCAP)
+    _, problems = load_demo(d, TOPICS)
+    assert [(Path(p.file).name, p.code) for p in problems] == [
+        ("bag_retry", "unread_directory")], problems
+    assert "another rosbag2 directory" in problems[0].message
+    assert "bag/ is the one read" in problems[0].message
+    # Parquet files beside the bag: the demonstration is read as Parquet, the bag is not
+    pq_demo = write_small(tmp_path / "pq")
+    for f in ("pose.parquet", "wrench.parquet"):
+        (d / f).write_bytes((pq_demo / f).read_bytes())
+    _, problems = load_demo(d, TOPICS)
+    assert sorted(Path(p.file).name for p in problems) == ["bag", "bag_retry"], problems
+    assert all("read as parquet (one format per demonstration)" in p.message
+               for p in problems), problems
+
+
 def test_files_beside_a_bag_are_listed_and_the_bag_itself_is_read(tmp_path):
     demo = small_demo()
     d = write_small(tmp_path)

@@ -534,6 +534,13 @@ def read_csv_stream(path: str | Path, stream: str) -> tuple[Stream | None, list[
     return Stream(stream, file, float_frame([cols[c] for c in kept], kept), null), problems
 
 
+#: the file name endings of rosbag2 storage files (sqlite3, mcap)
+BAG_STORAGE_SUFFIXES = (".db3", ".mcap")
+NO_BAG_METADATA = ("a rosbag2 storage file without the bag's metadata.yaml, through which a "
+                   "bag is read: a recorder stopped before it wrote it? `ros2 bag reindex "
+                   "<bag directory>` writes it again")
+
+
 def find_rosbag(demo_dir: Path) -> Path | None:
     """The rosbag2 directory inside ``demo_dir`` (one holding ``metadata.yaml``)."""
     if (demo_dir / "metadata.yaml").is_file():
@@ -739,8 +746,12 @@ def load_demo(demo_dir: str | Path, topics: dict[str, str]
     fmt = detect_format(demo_dir)
     streams: dict[str, Stream | None] = {"pose": None, "wrench": None}
     if fmt is None:
-        problems.append(Problem(str(demo_dir), "missing_file",
-                                "no pose/wrench files (Parquet or CSV) and no rosbag2 found"))
+        storage = [f.name for f in sorted(demo_dir.glob("*"))
+                   if f.suffix.lower() in BAG_STORAGE_SUFFIXES]
+        hint = f" ({', '.join(storage)}: {NO_BAG_METADATA})" if storage else ""
+        problems.append(Problem(
+            str(demo_dir), "missing_file",
+            f"no pose/wrench files (Parquet or CSV) and no rosbag2 found{hint}"))
     elif fmt in ("parquet", "csv"):
         reader = read_parquet_stream if fmt == "parquet" else read_csv_stream
         for stream in STREAMS:
@@ -835,6 +846,19 @@ def _unread_reason(p: Path, fmt: str | None) -> str:
     if (p.parent / "metadata.yaml").is_file() and fmt is not None and fmt.startswith("rosbag2"):
         return ("in the rosbag2 directory, but not one of the files its metadata.yaml lists "
                 "(relative_file_paths)")
+    if p.suffix.lower() in BAG_STORAGE_SUFFIXES or p.name == "metadata.yaml":
+        if fmt in ("parquet", "csv"):
+            return f"part of a rosbag2, but the demonstration is read as {fmt} (one format " \
+                   "per demonstration)"
+        if p.is_file() and not (p.parent / "metadata.yaml").is_file():
+            return NO_BAG_METADATA
+    if p.is_dir() and (p / "metadata.yaml").is_file():
+        read = find_rosbag(p.parent)
+        return (f"another rosbag2 directory: one bag per demonstration, and {read.name}/ is "
+                "the one read" if read is not None and read != p and fmt is not None
+                and fmt.startswith("rosbag2") else
+                f"a rosbag2 directory, but the demonstration is read as {fmt} (one format per "
+                "demonstration)")
     if p.is_dir():
         return "a directory inside a demonstration (only a rosbag2 directory is read)"
     stem, suffix = p.stem, p.suffix
