@@ -412,3 +412,32 @@ def test_yaml_1_2_floats_in_setup_are_numbers_and_strings_like_them_stay_strings
     assert not problems and setup.sensor_range["force_N"] == 660.0
     # the writers quote a string that would read as such a float
     assert yaml_text({"operator": "1e5"}).strip() == "{operator: '1e5'}"
+
+
+@pytest.mark.parametrize(("case", "hint"), [
+    ("semicolons", "the fields look separated by ';'"),
+    ("tabs", "the fields look separated by '\\t'"),
+    ("no header", "the file has no header row"),
+    ("swapped", "are pose and wrench swapped?"),
+])
+def test_a_header_naming_none_of_the_columns_says_what_it_looks_like(tmp_path, case, hint):
+    """One hint, on the first missing column, besides the problem of every column."""
+    d = write_small(tmp_path, fmt="csv")
+    pose = d / "pose.csv"
+    text = pose.read_text()
+    if case == "semicolons":
+        pose.write_text(text.replace(",", ";"))
+    elif case == "tabs":
+        pose.write_text(text.replace(",", "\t"))
+    elif case == "no header":
+        pose.write_text(text.split("\n", 1)[1])
+    else:
+        wrench = d / "wrench.csv"
+        w = wrench.read_text()
+        wrench.write_text(text)
+        pose.write_text(w)
+    _, problems = load_demo(d, TOPICS)
+    hinted = [p for p in problems if hint in p.message]
+    assert len(hinted) == 1 and hinted[0].code == "missing_column", problems
+    assert hinted[0].file.endswith("pose.csv")
+    assert {"missing_column", "extra_column"} <= {p.code for p in problems}

@@ -18,7 +18,7 @@ import json
 import math
 import re
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -371,13 +371,40 @@ def load_yaml_text(text: str, file: str) -> tuple[Any, Problem | None]:
 # ------------------------------------------------------------------------ streams
 
 
-def _schema_problems(file: str, stream: str, names: list[str]) -> list[Problem]:
+def _layout_hint(stream: str, names: list[str], csv_file: bool) -> str:
+    """What a header that names none of ``stream``'s columns most likely is: the other
+    stream's, one field holding another separator, or a first row of numbers."""
+    other = next(s for s in STREAMS if s != stream)
+    if set(names) == set(STREAM_COLUMNS[other]):
+        return f"the columns are the {other} stream's: are {stream} and {other} swapped?"
+    if not csv_file:
+        return ""
+    if len(names) == 1:
+        for sep in (";", "\t", "|", " "):
+            if sep in names[0]:
+                return (f"the header is one field holding {sep!r}: the fields look separated "
+                        f"by {sep!r}, where this format's CSV separates them by ',' and writes "
+                        "'.' for the decimal point")
+    try:
+        [float(n) for n in names]
+    except ValueError:
+        return ""
+    return ("the first line holds numbers: the file has no header row, where this format's "
+            "CSV starts with one naming the columns")
+
+
+def _schema_problems(file: str, stream: str, names: list[str],
+                     csv_file: bool = False) -> list[Problem]:
     expected = STREAM_COLUMNS[stream]
     problems = [
         Problem(file, "missing_column", f"required {stream} column is missing", column=c)
         for c in expected
         if c not in names
     ]
+    if problems and not set(names) & set(expected[1:]):
+        hint = _layout_hint(stream, names, csv_file)
+        if hint:
+            problems[0] = replace(problems[0], message=f"{problems[0].message} ({hint})")
     problems += [
         Problem(file, "extra_column",
                 f"column is not part of the {stream} stream {list(expected)}", column=c)
@@ -509,7 +536,7 @@ def read_csv_stream(path: str | Path, stream: str) -> tuple[Stream | None, list[
             f"column(s), but row 0 has {len(raw.columns) + 1} cells", row=0)]
     names = [str(c).strip() for c in raw.columns]
     raw.columns = names
-    problems = _schema_problems(file, stream, names)
+    problems = _schema_problems(file, stream, names, csv_file=True)
     cols: dict[str, np.ndarray] = {}
     null: dict[str, np.ndarray] = {}
     for name in STREAM_COLUMNS[stream]:
