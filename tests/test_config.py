@@ -365,3 +365,20 @@ def test_a_hypothesis_file_that_is_not_yaml_is_a_config_error_naming_it(tmp_path
     assert err.value.key == "hypothesis.h_twice"
     assert "duplicate key 'min_effect' (also on line" in str(err.value)
     assert "h_twice.yaml, line" in str(err.value)
+
+
+@pytest.mark.parametrize(("override", "near"), [
+    ("validation.min_rowz=3", "validation.min_rows"),
+    ("rig.sensor.force_nois_N=0.5", "rig.sensor.force_noise_N"),
+    ("hypothesis.trialz=12", "hypothesis.trials"),
+])
+def test_an_override_of_an_undeclared_key_names_the_nearest_setting(override, near):
+    """Hydra would advise adding the key with ``+``, which the schema then refuses."""
+    from toothpbd.config import load_config
+    from toothpbd.errors import ConfigError
+
+    with pytest.raises(ConfigError) as info:
+        load_config(override)
+    key, value = override.split("=")
+    assert (info.value.key, info.value.value) == (key, value)
+    assert f"did you mean {near}?" in str(info.value)

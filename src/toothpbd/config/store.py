@@ -22,7 +22,9 @@ import yaml
 from hydra import compose, initialize_config_dir
 from hydra.core.config_store import ConfigStore
 from hydra.core.global_hydra import GlobalHydra
+from hydra.errors import ConfigCompositionException
 from omegaconf import DictConfig, ListConfig, OmegaConf
+from omegaconf.errors import ConfigAttributeError, ConfigKeyError
 
 from toothpbd.config.schema import Config
 from toothpbd.data.recording import UniqueKeys
@@ -174,7 +176,32 @@ def load_config(*overrides: str, conf_dir: str | Path | None = None,
             composed = compose(config_name="config", overrides=list(overrides))
         except yaml.YAMLError as exc:
             raise unparsable_config(conf, exc) from exc
+        except ConfigCompositionException as exc:
+            raise _unknown_override(exc, overrides) or exc from exc
     return as_config(composed)
+
+
+def _unknown_override(exc: ConfigCompositionException, overrides: tuple[str, ...]
+                      ) -> ConfigError | None:
+    """The :class:`ConfigError` of an override of a key the schema does not declare
+    (``validation.min_rowz=3``), with the nearest declared key, where Hydra would advise
+    adding it with ``+``, which the schema then refuses; None for any other failure."""
+    found = re.match(r"Could not override '([^']+)'", str(exc))
+    if found is None or not isinstance(exc.__cause__, ConfigAttributeError | ConfigKeyError):
+        return None
+    key = found.group(1)
+    value = next((o.split("=", 1)[1] for o in overrides
+                  if o.split("=", 1)[0].lstrip("~+") == key and "=" in o), None)
+    parent, _, name = key.rpartition(".")
+    schema: Any = Config
+    for part in parent.split(".") if parent else []:
+        schema = typing.get_type_hints(schema).get(part) if dataclasses.is_dataclass(schema) \
+            else None
+    known = [f.name for f in dataclasses.fields(schema)] \
+        if schema is not None and dataclasses.is_dataclass(schema) else []
+    near = difflib.get_close_matches(name, known, n=1)
+    hint = f"; did you mean {(parent + '.') if parent else ''}{near[0]}?" if near else ""
+    return ConfigError(key, value, f"is not a setting (docs/configuration.md){hint}")
 
 
 @contextlib.contextmanager
