@@ -26,7 +26,12 @@ from toothpbd.world.params import RigConfig, RobotConfig, SideConfig
 def _coerce(key: str, value: Any, default: Any) -> Any:
     if isinstance(default, bool) or isinstance(default, str):
         if type(value) is not type(default):
-            raise ConfigError(key, value, f"must be a {type(default).__name__}")
+            # YAML 1.1 reads an unquoted off, no, on or yes as a boolean
+            hint = (f" (YAML reads an unquoted {'off or no' if not value else 'on or yes'} "
+                    f"as {str(value).lower()}: quote the word, e.g. "
+                    f"{key.rsplit('.', 1)[-1]}: \"{'off' if not value else 'on'}\")"
+                    if isinstance(value, bool) and isinstance(default, str) else "")
+            raise ConfigError(key, value, f"must be a {type(default).__name__}{hint}")
         return value
     if isinstance(default, int):
         if isinstance(value, bool) or not isinstance(value, int):
