@@ -79,6 +79,13 @@ def test_bad_hypotheses_are_rejected_naming_the_key(kw, key):
     assert err.value.key == key
 
 
+def test_an_unquoted_yaml_boolean_for_a_word_says_why_it_is_one():
+    with pytest.raises(ConfigError) as err:
+        arm_policies(fce_run(_with(None, arms=[ArmConfig("a", {"fz_mode": False})]), 1))
+    assert err.value.key == "hypothesis.arms[0].policy.fz_mode"
+    assert 'YAML reads an unquoted off or no as false: quote the word' in str(err.value)
+
+
 @pytest.mark.parametrize("test", ["fisher", "boschloo"])
 def test_an_unpaired_hypothesis_predicting_below_is_accepted(test):
     """H3 unpaired: 20 trials per arm are plenty for either test in either direction."""
@@ -233,6 +240,31 @@ def test_iterations_until_loose_follow_the_truth_in_worlds_it_was_not_chosen_on(
     assert s["f1"] >= 0.8, s
     assert s["false_positives"] <= 0.1 * (s["teeth"] - s["truly_loose"]), s
     assert s["within_one"] >= 0.6, s
+
+
+@pytest.mark.parametrize(("hypothesis", "world"), [
+    ("h7_pig_fz_crucial", ("rig.pig_lingual.ultimate_torque_Nm=1.6", "seed=5")),
+    ("h3_fz_crucial", ("rig.root_fracture_torque_Nm=4.25",)),
+])
+def test_teeth_that_came_out_or_broke_are_loosened_as_the_rig_says(
+        tmp_path, models_dir, hypothesis, world):
+    """Worlds where teeth come out early (the pig's lingual ultimate torque halved) or
+    break at the root (its fracture torque lowered): a tooth that came out whole is
+    loosened, whatever its slope ratio reads, and one whose root broke is not
+    loosened and stays in the test, as in the rig's truth."""
+    exp, raw = experiment(tmp_path, models_dir, hypothesis, *world, trials=12)
+    t = exp.trials[exp.trials["analysed"]]
+    truth = pd.Series({tid: load_truth(raw, tid)["outcome"]["loose"] for tid in t["trial_id"]},
+                      dtype=bool)
+    whole = t[t["extracted"] & ~t["root_fracture"]]
+    broke = t[t["root_fracture"] | t["bone_fracture"]]
+    assert len(whole) + len(broke) >= 3, t[["extracted", "root_fracture"]].sum()
+    assert (whole["loosened"] == True).all()                            # noqa: E712
+    assert truth[whole["trial_id"]].all()
+    assert (broke["loosened"] == False).all() and not truth[broke["trial_id"]].any()  # noqa: E712
+    assert (whole["iterations_until_loose"] <= whole["primitives"]).all()
+    assert broke["iterations_until_loose"].isna().all()
+    assert broke["met"].notna().all()                  # in the test, not left out
 
 
 def test_loosened_is_the_rigs_own_loose():

@@ -205,23 +205,21 @@ def _common(counts: dict[str, int]) -> int | None:
 
 
 def _loose_by(analysed: pd.DataFrame) -> dict[str, Any]:
-    """When the ``analysed`` trials' teeth got loose, of those whose slope was measured:
-    how many loosened (``iterations_until_loose`` measured) or came out first (a
-    trial ends at extraction: loose at its last primitive), how many did neither within
-    their primitives (censored there; a root or bone fracture ends a trial so), and the
+    """When the ``analysed`` trials' teeth got loose, of those whose ``loosened`` was
+    measured: how many loosened (``iterations_until_loose`` measured; a tooth that came
+    out whole at its last primitive), how many did not within their primitives
+    (censored there; one whose root or bone broke ended its trial so), and the
     Kaplan–Meier median primitive (:func:`~toothpbd.experiments.stats.censored_median`;
     None while the estimate stays above one half)."""
     keys = ("iterations_until_loose_reached", "iterations_until_loose_not_reached",
             "iterations_until_loose_km_median")
     if "iterations_until_loose" not in analysed or "primitives" not in analysed:
         return dict.fromkeys(keys)
-    measured = np.isfinite(analysed["slope_ratio"].to_numpy(dtype=float))
+    measured = analysed["loosened"].notna().to_numpy()
     it = analysed["iterations_until_loose"].to_numpy(dtype=float)[measured]
     last = analysed["primitives"].to_numpy(dtype=float)[measured]
-    out = analysed["extracted"].to_numpy(dtype=bool)[measured] if "extracted" in analysed \
-        else np.zeros(len(it), dtype=bool)
-    reached = np.isfinite(it) | out
-    times = np.where(np.isfinite(it), it, last)
+    reached = np.isfinite(it)
+    times = np.where(reached, it, last)
     return dict(zip(keys, (int(reached.sum()), int((~reached).sum()),
                            censored_median(times, reached)), strict=True))
 

@@ -378,6 +378,21 @@ def _iterations_until_loose(exc: pd.DataFrame, ratio: float, ref: float,
     return float(max(0, int(begun.max(initial=-1))) + 1)
 
 
+def seen_loose(observed: dict[str, Any]) -> bool | None:
+    """What the experimenter's observations (:func:`observed`) say of ``loosened``: a
+    tooth that came out whole was loose, whatever its slope ratio read (the last
+    excursions before it came out can leave the trend of its slope above the ratio);
+    one whose root or bone broke ended its trial broken, not loosened; None where they
+    say nothing (the slope ratio decides). In the rig's truth, in the worlds
+    ``docs/fce.md`` names, every tooth that came out whole was loose and none that
+    broke was (``tests/test_fce.py`` checks two of them)."""
+    if observed.get("extracted") and not observed.get("root_fracture"):
+        return True
+    if observed.get("root_fracture") or observed.get("bone_fracture"):
+        return False
+    return None
+
+
 def observed(observations: dict[str, Any]) -> dict[str, bool]:
     """The experimenter's yes/no observations of a trial (absent: not seen, False)."""
     return {k: bool(observations.get(k, False)) for k in OBSERVATIONS}
@@ -423,12 +438,14 @@ def trial_measures(contour: Contour, primitives: pd.DataFrame, samples: pd.DataF
       Sec 7-3: loosening is a slope decrease of the contour. The rig's damage
       lowers both sides' slopes alike; the buccal side has no hard bone, whose
       receding on a pig jaw's lingual side (Fig 5-1) would read as loosening.
-    - ``loosened``: ``slope_ratio ≤ fce.loose_slope_ratio`` (the rig's own
-      definition of loose, ``rig.loose_slope_fraction``); None (not measured)
-      when the slope ratio is.
+    - ``loosened``: true for a tooth that came out whole, false for one whose root or
+      bone broke (:func:`seen_loose`), otherwise ``slope_ratio ≤ fce.loose_slope_ratio``
+      (the rig's own definition of loose, ``rig.loose_slope_fraction``); None (not
+      measured) when the slope ratio is not.
     - ``iterations_until_loose``: the primitive (1-based) from which the slope ratio,
-      taken after each excursion, stays at that ratio (:func:`_iterations_until_loose`);
-      measured exactly when ``loosened`` is true.
+      taken after each excursion, stays at that ratio (:func:`_iterations_until_loose`),
+      the last one for a tooth that came out whole; measured exactly when ``loosened``
+      is true.
     - ``fy_trend_ratio``: |b| of the least-squares fit F_y ≈ a T_x + a' |T_x| +
       b F_z + c — the F_y that follows F_z, per N of it, once the rocking (T_x)
       and the socket's vertical reaction to it (|T_x|) are accounted for; so the
@@ -445,10 +462,14 @@ def trial_measures(contour: Contour, primitives: pd.DataFrame, samples: pd.DataF
     exc = excursion_slopes(contour, fce, (fce.slope_side,))
     ratio, ref = slope_ratio(exc, fce)
     out["slope_ratio"] = ratio
-    out["loosened"] = bool(ratio <= fce.loose_slope_ratio) if np.isfinite(ratio) else None
-    out["iterations_until_loose"] = _iterations_until_loose(exc, ratio, ref, samples, fce)
-    out["side_asymmetry"] = side_asymmetry(exc, contour, fce)
+    seen = seen_loose(out)
+    out["loosened"] = seen if seen is not None else (
+        bool(ratio <= fce.loose_slope_ratio) if np.isfinite(ratio) else None)
     out["primitives"] = float(len(primitives))
+    out["iterations_until_loose"] = (
+        nan if not out["loosened"] else out["primitives"] if seen
+        else _iterations_until_loose(exc, ratio, ref, samples, fce))
+    out["side_asymmetry"] = side_asymmetry(exc, contour, fce)
     fy = samples["fy_N"].to_numpy()
     fz = samples["fz_N"].to_numpy()
     tx = samples["tx_Nm"].to_numpy()

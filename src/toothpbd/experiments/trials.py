@@ -32,7 +32,13 @@ from toothpbd.data.recording import (
 )
 from toothpbd.errors import DatasetError, Problem, RecordingError
 from toothpbd.experiments.control_node import PolicyShapes, control_node, control_node_batch
-from toothpbd.experiments.measures import contour_of, meets, observed, trial_measures
+from toothpbd.experiments.measures import (
+    contour_of,
+    meets,
+    observed,
+    seen_loose,
+    trial_measures,
+)
 from toothpbd.experiments.params import FcePolicyConfig, FceRun, HypothesisConfig
 from toothpbd.io import table_from_frame, write_json, write_table, write_text, yaml_text
 from toothpbd.world.demonstrator import Trajectory
@@ -296,7 +302,7 @@ def analyse_trial(trial_id: str, arm: str, k: int, policy: FcePolicyConfig, cfg:
         a = analyse_demo(trial_id, ing.samples, setup, cfg.transform, events=False)
     except RecordingError as exc:
         row.update({"analysed": False, "analysis_error": str(exc)})
-        row["met"] = meets(cfg.hypothesis.criterion, obs)
+        row["met"] = meets(cfg.hypothesis.criterion, {**obs, "loosened": seen_loose(obs)})
         return out
     row.update({"samples_trimmed": a.qc["samples_trimmed"], "samples_out": a.qc["samples_out"]})
     m = trial_measures(contour_of(a), a.primitives, a.samples, obs, policy, cfg.fce)
