@@ -791,14 +791,17 @@ def test_the_compiled_contour_fit_is_scipys_least_squares(monkeypatch):
 
 def test_trials_the_analysis_cannot_use_are_kept_and_the_trial_table_is_written(
         tmp_path, models_dir):
-    """Roots that fracture at 5 Nm: some runs end before the criterion's measure can be
-    taken. Those trials stay in the table, `met` missing (a Parquet null), out of the
-    test; the table is written as the stage writes it."""
+    """Roots that fracture at 5 Nm: some runs end before the criterion's measure, the
+    slope ratio, can be taken (``loosened`` is then the observation's: not loose).
+    Those trials stay in the table, `met` missing (a Parquet null), out of the test;
+    the table is written as the stage writes it."""
     import pyarrow.parquet as pq
 
     from toothpbd.io import write_parquet
 
     exp, _ = experiment(tmp_path, models_dir, "h3_fz_crucial", "rig.root_fracture_torque_Nm=5.0",
+                        "hypothesis.criterion.measure=slope_ratio",
+                        "hypothesis.criterion.op='<='", "hypothesis.criterion.threshold=0.35",
                         trials=8)
     t = exp.trials
     assert t["met"].isna().any() and t["met"].notna().any()

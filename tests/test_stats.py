@@ -367,9 +367,10 @@ def test_censored_median_is_the_kaplan_meier_median_worked_out_by_hand(name):
 
 
 def test_an_arms_iterations_until_loose_count_the_teeth_that_never_got_loose():
-    """Per arm: the teeth whose slope was measured (slope_ratio finite) that reached the
-    loose ratio, those that did not (censored at their primitives), and the
-    Kaplan–Meier median, which the median of the reached alone overstates as an arm's."""
+    """Per arm: the teeth whose ``loosened`` was measured that loosened
+    (``iterations_until_loose`` measured), those that did not (censored at their
+    primitives), and the Kaplan–Meier median, which the median of the reached alone
+    overstates as an arm's."""
     import pandas as pd
 
     from toothpbd.experiments.experiment import _loose_by
@@ -378,29 +379,29 @@ def test_an_arms_iterations_until_loose_count_the_teeth_that_never_got_loose():
     trials = pd.DataFrame({
         "iterations_until_loose": [3.0, nan, 5.0, nan, nan, nan],
         "primitives": [16.0, 16.0, 16.0, 12.0, 16.0, 16.0],
-        "slope_ratio": [0.3, 0.5, 0.32, 0.6, nan, 0.7],   # the fifth: slope not measured
+        "loosened": pd.array([True, False, True, False, None, False],  # the fifth: not
+                             dtype="boolean"),                           # measured
     })
     got = _loose_by(trials)
     assert got == {"iterations_until_loose_reached": 2,
                    "iterations_until_loose_not_reached": 3,
                    "iterations_until_loose_km_median": None}   # S(5) = 4/5 · 3/4 = 0.6
-    two_more = pd.concat([trials, pd.DataFrame({"iterations_until_loose": [4.0, 6.0],
-                                                "primitives": [16.0, 16.0],
-                                                "slope_ratio": [0.2, 0.3]})])
+    two_more = pd.concat([trials, pd.DataFrame({
+        "iterations_until_loose": [4.0, 6.0], "primitives": [16.0, 16.0],
+        "loosened": pd.array([True, True], dtype="boolean")})])
     # 7 measured: S(3) = 6/7, S(4) = 5/7, S(5) = 4/7, S(6) = 3/7
     assert _loose_by(two_more)["iterations_until_loose_km_median"] == 6.0
-    # censored at its own primitives: a tooth whose trial ended after 4 (a root fracture)
-    # leaves the risk set before the event at 5; one extracted after 4 without its slope
-    # reaching the ratio was loose by then
+    # censored at its own primitives: a tooth whose trial ended after 4 (a root fracture:
+    # not loosened) leaves the risk set before the event at 5
     ended = pd.DataFrame({"iterations_until_loose": [3.0, nan, 5.0, nan],
                           "primitives": [16.0, 4.0, 16.0, 16.0],
-                          "slope_ratio": [0.3, 0.5, 0.3, 0.6],
-                          "extracted": [False, False, False, False]})
+                          "loosened": pd.array([True, False, True, False], dtype="boolean")})
     # S(3) = 3/4, S(5) = 3/4 · 1/2 = 3/8 (at risk at 5: two, the one censored at 4 gone)
     assert _loose_by(ended) == {"iterations_until_loose_reached": 2,
                                 "iterations_until_loose_not_reached": 2,
                                 "iterations_until_loose_km_median": 5.0}
-    ended.loc[1, "extracted"] = True
+    # one that came out whole after 4 primitives is loosened there (trial_measures)
+    ended.loc[1, ["iterations_until_loose", "loosened"]] = [4.0, True]
     # S(3) = 3/4, S(4) = 3/4 · 2/3 = 1/2
     assert _loose_by(ended) == {"iterations_until_loose_reached": 3,
                                 "iterations_until_loose_not_reached": 1,

@@ -177,7 +177,10 @@ def load_config(*overrides: str, conf_dir: str | Path | None = None,
         except yaml.YAMLError as exc:
             raise unparsable_config(conf, exc) from exc
         except ConfigCompositionException as exc:
-            raise _unknown_override(exc, overrides) or exc from exc
+            unknown = _unknown_override(exc, overrides)
+            if unknown is None:
+                raise
+            raise unknown from exc
     return as_config(composed)
 
 
