@@ -229,6 +229,29 @@ def test_grids_scale_the_rig_value_or_take_the_given_values():
     assert rig_value(side, "pig_lingual.yield_fraction") == cfg.rig.pig_lingual.yield_fraction
 
 
+def test_a_stiffer_tooth_is_a_rig_world_the_robot_runs_though_the_demonstrator_could_not():
+    """Four times the plastic tooth's stiffness lowers its fracture angle below the
+    demonstrator's goals, which refuses the world for demonstrating on it; the FCE's robot
+    runs its own policies there, so a map and a stage accept it."""
+    from toothpbd.config.schema import check_config
+    from toothpbd.errors import ConfigError
+    from toothpbd.world.params import check_rig
+
+    cfg = default_config("rig.plastic.stiffness_Nm_per_rad=44")
+    with pytest.raises(ConfigError) as info:
+        check_config(cfg)
+    assert info.value.key == "demonstrator.plastic_lingual_goal_rad"
+    check_config(cfg, demonstrating=False)
+    base = default_config()
+    maps = robustness_maps(fce_run(base, 1),
+                           lambda values: Outcome(SUPPORTED, 0.0, 0.0, 0.0, "ci", 0.01),
+                           ["plastic.stiffness_Nm_per_rad"], [1.0, 4.0], {}, 0, [], 0, {})
+    assert maps.maps[0].rows["value"].tolist() == [11.0, 44.0], maps.maps[0].rows
+    assert not maps.maps[0].skipped
+    check_rig(with_value(base.rig, "plastic.stiffness_Nm_per_rad", 44.0), base.demonstrator,
+              demonstrating=False)
+
+
 def test_the_rig_values_set_from_the_thesis_are_marked_in_conf_and_docs():
     """robustness.set_from_thesis holds the rig's own values, and docs/rig.md marks each
     of them "FCE outcome"."""

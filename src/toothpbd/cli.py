@@ -111,7 +111,7 @@ def _config(args: argparse.Namespace) -> Config:
     if getattr(args, "drop_duplicate_rows", False):
         overrides.append("repair.drop_duplicate_rows=true")
     cfg = load_config(*overrides, conf_dir=conf_dir())
-    check_config(cfg)
+    check_config(cfg, demonstrating=False)
     return cfg
 
 

@@ -193,11 +193,14 @@ def check_paths(p: PathsConfig) -> None:
                 key, value, "must be a plain file or directory name")
 
 
-def check_config(cfg: Config) -> None:
+def check_config(cfg: Config, demonstrating: bool = True) -> None:
     """Reject values that type-check but cannot be used, naming the key.
 
     First every number of every group must be finite (a NaN passes ``<`` and
-    ``>`` checks); then each package's own range checks run.
+    ``>`` checks); then each package's own range checks run. ``demonstrating``
+    false: the run does not demonstrate on ``cfg.rig`` (an FCE, ``toothpbd``'s
+    commands), so the demonstrator's goals are not held against its fracture angle
+    (:func:`~toothpbd.world.params.check_rig`).
     """
     require_finite(cfg, "")
     check_paths(cfg.paths)
@@ -207,7 +210,7 @@ def check_config(cfg: Config) -> None:
                 "must be a topic name (a rosbag2 stream is read from that topic)")
     check_data_params(cfg.validation, cfg.repair, cfg.align)
     check_dataset(cfg.dataset, cfg.rig)
-    check_rig(cfg.rig, cfg.demonstrator)
+    check_rig(cfg.rig, cfg.demonstrator, demonstrating)
     check_robot(cfg.robot)
     check_transform(cfg.transform)
     check_learn(cfg.learn)

@@ -122,7 +122,7 @@ def population_rig(run: FceRun, scales: dict[str, float], name: str = "") -> Rig
     for k, v in population_values(run.rig, scales).items():
         rig = with_value(rig, k, v)
     try:
-        check_rig(rig, run.demonstrator)
+        check_rig(rig, run.demonstrator, demonstrating=False)
     except ConfigError as exc:
         raise ConfigError(f"calibration.populations.{name}", dict(scales), str(exc)) from exc
     return rig

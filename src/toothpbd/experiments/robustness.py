@@ -374,7 +374,7 @@ def robustness_maps(run: FceRun, evaluate: Evaluator, mechanisms: list[str],
         check_mechanism(rig, name)
 
     def check(r: RigConfig) -> None:
-        check_rig(r, run.demonstrator)
+        check_rig(r, run.demonstrator, demonstrating=False)
 
     maps, grids = [], {}
     for name in mechanisms:

@@ -128,7 +128,7 @@ def reproduce(cfg: Any) -> dict[str, Any]:
     summary for DVC). Models learned from another dataset than ``dataset`` are an
     error naming both."""
     c = as_config(cfg)
-    check_config(c)
+    check_config(c, demonstrating=False)
     check_hypothesis_file(c, runtime.config_choice("hypothesis"))
     name = c.hypothesis.name
     p = paths.for_run(c.paths, c.dataset.name)

@@ -94,7 +94,7 @@ def robustness(cfg: Any) -> list[Path]:
     together. Models learned from another dataset than ``dataset`` are an error
     naming both."""
     c = as_config(cfg)
-    check_config(c)
+    check_config(c, demonstrating=False)
     check_hypothesis_file(c, runtime.config_choice("hypothesis"))
     p = paths.for_run(c.paths, c.dataset.name)
     check_provenance(p.models_dir, p, c.dataset.name, "the models",

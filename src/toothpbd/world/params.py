@@ -226,8 +226,15 @@ def fracture_angle(side: SideConfig, margin: float) -> float:
 
 
 
-def check_rig(rig: RigConfig, demo: DemonstratorConfig) -> None:
-    """Reject a rig or demonstrator that cannot be physical, naming the key and value."""
+def check_rig(rig: RigConfig, demo: DemonstratorConfig, demonstrating: bool = True) -> None:
+    """Reject a rig or demonstrator that cannot be physical, naming the key and value.
+
+    ``demonstrating``: the demonstrator's goals must also lie within the fracture angle
+    of the rig's intact tooth, for a run in which the demonstrator demonstrates on this
+    rig (``demonstrate``); where the robot runs its policies on it instead (an FCE, its
+    robustness maps and calibration worlds) they play no part, and a rig world that
+    only they would refuse (a stiffer tooth, whose fracture angle is smaller) is
+    accepted."""
     for name in ("pig_lingual", "pig_buccal", "plastic"):
         side = getattr(rig, name)
         for key in ("stiffness_Nm_per_rad", "ultimate_torque_Nm", "ultimate_ratio"):
@@ -325,6 +332,8 @@ def check_rig(rig: RigConfig, demo: DemonstratorConfig) -> None:
     styles = {"peaks", "sinusoid"}
     require(bool(d.fz_styles) and set(d.fz_styles) <= styles, "demonstrator.fz_styles",
              list(d.fz_styles), f"must be a non-empty subset of {sorted(styles)}")
+    if not demonstrating:
+        return
     # Goals the rig cannot survive: beyond the fracture angle of an intact tooth.
     goals = {
         "demonstrator.plastic_lingual_goal_rad": (d.plastic_lingual_goal_rad, rig.plastic),
