@@ -853,3 +853,19 @@ def test_the_theil_sen_slope_is_scipys_to_the_bit():
             continue
         y = np.log(rng.uniform(10.0, 300.0, n))
         assert theil_sen_slope(y, x) == float(theilslopes(y, x).slope), n
+
+
+def test_a_criterion_on_iterations_until_loose_counts_the_teeth_that_never_loosened():
+    """A tooth not loose by the end of its trial is censored at its primitives: it is not
+    loose within any N, and it is loose only after N if its trial ran N primitives."""
+    from toothpbd.experiments.measures import meets
+
+    nan = float("nan")
+    loose_at_5 = {"loosened": True, "iterations_until_loose": 5.0, "primitives": 16.0}
+    never = {"loosened": False, "iterations_until_loose": nan, "primitives": 16.0}
+    broke_at_4 = {"loosened": False, "iterations_until_loose": nan, "primitives": 4.0}
+    within_8, after_8 = CriterionConfig("iterations_until_loose", "<=", 8.0), \
+        CriterionConfig("iterations_until_loose", ">", 8.0)
+    assert [meets(within_8, m) for m in (loose_at_5, never, broke_at_4)] == [True, False, False]
+    assert [meets(after_8, m) for m in (loose_at_5, never, broke_at_4)] == [False, True, None]
+    assert meets(within_8, {"loosened": None, "iterations_until_loose": nan}) is None

@@ -504,8 +504,20 @@ def continuous_criterion(criterion, fce: FceConfig) -> tuple[str, str, float] | 
 
 def meets(criterion, measures: dict[str, Any]) -> bool | None:
     """Whether one trial meets the hypothesis's criterion; None when the criterion's
-    measure was not measured (None or NaN)."""
+    measure was not measured (None or NaN).
+
+    ``iterations_until_loose`` of a tooth that did not loosen (``loosened`` false) is
+    censored at its ``primitives``: it meets ``<`` or ``<=`` no threshold (it was not
+    loose by any primitive it ran), and ``>`` or ``>=`` one its trial ran to (it was
+    not loose by then); a threshold beyond its trial's end is not known (None)."""
     v = measures.get(criterion.measure)
+    if criterion.measure == "iterations_until_loose" and measures.get("loosened") is False:
+        if criterion.op in ("<", "<="):
+            return False
+        last = measures.get("primitives")
+        if last is None or not np.isfinite(last):
+            return None
+        return True if OPS[criterion.op](last, criterion.threshold) else None
     if v is None or (isinstance(v, float) and not np.isfinite(v)):
         return None
     if criterion.measure in BOOL_MEASURES:
