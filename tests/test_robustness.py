@@ -300,7 +300,7 @@ def test_toothpbd_robustness_writes_the_table_the_figure_and_the_sentences(tmp_p
                  "-o", f"paths.models_dir={models_dir}", "-o", "hypothesis.trials=5",
                  "-o", "robustness.scales=[0.0,1.0]", "-o", "robustness.bisection_steps=0",
                  "--pair", "rocking_fz_N_per_Nm", "fz_fy_coupling",
-                 "-o", "robustness.pair_points=2"])
+                 "-o", "robustness.pair_points=2", "-o", "rig.damage_rate=2.0"])
     assert code == 0
     d = out / "h4_residual_fz"
     table = pd.read_parquet(d / "map.parquet")
@@ -309,6 +309,11 @@ def test_toothpbd_robustness_writes_the_table_the_figure_and_the_sentences(tmp_p
     assert {"verdict", "effect", "low", "high"} <= set(table.columns)
     summary = json.loads((d / "summary.json").read_text())
     assert summary["sentences"][0].startswith("h4_residual_fz: ")
+    # the conditions it holds under: the trials, the seed, the settings changed
+    assert summary["sentences"][0].endswith(
+        "; 5 trials per arm, seed 0, with rig.damage_rate=2.0).")
+    assert summary["conditions"] == {"trials_per_arm": 5, "seed": 0,
+                                     "changed": ["rig.damage_rate=2.0"]}
     assert (d / "map.png").stat().st_size > 10_000
     pair = pd.read_parquet(d / "pair_rocking_fz_N_per_Nm__fz_fy_coupling.parquet")
     assert len(pair) == 4

@@ -419,7 +419,8 @@ def cmd_robustness(args: argparse.Namespace) -> int:
         print(f"robustness: {cfg.hypothesis.name} names no rig mechanism in depends_on; "
               "name one with --mechanism", file=sys.stderr)
         return EXIT_USAGE
-    maps = compute_maps(cfg, cfg.paths.models_dir, names, pairs, cfg.execution.n_jobs)
+    maps = compute_maps(cfg, cfg.paths.models_dir, names, pairs, cfg.execution.n_jobs,
+                        args.override)
     written = write_maps(maps, Path(args.out or r.out_dir) / cfg.hypothesis.name,
                          cfg.hypothesis.name)
     if maps.maps:

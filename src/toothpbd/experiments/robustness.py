@@ -264,10 +264,11 @@ def nearest_flips(m: Map1D) -> tuple[Flip | None, Flip | None]:
     return (below[-1] if below else None), (above[0] if above else None)
 
 
-def sentence(m: Map1D, thesis: ThesisSetting | None) -> str:
+def sentence(m: Map1D, thesis: ThesisSetting | None, conditions: str = "") -> str:
     """The verdict at the rig's value with the range it holds in, e.g. "supported while
     fz_damage_effect ≥ 0.31 (changes between 0.28 and 0.34; rig value 0.9, set from
-    the thesis: …)"."""
+    the thesis: …; 20 trials per arm, seed 0)"; ``conditions``: what else the map
+    holds under (:func:`map_conditions`)."""
     here = m.verdict_at(m.default)
     lo, hi = nearest_flips(m)
     name = m.mechanism
@@ -290,7 +291,8 @@ def sentence(m: Map1D, thesis: ThesisSetting | None) -> str:
     if thesis is not None and math.isclose(thesis.value, m.default, rel_tol=1e-9,
                                            abs_tol=1e-12):
         origin += f", set from the thesis ({thesis.source})"
-    text = f"{m.hypothesis}: {here} {where} ({'; '.join([*notes, origin])})"
+    text = (f"{m.hypothesis}: {here} {where} "
+            f"({'; '.join([*notes, origin, *([conditions] if conditions else [])])})")
     if m.skipped:
         text += f"; {len(m.skipped)} grid value(s) outside what the rig accepts left out"
     return text + "."
@@ -330,6 +332,8 @@ class RobustnessMaps:
     maps: list[Map1D]
     pairs: list[pd.DataFrame]
     sentences: list[str]
+    #: what every point holds under besides its mechanism (:func:`map_conditions`)
+    conditions: dict = field(default_factory=dict)
 
     def table(self) -> pd.DataFrame:
         return pd.concat([m.rows for m in self.maps], ignore_index=True)
@@ -359,15 +363,36 @@ class RobustnessMaps:
                                "points": len(m.rows),
                                "skipped": {str(k): v for k, v in m.skipped.items()}})
         return {"hypothesis": self.hypothesis, "sentences": self.sentences,
-                "mechanisms": mechanisms, "pairs": len(self.pairs),
-                "fce_runs": self.fce_runs}
+                "conditions": self.conditions, "mechanisms": mechanisms,
+                "pairs": len(self.pairs), "fce_runs": self.fce_runs}
+
+
+def map_conditions(run: FceRun, changed: Sequence[str] = ()) -> dict:
+    """What a map's every point holds under besides its mechanism: the trials per arm,
+    the seed (the same teeth at every point), and the settings ``changed`` from the
+    shipped configuration (``key=value`` overrides, e.g. ``rig.damage_rate=2.0``)."""
+    return {"trials_per_arm": run.hypothesis.trials, "seed": run.seed,
+            "changed": list(changed)}
+
+
+def conditions_text(conditions: dict) -> str:
+    """:func:`map_conditions` as the sentence's words: "20 trials per arm, seed 0" and,
+    where any, "with rig.damage_rate=2.0"."""
+    if not conditions:
+        return ""
+    text = f"{conditions['trials_per_arm']} trials per arm, seed {conditions['seed']}"
+    return text + (f", with {', '.join(conditions['changed'])}" if conditions["changed"]
+                   else "")
 
 
 def robustness_maps(run: FceRun, evaluate: Evaluator, mechanisms: list[str],
                     scales: Sequence[float], values: dict[str, list[float]],
                     bisection_steps: int, pairs: list[list[str]], pair_points: int,
-                    set_from_thesis: dict[str, ThesisSetting]) -> RobustnessMaps:
-    """The maps of ``run.hypothesis`` over ``mechanisms`` (and the 2-D ``pairs``)."""
+                    set_from_thesis: dict[str, ThesisSetting],
+                    changed: Sequence[str] = ()) -> RobustnessMaps:
+    """The maps of ``run.hypothesis`` over ``mechanisms`` (and the 2-D ``pairs``);
+    ``changed``: the settings of ``run`` changed from the shipped configuration, which
+    the sentences name with the trials and the seed."""
     rig = run.rig
     h = run.hypothesis.name
     for name in [*mechanisms, *(n for p in pairs for n in p)]:
@@ -388,6 +413,8 @@ def robustness_maps(run: FceRun, evaluate: Evaluator, mechanisms: list[str],
         gb = grids.get(b) or valid_values(rig, b, grid(rig, b, scales, values), check)[0]
         tables.append(map_2d(evaluate, h, (a, thin(ga, pair_points, rig_value(rig, a))),
                              (b, thin(gb, pair_points, rig_value(rig, b)))))
-    sentences = [sentence(m, set_from_thesis.get(m.mechanism)) for m in maps]
-    return RobustnessMaps(h, maps, tables, sentences)
+    conditions = map_conditions(run, changed)
+    sentences = [sentence(m, set_from_thesis.get(m.mechanism), conditions_text(conditions))
+                 for m in maps]
+    return RobustnessMaps(h, maps, tables, sentences, conditions)
 

@@ -60,13 +60,21 @@ def mechanisms(c: Config, extra: list[str] | None = None) -> list[str]:
 
 
 def compute_maps(c: Config, models_dir: str | Path, names: list[str],
-                 pairs: list[list[str]], n_jobs: int) -> RobustnessMaps:
-    """The maps of ``c.hypothesis`` over ``names`` and the 2-D ``pairs``."""
+                 pairs: list[list[str]], n_jobs: int,
+                 overrides: list[str] | None = None) -> RobustnessMaps:
+    """The maps of ``c.hypothesis`` over ``names`` and the 2-D ``pairs``; ``overrides``:
+    the command line's, of which the sentences name those that change what a point runs
+    (not ``hypothesis=``, the execution, the paths or the maps' own settings)."""
     run = fce_run(c, n_jobs)
     arm_policies(run)   # a bad hypothesis stops here, before any trial
     r = c.robustness
+    changed = [o for o in overrides or []
+               if not o.lstrip("+~").startswith(("hypothesis=", "hypothesis.trials=", "dataset=", "execution.",
+                                                 "paths.", "robustness.", "plan.", "hydra.",
+                                                 "seed="))]
     return robustness_maps(run, fce_evaluator(run, models_dir), names, r.scales, r.values,
-                           r.bisection_steps, pairs, r.pair_points, r.set_from_thesis)
+                           r.bisection_steps, pairs, r.pair_points, r.set_from_thesis,
+                           changed)
 
 
 def write_maps(maps: RobustnessMaps, out: Path, title: str) -> list[Path]:
@@ -103,7 +111,8 @@ def robustness(cfg: Any) -> list[Path]:
     names = mechanisms(c)
     check_hypothesis_names(c)
     pairs = [list(q) for q in c.robustness.pairs.get(h.name, [])]
-    maps = compute_maps(c, p.models_dir, names, pairs, c.execution.n_jobs)
+    maps = compute_maps(c, p.models_dir, names, pairs, c.execution.n_jobs,
+                        runtime.task_overrides())
     alpha = alpha_of(h, c.fce)
     plan = plan_hypothesis(h, alpha, c.plan)
     out = paths.robustness(p, h.name)
