@@ -59,6 +59,12 @@ def mechanisms(c: Config, extra: list[str] | None = None) -> list[str]:
     return list(dict.fromkeys([*mechanisms_of(c.hypothesis, c.rig), *own, *(extra or [])]))
 
 
+#: overrides that do not change what a map's point runs, or that its sentence states
+#: otherwise (the trials per arm, the seed)
+NOT_CONDITIONS = ("hypothesis=", "hypothesis.trials=", "dataset=", "execution.", "paths.",
+                  "robustness.", "plan.", "hydra.", "seed=")
+
+
 def compute_maps(c: Config, models_dir: str | Path, names: list[str],
                  pairs: list[list[str]], n_jobs: int,
                  overrides: list[str] | None = None) -> RobustnessMaps:
@@ -68,10 +74,7 @@ def compute_maps(c: Config, models_dir: str | Path, names: list[str],
     run = fce_run(c, n_jobs)
     arm_policies(run)   # a bad hypothesis stops here, before any trial
     r = c.robustness
-    changed = [o for o in overrides or []
-               if not o.lstrip("+~").startswith(("hypothesis=", "hypothesis.trials=", "dataset=", "execution.",
-                                                 "paths.", "robustness.", "plan.", "hydra.",
-                                                 "seed="))]
+    changed = [o for o in overrides or [] if not o.lstrip("+~").startswith(NOT_CONDITIONS)]
     return robustness_maps(run, fce_evaluator(run, models_dir), names, r.scales, r.values,
                            r.bisection_steps, pairs, r.pair_points, r.set_from_thesis,
                            changed)
