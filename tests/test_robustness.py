@@ -218,6 +218,27 @@ def test_a_misspelled_rig_key_in_depends_on_is_an_error_naming_the_key_it_resemb
     assert "config key hypothesis.depends_on[0]" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(("entry", "words"), [
+    ("rig: fz_damage, plastic_damage_rate", "'fz_damage' is not a rig key a map can scale"),
+    ("rig: fzdamageeffect", "did you mean 'fz_damage_effect'?"),
+    ("rig: sensor.force_noise_N", "not the sensor's or the demonstrator's"),
+])
+def test_a_word_written_as_a_rig_key_that_is_none_is_an_error(entry, words):
+    """It would drop a mechanism from the map unnoticed; ``Rig:`` is ``rig:``, and
+    symbols (``F_z``) and abbreviations (``e.g.``) stay prose."""
+    from dataclasses import replace
+
+    from toothpbd.errors import ConfigError
+
+    cfg = default_config("hypothesis=h1_working_policy")
+    with pytest.raises(ConfigError) as err:
+        mechanisms_of(replace(cfg.hypothesis, depends_on=[entry]), cfg.rig)
+    assert words in str(err.value) and err.value.key == "hypothesis.depends_on[0]"
+    prose = replace(cfg.hypothesis,
+                    depends_on=["Rig: e.g. the F_z effect, fz_damage_effect"])
+    assert mechanisms_of(prose, cfg.rig) == ["fz_damage_effect"]
+
+
 def test_grids_scale_the_rig_value_or_take_the_given_values():
     cfg = default_config()
     r = cfg.robustness

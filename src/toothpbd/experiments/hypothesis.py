@@ -239,24 +239,33 @@ def mechanisms_of(h: HypothesisConfig, rig: RigConfig) -> list[str]:
     """The rig keys a hypothesis names in its ``depends_on`` entries that start with
     ``rig:`` (before any parenthesis), in order.
 
-    The words around them are prose; a word that is nearly a rig key (a misspelling,
-    e.g. ``plastic_damage_rat``) is an error naming the key it resembles, since it
-    would otherwise drop the mechanism from the robustness map unnoticed.
+    The words around them are prose. A word that would drop a mechanism from the
+    robustness map unnoticed is an error naming it: one written as a key (lower-case
+    words joined by ``_``, or dotted after a rig group) that is no rig key a map can
+    scale (``fz_damage``; ``sensor.force_noise_N``, a setting of the sensor), or one
+    nearly a rig key (``plastic_damage_rat``, ``fzdamageeffect``), with the key it
+    resembles. ``F_z`` and other symbols are prose. ``Rig:`` is ``rig:``.
     """
     known = rig_keys(rig)
+    fields = {f.name for f in dataclasses.fields(rig)}
     out: list[str] = []
     for i, entry in enumerate(h.depends_on):
         text = entry.strip()
-        if not text.startswith("rig:"):
+        if not text.lower().startswith("rig:"):
             continue
         head = text[4:].split("(")[0]
         for token in re.findall(r"[A-Za-z_][A-Za-z0-9_.]*", head):
             if token in known:
                 if token not in out:
                     out.append(token)
-            elif "_" in token or "." in token:
-                near = difflib.get_close_matches(token, known, n=1, cutoff=0.8)
-                if near:
-                    raise ConfigError(f"hypothesis.depends_on[{i}]", entry,
-                                      f"{token!r} is not a rig key; did you mean {near[0]!r}?")
+                continue
+            near = difflib.get_close_matches(token, known, n=1, cutoff=0.8)
+            as_key = (re.fullmatch(r"[a-z][a-z0-9]*(_[A-Za-z0-9]+)+", token) is not None
+                      or ("." in token and token.split(".")[0] in fields))
+            if near or as_key:
+                hint = (f"; did you mean {near[0]!r}?" if near else
+                        "; a map scales the rig's top-level numbers and <side>.<key> "
+                        "(docs/rig.md), not the sensor's or the demonstrator's")
+                raise ConfigError(f"hypothesis.depends_on[{i}]", entry,
+                                  f"{token!r} is not a rig key a map can scale{hint}")
     return out
