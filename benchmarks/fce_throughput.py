@@ -241,7 +241,7 @@ def bench_sweep_check(worlds: int = SWEEP_WORLDS) -> None:
     """The check of a sweep's jobs before any runs, in the launching process, one core:
     Hydra's ``BasicSweeper`` (every job composed) against the project's sweeper
     (``hydra/sweeper: toothpbd``: the configuration composed once per set of group
-    options, each job's values applied to it), on ``worlds`` jobs of
+    options, each job's values applied to it and range-checked), on ``worlds`` jobs of
     ``rig.fz_damage_effect`` values; both accept the batch. Hydra's is timed on a tenth
     of the jobs and scaled."""
     from toothpbd.config import sweep_context

@@ -95,6 +95,24 @@ def test_a_batch_passes_or_fails_the_check_as_with_hydras_sweeper(sweepers, name
     assert (got is not None) == (name in failing), got
 
 
+@pytest.mark.parametrize("batch", [
+    _jobs(0.3, 0.45, 1.5),                                        # values set on leaves
+    [[*BASE, "rig.fz_damage_effect=0.4"], [*BASE, "rig={fz_damage_effect: 1.5}"]],  # in full
+])
+def test_a_value_out_of_its_range_stops_the_sweep_before_any_job_runs(sweepers, batch):
+    """Hydra's sweeper checks types only: the job with rig.fz_damage_effect=1.5 would fail
+    after the others ran. The project's runs the range checks of every job's values."""
+    from toothpbd.errors import ConfigError
+
+    ours, basic = sweepers
+    assert _outcome(basic, batch) is None
+    with pytest.raises(ConfigError) as info:
+        ours.validate_batch_is_legal(batch)
+    assert info.value.key == "rig.fz_damage_effect" and info.value.value == 1.5
+    # the values each checked once, over the group options' configuration
+    ours.validate_batch_is_legal(_jobs(*[0.3 + 0.01 * i for i in range(50)]))
+
+
 def test_jobs_that_set_leaves_are_checked_on_one_composition_per_group_options(sweepers):
     ours, _ = sweepers
     ours.validate_batch_is_legal(_jobs(*[0.3 + 0.01 * i for i in range(50)]))

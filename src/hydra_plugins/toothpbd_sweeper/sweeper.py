@@ -14,8 +14,12 @@ of that configuration (a number, a string, a boolean or null, not a mapping or a
 list) to a value that is not a mapping or a list is checked by applying them to
 it with the function Hydra's own composition applies overrides with: a value the
 schema refuses (``rig.fz_damage_effect=abc``) fails as it would in the job, and
-the configuration keeps its shape for the next job. Any other job is composed in
-full, as Hydra would: one that adds, deletes or re-packages a key (``+key``,
+the configuration keeps its shape for the next job. Hydra's check stops at types; this
+one also runs the project's range checks (``check_config``) on each distinct set of a
+job's values over the typed configuration of its group options (about half a
+millisecond each), so that ``rig.fz_damage_effect=1.5`` stops the sweep before any job
+runs too, not when its job starts after the others ran. Any other job is composed in
+full, as Hydra would, and its configuration checked the same way: one that adds, deletes or re-packages a key (``+key``,
 ``~key``, ``key@pkg``), sets a mapping, a list or a key the configuration does not
 have, or sets a ``hydra.*`` key. The jobs, their order and their overrides are
 Hydra's.
@@ -36,8 +40,11 @@ compares the two). Any other job is composed in full.
 
 # no `from __future__ import annotations`: dataclasses would look the module up in
 # sys.modules, where Hydra's plugin scan does not put it
+import copy
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from hydra._internal.config_loader_impl import ConfigLoaderImpl
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
@@ -45,7 +52,7 @@ from hydra.core.config_store import ConfigStore
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.override_parser.types import Override
 from hydra.types import HydraContext, TaskFunction
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 # a module whose name starts with "_" is not executed again by Hydra's plugin scan, which
 # each job's start repeats, so what it keeps between a process's jobs stays
@@ -55,6 +62,55 @@ from hydra_plugins.toothpbd_sweeper._compose import (
     selects_option,
     sets_a_leaf,
 )
+
+
+def typed_config(cfg: DictConfig) -> Any:
+    """The project's typed configuration of a composed job configuration (its ``hydra``
+    node left out), or None where it is not one (its errors are the job's to raise)."""
+    from toothpbd.config.store import as_config
+
+    plain_cfg = copy.deepcopy(cfg)
+    with open_dict(plain_cfg):
+        plain_cfg.pop("hydra", None)
+    try:
+        return as_config(plain_cfg)
+    except Exception:
+        return None
+
+
+def with_values(cfg: Any, values: tuple[tuple[str, Any], ...]) -> Any:
+    """``cfg`` (typed) with each dotted key set to its value; None where a key is not a
+    path of dataclass fields (a list's item, a mapping's key: the job checks those)."""
+    for key, value in values:
+        parts = key.split(".")
+        nodes = [cfg]
+        for part in parts[:-1]:
+            node = getattr(nodes[-1], part, None)
+            if not dataclasses.is_dataclass(node):
+                return None
+            nodes.append(node)
+        if not dataclasses.is_dataclass(nodes[-1]) or not hasattr(nodes[-1], parts[-1]):
+            return None
+        new = value
+        try:
+            for node, part in zip(reversed(nodes), reversed(parts), strict=True):
+                new = dataclasses.replace(node, **{part: new})
+        except (TypeError, ValueError):
+            return None
+        cfg = new
+    return cfg
+
+
+def check_ranges(cfg: Any) -> None:
+    """The project's range checks of a job's typed configuration (``check_config``; a
+    world the robot runs in, whose demonstrator does not demonstrate), so that a value
+    out of range (``rig.fz_damage_effect=1.5``) stops the sweep before any job runs, as a
+    value of the wrong type does; None: not checked here."""
+    if cfg is None:
+        return
+    from toothpbd.config.schema import check_config
+
+    check_config(cfg, demonstrating=False)
 
 
 @dataclass
@@ -97,21 +153,31 @@ class ToothpbdSweeper(BasicSweeper):
         assert isinstance(loader, ConfigLoaderImpl) and self.config is not None
         parser = OverridesParser.create(config_loader=loader)
         bases: dict[tuple[str, ...], DictConfig | None] = {}
+        typed: dict[tuple[str, ...], Any] = {}
+        checked: set[tuple] = set()
         self.composed_jobs = 0
         for overrides in batch:
             parsed = parser.parse_overrides(list(overrides))
             values = [o for o in parsed if not self._is_group(o)]
             groups = tuple(o.input_line for o in parsed if self._is_group(o))
             if not all(plain(o) for o in parsed) or any(o.is_hydra_override() for o in parsed):
-                self._compose(overrides)
+                check_ranges(typed_config(self._compose(overrides)))
                 continue
             if groups not in bases:
                 try:
                     bases[groups] = self._compose(groups)
                 except Exception:   # the job's own composition says what is wrong
                     bases[groups] = None
+                typed[groups] = (typed_config(bases[groups]) if bases[groups] is not None
+                                 else None)
             base = bases[groups]
             if base is None or not all(sets_a_leaf(base, o) for o in values):
-                self._compose(overrides)
+                check_ranges(typed_config(self._compose(overrides)))
                 continue
             ConfigLoaderImpl._apply_overrides_to_config(values, base)
+            # the job's values, as the schema converted them, over the group options' own
+            job = tuple((o.key_or_group, OmegaConf.select(base, o.key_or_group))
+                        for o in values)
+            if typed[groups] is not None and job not in checked:
+                checked.add(job)
+                check_ranges(with_values(typed[groups], job))
