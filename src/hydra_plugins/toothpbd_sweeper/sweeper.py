@@ -21,8 +21,8 @@ millisecond each), so that ``rig.fz_damage_effect=1.5`` stops the sweep before a
 runs too, not when its job starts after the others ran. Any other job is composed in
 full, as Hydra would, and its configuration checked the same way: one that adds,
 deletes or re-packages a key (``+key``, ``~key``, ``key@pkg``), sets a mapping, a list
-or a key the configuration does not have, or sets a ``hydra.*`` key. The jobs, their order and their overrides are
-Hydra's.
+or a key the configuration does not have, or sets a ``hydra.*`` key. The jobs, their
+order and their overrides are Hydra's.
 
 The launcher composes each job's configuration once more where the job runs
 (``load_sweep_config`` of the config loader it is handed): another tenth of a
