@@ -220,7 +220,7 @@ def test_iterations_until_loose_follow_the_truth_in_worlds_it_was_not_chosen_on(
     teeth agree with the rig's at F1 ≥ 0.8, at most 1 in 10 of the teeth the rig did not
     make loose is called loose, and, where both say loose, the primitive is within one
     of the truth's for at least 60 % (a floor, not a guard against the old measure).
-    With the shipped policies: F1 0.93 and 74 % within one
+    With the shipped policies: F1 0.93 and 77 % within one
     (``benchmarks/results/loose_worlds.md``). The first single slope estimate at the
     ratio, which it replaced, gave F1 0.63 and 62 % there (89 called loose)."""
     from slope_worlds import LOOSE_HYPOTHESES, LOOSE_WORLDS, loose_primitives, loose_scores

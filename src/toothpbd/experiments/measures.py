@@ -444,8 +444,8 @@ def trial_measures(contour: Contour, primitives: pd.DataFrame, samples: pd.DataF
       measured) when the slope ratio is not.
     - ``iterations_until_loose``: the primitive (1-based) from which the slope ratio,
       taken after each excursion, stays at that ratio (:func:`_iterations_until_loose`),
-      the last one for a tooth that came out whole; measured exactly when ``loosened``
-      is true.
+      the last one for a tooth that came out whole with its slope ratio above it;
+      measured exactly when ``loosened`` is true.
     - ``fy_trend_ratio``: |b| of the least-squares fit F_y ≈ a T_x + a' |T_x| +
       b F_z + c — the F_y that follows F_z, per N of it, once the rocking (T_x)
       and the socket's vertical reaction to it (|T_x|) are accounted for; so the
@@ -466,9 +466,13 @@ def trial_measures(contour: Contour, primitives: pd.DataFrame, samples: pd.DataF
     out["loosened"] = seen if seen is not None else (
         bool(ratio <= fce.loose_slope_ratio) if np.isfinite(ratio) else None)
     out["primitives"] = float(len(primitives))
+    # a tooth that came out whole without its slope ratio at the loose ratio: loose by
+    # its last primitive
+    by_ratio = bool(np.isfinite(ratio) and ratio <= fce.loose_slope_ratio)
     out["iterations_until_loose"] = (
-        nan if not out["loosened"] else out["primitives"] if seen
-        else _iterations_until_loose(exc, ratio, ref, samples, fce))
+        nan if not out["loosened"]
+        else _iterations_until_loose(exc, ratio, ref, samples, fce) if by_ratio
+        else out["primitives"])
     out["side_asymmetry"] = side_asymmetry(exc, contour, fce)
     fy = samples["fy_N"].to_numpy()
     fz = samples["fz_N"].to_numpy()
