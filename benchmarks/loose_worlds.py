@@ -8,7 +8,10 @@ with the tests' small policy, and the other worlds of ``UNTUNED_WORLDS``). Per w
 and hypothesis, and over the untuned worlds together (per hypothesis and all): the
 teeth the measure calls loose (``loosened``) against the rig's ``loose`` event in each
 truth sidecar, as true and false positives and misses, F1, and, where both say loose,
-the share whose primitive is within one of the truth's. Writes
+the share whose primitive is within one of the truth's; and over every world, of the
+teeth that came out whole and those whose root or bone broke, how many are
+``loosened`` and how many the rig made loose, with two worlds of each beside those
+the reading of the observations was chosen on (``OUT_OR_BROKEN``). Writes
 ``benchmarks/results/loose_worlds.json`` and ``loose_worlds.md``. Not part of
 ``make bench`` (about 80 s on the 2 shared cores).
 
@@ -40,14 +43,29 @@ from slope_worlds import (  # noqa: E402
 from toothpbd.io import write_json, write_text  # noqa: E402
 
 OUT = REPO / "benchmarks" / "results"
+#: worlds where teeth come out early or break at the root, other than those ``loosened``'s
+#: reading of the observations was chosen on (seed 3, the pig's lingual ultimate torque
+#: halved with seed 5, the root's fracture torque at 4.25 Nm, the damage rates doubled)
+OUT_OR_BROKEN = {
+    "pig lingual ultimate x0.5, seed 7": ("rig.pig_lingual.ultimate_torque_Nm=1.6", "seed=7"),
+    "root fracture torque 4.5 Nm, seed 8": ("rig.root_fracture_torque_Nm=4.5", "seed=8"),
+}
 WORLDS = {"default": (), **LOOSE_WORLDS,
-          **{w: o for w, o in UNTUNED_WORLDS.items() if w not in LOOSE_WORLDS}}
+          **{w: o for w, o in UNTUNED_WORLDS.items() if w not in LOOSE_WORLDS},
+          **OUT_OR_BROKEN}
 
 
 def table(rows: list[dict]) -> str:
     lines = ["| world | hypothesis | teeth | truly loose | called loose (wrongly) | missed | "
              "F1 | primitive within one |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
+        if "came_out_whole" in r:
+            lines.append(f"\nTeeth that came out whole: {r['came_out_whole']}, loosened "
+                         f"{r['came_out_whole_loosened']}, truly loose "
+                         f"{r['came_out_whole_truly_loose']}. Teeth whose root or bone "
+                         f"broke: {r['broke']}, not loosened {r['broke_not_loosened']}, "
+                         f"truly loose {r['broke_truly_loose']}.")
+            continue
         lines.append(f"| {r['world']} | {r['hypothesis']} | {r['teeth']} | "
                      f"{r['truly_loose']} | {r['true_positives'] + r['false_positives']} "
                      f"({r['false_positives']}) | {r['missed']} | {r['f1']:.2f} | "
@@ -83,6 +101,22 @@ def main(argv: list[str] | None = None) -> int:
                            if w in worlds and hyp in (h, "all")], ignore_index=True)
             rows.append({"world": f"({name})", "overrides": "", "hypothesis": hyp,
                          **loose_scores(d)})
+    every = pd.concat(parts.values(), ignore_index=True)
+    out_whole = every[every["extracted"] & ~every["broke"]]
+    broke = every[every["broke"]]
+    observed = {"came_out_whole": len(out_whole),
+                "came_out_whole_loosened": int((out_whole["loosened"] == True).sum()),  # noqa: E712
+                "came_out_whole_truly_loose": int(out_whole["truly_loose"].sum()),
+                "broke": len(broke),
+                "broke_not_loosened": int((broke["loosened"] == False).sum()),  # noqa: E712
+                "broke_truly_loose": int(broke["truly_loose"].sum())}
+    print(f"teeth that came out whole: {observed['came_out_whole']}, loosened "
+          f"{observed['came_out_whole_loosened']}, truly loose "
+          f"{observed['came_out_whole_truly_loose']}; that broke: {observed['broke']}, "
+          f"not loosened {observed['broke_not_loosened']}, truly loose "
+          f"{observed['broke_truly_loose']}")
+    rows.append({"world": "(every world: teeth that came out or broke)", "overrides": "",
+                 "hypothesis": "all", **observed})
     args.out.mkdir(parents=True, exist_ok=True)
     write_json(rows, args.out / "loose_worlds.json")
     write_text(table(rows), args.out / "loose_worlds.md")

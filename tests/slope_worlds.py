@@ -53,7 +53,9 @@ def loose_primitives(hypothesis: str, overrides: tuple[str, ...], trials: int,
     """Per trial of ``hypothesis`` (``trials`` per arm) in the world of ``overrides``: the
     measured ``iterations_until_loose`` and ``loosened``, and the truth's: the
     primitive (1-based, of those the analysis found) the rig's ``loose`` event falls in,
-    None for a tooth the rig never made loose; the recordings are written under ``raw``."""
+    None for a tooth the rig never made loose; the observations ``extracted`` and
+    ``broke`` (root or bone) and whether the rig made it loose (``truly_loose``); the
+    recordings are written under ``raw``."""
     cfg = load_config(f"hypothesis={hypothesis}", f"hypothesis.trials={trials}", *overrides,
                       conf_dir=REPO / "conf")
     exp = run_experiment(fce_run(cfg, cfg.execution.n_jobs), models_dir, raw)
@@ -64,7 +66,9 @@ def loose_primitives(hypothesis: str, overrides: tuple[str, ...], trials: int,
         k_true = (max(1, int((starts.to_numpy() <= loose[0]["t_s"]).sum()))
                   if loose and len(starts) else None)
         rows.append({"trial_id": r.trial_id, "measured": r.iterations_until_loose,
-                     "loosened": r.loosened, "truth": k_true})
+                     "loosened": r.loosened, "truth": k_true,
+                     "extracted": r.extracted, "broke": r.root_fracture or r.bone_fracture,
+                     "truly_loose": bool(loose)})
     return pd.DataFrame(rows)
 
 
