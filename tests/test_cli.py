@@ -240,4 +240,4 @@ def test_a_wrong_setting_exits_2_naming_it(tmp_path, capsys):
     assert cli(["validate", str(tmp_path / "ds"), "-o", "transform.resample_hz=abc"]) \
         == EXIT_USAGE
     err = capsys.readouterr().err
-    assert "transform.resample_hz=abc" in err and "could not be converted to Float" in err
+    assert "transform.resample_hz='abc': must be a number" in err

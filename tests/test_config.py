@@ -367,6 +367,52 @@ def test_a_hypothesis_file_that_is_not_yaml_is_a_config_error_naming_it(tmp_path
     assert "h_twice.yaml, line" in str(err.value)
 
 
+@pytest.mark.parametrize(("override", "key", "value", "kind"), [
+    ("hypothesis.trials=10.5", "hypothesis.trials", 10.5, "an integer"),
+    ("hypothesis.trials=10,10.5", "hypothesis.trials", 10.5, "an integer"),   # a sweep
+    ("seed=abc", "seed", "abc", "an integer"),
+    ("fce.keep_recordings=maybe", "fce.keep_recordings", "maybe", "a boolean"),
+    ("rig.sensor.force_noise_N=loud", "rig.sensor.force_noise_N", "loud", "a number"),
+])
+def test_an_override_its_setting_cannot_take_is_named_before_composing(override, key,
+                                                                       value, kind):
+    """Where OmegaConf's conversion error reached the user through Hydra, the
+    override's key and the value that cannot be converted are named, for each value of a
+    sweep too."""
+    from toothpbd.config.store import check_overrides
+
+    with pytest.raises(ConfigError) as info:
+        check_overrides([override])
+    assert (info.value.key, info.value.value) == (key, value)
+    assert f"must be {kind}" in str(info.value)
+
+
+@pytest.mark.parametrize("override", [
+    "hypothesis.trials=12", "hypothesis.trials=10,20", "fce.keep_recordings=no",
+    "rig.sensor.force_noise_N=1", "seed=range(0,3)", "hypothesis=h3_fz_crucial",
+    "~hypothesis.thesis", "hydra.job.chdir=true",
+    "fce.loose_slope_ratio=null", "paths.files.fce_tables.trials=t.parquet",
+])
+def test_overrides_the_schema_takes_pass_the_override_check(override):
+    """Values OmegaConf converts (an int for a float, ``no`` for a boolean), sweeps,
+    group selections, deletions, Hydra's settings and null for an optional setting."""
+    from toothpbd.config.store import check_overrides
+
+    check_overrides([override])
+
+
+def test_a_number_with_a_fraction_for_an_integer_in_a_file_is_named(tmp_path):
+    """``trials: 10.5`` in a hypothesis file: the key, the file and its line, where
+    OmegaConf's conversion error named no file."""
+    conf, _ = _conf_edited(tmp_path, "hypothesis/h3_fz_crucial.yaml", "trials: 20",
+                           "trials: 10.5")
+    with pytest.raises(ConfigError) as info:
+        load_config("hypothesis=h3_fz_crucial", conf_dir=conf)
+    assert (info.value.key, info.value.value) == ("hypothesis.trials", 10.5)
+    assert "h3_fz_crucial.yaml, line" in str(info.value)
+    assert "where the setting is an integer" in str(info.value)
+
+
 @pytest.mark.parametrize(("override", "near"), [
     ("validation.min_rowz=3", "validation.min_rows"),
     ("rig.sensor.force_nois_N=0.5", "rig.sensor.force_noise_N"),

@@ -235,9 +235,14 @@ def test_invalid_recording_fails_the_stage_and_writes_nothing(tmp_path):
 
 
 def test_override_with_a_typo_fails_naming_the_key(tmp_path):
+    """The stage names the setting meant, where Hydra advised adding the key with ``+``
+    (which the schema then refuses)."""
     r = run_stage("transform", tmp_path, "validation.min_rowz=3")
     assert r.returncode != 0
-    assert "min_rowz" in r.stderr
+    assert "validation.min_rowz='3': is not a setting" in r.stderr
+    assert "did you mean validation.min_rows?" in r.stderr
+    assert "+validation" not in r.stderr + r.stdout and "Traceback" not in r.stderr
+    assert not (tmp_path / "metrics").exists()
 
 
 def test_a_misspelled_key_of_a_selected_conf_file_fails_the_stage_naming_it(tmp_path):

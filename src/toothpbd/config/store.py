@@ -254,6 +254,7 @@ def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None
                         selected[group] = [option]
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
         raise _not_yaml(conf, conf / "config.yaml", exc) from exc
+    check_overrides(overrides)
     for arg in overrides:
         key, eq, value = arg.lstrip("+~").partition("=")
         if eq and "." not in key and "/" not in key and "(" not in value:
@@ -269,6 +270,108 @@ def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None
                 raise _not_yaml(conf, path, exc) from exc
             check_keys(path, group)
     check_keys(conf / "config.yaml", "")
+
+
+def check_overrides(overrides: list[str] | tuple[str, ...]) -> None:
+    """Refuse a command-line override of a setting the schema does not declare
+    (``validation.min_rowz=3``), with the nearest declared one, and a value the setting's
+    type cannot take (``hypothesis.trials=10.5``, ``fce.keep_recordings=maybe``), each
+    value of a sweep (``hypothesis.trials=10,10.5``) included, before Hydra composes:
+    Hydra would advise adding the key with ``+``, which the schema then refuses, or print
+    OmegaConf's conversion error. Overrides of Hydra's own settings (``hydra.*``), of a
+    config group (``hypothesis=h3_fz_crucial``) and deletions (``~key``) are Hydra's; an
+    override Hydra's grammar cannot parse is left for Hydra to name.
+
+    Raises
+    ------
+    ConfigError
+        Naming the first such key and value.
+    """
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
+    try:
+        parsed = OverridesParser.create().parse_overrides(
+            [o for o in overrides if not o.startswith("-")])
+    except HydraException:
+        return
+    for ov in parsed:
+        key = ov.key_or_group
+        if ov.is_delete() or ov.package is not None or key.split(".")[0] == "hydra" \
+                or "." not in key and not _is_setting(key):
+            continue
+        try:
+            values = list(ov.sweep_iterator()) if ov.is_sweep_override() else [ov.value()]
+        except HydraException:
+            continue        # a sweep only a sweeper can list (interval)
+        where = "docs/fce.md" if key.startswith("hypothesis.") else "docs/configuration.md"
+        kind, known = _declared(key)
+        if known is not None:
+            parent, _, name = key.rpartition(".")
+            near = difflib.get_close_matches(name.split(".")[-1], known, n=1)
+            hint = f"; did you mean {parent}.{near[0]}?" if near else ""
+            raise ConfigError(key, (ov.input_line or "").partition("=")[2],
+                              f"is not a setting ({where}){hint}")
+        if kind not in _SCALAR_WORDS:
+            continue
+        for value in values:
+            if value is not None and not _takes(kind, value):
+                raise ConfigError(key, value, f"must be {_SCALAR_WORDS[kind]} ({where})")
+
+
+def _is_setting(name: str) -> bool:
+    """Whether the top-level ``name`` is a setting (``seed``) rather than a config group
+    (``hypothesis``) or unknown (a group Hydra names)."""
+    kind = typing.get_type_hints(Config).get(name)
+    return kind is not None and not dataclasses.is_dataclass(_optional_of(kind))
+
+
+def _declared(key: str) -> tuple[Any, list[str] | None]:
+    """(declared type, None) of the dotted ``key`` in the schema, or (None, the keys
+    declared beside it) where the schema declares no such key; (None, None) below a
+    mapping or a list the schema leaves open."""
+    schema: Any = Config
+    for part in key.split("."):
+        schema = _optional_of(schema)
+        origin = typing.get_origin(schema)
+        if dataclasses.is_dataclass(schema):
+            hints = typing.get_type_hints(schema)
+            if part not in hints:
+                return None, list(hints)
+            schema = hints[part]
+        elif origin is dict:
+            schema = typing.get_args(schema)[1]
+        elif origin is list and part.isdigit():
+            schema = typing.get_args(schema)[0]
+        else:
+            return None, None
+    return _optional_of(schema), None
+
+
+def _optional_of(schema: Any) -> Any:
+    """``X`` of a declared ``X | None``, else ``schema``."""
+    args = [a for a in typing.get_args(schema) if a is not type(None)]
+    if typing.get_origin(schema) in (typing.Union, types.UnionType) and len(args) == 1:
+        return args[0]
+    return schema
+
+
+def _takes(kind: type, value: Any) -> bool:
+    """Whether OmegaConf converts the override ``value`` to a ``kind`` (int, float, bool)
+    node, as composing would."""
+    if isinstance(value, str):
+        if kind is bool:
+            return value.strip().lower() in _BOOL_TEXTS
+        try:
+            (int if kind is int else float)(value)
+        except ValueError:
+            return False
+        return True
+    if kind is bool:
+        return isinstance(value, bool | int)
+    if isinstance(value, bool):
+        return False
+    return isinstance(value, int) if kind is int else isinstance(value, int | float)
 
 
 def _package(text: str) -> str | None:
@@ -291,7 +394,8 @@ def check_keys(path: Path, group: str) -> None:
     boolean or number given as quoted text (``paired: "no"``, ``trials: '10'``), which
     OmegaConf would convert without a word, or as plain text that is none
     (``trials: ten``); a single value where the schema declares a list or a mapping
-    (``counts: [9, 10]`` for ``[[9, 10], [0, 5]]``). Interpolations (``${...}``) and
+    (``counts: [9, 10]`` for ``[[9, 10], [0, 5]]``); a number with a fraction where the
+    schema declares an integer (``trials: 10.5``). Interpolations (``${...}``) and
     ``???`` are left to OmegaConf. It reads the file before Hydra composes it;
     :func:`unknown_keys` checks the composed configuration for keys added on the command
     line (``+key=value``).
@@ -335,6 +439,10 @@ def check_keys(path: Path, group: str) -> None:
             raise ConfigError(key, yaml.safe_load(yaml.serialize(v_node)),
                               f"is a single value in {path}, line {line}, where the setting "
                               f"is {what} ({where})")
+        if kind is int and v_node.tag == "tag:yaml.org,2002:float":
+            raise ConfigError(key, yaml.safe_load(yaml.serialize(v_node)),
+                              f"is a number with a fraction in {path}, line {line}, where "
+                              f"the setting is an integer ({where})")
         if kind in _SCALAR_WORDS and v_node.tag == "tag:yaml.org,2002:str":
             quoted = v_node.style in ("'", '"')
             if quoted or not _reads_as(v_node.value, kind):
