@@ -298,7 +298,7 @@ def check_overrides(overrides: list[str] | tuple[str, ...]) -> None:
     for ov in parsed:
         key = ov.key_or_group
         if ov.is_delete() or ov.package is not None or key.split(".")[0] == "hydra" \
-                or "." not in key and not _is_setting(key):
+                or ("." not in key and not _is_setting(key)):
             continue
         try:
             values = list(ov.sweep_iterator()) if ov.is_sweep_override() else [ov.value()]
