@@ -198,6 +198,22 @@ def test_a_dataset_directory_is_selectable_without_a_config_file(tmp_path):
     assert cfg.dataset.generator is None
 
 
+def test_a_dataset_name_of_no_file_or_directory_names_the_nearest(tmp_path):
+    """Among forty lab directories, ``dataset=lab_2062`` names the nearest ones and how
+    many there are, where Hydra listed every directory under ``raw_root``."""
+    for i in range(40):
+        (tmp_path / f"lab_{2020 + i}").mkdir()
+    with pytest.raises(ConfigError) as info:
+        load_config("dataset=lab_2062", raw_root=tmp_path)
+    assert (info.value.key, info.value.value) == ("dataset", "lab_2062")
+    message = str(info.value)
+    assert "did you mean lab_20" in message and "lab_2052" in message
+    assert "(43 options)" in message
+    assert "lab_2030" not in message
+    with pytest.raises(ConfigError, match=r"'h3_fz': is no hypothesis.*mean h3_fz_crucial"):
+        load_config("hypothesis=h1_working_policy,h3_fz")
+
+
 def _conf_edited(tmp_path: Path, file: str, old: str, new: str) -> tuple[Path, Path]:
     """A copy of ``conf/`` with the one ``old`` of ``file`` replaced by ``new``: the copy's
     directory and the file edited."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ from statsmodels.stats.contingency_tables import mcnemar
 from statsmodels.stats.power import NormalIndPower
 from statsmodels.stats.proportion import binom_test_reject_interval, proportion_effectsize
 
-from conftest import default_config
+from conftest import REPO, default_config
 from fce_models import write_policy
 from toothpbd.experiments.planning import (
     Design,
@@ -247,7 +248,7 @@ def test_plan_of_a_shipped_hypothesis_uses_its_own_test_and_min_effect():
     assert design_of(one.hypothesis, 0.05, one.plan).effect == one.plan.min_effect
 
 
-def test_toothpbd_plan_prints_the_table(capsys):
+def test_toothpbd_plan_prints_the_table(capsys, tmp_path):
     from toothpbd.cli import main
 
     assert main(["plan", "h1_working_policy", "-o", "plan.simulations=200"]) == 0
@@ -263,6 +264,16 @@ def test_toothpbd_plan_prints_the_table(capsys):
     for arg in ("h1_working_policy.yaml", "conf/hypothesis/h1_working_policy.yaml"):
         assert main(["plan", arg, "--json", "-o", "plan.simulations=100"]) == 0
         assert json.loads(capsys.readouterr().out)["design"]["test"] == "binomial"
+    # a file Hydra cannot select, and a misspelt name, are named with what to do
+    own = tmp_path / "my_h1.yaml"
+    shutil.copy(REPO / "conf/hypothesis/h1_working_policy.yaml", own)
+    assert main(["plan", str(own)]) == 2
+    err = capsys.readouterr().err
+    assert f"hypothesis='{own}': is a file outside" in err and "name it as my_h1" in err
+    assert main(["plan", "h3_fz_crucal"]) == 2
+    err = capsys.readouterr().err
+    assert "hypothesis='h3_fz_crucal': is no hypothesis of" in err
+    assert "did you mean h3_fz_crucial" in err and "Traceback" not in err
     # a hypothesis reproduce would refuse is refused, naming the key, before any planning
     for override, key in [("hypothesis.trials=0", "hypothesis.trials=0"),
                           ("hypothesis.alpha=0.9", "hypothesis.alpha=0.9"),

@@ -339,8 +339,22 @@ def cmd_collect(args: argparse.Namespace) -> int:
 def _hypothesis_name(arg: str) -> str:
     """The hypothesis a ``plan`` or ``robustness`` argument names: ``h3_fz_crucial``, or
     its file ``h3_fz_crucial.yaml`` / ``conf/hypothesis/h3_fz_crucial.yaml`` (the file's
-    name without ``.yaml``: Hydra's choice of ``conf/hypothesis/``)."""
-    return Path(arg).stem if arg.endswith(".yaml") else arg
+    name without ``.yaml``: Hydra's choice of ``conf/hypothesis/``).
+
+    Raises
+    ------
+    ConfigError
+        For a file outside the ``conf/hypothesis/`` the commands compose, which Hydra
+        cannot select.
+    """
+    if not arg.endswith(".yaml"):
+        return arg
+    path, group = Path(arg), conf_dir() / "hypothesis"
+    if path.is_file() and path.resolve().parent != group.resolve():
+        raise ConfigError("hypothesis", arg,
+                          f"is a file outside {group}/, the hypotheses the commands "
+                          f"compose: copy it there and name it as {path.stem}")
+    return path.stem
 
 
 def cmd_plan(args: argparse.Namespace) -> int:

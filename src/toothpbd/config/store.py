@@ -262,14 +262,45 @@ def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None
     for group, options in selected.items():
         for option in options:
             path = conf / group / f"{option}.yaml"
-            if group == "hydra" or not path.is_file():
-                continue      # Hydra's own groups; an unknown option is Hydra's to name
+            if group == "hydra" or not (conf / group).is_dir():
+                continue      # Hydra's own groups; a group unknown is Hydra's to name
+            if not path.is_file():
+                check_option(conf, group, option)
+                continue
             try:
                 _parse(path)
             except (yaml.YAMLError, UnicodeDecodeError) as exc:
                 raise _not_yaml(conf, path, exc) from exc
             check_keys(path, group)
     check_keys(conf / "config.yaml", "")
+
+
+def check_option(conf: Path, group: str, option: str) -> None:
+    """Refuse ``option`` of the config ``group`` if it is neither a file
+    ``conf/<group>/<option>.yaml`` nor registered (a dataset directory under
+    ``paths.raw_root``), naming the nearest options, where Hydra would list every one
+    (every directory under ``raw_root``, for a dataset).
+
+    Raises
+    ------
+    ConfigError
+        Key ``group``, value ``option``.
+    """
+    try:
+        stored = [n.removesuffix(".yaml") for n in ConfigStore.instance().list(group)]
+    except OSError:
+        stored = []
+    known = sorted({p.stem for p in (conf / group).glob("*.yaml")} | set(stored))
+    if option in known or "${" in option:
+        return
+    near = list(dict.fromkeys([k for k in known if k.startswith(option)]
+                              + difflib.get_close_matches(option, known, n=3, cutoff=0.6)))[:3]
+    hint = f"; did you mean {' or '.join(near)}?" if near else "."
+    where = f"{conf / group}/" + (" or a directory with recordings under paths.raw_root"
+                                  if group == "dataset" else "")
+    listed = (f" The {len(known)} options: {', '.join(known)}" if len(known) <= 12 else
+              f" ({len(known)} options)")
+    raise ConfigError(group, option, f"is no {group} of {where}{hint}{listed}")
 
 
 def check_overrides(overrides: list[str] | tuple[str, ...]) -> None:
