@@ -111,6 +111,26 @@ def test_collect_skips_files_that_are_not_sweep_results(tmp_path):
         collect_sweep(sweep)
 
 
+def test_collect_names_trials_the_test_left_out_and_jobs_without_a_result(tmp_path):
+    """"met/used of n trials" where the test used fewer trials than ran, as the stage's
+    line says; a job the multirun launched that wrote no result is a "no result" row."""
+    from toothpbd.errors import DatasetError
+
+    sweep = tmp_path / "sweep"
+    (sweep / "0").mkdir(parents=True)
+    m = _fce_result("h1", 4, 9) | {"arms": {"working": {"trials": 10}}}
+    (sweep / "0" / "metrics.json").write_text(json.dumps(m))
+    (sweep / "1").mkdir()
+    table, skipped = collect_sweep(sweep, [["hypothesis.trials=10"], ["hypothesis.trials=12"]])
+    assert list(table["working_met"].fillna("")) == ["4/9 of 10 trials", ""]
+    assert list(table["verdict"]) == ["supported", "no result"]
+    assert table["overrides"][1] == "hypothesis.trials=12"
+    assert [(p.name, "failed" in r) for p, r in skipped] == [("1", True)]
+    (sweep / "0" / "metrics.json").unlink()
+    with pytest.raises(DatasetError, match="launched 2 jobs, none with a result: 0: hyp"):
+        collect_sweep(sweep, [["hypothesis.trials=10"], ["hypothesis.trials=12"]])
+
+
 # ----------------------------------------------------------------- hypotheses
 
 

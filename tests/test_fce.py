@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import yaml
 
 from conftest import CFG, REPO, TOPICS, default_config
 from toothpbd.data.recording import load_truth
@@ -427,6 +428,18 @@ def test_a_two_job_joblib_multirun_writes_under_the_sweep_dir(tmp_path, models_d
     assert main(["collect", str(sweep)]) == 0
     table = (sweep / "collected.csv").read_text().splitlines()
     assert len(table) == 3 and "hypothesis.trials=5" in table[1]
+    # the jobs as the multirun.yaml gives them are those the jobs themselves recorded
+    from toothpbd.config.store import sweep_jobs
+
+    written = [yaml.safe_load((sweep / j / "overrides.yaml").read_text())["overrides"]
+               for j in jobs]
+    assert sweep_jobs(sweep) == written
+    # a job without a result (failed, or not finished) is a row of its own, and named
+    (sweep / "1" / "metrics.json").unlink()
+    assert main(["collect", str(sweep)]) == 0
+    rows = pd.read_csv(sweep / "collected.csv")
+    assert list(rows["verdict"])[1] == "no result"
+    assert rows["overrides"][1] == " ".join(written[1])
 
 
 def test_same_config_and_seed_give_byte_identical_files_in_parallel_or_not(tmp_path,

@@ -319,11 +319,12 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def cmd_collect(args: argparse.Namespace) -> int:
+    from toothpbd.config.store import sweep_jobs
     from toothpbd.experiments.sweeps import collect_sweep
     from toothpbd.io import write_csv
 
     try:
-        table, skipped = collect_sweep(args.sweep_dir)
+        table, skipped = collect_sweep(args.sweep_dir, sweep_jobs(args.sweep_dir))
     except ToothpbdError as exc:
         print(f"collect: {exc}", file=sys.stderr)
         return EXIT_INVALID

@@ -275,6 +275,29 @@ def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None
     check_keys(conf / "config.yaml", "")
 
 
+def sweep_jobs(sweep_dir: str | Path) -> list[list[str]] | None:
+    """The overrides of each job of the multirun in ``sweep_dir``, in job order
+    (``<sweep_dir>/<job>/``), as Hydra's basic sweeper (and toothpbd's, which checks and
+    then launches the same batch) splits its ``multirun.yaml``'s sweeper parameters and
+    command line; None without a readable ``multirun.yaml`` or for sweeps only a
+    config loader can expand (``glob(...)``)."""
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
+    try:
+        saved = yaml.safe_load((Path(sweep_dir) / "multirun.yaml").read_text(encoding="utf-8"))
+        hydra = saved["hydra"]
+        params = (hydra.get("sweeper") or {}).get("params") or {}
+        arguments = [f"{k}={v}" for k, v in params.items()] + list(hydra["overrides"]["task"])
+        batches = BasicSweeper.split_arguments(
+            OverridesParser.create().parse_overrides(arguments), None)
+    except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError, AttributeError,
+            HydraException):
+        return None
+    return [list(job) for batch in batches for job in batch]
+
+
 def check_option(conf: Path, group: str, option: str) -> None:
     """Refuse ``option`` of the config ``group`` if it is neither a file
     ``conf/<group>/<option>.yaml`` nor registered (a dataset directory under
