@@ -4,6 +4,7 @@ mechanisms a hypothesis names; the thesis-set rig values; ``toothpbd robustness`
 from __future__ import annotations
 
 import json
+import math
 import re
 from pathlib import Path
 
@@ -178,6 +179,25 @@ def test_outcome_of_takes_the_test_and_a_continuous_effect_when_there_is_one():
     p = paired(c, t, "below", 0.05, 0.25)
     o = outcome_of({"verdict": p.verdict, "test": p.to_dict(), "p0": None})
     assert o.effect == pytest.approx(0.3) and o.low < 0.3 < o.high
+
+
+def test_an_unbounded_continuous_interval_reads_the_same_from_the_metrics_file(tmp_path):
+    """Three slope ratios bound no 90 % interval (the signed-rank test's critical value
+    exceeds the Walsh averages): ±inf in memory, null in the JSON the stage writes; the
+    map's row is the same from either."""
+    from toothpbd.experiments.stats import shift
+    from toothpbd.io import write_json
+
+    r = one_arm(2, 3, 0.5, "above", 0.05)
+    cont = shift("slope_ratio", "less", 0.05, values=np.array([0.2, 0.3, 0.5]),
+                 reference=0.35)
+    assert (cont.low, cont.high) == (-math.inf, math.inf)
+    metrics = {"verdict": r.verdict, "test": r.to_dict(), "p0": 0.5,
+               "continuous": cont.to_dict()}
+    read = json.loads(write_json(metrics, tmp_path / "m.json").read_text())
+    assert read["continuous"]["low"] is None and read["continuous"]["high"] is None
+    assert outcome_of(read).extra == outcome_of(metrics).extra
+    assert outcome_of(read).extra["continuous_low"] == -math.inf
 
 
 def test_the_mechanisms_a_shipped_hypothesis_names():

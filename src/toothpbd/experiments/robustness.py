@@ -75,7 +75,9 @@ def outcome_of(metrics: dict) -> Outcome:
     (``effect_low``/``effect_high``), else the (1 − α) interval from the arms'
     Wilson intervals (:func:`_wilson_effect`). A continuous effect the
     experiment reports beside the test (``continuous``: estimate, low, high,
-    verdict) is kept in ``extra``.
+    verdict) is kept in ``extra``; a bound the metrics' JSON holds as null (it cannot
+    hold infinity) is the unbounded ±inf it stands for, as in the experiment's own
+    metrics, so a map of metrics read from files equals one of metrics in memory.
     """
     t = metrics["test"]
     if t.get("effect_low") is not None and t.get("effect_high") is not None:
@@ -90,6 +92,10 @@ def outcome_of(metrics: dict) -> Outcome:
         for key in ("estimate", "low", "high", "verdict"):
             if key in cont and cont[key] is not None:
                 extra[f"continuous_{key}"] = cont[key]
+        # an unbounded side of the interval: ±inf in memory, null in the metrics' JSON
+        for key, unbounded in (("low", -math.inf), ("high", math.inf)):
+            if key in cont and cont[key] is None:
+                extra[f"continuous_{key}"] = unbounded
     return Outcome(metrics["verdict"], float(t["effect"]), low, high, ci,
                    float(t["p_value"]), extra)
 
