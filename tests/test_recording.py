@@ -414,6 +414,21 @@ def test_yaml_1_2_floats_in_setup_are_numbers_and_strings_like_them_stay_strings
     assert yaml_text({"operator": "1e5"}).strip() == "{operator: '1e5'}"
 
 
+def test_semicolons_with_decimal_commas_are_named_as_such(tmp_path):
+    """A European spreadsheet's CSV (';' between fields, ',' in the numbers): the rows
+    then hold more cells than the one-field header, and the problem says why."""
+    d = write_small(tmp_path, fmt="csv")
+    pose = d / "pose.csv"
+    header, body = pose.read_text().split("\n", 1)
+    pose.write_text(header.replace(",", ";") + "\n"
+                    + body.replace(",", ";").replace(".", ","))
+    _, problems = load_demo(d, TOPICS)
+    (p,) = [p for p in problems if p.file.endswith("pose.csv")]
+    assert p.code == "unreadable" and p.row == 0
+    assert "the header names 1 column(s)" in p.message
+    assert "separated by ';', with ',' for the decimal point" in p.message
+
+
 @pytest.mark.parametrize(("case", "hint"), [
     ("semicolons", "the fields look separated by ';'"),
     ("tabs", "the fields look separated by '\\t'"),

@@ -506,8 +506,25 @@ def _csv_cell_too_many(path: str | Path) -> tuple[int, int, int, int] | None:
 
 
 def _cells_too_many(file: str, row: int, line: int, cells: int, header: int) -> Problem:
+    hint = ""
+    if header == 1:
+        first = _first_line(Path(file))
+        sep = next((c for c in (";", "\t", "|") if c in first), None)
+        if sep is not None:
+            hint = (f" (the header is one field holding {sep!r}: the file looks separated by "
+                    f"{sep!r}, with ',' for the decimal point, where this format's CSV "
+                    "separates fields by ',' and writes '.' for the decimal point)")
     return Problem(file, "unreadable", f"cannot read CSV: row {row} (line {line} of the file) "
-                   f"has {cells} cells, the header names {header} column(s)", row=row)
+                   f"has {cells} cells, the header names {header} column(s){hint}", row=row)
+
+
+def _first_line(path: Path) -> str:
+    """The first non-blank line of a text file, '' where it cannot be read."""
+    try:
+        with path.open(encoding="utf-8-sig", errors="replace") as fh:
+            return next((ln for ln in fh if ln.strip()), "")
+    except OSError:
+        return ""
 
 
 def read_csv_stream(path: str | Path, stream: str) -> tuple[Stream | None, list[Problem]]:
