@@ -281,6 +281,34 @@ def test_bad_case_is_rejected_with_location(tmp_path, capsys, case, mutate, code
             assert f"column {column}" in out
 
 
+@pytest.mark.parametrize(("factor", "unit"), [(1e3, "milliseconds"), (1e6, "microseconds"),
+                                            (1e9, "nanoseconds")])
+def test_time_stamps_in_another_unit_are_named_as_such(tmp_path, factor, unit):
+    """``t_s`` written in ms (µs, ns): one problem names the unit and the factor, in place
+    of a gap at every sample and a rate 1/1000 of the nominal; the other stream, in
+    seconds, gets none."""
+    d = write_small(tmp_path / "ds")
+    _edit(d, "pose", lambda df: df.assign(t_s=df["t_s"] * factor))
+    with pytest.raises(RecordingError) as info:
+        validate_demo(d, CFG.validation, CFG.repair, TOPICS)
+    pose = [p for p in info.value.problems if p.file.endswith("pose.parquet")]
+    assert [p.code for p in pose] == ["time_unit"], info.value.problems
+    assert f"looks like {unit}" in pose[0].message
+    assert f"divide t_s by {factor:g}" in pose[0].message and pose[0].column == "t_s"
+    assert not [p for p in info.value.problems if p.file.endswith("wrench.parquet")]
+
+
+def test_a_rate_far_from_a_thousandth_of_the_nominal_is_a_mismatch(tmp_path):
+    """A pose rate 1/300 of setup.yaml's is not read as milliseconds: 1000 times it lies
+    beyond validation.rate_tolerance (0.5) of the nominal."""
+    d = write_small(tmp_path / "ds")
+    _edit(d, "pose", lambda df: df.assign(t_s=df["t_s"] * 300.0))
+    with pytest.raises(RecordingError) as info:
+        validate_demo(d, CFG.validation, CFG.repair, TOPICS)
+    codes = {p.code for p in info.value.problems if p.file.endswith("pose.parquet")}
+    assert "time_unit" not in codes and {"gap", "rate_mismatch"} <= codes
+
+
 def test_an_unquoted_numeric_demo_id_is_named_with_the_quoting_it_needs(tmp_path):
     src = write_small(tmp_path / "ds")
     d = src.rename(src.parent / "007")

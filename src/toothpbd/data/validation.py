@@ -98,8 +98,14 @@ def check_values(stream: Stream) -> list[Problem]:
     return problems
 
 
+#: time stamps in another unit than seconds that the rate check recognises: (the factor
+#: of a period in that unit to one in seconds, the unit)
+TIME_UNITS = ((1e3, "milliseconds"), (1e6, "microseconds"), (1e9, "nanoseconds"))
+
+
 def check_time(stream: Stream, rate_hz: float | None, cfg: ValidationConfig) -> list[Problem]:
-    """Monotonic, unique time stamps; gaps; duration and length; rate vs nominal."""
+    """Monotonic, unique time stamps; gaps; duration and length; rate vs nominal; stamps
+    in milliseconds, microseconds or nanoseconds (a rate 1/1000 of the nominal, …)."""
     data = stream.data
     if "t_s" not in data:
         return []
@@ -139,6 +145,20 @@ def check_time(stream: Stream, rate_hz: float | None, cfg: ValidationConfig) -> 
         problems.append(Problem(stream.file, "too_short",
                                 f"lasts {duration:.3g} s, at least {cfg.min_duration_s:g} s "
                                 "are needed", column="t_s"))
+    positive = dt[dt > 0]
+    median_period = float(np.median(positive)) if len(positive) else None
+    if rate_hz is not None and median_period is not None:
+        for factor, unit in TIME_UNITS:
+            if abs(rate_hz * median_period / factor - 1.0) <= cfg.rate_tolerance:
+                # every period is then a "gap" and the rate 1/factor of the nominal: one
+                # problem says why, in place of those two
+                problems.append(Problem(
+                    stream.file, "time_unit",
+                    f"looks like {unit}, not seconds: its median period {median_period:.4g} "
+                    f"is {factor:g} times the nominal {1.0 / rate_hz:.4g} s of "
+                    f"rates_hz={rate_hz:g} Hz in setup.yaml (divide t_s by {factor:g})",
+                    column="t_s"))
+                return problems
     if rate_hz is not None:
         period = 1.0 / rate_hz
         gap = dt > cfg.max_gap_factor * period
@@ -154,9 +174,8 @@ def check_time(stream: Stream, rate_hz: float | None, cfg: ValidationConfig) -> 
                 f"{row}{_fmt_t(t[i])}; longest {dt[longest - 1]:.4g} s before row "
                 f"{int(rows[longest])} (t_s={_t_text(t[longest])})",
                 column="t_s", row=row, t_s=float(t[i])))
-        positive = dt[dt > 0]
-        if len(positive):
-            observed = 1.0 / float(np.median(positive))
+        if median_period is not None:
+            observed = 1.0 / median_period
             if abs(observed - rate_hz) > cfg.rate_tolerance * rate_hz:
                 problems.append(Problem(
                     stream.file, "rate_mismatch",
