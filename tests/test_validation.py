@@ -278,7 +278,8 @@ def test_bad_case_is_rejected_with_location(tmp_path, capsys, case, mutate, code
         assert f"[{code}]" in out
         assert file in out
         if column is not None:
-            assert f"column {column}" in out
+            label = "key" if file == "setup.yaml" else "column"
+            assert f"{label} {column}" in out
 
 
 @pytest.mark.parametrize(("factor", "unit"), [(1e3, "milliseconds"), (1e6, "microseconds"),

@@ -59,7 +59,14 @@ from toothpbd.data.validation import (
     errors,
     inspect_demo,
 )
-from toothpbd.errors import ConfigError, DatasetError, Problem, RecordingError, ToothpbdError
+from toothpbd.errors import (
+    ConfigError,
+    DatasetError,
+    Problem,
+    RecordingError,
+    ToothpbdError,
+    field_label,
+)
 
 #: exit codes of every command (module docstring, README "Command line")
 EXIT_OK, EXIT_INVALID, EXIT_USAGE = 0, 1, 2
@@ -230,7 +237,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
                 print(f"INVALID  {item['path']}  ({n_err} problem(s)){note}")
             for q in item["problems"]:
                 where = q.get("file", item["path"])
-                col = f": column {q['column']}" if q.get("column") else ""
+                col = f": {field_label(where)} {q['column']}" if q.get("column") else ""
                 mark = "warning: " if q.get("severity") == "warning" else ""
                 print(f"  - {where}{col}: {mark}{q['message']} [{q['code']}]")
     n_bad = sum(not i["valid"] for i in report)

@@ -26,6 +26,12 @@ class ConfigError(ToothpbdError, ValueError):
         super().__init__(f"config key {key}={value!r}: {reason}")
 
 
+def field_label(file: str) -> str:
+    """What a problem's ``column`` is in ``file``: a YAML file's (setup.yaml, a bag's
+    metadata.yaml) ``key``, a stream's ``column``."""
+    return "key" if str(file).endswith((".yaml", ".yml")) else "column"
+
+
 @dataclass(frozen=True)
 class Problem:
     """One problem found in a recording.
@@ -40,7 +46,7 @@ class Problem:
     message : str
         What is wrong, quoting the bad value.
     column : str or None
-        The column (or setup key) concerned.
+        The column (or setup key) concerned; printed as ``key`` for a YAML file.
     row : int or None
         The first offending row (0-based, in file order).
     t_s : float or None
@@ -62,7 +68,7 @@ class Problem:
     def __str__(self) -> str:
         where = [self.file]
         if self.column is not None:
-            where.append(f"column {self.column}")
+            where.append(f"{field_label(self.file)} {self.column}")
         head = ": ".join(where)
         mark = "warning: " if self.severity == "warning" else ""
         return f"{head}: {mark}{self.message} [{self.code}]"
