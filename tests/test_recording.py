@@ -325,10 +325,27 @@ def test_a_corrupt_truth_sidecar_is_a_typed_error_naming_the_file(tmp_path):
     from toothpbd.data.recording import load_truths
     from toothpbd.errors import DatasetError
 
-    (tmp_path / "truth").mkdir()
+    write_small(tmp_path)
+    (tmp_path / "truth").mkdir(exist_ok=True)
     (tmp_path / "truth" / "demo_00.json").write_bytes(b'{"demonstrator": \xff}')
     with pytest.raises(DatasetError, match=r"demo_00\.json"):
         load_truths(tmp_path)
+
+
+def test_a_truth_sidecar_of_no_demonstration_is_listed_and_not_read(tmp_path):
+    """``truth/demo_07.json`` left behind when demo_07/ was removed: a warning naming it,
+    and neither transform's nor learn's truths take it (it would score nothing)."""
+    from toothpbd.data.recording import load_truths, survey_dataset
+
+    d = write_small(tmp_path / "ds")
+    (d.parent / "truth").mkdir(exist_ok=True)
+    (d.parent / "truth" / f"{d.name}.json").write_text('{"loose": true}\n')
+    orphan = d.parent / "truth" / "demo_07.json"
+    orphan.write_text("not even JSON")
+    (p,) = survey_dataset(d.parent)
+    assert (p.file, p.code, p.severity) == (str(orphan), "unread_file", "warning")
+    assert "no demonstration demo_07/" in p.message
+    assert list(load_truths(d.parent)) == [d.name]
 
 
 

@@ -922,8 +922,9 @@ def survey_dataset(dataset_dir: str | Path) -> list[Problem]:
     error for a truth sidecar that does not parse.
 
     Files beside the demonstrations, directories without ``setup.yaml`` (naming
-    a metadata file of another name such as ``setup.yml``), and files in
-    ``truth/`` that are not ``<demo_id>.json``. Hidden entries are not listed. A
+    a metadata file of another name such as ``setup.yml``), files in ``truth/``
+    that are not ``<demo_id>.json``, and a ``truth/<demo_id>.json`` of no demonstration
+    of the dataset (not read either). Hidden entries are not listed. A
     ``truth/<demo_id>.json`` that is not UTF-8 JSON is ``unreadable`` (an error:
     ``transform`` reads every sidecar to score its analysis, :func:`load_truths`).
     """
@@ -940,6 +941,12 @@ def survey_dataset(dataset_dir: str | Path) -> list[Problem]:
                     problems.append(Problem(str(q), "unread_file", "not read: the truth "
                                             "directory holds only <demo_id>.json files",
                                             severity="warning"))
+                    continue
+                if not is_demo_dir(dataset_dir / q.stem):
+                    problems.append(Problem(
+                        str(q), "unread_file", f"not read: the dataset has no demonstration "
+                        f"{q.stem}/ (with a setup.yaml) for this truth sidecar: one removed "
+                        "or renamed?", severity="warning"))
                     continue
                 try:
                     json.loads(q.read_bytes().decode("utf-8"))
@@ -1029,8 +1036,11 @@ def load_truth(dataset_dir: str | Path, demo_id: str) -> dict:
 
 
 def load_truths(dataset_dir: str | Path) -> dict[str, dict]:
-    """Every truth sidecar of a dataset, by demo_id in sorted order (empty for recorded data).
-    Hidden files (a leading dot, e.g. ``._demo_00.json``) are not sidecars."""
+    """Every truth sidecar of a dataset's demonstrations, by demo_id in sorted order (empty
+    for recorded data). Hidden files (a leading dot, e.g. ``._demo_00.json``) are not
+    sidecars, nor is the ``<demo_id>.json`` of no demonstration of the dataset (which
+    :func:`survey_dataset` lists as not read)."""
     return {p.stem: load_truth(dataset_dir, p.stem)
             for p in sorted((Path(dataset_dir) / TRUTH_DIR).glob("*.json"))
-            if not p.name.startswith(".") and p.is_file()}
+            if not p.name.startswith(".") and p.is_file()
+            and is_demo_dir(Path(dataset_dir) / p.stem)}
