@@ -84,6 +84,29 @@ def test_a_third_verdict_between_two_splits_the_bracket():
     assert "inconclusive below" in sentence(m, None)
 
 
+def test_changes_beyond_the_nearest_ones_are_named_too():
+    """Supported in [0.3, 0.5) and from 0.8 on, with the rig value 0.4: the sentence
+    gives the band, and then the verdicts farther out on each side."""
+
+    def evaluate(values):
+        x = values["k"]
+        v = (NOT_SUPPORTED if x < 0.1 else INCONCLUSIVE if x < 0.3 else SUPPORTED if x < 0.5
+             else INCONCLUSIVE if x < 0.8 else SUPPORTED)
+        return Outcome(v, x, x - 0.1, x + 0.1, "known", 0.5)
+
+    m = map_1d(evaluate, "h", "k", [0.0, 0.2, 0.4, 0.6, 0.9, 1.0], 0.4, 5)
+    assert [f.above for f in m.flips] == [INCONCLUSIVE, SUPPORTED, INCONCLUSIVE, SUPPORTED]
+    text = sentence(m, None)
+    band = re.search(r"supported while ([0-9.]+) ≤ k ≤ ([0-9.]+) ", text)
+    assert band, text
+    assert abs(float(band.group(1)) - 0.3) <= 0.2 / 2**5
+    assert abs(float(band.group(2)) - 0.5) <= 0.2 / 2**5
+    then = re.search(r"then not supported below (0\.\d+), supported above (0\.\d+);", text)
+    assert then, text
+    assert abs(float(then.group(1)) - 0.1) <= 0.2 / 2**5
+    assert abs(float(then.group(2)) - 0.8) <= 0.3 / 2**5
+
+
 def test_a_band_gets_both_ends_and_the_whole_range_says_so():
     def band(values):
         x = values["k"]

@@ -273,8 +273,9 @@ def nearest_flips(m: Map1D) -> tuple[Flip | None, Flip | None]:
 def sentence(m: Map1D, thesis: ThesisSetting | None, conditions: str = "") -> str:
     """The verdict at the rig's value with the range it holds in, e.g. "supported while
     fz_damage_effect ≥ 0.31 (changes between 0.28 and 0.34; rig value 0.9, set from
-    the thesis: …; 20 trials per arm, seed 0)"; ``conditions``: what else the map
-    holds under (:func:`map_conditions`)."""
+    the thesis: …; 20 trials per arm, seed 0)"; a change farther from the rig value than
+    the nearest on its side is named after them ("then inconclusive above 72.5");
+    ``conditions``: what else the map holds under (:func:`map_conditions`)."""
     here = m.verdict_at(m.default)
     lo, hi = nearest_flips(m)
     name = m.mechanism
@@ -293,6 +294,13 @@ def sentence(m: Map1D, thesis: ThesisSetting | None, conditions: str = "") -> st
             verdict = f.below if other == "below" else f.above
             notes.append(f"{verdict} {other}: it changes between {_fmt(f.low)} and "
                          f"{_fmt(f.high)}")
+    # the changes beyond those: where the verdict changes again farther from the rig value
+    farther = [f"{f.below} below {_fmt(f.value)}" for f in reversed(m.flips)
+               if lo is not None and f is not lo and f.high <= lo.low + 1e-12]
+    farther += [f"{f.above} above {_fmt(f.value)}" for f in m.flips
+                if hi is not None and f is not hi and f.low >= hi.high - 1e-12]
+    if farther:
+        notes.append("then " + ", ".join(farther))
     origin = f"rig value {_fmt(m.default)}"
     if thesis is not None and math.isclose(thesis.value, m.default, rel_tol=1e-9,
                                            abs_tol=1e-12):
