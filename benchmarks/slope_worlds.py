@@ -22,6 +22,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))
 
@@ -65,6 +67,8 @@ def main(argv: list[str] | None = None) -> int:
                                  "hypothesis": hyp, "arm": arm, "trials": len(err),
                                  "median_error": float(err.median()),
                                  "min_error": float(err.min()), "max_error": float(err.max()),
+                                 "abs_errors": [round(float(e), 6)
+                                                for e in err.abs().dropna().sort_values()],
                                  "not_measured": int(err.isna().sum())})
                     print(table(rows[-1:]).splitlines()[-1], flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -72,9 +76,14 @@ def main(argv: list[str] | None = None) -> int:
     write_text(table(rows), args.out / "slope_worlds.md")
     untuned = [r for r in rows if r["world"] in UNTUNED_WORLDS]
     close = sum(abs(r["median_error"]) <= 0.02 for r in untuned)
+    # one tooth's error, over every tooth of the untuned worlds: the band around the loose
+    # ratio in which a slope ratio does not decide a tooth firmly (fce.loose_margin)
+    errors = np.sort(np.concatenate([r["abs_errors"] for r in untuned]))
+    q50, q75, q90 = (float(np.quantile(errors, q)) for q in (0.5, 0.75, 0.9))
     print(f"{len(rows)} arms in {time.perf_counter() - t0:.0f} s (2 cores); in the worlds "
-          f"not tuned on, {close} of {len(untuned)} arms within ±0.02 -> "
-          f"{args.out}/slope_worlds.{{json,md}}")
+          f"not tuned on, {close} of {len(untuned)} arms within ±0.02; one tooth's |error| "
+          f"over their {len(errors)} teeth: median {q50:.3f}, 75 % {q75:.3f}, 90 % "
+          f"{q90:.3f} -> {args.out}/slope_worlds.{{json,md}}")
     return 0
 
 

@@ -233,6 +233,10 @@ fce:
   # own definition of loose, rig.loose_slope_fraction (a lab sets what its clinicians call
   # loose, docs/fce.md)
   loose_slope_ratio: null
+  loose_margin: 0.02            # the verdict of a criterion on loosened is also given with the loose
+                                # ratio moved by this much either way: the median |error| of one
+                                # tooth's slope ratio against the rig's truth (0.020 over 556 teeth
+                                # of untuned worlds, benchmarks/slope_worlds.py)
   slope_side: buccal            # the slope ratio's side: the one without a hard bone (Fig 5-1)
   slope_band_low_fraction: 0.05   # elastic slope: first a line where the torque is between
   slope_band_high_fraction: 0.3   # ... these fractions of the way from its floor to its peak,

@@ -20,7 +20,7 @@ from toothpbd.errors import ConfigError, DatasetError
 from toothpbd.experiments.experiment import run_experiment
 from toothpbd.experiments.hypothesis import arm_policies
 from toothpbd.experiments.params import ArmConfig, CriterionConfig, ThesisResultConfig
-from toothpbd.experiments.stats import NOT_SUPPORTED, SUPPORTED
+from toothpbd.experiments.stats import INCONCLUSIVE, NOT_SUPPORTED, SUPPORTED
 from toothpbd.pipeline.reproduce import fce_run
 
 
@@ -304,6 +304,41 @@ def test_changing_the_mechanism_behind_a_hypothesis_flips_its_verdict(
     assert changed.metrics["verdict"] != default
     if default != SUPPORTED:
         assert changed.metrics["verdict"] == SUPPORTED
+
+
+def test_the_verdict_with_the_loose_ratio_moved_by_its_margin():
+    """One arm against p0 = 0.5 (binomial, α 0.05): 15 of 20 loose is supported
+    (p = 0.021), 13 of 20 is not (p = 0.13). Two of the 15 read loose at 0.345 and
+    0.34, within 0.02 of 0.35: at 0.33 the count is 13, so the verdict does not hold. A
+    tooth out whole at 0.36 stays loose and a broken one at 0.30 not loose at either
+    ratio; neither is counted as near."""
+    from scipy.stats import binomtest
+
+    from toothpbd.experiments.verdict import evaluate, loose_sensitivity
+
+    h = default_config("hypothesis=h1_working_policy").hypothesis
+    slope = [0.2] * 12 + [0.345, 0.34, 0.36, 0.30] + [0.6] * 4
+    extracted = [False] * 14 + [True, False] + [False] * 4
+    broke = [False] * 15 + [True] + [False] * 4
+    loose = [s <= 0.35 for s in slope]
+    loose[14], loose[15] = True, False
+    t = pd.DataFrame({"arm": "working", "trial": range(20), "slope_ratio": slope,
+                      "extracted": extracted, "root_fracture": broke,
+                      "bone_fracture": False, "met": loose})
+    assert sum(loose) == 15
+    assert binomtest(15, 20, 0.5, "greater").pvalue < 0.05 < binomtest(13, 20, 0.5,
+                                                                       "greater").pvalue
+    assert evaluate(h, t, 0.05).verdict == SUPPORTED
+    s = loose_sensitivity(h, t, 0.05, 0.35, 0.02)
+    assert s["near"] == {"working": 2}
+    assert (s["verdicts"]["low"], s["verdicts"]["high"]) == (INCONCLUSIVE, SUPPORTED)
+    assert s["verdicts"]["low_ratio"] == pytest.approx(0.33) and not s["holds"]
+    # with 0.005 no tooth is near, and the verdict holds
+    s = loose_sensitivity(h, t, 0.05, 0.35, 0.004)
+    assert s["near"] == {"working": 0} and s["holds"]
+    assert loose_sensitivity(h, t, 0.05, 0.35, 0.0) is None
+    other = default_config("hypothesis=h4_residual_fz").hypothesis
+    assert loose_sensitivity(other, t, 0.05, 0.35, 0.02) is None
 
 
 def _truth_verdict(exp, raw, h):

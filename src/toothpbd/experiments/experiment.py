@@ -30,7 +30,12 @@ from toothpbd.experiments.trials import (
     run_trials,
     teeth,
 )
-from toothpbd.experiments.verdict import evaluate, evaluate_continuous, evaluate_thesis
+from toothpbd.experiments.verdict import (
+    evaluate,
+    evaluate_continuous,
+    evaluate_thesis,
+    loose_sensitivity,
+)
 
 
 @dataclass
@@ -173,6 +178,9 @@ def run_experiment(cfg: FceRun, models_dir: str | Path, raw_dir: Path) -> Experi
         "alpha": alpha, "loose_slope_ratio": cfg.fce.loose_slope_ratio,
         "arms": summary, "test": result.to_dict(), "verdict": result.verdict,
         "continuous": continuous.to_dict() if continuous is not None else None,
+        # the verdict with the loose ratio moved by the slope ratio's own error
+        "loose_threshold": loose_sensitivity(h, analysed, alpha, cfg.fce.loose_slope_ratio,
+                                             cfg.fce.loose_margin),
         "thesis": dataclasses.asdict(h.thesis) | {"test": evaluate_thesis(h, alpha)},
         "depends_on": list(h.depends_on),
         "pairs_used": int(len(analysed) // 2) if len(h.arms) == 2 and h.paired else None,

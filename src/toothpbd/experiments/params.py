@@ -159,6 +159,7 @@ class FceConfig:
 
     alpha: float
     loose_slope_ratio: float | None
+    loose_margin: float
     slope_side: str
     slope_band_low_fraction: float
     slope_band_high_fraction: float
@@ -194,6 +195,9 @@ def check_fce(f: FceConfig) -> None:
     require(f.loose_slope_ratio is None or 0 < f.loose_slope_ratio < 1,
             "fce.loose_slope_ratio", f.loose_slope_ratio,
             "must be in (0, 1), or null for the rig's rig.loose_slope_fraction")
+    require(0 <= f.loose_margin < (f.loose_slope_ratio if f.loose_slope_ratio is not None
+                                   else 1.0), "fce.loose_margin", f.loose_margin,
+            "must be >= 0 and below the loose ratio")
     require(f.slope_side in ("lingual", "buccal"), "fce.slope_side", f.slope_side,
             "must be 'lingual' or 'buccal'")
     require(0 <= f.slope_band_low_fraction < f.slope_band_high_fraction <= 1,

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 
 from toothpbd.errors import ConfigError
-from toothpbd.experiments.measures import continuous_criterion
+from toothpbd.experiments.measures import continuous_criterion, observed, seen_loose
 from toothpbd.experiments.params import FceConfig, HypothesisConfig
 from toothpbd.experiments.stats import ShiftResult, TestResult, one_arm, paired, shift, unpaired
 
@@ -55,6 +55,46 @@ def evaluate(h: HypothesisConfig, trials: pd.DataFrame, alpha: float) -> TestRes
     return unpaired(int(c.sum()), len(c), int(t.sum()), len(t), h.prediction, alpha,
                     h.min_effect, test)
 
+
+
+def loose_sensitivity(h: HypothesisConfig, trials: pd.DataFrame, alpha: float,
+                      ratio: float, margin: float) -> dict | None:
+    """The verdict of a criterion on ``loosened`` with the loose ratio moved by
+    ``margin`` either way, on the same measured ``trials`` (columns ``met``,
+    ``slope_ratio`` and the observations): how much the verdict rests on teeth whose
+    slope ratio lies within the slope ratio's own error (``fce.loose_margin``) of the
+    loose ratio. A tooth the observations decide (out whole: loose; root or bone broken:
+    not) keeps its outcome. None for another criterion or a margin of 0.
+
+    Returns
+    -------
+    dict
+        ``margin``; ``near``: per arm, the teeth the slope ratio decides within
+        ``margin`` of ``ratio``; ``verdicts``: the verdict at ``ratio − margin`` and at
+        ``ratio + margin`` (``low``, ``high``, with the ratios ``low_ratio``,
+        ``high_ratio``); ``holds``: whether both equal the verdict at ``ratio``.
+    """
+    if h.criterion.measure != "loosened" or margin <= 0:
+        return None
+    decided = pd.Series([seen_loose(observed(r)) for r in trials.to_dict("records")],
+                        index=trials.index, dtype=object)
+    by_ratio = decided.isna()
+    slope = trials["slope_ratio"].astype(float)
+    near = by_ratio & ((slope - ratio).abs() <= margin)
+    out: dict = {"margin": margin,
+                 "near": {a.name: int((near & (trials["arm"] == a.name)).sum())
+                          for a in h.arms}}
+    here = evaluate(h, trials, alpha).verdict
+    verdicts = {}
+    for side, r in (("low", ratio - margin), ("high", ratio + margin)):
+        moved = trials.copy()
+        moved["met"] = [bool(d) if d is not None else bool(v <= r)
+                        for d, v in zip(decided, slope, strict=True)]
+        verdicts[side] = evaluate(h, moved, alpha).verdict
+        verdicts[f"{side}_ratio"] = round(r, 12)
+    out["verdicts"] = verdicts
+    out["holds"] = verdicts["low"] == here == verdicts["high"]
+    return out
 
 
 def effect_direction(op: str, prediction: str) -> str:

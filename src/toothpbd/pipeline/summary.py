@@ -126,7 +126,8 @@ def fce_summary(m: dict[str, Any]) -> Flat:
 
     The arms are ``arm1`` (the control, or the only arm) and ``arm2`` (the treatment),
     their names in ``arms``, so that every hypothesis has the same keys and
-    ``dvc metrics show`` lines them up.
+    ``dvc metrics show`` lines them up; ``loose_threshold_holds``: whether a verdict on
+    ``loosened`` stays with the loose ratio moved by ``fce.loose_margin`` either way.
     """
     t = m["test"]
     out: Flat = {"verdict": m["verdict"], "test": t["test"], "p_value": _num(t["p_value"]),
@@ -136,6 +137,10 @@ def fce_summary(m: dict[str, Any]) -> Flat:
         out[f"arm{i}_met"] = rate["k"]
         out[f"arm{i}_analysed"] = rate["n"]
         out[f"arm{i}_rate"] = _num(rate["rate"])
+    # a criterion on loosened: whether the verdict is the same with the loose ratio moved
+    # by fce.loose_margin either way (None for another criterion)
+    sens = m.get("loose_threshold")
+    out["loose_threshold_holds"] = sens["holds"] if sens else None
     return out
 
 

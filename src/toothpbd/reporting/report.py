@@ -276,7 +276,7 @@ def markdown(results: dict, figures: list[str], header: dict[str, str] | None = 
                   f"opposite direction p = {m['test']['p_value_opposite']:.3g})",
                   *(f"- over the rig's mechanisms: {text.removeprefix(f'{name}: ')}"
                     for text in conditions.get(name, [])),
-                  *continuous_effect_lines(m)]
+                  *continuous_effect_lines(m), *loose_threshold_lines(m)]
         if _given(m["thesis"]):
             lines.append(f"- thesis (Sec 8-2): {m['thesis']['result']} — "
                          f"{m['thesis']['verdict'] or 'no verdict'}")
@@ -302,6 +302,21 @@ def markdown(results: dict, figures: list[str], header: dict[str, str] | None = 
     if robustness:
         lines.append(robustness)
     return "\n".join(lines) + "\n"
+
+
+def loose_threshold_lines(m: dict) -> list[str]:
+    """The verdict with the loose ratio moved by ``fce.loose_margin`` either way
+    (``metrics/fce/<h>.json`` → ``loose_threshold``; none for another criterion)."""
+    s = m.get("loose_threshold")
+    if not s:
+        return []
+    v = s["verdicts"]
+    near = ", ".join(f"{arm} {n}" for arm, n in s["near"].items())
+    says = ("holds" if s["holds"] else "does not hold")
+    return [f"- the loose ratio moved by ±{s['margin']:g} (about one tooth's slope-ratio "
+            f"error): {v['low']} at {v['low_ratio']:.3g}, {v['high']} at "
+            f"{v['high_ratio']:.3g}; the verdict {says} (teeth the slope ratio decides "
+            f"within ±{s['margin']:g} of {m['loose_slope_ratio']:.3g}: {near})"]
 
 
 def continuous_effect_lines(m: dict) -> list[str]:
