@@ -208,7 +208,9 @@ def test_a_dataset_name_of_no_file_or_directory_names_the_nearest(tmp_path):
     assert (info.value.key, info.value.value) == ("dataset", "lab_2062")
     message = str(info.value)
     assert "did you mean lab_20" in message and "lab_2052" in message
-    assert "(43 options)" in message
+    # the 40 directories and the 3 files of conf/dataset/ (and any dataset another test of
+    # this process registered)
+    assert int(re.search(r"\((\d+) options\)", message).group(1)) >= 43
     assert "lab_2030" not in message
     with pytest.raises(ConfigError, match=r"'h3_fz': is no hypothesis.*mean h3_fz_crucial"):
         load_config("hypothesis=h1_working_policy,h3_fz")
@@ -408,13 +410,27 @@ def test_an_override_its_setting_cannot_take_is_named_before_composing(override,
     "rig.sensor.force_noise_N=1", "seed=range(0,3)", "hypothesis=h3_fz_crucial",
     "~hypothesis.thesis", "hydra.job.chdir=true",
     "fce.loose_slope_ratio=null", "paths.files.fce_tables.trials=t.parquet",
+    "fce.loose_slope_ratio=${rig.loose_slope_fraction}", "hypothesis.trials=${seed}",
+    "fce.keep_recordings='1'", "hypothesis='h3_fz_crucial'", "hypothesis=[h3_fz_crucial]",
 ])
 def test_overrides_the_schema_takes_pass_the_override_check(override):
-    """Values OmegaConf converts (an int for a float, ``no`` for a boolean), sweeps,
-    group selections, deletions, Hydra's settings and null for an optional setting."""
-    from toothpbd.config.store import check_overrides
+    """Values OmegaConf converts (an int for a float, ``no`` or '1' for a boolean),
+    interpolations, sweeps, group selections (quoted, a list), deletions, Hydra's
+    settings and null for an optional setting: each composes as well."""
+    from toothpbd.config.store import check_overrides, check_selected_yaml
 
     check_overrides([override])
+    check_selected_yaml([override])
+    if not override.startswith(("~", "hydra.", "seed=range")) and "," not in override:
+        load_config(override)      # (a sweep composes only under -m)
+
+
+def test_an_argument_that_is_no_override_does_not_switch_the_check_off():
+    """``-cn config seed=abc``: the flag and its value are skipped, the override checked."""
+    from toothpbd.config.store import check_overrides
+
+    with pytest.raises(ConfigError, match="seed='abc': must be an integer"):
+        check_overrides(["-cn", "config", "seed=abc"])
 
 
 def test_a_number_with_a_fraction_for_an_integer_in_a_file_is_named(tmp_path):

@@ -126,7 +126,14 @@ def test_collect_names_trials_the_test_left_out_and_jobs_without_a_result(tmp_pa
     assert list(table["verdict"]) == ["supported", "no result"]
     assert table["overrides"][1] == "hypothesis.trials=12"
     assert [(p.name, "failed" in r) for p, r in skipped] == [("1", True)]
+    # a job whose metrics.json is no FCE result is named once, with that reason
+    (sweep / "1" / "metrics.json").write_text(json.dumps({"arms": [], "hypothesis": "h",
+                                                          "verdict": "x", "test": {"rates": []}}))
+    table, skipped = collect_sweep(sweep, [["hypothesis.trials=10"], ["hypothesis.trials=12"]])
+    assert list(table["job"]) == ["0"]
+    assert [(p.parent.name, "not an FCE result" in r) for p, r in skipped] == [("1", True)]
     (sweep / "0" / "metrics.json").unlink()
+    (sweep / "1" / "metrics.json").unlink()
     with pytest.raises(DatasetError, match="launched 2 jobs, none with a result: 0: hyp"):
         collect_sweep(sweep, [["hypothesis.trials=10"], ["hypothesis.trials=12"]])
 

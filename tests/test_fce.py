@@ -333,7 +333,7 @@ def test_the_verdict_with_the_loose_ratio_moved_by_its_margin():
     assert s["near"] == {"working": 2}
     assert (s["verdicts"]["low"], s["verdicts"]["high"]) == (INCONCLUSIVE, SUPPORTED)
     assert s["verdicts"]["low_ratio"] == pytest.approx(0.33) and not s["holds"]
-    # with 0.005 no tooth is near, and the verdict holds
+    # with 0.004 no tooth is near, and the verdict holds
     s = loose_sensitivity(h, t, 0.05, 0.35, 0.004)
     assert s["near"] == {"working": 0} and s["holds"]
     assert loose_sensitivity(h, t, 0.05, 0.35, 0.0) is None

@@ -258,7 +258,9 @@ def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None
     for arg in overrides:
         key, eq, value = arg.lstrip("+~").partition("=")
         if eq and "." not in key and "/" not in key and "(" not in value:
-            selected[key] = [v.strip() for v in value.split(",") if v.strip()]
+            options = _group_options(arg)
+            if options is not None:
+                selected[key] = options
     for group, options in selected.items():
         for option in options:
             path = conf / group / f"{option}.yaml"
@@ -275,12 +277,32 @@ def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None
     check_keys(conf / "config.yaml", "")
 
 
+def _group_options(arg: str) -> list[str] | None:
+    """The options a group override ``arg`` selects (``hypothesis=h3_fz_crucial``, a
+    sweep ``hypothesis=h1,h3``, quoted ``'h3'``, a list ``[h1, h3]``) as Hydra's grammar
+    reads them; None for an override it cannot parse (Hydra names it) or one that is no
+    plain option (an interpolation)."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
+    try:
+        (ov,) = OverridesParser.create().parse_overrides([arg])
+        value = list(ov.sweep_string_iterator()) if ov.is_sweep_override() else ov.value()
+    except HydraException:
+        return None
+    options = value if isinstance(value, list) else [value]
+    if not all(isinstance(o, str) and o and "${" not in o for o in options):
+        return None
+    return options
+
+
 def sweep_jobs(sweep_dir: str | Path) -> list[list[str]] | None:
     """The overrides of each job of the multirun in ``sweep_dir``, in job order
     (``<sweep_dir>/<job>/``), as Hydra's basic sweeper (and toothpbd's, which checks and
     then launches the same batch) splits its ``multirun.yaml``'s sweeper parameters and
-    command line; None without a readable ``multirun.yaml`` or for sweeps only a
-    config loader can expand (``glob(...)``)."""
+    command line; None without a readable ``multirun.yaml``, for sweeps only a config
+    loader can expand (``glob(...)``), or for job directories not named by the job's
+    number (``hydra.sweep.subdir`` other than ``${hydra.job.num}``)."""
     from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
     from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra.errors import HydraException
@@ -288,6 +310,8 @@ def sweep_jobs(sweep_dir: str | Path) -> list[list[str]] | None:
     try:
         saved = yaml.safe_load((Path(sweep_dir) / "multirun.yaml").read_text(encoding="utf-8"))
         hydra = saved["hydra"]
+        if str(hydra["sweep"]["subdir"]) != "${hydra.job.num}":
+            return None       # job directories named otherwise: not matched by number
         params = (hydra.get("sweeper") or {}).get("params") or {}
         arguments = [f"{k}={v}" for k, v in params.items()] + list(hydra["overrides"]["task"])
         batches = BasicSweeper.split_arguments(
@@ -344,12 +368,12 @@ def check_overrides(overrides: list[str] | tuple[str, ...]) -> None:
     from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra.errors import HydraException
 
-    try:
-        parsed = OverridesParser.create().parse_overrides(
-            [o for o in overrides if not o.startswith("-")])
-    except HydraException:
-        return
-    for ov in parsed:
+    parser = OverridesParser.create()
+    for arg in overrides:
+        try:      # one by one: an argument that is none (``-cn``, its value) checks nothing
+            (ov,) = parser.parse_overrides([arg])
+        except HydraException:
+            continue
         key = ov.key_or_group
         if ov.is_delete() or ov.package is not None or key.split(".")[0] == "hydra" \
                 or ("." not in key and not _is_setting(key)):
@@ -369,7 +393,10 @@ def check_overrides(overrides: list[str] | tuple[str, ...]) -> None:
         if kind not in _SCALAR_WORDS:
             continue
         for value in values:
-            if value is not None and not _takes(kind, value):
+            if value is None or (isinstance(value, str) and "${" in value):
+                continue        # null for an optional setting is the schema's; interpolations
+                                # are OmegaConf's to resolve
+            if not _takes(kind, value):
                 raise ConfigError(key, value, f"must be {_SCALAR_WORDS[kind]} ({where})")
 
 
@@ -414,10 +441,10 @@ def _takes(kind: type, value: Any) -> bool:
     """Whether OmegaConf converts the override ``value`` to a ``kind`` (int, float, bool)
     node, as composing would."""
     if isinstance(value, str):
-        if kind is bool:
-            return value.strip().lower() in _BOOL_TEXTS
-        try:
-            (int if kind is int else float)(value)
+        if kind is bool and value.strip().lower() in _BOOL_TEXTS:
+            return True
+        try:      # OmegaConf reads a boolean from the text of an integer too ('1', '0')
+            (int if kind in (int, bool) else float)(value)
         except ValueError:
             return False
         return True

@@ -26,6 +26,8 @@ def _result(path: Path) -> tuple[dict[str, Any] | None, str]:
     missing = [k for k in RESULT_KEYS if k not in m]
     if missing or not isinstance(m["test"], dict) or "rates" not in m["test"]:
         return None, f"not an FCE result (no {', '.join(missing) or 'test.rates'})"
+    if not isinstance(m["arms"], dict) or not isinstance(m["test"]["rates"], list):
+        return None, "not an FCE result (arms is not a mapping of arm to its counts)"
     return m, ""
 
 
@@ -80,8 +82,9 @@ def collect_sweep(sweep_dir: str | Path, jobs: list[list[str]] | None = None
                            "by `stages/reproduce.py -m ...`; is it the directory of such a "
                            "multirun?)" + "".join(f"; skipped {p}: {r}" for p, r in skipped)
                            + _missing_note(root, jobs))
+    seen = {p.parent.name for p, _ in skipped}      # a job whose file was skipped, named
     for num, overrides in enumerate(jobs or []):
-        if str(num) not in rows:
+        if str(num) not in rows and str(num) not in seen:
             chosen = [o.split("=", 1)[1] for o in overrides if o.startswith("hypothesis=")]
             rows[str(num)] = {"job": str(num), "overrides": " ".join(overrides),
                               "hypothesis": chosen[0] if chosen else None,
