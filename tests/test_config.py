@@ -269,6 +269,9 @@ def test_a_key_the_schema_does_not_declare_is_named_with_its_file_and_line(
      "an integer"),
     ("hypothesis/h3_fz_crucial.yaml", "paired: true", "paired: maybe", "hypothesis.paired",
      "a boolean"),
+    # a number YAML 1.1 leaves as text, which OmegaConf reads as a float, not an integer
+    ("hypothesis/h3_fz_crucial.yaml", "trials: 20", "trials: 1e2", "hypothesis.trials",
+     "an integer"),
 ])
 def test_a_boolean_or_number_written_as_quoted_text_is_named(tmp_path, file, old, new, key,
                                                              kind):
@@ -449,6 +452,9 @@ def test_a_number_with_a_fraction_for_an_integer_in_a_file_is_named(tmp_path):
     ("validation.min_rowz=3", "validation.min_rows"),
     ("rig.sensor.force_nois_N=0.5", "rig.sensor.force_noise_N"),
     ("hypothesis.trialz=12", "hypothesis.trials"),
+    ("seedz=1", "seed"),
+    ("demonstrator.dwell=2", "demonstrator.dwell_s"),      # the shortest completion
+    ("robustness.pair=3", "robustness.pairs"),
 ])
 def test_an_override_of_an_undeclared_key_names_the_nearest_setting(override, near):
     """Hydra would advise adding the key with ``+``, which the schema then refuses."""

@@ -22,9 +22,7 @@ import yaml
 from hydra import compose, initialize_config_dir
 from hydra.core.config_store import ConfigStore
 from hydra.core.global_hydra import GlobalHydra
-from hydra.errors import ConfigCompositionException
 from omegaconf import DictConfig, ListConfig, OmegaConf
-from omegaconf.errors import ConfigAttributeError, ConfigKeyError
 
 from toothpbd.config.schema import Config
 from toothpbd.data.recording import UniqueKeys
@@ -176,35 +174,7 @@ def load_config(*overrides: str, conf_dir: str | Path | None = None,
             composed = compose(config_name="config", overrides=list(overrides))
         except yaml.YAMLError as exc:
             raise unparsable_config(conf, exc) from exc
-        except ConfigCompositionException as exc:
-            unknown = _unknown_override(exc, overrides)
-            if unknown is None:
-                raise
-            raise unknown from exc
     return as_config(composed)
-
-
-def _unknown_override(exc: ConfigCompositionException, overrides: tuple[str, ...]
-                      ) -> ConfigError | None:
-    """The :class:`ConfigError` of an override of a key the schema does not declare
-    (``validation.min_rowz=3``), with the nearest declared key, where Hydra would advise
-    adding it with ``+``, which the schema then refuses; None for any other failure."""
-    found = re.match(r"Could not override '([^']+)'", str(exc))
-    if found is None or not isinstance(exc.__cause__, ConfigAttributeError | ConfigKeyError):
-        return None
-    key = found.group(1)
-    value = next((o.split("=", 1)[1] for o in overrides
-                  if o.split("=", 1)[0].lstrip("~+") == key and "=" in o), None)
-    parent, _, name = key.rpartition(".")
-    schema: Any = Config
-    for part in parent.split(".") if parent else []:
-        schema = typing.get_type_hints(schema).get(part) if dataclasses.is_dataclass(schema) \
-            else None
-    known = [f.name for f in dataclasses.fields(schema)] \
-        if schema is not None and dataclasses.is_dataclass(schema) else []
-    near = difflib.get_close_matches(name, known, n=1)
-    hint = f"; did you mean {(parent + '.') if parent else ''}{near[0]}?" if near else ""
-    return ConfigError(key, value, f"is not a setting (docs/configuration.md){hint}")
 
 
 @contextlib.contextmanager
@@ -340,8 +310,7 @@ def check_option(conf: Path, group: str, option: str) -> None:
     known = sorted({p.stem for p in (conf / group).glob("*.yaml")} | set(stored))
     if option in known or "${" in option:
         return
-    near = list(dict.fromkeys([k for k in known if k.startswith(option)]
-                              + difflib.get_close_matches(option, known, n=3, cutoff=0.6)))[:3]
+    near = _nearest(option, known, n=3)
     hint = f"; did you mean {' or '.join(near)}?" if near else "."
     where = f"{conf / group}/" + (" or a directory with recordings under paths.raw_root"
                                   if group == "dataset" else "")
@@ -356,9 +325,13 @@ def check_overrides(overrides: list[str] | tuple[str, ...]) -> None:
     type cannot take (``hypothesis.trials=10.5``, ``fce.keep_recordings=maybe``), each
     value of a sweep (``hypothesis.trials=10,10.5``) included, before Hydra composes:
     Hydra would advise adding the key with ``+``, which the schema then refuses, or print
-    OmegaConf's conversion error. Overrides of Hydra's own settings (``hydra.*``), of a
-    config group (``hypothesis=h3_fz_crucial``) and deletions (``~key``) are Hydra's; an
-    override Hydra's grammar cannot parse is left for Hydra to name.
+    OmegaConf's conversion error; a top-level key that is neither a setting nor a config
+    group (``seedz=1``), with the nearest. Overrides of Hydra's own settings
+    (``hydra.*``, ``hydra/launcher=...``), of a config group (``hypothesis=h3_fz_crucial``)
+    and deletions (``~key``) are Hydra's, as is a new key below a mapping the schema
+    leaves open (``robustness.mechanisms.h3_fz_crucial=[...]``, which Hydra rightly
+    tells to add with ``+``); an override Hydra's grammar cannot parse is left for Hydra
+    to name.
 
     Raises
     ------
@@ -376,8 +349,15 @@ def check_overrides(overrides: list[str] | tuple[str, ...]) -> None:
             continue
         key = ov.key_or_group
         if ov.is_delete() or ov.package is not None or key.split(".")[0] == "hydra" \
-                or ("." not in key and not _is_setting(key)):
+                or "/" in key:
             continue
+        if "." not in key and not _is_setting(key):
+            if key in typing.get_type_hints(Config):
+                continue        # a config group (hypothesis=h3_fz_crucial): Hydra's
+            near = _nearest(key, list(typing.get_type_hints(Config)))
+            raise ConfigError(key, (ov.input_line or "").partition("=")[2],
+                              "is not a setting or config group (docs/configuration.md)"
+                              + (f"; did you mean {near[0]}?" if near else ""))
         try:
             values = list(ov.sweep_iterator()) if ov.is_sweep_override() else [ov.value()]
         except HydraException:
@@ -386,8 +366,8 @@ def check_overrides(overrides: list[str] | tuple[str, ...]) -> None:
         kind, known = _declared(key)
         if known is not None:
             parent, _, name = key.rpartition(".")
-            near = difflib.get_close_matches(name.split(".")[-1], known, n=1)
-            hint = f"; did you mean {parent}.{near[0]}?" if near else ""
+            near = _nearest(name, known)
+            hint = f"; did you mean {parent + '.' if parent else ''}{near[0]}?" if near else ""
             raise ConfigError(key, (ov.input_line or "").partition("=")[2],
                               f"is not a setting ({where}){hint}")
         if kind not in _SCALAR_WORDS:
@@ -398,6 +378,14 @@ def check_overrides(overrides: list[str] | tuple[str, ...]) -> None:
                                 # are OmegaConf's to resolve
             if not _takes(kind, value):
                 raise ConfigError(key, value, f"must be {_SCALAR_WORDS[kind]} ({where})")
+
+
+def _nearest(name: str, known: list[str], n: int = 1) -> list[str]:
+    """The ``n`` entries of ``known`` nearest to ``name`` (those it begins first, then
+    :func:`difflib.get_close_matches`): the "did you mean" of a key or option."""
+    starts = sorted((k for k in known if k.startswith(name) and k != name),
+                    key=lambda k: (len(k), k))      # the shortest completion first
+    return list(dict.fromkeys(starts + difflib.get_close_matches(name, known, n=n)))[:n]
 
 
 def _is_setting(name: str) -> bool:
@@ -439,15 +427,9 @@ def _optional_of(schema: Any) -> Any:
 
 def _takes(kind: type, value: Any) -> bool:
     """Whether OmegaConf converts the override ``value`` to a ``kind`` (int, float, bool)
-    node, as composing would."""
+    node, as composing would: text as :func:`_reads_as` reads it."""
     if isinstance(value, str):
-        if kind is bool and value.strip().lower() in _BOOL_TEXTS:
-            return True
-        try:      # OmegaConf reads a boolean from the text of an integer too ('1', '0')
-            (int if kind in (int, bool) else float)(value)
-        except ValueError:
-            return False
-        return True
+        return _reads_as(value, kind)
     if kind is bool:
         return isinstance(value, bool | int)
     if isinstance(value, bool):
@@ -506,7 +488,7 @@ def check_keys(path: Path, group: str) -> None:
         where = "docs/fce.md" if key.startswith("hypothesis.") else "docs/configuration.md"
         if known is not None:
             name = key.rsplit(".", 1)[-1]
-            near = difflib.get_close_matches(name, known, n=1)
+            near = _nearest(name, known)
             hint = f"; did you mean {near[0]!r}?" if near else "."
             raise ConfigError(key, yaml.safe_load(yaml.serialize(v_node)),
                               f"is not a setting ({path}, line {line}){hint} The settings "
@@ -540,12 +522,14 @@ _BOOL_TEXTS = {"y", "n", "yes", "no", "true", "false", "on", "off"}
 
 
 def _reads_as(text: str, kind: type) -> bool:
-    """Whether OmegaConf reads the plain YAML text ``text`` as a ``kind`` of its own (a
-    number YAML 1.1 leaves as text, such as ``1e2``; a boolean word such as ``y``)."""
-    if kind is bool:
-        return text.strip().lower() in _BOOL_TEXTS
+    """Whether OmegaConf converts the text ``text`` to a ``kind`` node of its own, as its
+    ``IntegerNode``, ``FloatNode`` and ``BooleanNode`` do: a boolean word (``y``, ``off``,
+    any case) or the text of an integer for a boolean, ``int(text)`` for an integer,
+    ``float(text)`` for a number (``1e2``, which YAML 1.1 leaves as text)."""
+    if kind is bool and text.strip().lower() in _BOOL_TEXTS:
+        return True
     try:
-        float(text)
+        (int if kind in (int, bool) else float)(text)
     except ValueError:
         return False
     return True
