@@ -163,7 +163,8 @@ def main(argv: list[str] | None = None) -> int:
               flush=True)
         _write(rows, len(worlds), families, overrides, args, cfg, commit, names, hyp)
     wall = time.perf_counter() - t_start
-    s = _write(rows, len(worlds), families, overrides, args, cfg, commit, names, hyp)
+    result = _write(rows, len(worlds), families, overrides, args, cfg, commit, names, hyp)
+    s = result["summary"]
     print(f"calibration on {platform.machine()} with {os.cpu_count()} cores, {jobs_n} "
           f"processes: {len(worlds)} worlds in {wall:.0f} s (truth {t_truth:.0f} s)")
     print(f"  false support: {s['false_supported']}/{s['n_null_worlds']} = "
@@ -172,14 +173,19 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  power: {s['supported']}/{s['n_effect_worlds']} = {s['power']:.4f} "
           f"[{s['power_ci_low']:.4f}, {s['power_ci_high']:.4f}]; planned power median "
           f"{s['planned_power_median']:.4f}, mean {s['planned_power_mean']:.4f}")
+    loose = result["detail"].get("loose_threshold")
+    if loose:
+        print("  criteria on loosened, the verdict holding with the loose ratio moved by "
+              "fce.loose_margin either way: " + ", ".join(
+                  f"{k.replace('_', ' ')} {v['k']}/{v['n']}" for k, v in loose.items()))
     print(f"  wrote {args.out / 'calibration.json'} and {args.out / 'calibration_worlds.csv'}")
     return 0
 
 
 def _write(rows: list[dict], planned: int, families: list[dict], overrides: list[str],
            args: argparse.Namespace, cfg, commit: dict, names: list[str], hyp: dict) -> dict:
-    """Write the results of the worlds done so far (``complete`` once all are); the
-    summary."""
+    """Write the results of the worlds done so far (``complete`` once all are); what
+    was written (``summary``, ``detail``, ...)."""
     c = cfg.calibration
     table = pd.DataFrame(rows)
     alphas = {hyp[n][2] for n in names}
@@ -205,7 +211,7 @@ def _write(rows: list[dict], planned: int, families: list[dict], overrides: list
     args.out.mkdir(parents=True, exist_ok=True)
     write_json(result, args.out / "calibration.json")
     write_csv(table, args.out / "calibration_worlds.csv")
-    return result["summary"]
+    return result
 
 
 if __name__ == "__main__":

@@ -267,6 +267,25 @@ def test_the_summary_counts_power_and_the_planned_power_per_design():
     assert sum(v["n"] for v in detail["null"]["by_pair_difference"].values()) == 5
 
 
+def test_the_summary_counts_the_loose_verdicts_that_hold_within_the_margin():
+    """Worlds of a criterion on loosened carry whether their verdict holds within
+    fce.loose_margin, others None: the shares count only the former, by kind and among
+    the supported."""
+    table = _table([True, True, False, False, False, True], [True, True, False, True])
+    table["loose_threshold_holds"] = [False, True, True, None, True, None,
+                                      True, False, False, None]
+    loose = cal.summarize(table, 0.05, 0.95)["detail"]["loose_threshold"]
+    assert (loose["null"]["k"], loose["null"]["n"]) == (3, 4)
+    assert (loose["null_supported"]["k"], loose["null_supported"]["n"]) == (1, 2)
+    assert (loose["effect"]["k"], loose["effect"]["n"]) == (1, 3)
+    assert (loose["effect_supported"]["k"], loose["effect_supported"]["n"]) == (1, 2)
+    ci = stats.binomtest(3, 4).proportion_ci(confidence_level=0.95, method="exact")
+    assert (loose["null"]["ci_low"], loose["null"]["ci_high"]) == (ci.low, ci.high)
+    # no world of a criterion on loosened: no such detail
+    table["loose_threshold_holds"] = None
+    assert "loose_threshold" not in cal.summarize(table, 0.05, 0.95)["detail"]
+
+
 def test_worlds_are_spread_over_the_cells_with_their_own_seeds():
     cells = cal.cells_of([("a", True), ("b", False)], ["rig", "wide"], [0.0, 0.5])
     assert len(cells) == 2 * 2 + 2

@@ -204,6 +204,44 @@ def test_outcome_of_takes_the_test_and_a_continuous_effect_when_there_is_one():
     assert o.effect == pytest.approx(0.3) and o.low < 0.3 < o.high
 
 
+def test_a_loose_verdict_carries_whether_it_holds_within_the_loose_margin(models_dir):
+    """A criterion on loosened: the outcome says whether the verdict stays with the loose
+    ratio moved by fce.loose_margin (the metrics' loose_threshold); another criterion's
+    says nothing of it."""
+    cfg = default_config("hypothesis=h1_working_policy")
+    r = one_arm(15, 20, 0.5, "above", 0.05)
+    metrics = {"verdict": r.verdict, "test": r.to_dict(), "p0": cfg.hypothesis.p0}
+    assert "loose_threshold_holds" not in outcome_of(metrics).extra
+    for holds in (True, False):
+        o = outcome_of(metrics | {"loose_threshold": {"margin": 0.02, "holds": holds}})
+        assert o.extra["loose_threshold_holds"] is holds
+    # a whole FCE on loosened (H3) and one on gum damage, an observation (H6)
+    for name, loose in (("h3_fz_crucial", True), ("h6_large_goals_gum", False)):
+        c = default_config(f"hypothesis={name}", "hypothesis.trials=5")
+        o = fce_evaluator(fce_run(c, 1), models_dir)({})
+        assert ("loose_threshold_holds" in o.extra) is loose
+
+
+def test_a_map_counts_the_points_whose_verdict_holds_within_the_loose_margin():
+    """Holding below 0.5 only, on a grid of 6 points and 2 bisection steps: the summary
+    counts the grid points below 0.5 among the grid's; a map without the column, None."""
+    from toothpbd.experiments.robustness import RobustnessMaps
+
+    def evaluate(values):
+        x = values["k"]
+        v = NOT_SUPPORTED if x < 0.3 else SUPPORTED
+        return Outcome(v, x, x - 0.1, x + 0.1, "known", 0.5,
+                       {"loose_threshold_holds": bool(x < 0.5)})
+
+    m = map_1d(evaluate, "h", "k", [0.0, 0.2, 0.4, 0.6, 0.8, 1.0], 0.4, 2)
+    held = RobustnessMaps("h", [m], [], []).to_dict()["mechanisms"][0]["loose_threshold_holds"]
+    assert held == {"k": 3, "n": 6}             # 0, 0.2 and 0.4 of the grid; not the
+    assert len(m.rows) == 6 + 2                 # bisection's points near 0.3
+    plain = map_1d(threshold_world(0.5), "h", "k", [0.0, 1.0], 0.4, 0)
+    assert RobustnessMaps("h", [plain], [], []).to_dict()["mechanisms"][0][
+        "loose_threshold_holds"] is None
+
+
 def test_an_unbounded_continuous_interval_reads_the_same_from_the_metrics_file(tmp_path):
     """Three slope ratios bound no 90 % interval (the signed-rank test's critical value
     exceeds the Walsh averages): ±inf in memory, null in the JSON the stage writes; the
@@ -434,6 +472,30 @@ def test_the_calibration_section_cites_the_rates_with_their_intervals():
               "effect": {"by_hypothesis": {}}}
     table = calibration_section(summary, "x.json", detail)
     assert f"| h3 | 9/212 = {9 / 212:.3f} [{null.low:.3f}, {null.high:.3f}] | – |" in table
+
+
+def test_the_report_says_where_a_loose_verdict_holds_within_the_margin():
+    from toothpbd.reporting.robustness import calibration_section, report_section
+
+    summary = {"alpha": 0.05, "level": 0.95, "n_null_worlds": 0, "n_effect_worlds": 0,
+               "commit": "0123456789abcdef", "dirty": False}
+
+    def r(k, n):
+        return {"k": k, "n": n, "rate": k / n if n else math.nan}
+
+    detail = {"null": {}, "effect": {},
+              "loose_threshold": {"null": r(90, 120), "effect": r(40, 80),
+                                  "null_supported": r(1, 6), "effect_supported": r(0, 0)}}
+    text = calibration_section(summary, "x.json", detail)
+    assert "holds in 90 of 120 (0.75) null worlds and 40 of 80 (0.50) effect worlds" in text
+    assert "of those supported, in 1 of 6 (0.17) null and 0 of 0 effect worlds" in text
+    assert "loose ratio moved" not in calibration_section(summary, "x.json", {})
+    maps = [{"hypothesis": "h3", "sentences": ["h3: supported while k ≥ 1"],
+             "mechanisms": [{"mechanism": "k", "loose_threshold_holds": {"k": 3, "n": 8}},
+                            {"mechanism": "j", "loose_threshold_holds": None}]}]
+    text = report_section(maps, [])
+    assert "the verdict holds at 3 of the 8 grid points of k" in text
+    assert "points of j" not in text
 
 
 def test_a_hypothesis_named_for_the_stage_must_have_a_file():

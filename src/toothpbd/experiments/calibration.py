@@ -281,7 +281,10 @@ def world_row(world: World, test: str, outcome: Outcome, truth: TrueRates | None
            "seed": world.seed, "population": world.population,
            "pair_difference": world.pair_difference,
            "verdict": outcome.verdict, "supported": outcome.verdict == SUPPORTED,
-           "p_value": outcome.p_value, "effect_measured": outcome.effect}
+           "p_value": outcome.p_value, "effect_measured": outcome.effect,
+           # a criterion on loosened: whether the verdict stays with the loose ratio moved
+           # by fce.loose_margin either way (None for another criterion)
+           "loose_threshold_holds": outcome.extra.get("loose_threshold_holds")}
     t = truth
     row.update({
         "true_rate_control": t.rates[0] if t else math.nan,
@@ -315,7 +318,10 @@ def summarize(table: pd.DataFrame, alpha: float, level: float) -> dict:
     unpaired), per hypothesis and, for the null worlds, per pair difference; each a
     :func:`share` with its ``level`` interval. Beside the power: the planner's exact
     power at the true rates, its median and mean over the effect worlds (the mean is
-    the share the planner expects supported)."""
+    the share the planner expects supported). For the worlds of a criterion on
+    ``loosened`` (``loose_threshold_holds`` not null), ``detail["loose_threshold"]``:
+    the share whose verdict stays with the loose ratio moved by ``fce.loose_margin``
+    either way, over the null and the effect worlds, and over those of them supported."""
     null = table[table["kind"] == "null"]
     eff = table[table["kind"] == "effect"]
 
@@ -352,6 +358,16 @@ def summarize(table: pd.DataFrame, alpha: float, level: float) -> dict:
                            ["hypothesis", "paired", "population", "pair_difference"],
                            sort=True)}},
     }
+    loose = table[table["loose_threshold_holds"].notna()] \
+        if "loose_threshold_holds" in table else table.iloc[:0]
+    if len(loose):
+        held = loose["loose_threshold_holds"].astype(bool)
+        kinds = {"null": loose["kind"] == "null", "effect": loose["kind"] == "effect"}
+        detail["loose_threshold"] = {
+            **{k: share(int(held[m].sum()), int(m.sum()), level) for k, m in kinds.items()},
+            **{f"{k}_supported": share(int(held[m & loose["supported"]].sum()),
+                                       int((m & loose["supported"]).sum()), level)
+               for k, m in kinds.items()}}
     return {"summary": summary, "detail": detail}
 
 

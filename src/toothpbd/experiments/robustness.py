@@ -47,7 +47,7 @@ class Outcome:
     high: float
     ci: str
     p_value: float
-    extra: dict[str, float | str] = field(default_factory=dict)
+    extra: dict[str, float | str | bool] = field(default_factory=dict)
 
 
 Evaluator = Callable[[dict[str, float]], Outcome]
@@ -78,6 +78,10 @@ def outcome_of(metrics: dict) -> Outcome:
     verdict) is kept in ``extra``; a bound the metrics' JSON holds as null (it cannot
     hold infinity) is the unbounded ±inf it stands for, as in the experiment's own
     metrics, so a map of metrics read from files equals one of metrics in memory.
+    For a criterion on ``loosened``, ``extra`` holds ``loose_threshold_holds``: whether
+    the verdict stays with the loose ratio moved by ``fce.loose_margin`` either way
+    (``loose_threshold`` of the metrics, :func:`~toothpbd.experiments.verdict.
+    loose_sensitivity`).
     """
     t = metrics["test"]
     if t.get("effect_low") is not None and t.get("effect_high") is not None:
@@ -86,7 +90,7 @@ def outcome_of(metrics: dict) -> Outcome:
         low, high = _wilson_effect(t["rates"], t["prediction"], metrics.get("p0"))
         level = t["rates"][0]["level"]
         ci = f"wilson {level:g}" if len(t["rates"]) == 1 else f"newcombe {level:g}"
-    extra: dict[str, float | str] = {}
+    extra: dict[str, float | str | bool] = {}
     cont = metrics.get("continuous")
     if isinstance(cont, dict):
         for key in ("estimate", "low", "high", "verdict"):
@@ -96,6 +100,9 @@ def outcome_of(metrics: dict) -> Outcome:
         for key, unbounded in (("low", -math.inf), ("high", math.inf)):
             if key in cont and cont[key] is None:
                 extra[f"continuous_{key}"] = unbounded
+    loose = metrics.get("loose_threshold")
+    if isinstance(loose, dict) and "holds" in loose:
+        extra["loose_threshold_holds"] = bool(loose["holds"])
     return Outcome(metrics["verdict"], float(t["effect"]), low, high, ci,
                    float(t["p_value"]), extra)
 
@@ -362,7 +369,11 @@ class RobustnessMaps:
         located change (``flips``) and the nearest on each side of the rig's value
         (``flip_below``, ``flip_above``: :func:`nearest_flips`, None where there is
         none), the points run and the grid values the rig rejects (``skipped``);
-        the sentences, the number of 2-D maps and of FCE runs."""
+        the sentences, the number of 2-D maps and of FCE runs. For a criterion on
+        ``loosened``, per mechanism ``loose_threshold_holds``: the grid points (``k`` of
+        ``n``; :func:`_holding`) whose verdict stays with the loose ratio moved by
+        ``fce.loose_margin`` either way (:func:`outcome_of`; the 2-D maps' tables hold
+        it per cell, uncounted); None for another criterion."""
 
         def flip(f: Flip | None) -> dict | None:
             return None if f is None else dataclasses.asdict(f) | {"value": f.value}
@@ -375,10 +386,21 @@ class RobustnessMaps:
                                "flips": [flip(f) for f in m.flips],
                                "flip_below": flip(below), "flip_above": flip(above),
                                "points": len(m.rows),
+                               "loose_threshold_holds": _holding(m.rows),
                                "skipped": {str(k): v for k, v in m.skipped.items()}})
         return {"hypothesis": self.hypothesis, "sentences": self.sentences,
                 "conditions": self.conditions, "mechanisms": mechanisms,
                 "pairs": len(self.pairs), "fce_runs": self.fce_runs}
+
+
+def _holding(rows: pd.DataFrame) -> dict | None:
+    """``k`` of ``n`` grid points of a 1-D map whose verdict holds within the loose margin
+    (column ``loose_threshold_holds``; the bisection's points, which crowd where the
+    verdict changes, are left out); None where no grid point carries it."""
+    if "loose_threshold_holds" not in rows:
+        return None
+    held = rows.loc[rows["kind"] == "grid", "loose_threshold_holds"].dropna().astype(bool)
+    return {"k": int(held.sum()), "n": len(held)} if len(held) else None
 
 
 def map_conditions(run: FceRun, changed: Sequence[str] = ()) -> dict:

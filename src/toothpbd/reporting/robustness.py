@@ -170,6 +170,13 @@ def report_section(summaries: list[dict], plans: list[dict],
         if not s["sentences"]:
             lines.append("- no rig mechanism named in its depends_on or "
                          "robustness.mechanisms")
+        held = [(m["mechanism"], m["loose_threshold_holds"]) for m in s.get("mechanisms", [])
+                if m.get("loose_threshold_holds")]
+        if held:
+            lines.append("- with the loose ratio moved by fce.loose_margin either way, the "
+                         "verdict holds at " + "; ".join(
+                             f"{h['k']} of the {h['n']} grid points of {name}"
+                             for name, h in held))
         if s["hypothesis"] in figures:
             lines += ["", f"![robustness map of {s['hypothesis']}]({figures[s['hypothesis']]})"]
         lines.append("")
@@ -246,6 +253,17 @@ def calibration_section(summary: dict | None, source: str, detail: dict | None =
             lines.append(f"| {name} | {rate(null[name]) if name in null else '–'} | "
                          f"{rate(eff[name]) if name in eff else '–'} |")
         lines.append("")
+    loose = (detail or {}).get("loose_threshold")
+    if loose and loose["null"]["n"] + loose["effect"]["n"]:
+        def held(r: dict) -> str:
+            return f"{r['k']} of {r['n']}" + (f" ({r['rate']:.2f})" if r["n"] else "")
+
+        lines += [
+            "With the loose ratio moved by fce.loose_margin either way (about one tooth's "
+            "slope-ratio error), the verdict of a criterion on `loosened` holds in "
+            f"{held(loose['null'])} null worlds and {held(loose['effect'])} effect worlds; "
+            f"of those supported, in {held(loose['null_supported'])} null and "
+            f"{held(loose['effect_supported'])} effect worlds.", ""]
     lines += [
         f"From {source}, commit {str(s['commit'])[:12]}"
         + (" (with uncommitted changes)" if s.get("dirty") else "")
