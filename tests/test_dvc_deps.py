@@ -125,3 +125,22 @@ def test_no_stage_body_writes_a_path_of_the_paths_group_literally():
         for key, name in files.items():
             if "." in name:   # file names; bare directory names are too common a word
                 assert f'"{name}"' not in text, (str(path), key, name)
+
+
+def test_the_committed_flat_metrics_are_those_dvc_lock_records():
+    """``metrics/summary/`` is committed with ``dvc.lock`` (README, "What DVC compares"): each
+    file there that the lock records as a stage's output has the lock's MD5, and each is
+    in git, so ``dvc metrics show`` on a clone gives the numbers of the locked run."""
+    import hashlib
+    import subprocess
+
+    lock = yaml.safe_load((REPO / "dvc.lock").read_text())
+    recorded = {o["path"]: o["md5"] for s in lock["stages"].values()
+                for o in s.get("outs", []) if o["path"].startswith("metrics/summary/")}
+    assert recorded, "dvc.lock records no flat metrics"
+    tracked = set(subprocess.run(["git", "ls-files", "metrics/summary"], cwd=REPO,
+                                 capture_output=True, text=True, check=True).stdout.split())
+    assert set(recorded) <= tracked, sorted(set(recorded) - tracked)
+    stale = [p for p, md5 in recorded.items()
+             if hashlib.md5((REPO / p).read_bytes()).hexdigest() != md5]
+    assert not stale, f"committed metrics that differ from dvc.lock: {stale}"
