@@ -288,6 +288,23 @@ def test_a_boolean_or_number_written_as_quoted_text_is_named(tmp_path, file, old
     assert repr(new.split(": ")[1].strip("'\"")) in str(err.value)
 
 
+@pytest.mark.parametrize(("new", "fix"), [("trials: 1e2", "write 100"),
+                                          ("trials: 3E1", "write 30"),
+                                          ("trials: 1e-3", "write an integer")])
+def test_an_integer_in_exponent_form_is_named_as_such_with_its_integer(tmp_path, new, fix):
+    """YAML 1.1 reads ``1e2`` (no dot) as text and OmegaConf makes no integer of it: the
+    error says it is a number in exponent form and gives the integer to write, where
+    there is one."""
+    conf, path = _conf_edited(tmp_path, "hypothesis/h3_fz_crucial.yaml", "trials: 20", new)
+    with pytest.raises(ConfigError) as err:
+        load_config("hypothesis=h3_fz_crucial", conf_dir=conf)
+    assert err.value.key == "hypothesis.trials"
+    line = 1 + path.read_text()[:path.read_text().index(new)].count("\n")
+    assert f"is a number in exponent form, which YAML reads as text, in {path}, line " \
+        f"{line}," in str(err.value)
+    assert f"where the setting is an integer: {fix} (docs/fce.md)" in str(err.value)
+
+
 @pytest.mark.parametrize(("old", "new", "value"), [
     ("trials: 20", "trials: ${oc.env:TOOTHPBD_NO_SUCH_VAR,12}", 12),
     ("trials: 20", "trials: '${oc.env:TOOTHPBD_NO_SUCH_VAR,12}'", 12),

@@ -226,6 +226,7 @@ def test_a_map_counts_the_points_whose_verdict_holds_within_the_loose_margin():
     """Holding below 0.5 only, on a grid of 6 points and 2 bisection steps: the summary
     counts the grid points below 0.5 among the grid's; a map without the column, None."""
     from toothpbd.experiments.robustness import RobustnessMaps
+    from toothpbd.pipeline.summary import robustness_summary
 
     def evaluate(values):
         x = values["k"]
@@ -237,9 +238,13 @@ def test_a_map_counts_the_points_whose_verdict_holds_within_the_loose_margin():
     held = RobustnessMaps("h", [m], [], []).to_dict()["mechanisms"][0]["loose_threshold_holds"]
     assert held == {"k": 3, "n": 6}             # 0, 0.2 and 0.4 of the grid; not the
     assert len(m.rows) == 6 + 2                 # bisection's points near 0.3
-    plain = map_1d(threshold_world(0.5), "h", "k", [0.0, 1.0], 0.4, 0)
-    assert RobustnessMaps("h", [plain], [], []).to_dict()["mechanisms"][0][
-        "loose_threshold_holds"] is None
+    plain = map_1d(threshold_world(0.5), "h", "j", [0.0, 1.0], 0.4, 0)
+    s = RobustnessMaps("h", [m, plain], [], []).to_dict()
+    assert s["mechanisms"][1]["loose_threshold_holds"] is None
+    # the flat summary DVC compares carries the same counts, None for the plain map
+    flat = robustness_summary(s)
+    assert (flat["k_loose_threshold_holds"], flat["k_loose_threshold_points"]) == (3, 6)
+    assert (flat["j_loose_threshold_holds"], flat["j_loose_threshold_points"]) == (None, None)
 
 
 def test_an_unbounded_continuous_interval_reads_the_same_from_the_metrics_file(tmp_path):

@@ -510,10 +510,17 @@ def check_keys(path: Path, group: str) -> None:
             quoted = v_node.style in ("'", '"')
             if quoted or not _reads_as(v_node.value, kind):
                 fix = "write it without quotes" if quoted else f"write {_SCALAR_WORDS[kind]}"
+                what = f"{'quoted ' if quoted else ''}text"
+                if not quoted and kind is int and _reads_as(v_node.value, float):
+                    # 1e2: YAML 1.1 reads an exponent without a dot as text, and
+                    # OmegaConf makes no integer of it
+                    what = "a number in exponent form, which YAML reads as text,"
+                    number = float(v_node.value)
+                    if number.is_integer():
+                        fix = f"write {int(number)}"
                 raise ConfigError(key, v_node.value,
-                                  f"is {'quoted ' if quoted else ''}text in {path}, line "
-                                  f"{line}, where the setting is {_SCALAR_WORDS[kind]}: "
-                                  f"{fix} ({where})")
+                                  f"is {what} in {path}, line {line}, where the setting is "
+                                  f"{_SCALAR_WORDS[kind]}: {fix} ({where})")
 
 
 _SCALAR_WORDS = {bool: "a boolean (true/false)", int: "an integer", float: "a number"}

@@ -152,7 +152,10 @@ def robustness_summary(s: dict[str, Any]) -> Flat:
     (``<m>_flip_below_*``) and above it (``<m>_flip_above_*``), None where the
     verdict does not change on that side over the mapped range; the number of
     changes located and of points run; the grid values the rig rejects (their
-    count, and the values as text, None when there is none). Beside them, the
+    count, and the values as text, None when there is none); for a criterion on
+    ``loosened``, the grid points whose verdict stays with the loose ratio moved by
+    ``fce.loose_margin`` either way (``<m>_loose_threshold_holds``) of those that say
+    (``<m>_loose_threshold_points``), both None for another criterion. Beside them, the
     number of mechanisms, of 2-D maps and of FCE runs. A flip point that moves
     between two revisions shows in ``dvc metrics diff``.
     """
@@ -168,6 +171,9 @@ def robustness_summary(s: dict[str, Any]) -> Flat:
                 out[f"{name}_flip_{side}_{end}"] = None if f is None else _num(f[end])
         out[f"{name}_flips"] = len(m["flips"])
         out[f"{name}_points"] = m["points"]
+        held = m.get("loose_threshold_holds")
+        out[f"{name}_loose_threshold_holds"] = None if held is None else held["k"]
+        out[f"{name}_loose_threshold_points"] = None if held is None else held["n"]
         rejected = sorted(float(v) for v in m["skipped"])
         out[f"{name}_grid_rejected"] = len(rejected)
         out[f"{name}_grid_rejected_values"] = (", ".join(f"{v:.6g}" for v in rejected)
