@@ -144,3 +144,72 @@ def test_the_committed_flat_metrics_are_those_dvc_lock_records():
     stale = [p for p, md5 in recorded.items()
              if hashlib.md5((REPO / p).read_bytes()).hexdigest() != md5]
     assert not stale, f"committed metrics that differ from dvc.lock: {stale}"
+
+
+def test_the_report_names_the_commit_that_last_changed_the_sources(tmp_path, monkeypatch):
+    """The report's revision is the last commit of the code and configuration: a commit
+    of ``dvc.lock`` and the flat metrics alone (how a regenerated lock lands) leaves it,
+    so a fresh clone's report has the bytes the lock records; a change to ``conf/``
+    moves it; an uncommitted change is named; outside git it says so."""
+    import subprocess
+
+    from toothpbd.pipeline.report import source_revision
+
+    # git looks no further up than tmp_path: a temporary directory inside a checkout
+    monkeypatch.setenv("GIT_CEILING_DIRECTORIES", str(tmp_path.parent))
+
+    def git(*args: str) -> str:
+        return subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args],
+                              cwd=tmp_path, capture_output=True, text=True,
+                              check=True).stdout.strip()
+
+    assert source_revision("params.yaml", tmp_path) == "unknown (not a git checkout)"
+    git("init", "-q")
+    for name in ("src/a.py", "conf/config.yaml", "params.yaml", "dvc.lock"):
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text("1\n")
+    git("add", "-A")
+    git("commit", "-qm", "code")
+    code = git("rev-parse", "HEAD")
+    (tmp_path / "dvc.lock").write_text("2\n")
+    (tmp_path / "README.md").write_text("docs\n")
+    git("add", "-A")
+    git("commit", "-qm", "lock and docs")
+    assert git("rev-parse", "HEAD") != code
+    assert source_revision("params.yaml", tmp_path) == code
+    (tmp_path / "conf/config.yaml").write_text("2\n")
+    assert source_revision("params.yaml", tmp_path) == \
+        f"{code} with uncommitted changes to conf/config.yaml"
+    git("commit", "-qam", "conf")
+    assert source_revision("params.yaml", tmp_path) == git("rev-parse", "HEAD")
+
+
+def test_the_stage_interpreter_runs_numpy_s_avx2_kernels_on_an_avx512_cpu():
+    """``stages/python`` (every stage command of ``dvc.yaml``) keeps NumPy from its
+    AVX-512 kernels and OpenBLAS at its Haswell ones on a CPU with AVX-512, where their
+    floats would differ from the committed lock's; a value the user set, empty
+    included, is kept; on another CPU nothing is set."""
+    import ast
+    import os
+    import subprocess
+    import sys
+
+    cpuinfo = Path("/proc/cpuinfo")
+    avx512 = cpuinfo.exists() and "avx512f" in cpuinfo.read_text().split()
+    probe = ("import os; from numpy._core._multiarray_umath import __cpu_features__ as f;"
+             "print(repr((os.environ.get('NPY_DISABLE_CPU_FEATURES'), "
+             "os.environ.get('OPENBLAS_CORETYPE'), f.get('X86_V4'))))")
+    base = {k: v for k, v in os.environ.items()
+            if k not in ("NPY_DISABLE_CPU_FEATURES", "OPENBLAS_CORETYPE")}
+
+    def run(**env: str) -> tuple:
+        out = subprocess.run([str(REPO / "stages" / "python"), "-c", probe],
+                             env=base | {"TOOTHPBD_PYTHON": sys.executable} | env,
+                             capture_output=True, text=True, check=True).stdout
+        return ast.literal_eval(out)
+
+    if avx512:
+        assert run() == ("X86_V4", "Haswell", False)       # NumPy's AVX-512 group off
+        assert run(NPY_DISABLE_CPU_FEATURES="", OPENBLAS_CORETYPE="Zen") == ("", "Zen", True)
+    else:
+        assert run()[:2] == (None, None)

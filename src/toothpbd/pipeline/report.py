@@ -23,10 +23,14 @@ SOURCES = ("src", "stages", "conf", "dvc.yaml")
 
 
 def source_revision(params: str, root: str | Path = ".") -> str:
-    """The git commit of ``root`` and whether the code or configuration differ from it.
+    """The git commit that last changed the code or configuration of ``root``
+    (:data:`SOURCES` and ``params``), and whether they differ from it.
 
     ``"<sha>"``, ``"<sha> with uncommitted changes to conf/config.yaml, …"`` (as under
-    ``dvc exp run -S``), or ``"unknown (not a git checkout)"``.
+    ``dvc exp run -S``), or ``"unknown (not a git checkout)"``. A commit of results
+    alone (``dvc.lock``, ``metrics/summary/``) or of documentation leaves it as it
+    was, so the report of a fresh clone's ``dvc repro`` has the bytes ``dvc.lock``
+    records; HEAD's commit where no commit touches them (a shallow clone's history).
     """
     def git(*args: str) -> subprocess.CompletedProcess:
         return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True,
@@ -37,9 +41,10 @@ def source_revision(params: str, root: str | Path = ".") -> str:
         return "unknown (git is not available)"
     if head.returncode != 0:
         return "unknown (not a git checkout)"
+    last = git("log", "-1", "--format=%H", "--", *SOURCES, params)
     changed = git("status", "--porcelain", "--untracked-files=no", "--", *SOURCES, params)
     files = sorted(line[3:] for line in changed.stdout.splitlines() if line.strip())
-    sha = head.stdout.strip()
+    sha = last.stdout.strip() or head.stdout.strip()
     if not files:
         return sha
     shown = ", ".join(files[:5]) + (f" and {len(files) - 5} more" if len(files) > 5 else "")
