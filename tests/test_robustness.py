@@ -245,6 +245,11 @@ def test_a_map_counts_the_points_whose_verdict_holds_within_the_loose_margin():
     flat = robustness_summary(s)
     assert (flat["k_loose_threshold_holds"], flat["k_loose_threshold_points"]) == (3, 6)
     assert (flat["j_loose_threshold_holds"], flat["j_loose_threshold_points"]) == (None, None)
+    # the report gives the margin the map ran with, and the count
+    from toothpbd.reporting.robustness import report_section
+    s = RobustnessMaps("h", [m], [], [], {"loose_margin": 0.03}).to_dict()
+    assert ("with the loose ratio moved by ±0.03 (fce.loose_margin), the verdict holds at "
+            "3 of the 6 grid points of k") in report_section([s], [])
 
 
 def test_an_unbounded_continuous_interval_reads_the_same_from_the_metrics_file(tmp_path):
@@ -420,7 +425,8 @@ def test_toothpbd_robustness_writes_the_table_the_figure_and_the_sentences(tmp_p
     assert summary["sentences"][0].endswith(
         "; 5 trials per arm, seed 0, with rig.damage_rate=2.0).")
     assert summary["conditions"] == {"trials_per_arm": 5, "seed": 0,
-                                     "changed": ["rig.damage_rate=2.0"]}
+                                     "changed": ["rig.damage_rate=2.0"],
+                                     "loose_margin": default_config().fce.loose_margin}
     assert (d / "map.png").stat().st_size > 10_000
     pair = pd.read_parquet(d / "pair_rocking_fz_N_per_Nm__fz_fy_coupling.parquet")
     assert len(pair) == 4

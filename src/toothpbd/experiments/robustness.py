@@ -405,10 +405,12 @@ def _holding(rows: pd.DataFrame) -> dict | None:
 
 def map_conditions(run: FceRun, changed: Sequence[str] = ()) -> dict:
     """What a map's every point holds under besides its mechanism: the trials per arm,
-    the seed (the same teeth at every point), and the settings ``changed`` from the
-    shipped configuration (``key=value`` overrides, e.g. ``rig.damage_rate=2.0``)."""
+    the seed (the same teeth at every point), the settings ``changed`` from the
+    shipped configuration (``key=value`` overrides, e.g. ``rig.damage_rate=2.0``), and
+    ``fce.loose_margin``, by which a criterion on ``loosened`` moves the loose ratio for
+    ``loose_threshold_holds``."""
     return {"trials_per_arm": run.hypothesis.trials, "seed": run.seed,
-            "changed": list(changed)}
+            "changed": list(changed), "loose_margin": run.fce.loose_margin}
 
 
 def conditions_text(conditions: dict) -> str:

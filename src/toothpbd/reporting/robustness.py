@@ -173,7 +173,9 @@ def report_section(summaries: list[dict], plans: list[dict],
         held = [(m["mechanism"], m["loose_threshold_holds"]) for m in s.get("mechanisms", [])
                 if m.get("loose_threshold_holds")]
         if held:
-            lines.append("- with the loose ratio moved by fce.loose_margin either way, the "
+            margin = s.get("conditions", {}).get("loose_margin")
+            by = "fce.loose_margin" if margin is None else f"±{margin:g} (fce.loose_margin)"
+            lines.append(f"- with the loose ratio moved by {by}, the "
                          "verdict holds at " + "; ".join(
                              f"{h['k']} of the {h['n']} grid points of {name}"
                              for name, h in held))
