@@ -23,12 +23,14 @@ from toothpbd.experiments.planning import (
     fisher_pvalues,
     log_mixture_e,
     mcnemar_critical,
+    paired_bound_critical,
     plan_hypothesis,
     power,
     power_binomial,
     rig_power,
     sample_sizes,
     simulate_sequential,
+    unpaired_region,
 )
 from toothpbd.experiments.stats import SUPPORTED, one_arm, paired, unpaired
 
@@ -81,6 +83,31 @@ def test_binomial_and_mcnemar_regions_are_the_verdicts_of_the_stats_module():
             c[b:m] = True
             t_res = paired(c, t, "above", ALPHA, 0.25)
             assert (t_res.verdict == SUPPORTED) == (b >= mcnemar_critical(m, ALPHA)[m]), (m, b)
+
+
+def test_regions_with_a_min_effect_are_the_verdicts_of_the_stats_module():
+    """Where the effect's bound can fall below ``min_effect`` though the test rejects
+    (many trials, a large min_effect), the region still holds exactly the outcomes the
+    verdict calls supported: McNemar on 60 pairs, Fisher and Boschloo on 30 + 30."""
+    n, me = 60, 0.3
+    for b in range(n + 1):
+        for d in range(n + 1 - b):
+            t = np.r_[np.ones(b, bool), np.zeros(d, bool), np.zeros(n - b - d, bool)]
+            c = np.r_[np.zeros(b, bool), np.ones(d, bool), np.zeros(n - b - d, bool)]
+            expected = paired(c, t, "above", ALPHA, me).verdict == SUPPORTED
+            m = b + d
+            crit = max(mcnemar_critical(m, ALPHA)[m], paired_bound_critical(n, ALPHA, me))
+            assert expected == (b >= crit), (b, d)
+    bites = 0
+    for test, prediction in (("fisher", "above"), ("boschloo", "below")):
+        region = unpaired_region(test, 30, 30, ALPHA, prediction, 0.4)
+        plain = unpaired_region(test, 30, 30, ALPHA, prediction)
+        bites += int((plain & ~region).sum())
+        for kt in range(31):
+            for kc in range(31):
+                v = unpaired(kc, 30, kt, 30, prediction, ALPHA, 0.4, test).verdict
+                assert region[kt, kc] == (v == SUPPORTED), (test, kt, kc)
+    assert bites > 0          # the bound's condition takes tables out of both regions
 
 
 def test_fisher_pvalues_of_every_table_are_scipys():

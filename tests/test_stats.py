@@ -19,6 +19,7 @@ from toothpbd.experiments.stats import (
     paired,
     unpaired,
     wilson,
+    wilson_limits,
 )
 
 
@@ -406,3 +407,27 @@ def test_an_arms_iterations_until_loose_count_the_teeth_that_never_got_loose():
     assert _loose_by(ended) == {"iterations_until_loose_reached": 3,
                                 "iterations_until_loose_not_reached": 1,
                                 "iterations_until_loose_km_median": 4.0}
+
+
+def test_an_effect_the_test_finds_but_smaller_than_min_effect_is_not_supported():
+    """200 trials an arm, 10 % against 2 %: the exact tests reject "no effect" (p far
+    below α), yet the effect's bound (about 0.12) excludes the 0.25 that matters, so the
+    verdict is not supported; with a min_effect the bound reaches, supported."""
+    r = unpaired(4, 200, 20, 200, "above", 0.05, 0.25, "fisher")
+    assert r.p_value < 1e-3 and r.effect_bound < 0.25
+    assert r.verdict == NOT_SUPPORTED
+    assert unpaired(4, 200, 20, 200, "above", 0.05, 0.05, "fisher").verdict == SUPPORTED
+    c = np.zeros(200, bool)
+    t = np.r_[np.ones(20, bool), np.zeros(180, bool)]
+    r = paired(c, t, "above", 0.05, 0.25)
+    assert r.p_value < 1e-3 and r.effect_bound < 0.25
+    assert r.verdict == NOT_SUPPORTED
+    assert paired(c, t, "above", 0.05, 0.1).verdict == SUPPORTED
+
+
+@pytest.mark.parametrize("n,level", [(1, 0.9), (7, 0.9), (40, 0.95), (113, 0.8)])
+def test_wilson_limits_are_scipys_on_every_count(n, level):
+    lo, hi = wilson_limits(np.arange(n + 1), n, level)
+    for k in range(n + 1):
+        ci = stats.binomtest(k, n).proportion_ci(confidence_level=level, method="wilson")
+        assert (lo[k], hi[k]) == (ci.low, ci.high), k

@@ -44,7 +44,7 @@ from toothpbd.errors import ConfigError
 from toothpbd.experiments.control_node import policy_shapes
 from toothpbd.experiments.hypothesis import arm_policies, shape_key
 from toothpbd.experiments.params import ArmConfig, FceRun, HypothesisConfig
-from toothpbd.experiments.planning import Design, power
+from toothpbd.experiments.planning import Design, power, verdict_min_effect
 from toothpbd.experiments.robustness import (
     Outcome,
     check_mechanism,
@@ -52,7 +52,7 @@ from toothpbd.experiments.robustness import (
     rig_value,
     with_value,
 )
-from toothpbd.experiments.stats import SUPPORTED, _newcombe_bound
+from toothpbd.experiments.stats import SUPPORTED, newcombe_bound
 from toothpbd.experiments.trials import run_trials, teeth, truth_outcomes
 from toothpbd.experiments.verdict import chosen_test
 from toothpbd.world.params import RigConfig, check_rig
@@ -237,14 +237,16 @@ def true_rates(met: Sequence[np.ndarray], h: HypothesisConfig, alpha: float,
         (b_lo, b_hi), (d_lo, d_hi) = _cp(b, n, each), _cp(d, n, each)
         effect, low, high = (b - d) / n, b_lo - d_hi, b_hi - d_lo
         predicted, opposite = b / n, d / n
-        design = Design(test, h.prediction, alpha, effect, None, None, opposite)
+        design = Design(test, h.prediction, alpha, effect, None, None, opposite,
+                        verdict_min_effect(h))
     else:
         effect = sign * (rates[1] - rates[0])
-        lo = _newcombe_bound(k[1], len(t), k[0], len(c), level, upper=False)
-        hi = _newcombe_bound(k[1], len(t), k[0], len(c), level, upper=True)
+        lo = float(newcombe_bound(k[1], len(t), k[0], len(c), level, upper=False))
+        hi = float(newcombe_bound(k[1], len(t), k[0], len(c), level, upper=True))
         low, high = (lo, hi) if up else (-hi, -lo)
         predicted = opposite = None
-        design = Design(test, h.prediction, alpha, effect, None, rates[0], None)
+        design = Design(test, h.prediction, alpha, effect, None, rates[0], None,
+                        verdict_min_effect(h))
     return TrueRates(n, k, rates, [ci[0] for ci in cis], [ci[1] for ci in cis], predicted,
                      opposite, effect, low, high, level, power(design, h.trials))
 

@@ -48,6 +48,7 @@ import numpy as np
 from scipy import optimize, special, stats
 
 from toothpbd.experiments.params import FceRun, HypothesisConfig, PlanConfig
+from toothpbd.experiments.stats import paired_bound, unpaired_bound
 from toothpbd.experiments.verdict import chosen_test
 
 #: points of the grid of the common rate π on which Boschloo's supremum is found
@@ -64,7 +65,9 @@ class Design:
     ``effect`` is the rate difference in the predicted direction: one arm, the
     rate beyond ``p0``; paired, the share of pairs going the predicted way minus
     the share going the other way (``opposite_rate``); unpaired, the treatment
-    rate beyond ``control_rate``.
+    rate beyond ``control_rate``. ``min_effect`` is the verdict's (two arms: supported
+    needs the effect's bound at or above it as well as the test's rejection; 0 for one
+    arm), which need not be the effect planned for.
     """
 
     test: str
@@ -74,6 +77,7 @@ class Design:
     p0: float | None
     control_rate: float | None
     opposite_rate: float | None
+    min_effect: float = 0.0
 
     @property
     def paired(self) -> bool:
@@ -111,9 +115,15 @@ def design_of(h: HypothesisConfig, alpha: float, plan: PlanConfig,
     d = Design(test, h.prediction, alpha, float(effect),
                h.p0 if test == "binomial" else None,
                plan.control_rate if test in ("fisher", "boschloo") else None,
-               plan.opposite_rate if test == "mcnemar" else None)
+               plan.opposite_rate if test == "mcnemar" else None,
+               verdict_min_effect(h))
     d.check()
     return d
+
+
+def verdict_min_effect(h: HypothesisConfig) -> float:
+    """The ``min_effect`` the verdict of ``h`` holds the effect's bound to (0 for one arm)."""
+    return float(h.min_effect) if len(h.arms) == 2 and h.min_effect is not None else 0.0
 
 
 # ------------------------------------------------------------ rejection regions
@@ -206,14 +216,38 @@ def boschloo_region(n_t: int, n_c: int, alpha: float, prediction: str) -> np.nda
     return region.reshape(n_t + 1, n_c + 1)
 
 
-def unpaired_region(test: str, n_t: int, n_c: int, alpha: float, prediction: str
-                    ) -> np.ndarray:
-    """Rejection region of Fisher's or Boschloo's one-sided test, indexed [k_t, k_c]."""
+def unpaired_region(test: str, n_t: int, n_c: int, alpha: float, prediction: str,
+                    min_effect: float = 0.0) -> np.ndarray:
+    """The tables, indexed [k_t, k_c], that the verdict calls supported: in the rejection
+    region of Fisher's or Boschloo's one-sided test, with the effect's bound
+    (:func:`~toothpbd.experiments.stats.unpaired_bound`) not below ``min_effect``."""
     if test == "fisher":
-        return fisher_pvalues(n_t, n_c, prediction) < alpha
-    if test == "boschloo":
-        return boschloo_region(n_t, n_c, alpha, prediction)
-    raise ValueError(f"unpaired test must be 'fisher' or 'boschloo', got {test!r}")
+        region = fisher_pvalues(n_t, n_c, prediction) < alpha
+    elif test == "boschloo":
+        region = boschloo_region(n_t, n_c, alpha, prediction)
+    else:
+        raise ValueError(f"unpaired test must be 'fisher' or 'boschloo', got {test!r}")
+    if min_effect > 0:
+        region &= unpaired_bound(np.arange(n_t + 1)[:, None], n_t,
+                                 np.arange(n_c + 1)[None, :], n_c, prediction,
+                                 alpha) >= min_effect
+    return region
+
+
+def paired_bound_critical(n: int, alpha: float, min_effect: float) -> int:
+    """The smallest number b of ``n`` pairs going the predicted way whose effect bound
+    (:func:`~toothpbd.experiments.stats.paired_bound`, increasing in b) is not below
+    ``min_effect``: the verdict's other condition for support (n + 1 if none)."""
+    if min_effect <= 0:
+        return 0
+    lo, hi = 0, n + 1                   # the answer lies in [lo, hi]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if paired_bound(mid, n, alpha) >= min_effect:
+            hi = mid
+        else:
+            lo = mid + 1
+    return lo
 
 
 # ------------------------------------------------------------------ exact power
@@ -227,22 +261,25 @@ def power_binomial(n: int, p0: float, p1: float, alpha: float, prediction: str) 
     return float(stats.binom.cdf(k, n, p1))
 
 
-def power_mcnemar(n: int, p_predicted: float, p_opposite: float, alpha: float) -> float:
-    """P(exact McNemar supports) over n pairs whose shares going the predicted and the
-    other way are ``p_predicted``, ``p_opposite``."""
+def power_mcnemar(n: int, p_predicted: float, p_opposite: float, alpha: float,
+                  min_effect: float = 0.0) -> float:
+    """P(the verdict on exact McNemar is supported) over n pairs whose shares going the
+    predicted and the other way are ``p_predicted``, ``p_opposite``: the test rejects
+    and the effect's bound is not below ``min_effect`` (:func:`paired_bound_critical`)."""
     disc = p_predicted + p_opposite
     if disc <= 0:
         return 0.0
     m = np.arange(n + 1)
-    crit = mcnemar_critical(n, alpha)
+    crit = np.maximum(mcnemar_critical(n, alpha), paired_bound_critical(n, alpha, min_effect))
     given = stats.binom.sf(crit - 1, m, p_predicted / disc)
     return float(np.sum(stats.binom.pmf(m, n, disc) * given))
 
 
 def power_unpaired(n_t: int, n_c: int, p_t: float, p_c: float, alpha: float,
-                   prediction: str, test: str) -> float:
-    """P(Fisher's or Boschloo's test supports) with K_t ~ Bin(n_t, p_t), K_c ~ Bin(n_c, p_c)."""
-    region = unpaired_region(test, n_t, n_c, alpha, prediction)
+                   prediction: str, test: str, min_effect: float = 0.0) -> float:
+    """P(the verdict on Fisher's or Boschloo's test is supported) with K_t ~ Bin(n_t, p_t),
+    K_c ~ Bin(n_c, p_c) (:func:`unpaired_region`)."""
+    region = unpaired_region(test, n_t, n_c, alpha, prediction, min_effect)
     pt = stats.binom.pmf(np.arange(n_t + 1), n_t, p_t)
     pc = stats.binom.pmf(np.arange(n_c + 1), n_c, p_c)
     return float(pt @ region @ pc)
@@ -254,8 +291,9 @@ def power(d: Design, n: int) -> float:
     if d.test == "binomial":
         return power_binomial(n, d.p0, r["p1"], d.alpha, d.prediction)
     if d.test == "mcnemar":
-        return power_mcnemar(n, r["predicted"], r["opposite"], d.alpha)
-    return power_unpaired(n, n, r["treatment"], r["control"], d.alpha, d.prediction, d.test)
+        return power_mcnemar(n, r["predicted"], r["opposite"], d.alpha, d.min_effect)
+    return power_unpaired(n, n, r["treatment"], r["control"], d.alpha, d.prediction, d.test,
+                          d.min_effect)
 
 
 @dataclass(frozen=True)

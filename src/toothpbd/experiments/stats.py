@@ -10,11 +10,13 @@ hypothesis), so each hypothesis is a comparison of rates:
 - two independent arms: Fisher's exact test or Boschloo's test.
 
 A verdict has three values. *Supported*: the one-sided exact test in the
-predicted direction rejects "no effect" at α. *Not supported*: the one-sided
-(1 − α) confidence bound on the effect excludes the effect the hypothesis needs
-(one arm: the rate's bound is on the wrong side of ``p0``; two arms: the bound
-on the rate difference is below ``min_effect``). *Inconclusive*: neither —
-too few trials to say.
+predicted direction rejects "no effect" at α, and (two arms) the effect's bound
+does not exclude ``min_effect``. *Not supported*: the one-sided (1 − α)
+confidence bound on the effect excludes the effect the hypothesis needs (one
+arm: the rate's bound is on the wrong side of ``p0``; two arms: the bound on the
+rate difference is below ``min_effect``, which also holds for an effect the test
+finds but that is smaller than what matters). *Inconclusive*: neither — too few
+trials to say.
 
 Rates are reported with Wilson score intervals; scipy does the tests.
 
@@ -35,7 +37,7 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy import stats
+from scipy import special, stats
 
 SUPPORTED, NOT_SUPPORTED, INCONCLUSIVE = "supported", "not supported", "inconclusive"
 TESTS = ("binomial", "mcnemar", "fisher", "boschloo")
@@ -123,15 +125,55 @@ def _unpaired_p(test: str, table: np.ndarray, alternative: str) -> float:
     return float(stats.boschloo_exact(table, alternative=alternative).pvalue)
 
 
-def _newcombe_bound(k_t: int, n_t: int, k_c: int, n_c: int, level: float, upper: bool
-                    ) -> float:
-    """One bound of Newcombe's hybrid score interval for p_t − p_c (his method 10)."""
-    a, b = wilson(k_t, n_t, level), wilson(k_c, n_c, level)
-    p1, p2 = a.rate, b.rate
+def wilson_limits(k, n: int, level: float) -> tuple[np.ndarray, np.ndarray]:
+    """The Wilson score limits of ``k`` (an array) of ``n``, two-sided at ``level``,
+    computed as ``scipy.stats.binomtest(k, n).proportion_ci(level, "wilson")``
+    computes them, for every ``k`` at once."""
+    k = np.asarray(k)
+    p = k / n
+    z = special.ndtri(0.5 + 0.5 * level)
+    denom = 2 * (n + z ** 2)
+    center = (2 * n * p + z ** 2) / denom
+    delta = z / denom * np.sqrt(4 * n * p * (1 - p) + z ** 2)
+    return np.where(k == 0, 0.0, center - delta), np.where(k == n, 1.0, center + delta)
+
+
+def newcombe_bound(k_t, n_t: int, k_c, n_c: int, level: float, upper: bool) -> np.ndarray:
+    """One bound of Newcombe's hybrid score interval for p_t − p_c (his method 10), for
+    arrays of counts ``k_t``, ``k_c`` (broadcast)."""
+    (lo_t, hi_t), (lo_c, hi_c) = wilson_limits(k_t, n_t, level), wilson_limits(k_c, n_c, level)
+    p1, p2 = np.asarray(k_t) / n_t, np.asarray(k_c) / n_c
     d = p1 - p2
     if upper:
-        return d + float(np.sqrt((a.high - p1) ** 2 + (p2 - b.low) ** 2))
-    return d - float(np.sqrt((p1 - a.low) ** 2 + (b.high - p2) ** 2))
+        return d + np.sqrt((hi_t - p1) ** 2 + (p2 - lo_c) ** 2)
+    return d - np.sqrt((p1 - lo_t) ** 2 + (hi_c - p2) ** 2)
+
+
+def unpaired_bound(k_t, n_t: int, k_c, n_c: int, prediction: str, alpha: float
+                   ) -> np.ndarray:
+    """The one-sided (1 − α) bound on the rate difference in the predicted direction
+    that :func:`unpaired` reports (``effect_bound``), for arrays of counts."""
+    if prediction == "above":
+        return newcombe_bound(k_t, n_t, k_c, n_c, 1 - 2 * alpha, upper=True)
+    return -newcombe_bound(k_t, n_t, k_c, n_c, 1 - 2 * alpha, upper=False)
+
+
+def paired_bound(b: int, n: int, alpha: float) -> float:
+    """The one-sided (1 − α) bound on a paired rate difference that :func:`paired`
+    reports (``effect_bound``): the Clopper–Pearson bound of the share ``b`` of ``n``
+    pairs that go the predicted way."""
+    return float(stats.binomtest(b, n).proportion_ci(confidence_level=1 - 2 * alpha,
+                                                     method="exact").high)
+
+
+def two_arm_verdict(p: float, p_opp: float, bound: float, alpha: float,
+                    min_effect: float) -> str:
+    """The verdict of a two-arm test: not supported where the effect's one-sided bound
+    is below ``min_effect`` (an effect smaller than what matters, though the test may
+    find one) or the opposite test rejects; else supported where the test rejects."""
+    if bound < min_effect or p_opp < alpha:
+        return NOT_SUPPORTED
+    return SUPPORTED if p < alpha else INCONCLUSIVE
 
 
 def one_arm(k: int, n: int, p0: float, prediction: str, alpha: float) -> TestResult:
@@ -173,12 +215,10 @@ def paired(control: np.ndarray, treatment: np.ndarray, prediction: str, alpha: f
         p_opp = float(stats.binomtest(b, nd, 0.5, alternative="less").pvalue)
     else:
         p, p_opp = 1.0, 1.0
-    bound = float(stats.binomtest(b, n).proportion_ci(confidence_level=1 - 2 * alpha,
-                                                      method="exact").high)
+    bound = paired_bound(b, n, alpha)
     effect = (b - d) / n
     odds = b / d if d else (float("inf") if b else None)
-    verdict = (SUPPORTED if p < alpha else NOT_SUPPORTED
-               if (p_opp < alpha or bound < min_effect) else INCONCLUSIVE)
+    verdict = two_arm_verdict(p, p_opp, bound, alpha, min_effect)
     rates = [wilson(int(c.sum()), n, 1 - alpha), wilson(int(t.sum()), n, 1 - alpha)]
     return TestResult("mcnemar", prediction, alpha, p, p_opp, effect, bound, odds, rates,
                       (b, d), verdict)
@@ -195,14 +235,10 @@ def unpaired(k_c: int, n_c: int, k_t: int, n_t: int, prediction: str, alpha: flo
     p_opp = _unpaired_p(test, table, _one_sided(prediction, True))
     sign = 1.0 if prediction == "above" else -1.0
     effect = sign * (k_t / n_t - k_c / n_c)
-    if prediction == "above":
-        bound = _newcombe_bound(k_t, n_t, k_c, n_c, 1 - 2 * alpha, upper=True)
-    else:
-        bound = -_newcombe_bound(k_t, n_t, k_c, n_c, 1 - 2 * alpha, upper=False)
+    bound = float(unpaired_bound(k_t, n_t, k_c, n_c, prediction, alpha))
     den = (n_t - k_t) * k_c
     odds = (k_t * (n_c - k_c)) / den if den else None
-    verdict = (SUPPORTED if p < alpha else NOT_SUPPORTED
-               if (p_opp < alpha or bound < min_effect) else INCONCLUSIVE)
+    verdict = two_arm_verdict(p, p_opp, bound, alpha, min_effect)
     return TestResult(test, prediction, alpha, p, p_opp, effect, bound, odds,
                       [wilson(k_c, n_c, 1 - alpha), wilson(k_t, n_t, 1 - alpha)], None,
                       verdict)
