@@ -117,7 +117,7 @@ def test_the_thesis_counts_get_the_same_test():
     """H6 on the thesis's counts (≥ 4/10 gums damaged with large goals, 0/5 with small):
     Boschloo's one-sided p, as scipy computes it with the two arms as the columns (its
     binomial samples), and so not significant at 0.05."""
-    from scipy.stats import boschloo_exact
+    from scipy.stats import boschloo_exact, fisher_exact
 
     from toothpbd.experiments.verdict import evaluate_thesis
 
@@ -126,6 +126,13 @@ def test_the_thesis_counts_get_the_same_test():
     p = boschloo_exact([[4, 0], [6, 5]], alternative="greater").pvalue
     assert t["p_value"] == pytest.approx(p)
     assert t["verdict"] == "inconclusive"
+    # an unpaired hypothesis on Fisher's test: Fisher's test on the counts too
+    cfg = default_config("hypothesis=h6_large_goals_gum", "hypothesis.paired=false",
+                         "hypothesis.test=fisher")
+    t = evaluate_thesis(cfg.hypothesis, 0.05)
+    assert t["test"] == "fisher"
+    assert t["p_value"] == pytest.approx(fisher_exact([[4, 0], [6, 5]],
+                                                      alternative="greater").pvalue)
 
 
 def test_every_shipped_hypothesis_is_valid():

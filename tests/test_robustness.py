@@ -522,3 +522,16 @@ def test_a_hypothesis_named_for_the_stage_must_have_a_file():
         typo = default_config(f"++robustness.{group}.h3_fz_crucal={value}")
         with pytest.raises(ConfigError, match=f"robustness.{group}.h3_fz_crucal"):
             check_hypothesis_names(typo)
+
+
+def test_toothpbd_robustness_refuses_a_pair_of_one_mechanism_before_any_run(tmp_path,
+                                                                             capsys):
+    from toothpbd.cli import EXIT_USAGE, main
+
+    out = tmp_path / "maps"
+    code = main(["robustness", "h4_residual_fz", "--out", str(out),
+                 "--pair", "damage_rate", "damage_rate"])
+    assert code == EXIT_USAGE
+    assert "--pair damage_rate damage_rate: a 2-D map needs two different mechanisms" \
+        in capsys.readouterr().err
+    assert not out.exists()

@@ -3,6 +3,7 @@ as Hydra's BasicSweeper does, composing fewer of them."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
@@ -102,13 +103,18 @@ def test_a_batch_passes_or_fails_the_check_as_with_hydras_sweeper(sweepers, name
 def test_a_value_out_of_its_range_stops_the_sweep_before_any_job_runs(sweepers, batch):
     """Hydra's sweeper checks types only: the job with rig.fz_damage_effect=1.5 would fail
     after the others ran. The project's runs the range checks of every job's values."""
+    from hydra.errors import ConfigCompositionException
+
     from toothpbd.errors import ConfigError
 
     ours, basic = sweepers
     assert _outcome(basic, batch) is None
-    with pytest.raises(ConfigError) as info:
+    with pytest.raises(ConfigCompositionException) as info:
         ours.validate_batch_is_legal(batch)
-    assert info.value.key == "rig.fz_damage_effect" and info.value.value == 1.5
+    cause = info.value.__cause__
+    assert isinstance(cause, ConfigError)
+    assert cause.key == "rig.fz_damage_effect" and cause.value == 1.5
+    assert "rig.fz_damage_effect=1.5" in str(info.value) and "before any job" in str(info.value)
     # the values each checked once, over the group options' configuration
     ours.validate_batch_is_legal(_jobs(*[0.3 + 0.01 * i for i in range(50)]))
 
@@ -133,6 +139,26 @@ def test_a_sweep_with_a_bad_value_fails_before_any_job_runs(tmp_path, models_dir
         cwd=tmp_path, capture_output=True, text=True, check=False)
     assert r.returncode == 1
     assert "fz_damage_effect" in r.stderr and "abc" in r.stderr
+    assert not list((tmp_path / "sweep").glob("*/metrics.json"))    # no job ran
+
+
+@pytest.mark.parametrize("values,says", [
+    (["rig.fz_damage_effect=0.3,1.5"], "config key rig.fz_damage_effect=1.5: must be in [0, 1]"),
+    (["hypothesis.trials=6,0"], "config key hypothesis.trials=0: must be >= 1"),
+    (["hypothesis.trials=6,1"], "config key hypothesis.trials=1: too few for the mcnemar test"),
+])
+def test_a_value_out_of_range_ends_the_sweep_in_one_message(tmp_path, values, says):
+    """Out of range (the schema's ranges, and what reproduce checks of a hypothesis before
+    any trial): the sweep stops before any job, with the project's message and the job,
+    not a traceback."""
+    r = subprocess.run(
+        [sys.executable, str(REPO / "stages" / "reproduce.py"), "-m", *BASE, *values,
+         f"hydra.sweep.dir={tmp_path / 'sweep'}"],
+        cwd=tmp_path, capture_output=True, text=True, check=False,
+        env={k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"})
+    assert r.returncode == 1
+    assert says in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr, r.stderr
     assert not list((tmp_path / "sweep").glob("*/metrics.json"))    # no job ran
 
 

@@ -437,6 +437,11 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     r = cfg.robustness
     names = mechanisms(cfg, args.mechanism)
     pairs = [list(p) for p in (args.pair or r.pairs.get(cfg.hypothesis.name, []))]
+    same = [p for p in args.pair or [] if p[0] == p[1]]
+    if same:
+        print(f"robustness: --pair {same[0][0]} {same[0][1]}: a 2-D map needs two different "
+              "mechanisms", file=sys.stderr)
+        return EXIT_USAGE
     if not names and not pairs:
         print(f"robustness: {cfg.hypothesis.name} names no rig mechanism in depends_on; "
               "name one with --mechanism", file=sys.stderr)

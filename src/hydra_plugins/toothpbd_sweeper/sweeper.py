@@ -51,6 +51,7 @@ from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.config_store import ConfigStore
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.override_parser.types import Override
+from hydra.errors import ConfigCompositionException
 from hydra.types import HydraContext, TaskFunction
 from omegaconf import DictConfig, OmegaConf, open_dict
 
@@ -103,14 +104,34 @@ def with_values(cfg: Any, values: tuple[tuple[str, Any], ...]) -> Any:
 
 def check_ranges(cfg: Any) -> None:
     """The project's range checks of a job's typed configuration (``check_config``; a
-    world the robot runs in, whose demonstrator does not demonstrate), so that a value
-    out of range (``rig.fz_damage_effect=1.5``) stops the sweep before any job runs, as a
-    value of the wrong type does; None: not checked here."""
+    world the robot runs in, whose demonstrator does not demonstrate) and the checks
+    ``reproduce`` makes of its hypothesis before any trial (``arm_policies``: the arms'
+    factors within the robot's and the rig's limits, the criterion, the test, enough
+    trials), so that a value out of range (``rig.fz_damage_effect=1.5``,
+    ``hypothesis.trials=0``) stops the sweep before any job runs, as a value of the
+    wrong type does; None: not checked here."""
     if cfg is None:
         return
     from toothpbd.config.schema import check_config
+    from toothpbd.experiments.hypothesis import arm_policies
+    from toothpbd.pipeline.reproduce import fce_run
 
     check_config(cfg, demonstrating=False)
+    arm_policies(fce_run(cfg, 1))
+
+
+def check_job(overrides: Sequence[str], cfg: Any) -> None:
+    """:func:`check_ranges` of the job ``overrides``; a refusal is Hydra's compact error
+    (its message, no traceback), naming the key, the value and the job, the project's
+    error its cause."""
+    from toothpbd.errors import ToothpbdError
+
+    try:
+        check_ranges(cfg)
+    except ToothpbdError as exc:
+        raise ConfigCompositionException(
+            f"{exc} (in the job {' '.join(overrides)}; the sweep stopped before any job "
+            "ran)") from exc
 
 
 @dataclass
@@ -161,7 +182,7 @@ class ToothpbdSweeper(BasicSweeper):
             values = [o for o in parsed if not self._is_group(o)]
             groups = tuple(o.input_line for o in parsed if self._is_group(o))
             if not all(plain(o) for o in parsed) or any(o.is_hydra_override() for o in parsed):
-                check_ranges(typed_config(self._compose(overrides)))
+                check_job(overrides, typed_config(self._compose(overrides)))
                 continue
             if groups not in bases:
                 try:
@@ -172,7 +193,7 @@ class ToothpbdSweeper(BasicSweeper):
                                  else None)
             base = bases[groups]
             if base is None or not all(sets_a_leaf(base, o) for o in values):
-                check_ranges(typed_config(self._compose(overrides)))
+                check_job(overrides, typed_config(self._compose(overrides)))
                 continue
             ConfigLoaderImpl._apply_overrides_to_config(values, base)
             # the job's values, as the schema converted them, over the group options' own
@@ -180,4 +201,4 @@ class ToothpbdSweeper(BasicSweeper):
                         for o in values)
             if typed[groups] is not None and job not in checked:
                 checked.add(job)
-                check_ranges(with_values(typed[groups], job))
+                check_job(overrides, with_values(typed[groups], job))

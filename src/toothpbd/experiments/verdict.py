@@ -23,7 +23,11 @@ def chosen_test(h: HypothesisConfig) -> str:
 
 
 def evaluate_thesis(h: HypothesisConfig, alpha: float) -> dict | None:
-    """The hypothesis's test on the thesis's own counts (``thesis.counts``), or None."""
+    """The hypothesis's test on the thesis's own counts (``thesis.counts``), or None.
+
+    The counts are unpaired (the thesis reports no pairs): two arms are compared by
+    the hypothesis's own unpaired test (``test: fisher`` or ``boschloo``), by
+    Boschloo's where its test is paired (McNemar) or ``auto``."""
     counts = [list(c) for c in h.thesis.counts]
     if not counts:
         return None
@@ -36,7 +40,9 @@ def evaluate_thesis(h: HypothesisConfig, alpha: float) -> dict | None:
         r = one_arm(counts[0][0], counts[0][1], h.p0, h.prediction, alpha)
     else:
         (kc, nc), (kt, nt) = counts
-        r = unpaired(kc, nc, kt, nt, h.prediction, alpha, h.min_effect, "boschloo")
+        test = chosen_test(h)
+        r = unpaired(kc, nc, kt, nt, h.prediction, alpha, h.min_effect,
+                     test if test in ("fisher", "boschloo") else "boschloo")
     return r.to_dict()
 
 
