@@ -473,3 +473,53 @@ def test_a_header_naming_none_of_the_columns_says_what_it_looks_like(tmp_path, c
     assert len(hinted) == 1 and hinted[0].code == "missing_column", problems
     assert hinted[0].file.endswith("pose.csv")
     assert {"missing_column", "extra_column"} <= {p.code for p in problems}
+
+
+def test_a_csv_row_of_fewer_cells_is_unreadable_and_an_empty_cell_a_null(tmp_path):
+    """A row that lost a cell (6 of 7) would be read with its later values under the
+    wrong columns and the last one empty: it is unreadable, naming its row and line.
+    A cell left empty (``1.0,,2.0``: 7 cells) is a null, as documented."""
+    d = write_small(tmp_path, fmt="csv")
+    pose = d / "pose.csv"
+    lines = pose.read_text().split("\n")
+    cells = lines[11].split(",")                 # data row 10, on line 12 of the file
+    lines[11] = ",".join(cells[:2] + cells[3:])
+    pose.write_text("\n".join(lines))
+    _, problems = load_demo(d, TOPICS)
+    (p,) = [p for p in problems if p.file.endswith("pose.csv")]
+    assert p.code == "unreadable" and p.row == 10
+    assert f"row 10 (line 12 of the file) has {len(cells) - 1} cells, the header names " \
+           f"{len(cells)} column(s)" in p.message
+    lines[11] = ",".join([*cells[:2], "", *cells[3:]])
+    pose.write_text("\n".join(lines))
+    rec, problems = load_demo(d, TOPICS)
+    assert not [p for p in problems if p.file.endswith("pose.csv")]
+    column = rec.pose.data.columns[2]
+    assert np.flatnonzero(rec.pose.null[column]).tolist() == [10]   # validation's null
+    assert rec.pose.data[rec.pose.data.columns[3]].iloc[10] == float(cells[3])
+
+
+@pytest.mark.parametrize("content,says", [
+    ("[1, 2]", "must be a JSON object, got list"),
+    ('{"generator": "rig"}', "key primitives: must be a list, got NoneType"),
+    ('{"generator": "rig", "primitives": [{"t_start_s": "1"}], "events": {}}',
+     "key primitives[0].t_start_s: must be a number, got '1'"),
+    ('{"generator": "rig", "primitives": [], "events": {"crack": [{"t": 1}]}}',
+     "key events.crack[0]: must be an object with a number t_s"),
+])
+def test_a_truth_sidecar_of_another_shape_is_named_by_validate_and_by_its_reader(
+        tmp_path, content, says):
+    """Valid JSON, but not what transform's and learn's scoring read: validate lists it,
+    and reading it is a typed error naming the file and the key, not a traceback."""
+    from toothpbd.data.recording import load_truths, survey_dataset
+    from toothpbd.errors import DatasetError
+
+    write_small(tmp_path / "ds")
+    (tmp_path / "ds" / "truth").mkdir(exist_ok=True)
+    sidecar = tmp_path / "ds" / "truth" / "demo_00.json"
+    sidecar.write_text(content)
+    (p,) = survey_dataset(tmp_path / "ds")
+    assert (p.file, p.code) == (str(sidecar), "unreadable") and says in p.message
+    with pytest.raises(DatasetError, match=r"demo_00\.json") as info:
+        load_truths(tmp_path / "ds")
+    assert says in str(info.value)

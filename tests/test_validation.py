@@ -914,3 +914,24 @@ def test_the_columns_beyond_a_limit_are_those_with_a_finite_value_that_far_out()
         want = {c for c in limits if c in data
                 and any(np.isfinite(v) and abs(v) >= limits[c] for v in data[c])}
         assert _beyond(data, limits) == want, (case, data, limits)
+
+
+@pytest.mark.parametrize("rate_hz,t0", [(200.0, 0.0), (200.0, 1.7e9), (100.0, 12.34)])
+def test_a_step_of_exactly_max_gap_factor_periods_is_no_gap_and_one_more_is(rate_hz, t0):
+    """Stamps on a uniform grid with k − 1 samples missing, a step of k periods: no gap
+    at k = max_gap_factor (the float difference of stamps, even epoch seconds, does not
+    count as longer), a gap at k + 1."""
+    from toothpbd.data.recording import Stream
+    from toothpbd.data.validation import check_time
+
+    k = int(CFG.validation.max_gap_factor)
+    assert k == CFG.validation.max_gap_factor
+    for missing, gap in ((k - 1, False), (k, True)):
+        i = np.arange(2000)
+        i = np.r_[i[:1000], i[1000 + missing:]]
+        t = t0 + i / rate_hz
+        stream = Stream("wrench", "wrench.parquet", pd.DataFrame({"t_s": t}))
+        found = [p for p in check_time(stream, rate_hz, CFG.validation) if p.code == "gap"]
+        assert bool(found) is gap, (missing, found)
+        if gap:
+            assert found[0].row == 1000

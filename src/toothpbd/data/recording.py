@@ -472,12 +472,13 @@ def stream_from_table(table: pa.Table, file: str, stream: str
     return Stream(stream, file, float_frame([cols[c] for c in kept], kept), null), problems
 
 
-def _csv_cell_too_many(path: str | Path) -> tuple[int, int, int, int] | None:
-    """The first data row with more cells than the header: ``(row, line, cells,
-    header cells)``; ``row`` from 0 (the first after the header), ``line`` the file's
-    line it starts on (from 1). Rows are read as pandas' parser reads them: a quoted
-    cell may hold line breaks, and a line of nothing but blanks is not a row (a line
-    holding ``""`` is one)."""
+def _csv_ragged_row(path: str | Path, fewer: bool = False
+                    ) -> tuple[int, int, int, int] | None:
+    """The first data row with more cells than the header (``fewer``: or fewer):
+    ``(row, line, cells, header cells)``; ``row`` from 0 (the first after the header),
+    ``line`` the file's line it starts on (from 1). Rows are read as pandas' parser
+    reads them: a quoted cell may hold line breaks, and a line of nothing but blanks
+    is not a row (a line holding ``""`` is one)."""
     taken: list[str] = []
 
     def lines(fh):
@@ -498,14 +499,14 @@ def _csv_cell_too_many(path: str | Path) -> tuple[int, int, int, int] | None:
                     header = len(cells)
                     continue
                 row += 1
-                if len(cells) > header:
+                if len(cells) > header or (fewer and len(cells) < header):
                     return row, start, len(cells), header
     except (OSError, UnicodeDecodeError, csv.Error):
         return None
     return None
 
 
-def _cells_too_many(file: str, row: int, line: int, cells: int, header: int) -> Problem:
+def _ragged_row_problem(file: str, row: int, line: int, cells: int, header: int) -> Problem:
     hint = ""
     if header == 1:
         first = _first_line(Path(file))
@@ -539,18 +540,24 @@ def read_csv_stream(path: str | Path, stream: str) -> tuple[Stream | None, list[
     except FileNotFoundError:
         return None, [Problem(file, "missing_file", f"{stream} file not found")]
     except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        ragged = (_csv_cell_too_many(path)
+        ragged = (_csv_ragged_row(path)
                   if re.search(r"Expected \d+ fields in line \d+", str(exc)) else None)
         if ragged is None:
             return None, [Problem(file, "unreadable", f"cannot read CSV: {str(exc).strip()}")]
-        return None, [_cells_too_many(file, *ragged)]
+        return None, [_ragged_row_problem(file, *ragged)]
     if not isinstance(raw.index, pd.RangeIndex):
         # row 0 has a cell more than the header names: pandas would take the first
         # column for an index and shift the others left under the wrong names
-        ragged = _csv_cell_too_many(path)
-        return None, [_cells_too_many(file, *ragged) if ragged else Problem(
+        ragged = _csv_ragged_row(path)
+        return None, [_ragged_row_problem(file, *ragged) if ragged else Problem(
             file, "unreadable", f"cannot read CSV: the header names {len(raw.columns)} "
             f"column(s), but row 0 has {len(raw.columns) + 1} cells", row=0)]
+    if (raw.to_numpy() == "").any():
+        # pandas reads the cells a row lacks as empty, like empty cells: a row of fewer
+        # cells than the header would be read with its values under the wrong columns
+        short = _csv_ragged_row(path, fewer=True)
+        if short is not None:
+            return None, [_ragged_row_problem(file, *short)]
     names = [str(c).strip() for c in raw.columns]
     raw.columns = names
     problems = _schema_problems(file, stream, names, csv_file=True)
@@ -949,10 +956,14 @@ def survey_dataset(dataset_dir: str | Path) -> list[Problem]:
                         "or renamed?", severity="warning"))
                     continue
                 try:
-                    json.loads(q.read_bytes().decode("utf-8"))
+                    shape = _truth_shape_problem(json.loads(q.read_bytes().decode("utf-8")))
                 except ValueError as exc:   # UnicodeDecodeError and JSONDecodeError
                     problems.append(Problem(str(q), "unreadable",
                                             f"truth sidecar is not valid JSON: {exc}"))
+                    continue
+                if shape:
+                    problems.append(Problem(str(q), "unreadable",
+                                            f"truth sidecar not of the shape scored: {shape}"))
         elif p.is_file():
             problems.append(Problem(str(p), "unread_file",
                                     "not read: a dataset holds demonstration directories only",
@@ -1025,14 +1036,57 @@ def load_truth(dataset_dir: str | Path, demo_id: str) -> dict:
     FileNotFoundError
         ``demo_id`` has no truth sidecar (recorded data has none).
     DatasetError
-        The sidecar is not UTF-8 JSON (the file is named).
+        The sidecar is not UTF-8 JSON, or not of the shape the scoring reads
+        (:func:`_truth_shape_problem`); the file and the key are named.
     """
     path = truth_path(dataset_dir, demo_id)
     raw = path.read_bytes()
     try:
-        return json.loads(raw.decode("utf-8"))
+        truth = json.loads(raw.decode("utf-8"))
     except ValueError as exc:   # UnicodeDecodeError and JSONDecodeError
         raise DatasetError(f"truth sidecar {path}: not valid JSON: {exc}") from exc
+    problem = _truth_shape_problem(truth)
+    if problem:
+        raise DatasetError(f"truth sidecar {path}: {problem}")
+    return truth
+
+
+def _is_time(v: object, nullable: bool = False) -> bool:
+    return (v is None and nullable) or (isinstance(v, int | float) and not isinstance(v, bool))
+
+
+def _truth_shape_problem(truth: object) -> str | None:
+    """What in a truth sidecar is not of the shape the scoring reads, None if nothing: a
+    JSON object, its ``generator`` (if any) a text; the rig's also ``primitives`` (a list of
+    objects with the times ``t_start_s``, ``t_goal_s`` and ``change_point_s``, the
+    latter two null where there is none) and ``events`` (an object of lists of objects
+    with a time ``t_s``)."""
+    if not isinstance(truth, dict):
+        return f"must be a JSON object, got {type(truth).__name__}"
+    if not isinstance(truth.get("generator", ""), str):
+        return f"key generator: must be a text, got {truth['generator']!r}"
+    if truth.get("generator") != "rig":
+        return None
+    prims, events = truth.get("primitives"), truth.get("events")
+    if not isinstance(prims, list):
+        return f"key primitives: must be a list, got {type(prims).__name__}"
+    for i, p in enumerate(prims):
+        if not isinstance(p, dict):
+            return f"key primitives[{i}]: must be an object, got {type(p).__name__}"
+        for key, nullable in (("t_start_s", False), ("t_goal_s", True),
+                              ("change_point_s", True)):
+            if not _is_time(p.get(key), nullable):
+                return (f"key primitives[{i}].{key}: must be a number"
+                        f"{' or null' if nullable else ''}, got {p.get(key)!r}")
+    if not isinstance(events, dict):
+        return f"key events: must be an object, got {type(events).__name__}"
+    for kind, items in events.items():
+        if not isinstance(items, list):
+            return f"key events.{kind}: must be a list, got {type(items).__name__}"
+        for i, e in enumerate(items):
+            if not isinstance(e, dict) or not _is_time(e.get("t_s")):
+                return f"key events.{kind}[{i}]: must be an object with a number t_s"
+    return None
 
 
 def load_truths(dataset_dir: str | Path) -> dict[str, dict]:

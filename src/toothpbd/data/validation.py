@@ -161,7 +161,10 @@ def check_time(stream: Stream, rate_hz: float | None, cfg: ValidationConfig) -> 
                 return problems
     if rate_hz is not None:
         period = 1.0 / rate_hz
-        gap = dt > cfg.max_gap_factor * period
+        # a step of exactly max_gap_factor periods is none: its float difference of time
+        # stamps may exceed the product by the stamps' rounding (their spacing)
+        slack = 4 * float(np.spacing(np.max(np.abs(t)))) if len(t) else 0.0
+        gap = dt > cfg.max_gap_factor * period * (1 + 1e-9) + slack
         if gap.any():
             idx = np.flatnonzero(gap)
             i = int(idx[0]) + 1
