@@ -136,12 +136,27 @@ def test_the_thesis_counts_get_the_same_test():
 
 
 def test_every_shipped_hypothesis_is_valid():
+    from toothpbd.pipeline.reproduce import check_hypothesis_file
+
     for path in sorted((REPO / "conf" / "hypothesis").glob("*.yaml")):
         cfg = default_config(f"hypothesis={path.stem}")
         assert cfg.hypothesis.name == path.stem
         assert cfg.hypothesis.thesis.verdict in ("supported", "not supported", "inconclusive",
                                                 "")   # "": the thesis did not test it
         arm_policies(fce_run(cfg, 1))
+        check_hypothesis_file(cfg, path.stem)
+
+
+def test_two_arms_of_one_policy_are_refused_before_any_trial():
+    """H3 with its treatment arm's factor set to the default: both arms run the same
+    policy, so the verdict could say nothing about the factor."""
+    from toothpbd.pipeline.reproduce import check_hypothesis_file
+
+    cfg = default_config("hypothesis=h3_fz_crucial", "hypothesis.arms.1.policy={fz_mode: periodic}")
+    with pytest.raises(ConfigError) as info:
+        check_hypothesis_file(cfg, "h3_fz_crucial")
+    assert info.value.key == "hypothesis.arms"
+    assert "'with_fz' and 'without_fz' run the same policy" in str(info.value)
 
 
 # ------------------------------------------------------- measures vs truth

@@ -15,7 +15,7 @@ from toothpbd.config import CONF_DIR, Config, as_config, check_config
 from toothpbd.config.schema import PathsConfig
 from toothpbd.errors import ConfigError, RecordingError
 from toothpbd.experiments.experiment import run_experiment
-from toothpbd.experiments.hypothesis import mechanisms_of
+from toothpbd.experiments.hypothesis import arm_policies, mechanisms_of
 from toothpbd.experiments.params import FceRun
 from toothpbd.io import output_set, write_json, write_parquet, write_yaml
 from toothpbd.pipeline import LOG, paths, runtime, summary
@@ -85,8 +85,12 @@ def unwritten(exc: RecordingError, tmp: Path, raw: Path) -> RecordingError:
 def check_hypothesis_file(c: Config, choice: str | None,
                           conf_dir: str | Path = CONF_DIR) -> None:
     """Reject a hypothesis whose ``name`` is not its file's name (it would write over
-    the outputs of the hypothesis it names), and a ``thesis:`` block copied from
-    another hypothesis file (the thesis's result belongs to one hypothesis).
+    the outputs of the hypothesis it names), two arms the robot would run with the
+    same policy (the factor set to its default in one, or to the same value in both: no
+    experiment can tell them apart, and its verdict would mean nothing; the
+    calibration's null worlds build such designs in code, not from files), and a
+    ``thesis:`` block copied from another hypothesis file (the thesis's result belongs
+    to one hypothesis).
 
     ``choice`` is the ``hypothesis=`` option the configuration was composed with
     (None outside Hydra: only the thesis block is checked).
@@ -101,6 +105,15 @@ def check_hypothesis_file(c: Config, choice: str | None,
                           f"itself {name!r} (its outputs would go to those of {name!r}); "
                           f"set `name: {choice}`")
     mechanisms_of(c.hypothesis, c.rig)   # a near-miss rig key in depends_on is an error
+    if c.fce.recordings is None and len(c.hypothesis.arms) == 2:
+        policies = arm_policies(fce_run(c, 1), reachable=False)
+        if policies[0] == policies[1]:
+            arms = [a.name for a in c.hypothesis.arms]
+            raise ConfigError("hypothesis.arms", arms,
+                              f"the arms {arms[0]!r} and {arms[1]!r} run the same policy "
+                              f"({[dict(a.policy) for a in c.hypothesis.arms]} over "
+                              "fce.policy): no experiment can tell them apart; give the "
+                              "treatment arm the factor it changes")
     thesis = dataclasses.asdict(c.hypothesis.thesis)
     if not any(thesis.values()):
         return
