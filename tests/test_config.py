@@ -483,3 +483,27 @@ def test_an_override_of_an_undeclared_key_names_the_nearest_setting(override, ne
     key, value = override.split("=")
     assert (info.value.key, info.value.value) == (key, value)
     assert f"did you mean {near}?" in str(info.value)
+
+
+@pytest.mark.parametrize(("edit", "key", "says"), [
+    (lambda t: "- a\n- b\n", "hypothesis", "is a list in {path}, line 1, where the setting "
+     "is a mapping"),
+    (lambda t: t.replace(H3_ARMS, "arms: {with_fz: {}, without_fz: {fz_mode: none}}\n"),
+     "hypothesis.arms", "is a mapping in {path}, line 6, where the setting is a list"),
+    (lambda t: t.replace("criterion:\n  measure: loosened", "criterion:\n  - measure: loosened"),
+     "hypothesis.criterion", "is a list in {path}, line 12, where the setting is a mapping"),
+])
+def test_a_list_for_a_mapping_or_a_mapping_for_a_list_names_file_and_line(tmp_path, edit,
+                                                                           key, says):
+    """The shapes Hydra would report as a merge or validation error without the file:
+    the whole file a list, the arms a mapping, the criterion a list."""
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf", conf)
+    text = (conf / "hypothesis" / "h3_fz_crucial.yaml").read_text()
+    assert H3_ARMS in text
+    path = conf / "hypothesis" / "h_new.yaml"
+    path.write_text(edit(text.replace("name: h3_fz_crucial", "name: h_new")))
+    with pytest.raises(ConfigError) as info:
+        load_config("hypothesis=h_new", conf_dir=conf)
+    assert info.value.key == key
+    assert says.format(path=path) in str(info.value)

@@ -362,7 +362,8 @@ def check_overrides(overrides: list[str] | tuple[str, ...]) -> None:
             values = list(ov.sweep_iterator()) if ov.is_sweep_override() else [ov.value()]
         except HydraException:
             continue        # a sweep only a sweeper can list (interval)
-        where = "docs/fce.md" if key.startswith("hypothesis.") else "docs/configuration.md"
+        where = ("docs/fce.md" if re.split(r"[.\[]", key)[0] == "hypothesis"
+                 else "docs/configuration.md")
         kind, known = _declared(key)
         if known is not None:
             parent, _, name = key.rpartition(".")
@@ -485,7 +486,8 @@ def check_keys(path: Path, group: str) -> None:
         own = key[len(prefix) + 1:] if prefix else key      # the key as the file spells it
         if re.split(r"[.\[]", own)[0] in hydra_keys:
             continue
-        where = "docs/fce.md" if key.startswith("hypothesis.") else "docs/configuration.md"
+        where = ("docs/fce.md" if re.split(r"[.\[]", key)[0] == "hypothesis"
+                 else "docs/configuration.md")
         if known is not None:
             name = key.rsplit(".", 1)[-1]
             near = _nearest(name, known)
@@ -493,6 +495,11 @@ def check_keys(path: Path, group: str) -> None:
             raise ConfigError(key, yaml.safe_load(yaml.serialize(v_node)),
                               f"is not a setting ({path}, line {line}){hint} The settings "
                               f"here: {', '.join(sorted(known))} ({where})")
+        if isinstance(v_node, yaml.SequenceNode | yaml.MappingNode):
+            given = "a list" if isinstance(v_node, yaml.SequenceNode) else "a mapping"
+            raise ConfigError(key or group, yaml.safe_load(yaml.serialize(v_node)),
+                              f"is {given} in {path}, line {line}, where the setting is "
+                              f"{_shape(kind)} ({where})")
         if not isinstance(v_node, yaml.ScalarNode) or v_node.tag == "tag:yaml.org,2002:null" \
                 or "${" in v_node.value or v_node.value == "???":
             continue
@@ -568,7 +575,15 @@ def _walk(node: Any, schema: Any, key: str) -> list[tuple[str, int, Any, Any, li
             found += _walk(v_node, typing.get_args(schema)[1], f"{key}.{k_node.value}")
     elif isinstance(node, yaml.ScalarNode):
         found.append((key, node.start_mark.line + 1, node, schema, None))
+    elif isinstance(node, yaml.SequenceNode | yaml.MappingNode) and (
+            origin in (list, dict) or dataclasses.is_dataclass(schema)):
+        # a list where the schema declares a mapping, or a mapping where it declares a list
+        found.append((key, node.start_mark.line + 1, node, schema, None))
     return found
+
+
+def _shape(kind: Any) -> str:
+    return "a list" if typing.get_origin(kind) is list else "a mapping"
 
 
 def _not_yaml(conf: Path, path: Path, exc: Exception) -> ConfigError:
