@@ -688,6 +688,10 @@ def test_a_labs_unequal_arms_are_counted_and_the_trials_left_unpaired_named(tmp_
     line = next(r.getMessage() for r in caplog.records if "reproduce h3_fz_crucial" in
                 r.getMessage())
     assert re.search(r"with_fz \d/5 of 6 trials, without_fz \d/5\)", line), line
+    # and what the verdict holds under: α, the effect and its bound against min_effect
+    t = m["test"]
+    assert (f"alpha 0.05; effect {t['effect']:+.3g}, bound {t['effect_bound']:+.3g}, "
+            "min_effect 0.25; ") in line, line
 
 
 def test_a_recording_error_survives_a_process_boundary():

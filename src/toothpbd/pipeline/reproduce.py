@@ -186,7 +186,12 @@ def reproduce(cfg: Any) -> dict[str, Any]:
         for i, (arm, s) in enumerate(metrics["arms"].items(), start=1))
     recordings = (f"{c.fce.recordings}/" if lab else f"{raw}/" if c.fce.keep_recordings
                   else "the recordings not kept (fce.keep_recordings=false)")
-    LOG.info("reproduce %s: %s (%s, p = %s; %s) -> %s, %s/, %s%s", name, flat["verdict"],
-             flat["test"], flat["p_value"], rates, metrics_path, processed, recordings,
-             paths.scope_note(c.paths, p, c.dataset.name))
+    # what the verdict holds under: α, and the effect with its bound against what it needs
+    t = metrics["test"]
+    needs = (f"min_effect {metrics['min_effect']:g}" if metrics.get("min_effect") is not None
+             else f"p0 {metrics['p0']:g}")
+    LOG.info("reproduce %s: %s (%s, p = %s, alpha %g; effect %+.3g, bound %+.3g, %s; %s) "
+             "-> %s, %s/, %s%s", name, flat["verdict"], flat["test"], flat["p_value"],
+             metrics["alpha"], t["effect"], t["effect_bound"], needs, rates, metrics_path,
+             processed, recordings, paths.scope_note(c.paths, p, c.dataset.name))
     return metrics
