@@ -942,3 +942,21 @@ def test_a_criterion_on_iterations_until_loose_counts_the_teeth_that_never_loose
     assert [meets(within_8, m) for m in (loose_at_5, never, broke_at_4)] == [True, False, False]
     assert [meets(after_8, m) for m in (loose_at_5, never, broke_at_4)] == [False, True, None]
     assert meets(within_8, {"loosened": None, "iterations_until_loose": nan}) is None
+
+
+def test_trials_too_short_for_the_slope_ratio_are_named_with_the_primitives(tmp_path,
+                                                                            models_dir):
+    """Three primitives a trial pass the check against transform.min_primitives, and
+    every trial is analysed, but none gives the slope ratio 'loosened' needs: the error
+    says so, naming max_primitives, and nothing is written."""
+    from toothpbd.pipeline.reproduce import reproduce
+
+    out = tmp_path / "o"
+    with pytest.raises(DatasetError) as info:
+        reproduce(default_config("hypothesis=h3_fz_crucial", "hypothesis.trials=6",
+                                 "fce.policy.max_primitives=3", "fce.keep_recordings=false",
+                                 f"fce.out_dir={out}", f"paths.models_dir={models_dir}"))
+    text = str(info.value)
+    assert "0 of 12 not analysed; 12 without 'loosened' measured" in text
+    assert "trials of at most 3 primitives (max_primitives) may give too few" in text
+    assert not out.exists() or not any(out.rglob("*.json"))

@@ -128,10 +128,20 @@ def run_experiment(cfg: FceRun, models_dir: str | Path, raw_dir: Path) -> Experi
         reasons = "; ".join(f"{r.trial_id}: {r.analysis_error.splitlines()[-1].strip()}"
                             for r in failed.head(3).itertuples())
         unmeasured = int((~trials["measured"]).sum())
+        hint = ""
+        if unmeasured > len(failed) and h.criterion.measure in (
+                "loosened", "slope_ratio", "iterations_until_loose"):
+            # analysed, yet the slope ratio had too few elastic-slope estimates
+            prims = sorted({p.max_primitives for p in policies})
+            hint = (f"; the slope ratio needs a loading slope of the first excursion of "
+                    f"fce.slope_side={cfg.fce.slope_side!r} and at least 3 elastic-slope "
+                    f"estimates of that side in a trial: trials of at most "
+                    f"{'/'.join(map(str, prims))} primitives (max_primitives) may give too "
+                    "few; give the arms more primitives")
         raise DatasetError(f"hypothesis {h.name}: no trial of some arm could be analysed "
                            f"and measured ({len(failed)} of {len(trials)} not analysed"
                            f"{'; ' + reasons if reasons else ''}; {unmeasured} without "
-                           f"{h.criterion.measure!r} measured)")
+                           f"{h.criterion.measure!r} measured{hint})")
     result = evaluate(h, analysed, alpha)
     continuous = evaluate_continuous(h, trials[trials["analysed"]], alpha, cfg.fce)
     summary = {}
