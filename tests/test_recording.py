@@ -523,3 +523,29 @@ def test_a_truth_sidecar_of_another_shape_is_named_by_validate_and_by_its_reader
     with pytest.raises(DatasetError, match=r"demo_00\.json") as info:
         load_truths(tmp_path / "ds")
     assert says in str(info.value)
+
+
+@pytest.mark.parametrize("how", ["twice", "trailing comma"])
+def test_a_csv_header_is_named_as_the_file_writes_it(tmp_path, how):
+    """A name given twice, or a ',' at the end of every line: the problems name the
+    file's own column names, not pandas' renamings (x_m.1, Unnamed: 7)."""
+    d = write_small(tmp_path, fmt="csv")
+    pose = d / "pose.csv"
+    lines = pose.read_text().splitlines()
+    if how == "twice":
+        header = lines[0].split(",")
+        lines[0] = ",".join([*header[:-1], "x_m"])
+    else:
+        lines = [ln + "," for ln in lines]
+    pose.write_text("\n".join(lines) + "\n")
+    _, problems = load_demo(d, TOPICS)
+    mine = [p for p in problems if p.file.endswith("pose.csv")]
+    assert not any(".1" in (p.column or "") or "Unnamed" in p.message + (p.column or "")
+                   for p in mine), mine
+    if how == "twice":
+        assert [(p.code, p.column) for p in mine if "given 2 times" in p.message] == [
+            ("extra_column", "x_m")]
+    else:
+        (p,) = mine
+        assert p.code == "extra_column" and "1 column(s) without a name" in p.message
+        assert "a ',' at the end of each line?" in p.message

@@ -528,6 +528,32 @@ def _first_line(path: Path) -> str:
         return ""
 
 
+def _csv_header_problems(path: str | Path, file: str, stream: str, columns: int
+                         ) -> tuple[list[str] | None, list[Problem]]:
+    """The names of the CSV header as the file writes them (None where it names no name
+    twice and none empty, or cannot be read as ``columns`` cells) and a problem for each
+    name given more than once and each empty one."""
+    try:
+        header = [c.strip() for c in next(csv.reader([_first_line(Path(path))],
+                                                     skipinitialspace=True))]
+    except (csv.Error, StopIteration):
+        return None, []
+    if len(header) != columns or (all(header) and len(set(header)) == len(header)):
+        return None, []
+    problems = [Problem(file, "extra_column", f"column is given {header.count(name)} times "
+                        f"in the header; the {stream} stream has each column once",
+                        column=name)
+                for i, name in enumerate(header) if name and header.index(name) == i
+                and header.count(name) > 1]
+    empty = [i for i, name in enumerate(header) if not name]
+    if empty:
+        problems.append(Problem(
+            file, "extra_column", f"{len(empty)} column(s) without a name in the header (at "
+            f"position {', '.join(str(i) for i in empty)}, from 0): a ',' at the end of "
+            "each line?"))
+    return header, problems
+
+
 def read_csv_stream(path: str | Path, stream: str) -> tuple[Stream | None, list[Problem]]:
     """Read one stream from a CSV file with a header row.
 
@@ -558,9 +584,17 @@ def read_csv_stream(path: str | Path, stream: str) -> tuple[Stream | None, list[
         short = _csv_ragged_row(path, fewer=True)
         if short is not None:
             return None, [_ragged_row_problem(file, *short)]
+    header, problems = _csv_header_problems(path, file, stream, len(raw.columns))
+    if header is not None:
+        # pandas renames a repeated name (x_m.1) and names an empty one (Unnamed: 7): the
+        # file's own names, a repeated one's first column kept (the stream is invalid:
+        # its problem says which name) and the unnamed ones left out
+        keep = [i for i, name in enumerate(header) if name and header.index(name) == i]
+        raw = raw.iloc[:, keep]
+        raw.columns = [header[i] for i in keep]
     names = [str(c).strip() for c in raw.columns]
     raw.columns = names
-    problems = _schema_problems(file, stream, names, csv_file=True)
+    problems += _schema_problems(file, stream, names, csv_file=True)
     cols: dict[str, np.ndarray] = {}
     null: dict[str, np.ndarray] = {}
     for name in STREAM_COLUMNS[stream]:
