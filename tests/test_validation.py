@@ -935,3 +935,26 @@ def test_a_step_of_exactly_max_gap_factor_periods_is_no_gap_and_one_more_is(rate
         assert bool(found) is gap, (missing, found)
         if gap:
             assert found[0].row == 1000
+
+
+def test_after_a_repair_a_problem_names_the_files_row(tmp_path):
+    """Two duplicate rows dropped before an infinite value, three missing rows filled in
+    before one beyond the sensor's range: each problem names the row of the file (where
+    a reader finds it), not the row of the repaired table."""
+    d = write_small(tmp_path / "ds", timestamp_jitter_s=0.0)
+    w = pd.read_parquet(d / "wrench.parquet")
+    dup = pd.concat([w.iloc[:101], w.iloc[[100, 100]], w.iloc[101:]], ignore_index=True)
+    dup.loc[502, "fx_N"] = np.inf                    # file row 502, repaired row 500
+    write_parquet(dup, d / "wrench.parquet")
+    with pytest.raises(RecordingError) as info:
+        validate_demo(d, CFG.validation, replace(CFG.repair, drop_duplicate_rows=True), TOPICS)
+    (p,) = [p for p in info.value.problems if p.code == "inf"]
+    assert p.row == 502 and "first at row 502" in p.message
+    gap = w.drop(index=range(300, 303)).reset_index(drop=True)
+    gap.loc[500, "fz_N"] = -1e4                      # file row 500, repaired row 503
+    write_parquet(gap, d / "wrench.parquet")
+    with pytest.raises(RecordingError) as info:
+        validate_demo(d, CFG.validation, replace(CFG.repair, fill_gaps_max_samples=3), TOPICS)
+    (p,) = [p for p in info.value.problems if p.code == "out_of_range"]
+    assert p.row == 500 and "first at row 500" in p.message
+    assert p.t_s == pytest.approx(gap.loc[500, "t_s"])

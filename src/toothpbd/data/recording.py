@@ -154,6 +154,24 @@ class Stream:
     file: str
     data: pd.DataFrame
     null: dict[str, np.ndarray] = field(default_factory=dict)
+    #: after a repair dropped or inserted rows, the file's row of each row of ``data``
+    #: (−1: a row the repair inserted); None: the rows are the file's
+    file_rows: np.ndarray | None = None
+
+    def file_row(self, row: int) -> int:
+        """The file's row (from 0) of row ``row`` of ``data``: the row a problem names.
+        A row a repair inserted is named by the file's row after it."""
+        return row if self.file_rows is None else int(self.file_row_of(np.array([row]))[0])
+
+    def file_row_of(self, rows: np.ndarray) -> np.ndarray:
+        """:meth:`file_row` of every entry of ``rows``."""
+        if self.file_rows is None:
+            return rows
+        big = np.iinfo(np.int64).max
+        after = np.minimum.accumulate(np.where(self.file_rows >= 0, self.file_rows,
+                                               big)[::-1])[::-1]
+        after[after == big] = int(self.file_rows.max()) + 1
+        return after[rows]
 
 
 @dataclass

@@ -88,13 +88,14 @@ def check_values(stream: Stream) -> list[Problem]:
         }
         for code, mask in kinds.items():
             if mask.any():
-                row = int(np.flatnonzero(mask)[0])
+                i = int(np.flatnonzero(mask)[0])
+                row = stream.file_row(i)
                 word = {"null": "null (missing)", "nan": "NaN", "inf": "infinite"}[code]
                 problems.append(Problem(
                     stream.file, code,
                     f"has {int(mask.sum())} {word} value(s) (first at row {row}"
-                    f"{_fmt_t(_t_at(data, row))})",
-                    column=col, row=row, t_s=_t_at(data, row)))
+                    f"{_fmt_t(_t_at(data, i))})",
+                    column=col, row=row, t_s=_t_at(data, i)))
     return problems
 
 
@@ -121,6 +122,8 @@ def check_time(stream: Stream, rate_hz: float | None, cfg: ValidationConfig) -> 
     finite = np.isfinite(t_all)
     rows = np.arange(n) if finite.all() else np.flatnonzero(finite)
     t = t_all if len(rows) == n else t_all[rows]
+    if stream.file_rows is not None:      # a repair dropped or inserted rows
+        rows = stream.file_row_of(rows)
     if len(t) < 2:
         return problems
     dt = np.diff(t)
@@ -198,12 +201,13 @@ def check_units(stream: Stream, setup: Setup | None, cfg: ValidationConfig) -> l
         v = data[col].to_numpy()
         over = np.isfinite(v) & (np.abs(v) > limit)  # NaN and ±inf are check_values' to count
         if over.any():
-            row = int(np.flatnonzero(over)[0])
+            i = int(np.flatnonzero(over)[0])
+            row = stream.file_row(i)
             problems.append(Problem(
                 stream.file, code,
                 f"{int(over.sum())} value(s) beyond ±{limit:.4g} ({what}; first at row {row}: "
-                f"{v[row]:.6g}{_fmt_t(_t_at(data, row))})",
-                column=col, row=row, t_s=_t_at(data, row)))
+                f"{v[i]:.6g}{_fmt_t(_t_at(data, i))})",
+                column=col, row=row, t_s=_t_at(data, i)))
 
     if stream.name == "pose":
         # the columns worth a closer look, found on the table at once (>= keeps every
@@ -237,13 +241,14 @@ def check_units(stream: Stream, setup: Setup | None, cfg: ValidationConfig) -> l
         starts, lengths = _runs(near)
         long = lengths >= cfg.saturation_run
         if long.any():
-            row = int(starts[long][0])
+            i = int(starts[long][0])
+            row = stream.file_row(i)
             problems.append(Problem(
                 stream.file, "saturated",
                 f"{int(long.sum())} plateau(s) of >= {cfg.saturation_run} samples at the "
-                f"sensor limit ±{limit:g} (first at row {row}{_fmt_t(_t_at(data, row))}, "
+                f"sensor limit ±{limit:g} (first at row {row}{_fmt_t(_t_at(data, i))}, "
                 f"{int(lengths[long][0])} samples)",
-                column=col, row=row, t_s=_t_at(data, row)))
+                column=col, row=row, t_s=_t_at(data, i)))
     return problems
 
 
@@ -355,9 +360,15 @@ def drop_duplicate_rows(stream: Stream) -> int:
                       axis=1)
     if same.any():
         keep = ~same
+        stream.file_rows = _file_rows(stream)[keep]
         stream.data = data.loc[keep].reset_index(drop=True)
         stream.null = {k: v[keep] for k, v in stream.null.items()}
     return int(same.sum())
+
+
+def _file_rows(stream: Stream) -> np.ndarray:
+    return (np.arange(len(stream.data)) if stream.file_rows is None
+            else stream.file_rows)
 
 
 def fill_short_gaps(stream: Stream, max_samples: int, min_periods: float
@@ -423,6 +434,9 @@ def fill_short_gaps(stream: Stream, max_samples: int, min_periods: float
             if col != "t_s":
                 cols[col] = np.interp(all_t, t, data[col].to_numpy())
         is_new = ~np.isin(all_t, t)
+        rows = np.full(len(all_t), -1, dtype=np.int64)
+        rows[~is_new] = _file_rows(stream)
+        stream.file_rows = rows
         old_null = {k: v for k, v in stream.null.items()}
         data = pd.DataFrame(cols, columns=list(data.columns))
         stream.null = {}
