@@ -507,3 +507,17 @@ def test_a_list_for_a_mapping_or_a_mapping_for_a_list_names_file_and_line(tmp_pa
         load_config("hypothesis=h_new", conf_dir=conf)
     assert info.value.key == key
     assert says.format(path=path) in str(info.value)
+
+
+def test_an_unquoted_yes_where_the_setting_is_text_is_named_with_the_quotes_to_write(tmp_path):
+    """``verdict: yes`` is a boolean to YAML, which OmegaConf would turn into the text
+    'True': the error names the word the file wrote and how to quote it."""
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf", conf)
+    path = conf / "hypothesis" / "h3_fz_crucial.yaml"
+    path.write_text(path.read_text().replace("verdict: supported", "verdict: yes"))
+    with pytest.raises(ConfigError) as info:
+        load_config("hypothesis=h3_fz_crucial", conf_dir=conf)
+    assert info.value.key == "hypothesis.thesis.verdict" and info.value.value == "yes"
+    assert f"is a boolean to YAML in {path}, line" in str(info.value)
+    assert 'quote the word, verdict: "yes"' in str(info.value)

@@ -535,3 +535,15 @@ def test_toothpbd_robustness_refuses_a_pair_of_one_mechanism_before_any_run(tmp_
     assert "--pair damage_rate damage_rate: a 2-D map needs two different mechanisms" \
         in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_mechanism_nearly_a_rig_key_names_the_key_meant():
+    from toothpbd.errors import ConfigError
+    from toothpbd.experiments.robustness import check_mechanism
+
+    rig = default_config().rig
+    with pytest.raises(ConfigError, match=r"did you mean 'plastic\.yield_fraction'\?"):
+        check_mechanism(rig, "plastic.yield_fractio")
+    with pytest.raises(ConfigError) as info:
+        check_mechanism(rig, "sensor_noise")
+    assert "did you mean" not in str(info.value)

@@ -528,6 +528,21 @@ def check_keys(path: Path, group: str) -> None:
                 raise ConfigError(key, v_node.value,
                                   f"is {what} in {path}, line {line}, where the setting is "
                                   f"{_SCALAR_WORDS[kind]}: {fix} ({where})")
+        if _text_type(kind) and v_node.tag == "tag:yaml.org,2002:bool" and v_node.style is None:
+            # YAML 1.1 reads an unquoted yes, no, on or off as a boolean, which OmegaConf
+            # would turn into the text 'True' or 'False'
+            name = key.rsplit(".", 1)[-1]
+            raise ConfigError(key, v_node.value,
+                              f"is a boolean to YAML in {path}, line {line} (it reads an "
+                              f"unquoted {v_node.value} as true or false), where the setting "
+                              f"is text: quote the word, {name}: \"{v_node.value}\" ({where})")
+
+
+def _text_type(kind: Any) -> bool:
+    """Whether the declared type ``kind`` is text (``str``, or ``str | None``)."""
+    args = [a for a in typing.get_args(kind) if a is not type(None)]
+    return kind is str or (typing.get_origin(kind) in (typing.Union, types.UnionType)
+                            and args == [str])
 
 
 _SCALAR_WORDS = {bool: "a boolean (true/false)", int: "an integer", float: "a number"}

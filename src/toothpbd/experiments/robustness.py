@@ -19,6 +19,7 @@ mechanism.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import itertools
 import math
 import tempfile
@@ -126,9 +127,12 @@ def with_value(rig: RigConfig, name: str, value: float) -> RigConfig:
 
 
 def check_mechanism(rig: RigConfig, name: str) -> None:
-    if name not in rig_keys(rig):
+    keys = rig_keys(rig)
+    if name not in keys:
+        near = difflib.get_close_matches(name, keys, n=1, cutoff=0.8)
+        hint = f"did you mean {near[0]!r}? " if near else ""
         raise ConfigError("robustness mechanism", name,
-                          f"is no number of the rig; known: {rig_keys(rig)}")
+                          f"is no number of the rig; {hint}known: {keys}")
 
 
 def grid(rig: RigConfig, name: str, scales: Sequence[float],
