@@ -385,3 +385,15 @@ def test_planning_and_robustness_settings_are_checked_naming_the_key(override, k
     with pytest.raises(ConfigError) as info:
         check_config(default_config(override))
     assert info.value.key == key
+
+
+def test_a_plan_for_no_effect_is_refused_naming_the_key():
+    """A two-arm file may say min_effect 0 (then only an effect below 0 is excluded),
+    but a plan needs an effect to plan for."""
+    from toothpbd.errors import ConfigError
+
+    cfg = default_config("hypothesis=h3_fz_crucial", "hypothesis.min_effect=0")
+    with pytest.raises(ConfigError) as info:
+        design_of(cfg.hypothesis, ALPHA, cfg.plan)
+    assert info.value.key == "hypothesis.min_effect" and "needs an effect > 0" in str(info.value)
+    assert design_of(cfg.hypothesis, ALPHA, cfg.plan, 0.3).effect == 0.3

@@ -47,6 +47,7 @@ from pathlib import Path
 import numpy as np
 from scipy import optimize, special, stats
 
+from toothpbd.errors import ConfigError
 from toothpbd.experiments.params import FceRun, HypothesisConfig, PlanConfig
 from toothpbd.experiments.stats import paired_bound, unpaired_bound
 from toothpbd.experiments.verdict import chosen_test
@@ -110,8 +111,15 @@ def design_of(h: HypothesisConfig, alpha: float, plan: PlanConfig,
     (``min_effect`` if given, else the hypothesis's own, else ``plan.min_effect``
     for a one-arm design, which has none) and the planning rates of ``plan``."""
     test = chosen_test(h)
+    own = h.min_effect is not None and len(h.arms) == 2
     effect = min_effect if min_effect is not None else (
-        h.min_effect if h.min_effect is not None and len(h.arms) == 2 else plan.min_effect)
+        h.min_effect if own else plan.min_effect)
+    if not effect > 0:
+        key = ("--min-effect" if min_effect is not None else "hypothesis.min_effect" if own
+               else "plan.min_effect")
+        raise ConfigError(key, effect, "a plan needs an effect > 0 to plan for (at no effect "
+                          "the power is at most alpha); give the smallest effect that "
+                          "matters, e.g. --min-effect 0.25")
     d = Design(test, h.prediction, alpha, float(effect),
                h.p0 if test == "binomial" else None,
                plan.control_rate if test in ("fisher", "boschloo") else None,
