@@ -795,6 +795,11 @@ def test_a_dataset_whose_only_metadata_files_are_misnamed_says_so(tmp_path, caps
     assert cli(["validate", str(ds)]) == 1
     out = capsys.readouterr().out
     assert f"{names[0]}/ holds setup.yml" in out and "must be named setup.yaml" in out
+    # one demonstration's own directory given: the same hint, for that directory
+    assert cli(["validate", str(ds / names[0])]) == 1
+    out = capsys.readouterr().out
+    assert (f"{names[0]}/ itself holds setup.yml: a demonstration's metadata file must be "
+            "named setup.yaml") in out
 
 
 # ------------------------------------------------------- every setting checked

@@ -194,8 +194,15 @@ def cmd_validate(args: argparse.Namespace) -> int:
         if demos is None:
             items = [(path, "file", _check_file(path, vcfg))]
         elif not demos:
-            items = [(path, "dataset", [Problem(
-                str(path), "missing_file", f"no demonstration: {no_demonstration(path)}")])]
+            why = no_demonstration(path)
+            # a demonstration's own directory given, its metadata file misnamed
+            own = sorted(q.name for q in path.iterdir()
+                         if q.is_file() and q.stem.lower() == "setup" and q.name != SETUP_FILE)
+            if own:
+                why += (f"; {path.name}/ itself holds {', '.join(own)}: a demonstration's "
+                        f"metadata file must be named {SETUP_FILE}")
+            items = [(path, "dataset", [Problem(str(path), "missing_file",
+                                                f"no demonstration: {why}")])]
         else:
             items = []
             if not (path / SETUP_FILE).exists():
