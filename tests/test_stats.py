@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 import pytest
 from scipy import stats
@@ -214,6 +216,18 @@ def test_boschloo_conditions_on_the_arm_sizes(k_c, n_c, k_t, n_t, prediction):
     r = unpaired(k_c, n_c, k_t, n_t, prediction, 0.05, 0.25, "boschloo")
     truth = _boschloo_by_definition(k_t, n_t, k_c, n_c, _one_sided(prediction))
     assert r.p_value == pytest.approx(truth, abs=1e-4)
+
+
+def test_boschloo_logs_nothing_on_the_root_logger(caplog):
+    """scipy's shgo, which Boschloo's test runs, logs its bounds at INFO on the root logger;
+    a stage under Hydra prints the root logger's INFO, so the verdict drops those records
+    and leaves the root logger's other records, and its filters, as they were."""
+    with caplog.at_level(logging.INFO):
+        r = unpaired(1, 6, 7, 9, "above", 0.05, 0.25, "boschloo")
+        logging.getLogger().info("after the test")
+    assert 0.0 < r.p_value < 1.0
+    assert [rec.getMessage() for rec in caplog.records] == ["after the test"]
+    assert logging.getLogger().filters == []
 
 
 def test_false_support_rate_under_the_null_stays_within_alpha():

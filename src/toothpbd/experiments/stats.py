@@ -33,6 +33,8 @@ Walsh averages or of the pairwise differences at the exact null quantiles
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import math
 from dataclasses import asdict, dataclass
 
@@ -122,7 +124,25 @@ def _unpaired_p(test: str, table: np.ndarray, alternative: str) -> float:
     """One-sided p-value of ``test`` on a table laid out by :func:`_table`."""
     if test == "fisher":
         return float(stats.fisher_exact(table, alternative=alternative).pvalue)
-    return float(stats.boschloo_exact(table, alternative=alternative).pvalue)
+    with _shgo_quiet():
+        return float(stats.boschloo_exact(table, alternative=alternative).pvalue)
+
+
+def _not_shgo(record: logging.LogRecord) -> bool:
+    return not record.pathname.endswith("_shgo.py")
+
+
+@contextlib.contextmanager
+def _shgo_quiet():
+    """Drop what scipy's ``shgo`` (the optimiser of ``boschloo_exact``) logs on the root
+    logger: its search bounds at INFO on every call, which a Hydra run, whose root
+    logger prints INFO, would print in the middle of a stage's or sweep's output."""
+    root = logging.getLogger()
+    root.addFilter(_not_shgo)
+    try:
+        yield
+    finally:
+        root.removeFilter(_not_shgo)
 
 
 def wilson_limits(k, n: int, level: float) -> tuple[np.ndarray, np.ndarray]:
