@@ -128,6 +128,31 @@ def test_a_hypothesis_file_lacking_a_required_key_is_an_error_naming_it(tmp_path
     assert ("hypothesis.name" in str(info.value)) == (text == "")
 
 
+def test_the_missing_keys_found_with_the_unknown_ones_are_omegaconfs(tmp_path):
+    """as_config finds the unknown and the missing keys in one walk: the missing ones are
+    those OmegaConf.missing_keys finds, on a hypothesis file lacking some keys and an
+    arm lacking its name, and with every value of the default configuration given."""
+    from toothpbd.config.store import schema_keys
+
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf", conf)
+    (conf / "hypothesis" / "h_new.yaml").write_text(
+        "name: h_new\nstatement: x\narms:\n  - name: ???\n    policy: {}\n  - ???\n")
+    register_configs("data/raw")
+    found = {}
+    for overrides in (["hypothesis=h_new"], [], ["+robot.foo=1"]):
+        with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
+            cfg = compose(config_name="config", overrides=overrides)
+        unknown, missing = schema_keys(cfg, skip="hydra")
+        assert sorted(missing) == sorted(k for k in OmegaConf.missing_keys(cfg)
+                                         if not k.startswith("hydra"))
+        found[overrides[0] if overrides else ""] = unknown, set(missing)
+    assert ({"hypothesis.arms[0].name", "hypothesis.arms[1]", "hypothesis.criterion"}
+            <= found["hypothesis=h_new"][1])
+    assert found[""] == ([], set())
+    assert found["+robot.foo=1"] == (["robot.foo"], set())
+
+
 H3_ARMS = ("arms:\n  - name: with_fz\n    policy: {}\n"
            "  - name: without_fz\n    policy: {fz_mode: none}\n")
 

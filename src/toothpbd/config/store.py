@@ -92,28 +92,45 @@ def register_configs(raw_root: str | Path | None = None,
                 cs.store(group="dataset", name=d.name, node={"name": d.name, **RECORDED_DATASET})
 
 
-def unknown_keys(node: Any, key: str = "") -> list[str]:
-    """Dotted keys of ``node`` that its schema dataclass does not declare.
+def schema_keys(node: Any, key: str = "", skip: str | None = None
+                ) -> tuple[list[str], list[str]]:
+    """The dotted keys of ``node`` that its schema dataclass does not declare, and those
+    whose value is missing (``???``, the keys of ``OmegaConf.missing_keys``), in one walk.
 
     Hydra's struct mode rejects an unknown key in an override (``robot.foo=1``),
     but ``+robot.foo=1`` adds it, and ``OmegaConf.to_object`` then drops it
     without a word; a value the user meant would be ignored.
+
+    ``skip``: a top-level key not walked (``hydra``, whose interpolations
+    ``OmegaConf.missing_keys`` would resolve).
     """
-    found: list[str] = []
-    if isinstance(node, DictConfig):
-        schema = OmegaConf.get_type(node)
-        declared = ({f.name for f in dataclasses.fields(schema)}
-                    if schema is not None and dataclasses.is_dataclass(schema) else None)
-        for k in node.keys():
-            name = f"{key}.{k}" if key else str(k)
-            if declared is not None and k not in declared:
-                found.append(name)
-            elif not OmegaConf.is_missing(node, k):
-                found += unknown_keys(node._get_node(k), name)
-    elif isinstance(node, ListConfig):
-        for i in range(len(node)):
-            found += unknown_keys(node._get_node(i), f"{key}[{i}]")
-    return found
+    unknown: list[str] = []
+    missing: list[str] = []
+
+    def walk(node: Any, key: str) -> None:
+        if isinstance(node, DictConfig):
+            schema = OmegaConf.get_type(node)
+            declared = ({f.name for f in dataclasses.fields(schema)}
+                        if schema is not None and dataclasses.is_dataclass(schema) else None)
+            for k in node.keys():
+                if not key and k == skip:
+                    continue
+                name = f"{key}.{k}" if key else str(k)
+                if declared is not None and k not in declared:
+                    unknown.append(name)
+                elif OmegaConf.is_missing(node, k):
+                    missing.append(name)
+                else:
+                    walk(node._get_node(k), name)
+        elif isinstance(node, ListConfig):
+            for i in range(len(node)):
+                if OmegaConf.is_missing(node, i):
+                    missing.append(f"{key}[{i}]")
+                else:
+                    walk(node._get_node(i), f"{key}[{i}]")
+
+    walk(node, key)
+    return unknown, missing
 
 
 def as_config(cfg: Any) -> Config:
@@ -127,13 +144,12 @@ def as_config(cfg: Any) -> Config:
     """
     if isinstance(cfg, Config):
         return cfg
-    extra = [k for k in unknown_keys(cfg) if k != "hydra" and not k.startswith("hydra.")]
+    extra, missing = schema_keys(cfg, skip="hydra")
     if extra:
         raise ConfigError(extra[0], OmegaConf.select(cfg, extra[0]),
                           "is not a setting of the schema (src/toothpbd/config/schema.py); "
                           f"unknown key(s): {', '.join(extra)}")
-    missing = sorted(k for k in OmegaConf.missing_keys(cfg)
-                     if k != "hydra" and not k.startswith("hydra."))
+    missing.sort()
     if missing:
         where = ("the hypothesis file, conf/hypothesis/<name>.yaml (docs/fce.md)"
                  if missing[0].startswith("hypothesis.") else
@@ -461,7 +477,7 @@ def check_keys(path: Path, group: str) -> None:
     (``counts: [9, 10]`` for ``[[9, 10], [0, 5]]``); a number with a fraction where the
     schema declares an integer (``trials: 10.5``). Interpolations (``${...}``) and
     ``???`` are left to OmegaConf. It reads the file before Hydra composes it;
-    :func:`unknown_keys` checks the composed configuration for keys added on the command
+    :func:`schema_keys` checks the composed configuration for keys added on the command
     line (``+key=value``).
 
     ``group``: the config group of the file (``hypothesis``), ``""`` for

@@ -34,6 +34,7 @@ Walsh averages or of the pairwise differences at the exact null quantiles
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
 import math
 from dataclasses import asdict, dataclass
@@ -124,8 +125,16 @@ def _unpaired_p(test: str, table: np.ndarray, alternative: str) -> float:
     """One-sided p-value of ``test`` on a table laid out by :func:`_table`."""
     if test == "fisher":
         return float(stats.fisher_exact(table, alternative=alternative).pvalue)
+    return _boschloo_p(tuple(map(tuple, table.tolist())), alternative)
+
+
+@functools.lru_cache(maxsize=4096)
+def _boschloo_p(table: tuple[tuple[int, int], tuple[int, int]], alternative: str) -> float:
+    """Boschloo's one-sided p-value, kept per table: scipy maximises it over the nuisance
+    rate (``shgo``) in some 10 ms, and the same tables come back in every world of a
+    sweep or a robustness map (the thesis's counts in every job, the all-met outcomes)."""
     with _shgo_quiet():
-        return float(stats.boschloo_exact(table, alternative=alternative).pvalue)
+        return float(stats.boschloo_exact(np.array(table), alternative=alternative).pvalue)
 
 
 def _not_shgo(record: logging.LogRecord) -> bool:
