@@ -390,7 +390,13 @@ def test_the_key_check_leaves_hydra_s_own_keys_and_package_headers_alone(tmp_pat
     assert err.value.key == "hypothesis.paried" and f"({path}, line " in str(err.value)
 
 
-def test_a_thesis_verdict_is_one_of_the_verdicts_the_tests_give(tmp_path):
+@pytest.mark.parametrize(("written", "said"), [
+    ("Supported", []),
+    # a boolean to YAML, which OmegaConf would turn into the text 'True': the error names
+    # the word the file wrote and how to quote it
+    ("yes", ["is a boolean to YAML in {path}, line", 'quote the word, verdict: "yes"']),
+])
+def test_a_thesis_verdict_is_one_of_the_verdicts_the_tests_give(tmp_path, written, said):
     from toothpbd.experiments import stats
     from toothpbd.experiments.params import THESIS_VERDICTS
 
@@ -398,10 +404,12 @@ def test_a_thesis_verdict_is_one_of_the_verdicts_the_tests_give(tmp_path):
     conf = tmp_path / "conf"
     shutil.copytree(REPO / "conf", conf)
     path = conf / "hypothesis" / "h3_fz_crucial.yaml"
-    path.write_text(path.read_text().replace("verdict: supported", "verdict: Supported"))
+    path.write_text(path.read_text().replace("verdict: supported", f"verdict: {written}"))
     with pytest.raises(ConfigError) as err:
         load_config("hypothesis=h3_fz_crucial", conf_dir=conf)
-    assert err.value.key == "hypothesis.thesis.verdict" and err.value.value == "Supported"
+    assert err.value.key == "hypothesis.thesis.verdict" and err.value.value == written
+    for part in said:
+        assert part.format(path=path) in str(err.value)
 
 
 def test_a_hypothesis_file_that_is_not_yaml_is_a_config_error_naming_it(tmp_path):
@@ -534,15 +542,3 @@ def test_a_list_for_a_mapping_or_a_mapping_for_a_list_names_file_and_line(tmp_pa
     assert says.format(path=path) in str(info.value)
 
 
-def test_an_unquoted_yes_where_the_setting_is_text_is_named_with_the_quotes_to_write(tmp_path):
-    """``verdict: yes`` is a boolean to YAML, which OmegaConf would turn into the text
-    'True': the error names the word the file wrote and how to quote it."""
-    conf = tmp_path / "conf"
-    shutil.copytree(REPO / "conf", conf)
-    path = conf / "hypothesis" / "h3_fz_crucial.yaml"
-    path.write_text(path.read_text().replace("verdict: supported", "verdict: yes"))
-    with pytest.raises(ConfigError) as info:
-        load_config("hypothesis=h3_fz_crucial", conf_dir=conf)
-    assert info.value.key == "hypothesis.thesis.verdict" and info.value.value == "yes"
-    assert f"is a boolean to YAML in {path}, line" in str(info.value)
-    assert 'quote the word, verdict: "yes"' in str(info.value)
