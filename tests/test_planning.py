@@ -39,15 +39,17 @@ ALPHA = 0.05
 
 def _one_arm(p0, p1):
     return Design("binomial", "above" if p1 > p0 else "below", ALPHA, abs(p1 - p0), p0,
-                  None, None)
+                  None, None, 0.0)
 
 
 def _unpaired(test, pc, pt):
-    return Design(test, "above" if pt > pc else "below", ALPHA, abs(pt - pc), None, pc, None)
+    # min_effect 0: the power of the test alone, which statsmodels computes
+    return Design(test, "above" if pt > pc else "below", ALPHA, abs(pt - pc), None, pc, None,
+                  0.0)
 
 
 def _paired(p_pred, p_opp):
-    return Design("mcnemar", "above", ALPHA, p_pred - p_opp, None, None, p_opp)
+    return Design("mcnemar", "above", ALPHA, p_pred - p_opp, None, None, p_opp, 0.0)
 
 
 # ------------------------------------------------------------ rejection regions
@@ -282,6 +284,12 @@ def test_toothpbd_plan_prints_the_table(capsys, tmp_path):
     out = capsys.readouterr().out
     assert "binomial test" in out and "needed for power 0.8" in out
     assert "type-I error" in out
+    assert "min_effect" not in out            # one arm: the verdict is the test's
+    # two arms: the verdict's bound condition is in the power, not in the sequential design
+    assert main(["plan", "h3_fz_crucial", "-o", "plan.simulations=200"]) == 0
+    out = capsys.readouterr().out
+    assert "supported also needs the effect's upper bound >= min_effect 0.25 (in the power" in out
+    assert "it tests no effect, not min_effect 0.25" in out
     assert main(["plan", "h3_fz_crucial", "--min-effect", "2"]) == 2
     capsys.readouterr()
     # an effect against the prediction is no effect to plan for (as plan.min_effect)

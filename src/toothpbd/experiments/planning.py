@@ -66,9 +66,11 @@ class Design:
     ``effect`` is the rate difference in the predicted direction: one arm, the
     rate beyond ``p0``; paired, the share of pairs going the predicted way minus
     the share going the other way (``opposite_rate``); unpaired, the treatment
-    rate beyond ``control_rate``. ``min_effect`` is the verdict's (two arms: supported
-    needs the effect's bound at or above it as well as the test's rejection; 0 for one
-    arm), which need not be the effect planned for.
+    rate beyond ``control_rate``. ``min_effect`` is the verdict's
+    (:func:`verdict_min_effect`; two arms: supported needs the effect's bound at or
+    above it as well as the test's rejection; 0 for one arm, and for the test alone),
+    which need not be the effect planned for. It has no default, so that a design made
+    by hand says whether its power is the verdict's or the test's.
     """
 
     test: str
@@ -78,7 +80,7 @@ class Design:
     p0: float | None
     control_rate: float | None
     opposite_rate: float | None
-    min_effect: float = 0.0
+    min_effect: float
 
     @property
     def paired(self) -> bool:
@@ -512,6 +514,8 @@ def format_plan(p: Plan) -> str:
     rates = ", ".join(f"{k} {v:.3g}" for k, v in d.rates().items())
     lines = [f"{p.hypothesis}: {d.test} test, prediction {d.prediction}, alpha {d.alpha:g}",
              f"  planned effect {d.effect:g} ({rates})",
+             *([f"  supported also needs the effect's upper bound >= min_effect "
+                f"{d.min_effect:g} (in the power too)"] if d.min_effect > 0 else []),
              "",
              f"  {'':38s}{unit:>16s}{'power':>9s}",
              f"  {'the hypothesis as written':38s}{p.trials:>16d}{p.power_at_trials:>9.3f}"]
@@ -533,6 +537,9 @@ def format_plan(p: Plan) -> str:
                   f"(90 % within {q.quantile90_trials_alternative:g}) with the effect, "
                   f"mean {q.expected_trials_null:.1f} "
                   f"(90 % within {q.quantile90_trials_null:g}) without"]
+        if d.min_effect > 0:
+            lines.append(f"    it tests no effect, not min_effect {d.min_effect:g}: at a stop "
+                         "for support, read the effect's upper bound that reproduce prints")
     return "\n".join(lines)
 
 
