@@ -386,9 +386,13 @@ def test_an_empty_topic_on_the_command_line_is_a_setting_error(tmp_path, capsys)
     assert "topics.pose" in err
 
 
-@pytest.mark.parametrize(("name", "reads"), [("94889e8036", "inf"), ("1e3", "1000.0")])
-def test_an_unquoted_demo_id_yaml_reads_as_a_float_is_named_with_the_quoting_it_needs(
-        tmp_path, name, reads):
+@pytest.mark.parametrize(("name", "reads", "kind"), [
+    ("94889e8036", "inf", "a number"), ("1e3", "1000.0", "a number"),
+    ("2024-05-01", "datetime.date(2024, 5, 1)", "a date"),
+    ("true", "True", "a boolean"), ("yes", "True", "a boolean"), ("off", "False", "a boolean"),
+])
+def test_an_unquoted_demo_id_yaml_reads_as_no_text_is_named_with_the_quoting_it_needs(
+        tmp_path, name, reads, kind):
     src = write_small(tmp_path / "ds")
     d = src.rename(src.parent / name)
     text = (d / "setup.yaml").read_text()
@@ -396,7 +400,8 @@ def test_an_unquoted_demo_id_yaml_reads_as_a_float_is_named_with_the_quoting_it_
     with pytest.raises(RecordingError) as info:
         validate_demo(d, CFG.validation, CFG.repair, TOPICS)
     [p] = [p for p in info.value.problems if p.column == "demo_id"]
-    assert f"got {reads}" in p.message and f'write demo_id: "{name}"' in p.message
+    assert f"got {reads}" in p.message
+    assert f'YAML reads an unquoted {name} as {kind}: write demo_id: "{name}"' in p.message
     (d / "setup.yaml").write_text(text.replace(f"demo_id: {src.name}", f'demo_id: "{name}"'))
     validate_demo(d, CFG.validation, CFG.repair, TOPICS)
 

@@ -14,6 +14,7 @@ problems of a demonstration at once.
 from __future__ import annotations
 
 import csv
+import datetime
 import json
 import math
 import re
@@ -231,11 +232,12 @@ def parse_setup(mapping: Any, file: str) -> tuple[Setup | None, list[Problem]]:
         return None, problems
 
     demo_id, jaw, tooth = mapping["demo_id"], mapping["jaw"], mapping["tooth"]
-    if not isinstance(demo_id, str | int) or str(demo_id) == "":
+    if isinstance(demo_id, bool) or not isinstance(demo_id, str | int) or str(demo_id) == "":
         name = Path(file).parent.name
-        # an unquoted 94889e8036 or 1e3 is a YAML 1.2 float (docs/recording-format.md)
-        hint = (f"; YAML reads an unquoted {name} as a number: write demo_id: \"{name}\""
-                if isinstance(demo_id, float) and _as_yaml_reads(name, demo_id) else "")
+        # an unquoted 94889e8036 or 1e3 is a YAML 1.2 float (docs/recording-format.md),
+        # 2024-05-01 a date, true/yes/on a boolean
+        hint = (f"; YAML reads an unquoted {name} as {_yaml_kind(demo_id)}: write "
+                f"demo_id: \"{name}\"" if _as_yaml_reads(name, demo_id) else "")
         bad("demo_id", f"expected a non-empty string, got {demo_id!r}{hint}")
     if jaw not in JAWS:
         bad("jaw", f"expected one of {list(JAWS)}, got {jaw!r}")
@@ -821,15 +823,24 @@ def demo_id_problems(setup: Setup | None, demo_dir: Path) -> list[Problem]:
 
 def _as_yaml_reads(text: str, value: Any) -> bool:
     """Whether ``text``, unquoted, is what the setup reader reads as the number ``value``
-    (``007`` as 7, ``1e3`` as 1000.0, ``94889e8036`` as inf) or as its text ``value``
+    (``007`` as 7, ``1e3`` as 1000.0, ``94889e8036`` as inf), the boolean or date
+    ``value`` (``yes`` as True, ``2024-05-01`` as a date), or as its text ``value``
     (``007`` as "7"): a ``demo_id`` that needs quotes."""
     read, problem = load_yaml_text(f"demo_id: {text}\n", "")
     if problem is not None or not isinstance(read, dict):
         return False
-    number = read.get("demo_id")
-    if not isinstance(number, int | float) or isinstance(number, bool) or str(number) == text:
+    got = read.get("demo_id")
+    if isinstance(got, bool | datetime.date):
+        return type(got) is type(value) and got == value
+    if not isinstance(got, int | float) or str(got) == text:
         return False
-    return number == value or str(number) == str(value)
+    return got == value or str(got) == str(value)
+
+
+def _yaml_kind(value: Any) -> str:
+    """What YAML read a bare word as, for a hint: a boolean, a date or a number."""
+    return ("a boolean" if isinstance(value, bool) else
+            "a date" if isinstance(value, datetime.date) else "a number")
 
 
 def load_demo(demo_dir: str | Path, topics: dict[str, str]
