@@ -240,6 +240,24 @@ def test_a_bag_without_its_metadata_is_named_as_such(tmp_path, storage):
         assert "ros2 bag reindex" in p.message
 
 
+@pytest.mark.parametrize("storage", [StoragePlugin.SQLITE3, StoragePlugin.MCAP])
+def test_a_bag_directory_without_its_metadata_is_named_as_such(tmp_path, storage):
+    """The same in the bag's own directory inside the demonstration: the directory is
+    named as a bag without its metadata.yaml, with the storage file it holds."""
+    _, d = _bag_demo(tmp_path, storage)
+    (d / "bag" / "metadata.yaml").unlink()
+    [storage_file] = [f.name for f in (d / "bag").iterdir()]
+    _, problems = load_demo(d, TOPICS)
+    by_code = {p.code: p for p in problems}
+    assert sorted(by_code) == ["missing_file", "unread_directory"], problems
+    assert by_code["unread_directory"].file == str(d / "bag")
+    assert storage_file in by_code["unread_directory"].message
+    assert "bag/" in by_code["missing_file"].message
+    for p in problems:
+        assert "directory of rosbag2 storage files without the bag's metadata.yaml" in p.message
+        assert "ros2 bag reindex" in p.message
+
+
 def test_a_second_format_or_bag_in_a_demonstration_is_named_as_such(tmp_path):
     demo, d = _bag_demo(tmp_path, StoragePlugin.SQLITE3)
     write_rosbag(d / "bag_retry", demo.pose, demo.wrench, StoragePlugin.MCAP)

@@ -644,6 +644,15 @@ BAG_STORAGE_SUFFIXES = (".db3", ".mcap")
 NO_BAG_METADATA = ("a rosbag2 storage file without the bag's metadata.yaml, through which a "
                    "bag is read: a recorder stopped before it wrote it? `ros2 bag reindex "
                    "<bag directory>` writes it again")
+NO_BAG_METADATA_DIR = ("a directory of rosbag2 storage files without the bag's metadata.yaml, "
+                       "through which a bag is read: a recorder stopped before it wrote it? "
+                       "`ros2 bag reindex <bag directory>` writes it again")
+
+
+def _storage_files(d: Path) -> list[str]:
+    """The names of the rosbag2 storage files (``.db3``, ``.mcap``) directly in ``d``."""
+    return [f.name for f in sorted(d.glob("*"))
+            if f.suffix.lower() in BAG_STORAGE_SUFFIXES and f.is_file()]
 
 
 def find_rosbag(demo_dir: Path) -> Path | None:
@@ -860,9 +869,11 @@ def load_demo(demo_dir: str | Path, topics: dict[str, str]
     fmt = detect_format(demo_dir)
     streams: dict[str, Stream | None] = {"pose": None, "wrench": None}
     if fmt is None:
-        storage = [f.name for f in sorted(demo_dir.glob("*"))
-                   if f.suffix.lower() in BAG_STORAGE_SUFFIXES]
-        hint = f" ({', '.join(storage)}: {NO_BAG_METADATA})" if storage else ""
+        storage = _storage_files(demo_dir)
+        held = [d for d in sorted(demo_dir.iterdir()) if d.is_dir() and _storage_files(d)]
+        hint = (f" ({', '.join(storage)}: {NO_BAG_METADATA})" if storage else
+                f" ({', '.join(f'{d.name}/' for d in held)}: {NO_BAG_METADATA_DIR})" if held
+                else "")
         problems.append(Problem(
             str(demo_dir), "missing_file",
             f"no pose/wrench files (Parquet or CSV) and no rosbag2 found{hint}"))
@@ -973,6 +984,8 @@ def _unread_reason(p: Path, fmt: str | None) -> str:
                 and fmt.startswith("rosbag2") else
                 f"a rosbag2 directory, but the demonstration is read as {fmt} (one format per "
                 "demonstration)")
+    if p.is_dir() and _storage_files(p):
+        return f"{NO_BAG_METADATA_DIR} ({', '.join(_storage_files(p))})"
     if p.is_dir():
         return "a directory inside a demonstration (only a rosbag2 directory is read)"
     stem, suffix = p.stem, p.suffix
