@@ -19,6 +19,7 @@ from toothpbd.data.recording import load_truth
 from toothpbd.errors import ConfigError, DatasetError
 from toothpbd.experiments.experiment import run_experiment
 from toothpbd.experiments.hypothesis import arm_policies
+from toothpbd.experiments.measures import MEASURE_FLOORS
 from toothpbd.experiments.params import ArmConfig, CriterionConfig, ThesisResultConfig
 from toothpbd.experiments.stats import INCONCLUSIVE, NOT_SUPPORTED, SUPPORTED
 from toothpbd.pipeline.reproduce import fce_run
@@ -78,6 +79,29 @@ def test_bad_hypotheses_are_rejected_naming_the_key(kw, key):
     with pytest.raises(ConfigError) as err:
         arm_policies(fce_run(_with(None, **kw), 1))
     assert err.value.key == key
+
+
+@pytest.mark.parametrize(("measure", "op", "threshold", "refused"), [
+    ("fz_residual_N", "<", 0.0, "no"), ("fz_residual_N", "<=", -3.0, "no"),
+    ("fz_residual_N", ">=", 0.0, "every"), ("side_asymmetry", ">", -0.1, "every"),
+    ("iterations_until_loose", "<", 1.0, "no"), ("iterations_until_loose", ">=", 1.0, "every"),
+    # at the floor itself: met by the teeth at it, or by those above it
+    ("fz_residual_N", "<=", 0.0, None), ("fz_residual_N", ">", 0.0, None),
+    ("iterations_until_loose", "<=", 1.0, None), ("iterations_until_loose", ">", 1.0, None),
+])
+def test_a_criterion_every_value_or_none_of_the_measure_meets_is_refused(
+        measure, op, threshold, refused):
+    """Every number measure is a ratio of slopes, a magnitude, a range or a count, and a
+    tooth loosens at its first primitive at the earliest: a threshold beyond that makes
+    the outcome the same for every trial, whatever the factor."""
+    run = fce_run(_with(None, criterion=CriterionConfig(measure, op, threshold)), 1)
+    if refused is None:
+        arm_policies(run)
+        return
+    with pytest.raises(ConfigError) as err:
+        arm_policies(run)
+    assert err.value.key == "hypothesis.criterion.threshold"
+    assert f"is met by {refused} trial" in str(err.value)
 
 
 def test_an_unquoted_yaml_boolean_for_a_word_says_why_it_is_one():
@@ -287,6 +311,10 @@ def test_teeth_that_came_out_or_broke_are_loosened_as_the_rig_says(
     assert (whole["iterations_until_loose"] <= whole["primitives"]).all()
     assert broke["iterations_until_loose"].isna().all()
     assert broke["met"].notna().all()                  # in the test, not left out
+    # the floors a criterion's threshold is checked against hold in these worlds too
+    for measure, floor in MEASURE_FLOORS.items():
+        measured = t[measure].dropna()
+        assert len(measured) and (measured >= floor).all(), (measure, measured.min())
 
 
 def test_loosened_is_the_rigs_own_loose():

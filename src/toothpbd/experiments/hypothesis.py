@@ -16,7 +16,13 @@ from typing import Any
 
 from toothpbd.errors import ConfigError
 from toothpbd.experiments.control_node import FZ_MODES
-from toothpbd.experiments.measures import BOOL_MEASURES, FLOAT_MEASURES, OBSERVATIONS, OPS
+from toothpbd.experiments.measures import (
+    BOOL_MEASURES,
+    FLOAT_MEASURES,
+    MEASURE_FLOORS,
+    OBSERVATIONS,
+    OPS,
+)
 from toothpbd.experiments.params import FcePolicyConfig, FceRun, HypothesisConfig, alpha_of
 from toothpbd.experiments.stats import TESTS, min_p_value
 from toothpbd.experiments.verdict import chosen_test, evaluate_thesis
@@ -180,6 +186,14 @@ def arm_policies(cfg: FceRun, reachable: bool = True) -> list[FcePolicyConfig]:
         if c.threshold is None or not math.isfinite(c.threshold):
             raise ConfigError("hypothesis.criterion.threshold", c.threshold,
                               f"{c.measure!r} needs a finite threshold")
+        floor = MEASURE_FLOORS[c.measure]
+        at_floor = c.threshold < floor or (c.threshold == floor and c.op in ("<", ">="))
+        if at_floor:
+            met = "every" if c.op in (">=", ">") else "no"
+            raise ConfigError("hypothesis.criterion.threshold", c.threshold,
+                              f"{c.measure!r} is never below {floor:g}, so "
+                              f"'{c.op} {c.threshold:g}' is met by {met} trial and the "
+                              "test could find no effect")
     else:
         raise ConfigError("hypothesis.criterion.measure", c.measure,
                           f"must be one of {list(BOOL_MEASURES + FLOAT_MEASURES)}")

@@ -43,6 +43,12 @@ BOOL_MEASURES = ("loosened", *OBSERVATIONS)
 FLOAT_MEASURES = ("slope_ratio", "iterations_until_loose", "fy_trend_ratio", "fy_trend_N",
                   "fz_trend_N", "fz_residual_N", "side_asymmetry", "primitives")
 
+#: the least value of each number measure: every one is a ratio of slopes, a range, a
+#: magnitude or a count (docs/fce.md), and a tooth loosens at its first primitive at the
+#: earliest; a criterion that no value, or every value, above it meets is refused
+MEASURE_FLOORS: dict[str, float] = {m: 0.0 for m in FLOAT_MEASURES} | {
+    "iterations_until_loose": 1.0}
+
 OPS: dict[str, Callable[[float, float], bool]] = {
     ">=": operator.ge, ">": operator.gt, "<=": operator.le, "<": operator.lt}
 
