@@ -94,7 +94,17 @@ def test_validate_rejects_what_the_transform_stage_rejects_in_its_analysis(
     good = write_small(tmp_path / "good")
     edit_setup(good, demo_id="demo_01")
     good.rename(tmp_path / "data/raw/mylab/demo_01")
-    assert run_stage("transform", tmp_path, "dataset=mylab", exclude[1]).returncode == 0
+    done = run_stage("transform", tmp_path, "dataset=mylab", exclude[1])
+    assert done.returncode == 0, done.stderr
+    # the excluded demonstration's rows are counted: those ingestion read out of it
+    metrics = json.loads((tmp_path / "metrics/transform.json").read_text())
+    rows = metrics["qc"]["demos"][demo.name]["rows_out"]
+    assert rows > 0 and metrics["analysis"]["totals"]["rows_excluded"] == rows
+    assert metrics["qc"]["totals"]["rows_out"] == rows + metrics["qc"]["demos"]["demo_01"][
+        "rows_out"]
+    flat = json.loads((tmp_path / "metrics/summary/transform.json").read_text())
+    assert flat["demos_excluded"] == 1 and flat["rows_excluded"] == rows
+    assert f"(1 excluded, their {rows} rows)" in done.stdout
     assert cli(["validate", str(tmp_path / "data/raw/mylab"), *exclude]) == EXIT_OK
     assert "leaves it out" in capsys.readouterr().out
 

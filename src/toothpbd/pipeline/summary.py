@@ -52,6 +52,7 @@ def transform_summary(m: dict[str, Any]) -> Flat:
         "dataset": m["dataset"],
         "demos": qc.get("demos"),
         "demos_excluded": totals["demos_excluded"],
+        "rows_excluded": totals["rows_excluded"],
         "pose_rows_read": qc.get("pose_rows_read"),
         "rows_dropped": sum(int(qc.get(k) or 0) for k in
                             ("rows_dropped_duplicate", "rows_dropped_unaligned")),

@@ -58,6 +58,9 @@ def transform(cfg: Any) -> dict[str, Any]:
             "totals": {
                 "demos_analysed": len(result.demos),
                 "demos_excluded": len(result.excluded),
+                # the aligned rows of the excluded demonstrations, in qc.totals.rows_out
+                "rows_excluded": sum(ingested.qc["demos"][d]["rows_out"]
+                                     for d in result.excluded),
                 "samples_trimmed": sum(q["samples_trimmed"] for q in result.qc.values()),
                 "samples_out": len(result.samples),
                 "primitives": len(result.primitives),
@@ -97,10 +100,11 @@ def transform(cfg: Any) -> dict[str, Any]:
         summary.write_summary(flat, tmp[files[5]])
         summary.write_series(summary.slope_series(summary.demo_slopes(result.primitives),
                                                   "tx_slope_Nm_per_rad"), tmp[files[6]])
-    LOG.info("transform: %s: %d demonstrations (%d excluded), %d samples out, %d rows "
+    LOG.info("transform: %s: %d demonstrations (%d excluded%s), %d samples out, %d rows "
              "dropped, %d samples trimmed, %d primitives, r(F_y, T_x) = %s -> %s/, "
              "%s, %d figures in %s/ (index %s)%s", c.dataset.name, flat["demos"],
              flat["demos_excluded"],
+             f", their {flat['rows_excluded']} rows" if flat["rows_excluded"] else "",
              flat["samples_out"], flat["rows_dropped"], flat["samples_trimmed"],
              flat["primitives"], flat["r_fy_tx"], out.processed_dir,
              paths.metrics(out, "transform"), len(written), plots,
