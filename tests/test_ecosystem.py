@@ -15,7 +15,7 @@ import yaml
 from hydra import compose, initialize_config_dir
 
 from conftest import REPO, default_config
-from toothpbd.config import register_configs
+from toothpbd.config import load_config, register_configs
 from toothpbd.errors import ConfigError
 from toothpbd.experiments.sweeps import collect_sweep
 from toothpbd.pipeline import paths
@@ -156,6 +156,41 @@ def test_a_name_that_is_not_the_file_name_is_an_error_naming_both():
     assert "h3_fz_crucial.yaml" in str(err.value) and "'h1_working_policy'" in str(err.value)
 
 
+def test_a_name_set_on_the_command_line_is_blamed_on_the_command_line():
+    c = default_config("hypothesis=h3_fz_crucial", "hypothesis.name=h1_working_policy")
+    with pytest.raises(ConfigError) as err:
+        check_hypothesis_file(c, "h3_fz_crucial",
+                              overrides=["hypothesis=h3_fz_crucial",
+                                         "hypothesis.name=h1_working_policy"])
+    assert "the command line sets it (hypothesis.name=h1_working_policy)" in str(err.value)
+    assert "names itself" not in str(err.value)
+
+
+@pytest.mark.parametrize(("override", "where"), [
+    (None, "{conf}/hypothesis/h_new.yaml, line {line}"),
+    ("hypothesis.arms.1.policy.fz_mode=nowhere",
+     "set on the command line: hypothesis.arms.1.policy.fz_mode=nowhere"),
+    ("hypothesis.arms=[{name: a, policy: {}}, {name: b, policy: {fz_mode: nowhere}}]",
+     "set on the command line: hypothesis.arms=["),
+])
+def test_a_refused_factor_names_the_file_and_line_or_the_override_that_gives_it(
+        tmp_path, override, where):
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf", conf)
+    text = (REPO / "conf/hypothesis/h3_fz_crucial.yaml").read_text()
+    text = text.replace("name: h3_fz_crucial", "name: h_new").replace(
+        "{fz_mode: none}", "{fz_mode: nowhere}")
+    text = text[:text.index("thesis:")] if "thesis:" in text else text
+    (conf / "hypothesis" / "h_new.yaml").write_text(text)
+    line = 1 + text.splitlines().index("    policy: {fz_mode: nowhere}")
+    overrides = ["hypothesis=h_new", *([override] if override else [])]
+    c = load_config(*overrides, conf_dir=conf)
+    with pytest.raises(ConfigError) as err:
+        check_hypothesis_file(c, "h_new", conf_dir=conf, overrides=overrides)
+    assert err.value.key == "hypothesis.arms[1].policy.fz_mode"
+    assert f"({where.format(conf=conf, line=line)}" in str(err.value), str(err.value)
+
+
 def test_a_copied_thesis_block_is_an_error_naming_both_files(tmp_path):
     conf = tmp_path / "conf"
     shutil.copytree(REPO / "conf" / "hypothesis", conf / "hypothesis")
@@ -177,7 +212,9 @@ def test_the_stage_refuses_a_hypothesis_named_after_another(tmp_path):
          "hypothesis.name=h1_working_policy"],
         cwd=tmp_path, capture_output=True, text=True, check=False)
     assert r.returncode == 1
-    assert "h3_fz_crucial.yaml" in r.stderr and "h1_working_policy" in r.stderr
+    # the command line gave the name, not the file: the error says so
+    assert "must equal its file's name 'h3_fz_crucial'" in r.stderr
+    assert "the command line sets it (hypothesis.name=h1_working_policy)" in r.stderr
     assert not (tmp_path / "data").exists() and not (tmp_path / "metrics").exists()
 
 

@@ -467,6 +467,49 @@ def _package(text: str) -> str | None:
     return None
 
 
+def key_line(path: Path, key: str, group: str) -> int | None:
+    """The line of ``path`` (a file of the config group ``group``, its content under the
+    group) that gives the dotted ``key`` (``hypothesis.arms[1].policy.fz_mod``), or of
+    the nearest enclosing key the file gives; None if it gives neither (or cannot be read:
+    its own check reports that)."""
+    if not key.startswith(f"{group}."):
+        return None
+    try:
+        node = yaml.compose(path.read_text(encoding="utf-8"), Loader=_UniqueKeyLoader)
+    except (OSError, UnicodeDecodeError, yaml.YAMLError, ConfigError):
+        return None
+    line = None
+    for part in re.findall(r"[^.\[\]]+|\[\d+\]", key[len(group) + 1:]):
+        if part.startswith("[") and isinstance(node, yaml.SequenceNode) \
+                and int(part[1:-1]) < len(node.value):
+            node = node.value[int(part[1:-1])]
+        elif isinstance(node, yaml.MappingNode):
+            match = [(k, v) for k, v in node.value if k.value == part]
+            if not match:
+                break
+            node = match[0][1]
+            line = match[0][0].start_mark.line + 1
+            continue
+        else:
+            break
+        line = node.start_mark.line + 1
+    return line
+
+
+def set_on_command_line(key: str, overrides: list[str] | tuple[str, ...] | None) -> str | None:
+    """The override of ``overrides`` that sets ``key`` or a key enclosing it
+    (``hypothesis.arms.1.policy.fz_mod=none`` for ``hypothesis.arms[1].policy.fz_mod``,
+    ``hypothesis.arms=[...]`` too; not ``hypothesis=h3``, which chooses the file), or None.
+    """
+    for ov in overrides or ():
+        name = ov.partition("=")[0].lstrip("+~")
+        dotted = re.sub(r"\[(\d+)\]", r".\1", key)
+        # a top-level name that encloses the key is a group's option (hypothesis=h3)
+        if name and (dotted == name or ("." in name and dotted.startswith(name + "."))):
+            return ov
+    return None
+
+
 def check_keys(path: Path, group: str) -> None:
     """Refuse what the YAML file ``path`` gives that its schema cannot take, naming the key
     with its file and line, where Hydra would name neither: a key the schema does not

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
 import re
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +15,7 @@ import yaml
 
 from toothpbd.config import CONF_DIR, Config, as_config, check_config
 from toothpbd.config.schema import PathsConfig
+from toothpbd.config.store import key_line, set_on_command_line
 from toothpbd.errors import ConfigError, RecordingError
 from toothpbd.experiments.experiment import run_experiment
 from toothpbd.experiments.hypothesis import arm_policies, mechanisms_of
@@ -82,8 +85,26 @@ def unwritten(exc: RecordingError, tmp: Path, raw: Path) -> RecordingError:
     return RecordingError(problems)
 
 
+@contextlib.contextmanager
+def _located(path: Path | None, overrides: list[str] | None) -> Iterator[None]:
+    """Add to a refusal of a ``hypothesis.*`` key where it was given: the override that
+    set it, or the line of the hypothesis file ``path`` (none if neither gives it)."""
+    try:
+        yield
+    except ConfigError as exc:
+        given = set_on_command_line(exc.key, overrides)
+        line = key_line(path, exc.key, "hypothesis") if path is not None and not given \
+            else None
+        if given is None and line is None:
+            raise
+        where = f"set on the command line: {given}" if given else f"{path}, line {line}"
+        raise ConfigError(exc.key, exc.value, f"{exc.reason} ({where})") from exc
+
+
 def check_hypothesis_file(c: Config, choice: str | None,
-                          conf_dir: str | Path = CONF_DIR) -> None:
+                          conf_dir: str | Path = CONF_DIR,
+                          overrides: list[str] | None = None, reachable: bool = False
+                          ) -> None:
     """Reject a hypothesis whose ``name`` is not its file's name (it would write over
     the outputs of the hypothesis it names), two arms the robot would run with the
     same policy (the factor set to its default in one, or to the same value in both: no
@@ -93,20 +114,31 @@ def check_hypothesis_file(c: Config, choice: str | None,
     to one hypothesis).
 
     ``choice`` is the ``hypothesis=`` option the configuration was composed with
-    (None outside Hydra: only the thesis block is checked).
+    (None outside Hydra: only the thesis block is checked). The hypothesis's own checks
+    (:func:`~toothpbd.experiments.hypothesis.arm_policies`, ``depends_on``) name the
+    file and line that give the refused key, or the command-line override of
+    ``overrides`` (by default the Hydra job's own, :func:`runtime.task_overrides`).
+    ``reachable``: as :func:`~toothpbd.experiments.hypothesis.arm_policies` takes it
+    (False for a plan, which answers how many trials a test needs).
     """
+    if overrides is None:
+        overrides = runtime.task_overrides()
     name = c.hypothesis.name
     if not re.fullmatch(r"[A-Za-z0-9_\-]+", name):
         raise ConfigError("hypothesis.name", name, "must be letters, digits, '_' or '-'")
     folder = Path(conf_dir) / "hypothesis"
     if choice is not None and name != choice:
+        given = set_on_command_line("hypothesis.name", overrides)
         raise ConfigError("hypothesis.name", name,
-                          f"must equal its file's name: {folder / (choice + '.yaml')} names "
-                          f"itself {name!r} (its outputs would go to those of {name!r}); "
-                          f"set `name: {choice}`")
-    mechanisms_of(c.hypothesis, c.rig)   # a near-miss rig key in depends_on is an error
+                          f"must equal its file's name {choice!r}: "
+                          + (f"the command line sets it ({given})" if given else
+                             f"{folder / (choice + '.yaml')} names itself {name!r}")
+                          + f" (its outputs would go to those of {name!r}); "
+                          + ("leave the override out" if given else f"set `name: {choice}`"))
+    with _located(folder / f"{choice}.yaml" if choice is not None else None, overrides):
+        mechanisms_of(c.hypothesis, c.rig)   # a near-miss rig key in depends_on is an error
+        policies = arm_policies(fce_run(c, 1), reachable=reachable)
     if c.fce.recordings is None and len(c.hypothesis.arms) == 2:
-        policies = arm_policies(fce_run(c, 1), reachable=False)
         if policies[0] == policies[1]:
             arms = [a.name for a in c.hypothesis.arms]
             raise ConfigError("hypothesis.arms", arms,
@@ -142,7 +174,7 @@ def reproduce(cfg: Any) -> dict[str, Any]:
     error naming both."""
     c = as_config(cfg)
     check_config(c, demonstrating=False)
-    check_hypothesis_file(c, runtime.config_choice("hypothesis"))
+    check_hypothesis_file(c, runtime.config_choice("hypothesis"), reachable=True)
     name = c.hypothesis.name
     p = paths.for_run(c.paths, c.dataset.name)
     check_provenance(p.models_dir, p, c.dataset.name, "the models",

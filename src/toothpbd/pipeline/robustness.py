@@ -106,7 +106,7 @@ def robustness(cfg: Any) -> list[Path]:
     naming both."""
     c = as_config(cfg)
     check_config(c, demonstrating=False)
-    check_hypothesis_file(c, runtime.config_choice("hypothesis"))
+    check_hypothesis_file(c, runtime.config_choice("hypothesis"), reachable=True)
     p = paths.for_run(c.paths, c.dataset.name)
     check_provenance(p.models_dir, p, c.dataset.name, "the models",
                      f"run learn_gmr dataset={c.dataset.name} first")
