@@ -159,7 +159,17 @@ def test_a_value_out_of_range_ends_the_sweep_in_one_message(tmp_path, values, sa
     assert r.returncode == 1
     assert says in r.stderr, r.stderr
     assert "Traceback" not in r.stderr, r.stderr
-    assert not list((tmp_path / "sweep").glob("*/metrics.json"))    # no job ran
+    assert not (tmp_path / "sweep").exists()     # no job ran, and no multirun.yaml is left
+    if values[0].startswith("rig."):
+        # a sweep directory that was there keeps what it held, without Hydra's record
+        (tmp_path / "sweep").mkdir()
+        (tmp_path / "sweep" / "notes.txt").write_text("kept")
+        r = subprocess.run(
+            [sys.executable, str(REPO / "stages" / "reproduce.py"), "-m", *BASE, *values,
+             f"hydra.sweep.dir={tmp_path / 'sweep'}"],
+            cwd=tmp_path, capture_output=True, text=True, check=False)
+        assert r.returncode == 1 and says in r.stderr
+        assert sorted(p.name for p in (tmp_path / "sweep").iterdir()) == ["notes.txt"]
 
 
 def _composed(compose, cfg, overrides):

@@ -44,6 +44,7 @@ import copy
 import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from hydra._internal.config_loader_impl import ConfigLoaderImpl
@@ -158,6 +159,27 @@ class ToothpbdSweeper(BasicSweeper):
             hydra_context = HydraContext(config_loader=ReusingConfigLoader.of(loader),
                                          callbacks=hydra_context.callbacks)
         super().setup(hydra_context=hydra_context, task_function=task_function, config=config)
+
+    def sweep(self, arguments: list[str]) -> Any:
+        """Hydra's sweep; a sweep refused before any job ran leaves no sweep directory
+        behind (Hydra writes its ``multirun.yaml`` before it checks the first batch)."""
+        assert self.config is not None
+        sweep_dir = Path(self.config.hydra.sweep.dir)
+        record = sweep_dir / "multirun.yaml"
+        before = {p.name for p in sweep_dir.iterdir()} if sweep_dir.is_dir() else None
+        kept = record.read_bytes() if record.is_file() else None
+        try:
+            return super().sweep(arguments)
+        except ConfigCompositionException:
+            if sweep_dir.is_dir() and {p.name for p in sweep_dir.iterdir()} <= (
+                    (before or set()) | {record.name}):      # no job started
+                if kept is not None:
+                    record.write_bytes(kept)      # the record of the sweep that was there
+                else:
+                    record.unlink(missing_ok=True)
+                if before is None:
+                    sweep_dir.rmdir()
+            raise
 
     def _is_group(self, override: Override) -> bool:
         return selects_option(self.hydra_context.config_loader, override)
