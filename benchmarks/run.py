@@ -479,6 +479,74 @@ def bench_parallel_ceiling(n: int = 6_000_000, tasks: int = 4) -> float:
     return ratio
 
 
+def bench_csv_reader(rows: int = 30_000, repeats: int = 5) -> None:
+    """A lab's wrench CSV of ``rows`` rows read by ``read_csv_stream`` (every check of
+    docs/recording-format.md) against the ``pandas.read_csv`` call it starts with, and its
+    scan for an empty cell (a row with fewer cells than the header reads as empty cells),
+    ``has_empty_cell``, against comparing the table's object array with ""."""
+    import numpy as np
+    import pandas as pd
+
+    from toothpbd.data.recording import STREAM_COLUMNS, has_empty_cell, read_csv_stream
+
+    cols = STREAM_COLUMNS["wrench"]
+    rng = np.random.default_rng(0)
+    frame = pd.DataFrame(rng.normal(size=(rows, len(cols))), columns=list(cols))
+    frame["t_s"] = np.arange(rows) / 500.0
+    path = Path(tempfile.mkdtemp()) / "wrench.csv"
+    try:
+        frame.to_csv(path, index=False)
+        ours, theirs, scan, whole = [], [], [], []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            stream, problems = read_csv_stream(path, "wrench")
+            ours.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            raw = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+            theirs.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            found = has_empty_cell(raw)
+            scan.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            found_whole = bool((raw.to_numpy() == "").any())
+            whole.append(time.perf_counter() - t0)
+        assert found is found_whole is False
+        assert stream is not None and not problems
+        assert np.array_equal(stream.data.to_numpy(), frame[list(cols)].to_numpy())
+    finally:
+        shutil.rmtree(path.parent)
+    print(f"CSV stream ({rows} rows, {len(cols)} columns): read_csv_stream {min(ours):.3f} s, "
+          f"its pandas.read_csv {min(theirs):.3f} s -> {min(ours) / min(theirs):.2f}x the "
+          f"parse alone; the scan for an empty cell {1e3 * min(scan):.1f} ms "
+          f"({100 * min(scan) / min(ours):.0f} % of the read), the whole table's object "
+          f"array compared with \"\" {1e3 * min(whole):.1f} ms -> "
+          f"{min(whole) / min(scan):.0f}x")
+
+
+def bench_boschloo(repeats: int = 50) -> None:
+    """Boschloo's one-sided p of one 20 + 20 table by ``scipy.stats.boschloo_exact``
+    against the verdict's (``stats.unpaired``), which keeps it per table: every job of a
+    sweep tests the thesis's counts again, and a robustness map's grid points repeat
+    outcomes."""
+    from scipy import stats as sps
+
+    from toothpbd.experiments.stats import unpaired
+
+    table = [[9, 2], [11, 18]]        # 9/20 against 2/20, columns treatment / control
+    t0 = time.perf_counter()
+    ref = [sps.boschloo_exact(table, alternative="greater").pvalue for _ in range(5)]
+    scipy_each = (time.perf_counter() - t0) / 5
+    unpaired(2, 20, 9, 20, "above", 0.05, 0.25, "boschloo")
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        r = unpaired(2, 20, 9, 20, "above", 0.05, 0.25, "boschloo")
+    ours_each = (time.perf_counter() - t0) / repeats
+    assert r.p_value == ref[0]
+    print(f"Boschloo's p of one 20 + 20 table: scipy {1e3 * scipy_each:.1f} ms a call, the "
+          f"verdict's whole test with the p kept per table {1e3 * ours_each:.2f} ms -> "
+          f"{scipy_each / ours_each:.0f}x (the same p, to the bit)")
+
+
 def bench_pipeline(full: bool = False) -> None:
     """A no-op `dvc repro` of this checkout (budget 3 s), when `make repro` has brought it
     up to date (`dvc status` clean; otherwise skipped, as a repro would run stages here);
@@ -541,6 +609,8 @@ def main() -> None:
     bench_simulate()
     bench_rig_step()
     bench_parallel_ceiling()
+    bench_csv_reader()
+    bench_boschloo()
     bench_fce()
     bench_fce_throughput()
     bench_sweep_check()

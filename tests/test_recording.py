@@ -17,6 +17,7 @@ from toothpbd.data.recording import (
     POSE_COLUMNS,
     WRENCH_COLUMNS,
     detect_format,
+    has_empty_cell,
     load_demo,
     parse_setup,
 )
@@ -567,3 +568,24 @@ def test_a_csv_header_is_named_as_the_file_writes_it(tmp_path, how):
         (p,) = mine
         assert p.code == "extra_column" and "1 column(s) without a name" in p.message
         assert "a ',' at the end of each line?" in p.message
+
+
+def test_the_empty_cell_scan_is_the_whole_tables_comparison(tmp_path):
+    """``has_empty_cell`` (column by column) against comparing the object array of the
+    whole text table with "", on CSVs read as the reader reads them: no empty cell, one
+    in the first or last row or column, a row with fewer cells, an all-empty column."""
+    rng = np.random.default_rng(3)
+    body = [[f"{v:.6f}" for v in row] for row in rng.normal(size=(50, 4))]
+    cases = {"none": body}
+    for name, (r, c) in {"first": (0, 0), "last": (49, 3), "middle": (17, 2)}.items():
+        cases[name] = [list(row) for row in body]
+        cases[name][r][c] = ""
+    cases["short row"] = [list(row) for row in body]
+    cases["short row"][20] = cases["short row"][20][:2]
+    cases["empty column"] = [[*row[:3], ""] for row in body]
+    for name, rows in cases.items():
+        path = tmp_path / f"{name}.csv"
+        path.write_text("a,b,c,d\n" + "".join(",".join(row) + "\n" for row in rows))
+        raw = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+        assert has_empty_cell(raw) == bool((raw.to_numpy() == "").any()) == (name != "none"), \
+            name
