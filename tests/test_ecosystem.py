@@ -191,6 +191,23 @@ def test_a_refused_factor_names_the_file_and_line_or_the_override_that_gives_it(
     assert f"({where.format(conf=conf, line=line)}" in str(err.value), str(err.value)
 
 
+def test_a_refusal_the_command_line_caused_is_not_blamed_on_the_file():
+    """An override inside the refused key (an arm's name, for "arm names must differ")
+    is named; a key the file does not give (the criterion's op, which a measure set on
+    the command line needs) gets no line of the file."""
+    for overrides, key, where in (
+            (["hypothesis.arms.1.name=with_fz"], "hypothesis.arms",
+             "(set on the command line: hypothesis.arms.1.name=with_fz)"),
+            (["hypothesis.criterion.measure=slope_ratio"], "hypothesis.criterion.op", None)):
+        c = default_config("hypothesis=h3_fz_crucial", *overrides)
+        with pytest.raises(ConfigError) as err:
+            check_hypothesis_file(c, "h3_fz_crucial",
+                                  overrides=["hypothesis=h3_fz_crucial", *overrides])
+        assert err.value.key == key
+        assert (where in str(err.value)) if where else "line" not in str(err.value), \
+            str(err.value)
+
+
 def test_a_copied_thesis_block_is_an_error_naming_both_files(tmp_path):
     conf = tmp_path / "conf"
     shutil.copytree(REPO / "conf" / "hypothesis", conf / "hypothesis")

@@ -19,7 +19,7 @@ from toothpbd.data.recording import load_truth
 from toothpbd.errors import ConfigError, DatasetError
 from toothpbd.experiments.experiment import run_experiment
 from toothpbd.experiments.hypothesis import arm_policies
-from toothpbd.experiments.measures import MEASURE_FLOORS
+from toothpbd.experiments.measures import MEASURE_FLOORS, STRICT_FLOORS
 from toothpbd.experiments.params import ArmConfig, CriterionConfig, ThesisResultConfig
 from toothpbd.experiments.stats import INCONCLUSIVE, NOT_SUPPORTED, SUPPORTED
 from toothpbd.pipeline.reproduce import fce_run
@@ -85,6 +85,8 @@ def test_bad_hypotheses_are_rejected_naming_the_key(kw, key):
     ("fz_residual_N", "<", 0.0, "no"), ("fz_residual_N", "<=", -3.0, "no"),
     ("fz_residual_N", ">=", 0.0, "every"), ("side_asymmetry", ">", -0.1, "every"),
     ("iterations_until_loose", "<", 1.0, "no"), ("iterations_until_loose", ">=", 1.0, "every"),
+    # the slope ratio never reaches 0: at it, too
+    ("slope_ratio", "<=", 0.0, "no"), ("slope_ratio", ">", 0.0, "every"),
     # at the floor itself: met by the teeth at it, or by those above it
     ("fz_residual_N", "<=", 0.0, None), ("fz_residual_N", ">", 0.0, None),
     ("iterations_until_loose", "<=", 1.0, None), ("iterations_until_loose", ">", 1.0, None),
@@ -315,6 +317,7 @@ def test_teeth_that_came_out_or_broke_are_loosened_as_the_rig_says(
     for measure, floor in MEASURE_FLOORS.items():
         measured = t[measure].dropna()
         assert len(measured) and (measured >= floor).all(), (measure, measured.min())
+        assert measure not in STRICT_FLOORS or (measured > floor).all()
 
 
 def test_loosened_is_the_rigs_own_loose():

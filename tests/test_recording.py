@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -257,6 +258,13 @@ def test_a_bag_directory_without_its_metadata_is_named_as_such(tmp_path, storage
     for p in problems:
         assert "directory of rosbag2 storage files without the bag's metadata.yaml" in p.message
         assert "ros2 bag reindex" in p.message
+    # beside Parquet files, it is a second format, which reindexing would not mend
+    demo = write_small(tmp_path / "pq")
+    shutil.copytree(d / "bag", demo / "bag")
+    _, problems = load_demo(demo, TOPICS)
+    [p] = [p for p in problems if p.file == str(demo / "bag")]
+    assert "read as parquet (one format per demonstration)" in p.message
+    assert "reindex" not in p.message
 
 
 def test_a_second_format_or_bag_in_a_demonstration_is_named_as_such(tmp_path):

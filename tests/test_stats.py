@@ -222,6 +222,9 @@ def test_boschloo_logs_nothing_on_the_root_logger(caplog):
     """scipy's shgo, which Boschloo's test runs, logs its bounds at INFO on the root logger;
     a stage under Hydra prints the root logger's INFO, so the verdict drops those records
     and leaves the root logger's other records, and its filters, as they were."""
+    from toothpbd.experiments.stats import _boschloo_p
+
+    _boschloo_p.cache_clear()         # scipy runs, not the p kept from another test
     with caplog.at_level(logging.INFO):
         r = unpaired(1, 6, 7, 9, "above", 0.05, 0.25, "boschloo")
         logging.getLogger().info("after the test")

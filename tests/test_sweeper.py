@@ -109,12 +109,18 @@ def test_a_value_out_of_its_range_stops_the_sweep_before_any_job_runs(sweepers, 
 
     ours, basic = sweepers
     assert _outcome(basic, batch) is None
+    ours.batches_checked = 0          # the first batch of a sweep, as sweep() starts it
     with pytest.raises(ConfigCompositionException) as info:
         ours.validate_batch_is_legal(batch)
     cause = info.value.__cause__
     assert isinstance(cause, ConfigError)
     assert cause.key == "rig.fz_damage_effect" and cause.value == 1.5
     assert "rig.fz_damage_effect=1.5" in str(info.value) and "before any job" in str(info.value)
+    # a later batch: the sweep's earlier jobs ran
+    ours.batches_checked = 1
+    with pytest.raises(ConfigCompositionException) as info:
+        ours.validate_batch_is_legal(batch)
+    assert "before this batch's jobs ran; the earlier batches' jobs did" in str(info.value)
     # the values each checked once, over the group options' configuration
     ours.validate_batch_is_legal(_jobs(*[0.3 + 0.01 * i for i in range(50)]))
 
@@ -153,13 +159,15 @@ def test_a_value_out_of_range_ends_the_sweep_in_one_message(tmp_path, values, sa
     not a traceback."""
     r = subprocess.run(
         [sys.executable, str(REPO / "stages" / "reproduce.py"), "-m", *BASE, *values,
-         f"hydra.sweep.dir={tmp_path / 'sweep'}"],
+         f"hydra.sweep.dir={tmp_path / 'multirun' / 'sweep'}"],
         cwd=tmp_path, capture_output=True, text=True, check=False,
         env={k: v for k, v in os.environ.items() if k != "HYDRA_FULL_ERROR"})
     assert r.returncode == 1
     assert says in r.stderr, r.stderr
     assert "Traceback" not in r.stderr, r.stderr
-    assert not (tmp_path / "sweep").exists()     # no job ran, and no multirun.yaml is left
+    assert "the sweep stopped before any job ran" in r.stderr
+    # no job ran, and neither multirun.yaml nor the directories Hydra made for it are left
+    assert not (tmp_path / "multirun").exists()
     if values[0].startswith("rig."):
         # a sweep directory that was there keeps what it held, without Hydra's record
         (tmp_path / "sweep").mkdir()

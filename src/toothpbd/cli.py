@@ -393,7 +393,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     cfg = _config(args)
     # the checks reproduce makes before any trial: a plan for a hypothesis it would refuse
     # would be a plan for nothing
-    check_hypothesis_file(cfg, args.hypothesis, overrides=args.override)
+    check_hypothesis_file(cfg, args.hypothesis, conf_dir(), overrides=args.override)
     run = fce_run(cfg, cfg.execution.n_jobs)
     h = cfg.hypothesis
     models = Path(for_run(cfg.paths, cfg.dataset.name).models_dir)

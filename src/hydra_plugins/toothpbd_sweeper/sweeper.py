@@ -40,6 +40,7 @@ compares the two). Any other job is composed in full.
 
 # no `from __future__ import annotations`: dataclasses would look the module up in
 # sys.modules, where Hydra's plugin scan does not put it
+import contextlib
 import copy
 import dataclasses
 from collections.abc import Sequence
@@ -121,18 +122,19 @@ def check_ranges(cfg: Any) -> None:
     arm_policies(fce_run(cfg, 1))
 
 
-def check_job(overrides: Sequence[str], cfg: Any) -> None:
+def check_job(overrides: Sequence[str], cfg: Any, first_batch: bool = True) -> None:
     """:func:`check_ranges` of the job ``overrides``; a refusal is Hydra's compact error
     (its message, no traceback), naming the key, the value and the job, the project's
-    error its cause."""
+    error its cause. ``first_batch``: no job of the sweep has run yet."""
     from toothpbd.errors import ToothpbdError
 
     try:
         check_ranges(cfg)
     except ToothpbdError as exc:
+        stopped = ("before any job ran" if first_batch else
+                   "before this batch's jobs ran; the earlier batches' jobs did")
         raise ConfigCompositionException(
-            f"{exc} (in the job {' '.join(overrides)}; the sweep stopped before any job "
-            "ran)") from exc
+            f"{exc} (in the job {' '.join(overrides)}; the sweep stopped {stopped})") from exc
 
 
 @dataclass
@@ -160,25 +162,29 @@ class ToothpbdSweeper(BasicSweeper):
                                          callbacks=hydra_context.callbacks)
         super().setup(hydra_context=hydra_context, task_function=task_function, config=config)
 
+    batches_checked: int = 0   # batches of the current sweep that passed the check
+
     def sweep(self, arguments: list[str]) -> Any:
         """Hydra's sweep; a sweep refused before any job ran leaves no sweep directory
-        behind (Hydra writes its ``multirun.yaml`` before it checks the first batch)."""
+        behind (Hydra writes its ``multirun.yaml``, and the directories above it, before
+        it checks the first batch), and a sweep directory that was there as it was."""
         assert self.config is not None
-        sweep_dir = Path(self.config.hydra.sweep.dir)
+        sweep_dir = Path(self.config.hydra.sweep.dir).absolute()
         record = sweep_dir / "multirun.yaml"
-        before = {p.name for p in sweep_dir.iterdir()} if sweep_dir.is_dir() else None
         kept = record.read_bytes() if record.is_file() else None
+        missing = [d for d in (sweep_dir, *sweep_dir.parents) if not d.exists()]
+        self.batches_checked = 0
         try:
             return super().sweep(arguments)
         except ConfigCompositionException:
-            if sweep_dir.is_dir() and {p.name for p in sweep_dir.iterdir()} <= (
-                    (before or set()) | {record.name}):      # no job started
+            if self.batches_checked == 0:     # refused in the first batch: no job ran
                 if kept is not None:
                     record.write_bytes(kept)      # the record of the sweep that was there
                 else:
                     record.unlink(missing_ok=True)
-                if before is None:
-                    sweep_dir.rmdir()
+                for d in missing:             # innermost first
+                    with contextlib.suppress(OSError):
+                        d.rmdir()
             raise
 
     def _is_group(self, override: Override) -> bool:
@@ -199,12 +205,13 @@ class ToothpbdSweeper(BasicSweeper):
         typed: dict[tuple[str, ...], Any] = {}
         checked: set[tuple] = set()
         self.composed_jobs = 0
+        first = self.batches_checked == 0
         for overrides in batch:
             parsed = parser.parse_overrides(list(overrides))
             values = [o for o in parsed if not self._is_group(o)]
             groups = tuple(o.input_line for o in parsed if self._is_group(o))
             if not all(plain(o) for o in parsed) or any(o.is_hydra_override() for o in parsed):
-                check_job(overrides, typed_config(self._compose(overrides)))
+                check_job(overrides, typed_config(self._compose(overrides)), first)
                 continue
             if groups not in bases:
                 try:
@@ -215,7 +222,7 @@ class ToothpbdSweeper(BasicSweeper):
                                  else None)
             base = bases[groups]
             if base is None or not all(sets_a_leaf(base, o) for o in values):
-                check_job(overrides, typed_config(self._compose(overrides)))
+                check_job(overrides, typed_config(self._compose(overrides)), first)
                 continue
             ConfigLoaderImpl._apply_overrides_to_config(values, base)
             # the job's values, as the schema converted them, over the group options' own
@@ -223,4 +230,5 @@ class ToothpbdSweeper(BasicSweeper):
                         for o in values)
             if typed[groups] is not None and job not in checked:
                 checked.add(job)
-                check_job(overrides, with_values(typed[groups], job))
+                check_job(overrides, with_values(typed[groups], job), first)
+        self.batches_checked += 1

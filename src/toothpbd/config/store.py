@@ -469,9 +469,8 @@ def _package(text: str) -> str | None:
 
 def key_line(path: Path, key: str, group: str) -> int | None:
     """The line of ``path`` (a file of the config group ``group``, its content under the
-    group) that gives the dotted ``key`` (``hypothesis.arms[1].policy.fz_mod``), or of
-    the nearest enclosing key the file gives; None if it gives neither (or cannot be read:
-    its own check reports that)."""
+    group) that gives the dotted ``key`` (``hypothesis.arms[1].policy.fz_mod``); None if
+    the file does not give that key (or cannot be read: its own check reports that)."""
     if not key.startswith(f"{group}."):
         return None
     try:
@@ -486,26 +485,27 @@ def key_line(path: Path, key: str, group: str) -> int | None:
         elif isinstance(node, yaml.MappingNode):
             match = [(k, v) for k, v in node.value if k.value == part]
             if not match:
-                break
+                return None
             node = match[0][1]
             line = match[0][0].start_mark.line + 1
             continue
         else:
-            break
+            return None
         line = node.start_mark.line + 1
     return line
 
 
 def set_on_command_line(key: str, overrides: list[str] | tuple[str, ...] | None) -> str | None:
-    """The override of ``overrides`` that sets ``key`` or a key enclosing it
-    (``hypothesis.arms.1.policy.fz_mod=none`` for ``hypothesis.arms[1].policy.fz_mod``,
-    ``hypothesis.arms=[...]`` too; not ``hypothesis=h3``, which chooses the file), or None.
-    """
+    """The override of ``overrides`` that sets ``key``, a key enclosing it or one inside
+    it (``hypothesis.arms.1.policy.fz_mod=none`` for ``hypothesis.arms[1].policy.fz_mod``,
+    ``hypothesis.arms=[...]`` too, and ``hypothesis.arms.1.name=a`` for
+    ``hypothesis.arms``; not ``hypothesis=h3``, which chooses the file), or None."""
+    dotted = re.sub(r"\[(\d+)\]", r".\1", key)
     for ov in overrides or ():
         name = ov.partition("=")[0].lstrip("+~")
-        dotted = re.sub(r"\[(\d+)\]", r".\1", key)
         # a top-level name that encloses the key is a group's option (hypothesis=h3)
-        if name and (dotted == name or ("." in name and dotted.startswith(name + "."))):
+        if name and (dotted == name or ("." in name and dotted.startswith(name + "."))
+                     or name.startswith(dotted + ".")):
             return ov
     return None
 

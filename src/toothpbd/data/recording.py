@@ -877,7 +877,8 @@ def load_demo(demo_dir: str | Path, topics: dict[str, str]
     streams: dict[str, Stream | None] = {"pose": None, "wrench": None}
     if fmt is None:
         storage = _storage_files(demo_dir)
-        held = [d for d in sorted(demo_dir.iterdir()) if d.is_dir() and _storage_files(d)]
+        held = [d for d in sorted(demo_dir.iterdir())
+                if d.is_dir() and not d.name.startswith(".") and _storage_files(d)]
         hint = (f" ({', '.join(storage)}: {NO_BAG_METADATA})" if storage else
                 f" ({', '.join(f'{d.name}/' for d in held)}: {NO_BAG_METADATA_DIR})" if held
                 else "")
@@ -992,6 +993,9 @@ def _unread_reason(p: Path, fmt: str | None) -> str:
                 f"a rosbag2 directory, but the demonstration is read as {fmt} (one format per "
                 "demonstration)")
     if p.is_dir() and _storage_files(p):
+        if fmt in ("parquet", "csv"):
+            return (f"a directory of rosbag2 storage files, but the demonstration is read as "
+                    f"{fmt} (one format per demonstration)")
         return f"{NO_BAG_METADATA_DIR} ({', '.join(_storage_files(p))})"
     if p.is_dir():
         return "a directory inside a demonstration (only a rosbag2 directory is read)"

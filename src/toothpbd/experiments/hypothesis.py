@@ -22,6 +22,7 @@ from toothpbd.experiments.measures import (
     MEASURE_FLOORS,
     OBSERVATIONS,
     OPS,
+    STRICT_FLOORS,
 )
 from toothpbd.experiments.params import FcePolicyConfig, FceRun, HypothesisConfig, alpha_of
 from toothpbd.experiments.stats import TESTS, min_p_value
@@ -186,14 +187,13 @@ def arm_policies(cfg: FceRun, reachable: bool = True) -> list[FcePolicyConfig]:
         if c.threshold is None or not math.isfinite(c.threshold):
             raise ConfigError("hypothesis.criterion.threshold", c.threshold,
                               f"{c.measure!r} needs a finite threshold")
-        floor = MEASURE_FLOORS[c.measure]
-        at_floor = c.threshold < floor or (c.threshold == floor and c.op in ("<", ">="))
-        if at_floor:
+        floor, strict = MEASURE_FLOORS[c.measure], c.measure in STRICT_FLOORS
+        if c.threshold < floor or (c.threshold == floor and (strict or c.op in ("<", ">="))):
             met = "every" if c.op in (">=", ">") else "no"
             raise ConfigError("hypothesis.criterion.threshold", c.threshold,
-                              f"{c.measure!r} is never below {floor:g}, so "
-                              f"'{c.op} {c.threshold:g}' is met by {met} trial and the "
-                              "test could find no effect")
+                              f"{c.measure!r} is never {'at or ' if strict else ''}below "
+                              f"{floor:g}, so '{c.op} {c.threshold:g}' is met by {met} "
+                              "trial and the test could find no effect")
     else:
         raise ConfigError("hypothesis.criterion.measure", c.measure,
                           f"must be one of {list(BOOL_MEASURES + FLOAT_MEASURES)}")

@@ -48,6 +48,8 @@ FLOAT_MEASURES = ("slope_ratio", "iterations_until_loose", "fy_trend_ratio", "fy
 #: earliest; a criterion that no value, or every value, above it meets is refused
 MEASURE_FLOORS: dict[str, float] = {m: 0.0 for m in FLOAT_MEASURES} | {
     "iterations_until_loose": 1.0}
+#: the measures that never reach their floor: the slope ratio, a ratio of two slopes > 0
+STRICT_FLOORS = frozenset({"slope_ratio"})
 
 OPS: dict[str, Callable[[float, float], bool]] = {
     ">=": operator.ge, ">": operator.gt, "<=": operator.le, "<": operator.lt}

@@ -37,6 +37,7 @@ import contextlib
 import functools
 import logging
 import math
+import threading
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -141,17 +142,29 @@ def _not_shgo(record: logging.LogRecord) -> bool:
     return not record.pathname.endswith("_shgo.py")
 
 
+#: the threads inside :func:`_shgo_quiet`, under its lock
+_QUIET_LOCK = threading.Lock()
+_QUIET_DEPTH = [0]
+
+
 @contextlib.contextmanager
 def _shgo_quiet():
     """Drop what scipy's ``shgo`` (the optimiser of ``boschloo_exact``) logs on the root
     logger: its search bounds at INFO on every call, which a Hydra run, whose root
-    logger prints INFO, would print in the middle of a stage's or sweep's output."""
+    logger prints INFO, would print in the middle of a stage's or sweep's output. The
+    filter stays on the root logger while any thread is inside."""
     root = logging.getLogger()
-    root.addFilter(_not_shgo)
+    with _QUIET_LOCK:
+        if _QUIET_DEPTH[0] == 0:
+            root.addFilter(_not_shgo)
+        _QUIET_DEPTH[0] += 1
     try:
         yield
     finally:
-        root.removeFilter(_not_shgo)
+        with _QUIET_LOCK:
+            _QUIET_DEPTH[0] -= 1
+            if _QUIET_DEPTH[0] == 0:
+                root.removeFilter(_not_shgo)
 
 
 def wilson_limits(k, n: int, level: float) -> tuple[np.ndarray, np.ndarray]:

@@ -138,8 +138,8 @@ def check_hypothesis_file(c: Config, choice: str | None,
     with _located(folder / f"{choice}.yaml" if choice is not None else None, overrides):
         mechanisms_of(c.hypothesis, c.rig)   # a near-miss rig key in depends_on is an error
         policies = arm_policies(fce_run(c, 1), reachable=reachable)
-    if c.fce.recordings is None and len(c.hypothesis.arms) == 2:
-        if policies[0] == policies[1]:
+        if c.fce.recordings is None and len(c.hypothesis.arms) == 2 \
+                and policies[0] == policies[1]:
             arms = [a.name for a in c.hypothesis.arms]
             raise ConfigError("hypothesis.arms", arms,
                               f"the arms {arms[0]!r} and {arms[1]!r} run the same policy "
