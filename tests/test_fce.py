@@ -429,6 +429,30 @@ def test_without_an_fz_effect_the_continuous_effect_goes(tmp_path, models_dir):
     assert exp.metrics["verdict"] != SUPPORTED
 
 
+def test_an_effect_smaller_than_min_effect_is_not_supported_as_the_truth_says(
+        tmp_path, models_dir):
+    """H3 in a rig where F_z speeds up the tearing, but less than by default
+    (``rig.fz_damage_effect=0.15``, against 0.5; a world the rig was not tuned on), with
+    150 pairs: without F_z the teeth loosen less often, so p < α, in the measured trials
+    and in the rig's own "loose" alike; but by less than H3's ``min_effect``, whose upper
+    confidence bound is below it in both. The verdict is then not supported, and it is
+    the truth's verdict: p < α alone would have supported it."""
+    from toothpbd.experiments.verdict import evaluate
+
+    cfg = default_config("hypothesis=h3_fz_crucial", "hypothesis.trials=150",
+                         "rig.fz_damage_effect=0.15")
+    exp, raw = experiment(tmp_path, models_dir, "h3_fz_crucial",
+                          "rig.fz_damage_effect=0.15", trials=150)
+    h, alpha, m = cfg.hypothesis, exp.metrics["alpha"], exp.metrics["test"]
+    truth = exp.trials[exp.trials["measured"]].copy()
+    truth["met"] = [load_truth(raw, tid)["outcome"]["loose"] for tid in truth["trial_id"]]
+    t = evaluate(h, truth, alpha)
+    assert m["p_value"] < alpha and t.p_value < alpha
+    assert 0 < m["effect"] <= m["effect_bound"] < h.min_effect
+    assert 0 < t.effect <= t.effect_bound < h.min_effect
+    assert exp.metrics["verdict"] == t.verdict == NOT_SUPPORTED
+
+
 @pytest.mark.parametrize(("arm", "overrides", "verdict"), [
     ({}, (), SUPPORTED),
     ({}, ("rig.fz_fy_coupling=0.5",), SUPPORTED),        # F_z's share of F_y does not enter
