@@ -122,7 +122,7 @@ def check_ranges(cfg: Any) -> None:
     arm_policies(fce_run(cfg, 1))
 
 
-def check_job(overrides: Sequence[str], cfg: Any, first_batch: bool = True) -> None:
+def check_job(overrides: Sequence[str], cfg: Any, first_batch: bool) -> None:
     """:func:`check_ranges` of the job ``overrides``; a refusal is Hydra's compact error
     (its message, no traceback), naming the key, the value and the job, the project's
     error its cause. ``first_batch``: no job of the sweep has run yet."""

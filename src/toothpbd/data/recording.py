@@ -648,12 +648,12 @@ def read_csv_stream(path: str | Path, stream: str) -> tuple[Stream | None, list[
 
 #: the file name endings of rosbag2 storage files (sqlite3, mcap)
 BAG_STORAGE_SUFFIXES = (".db3", ".mcap")
-NO_BAG_METADATA = ("a rosbag2 storage file without the bag's metadata.yaml, through which a "
-                   "bag is read: a recorder stopped before it wrote it? `ros2 bag reindex "
-                   "<bag directory>` writes it again")
-NO_BAG_METADATA_DIR = ("a directory of rosbag2 storage files without the bag's metadata.yaml, "
-                       "through which a bag is read: a recorder stopped before it wrote it? "
-                       "`ros2 bag reindex <bag directory>` writes it again")
+#: why such storage files cannot be read, and how to mend them
+_BAG_METADATA_MISSING = ("without the bag's metadata.yaml, through which a bag is read: a "
+                         "recorder stopped before it wrote it? `ros2 bag reindex <bag "
+                         "directory>` writes it again")
+NO_BAG_METADATA = f"a rosbag2 storage file {_BAG_METADATA_MISSING}"
+NO_BAG_METADATA_DIR = f"a directory of rosbag2 storage files {_BAG_METADATA_MISSING}"
 
 
 def _storage_files(d: Path) -> list[str]:
