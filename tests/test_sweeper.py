@@ -232,3 +232,34 @@ def test_each_job_gets_the_configuration_hydra_composes_for_it(monkeypatch):
         handed.rig.fz_damage_effect = 0.9
         assert _composed(loader.load_sweep_config, cfg, job) == _composed(hydras, cfg, job)
         assert loader.load_sweep_config(cfg, job).rig.fz_damage_effect == 0.6
+
+
+def test_a_refused_hypothesis_value_names_its_files_line_unless_the_job_sets_it(tmp_path):
+    """The check before any job runs locates a refused hypothesis key as reproduce does:
+    the line of the hypothesis file that gives it; a key the job's overrides set is left
+    to check_job, which names the job."""
+    import shutil
+
+    from hydra_plugins.toothpbd_sweeper.sweeper import check_ranges
+    from toothpbd.config import load_config
+    from toothpbd.errors import ConfigError
+
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf", conf)
+    path = conf / "hypothesis" / "h_never.yaml"
+    text = (conf / "hypothesis" / "h3_fz_crucial.yaml").read_text()
+    text = text.replace("name: h3_fz_crucial", "name: h_never").replace(
+        "  measure: loosened", "  measure: slope_ratio\n  op: <=\n  threshold: 0.0")
+    text = text[:text.index("thesis:")]       # the thesis block belongs to H3
+    path.write_text(text)
+    line = 1 + text[:text.index("  threshold:")].count("\n")
+    job = ["hypothesis=h_never", "rig.fz_damage_effect=0.4"]
+    with pytest.raises(ConfigError) as err:
+        check_ranges(load_config(*job, conf_dir=conf), job, conf)
+    assert err.value.key == "hypothesis.criterion.threshold"
+    assert str(err.value).endswith(f"({path}, line {line})")
+    job = ["hypothesis=h_never", "hypothesis.criterion.threshold=-0.5"]
+    with pytest.raises(ConfigError) as err:
+        check_ranges(load_config(*job, conf_dir=conf), job, conf)
+    assert err.value.key == "hypothesis.criterion.threshold" and ", line " not in str(err.value)
+    assert "set on the command line" not in str(err.value)

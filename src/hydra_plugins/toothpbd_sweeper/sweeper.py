@@ -104,22 +104,40 @@ def with_values(cfg: Any, values: tuple[tuple[str, Any], ...]) -> Any:
     return cfg
 
 
-def check_ranges(cfg: Any) -> None:
+def hypothesis_file(cfg: Any, overrides: Sequence[str], conf_dir: str | Path | None = None
+                    ) -> Path | None:
+    """The hypothesis file of a job in ``conf_dir`` (the project's ``conf/`` by default):
+    the job's ``hypothesis=`` option, else the file named as the hypothesis is
+    (``reproduce`` refuses any other), if it exists."""
+    from toothpbd.config import CONF_DIR
+
+    chosen = [o.split("=", 1)[1] for o in overrides if o.startswith("hypothesis=")]
+    name = chosen[-1] if chosen else cfg.hypothesis.name
+    path = Path(CONF_DIR if conf_dir is None else conf_dir) / "hypothesis" / f"{name}.yaml"
+    return path if path.is_file() else None
+
+
+def check_ranges(cfg: Any, overrides: Sequence[str] = (),
+                 conf_dir: str | Path | None = None) -> None:
     """The project's range checks of a job's typed configuration (``check_config``; a
     world the robot runs in, whose demonstrator does not demonstrate) and the checks
     ``reproduce`` makes of its hypothesis before any trial (``arm_policies``: the arms'
     factors within the robot's and the rig's limits, the criterion, the test, enough
     trials), so that a value out of range (``rig.fz_damage_effect=1.5``,
     ``hypothesis.trials=0``) stops the sweep before any job runs, as a value of the
-    wrong type does; None: not checked here."""
+    wrong type does; None: not checked here. A refused hypothesis key that the job's
+    ``overrides`` do not set names the line of the hypothesis file that gives it
+    (:func:`hypothesis_file` in ``conf_dir``)."""
     if cfg is None:
         return
     from toothpbd.config.schema import check_config
     from toothpbd.experiments.hypothesis import arm_policies
-    from toothpbd.pipeline.reproduce import fce_run
+    from toothpbd.pipeline.reproduce import fce_run, located
 
-    check_config(cfg, demonstrating=False)
-    arm_policies(fce_run(cfg, 1))
+    with located(hypothesis_file(cfg, overrides, conf_dir), list(overrides),
+                 name_override=False):
+        check_config(cfg, demonstrating=False)
+        arm_policies(fce_run(cfg, 1))
 
 
 def check_job(overrides: Sequence[str], cfg: Any, first_batch: bool) -> None:
@@ -129,7 +147,7 @@ def check_job(overrides: Sequence[str], cfg: Any, first_batch: bool) -> None:
     from toothpbd.errors import ToothpbdError
 
     try:
-        check_ranges(cfg)
+        check_ranges(cfg, overrides)
     except ToothpbdError as exc:
         stopped = ("before any job ran" if first_batch else
                    "before this batch's jobs ran; the earlier batches' jobs did")

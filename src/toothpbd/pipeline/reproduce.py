@@ -86,16 +86,19 @@ def unwritten(exc: RecordingError, tmp: Path, raw: Path) -> RecordingError:
 
 
 @contextlib.contextmanager
-def _located(path: Path | None, overrides: list[str] | None) -> Iterator[None]:
+def located(path: Path | None, overrides: list[str] | None,
+            name_override: bool = True) -> Iterator[None]:
     """Add to a refusal of a ``hypothesis.*`` key where it was given: the override that
-    set it, or the line of the hypothesis file ``path`` (none if neither gives it)."""
+    set it, or the line of the hypothesis file ``path`` (none if neither gives it).
+    Without ``name_override`` a refusal of a key an override set is left as it is (the
+    caller names the overrides)."""
     try:
         yield
     except ConfigError as exc:
         given = set_on_command_line(exc.key, overrides)
         line = key_line(path, exc.key, "hypothesis") if path is not None and not given \
             else None
-        if given is None and line is None:
+        if (given is None or not name_override) and line is None:
             raise
         where = f"set on the command line: {given}" if given else f"{path}, line {line}"
         raise ConfigError(exc.key, exc.value, f"{exc.reason} ({where})") from exc
@@ -135,7 +138,7 @@ def check_hypothesis_file(c: Config, choice: str | None,
                              f"{folder / (choice + '.yaml')} names itself {name!r}")
                           + f" (its outputs would go to those of {name!r}); "
                           + ("leave the override out" if given else f"set `name: {choice}`"))
-    with _located(folder / f"{choice}.yaml" if choice is not None else None, overrides):
+    with located(folder / f"{choice}.yaml" if choice is not None else None, overrides):
         mechanisms_of(c.hypothesis, c.rig)   # a near-miss rig key in depends_on is an error
         policies = arm_policies(fce_run(c, 1), reachable=reachable)
         if c.fce.recordings is None and len(c.hypothesis.arms) == 2 \
