@@ -233,6 +233,26 @@ def test_boschloo_logs_nothing_on_the_root_logger(caplog):
     assert logging.getLogger().filters == []
 
 
+def test_boschloo_leaves_a_root_logger_without_handlers_unconfigured():
+    """Outside Hydra the root logger has no handlers, and ``logging.info`` (which shgo
+    calls) would give it one for the rest of the process (``basicConfig``): every later
+    warning would then be printed as ``WARNING:name:message``, and INFO records once a
+    level is lowered. The verdict's test leaves it without handlers; a warning logged
+    meanwhile still reaches stderr, through ``logging.lastResort``."""
+    import subprocess
+    import sys
+
+    code = ("import logging\n"
+            "from toothpbd.experiments.stats import unpaired\n"
+            "r = unpaired(1, 6, 7, 9, 'above', 0.05, 0.25, 'boschloo')\n"
+            "print(len(logging.getLogger().handlers), 0 < r.p_value < 1)\n"
+            "logging.getLogger('lab').warning('still printed')\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.split() == ["0", "True"]
+    assert out.stderr.strip() == "still printed"
+
+
 def test_false_support_rate_under_the_null_stays_within_alpha():
     """Calibration: data drawn with no effect are called supported at most α of the time."""
     rng = np.random.default_rng(0)

@@ -145,6 +145,8 @@ def _not_shgo(record: logging.LogRecord) -> bool:
 #: the threads inside :func:`_shgo_quiet`, under its lock
 _QUIET_LOCK = threading.Lock()
 _QUIET_DEPTH = [0]
+#: the handler :func:`_shgo_quiet` gave a root logger that had none, while it is inside
+_QUIET_HANDLER: list[logging.Handler | None] = [None]
 
 
 @contextlib.contextmanager
@@ -152,11 +154,19 @@ def _shgo_quiet():
     """Drop what scipy's ``shgo`` (the optimiser of ``boschloo_exact``) logs on the root
     logger: its search bounds at INFO on every call, which a Hydra run, whose root
     logger prints INFO, would print in the middle of a stage's or sweep's output. The
-    filter stays on the root logger while any thread is inside."""
+    filter stays on the root logger while any thread is inside.
+
+    A root logger without handlers (outside Hydra: ``toothpbd plan``, a script) is
+    given ``logging.lastResort`` meanwhile, the handler that prints its warnings
+    anyway: ``logging.info`` would otherwise configure the root logger for the rest of
+    the process (``logging.basicConfig``)."""
     root = logging.getLogger()
     with _QUIET_LOCK:
         if _QUIET_DEPTH[0] == 0:
             root.addFilter(_not_shgo)
+            if not root.handlers and logging.lastResort is not None:
+                root.addHandler(logging.lastResort)
+                _QUIET_HANDLER[0] = logging.lastResort
         _QUIET_DEPTH[0] += 1
     try:
         yield
@@ -165,6 +175,9 @@ def _shgo_quiet():
             _QUIET_DEPTH[0] -= 1
             if _QUIET_DEPTH[0] == 0:
                 root.removeFilter(_not_shgo)
+                if _QUIET_HANDLER[0] is not None:
+                    root.removeHandler(_QUIET_HANDLER[0])
+                    _QUIET_HANDLER[0] = None
 
 
 def wilson_limits(k, n: int, level: float) -> tuple[np.ndarray, np.ndarray]:
