@@ -542,3 +542,24 @@ def test_a_list_for_a_mapping_or_a_mapping_for_a_list_names_file_and_line(tmp_pa
     assert says.format(path=path) in str(info.value)
 
 
+
+
+def test_a_groups_file_is_the_first_file_source_that_holds_it(tmp_path):
+    """As Hydra's search path finds a config: the first file source holding
+    ``<group>/<option>.yaml``, past a package source and one without it."""
+    from toothpbd.config.store import option_file
+
+    for d in ("lab", "project"):
+        (tmp_path / d / "hypothesis").mkdir(parents=True)
+        (tmp_path / d / "hypothesis" / f"h_{d}.yaml").write_text("name: x\n")
+    (tmp_path / "project" / "hypothesis" / "h_lab.yaml").write_text("name: x\n")
+    sources = [{"path": "hydra.conf", "schema": "pkg", "provider": "hydra"},
+               {"path": str(tmp_path / "lab"), "schema": "file", "provider": "main"},
+               {"path": str(tmp_path / "project"), "schema": "file", "provider": "more"},
+               {"path": "", "schema": "structured", "provider": "schema"}]
+    assert option_file(sources, "hypothesis", "h_lab") == \
+        tmp_path / "lab" / "hypothesis" / "h_lab.yaml"
+    assert option_file(sources, "hypothesis", "h_project") == \
+        tmp_path / "project" / "hypothesis" / "h_project.yaml"
+    assert option_file(sources, "hypothesis", "h_none") is None
+    assert option_file(sources, "hypothesis", None) is None

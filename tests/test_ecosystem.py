@@ -191,13 +191,43 @@ def test_a_refused_factor_names_the_file_and_line_or_the_override_that_gives_it(
     assert f"({where.format(conf=conf, line=line)}" in str(err.value), str(err.value)
 
 
+def test_a_stage_run_from_a_labs_own_config_dir_names_its_hypothesis_file(tmp_path):
+    """Under Hydra the hypothesis file is the one the job was composed from (a lab's own
+    ``--config-dir``), not the project's file of that name."""
+    from hydra.core.hydra_config import HydraConfig
+
+    from toothpbd.config import sweep_context
+    from toothpbd.pipeline import runtime
+
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf", conf)
+    path = conf / "hypothesis" / "h3_fz_crucial.yaml"
+    text = path.read_text().replace("{fz_mode: none}", "{fz_mode: nowhere}")
+    path.write_text(text)
+    line = 1 + text.splitlines().index("    policy: {fz_mode: nowhere}")
+    with sweep_context("hypothesis=h3_fz_crucial", conf_dir=conf) as (cfg, _):
+        HydraConfig.instance().set_config(cfg)
+        try:
+            assert runtime.option_file("hypothesis") == path
+            with pytest.raises(ConfigError) as err:
+                check_hypothesis_file(load_config("hypothesis=h3_fz_crucial", conf_dir=conf),
+                                      "h3_fz_crucial", overrides=["hypothesis=h3_fz_crucial"])
+        finally:
+            HydraConfig.instance().cfg = None
+    assert f"({path}, line {line})" in str(err.value)
+    assert runtime.option_file("hypothesis") is None          # outside Hydra
+
+
 def test_a_refusal_the_command_line_caused_is_not_blamed_on_the_file():
     """An override inside the refused key (an arm's name, for "arm names must differ")
-    is named; a key the file does not give (the criterion's op, which a measure set on
-    the command line needs) gets no line of the file."""
+    is named, and so is a mapping given to the group that gives the key; a key the file
+    does not give (the criterion's op, which a measure set on the command line needs)
+    gets no line of the file."""
     for overrides, key, where in (
             (["hypothesis.arms.1.name=with_fz"], "hypothesis.arms",
              "(set on the command line: hypothesis.arms.1.name=with_fz)"),
+            (["hypothesis={min_effect: -3}"], "hypothesis.min_effect",
+             "(set on the command line: hypothesis={min_effect: -3})"),
             (["hypothesis.criterion.measure=slope_ratio"], "hypothesis.criterion.op", None)):
         c = default_config("hypothesis=h3_fz_crucial", *overrides)
         with pytest.raises(ConfigError) as err:

@@ -220,8 +220,9 @@ def test_boschloo_conditions_on_the_arm_sizes(k_c, n_c, k_t, n_t, prediction):
 
 def test_boschloo_logs_nothing_on_the_root_logger(caplog):
     """scipy's shgo, which Boschloo's test runs, logs its bounds at INFO on the root logger;
-    a stage under Hydra prints the root logger's INFO, so the verdict drops those records
-    and leaves the root logger's other records, and its filters, as they were."""
+    a stage under Hydra prints the root logger's INFO, so the verdict keeps shgo from
+    logging them and leaves the root logger's other records, its filters and shgo's
+    module as they were."""
     from toothpbd.experiments.stats import _boschloo_p
 
     _boschloo_p.cache_clear()         # scipy runs, not the p kept from another test
@@ -231,26 +232,34 @@ def test_boschloo_logs_nothing_on_the_root_logger(caplog):
     assert 0.0 < r.p_value < 1.0
     assert [rec.getMessage() for rec in caplog.records] == ["after the test"]
     assert logging.getLogger().filters == []
+    from scipy.optimize import _shgo
+    assert _shgo.logging is logging
 
 
 def test_boschloo_leaves_a_root_logger_without_handlers_unconfigured():
     """Outside Hydra the root logger has no handlers, and ``logging.info`` (which shgo
     calls) would give it one for the rest of the process (``basicConfig``): every later
-    warning would then be printed as ``WARNING:name:message``, and INFO records once a
-    level is lowered. The verdict's test leaves it without handlers; a warning logged
-    meanwhile still reaches stderr, through ``logging.lastResort``."""
+    warning would then be printed as ``WARNING:name:message``, and a lab's own
+    ``basicConfig`` would do nothing. The verdict's test leaves the root logger without
+    handlers, shgo's module its ``logging``; a warning logged meanwhile by another module
+    reaches stderr once, as it would have."""
     import subprocess
     import sys
 
     code = ("import logging\n"
-            "from toothpbd.experiments.stats import unpaired\n"
+            "from scipy.optimize import _shgo\n"
+            "from toothpbd.experiments.stats import _shgo_quiet, unpaired\n"
             "r = unpaired(1, 6, 7, 9, 'above', 0.05, 0.25, 'boschloo')\n"
-            "print(len(logging.getLogger().handlers), 0 < r.p_value < 1)\n"
-            "logging.getLogger('lab').warning('still printed')\n")
+            "print(len(logging.getLogger().handlers), 0 < r.p_value < 1,\n"
+            "      _shgo.logging is logging)\n"
+            "with _shgo_quiet():\n"
+            "    logging.getLogger('lab').warning('printed inside')\n"
+            "logging.getLogger('lab').warning('printed after')\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
-    assert out.stdout.split() == ["0", "True"]
-    assert out.stderr.strip() == "still printed"
+    assert out.stdout.split() == ["0", "True", "True"]
+    lines = out.stderr.splitlines()
+    assert lines.count("printed inside") == 1 and lines.count("printed after") == 1
 
 
 def test_false_support_rate_under_the_null_stays_within_alpha():

@@ -234,15 +234,34 @@ def test_each_job_gets_the_configuration_hydra_composes_for_it(monkeypatch):
         assert loader.load_sweep_config(cfg, job).rig.fz_damage_effect == 0.6
 
 
-def test_a_refused_hypothesis_value_names_its_files_line_unless_the_job_sets_it(tmp_path):
-    """The check before any job runs locates a refused hypothesis key as reproduce does:
-    the line of the hypothesis file that gives it; a key the job's overrides set is left
-    to check_job, which names the job."""
+def _refusal(sweeper, job) -> str:
+    from hydra.errors import ConfigCompositionException
+
+    sweeper.batches_checked = 0
+    with pytest.raises(ConfigCompositionException) as info:
+        sweeper.validate_batch_is_legal([job])
+    return str(info.value)
+
+
+def test_a_refused_hypothesis_value_names_its_files_line(sweepers):
+    """The check before any job runs locates a refused hypothesis value as reproduce does:
+    the robot's limit set by the job makes H6's second arm's buccal goal (0.9 rad)
+    unreachable; its file gives it, so the file's line is named, with the job."""
+    path = REPO / "conf" / "hypothesis" / "h6_large_goals_gum.yaml"
+    line = 1 + path.read_text()[:path.read_text().index("buccal_goal_rad: 0.9")].count("\n")
+    text = _refusal(sweepers[0], ["hypothesis=h6_large_goals_gum", "robot.max_angle_rad=0.8"])
+    assert "buccal_goal_rad" in text and "robot.max_angle_rad=0.8" in text
+    assert f"({path}, line {line}) (in the job hypothesis=h6_large_goals_gum " \
+        "robot.max_angle_rad=0.8; the sweep stopped before any job ran)" in text
+
+
+def test_a_refused_value_is_located_in_the_users_own_config_dir_unless_the_job_sets_it(
+        tmp_path):
+    """A sweep composed from a lab's own configuration directory names its hypothesis
+    file, not the project's; a key the job's overrides set is named by the job alone."""
     import shutil
 
-    from hydra_plugins.toothpbd_sweeper.sweeper import check_ranges
-    from toothpbd.config import load_config
-    from toothpbd.errors import ConfigError
+    from hydra_plugins.toothpbd_sweeper.sweeper import ToothpbdSweeper
 
     conf = tmp_path / "conf"
     shutil.copytree(REPO / "conf", conf)
@@ -250,16 +269,15 @@ def test_a_refused_hypothesis_value_names_its_files_line_unless_the_job_sets_it(
     text = (conf / "hypothesis" / "h3_fz_crucial.yaml").read_text()
     text = text.replace("name: h3_fz_crucial", "name: h_never").replace(
         "  measure: loosened", "  measure: slope_ratio\n  op: <=\n  threshold: 0.0")
-    text = text[:text.index("thesis:")]       # the thesis block belongs to H3
+    text = text[:text.index("\nthesis:") + 1]       # the thesis block belongs to H3
     path.write_text(text)
     line = 1 + text[:text.index("  threshold:")].count("\n")
-    job = ["hypothesis=h_never", "rig.fz_damage_effect=0.4"]
-    with pytest.raises(ConfigError) as err:
-        check_ranges(load_config(*job, conf_dir=conf), job, conf)
-    assert err.value.key == "hypothesis.criterion.threshold"
-    assert str(err.value).endswith(f"({path}, line {line})")
-    job = ["hypothesis=h_never", "hypothesis.criterion.threshold=-0.5"]
-    with pytest.raises(ConfigError) as err:
-        check_ranges(load_config(*job, conf_dir=conf), job, conf)
-    assert err.value.key == "hypothesis.criterion.threshold" and ", line " not in str(err.value)
-    assert "set on the command line" not in str(err.value)
+    with sweep_context("hypothesis=h_never", conf_dir=conf) as (cfg, context):
+        sweeper = ToothpbdSweeper(max_batch_size=None)
+        sweeper.setup(hydra_context=context, task_function=lambda c: None, config=cfg)
+        text = _refusal(sweeper, ["hypothesis=h_never", "rig.fz_damage_effect=0.4"])
+        assert "hypothesis.criterion.threshold" in text
+        assert f"({path}, line {line}) (in the job" in text
+        text = _refusal(sweeper, ["hypothesis=h_never", "hypothesis.criterion.threshold=-0.5"])
+        assert "hypothesis.criterion.threshold=-0.5" in text and ", line " not in text
+        assert "set on the command line" not in text

@@ -104,21 +104,23 @@ def with_values(cfg: Any, values: tuple[tuple[str, Any], ...]) -> Any:
     return cfg
 
 
-def hypothesis_file(cfg: Any, overrides: Sequence[str], conf_dir: str | Path | None = None
-                    ) -> Path | None:
-    """The hypothesis file of a job in ``conf_dir`` (the project's ``conf/`` by default):
-    the job's ``hypothesis=`` option, else the file named as the hypothesis is
-    (``reproduce`` refuses any other), if it exists."""
-    from toothpbd.config import CONF_DIR
+def hypothesis_file(composed: DictConfig | None) -> Path | None:
+    """The hypothesis file a job's configuration ``composed`` (with its ``hydra`` node) was
+    composed from: its ``hypothesis`` choice among its config sources."""
+    if composed is None:
+        return None
+    from toothpbd.config.store import option_file
 
-    chosen = [o.split("=", 1)[1] for o in overrides if o.startswith("hypothesis=")]
-    name = chosen[-1] if chosen else cfg.hypothesis.name
-    path = Path(CONF_DIR if conf_dir is None else conf_dir) / "hypothesis" / f"{name}.yaml"
-    return path if path.is_file() else None
+    runtime = OmegaConf.select(composed, "hydra.runtime")
+    if runtime is None:
+        return None
+    choice = runtime.get("choices", {}).get("hypothesis")
+    return option_file(runtime.get("config_sources"), "hypothesis",
+                       None if choice is None else str(choice))
 
 
 def check_ranges(cfg: Any, overrides: Sequence[str] = (),
-                 conf_dir: str | Path | None = None) -> None:
+                 hypothesis: Path | None = None) -> None:
     """The project's range checks of a job's typed configuration (``check_config``; a
     world the robot runs in, whose demonstrator does not demonstrate) and the checks
     ``reproduce`` makes of its hypothesis before any trial (``arm_policies``: the arms'
@@ -126,28 +128,29 @@ def check_ranges(cfg: Any, overrides: Sequence[str] = (),
     trials), so that a value out of range (``rig.fz_damage_effect=1.5``,
     ``hypothesis.trials=0``) stops the sweep before any job runs, as a value of the
     wrong type does; None: not checked here. A refused hypothesis key that the job's
-    ``overrides`` do not set names the line of the hypothesis file that gives it
-    (:func:`hypothesis_file` in ``conf_dir``)."""
+    ``overrides`` do not set names the line of the ``hypothesis`` file that gives it
+    (:func:`hypothesis_file`)."""
     if cfg is None:
         return
     from toothpbd.config.schema import check_config
     from toothpbd.experiments.hypothesis import arm_policies
     from toothpbd.pipeline.reproduce import fce_run, located
 
-    with located(hypothesis_file(cfg, overrides, conf_dir), list(overrides),
-                 name_override=False):
+    with located(hypothesis, list(overrides), cite_override=False):
         check_config(cfg, demonstrating=False)
         arm_policies(fce_run(cfg, 1))
 
 
-def check_job(overrides: Sequence[str], cfg: Any, first_batch: bool) -> None:
-    """:func:`check_ranges` of the job ``overrides``; a refusal is Hydra's compact error
-    (its message, no traceback), naming the key, the value and the job, the project's
-    error its cause. ``first_batch``: no job of the sweep has run yet."""
+def check_job(overrides: Sequence[str], cfg: Any, *, first_batch: bool,
+              hypothesis: Path | None) -> None:
+    """:func:`check_ranges` of the job ``overrides`` (``cfg`` typed, from the
+    ``hypothesis`` file); a refusal is Hydra's compact error (its message, no
+    traceback), naming the key, the value and the job, the project's error its cause.
+    ``first_batch``: no job of the sweep has run yet."""
     from toothpbd.errors import ToothpbdError
 
     try:
-        check_ranges(cfg, overrides)
+        check_ranges(cfg, overrides, hypothesis)
     except ToothpbdError as exc:
         stopped = ("before any job ran" if first_batch else
                    "before this batch's jobs ran; the earlier batches' jobs did")
@@ -215,6 +218,12 @@ class ToothpbdSweeper(BasicSweeper):
                                                   master_config=self.config,
                                                   sweep_overrides=list(overrides))
 
+    def _check_composed(self, overrides: Sequence[str], first_batch: bool) -> None:
+        """:func:`check_job` of the job ``overrides``, composed in full."""
+        composed = self._compose(overrides)
+        check_job(overrides, typed_config(composed), first_batch=first_batch,
+                  hypothesis=hypothesis_file(composed))
+
     def validate_batch_is_legal(self, batch: Sequence[Sequence[str]]) -> None:
         loader = self.hydra_context.config_loader
         assert isinstance(loader, ConfigLoaderImpl) and self.config is not None
@@ -229,7 +238,7 @@ class ToothpbdSweeper(BasicSweeper):
             values = [o for o in parsed if not self._is_group(o)]
             groups = tuple(o.input_line for o in parsed if self._is_group(o))
             if not all(plain(o) for o in parsed) or any(o.is_hydra_override() for o in parsed):
-                check_job(overrides, typed_config(self._compose(overrides)), first)
+                self._check_composed(overrides, first)
                 continue
             if groups not in bases:
                 try:
@@ -240,7 +249,7 @@ class ToothpbdSweeper(BasicSweeper):
                                  else None)
             base = bases[groups]
             if base is None or not all(sets_a_leaf(base, o) for o in values):
-                check_job(overrides, typed_config(self._compose(overrides)), first)
+                self._check_composed(overrides, first)
                 continue
             ConfigLoaderImpl._apply_overrides_to_config(values, base)
             # the job's values, as the schema converted them, over the group options' own
@@ -248,5 +257,6 @@ class ToothpbdSweeper(BasicSweeper):
                         for o in values)
             if typed[groups] is not None and job not in checked:
                 checked.add(job)
-                check_job(overrides, with_values(typed[groups], job), first)
+                check_job(overrides, with_values(typed[groups], job), first_batch=first,
+                          hypothesis=hypothesis_file(base))
         self.batches_checked += 1

@@ -499,14 +499,53 @@ def set_on_command_line(key: str, overrides: list[str] | tuple[str, ...] | None)
     """The override of ``overrides`` that sets ``key``, a key enclosing it or one inside
     it (``hypothesis.arms.1.policy.fz_mod=none`` for ``hypothesis.arms[1].policy.fz_mod``,
     ``hypothesis.arms=[...]`` too, and ``hypothesis.arms.1.name=a`` for
-    ``hypothesis.arms``; not ``hypothesis=h3``, which chooses the file), or None."""
+    ``hypothesis.arms``; not ``hypothesis=h3``, which chooses the file, but
+    ``hypothesis={min_effect: 0.3}``, a mapping given to the group, for the keys it
+    gives), or None."""
     dotted = re.sub(r"\[(\d+)\]", r".\1", key)
     for ov in overrides or ():
-        name = ov.partition("=")[0].lstrip("+~")
+        name, _, value = ov.partition("=")
+        name = name.lstrip("+~")
         # a top-level name that encloses the key is a group's option (hypothesis=h3)
         if name and (dotted == name or ("." in name and dotted.startswith(name + "."))
                      or name.startswith(dotted + ".")):
             return ov
+        if name and "." not in name and dotted.startswith(name + ".") \
+                and value.lstrip().startswith("{") \
+                and _mapping_gives(value, dotted[len(name) + 1:]):
+            return ov
+    return None
+
+
+def _mapping_gives(text: str, dotted: str) -> bool:
+    """Whether the mapping of an override's value ``text`` (``{min_effect: 0.3}``) gives
+    the key ``dotted`` within it, or one enclosing it; True if it cannot be read here
+    (the command line is then the likelier source than the file)."""
+    try:
+        node: Any = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return True
+    for part in dotted.split("."):
+        if isinstance(node, dict) and part in node:
+            node = node[part]
+        elif isinstance(node, list) and part.isdigit() and int(part) < len(node):
+            node = node[int(part)]
+        else:
+            return not isinstance(node, dict | list)   # a value given where the key is
+    return True
+
+
+def option_file(sources: Any, group: str, option: str | None) -> Path | None:
+    """The file ``<group>/<option>.yaml`` that Hydra composed from its config ``sources``
+    (``hydra.runtime.config_sources``: the first file source, in the search path's order,
+    that holds it), or None (no option, or a package or structured source)."""
+    if not option:
+        return None
+    for source in sources or ():
+        if source.get("schema") == "file":
+            path = Path(source["path"]) / group / f"{option}.yaml"
+            if path.is_file():
+                return path
     return None
 
 

@@ -39,6 +39,7 @@ import logging
 import math
 import threading
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 from scipy import special, stats
@@ -138,35 +139,46 @@ def _boschloo_p(table: tuple[tuple[int, int], tuple[int, int]], alternative: str
         return float(stats.boschloo_exact(np.array(table), alternative=alternative).pvalue)
 
 
-def _not_shgo(record: logging.LogRecord) -> bool:
-    return not record.pathname.endswith("_shgo.py")
+class _ShgoLogging:
+    """What scipy's ``shgo`` sees as its ``logging`` module while a Boschloo p is
+    computed: the module itself, but ``info`` and ``debug`` log nothing."""
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(logging, name)
+
+    @staticmethod
+    def info(*args: Any, **kwargs: Any) -> None:
+        return None
+
+    debug = info
 
 
-#: the threads inside :func:`_shgo_quiet`, under its lock
+#: the threads inside :func:`_shgo_quiet`, under its lock, and shgo's module
 _QUIET_LOCK = threading.Lock()
 _QUIET_DEPTH = [0]
-#: the handler :func:`_shgo_quiet` gave a root logger that had none, while it is inside
-_QUIET_HANDLER: list[logging.Handler | None] = [None]
+try:
+    from scipy.optimize import _shgo as _SHGO_MODULE
+except ImportError:                     # scipy moved it: its records are logged
+    _SHGO_MODULE = None
 
 
 @contextlib.contextmanager
 def _shgo_quiet():
-    """Drop what scipy's ``shgo`` (the optimiser of ``boschloo_exact``) logs on the root
-    logger: its search bounds at INFO on every call, which a Hydra run, whose root
-    logger prints INFO, would print in the middle of a stage's or sweep's output. The
-    filter stays on the root logger while any thread is inside.
-
-    A root logger without handlers (outside Hydra: ``toothpbd plan``, a script) is
-    given ``logging.lastResort`` meanwhile, the handler that prints its warnings
-    anyway: ``logging.info`` would otherwise configure the root logger for the rest of
-    the process (``logging.basicConfig``)."""
-    root = logging.getLogger()
+    """Keep scipy's ``shgo`` (the optimiser of ``boschloo_exact``) from logging its search
+    bounds at INFO on every call, through the module-level ``logging.info``: a Hydra run,
+    whose root logger prints INFO, would print them in the middle of a stage's or
+    sweep's output, and outside Hydra (``toothpbd plan``, a script) ``logging.info``
+    would configure a root logger without handlers for the rest of the process
+    (``logging.basicConfig``). While any thread is inside, shgo's module name
+    ``logging`` is :class:`_ShgoLogging`; the root logger, its handlers and filters, and
+    every other module's logging are left as they are; shgo's warnings are still
+    logged."""
+    if _SHGO_MODULE is None:
+        yield
+        return
     with _QUIET_LOCK:
         if _QUIET_DEPTH[0] == 0:
-            root.addFilter(_not_shgo)
-            if not root.handlers and logging.lastResort is not None:
-                root.addHandler(logging.lastResort)
-                _QUIET_HANDLER[0] = logging.lastResort
+            _SHGO_MODULE.logging = _ShgoLogging()
         _QUIET_DEPTH[0] += 1
     try:
         yield
@@ -174,10 +186,7 @@ def _shgo_quiet():
         with _QUIET_LOCK:
             _QUIET_DEPTH[0] -= 1
             if _QUIET_DEPTH[0] == 0:
-                root.removeFilter(_not_shgo)
-                if _QUIET_HANDLER[0] is not None:
-                    root.removeHandler(_QUIET_HANDLER[0])
-                    _QUIET_HANDLER[0] = None
+                _SHGO_MODULE.logging = logging
 
 
 def wilson_limits(k, n: int, level: float) -> tuple[np.ndarray, np.ndarray]:

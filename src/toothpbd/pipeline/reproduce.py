@@ -87,10 +87,10 @@ def unwritten(exc: RecordingError, tmp: Path, raw: Path) -> RecordingError:
 
 @contextlib.contextmanager
 def located(path: Path | None, overrides: list[str] | None,
-            name_override: bool = True) -> Iterator[None]:
+            cite_override: bool = True) -> Iterator[None]:
     """Add to a refusal of a ``hypothesis.*`` key where it was given: the override that
     set it, or the line of the hypothesis file ``path`` (none if neither gives it).
-    Without ``name_override`` a refusal of a key an override set is left as it is (the
+    Without ``cite_override`` a refusal of a key an override set is left as it is (the
     caller names the overrides)."""
     try:
         yield
@@ -98,14 +98,14 @@ def located(path: Path | None, overrides: list[str] | None,
         given = set_on_command_line(exc.key, overrides)
         line = key_line(path, exc.key, "hypothesis") if path is not None and not given \
             else None
-        if (given is None or not name_override) and line is None:
+        if (given is None or not cite_override) and line is None:
             raise
         where = f"set on the command line: {given}" if given else f"{path}, line {line}"
         raise ConfigError(exc.key, exc.value, f"{exc.reason} ({where})") from exc
 
 
 def check_hypothesis_file(c: Config, choice: str | None,
-                          conf_dir: str | Path = CONF_DIR,
+                          conf_dir: str | Path | None = None,
                           overrides: list[str] | None = None, reachable: bool = False
                           ) -> None:
     """Reject a hypothesis whose ``name`` is not its file's name (it would write over
@@ -120,7 +120,9 @@ def check_hypothesis_file(c: Config, choice: str | None,
     (None outside Hydra: only the thesis block is checked). The hypothesis's own checks
     (:func:`~toothpbd.experiments.hypothesis.arm_policies`, ``depends_on``) name the
     file and line that give the refused key, or the command-line override of
-    ``overrides`` (by default the Hydra job's own, :func:`runtime.task_overrides`).
+    ``overrides`` (by default the Hydra job's own, :func:`runtime.task_overrides`). The
+    hypothesis files are those of ``conf_dir``; by default the directory Hydra composed
+    the job's file from (a user's own ``--config-dir`` too), else the project's.
     ``reachable``: as :func:`~toothpbd.experiments.hypothesis.arm_policies` takes it
     (False for a plan, which answers how many trials a test needs).
     """
@@ -129,7 +131,9 @@ def check_hypothesis_file(c: Config, choice: str | None,
     name = c.hypothesis.name
     if not re.fullmatch(r"[A-Za-z0-9_\-]+", name):
         raise ConfigError("hypothesis.name", name, "must be letters, digits, '_' or '-'")
-    folder = Path(conf_dir) / "hypothesis"
+    composed = runtime.option_file("hypothesis") if conf_dir is None else None
+    folder = composed.parent if composed is not None else \
+        Path(CONF_DIR if conf_dir is None else conf_dir) / "hypothesis"
     if choice is not None and name != choice:
         given = set_on_command_line("hypothesis.name", overrides)
         raise ConfigError("hypothesis.name", name,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 
@@ -37,3 +39,15 @@ def config_choice(group: str) -> str | None:
         return None
     value = HydraConfig.get().runtime.choices.get(group)
     return None if value is None else str(value)
+
+
+def option_file(group: str) -> Path | None:
+    """The file of config group ``group`` this Hydra job was composed with, among its
+    config sources (:func:`toothpbd.config.store.option_file`; a user's own
+    ``--config-dir`` or search path too), or None outside Hydra."""
+    if not HydraConfig.initialized():
+        return None
+    from toothpbd.config.store import option_file as find
+
+    runtime = HydraConfig.get().runtime
+    return find(runtime.config_sources, group, config_choice(group))
