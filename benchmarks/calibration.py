@@ -176,9 +176,8 @@ def main(argv: list[str] | None = None) -> int:
     loose = result["detail"].get("loose_threshold")
     if loose:
         print(f"  criteria on loosened, the verdict holding with the loose ratio moved by "
-              f"±{loose['margin']:g} (fce.loose_margin): " + ", ".join(
-                  f"{k.replace('_', ' ')} {v['k']}/{v['n']}" for k, v in loose.items()
-                  if k != "margin"))
+              f"±{result['detail']['loose_margin']:g} (fce.loose_margin): " + ", ".join(
+                  f"{k.replace('_', ' ')} {v['k']}/{v['n']}" for k, v in loose.items()))
     print(f"  wrote {args.out / 'calibration.json'} and {args.out / 'calibration_worlds.csv'}")
     return 0
 
@@ -194,10 +193,8 @@ def _write(rows: list[dict], planned: int, families: list[dict], overrides: list
         raise ConfigError("calibration.null_designs", names,
                           "the hypotheses calibrated together must share one alpha, not "
                           + ", ".join(f"{n}: {hyp[n][2]}" for n in names))
-    result = cal.summarize(table, alphas.pop(), c.level)
-    if "loose_threshold" in result["detail"]:
-        # the margin the loose ratio was moved by, as the FCEs of the worlds ran it
-        result["detail"]["loose_threshold"]["margin"] = cfg.fce.loose_margin
+    # the margin the loose ratio was moved by: the FCEs of the worlds ran with cfg's
+    result = cal.summarize(table, alphas.pop(), c.level, cfg.fce.loose_margin)
     # how the run executes (processes) and where the models lie change no result, so
     # neither is part of the hashed record; the models are, by content
     config = {"calibration": dataclasses.asdict(c),

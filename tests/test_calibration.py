@@ -274,7 +274,9 @@ def test_the_summary_counts_the_loose_verdicts_that_hold_within_the_margin():
     table = _table([True, True, False, False, False, True], [True, True, False, True])
     table["loose_threshold_holds"] = [False, True, True, None, True, None,
                                       True, False, False, None]
-    loose = cal.summarize(table, 0.05, 0.95)["detail"]["loose_threshold"]
+    detail = cal.summarize(table, 0.05, 0.95, loose_margin=0.02)["detail"]
+    loose = detail["loose_threshold"]
+    assert detail["loose_margin"] == 0.02
     assert (loose["null"]["k"], loose["null"]["n"]) == (3, 4)
     assert (loose["null_supported"]["k"], loose["null_supported"]["n"]) == (1, 2)
     assert (loose["effect"]["k"], loose["effect"]["n"]) == (1, 3)
@@ -283,7 +285,8 @@ def test_the_summary_counts_the_loose_verdicts_that_hold_within_the_margin():
     assert (loose["null"]["ci_low"], loose["null"]["ci_high"]) == (ci.low, ci.high)
     # no world of a criterion on loosened: no such detail
     table["loose_threshold_holds"] = None
-    assert "loose_threshold" not in cal.summarize(table, 0.05, 0.95)["detail"]
+    detail = cal.summarize(table, 0.05, 0.95, loose_margin=0.02)["detail"]
+    assert "loose_threshold" not in detail and "loose_margin" not in detail
 
 
 def test_worlds_are_spread_over_the_cells_with_their_own_seeds():

@@ -394,14 +394,14 @@ def test_the_verdict_with_the_loose_ratio_moved_by_its_margin():
     assert loose_sensitivity(other, t, 0.05, 0.35, 0.02) is None
 
 
-def _truth_verdict(exp, raw, h):
-    """The verdict the same test gives on what really happened to the teeth: "loosened"
-    replaced by the rig's own "loose" of each trial's truth sidecar."""
+def _truth_result(exp, raw, h):
+    """The same test on what really happened to the teeth: "loosened" replaced by the
+    rig's own "loose" of each trial's truth sidecar."""
     from toothpbd.experiments.verdict import evaluate
 
     t = exp.trials[exp.trials["measured"]].copy()
     t["met"] = [load_truth(raw, tid)["outcome"]["loose"] for tid in t["trial_id"]]
-    return evaluate(h, t, exp.metrics["alpha"]).verdict
+    return evaluate(h, t, exp.metrics["alpha"])
 
 
 @pytest.mark.parametrize("hypothesis", ["h3_fz_crucial", "h7_pig_fz_crucial"])
@@ -413,7 +413,7 @@ def test_the_loosening_verdicts_are_those_of_the_rigs_truth(tmp_path, models_dir
     slope ratio (paired Wilcoxon, Hodges–Lehmann) goes the predicted way."""
     cfg = default_config(f"hypothesis={hypothesis}")
     exp, raw = experiment(tmp_path, models_dir, hypothesis, trials=20)
-    assert exp.metrics["verdict"] == _truth_verdict(exp, raw, cfg.hypothesis)
+    assert exp.metrics["verdict"] == _truth_result(exp, raw, cfg.hypothesis).verdict
     c = exp.metrics["continuous"]
     assert c["measure"] == "slope_ratio" and c["test"] == "wilcoxon_paired"
     assert c["direction"] == "greater"        # without F_z the slope falls less
@@ -437,16 +437,11 @@ def test_an_effect_smaller_than_min_effect_is_not_supported_as_the_truth_says(
     and in the rig's own "loose" alike; but by less than H3's ``min_effect``, whose upper
     confidence bound is below it in both. The verdict is then not supported, and it is
     the truth's verdict: p < α alone would have supported it."""
-    from toothpbd.experiments.verdict import evaluate
-
-    cfg = default_config("hypothesis=h3_fz_crucial", "hypothesis.trials=150",
-                         "rig.fz_damage_effect=0.15")
+    h = default_config("hypothesis=h3_fz_crucial").hypothesis
     exp, raw = experiment(tmp_path, models_dir, "h3_fz_crucial",
                           "rig.fz_damage_effect=0.15", trials=150)
-    h, alpha, m = cfg.hypothesis, exp.metrics["alpha"], exp.metrics["test"]
-    truth = exp.trials[exp.trials["measured"]].copy()
-    truth["met"] = [load_truth(raw, tid)["outcome"]["loose"] for tid in truth["trial_id"]]
-    t = evaluate(h, truth, alpha)
+    alpha, m = exp.metrics["alpha"], exp.metrics["test"]
+    t = _truth_result(exp, raw, replace(h, trials=150))
     assert m["p_value"] < alpha and t.p_value < alpha
     assert 0 < m["effect"] <= m["effect_bound"] < h.min_effect
     assert 0 < t.effect <= t.effect_bound < h.min_effect

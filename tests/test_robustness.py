@@ -501,10 +501,10 @@ def test_the_report_says_where_a_loose_verdict_holds_within_the_margin():
     assert "holds in 90 of 120 (0.75) null worlds and 40 of 80 (0.50) effect worlds" in text
     assert "of those supported, in 1 of 6 (0.17) null and 0 of 0 effect worlds" in text
     # a result that does not record the margin names the key; one that does, its value
-    assert "moved by fce.loose_margin either way" in text
-    detail["loose_threshold"]["margin"] = 0.02
+    assert "moved by fce.loose_margin either way (about one tooth's" in text
+    detail["loose_margin"] = 0.02
     text = calibration_section(summary, "x.json", detail)
-    assert "moved by ±0.02 (fce.loose_margin) (about one tooth's" in text
+    assert "moved by fce.loose_margin = 0.02 either way (about one tooth's" in text
     assert "holds in 90 of 120 (0.75) null worlds" in text
     assert "loose ratio moved" not in calibration_section(summary, "x.json", {})
     maps = [{"hypothesis": "h3", "sentences": ["h3: supported while k ≥ 1"],

@@ -314,7 +314,8 @@ def _design(df: pd.DataFrame) -> pd.Series:
     return np.where(df["paired"], "paired", "unpaired")
 
 
-def summarize(table: pd.DataFrame, alpha: float, level: float) -> dict:
+def summarize(table: pd.DataFrame, alpha: float, level: float,
+              loose_margin: float | None = None) -> dict:
     """The false-support rate over the null worlds and the power over the effect worlds
     of the world table (:func:`world_row`), overall and per design (paired,
     unpaired), per hypothesis and, for the null worlds, per pair difference; each a
@@ -323,7 +324,8 @@ def summarize(table: pd.DataFrame, alpha: float, level: float) -> dict:
     the share the planner expects supported). For the worlds of a criterion on
     ``loosened`` (``loose_threshold_holds`` not null), ``detail["loose_threshold"]``:
     the share whose verdict stays with the loose ratio moved by ``fce.loose_margin``
-    either way, over the null and the effect worlds, and over those of them supported."""
+    either way, over the null and the effect worlds, and over those of them supported,
+    and ``detail["loose_margin"]``, the ``loose_margin`` the worlds ran with."""
     null = table[table["kind"] == "null"]
     eff = table[table["kind"] == "effect"]
 
@@ -370,6 +372,7 @@ def summarize(table: pd.DataFrame, alpha: float, level: float) -> dict:
             **{f"{k}_supported": share(int(held[m & loose["supported"]].sum()),
                                        int((m & loose["supported"]).sum()), level)
                for k, m in kinds.items()}}
+        detail["loose_margin"] = loose_margin
     return {"summary": summary, "detail": detail}
 
 

@@ -260,11 +260,10 @@ def calibration_section(summary: dict | None, source: str, detail: dict | None =
         def held(r: dict) -> str:
             return f"{r['k']} of {r['n']}" + (f" ({r['rate']:.2f})" if r["n"] else "")
 
-        margin = loose.get("margin")
-        by = ("fce.loose_margin either way" if margin is None
-              else f"±{margin:g} (fce.loose_margin)")
+        margin = (detail or {}).get("loose_margin")
+        by = "fce.loose_margin" if margin is None else f"fce.loose_margin = {margin:g}"
         lines += [
-            f"With the loose ratio moved by {by} (about one tooth's "
+            f"With the loose ratio moved by {by} either way (about one tooth's "
             "slope-ratio error), the verdict of a criterion on `loosened` holds in "
             f"{held(loose['null'])} null worlds and {held(loose['effect'])} effect worlds; "
             f"of those supported, in {held(loose['null_supported'])} null and "
