@@ -18,8 +18,9 @@ and with the events searched for as well; and the share of a batched trial's CPU
 spent in the measures' elastic-slope fits, and one fit's cost against scipy's
 ``least_squares`` on the same paths. Last, the sweep itself: ``stages/reproduce.py -m``
 over 4 and 28 worlds through the joblib launcher, timed, extrapolated to
-``SWEEP_WORLDS`` worlds (:func:`bench_sweep_wall`), and the check of its jobs before any
-runs, Hydra's basic sweeper against the project's (:func:`bench_sweep_check`).
+``SWEEP_WORLDS`` worlds (:func:`bench_sweep_wall`), with a job's ``reproduce`` beside its
+trials (:func:`_job_outside_trials`), and the check of its jobs before any runs, Hydra's
+basic sweeper against the project's (:func:`bench_sweep_check`).
 
 Run with ``.venv/bin/python benchmarks/fce_throughput.py [trials_per_arm]``; it is part
 of ``make bench`` (``benchmarks/run.py``). Quote results with the machine (2 cores here).
@@ -200,6 +201,7 @@ def bench_sweep_wall(trials_per_arm: int = 20, small: int = 4, large: int = 28) 
     per_world = (w_large - w_small) / (large - small)
     fixed = max(0.0, w_small - small * per_world)
     hydras, ours = _job_composition(trials_per_arm)
+    job, trials, first_list = _job_outside_trials(models, trials_per_arm)
     print(f"  the sweep through Hydra (stages/reproduce.py -m, joblib launcher, "
           f"fce.keep_recordings=false, {2 * trials_per_arm} trials a world): {small} worlds "
           f"{w_small:.1f} s, {large} worlds {w_large:.1f} s -> {per_world:.2f} s per world "
@@ -208,6 +210,10 @@ def bench_sweep_wall(trials_per_arm: int = 20, small: int = 4, large: int = 28) 
           f"where it runs: Hydra's composition {hydras:.3f} s of CPU, the sweep's config loader "
           f"(ReusingConfigLoader: once per set of group options in a process, then a copy with "
           f"the job's values) {ours:.3f} s -> {hydras / ours:.0f}x")
+    print(f"  a sweep job's reproduce, in one process (after its first job): {job:.2f} s of "
+          f"CPU, of which its {2 * trials_per_arm} trials {trials:.2f} s and the rest "
+          f"(checks, test, tables, metrics) {job - trials:.2f} s; once per process, the "
+          f"compiled rig's typed list of generators {first_list:.2f} s")
 
 
 def _job_composition(trials_per_arm: int, jobs: int = 10) -> tuple[float, float]:
@@ -235,6 +241,56 @@ def _job_composition(trials_per_arm: int, jobs: int = 10) -> tuple[float, float]
                 compose([*base, f"rig.fz_damage_effect={0.3 + 0.05 * i:.2f}"])
             cpu.append((time.process_time() - t0) / jobs)
     return cpu[0], cpu[1]
+
+
+def _job_outside_trials(models: Path, trials_per_arm: int, jobs: int = 6
+                        ) -> tuple[float, float, float]:
+    """CPU seconds of a sweep job's ``reproduce`` (the hypothesis checks, the test, the
+    tables and metrics written, the verdict's sensitivities), in this process, over
+    ``jobs`` worlds after a first one: (in all, in its trials, one fixed cost of the
+    process: the compiled rig's typed list of generators, built once). Hydra's own setup
+    of a job (its output directory, logging and ``.hydra/`` files) and the composition
+    (:func:`_job_composition`) come on top."""
+    import numpy as np
+
+    from toothpbd.experiments import experiment as experiment_mod
+    from toothpbd.pipeline.reproduce import reproduce
+    from toothpbd.world.rig_batch import generators
+
+    t0 = time.process_time()
+    generators([np.random.default_rng(0)])
+    first_list = time.process_time() - t0
+    original = experiment_mod.run_batched
+    inside = [0.0]
+
+    def timed(*args, **kwargs):
+        c0 = time.process_time()
+        try:
+            return original(*args, **kwargs)
+        finally:
+            inside[0] += time.process_time() - c0
+
+    root = Path(tempfile.mkdtemp())
+    experiment_mod.run_batched = timed
+    try:
+        total = 0.0
+        for i in range(jobs + 1):
+            cfg = load_config(f"hypothesis={HYPOTHESIS}", f"hypothesis.trials={trials_per_arm}",
+                              "fce.keep_recordings=false", f"paths.models_dir={models}",
+                              # a parallel sweep's job runs its trials in turn
+                              "execution.n_jobs=1", f"rig.fz_damage_effect={0.3 + 0.05 * i:.2f}",
+                              f"fce.out_dir={root / str(i)}", conf_dir=REPO / "conf")
+            if i == 0:                      # the process's first job: imports, compilation
+                reproduce(cfg)
+                inside[0] = 0.0
+                continue
+            t0 = time.process_time()
+            reproduce(cfg)
+            total += time.process_time() - t0
+    finally:
+        experiment_mod.run_batched = original
+        shutil.rmtree(root)
+    return total / jobs, inside[0] / jobs, first_list
 
 
 def bench_sweep_check(worlds: int = SWEEP_WORLDS) -> None:
