@@ -247,19 +247,23 @@ def _job_outside_trials(models: Path, trials_per_arm: int, jobs: int = 6
                         ) -> tuple[float, float, float]:
     """CPU seconds of a sweep job's ``reproduce`` (the hypothesis checks, the test, the
     tables and metrics written, the verdict's sensitivities), in this process, over
-    ``jobs`` worlds after a first one: (in all, in its trials, one fixed cost of the
-    process: the compiled rig's typed list of generators, built once). Hydra's own setup
+    ``jobs`` worlds after a first one: (in all, in its trials, one fixed cost of a
+    process: the compiled rig's typed list of generators, built once, timed in a fresh
+    process). Hydra's own setup
     of a job (its output directory, logging and ``.hydra/`` files) and the composition
     (:func:`_job_composition`) come on top."""
-    import numpy as np
+    import subprocess
 
     from toothpbd.experiments import experiment as experiment_mod
     from toothpbd.pipeline.reproduce import reproduce
-    from toothpbd.world.rig_batch import generators
 
-    t0 = time.process_time()
-    generators([np.random.default_rng(0)])
-    first_list = time.process_time() - t0
+    # in a fresh process: this one has built the list already if it ran any batch
+    first_list = float(subprocess.run(
+        [sys.executable, "-c", "import time, numpy as np\n"
+         "from toothpbd.world.rig_batch import generators\n"
+         "t0 = time.process_time(); generators([np.random.default_rng(0)])\n"
+         "print(time.process_time() - t0)"],
+        check=True, capture_output=True, text=True).stdout)
     original = experiment_mod.run_batched
     inside = [0.0]
 

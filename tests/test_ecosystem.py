@@ -218,6 +218,52 @@ def test_a_stage_run_from_a_labs_own_config_dir_names_its_hypothesis_file(tmp_pa
     assert runtime.option_file("hypothesis") is None          # outside Hydra
 
 
+def test_a_copied_thesis_block_is_found_on_hydras_whole_search_path(tmp_path):
+    """A lab's hypothesis file in a directory of its own on Hydra's search path, copied
+    from H3 with its thesis block kept, is refused as a copy of the project's H3, and H3
+    beside it as well, naming both files (as two files of one directory are); a lab file
+    of H3's own name is the same hypothesis, shadowed, not a copy."""
+    from hydra.core.hydra_config import HydraConfig
+
+    from hydra_plugins.toothpbd_sweeper.sweeper import typed_config
+    from toothpbd.config import sweep_context
+
+    lab = tmp_path / "lab"
+    (lab / "hypothesis").mkdir(parents=True)
+    text = (REPO / "conf/hypothesis/h3_fz_crucial.yaml").read_text()
+    (lab / "hypothesis" / "h_lab.yaml").write_text(text.replace("name: h3_fz_crucial",
+                                                                "name: h_lab"))
+    (lab / "hypothesis" / "h3_fz_crucial.yaml").write_text(text)
+    ours, theirs = lab / "hypothesis" / "h_lab.yaml", REPO / "conf/hypothesis/h3_fz_crucial.yaml"
+    for choice, own, other in (("h_lab", ours, theirs), ("h3_fz_crucial", theirs, ours)):
+        overrides = [f"hypothesis={choice}", f"hydra.searchpath=[file://{lab}]"]
+        with sweep_context(*overrides, conf_dir=REPO / "conf") as (cfg, _):
+            HydraConfig.instance().set_config(cfg)
+            try:
+                c = typed_config(cfg)           # as Hydra composed it
+                assert c.hypothesis.name == choice
+                with pytest.raises(ConfigError) as err:
+                    check_hypothesis_file(c, choice, overrides=overrides)
+            finally:
+                HydraConfig.instance().cfg = None
+        assert err.value.key == "hypothesis.thesis.result"
+        assert f"{own} repeats the thesis block of {other}" in str(err.value)
+
+
+def test_a_hypothesis_in_a_sub_directory_is_told_it_cannot_match_its_name(tmp_path):
+    conf = tmp_path / "conf"
+    shutil.copytree(REPO / "conf", conf)
+    (conf / "hypothesis" / "sub").mkdir()
+    path = conf / "hypothesis" / "sub" / "h9.yaml"
+    path.write_text((REPO / "conf/hypothesis/h4_residual_fz.yaml").read_text()
+                    .replace("name: h4_residual_fz", "name: h9"))
+    c = load_config("hypothesis=sub/h9", conf_dir=conf)
+    with pytest.raises(ConfigError) as err:
+        check_hypothesis_file(c, "sub/h9", conf_dir=conf, overrides=["hypothesis=sub/h9"])
+    assert f"{path} names itself 'h9'" in str(err.value)
+    assert "a name has no '/': move the file into hypothesis/ itself" in str(err.value)
+
+
 def test_a_refusal_the_command_line_caused_is_not_blamed_on_the_file():
     """An override inside the refused key (an arm's name, for "arm names must differ")
     is named, and so is a mapping given to the group that gives the key; a key the file
@@ -228,6 +274,13 @@ def test_a_refusal_the_command_line_caused_is_not_blamed_on_the_file():
              "(set on the command line: hypothesis.arms.1.name=with_fz)"),
             (["hypothesis={min_effect: -3}"], "hypothesis.min_effect",
              "(set on the command line: hypothesis={min_effect: -3})"),
+            # as a sweep's job writes it (Hydra's own spelling, which YAML reads otherwise)
+            (["hypothesis={min_effect:-3}"], "hypothesis.min_effect",
+             "(set on the command line: hypothesis={min_effect:-3})"),
+            # a list given replaces the file's: the arm's goal is the command line's
+            (["hypothesis={arms:[{name:a},{name:b,policy:{fz_mode:nowhere}}]}"],
+             "hypothesis.arms[1].policy.fz_mode",
+             "(set on the command line: hypothesis={arms:[{name:a},"),
             (["hypothesis.criterion.measure=slope_ratio"], "hypothesis.criterion.op", None)):
         c = default_config("hypothesis=h3_fz_crucial", *overrides)
         with pytest.raises(ConfigError) as err:

@@ -234,12 +234,13 @@ def test_each_job_gets_the_configuration_hydra_composes_for_it(monkeypatch):
         assert loader.load_sweep_config(cfg, job).rig.fz_damage_effect == 0.6
 
 
-def _refusal(sweeper, job) -> str:
+def _refusal(sweeper, *jobs) -> str:
+    """The message with which ``sweeper`` refuses the first batch ``jobs``."""
     from hydra.errors import ConfigCompositionException
 
     sweeper.batches_checked = 0
     with pytest.raises(ConfigCompositionException) as info:
-        sweeper.validate_batch_is_legal([job])
+        sweeper.validate_batch_is_legal(list(jobs))
     return str(info.value)
 
 
@@ -281,3 +282,23 @@ def test_a_refused_value_is_located_in_the_users_own_config_dir_unless_the_job_s
         text = _refusal(sweeper, ["hypothesis=h_never", "hypothesis.criterion.threshold=-0.5"])
         assert "hypothesis.criterion.threshold=-0.5" in text and ", line " not in text
         assert "set on the command line" not in text
+
+
+def test_the_same_values_under_another_hypothesis_are_checked_again(sweepers):
+    """A job's values are checked once per set of group options, not once in all: with
+    the robot's limit at 0.8 rad, H6b's goals are reachable and H6's second arm's
+    (0.9 rad) is not, whichever job comes first."""
+    values = ["fce.policy.buccal_goal_rad=0.5", "robot.max_angle_rad=0.8"]
+    h6b, h6 = ["hypothesis=h6b_small_goals_loosen", *values], ["hypothesis=h6_large_goals_gum",
+                                                                *values]
+    for batch in ([h6b, h6], [h6, h6b]):
+        text = _refusal(sweepers[0], *batch)
+        assert "buccal_goal_rad=0.9" in text and "hypothesis=h6_large_goals_gum" in text
+
+
+def test_a_mapping_a_sweeps_job_gives_its_group_is_blamed_on_the_job(sweepers):
+    """Hydra writes a job's mapping override without spaces (``{min_effect:-3}``), which
+    YAML would read as one key: the refusal still names the job, not H3's file."""
+    text = _refusal(sweepers[0], ["hypothesis=h3_fz_crucial", "hypothesis={min_effect:-3}"])
+    assert "min_effect" in text and "hypothesis={min_effect:-3}" in text
+    assert ", line " not in text

@@ -114,7 +114,7 @@ def hypothesis_file(composed: DictConfig | None) -> Path | None:
     runtime = OmegaConf.select(composed, "hydra.runtime")
     if runtime is None:
         return None
-    choice = runtime.get("choices", {}).get("hypothesis")
+    choice = (runtime.get("choices") or {}).get("hypothesis")
     return option_file(runtime.get("config_sources"), "hypothesis",
                        None if choice is None else str(choice))
 
@@ -255,8 +255,9 @@ class ToothpbdSweeper(BasicSweeper):
             # the job's values, as the schema converted them, over the group options' own
             job = tuple((o.key_or_group, OmegaConf.select(base, o.key_or_group))
                         for o in values)
-            if typed[groups] is not None and job not in checked:
-                checked.add(job)
+            # the same values under other group options are another job to check
+            if typed[groups] is not None and (groups, job) not in checked:
+                checked.add((groups, job))
                 check_job(overrides, with_values(typed[groups], job), first_batch=first,
                           hypothesis=hypothesis_file(base))
         self.batches_checked += 1

@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import difflib
+import functools
 import re
 import types
 import typing
@@ -511,28 +512,44 @@ def set_on_command_line(key: str, overrides: list[str] | tuple[str, ...] | None)
                      or name.startswith(dotted + ".")):
             return ov
         if name and "." not in name and dotted.startswith(name + ".") \
-                and value.lstrip().startswith("{") \
-                and _mapping_gives(value, dotted[len(name) + 1:]):
+                and value.lstrip().startswith("{") and _mapping_gives(ov, dotted[len(name) + 1:]):
             return ov
     return None
 
 
-def _mapping_gives(text: str, dotted: str) -> bool:
-    """Whether the mapping of an override's value ``text`` (``{min_effect: 0.3}``) gives
-    the key ``dotted`` within it, or one enclosing it; True if it cannot be read here
-    (the command line is then the likelier source than the file)."""
+@functools.lru_cache(maxsize=1)
+def _override_parser() -> Any:
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    return OverridesParser.create()
+
+
+def _mapping_gives(override: str, dotted: str) -> bool:
+    """Whether the mapping ``override`` gives its group (``hypothesis={min_effect: 0.3}``,
+    as Hydra parses it: ``{min_effect:0.3}`` too, as a sweep's jobs write it) gives the
+    key ``dotted`` within it, one enclosing it, or a list holding it (a list given
+    replaces the file's whole); True if Hydra cannot parse it here (the command line is
+    then the likelier source than the file)."""
     try:
-        node: Any = yaml.safe_load(text)
-    except yaml.YAMLError:
+        node: Any = _override_parser().parse_override(override).value()
+    except Exception:   # whatever Hydra's grammar raises; the job's composition names it
         return True
     for part in dotted.split("."):
-        if isinstance(node, dict) and part in node:
-            node = node[part]
-        elif isinstance(node, list) and part.isdigit() and int(part) < len(node):
-            node = node[int(part)]
-        else:
-            return not isinstance(node, dict | list)   # a value given where the key is
+        if isinstance(node, list):
+            return True
+        if not isinstance(node, dict):
+            return True                 # a value given where the key's mapping is
+        if part not in node:
+            return False
+        node = node[part]
     return True
+
+
+def group_dirs(sources: Any, group: str) -> list[Path]:
+    """The directories of config group ``group`` in Hydra's config ``sources``
+    (``hydra.runtime.config_sources``; file sources, in the search path's order)."""
+    dirs = [Path(src["path"]) / group for src in sources or () if src.get("schema") == "file"]
+    return [d for d in dirs if d.is_dir()]
 
 
 def option_file(sources: Any, group: str, option: str | None) -> Path | None:
@@ -541,11 +558,9 @@ def option_file(sources: Any, group: str, option: str | None) -> Path | None:
     that holds it), or None (no option, or a package or structured source)."""
     if not option:
         return None
-    for source in sources or ():
-        if source.get("schema") == "file":
-            path = Path(source["path"]) / group / f"{option}.yaml"
-            if path.is_file():
-                return path
+    for d in group_dirs(sources, group):
+        if (d / f"{option}.yaml").is_file():
+            return d / f"{option}.yaml"
     return None
 
 

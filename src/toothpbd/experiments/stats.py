@@ -141,9 +141,15 @@ def _boschloo_p(table: tuple[tuple[int, int], tuple[int, int]], alternative: str
 
 class _ShgoLogging:
     """What scipy's ``shgo`` sees as its ``logging`` module while a Boschloo p is
-    computed: the module itself, but ``info`` and ``debug`` log nothing."""
+    computed: the module itself, but ``info`` and ``debug`` log nothing, and a warning or
+    error goes through shgo's own logger (``scipy.optimize._shgo``), which, unlike the
+    module-level functions, does not configure a root logger without handlers."""
+
+    _LEVELS = ("warning", "error", "critical", "exception", "log")
 
     def __getattr__(self, name: str) -> Any:
+        if name in self._LEVELS:
+            return getattr(logging.getLogger("scipy.optimize._shgo"), name)
         return getattr(logging, name)
 
     @staticmethod
@@ -153,9 +159,11 @@ class _ShgoLogging:
     debug = info
 
 
-#: the threads inside :func:`_shgo_quiet`, under its lock, and shgo's module
+#: the threads inside :func:`_shgo_quiet`, under its lock, shgo's module and what its
+#: ``logging`` was before
 _QUIET_LOCK = threading.Lock()
 _QUIET_DEPTH = [0]
+_SHGO_LOGGING: list[Any] = [None]
 try:
     from scipy.optimize import _shgo as _SHGO_MODULE
 except ImportError:                     # scipy moved it: its records are logged
@@ -170,14 +178,15 @@ def _shgo_quiet():
     sweep's output, and outside Hydra (``toothpbd plan``, a script) ``logging.info``
     would configure a root logger without handlers for the rest of the process
     (``logging.basicConfig``). While any thread is inside, shgo's module name
-    ``logging`` is :class:`_ShgoLogging`; the root logger, its handlers and filters, and
-    every other module's logging are left as they are; shgo's warnings are still
-    logged."""
+    ``logging`` is :class:`_ShgoLogging`, for every caller of shgo (their INFO records
+    are not logged either); the root logger, its handlers and filters, and every other
+    module's logging are left as they are; shgo's warnings are still logged."""
     if _SHGO_MODULE is None:
         yield
         return
     with _QUIET_LOCK:
         if _QUIET_DEPTH[0] == 0:
+            _SHGO_LOGGING[0] = _SHGO_MODULE.logging
             _SHGO_MODULE.logging = _ShgoLogging()
         _QUIET_DEPTH[0] += 1
     try:
@@ -186,7 +195,7 @@ def _shgo_quiet():
         with _QUIET_LOCK:
             _QUIET_DEPTH[0] -= 1
             if _QUIET_DEPTH[0] == 0:
-                _SHGO_MODULE.logging = logging
+                _SHGO_MODULE.logging = _SHGO_LOGGING[0]
 
 
 def wilson_limits(k, n: int, level: float) -> tuple[np.ndarray, np.ndarray]:

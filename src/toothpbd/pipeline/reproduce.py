@@ -121,8 +121,10 @@ def check_hypothesis_file(c: Config, choice: str | None,
     (:func:`~toothpbd.experiments.hypothesis.arm_policies`, ``depends_on``) name the
     file and line that give the refused key, or the command-line override of
     ``overrides`` (by default the Hydra job's own, :func:`runtime.task_overrides`). The
-    hypothesis files are those of ``conf_dir``; by default the directory Hydra composed
-    the job's file from (a user's own ``--config-dir`` too), else the project's.
+    hypothesis files are those of ``conf_dir``; by default the file Hydra composed (a
+    user's own ``--config-dir`` or search path too), and for the thesis block every
+    hypothesis directory of Hydra's search path and the project's (a file of the same
+    name elsewhere on the path is the same hypothesis, shadowed).
     ``reachable``: as :func:`~toothpbd.experiments.hypothesis.arm_policies` takes it
     (False for a plan, which answers how many trials a test needs).
     """
@@ -131,18 +133,25 @@ def check_hypothesis_file(c: Config, choice: str | None,
     name = c.hypothesis.name
     if not re.fullmatch(r"[A-Za-z0-9_\-]+", name):
         raise ConfigError("hypothesis.name", name, "must be letters, digits, '_' or '-'")
-    composed = runtime.option_file("hypothesis") if conf_dir is None else None
-    folder = composed.parent if composed is not None else \
-        Path(CONF_DIR if conf_dir is None else conf_dir) / "hypothesis"
+    if conf_dir is None:
+        folders = list(dict.fromkeys([*runtime.group_dirs("hypothesis"),
+                                      CONF_DIR / "hypothesis"]))
+        composed = runtime.option_file("hypothesis")
+    else:
+        folders, composed = [Path(conf_dir) / "hypothesis"], None
+    own = composed if composed is not None or choice is None else \
+        folders[0] / f"{choice}.yaml"
     if choice is not None and name != choice:
         given = set_on_command_line("hypothesis.name", overrides)
+        fix = ("leave the override out" if given else
+               f"set `name: {choice}`" if re.fullmatch(r"[A-Za-z0-9_\-]+", choice) else
+               "a name has no '/': move the file into hypothesis/ itself")
         raise ConfigError("hypothesis.name", name,
                           f"must equal its file's name {choice!r}: "
                           + (f"the command line sets it ({given})" if given else
-                             f"{folder / (choice + '.yaml')} names itself {name!r}")
-                          + f" (its outputs would go to those of {name!r}); "
-                          + ("leave the override out" if given else f"set `name: {choice}`"))
-    with located(folder / f"{choice}.yaml" if choice is not None else None, overrides):
+                             f"{own} names itself {name!r}")
+                          + f" (its outputs would go to those of {name!r}); {fix}")
+    with located(own, overrides):
         mechanisms_of(c.hypothesis, c.rig)   # a near-miss rig key in depends_on is an error
         policies = arm_policies(fce_run(c, 1), reachable=reachable)
         if c.fce.recordings is None and len(c.hypothesis.arms) == 2 \
@@ -156,9 +165,10 @@ def check_hypothesis_file(c: Config, choice: str | None,
     thesis = dataclasses.asdict(c.hypothesis.thesis)
     if not any(thesis.values()):
         return
-    own = choice or name
-    for path in sorted(folder.glob("*.yaml")):
-        if path.stem == own:
+    if own is None:                 # outside Hydra: the file named as the hypothesis is
+        own = folders[0] / f"{name}.yaml"
+    for path in (p for folder in folders for p in sorted(folder.glob("*.yaml"))):
+        if path.stem == own.stem:       # the file itself, or one of its name it shadows
             continue
         try:
             loaded = yaml.load(path.read_text(encoding="utf-8"), Loader=SAFE_LOADER)
@@ -168,7 +178,7 @@ def check_hypothesis_file(c: Config, choice: str | None,
         if isinstance(other, dict) and other.get("result") == thesis["result"] \
                 and other.get("counts", []) == thesis["counts"]:
             raise ConfigError("hypothesis.thesis.result", thesis["result"],
-                              f"{folder / (own + '.yaml')} repeats the thesis block of "
+                              f"{own} repeats the thesis block of "
                               f"{path}: the thesis's result belongs to that hypothesis; "
                               "remove the block from the new file (no thesis result)")
 

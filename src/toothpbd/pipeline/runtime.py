@@ -51,3 +51,14 @@ def option_file(group: str) -> Path | None:
 
     runtime = HydraConfig.get().runtime
     return find(runtime.config_sources, group, config_choice(group))
+
+
+def group_dirs(group: str) -> list[Path]:
+    """The directories of config group ``group`` among this Hydra job's config sources
+    (:func:`toothpbd.config.store.group_dirs`), in the search path's order; none outside
+    Hydra."""
+    if not HydraConfig.initialized():
+        return []
+    from toothpbd.config.store import group_dirs as dirs
+
+    return dirs(HydraConfig.get().runtime.config_sources, group)
