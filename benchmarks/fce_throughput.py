@@ -99,6 +99,20 @@ def _with_events(models: Path, trials: int) -> tuple[float, float]:
     return w, c
 
 
+def _cpu_timed(function, spent: list):
+    """``function``, adding the CPU seconds of each call to ``spent[0]`` and counting the
+    calls in ``spent[1]``."""
+    def timed(*args, **kwargs):
+        c0 = time.process_time()
+        try:
+            return function(*args, **kwargs)
+        finally:
+            spent[0] += time.process_time() - c0
+            spent[1] += 1
+
+    return timed
+
+
 def _elastic_fits(models: Path, trials: int) -> tuple[float, float, int, float, float, float]:
     """(CPU seconds of the batched run, CPU seconds in its elastic-slope fits, fits, the
     CPU seconds per fit of the compiled fit and of ``scipy.optimize.least_squares``, run
@@ -111,14 +125,7 @@ def _elastic_fits(models: Path, trials: int) -> tuple[float, float, int, float, 
     original, original_fit = measures.elastic_slope, measures.fit_elastic_contour
     spent = [0.0, 0]
     paths = []
-
-    def timed(*args, **kwargs):
-        c0 = time.process_time()
-        try:
-            return original(*args, **kwargs)
-        finally:
-            spent[0] += time.process_time() - c0
-            spent[1] += 1
+    timed = _cpu_timed(original, spent)
 
     def kept(*args):
         paths.append(args)                  # the arrays themselves: no copy
@@ -265,17 +272,9 @@ def _job_outside_trials(models: Path, trials_per_arm: int, jobs: int = 6
          "print(time.process_time() - t0)"],
         check=True, capture_output=True, text=True).stdout)
     original = experiment_mod.run_batched
-    inside = [0.0]
-
-    def timed(*args, **kwargs):
-        c0 = time.process_time()
-        try:
-            return original(*args, **kwargs)
-        finally:
-            inside[0] += time.process_time() - c0
-
+    inside = [0.0, 0]
     root = Path(tempfile.mkdtemp())
-    experiment_mod.run_batched = timed
+    experiment_mod.run_batched = _cpu_timed(original, inside)
     try:
         total = 0.0
         for i in range(jobs + 1):
