@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import shutil
 
 import numpy as np
@@ -275,6 +276,35 @@ def test_plan_of_a_shipped_hypothesis_uses_its_own_test_and_min_effect():
     assert [s.target for s in p.sample_sizes] == list(cfg.plan.targets)
     one = default_config("hypothesis=h1_working_policy")
     assert design_of(one.hypothesis, 0.05, one.plan).effect == one.plan.min_effect
+
+
+def test_toothpbd_plan_takes_a_labs_hypothesis_on_hydras_search_path(capsys, tmp_path):
+    """A hypothesis kept in a lab's own ``<dir>/hypothesis/`` is planned by name or by
+    its file with ``-o hydra.searchpath=[file://<dir>]``; without it, its file is refused
+    with that advice; and a key reproduce would refuse in it is named with the lab's file
+    and line, not the project's."""
+    from toothpbd.cli import main
+
+    lab = tmp_path / "lab"
+    (lab / "hypothesis").mkdir(parents=True)
+    text = (REPO / "conf/hypothesis/h1_working_policy.yaml").read_text()
+    text = re.sub(r"\nthesis:\n(  .*\n)*", "\n", text)     # the thesis's result is H1's
+    own = lab / "hypothesis" / "h_lab.yaml"
+    own.write_text(text.replace("name: h1_working_policy", "name: h_lab"))
+    search = f"hydra.searchpath=[file://{lab}]"
+    for arg in ("h_lab", str(own)):
+        assert main(["plan", arg, "--json", "-o", search, "-o", "plan.simulations=100"]) == 0
+        out = json.loads(capsys.readouterr().out)
+        assert out["design"]["test"] == "binomial"
+    assert main(["plan", str(own)]) == 2
+    assert f"or -o hydra.searchpath=[file://{lab}]" in capsys.readouterr().err
+    bad = lab / "hypothesis" / "h_lab_bad.yaml"
+    bad.write_text(text.replace("name: h1_working_policy", "name: h_lab_bad")
+                   .replace("trials: ", "trials: 0\n# was: "))
+    line = 1 + bad.read_text().splitlines().index("trials: 0")
+    assert main(["plan", "h_lab_bad", "-o", search]) == 2
+    err = capsys.readouterr().err
+    assert "config key hypothesis.trials=0" in err and f"({bad}, line {line})" in err, err
 
 
 def test_toothpbd_plan_prints_the_table(capsys, tmp_path):

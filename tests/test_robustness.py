@@ -248,8 +248,8 @@ def test_a_map_counts_the_points_whose_verdict_holds_within_the_loose_margin():
     # the report gives the margin the map ran with, and the count
     from toothpbd.reporting.robustness import report_section
     s = RobustnessMaps("h", [m], [], [], {"loose_margin": 0.03}).to_dict()
-    assert ("with the loose ratio moved by ±0.03 (fce.loose_margin), the verdict holds at "
-            "3 of the 6 grid points of k") in report_section([s], [])
+    assert ("with the loose ratio moved by fce.loose_margin = 0.03 either way, the verdict "
+            "holds at 3 of the 6 grid points of k") in report_section([s], [])
 
 
 def test_an_unbounded_continuous_interval_reads_the_same_from_the_metrics_file(tmp_path):

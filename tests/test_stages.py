@@ -292,6 +292,38 @@ def test_a_selected_conf_file_that_is_not_yaml_fails_the_stage_naming_it(tmp_pat
     assert "name: h1_working_policy" in r.stdout
 
 
+def test_a_stage_reads_a_labs_hypothesis_where_hydras_search_path_finds_it(tmp_path):
+    """A hypothesis only in a lab's own directory, given as ``--config-dir`` or on
+    ``hydra.searchpath``, is the one the stage composes, not refused as unknown; a file
+    of the project's name there is shadowed by the project's, as Hydra composes it (so
+    the lab's broken one stops nothing); a broken lab file that is selected, and a
+    misspelt name, are named with the lab's directory."""
+    lab = tmp_path / "lab"
+    (lab / "hypothesis").mkdir(parents=True)
+    text = (REPO / "conf/hypothesis/h4_residual_fz.yaml").read_text()
+    (lab / "hypothesis" / "h_lab.yaml").write_text(
+        text.replace("name: h4_residual_fz", "name: h_lab").replace("trials: 20", "trials: 12"))
+    (lab / "hypothesis" / "h3_fz_crucial.yaml").write_text("name: [h3\n")
+    broken = lab / "hypothesis" / "h_lab_broken.yaml"
+    broken.write_text("name: h_lab_broken\narms: [{name: a\n")
+    for place in (["--config-dir", str(lab)], [f"hydra.searchpath=[file://{lab}]"]):
+        r = run_stage("reproduce", tmp_path, *place, "hypothesis=h_lab", "--cfg", "job")
+        assert r.returncode == 0, r.stderr
+        assert "name: h_lab\n" in r.stdout and "trials: 12\n" in r.stdout
+        r = run_stage("reproduce", tmp_path, *place, "hypothesis=h3_fz_crucial", "--cfg", "job")
+        assert r.returncode == 0, r.stderr
+        assert "name: h3_fz_crucial\n" in r.stdout
+        r = run_stage("reproduce", tmp_path, *place, "hypothesis=h_lab_broken")
+        assert r.returncode == 1 and "Traceback" not in r.stderr, r.stderr
+        assert f"reproduce: config key hypothesis.h_lab_broken='h_lab_broken.yaml': {broken} " \
+               "is not valid YAML" in r.stderr
+        r = run_stage("reproduce", tmp_path, *place, "hypothesis=h_lb")
+        assert r.returncode == 1 and "Traceback" not in r.stderr, r.stderr
+        assert f"is no hypothesis of {REPO / 'conf/hypothesis'}/ or {lab / 'hypothesis'}/; " \
+               "did you mean h_lab" in r.stderr
+    assert not (tmp_path / "outputs").exists() and not (tmp_path / "metrics").exists()
+
+
 @pytest.mark.slow
 def test_dvc_repro_on_a_fresh_copy_builds_everything_then_is_a_no_op(tmp_path):
     """`dvc repro` in a clean git checkout: no Hydra files in the repo, second run does nothing."""

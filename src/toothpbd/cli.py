@@ -351,28 +351,37 @@ def cmd_collect(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _hypothesis_name(arg: str) -> str:
+def _hypothesis_name(arg: str, overrides: list[str] | None = None) -> str:
     """The hypothesis a ``plan`` or ``robustness`` argument names: ``h3_fz_crucial``, or
     its file ``h3_fz_crucial.yaml`` / ``conf/hypothesis/h3_fz_crucial.yaml`` (the file's
-    name without ``.yaml``: Hydra's choice of ``conf/hypothesis/``).
+    name without ``.yaml``: Hydra's choice of ``conf/hypothesis/``, or of a lab's
+    ``<dir>/hypothesis/`` that ``-o hydra.searchpath=[file://<dir>]`` adds).
 
     Raises
     ------
     ConfigError
-        For a file outside the ``conf/hypothesis/`` the commands compose, which Hydra
-        cannot select.
+        For a file outside the ``hypothesis/`` directories the commands compose, which
+        Hydra cannot select.
     """
+    from toothpbd.config.store import search_path_dirs
+
     if not arg.endswith(".yaml"):
         return arg
-    path, group = Path(arg), conf_dir() / "hypothesis"
-    if path.is_file() and path.resolve().parent != group.resolve():
+    path = Path(arg)
+    groups = [d / "hypothesis" for d in search_path_dirs(conf_dir(), overrides or [])]
+    if path.is_file() and path.resolve().parent not in [g.resolve() for g in groups]:
+        folder = path.resolve().parent
+        add = (f"-o hydra.searchpath=[file://{folder.parent}]" if folder.name == "hypothesis"
+               else f"keep it as <dir>/hypothesis/{path.stem}.yaml and add "
+               "-o hydra.searchpath=[file://<dir>]")
         raise ConfigError("hypothesis", arg,
-                          f"is a file outside {group}/, the hypotheses the commands "
-                          f"compose: copy it there and name it as {path.stem}")
+                          f"is a file outside {groups[0]}/, the hypotheses the commands "
+                          f"compose: copy it there and name it as {path.stem}, or {add}")
     return path.stem
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
+    from toothpbd.config.store import search_path_dirs
     from toothpbd.experiments.control_node import policy_shapes
     from toothpbd.experiments.hypothesis import arm_policies, shape_key
     from toothpbd.experiments.params import alpha_of
@@ -388,12 +397,13 @@ def cmd_plan(args: argparse.Namespace) -> int:
         print(f"plan: --min-effect {args.min_effect}: must be in (0, 1), the effect in the "
               "predicted direction (as plan.min_effect)", file=sys.stderr)
         return EXIT_USAGE
-    args.hypothesis = _hypothesis_name(args.hypothesis)
+    args.hypothesis = _hypothesis_name(args.hypothesis, args.override)
     args.override = [f"hypothesis={args.hypothesis}", *(args.override or [])]
     cfg = _config(args)
     # the checks reproduce makes before any trial: a plan for a hypothesis it would refuse
     # would be a plan for nothing
-    check_hypothesis_file(cfg, args.hypothesis, conf_dir(), overrides=args.override)
+    check_hypothesis_file(cfg, args.hypothesis, search_path_dirs(conf_dir(), args.override),
+                          overrides=args.override)
     run = fce_run(cfg, cfg.execution.n_jobs)
     h = cfg.hypothesis
     models = Path(for_run(cfg.paths, cfg.dataset.name).models_dir)
@@ -437,7 +447,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
         write_maps,
     )
 
-    args.hypothesis = _hypothesis_name(args.hypothesis)
+    args.hypothesis = _hypothesis_name(args.hypothesis, args.override)
     args.override = [f"hypothesis={args.hypothesis}", *(args.override or [])]
     cfg = _config(args)
     check_hypothesis_names(cfg)

@@ -53,10 +53,9 @@ def raw_root_overrides(overrides: list[str] | tuple[str, ...]) -> list[str]:
     them: the last one's, or each of a sweep's (``-m paths.raw_root=/a,/b``), for
     registering the datasets under them; empty if none sets it. Arguments that are no
     override (``-m``, a flag's value) or do not parse are passed over: Hydra names those."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra.errors import HydraException
 
-    parser = OverridesParser.create()
+    parser = _override_parser()
     values: list[str] = []
     for arg in overrides:
         if "paths.raw_root" not in arg or arg.startswith("-"):
@@ -217,10 +216,14 @@ def sweep_context(*overrides: str, conf_dir: str | Path | None = None
         yield cfg, HydraContext(config_loader=app.config_loader, callbacks=Callbacks(cfg))
 
 
-def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None) -> None:
-    """Parse, as YAML, ``conf/config.yaml`` and the file of each of its groups that the
-    command line ``overrides`` select (``hypothesis=h3_fz_crucial``, a sweep's
-    ``hypothesis=h1,h3``), else its default's.
+def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None, *,
+                        config_dir: str | Path | None = None,
+                        config_name: str = "config") -> None:
+    """Parse, as YAML, the primary config (``conf/config.yaml``) and the file of each of
+    its groups that the command line ``overrides`` select (``hypothesis=h3_fz_crucial``, a
+    sweep's ``hypothesis=h1,h3``), else its default's, each where Hydra's search path
+    finds it (:func:`search_path_dirs`: a lab's ``--config-dir``, given as
+    ``config_dir``, and ``hydra.searchpath`` too).
 
     A stage script runs this before ``@hydra.main``, which reports a YAML syntax error
     as a traceback; a broken file no command selects is left to the command that does.
@@ -228,19 +231,23 @@ def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None
     Raises
     ------
     ConfigError
-        Naming the first such file that is not valid YAML, with PyYAML's line and column.
+        Naming the first such file that is not valid YAML, with PyYAML's line and column,
+        or an option no directory of the search path holds.
     """
     conf = Path(conf_dir) if conf_dir is not None else CONF_DIR
+    dirs = search_path_dirs(conf, overrides, config_dir, config_name)
+    primary = next((d / f"{config_name}.yaml" for d in dirs
+                    if (d / f"{config_name}.yaml").is_file()), conf / f"{config_name}.yaml")
     selected: dict[str, list[str]] = {}
     try:
-        root = _parse(conf / "config.yaml") or {}
+        root = _parse(primary) or {}
         for entry in root.get("defaults", []) if isinstance(root, dict) else []:
             if isinstance(entry, dict):
                 for group, option in entry.items():
                     if isinstance(group, str) and isinstance(option, str):
                         selected[group] = [option]
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise _not_yaml(conf, conf / "config.yaml", exc) from exc
+        raise _not_yaml(primary.parent, primary, exc) from exc
     check_overrides(overrides)
     for arg in overrides:
         key, eq, value = arg.lstrip("+~").partition("=")
@@ -249,19 +256,54 @@ def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None
             if options is not None:
                 selected[key] = options
     for group, options in selected.items():
+        if group == "hydra" or not any((d / group).is_dir() for d in dirs):
+            continue          # Hydra's own groups; a group unknown is Hydra's to name
         for option in options:
-            path = conf / group / f"{option}.yaml"
-            if group == "hydra" or not (conf / group).is_dir():
-                continue      # Hydra's own groups; a group unknown is Hydra's to name
-            if not path.is_file():
-                check_option(conf, group, option)
+            found = [d for d in dirs if (d / group / f"{option}.yaml").is_file()]
+            if not found:
+                check_option(dirs, group, option)
                 continue
+            path = found[0] / group / f"{option}.yaml"     # the first, as Hydra's
             try:
                 _parse(path)
             except (yaml.YAMLError, UnicodeDecodeError) as exc:
-                raise _not_yaml(conf, path, exc) from exc
+                raise _not_yaml(found[0], path, exc) from exc
             check_keys(path, group)
-    check_keys(conf / "config.yaml", "")
+    check_keys(primary, "")
+
+
+def search_path_dirs(conf: Path, overrides: list[str] | tuple[str, ...] = (),
+                     config_dir: str | Path | None = None,
+                     config_name: str = "config") -> list[Path]:
+    """The directories of files on Hydra's config search path for the primary config
+    directory ``conf``, in Hydra's order, whose first holding a group's option is the file
+    composed: ``conf``, a ``--config-dir`` (``config_dir``), then each entry of
+    ``hydra.searchpath`` as the ``overrides`` give it
+    (``hydra.searchpath=[file:///lab/conf]``), else as the primary config
+    (``<conf>/<config_name>.yaml``) does.
+    Relative paths are the working directory's, as Hydra reads them; package entries
+    (``pkg://``) hold no directory and are left out, as is an entry Hydra cannot read
+    (Hydra names it)."""
+    dirs = [conf]
+    if config_dir is not None:
+        dirs.append(Path(config_dir).absolute())
+    searchpath: Any = None
+    for ov in overrides:
+        if ov.lstrip("+").partition("=")[0] == "hydra.searchpath":
+            try:
+                searchpath = _override_parser().parse_override(ov.lstrip("+")).value()
+            except Exception:    # whatever Hydra's grammar raises; Hydra names it
+                searchpath = None
+            break
+    else:
+        with contextlib.suppress(OSError, UnicodeDecodeError, yaml.YAMLError):
+            root = _parse(conf / f"{config_name}.yaml")
+            hydra = root.get("hydra") if isinstance(root, dict) else None
+            searchpath = hydra.get("searchpath") if isinstance(hydra, dict) else None
+    for entry in searchpath if isinstance(searchpath, list) else ():
+        if isinstance(entry, str) and (entry.startswith("file://") or "://" not in entry):
+            dirs.append(Path(entry.removeprefix("file://")).absolute())
+    return dirs
 
 
 def _group_options(arg: str) -> list[str] | None:
@@ -269,11 +311,10 @@ def _group_options(arg: str) -> list[str] | None:
     sweep ``hypothesis=h1,h3``, quoted ``'h3'``, a list ``[h1, h3]``) as Hydra's grammar
     reads them; None for an override it cannot parse (Hydra names it) or one that is no
     plain option (an interpolation)."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra.errors import HydraException
 
     try:
-        (ov,) = OverridesParser.create().parse_overrides([arg])
+        (ov,) = _override_parser().parse_overrides([arg])
         value = list(ov.sweep_string_iterator()) if ov.is_sweep_override() else ov.value()
     except HydraException:
         return None
@@ -291,7 +332,6 @@ def sweep_jobs(sweep_dir: str | Path) -> list[list[str]] | None:
     loader can expand (``glob(...)``), or for job directories not named by the job's
     number (``hydra.sweep.subdir`` other than ``${hydra.job.num}``)."""
     from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
-    from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra.errors import HydraException
 
     try:
@@ -302,18 +342,19 @@ def sweep_jobs(sweep_dir: str | Path) -> list[list[str]] | None:
         params = (hydra.get("sweeper") or {}).get("params") or {}
         arguments = [f"{k}={v}" for k, v in params.items()] + list(hydra["overrides"]["task"])
         batches = BasicSweeper.split_arguments(
-            OverridesParser.create().parse_overrides(arguments), None)
+            _override_parser().parse_overrides(arguments), None)
     except (OSError, UnicodeDecodeError, yaml.YAMLError, KeyError, TypeError, AttributeError,
             HydraException):
         return None
     return [list(job) for batch in batches for job in batch]
 
 
-def check_option(conf: Path, group: str, option: str) -> None:
+def check_option(dirs: Path | list[Path], group: str, option: str) -> None:
     """Refuse ``option`` of the config ``group`` if it is neither a file
-    ``conf/<group>/<option>.yaml`` nor registered (a dataset directory under
-    ``paths.raw_root``), naming the nearest options, where Hydra would list every one
-    (every directory under ``raw_root``, for a dataset).
+    ``<group>/<option>.yaml`` of a config directory of ``dirs`` (``conf/``, those of
+    Hydra's search path: :func:`search_path_dirs`) nor registered (a dataset directory
+    under ``paths.raw_root``), naming the nearest options, where Hydra would list every
+    one (every directory under ``raw_root``, for a dataset).
 
     Raises
     ------
@@ -324,13 +365,14 @@ def check_option(conf: Path, group: str, option: str) -> None:
         stored = [n.removesuffix(".yaml") for n in ConfigStore.instance().list(group)]
     except OSError:
         stored = []
-    known = sorted({p.stem for p in (conf / group).glob("*.yaml")} | set(stored))
+    dirs = [dirs] if isinstance(dirs, Path) else dirs
+    known = sorted({p.stem for d in dirs for p in (d / group).glob("*.yaml")} | set(stored))
     if option in known or "${" in option:
         return
     near = _nearest(option, known, n=3)
     hint = f"; did you mean {' or '.join(near)}?" if near else "."
-    where = f"{conf / group}/" + (" or a directory with recordings under paths.raw_root"
-                                  if group == "dataset" else "")
+    where = " or ".join(f"{d / group}/" for d in dirs if (d / group).is_dir()) \
+        + (" or a directory with recordings under paths.raw_root" if group == "dataset" else "")
     listed = (f" The {len(known)} options: {', '.join(known)}" if len(known) <= 12 else
               f" ({len(known)} options)")
     raise ConfigError(group, option, f"is no {group} of {where}{hint}{listed}")
@@ -355,10 +397,9 @@ def check_overrides(overrides: list[str] | tuple[str, ...]) -> None:
     ConfigError
         Naming the first such key and value.
     """
-    from hydra.core.override_parser.overrides_parser import OverridesParser
     from hydra.errors import HydraException
 
-    parser = OverridesParser.create()
+    parser = _override_parser()
     for arg in overrides:
         try:      # one by one: an argument that is none (``-cn``, its value) checks nothing
             (ov,) = parser.parse_overrides([arg])

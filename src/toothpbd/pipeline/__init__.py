@@ -29,15 +29,25 @@ LOG = logging.getLogger("toothpbd.pipeline")
 def register_stage_configs(script: str) -> None:
     """What the stage script ``script`` (its ``__file__``) does before ``@hydra.main``:
     register the schema and the datasets (:func:`~toothpbd.config.register_configs`),
-    and check that the files of its ``../conf`` its command line selects are YAML
-    (else name the file, line and column, and exit 1: Hydra would end in a traceback)."""
+    and check that the config files its command line selects are YAML, each where
+    Hydra finds it (its ``../conf``, or ``--config-path``; a lab's ``--config-dir`` and
+    ``hydra.searchpath``), else name the file, line and column, and exit 1: Hydra would
+    end in a traceback."""
+    from hydra._internal.utils import get_args_parser
+
     from toothpbd.config import check_selected_yaml, register_configs
     from toothpbd.config.store import raw_root_overrides
 
-    for root in raw_root_overrides(sys.argv[1:]) or [None]:
+    args, _ = get_args_parser().parse_known_args(sys.argv[1:])
+    for root in raw_root_overrides(args.overrides) or [None]:
         register_configs(root)
+    config_path = args.config_path or "../conf"
+    if "://" in config_path:
+        return            # a package's configuration: Hydra's to read
+    conf = (Path(script).resolve().parent / config_path).resolve()
     try:
-        check_selected_yaml(sys.argv[1:], Path(script).resolve().parents[1] / "conf")
+        check_selected_yaml(args.overrides, conf, config_dir=args.config_dir,
+                            config_name=args.config_name or "config")
     except ToothpbdError as exc:
         print(f"{Path(script).stem}: {exc}", file=sys.stderr)
         sys.exit(1)

@@ -105,7 +105,7 @@ def located(path: Path | None, overrides: list[str] | None,
 
 
 def check_hypothesis_file(c: Config, choice: str | None,
-                          conf_dir: str | Path | None = None,
+                          conf_dir: str | Path | list[Path] | None = None,
                           overrides: list[str] | None = None, reachable: bool = False
                           ) -> None:
     """Reject a hypothesis whose ``name`` is not its file's name (it would write over
@@ -121,10 +121,12 @@ def check_hypothesis_file(c: Config, choice: str | None,
     (:func:`~toothpbd.experiments.hypothesis.arm_policies`, ``depends_on``) name the
     file and line that give the refused key, or the command-line override of
     ``overrides`` (by default the Hydra job's own, :func:`runtime.task_overrides`). The
-    hypothesis files are those of ``conf_dir``; by default the file Hydra composed (a
-    user's own ``--config-dir`` or search path too), and for the thesis block every
-    hypothesis directory of Hydra's search path and the project's (a file of the same
-    name elsewhere on the path is the same hypothesis, shadowed).
+    hypothesis files are those of ``conf_dir`` (a list: the config directories of a search
+    path, :func:`~toothpbd.config.store.search_path_dirs`, the first holding the file
+    composed); by default the file Hydra composed (a user's own ``--config-dir`` or
+    search path too), and for the thesis block every hypothesis directory of Hydra's
+    search path and the project's (a file of the same name elsewhere on the path is the
+    same hypothesis, shadowed).
     ``reachable``: as :func:`~toothpbd.experiments.hypothesis.arm_policies` takes it
     (False for a plan, which answers how many trials a test needs).
     """
@@ -138,7 +140,10 @@ def check_hypothesis_file(c: Config, choice: str | None,
                                       CONF_DIR / "hypothesis"]))
         composed = runtime.option_file("hypothesis")
     else:
-        folders, composed = [Path(conf_dir) / "hypothesis"], None
+        folders = [Path(d) / "hypothesis" for d in
+                   (conf_dir if isinstance(conf_dir, list) else [conf_dir])]
+        composed = next((f / f"{choice}.yaml" for f in folders
+                         if choice and (f / f"{choice}.yaml").is_file()), None)
     own = composed if composed is not None or choice is None else \
         folders[0] / f"{choice}.yaml"
     if choice is not None and name != choice:

@@ -149,6 +149,13 @@ def load_robustness(root: Path, names: list[str], calibration: Path) -> Robustne
     return out
 
 
+def _margin_moved(margin: float | None) -> str:
+    """How far the loose ratio was moved, as the report words it wherever it names the
+    margin (its value where the results record it)."""
+    return ("fce.loose_margin" if margin is None else f"fce.loose_margin = {margin:g}") \
+        + " either way"
+
+
 def report_section(summaries: list[dict], plans: list[dict],
                    figures: dict[str, str] | None = None,
                    missing: list[str] | None = None) -> str:
@@ -173,9 +180,8 @@ def report_section(summaries: list[dict], plans: list[dict],
         held = [(m["mechanism"], m["loose_threshold_holds"]) for m in s.get("mechanisms", [])
                 if m.get("loose_threshold_holds")]
         if held:
-            margin = s.get("conditions", {}).get("loose_margin")
-            by = "fce.loose_margin" if margin is None else f"±{margin:g} (fce.loose_margin)"
-            lines.append(f"- with the loose ratio moved by {by}, the "
+            lines.append("- with the loose ratio moved by "
+                         f"{_margin_moved(s.get('conditions', {}).get('loose_margin'))}, the "
                          "verdict holds at " + "; ".join(
                              f"{h['k']} of the {h['n']} grid points of {name}"
                              for name, h in held))
@@ -260,10 +266,9 @@ def calibration_section(summary: dict | None, source: str, detail: dict | None =
         def held(r: dict) -> str:
             return f"{r['k']} of {r['n']}" + (f" ({r['rate']:.2f})" if r["n"] else "")
 
-        margin = (detail or {}).get("loose_margin")
-        by = "fce.loose_margin" if margin is None else f"fce.loose_margin = {margin:g}"
         lines += [
-            f"With the loose ratio moved by {by} either way (about one tooth's "
+            f"With the loose ratio moved by {_margin_moved((detail or {}).get('loose_margin'))}"
+            " (about one tooth's "
             "slope-ratio error), the verdict of a criterion on `loosened` holds in "
             f"{held(loose['null'])} null worlds and {held(loose['effect'])} effect worlds; "
             f"of those supported, in {held(loose['null_supported'])} null and "
