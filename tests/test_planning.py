@@ -297,7 +297,13 @@ def test_toothpbd_plan_takes_a_labs_hypothesis_on_hydras_search_path(capsys, tmp
         out = json.loads(capsys.readouterr().out)
         assert out["design"]["test"] == "binomial"
     assert main(["plan", str(own)]) == 2
-    assert f"or -o hydra.searchpath=[file://{lab}]" in capsys.readouterr().err
+    assert f"or add -o hydra.searchpath=[file://{lab}]" in capsys.readouterr().err
+    # a lab file of a shipped hypothesis's name is not the one Hydra composes
+    shadowed = lab / "hypothesis" / "h1_working_policy.yaml"
+    shadowed.write_text(text)
+    assert main(["plan", str(shadowed), "-o", search]) == 2
+    assert f"is shadowed by {REPO / 'conf/hypothesis/h1_working_policy.yaml'}" in \
+        capsys.readouterr().err
     bad = lab / "hypothesis" / "h_lab_bad.yaml"
     bad.write_text(text.replace("name: h1_working_policy", "name: h_lab_bad")
                    .replace("trials: ", "trials: 0\n# was: "))

@@ -515,7 +515,7 @@ def test_the_report_says_where_a_loose_verdict_holds_within_the_margin():
     assert "points of j" not in text
 
 
-def test_a_hypothesis_named_for_the_stage_must_have_a_file():
+def test_a_hypothesis_named_for_the_stage_must_have_a_file(tmp_path):
     from toothpbd.errors import ConfigError
     from toothpbd.pipeline.robustness import check_hypothesis_names, mechanisms
 
@@ -528,6 +528,11 @@ def test_a_hypothesis_named_for_the_stage_must_have_a_file():
         typo = default_config(f"++robustness.{group}.h3_fz_crucal={value}")
         with pytest.raises(ConfigError, match=f"robustness.{group}.h3_fz_crucal"):
             check_hypothesis_names(typo)
+        # a lab's hypothesis is known in the folders of its search path
+        lab = tmp_path / group / "hypothesis"
+        lab.mkdir(parents=True)
+        (lab / "h3_fz_crucal.yaml").write_text("name: h3_fz_crucal\n")
+        check_hypothesis_names(typo, [REPO / "conf/hypothesis", lab])
 
 
 def test_toothpbd_robustness_refuses_a_pair_of_one_mechanism_before_any_run(tmp_path,

@@ -324,6 +324,57 @@ def test_a_stage_reads_a_labs_hypothesis_where_hydras_search_path_finds_it(tmp_p
     assert not (tmp_path / "outputs").exists() and not (tmp_path / "metrics").exists()
 
 
+def test_the_stages_search_path_is_hydras_own(tmp_path, monkeypatch):
+    """The directories the pre-check reads (:func:`search_path_dirs`) are those of
+    Hydra's own search path (``--info searchpath``), in its order, for a relative
+    ``--config-dir``, a package, a relative ``file://`` entry and one without scheme; a
+    package's hypothesis is composed, a primary config of a lab's ``--config-dir``
+    (``--config-name``) gives its ``hydra.searchpath``, and ``+hydra.searchpath=``,
+    which Hydra does not read as its search path, adds none."""
+    from toothpbd.config.store import package_dir, search_path_dirs
+
+    pkg = tmp_path / "pkgs" / "labpkg" / "conf" / "hypothesis"
+    pkg.mkdir(parents=True)
+    for init in (pkg.parents[1], pkg.parent):
+        (init / "__init__.py").write_text("")
+    text = (REPO / "conf/hypothesis/h4_residual_fz.yaml").read_text()
+    (pkg / "h_pkg.yaml").write_text(text.replace("name: h4_residual_fz", "name: h_pkg"))
+    for lab in ("lab", "lab2"):
+        (tmp_path / lab / "hypothesis").mkdir(parents=True)
+    (tmp_path / "lab" / "hypothesis" / "h_lab.yaml").write_text(
+        text.replace("name: h4_residual_fz", "name: h_lab"))
+    (tmp_path / "lab2" / "labmain.yaml").write_text(
+        "defaults:\n  - config\n  - _self_\nhydra:\n  searchpath: [file://lab]\n")
+    env = {**os.environ, "PYTHONPATH": str(tmp_path / "pkgs")}
+
+    def stage(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run([PY, str(REPO / "stages" / "reproduce.py"), *args], cwd=tmp_path,
+                              env=env, capture_output=True, text=True, check=False)
+
+    overrides = ["hydra.searchpath=[pkg://labpkg.conf,file://lab,lab2]"]
+    r = stage("--info", "searchpath", "--config-dir", "lab2", *overrides)
+    assert r.returncode == 0, r.stderr
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.syspath_prepend(str(tmp_path / "pkgs"))
+    hydras = []         # Hydra's table: | provider | scheme://path |
+    for provider, entry in (map(str.strip, line.split("|")[1:3])
+                            for line in r.stdout.splitlines() if line.startswith("| ")):
+        scheme, _, where = entry.partition("://")
+        if provider not in ("Provider", "hydra", "schema"):
+            hydras.append(Path(where).absolute() if scheme == "file" else package_dir(where))
+    assert search_path_dirs(REPO / "conf", overrides, "lab2") == hydras
+    assert hydras == [REPO / "conf", tmp_path / "lab2", tmp_path / "pkgs/labpkg/conf",
+                      tmp_path / "lab", tmp_path / "lab2"]
+
+    r = stage(*overrides, "hypothesis=h_pkg", "--cfg", "job")
+    assert r.returncode == 0 and "name: h_pkg\n" in r.stdout, r.stderr
+    r = stage("--config-dir", "lab2", "--config-name", "labmain", "hypothesis=h_lab",
+              "--cfg", "job")
+    assert r.returncode == 0 and "name: h_lab\n" in r.stdout, r.stderr
+    r = stage("+hydra.searchpath=[file://lab]", "hypothesis=h_lab", "--cfg", "job")
+    assert r.returncode == 1 and f"is no hypothesis of {REPO / 'conf/hypothesis'}/." in r.stderr
+
+
 @pytest.mark.slow
 def test_dvc_repro_on_a_fresh_copy_builds_everything_then_is_a_no_op(tmp_path):
     """`dvc repro` in a clean git checkout: no Hydra files in the repo, second run does nothing."""

@@ -361,22 +361,33 @@ def _hypothesis_name(arg: str, overrides: list[str] | None = None) -> str:
     ------
     ConfigError
         For a file outside the ``hypothesis/`` directories the commands compose, which
-        Hydra cannot select.
+        Hydra cannot select, or one that a file of its name before it on the search path
+        shadows (Hydra would compose that one).
     """
     from toothpbd.config.store import search_path_dirs
 
     if not arg.endswith(".yaml"):
         return arg
     path = Path(arg)
-    groups = [d / "hypothesis" for d in search_path_dirs(conf_dir(), overrides or [])]
-    if path.is_file() and path.resolve().parent not in [g.resolve() for g in groups]:
-        folder = path.resolve().parent
-        add = (f"-o hydra.searchpath=[file://{folder.parent}]" if folder.name == "hypothesis"
-               else f"keep it as <dir>/hypothesis/{path.stem}.yaml and add "
-               "-o hydra.searchpath=[file://<dir>]")
+    groups = [(d / "hypothesis").resolve() for d in search_path_dirs(conf_dir(), overrides or [])
+              if (d / "hypothesis").is_dir()]
+    folder = path.resolve().parent
+    if path.is_file() and folder in groups:
+        first = next(g / path.name for g in groups if (g / path.name).is_file())
+        if first.parent != folder:
+            raise ConfigError("hypothesis", arg,
+                              f"is shadowed by {first}, the file of that name Hydra composes "
+                              "(the first on its search path): give yours a name of its own")
+    elif path.is_file():
+        given = [o for o in overrides or [] if o.startswith("hydra.searchpath=")]
+        lab = f"file://{folder.parent}" if folder.name == "hypothesis" else "file://<dir>"
+        add = (f"add {lab} to {given[0]}" if given else f"add -o hydra.searchpath=[{lab}]")
+        keep = "" if folder.name == "hypothesis" else \
+            f"keep it as <dir>/hypothesis/{path.stem}.yaml and "
         raise ConfigError("hypothesis", arg,
-                          f"is a file outside {groups[0]}/, the hypotheses the commands "
-                          f"compose: copy it there and name it as {path.stem}, or {add}")
+                          "is a file outside " + " and ".join(f"{g}/" for g in groups)
+                          + ", the hypotheses the commands compose: copy it there and name "
+                          f"it as {path.stem}, or {keep}{add}")
     return path.stem
 
 
@@ -440,6 +451,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 
 def cmd_robustness(args: argparse.Namespace) -> int:
+    from toothpbd.config.store import search_path_dirs
     from toothpbd.pipeline.robustness import (
         check_hypothesis_names,
         compute_maps,
@@ -450,7 +462,8 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     args.hypothesis = _hypothesis_name(args.hypothesis, args.override)
     args.override = [f"hypothesis={args.hypothesis}", *(args.override or [])]
     cfg = _config(args)
-    check_hypothesis_names(cfg)
+    check_hypothesis_names(cfg, [d / "hypothesis" for d in
+                                 search_path_dirs(conf_dir(), args.override)])
     r = cfg.robustness
     names = mechanisms(cfg, args.mechanism)
     pairs = [list(p) for p in (args.pair or r.pairs.get(cfg.hypothesis.name, []))]

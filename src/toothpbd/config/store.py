@@ -12,6 +12,7 @@ import contextlib
 import dataclasses
 import difflib
 import functools
+import os
 import re
 import types
 import typing
@@ -23,6 +24,7 @@ import yaml
 from hydra import compose, initialize_config_dir
 from hydra.core.config_store import ConfigStore
 from hydra.core.global_hydra import GlobalHydra
+from hydra.errors import HydraException
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
 from toothpbd.config.schema import Config
@@ -53,8 +55,6 @@ def raw_root_overrides(overrides: list[str] | tuple[str, ...]) -> list[str]:
     them: the last one's, or each of a sweep's (``-m paths.raw_root=/a,/b``), for
     registering the datasets under them; empty if none sets it. Arguments that are no
     override (``-m``, a flag's value) or do not parse are passed over: Hydra names those."""
-    from hydra.errors import HydraException
-
     parser = _override_parser()
     values: list[str] = []
     for arg in overrides:
@@ -235,7 +235,7 @@ def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None
         or an option no directory of the search path holds.
     """
     conf = Path(conf_dir) if conf_dir is not None else CONF_DIR
-    dirs = search_path_dirs(conf, overrides, config_dir, config_name)
+    dirs, complete = _search_path(conf, overrides, config_dir, config_name)
     primary = next((d / f"{config_name}.yaml" for d in dirs
                     if (d / f"{config_name}.yaml").is_file()), conf / f"{config_name}.yaml")
     selected: dict[str, list[str]] = {}
@@ -261,7 +261,8 @@ def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None
         for option in options:
             found = [d for d in dirs if (d / group / f"{option}.yaml").is_file()]
             if not found:
-                check_option(dirs, group, option)
+                if complete:      # else a source not read here may hold it: Hydra's to name
+                    check_option(dirs, group, option)
                 continue
             path = found[0] / group / f"{option}.yaml"     # the first, as Hydra's
             try:
@@ -275,35 +276,60 @@ def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None
 def search_path_dirs(conf: Path, overrides: list[str] | tuple[str, ...] = (),
                      config_dir: str | Path | None = None,
                      config_name: str = "config") -> list[Path]:
-    """The directories of files on Hydra's config search path for the primary config
-    directory ``conf``, in Hydra's order, whose first holding a group's option is the file
-    composed: ``conf``, a ``--config-dir`` (``config_dir``), then each entry of
-    ``hydra.searchpath`` as the ``overrides`` give it
-    (``hydra.searchpath=[file:///lab/conf]``), else as the primary config
-    (``<conf>/<config_name>.yaml``) does.
-    Relative paths are the working directory's, as Hydra reads them; package entries
-    (``pkg://``) hold no directory and are left out, as is an entry Hydra cannot read
-    (Hydra names it)."""
+    """The config directories on Hydra's search path for the primary config directory
+    ``conf``, in Hydra's order, whose first holding a group's option is the file composed:
+    ``conf``, a ``--config-dir`` (``config_dir``), then each entry of ``hydra.searchpath``
+    as the ``overrides`` give it (``hydra.searchpath=[file:///lab/conf]``), else as the
+    primary config (the first ``<config_name>.yaml`` of those two) does. Relative paths
+    are the working directory's, as Hydra reads them; a package (``pkg://lab.conf``) is its
+    directory. An entry that is no directory here (a zipped or namespace package) is left
+    out: :func:`check_selected_yaml` then leaves an option it cannot find to Hydra."""
+    return _search_path(conf, overrides, config_dir, config_name)[0]
+
+
+def _search_path(conf: Path, overrides: list[str] | tuple[str, ...],
+                 config_dir: str | Path | None, config_name: str) -> tuple[list[Path], bool]:
+    """:func:`search_path_dirs`, and whether every entry of the search path is among them."""
     dirs = [conf]
     if config_dir is not None:
-        dirs.append(Path(config_dir).absolute())
+        dirs.append(Path(os.path.abspath(config_dir)))
     searchpath: Any = None
-    for ov in overrides:
-        if ov.lstrip("+").partition("=")[0] == "hydra.searchpath":
+    for ov in overrides:        # Hydra's key exactly: it reads no +hydra.searchpath=
+        if ov.partition("=")[0] == "hydra.searchpath":
             try:
-                searchpath = _override_parser().parse_override(ov.lstrip("+")).value()
-            except Exception:    # whatever Hydra's grammar raises; Hydra names it
-                searchpath = None
+                searchpath = _override_parser().parse_override(ov).value()
+            except HydraException:
+                searchpath = None     # Hydra names it
             break
     else:
-        with contextlib.suppress(OSError, UnicodeDecodeError, yaml.YAMLError):
-            root = _parse(conf / f"{config_name}.yaml")
-            hydra = root.get("hydra") if isinstance(root, dict) else None
+        primary = next((d / f"{config_name}.yaml" for d in dirs
+                        if (d / f"{config_name}.yaml").is_file()), None)
+        with contextlib.suppress(OSError, UnicodeDecodeError, yaml.YAMLError, AttributeError):
+            hydra = (_parse(primary) or {}).get("hydra") if primary else None
             searchpath = hydra.get("searchpath") if isinstance(hydra, dict) else None
+    complete = True
     for entry in searchpath if isinstance(searchpath, list) else ():
-        if isinstance(entry, str) and (entry.startswith("file://") or "://" not in entry):
-            dirs.append(Path(entry.removeprefix("file://")).absolute())
-    return dirs
+        scheme, sep, where = str(entry).partition("://")
+        found = (Path(os.path.abspath(where if sep else entry)) if not sep or scheme == "file"
+                 else package_dir(where) if scheme == "pkg" else None)
+        if found is None:
+            complete = False
+        else:
+            dirs.append(found)
+    return dirs, complete
+
+
+def package_dir(module: str) -> Path | None:
+    """The directory of the package ``module`` of a ``pkg://`` config source (``lab.conf``
+    or ``lab/conf``, as Hydra reads it), or None if it is none here (not importable, zipped,
+    a namespace package)."""
+    from importlib import resources
+
+    try:
+        root = resources.files(module.replace("/", ".").rstrip("."))
+    except (ImportError, TypeError, ValueError):
+        return None
+    return Path(str(root)) if isinstance(root, Path) and root.is_dir() else None
 
 
 def _group_options(arg: str) -> list[str] | None:
@@ -311,8 +337,6 @@ def _group_options(arg: str) -> list[str] | None:
     sweep ``hypothesis=h1,h3``, quoted ``'h3'``, a list ``[h1, h3]``) as Hydra's grammar
     reads them; None for an override it cannot parse (Hydra names it) or one that is no
     plain option (an interpolation)."""
-    from hydra.errors import HydraException
-
     try:
         (ov,) = _override_parser().parse_overrides([arg])
         value = list(ov.sweep_string_iterator()) if ov.is_sweep_override() else ov.value()
@@ -332,7 +356,6 @@ def sweep_jobs(sweep_dir: str | Path) -> list[list[str]] | None:
     loader can expand (``glob(...)``), or for job directories not named by the job's
     number (``hydra.sweep.subdir`` other than ``${hydra.job.num}``)."""
     from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
-    from hydra.errors import HydraException
 
     try:
         saved = yaml.safe_load((Path(sweep_dir) / "multirun.yaml").read_text(encoding="utf-8"))
@@ -349,7 +372,7 @@ def sweep_jobs(sweep_dir: str | Path) -> list[list[str]] | None:
     return [list(job) for batch in batches for job in batch]
 
 
-def check_option(dirs: Path | list[Path], group: str, option: str) -> None:
+def check_option(dirs: list[Path], group: str, option: str) -> None:
     """Refuse ``option`` of the config ``group`` if it is neither a file
     ``<group>/<option>.yaml`` of a config directory of ``dirs`` (``conf/``, those of
     Hydra's search path: :func:`search_path_dirs`) nor registered (a dataset directory
@@ -365,7 +388,6 @@ def check_option(dirs: Path | list[Path], group: str, option: str) -> None:
         stored = [n.removesuffix(".yaml") for n in ConfigStore.instance().list(group)]
     except OSError:
         stored = []
-    dirs = [dirs] if isinstance(dirs, Path) else dirs
     known = sorted({p.stem for d in dirs for p in (d / group).glob("*.yaml")} | set(stored))
     if option in known or "${" in option:
         return
@@ -397,8 +419,6 @@ def check_overrides(overrides: list[str] | tuple[str, ...]) -> None:
     ConfigError
         Naming the first such key and value.
     """
-    from hydra.errors import HydraException
-
     parser = _override_parser()
     for arg in overrides:
         try:      # one by one: an argument that is none (``-cn``, its value) checks nothing
@@ -588,15 +608,17 @@ def _mapping_gives(override: str, dotted: str) -> bool:
 
 def group_dirs(sources: Any, group: str) -> list[Path]:
     """The directories of config group ``group`` in Hydra's config ``sources``
-    (``hydra.runtime.config_sources``; file sources, in the search path's order)."""
-    dirs = [Path(src["path"]) / group for src in sources or () if src.get("schema") == "file"]
-    return [d for d in dirs if d.is_dir()]
+    (``hydra.runtime.config_sources``; file and package sources, in the search path's
+    order)."""
+    roots = [Path(src["path"]) if src.get("schema") == "file" else package_dir(src["path"])
+             for src in sources or () if src.get("schema") in ("file", "pkg")]
+    return [r / group for r in roots if r is not None and (r / group).is_dir()]
 
 
 def option_file(sources: Any, group: str, option: str | None) -> Path | None:
     """The file ``<group>/<option>.yaml`` that Hydra composed from its config ``sources``
-    (``hydra.runtime.config_sources``: the first file source, in the search path's order,
-    that holds it), or None (no option, or a package or structured source)."""
+    (``hydra.runtime.config_sources``: the first file or package source, in the search
+    path's order, that holds it), or None (no option, or a structured config)."""
     if not option:
         return None
     for d in group_dirs(sources, group):

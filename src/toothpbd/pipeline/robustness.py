@@ -40,16 +40,20 @@ from toothpbd.reporting.robustness import (
 )
 
 
-def check_hypothesis_names(c: Config, conf_dir: str | Path = CONF_DIR) -> None:
+def check_hypothesis_names(c: Config, folders: list[Path] | None = None) -> None:
     """Reject a hypothesis named under ``robustness.mechanisms`` or ``robustness.pairs``
-    that has no file in ``conf/hypothesis/`` (its maps would silently never be made)."""
-    known = {q.stem for q in (Path(conf_dir) / "hypothesis").glob("*.yaml")}
+    that has no file in the hypothesis ``folders`` (its maps would silently never be
+    made); by default those of Hydra's search path and ``conf/hypothesis/``."""
+    if folders is None:
+        folders = list(dict.fromkeys([*runtime.group_dirs("hypothesis"),
+                                      CONF_DIR / "hypothesis"]))
+    known = {q.stem for f in folders for q in Path(f).glob("*.yaml")}
     for group in ("mechanisms", "pairs"):
         for name in getattr(c.robustness, group):
             if name not in known:
+                where = " or ".join(str(f) for f in folders if Path(f).is_dir())
                 raise ConfigError(f"robustness.{group}.{name}", name,
-                                  f"names no hypothesis of {Path(conf_dir) / 'hypothesis'} "
-                                  f"({', '.join(sorted(known))})")
+                                  f"names no hypothesis of {where} ({', '.join(sorted(known))})")
 
 
 def mechanisms(c: Config, extra: list[str] | None = None) -> list[str]:

@@ -20,6 +20,7 @@ from toothpbd.reporting.page import trials_per_arm_text
 from toothpbd.reporting.robustness import (
     RobustnessResults,
     calibration_section,
+    margin_moved,
     report_section,
 )
 
@@ -313,8 +314,8 @@ def loose_threshold_lines(m: dict) -> list[str]:
     v = s["verdicts"]
     near = ", ".join(f"{arm} {n}" for arm, n in s["near"].items())
     says = ("holds" if s["holds"] else "does not hold")
-    return [f"- the loose ratio moved by ±{s['margin']:g} (about one tooth's slope-ratio "
-            f"error): {v['low']} at {v['low_ratio']:.3g}, {v['high']} at "
+    return [f"- the loose ratio moved by {margin_moved(s['margin'])} (about one tooth's "
+            f"slope-ratio error): {v['low']} at {v['low_ratio']:.3g}, {v['high']} at "
             f"{v['high_ratio']:.3g}; the verdict {says} (teeth the slope ratio decides "
             f"within ±{s['margin']:g} of {m['loose_slope_ratio']:.3g}: {near})"]
 

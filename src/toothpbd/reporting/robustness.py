@@ -149,7 +149,7 @@ def load_robustness(root: Path, names: list[str], calibration: Path) -> Robustne
     return out
 
 
-def _margin_moved(margin: float | None) -> str:
+def margin_moved(margin: float | None) -> str:
     """How far the loose ratio was moved, as the report words it wherever it names the
     margin (its value where the results record it)."""
     return ("fce.loose_margin" if margin is None else f"fce.loose_margin = {margin:g}") \
@@ -181,7 +181,7 @@ def report_section(summaries: list[dict], plans: list[dict],
                 if m.get("loose_threshold_holds")]
         if held:
             lines.append("- with the loose ratio moved by "
-                         f"{_margin_moved(s.get('conditions', {}).get('loose_margin'))}, the "
+                         f"{margin_moved(s.get('conditions', {}).get('loose_margin'))}, the "
                          "verdict holds at " + "; ".join(
                              f"{h['k']} of the {h['n']} grid points of {name}"
                              for name, h in held))
@@ -267,7 +267,7 @@ def calibration_section(summary: dict | None, source: str, detail: dict | None =
             return f"{r['k']} of {r['n']}" + (f" ({r['rate']:.2f})" if r["n"] else "")
 
         lines += [
-            f"With the loose ratio moved by {_margin_moved((detail or {}).get('loose_margin'))}"
+            f"With the loose ratio moved by {margin_moved((detail or {}).get('loose_margin'))}"
             " (about one tooth's "
             "slope-ratio error), the verdict of a criterion on `loosened` holds in "
             f"{held(loose['null'])} null worlds and {held(loose['effect'])} effect worlds; "
