@@ -373,6 +373,24 @@ def test_the_stages_search_path_is_hydras_own(tmp_path, monkeypatch):
     assert r.returncode == 0 and "name: h_lab\n" in r.stdout, r.stderr
     r = stage("+hydra.searchpath=[file://lab]", "hypothesis=h_lab", "--cfg", "job")
     assert r.returncode == 1 and f"is no hypothesis of {REPO / 'conf/hypothesis'}/." in r.stderr
+    # a package without __init__.py Hydra passes over ("not available"), as does the check
+    (tmp_path / "pkgs" / "nsonly" / "conf" / "hypothesis").mkdir(parents=True)
+    assert search_path_dirs(REPO / "conf", ["hydra.searchpath=[pkg://nsonly.conf]"]) == \
+        [REPO / "conf"]
+    r = stage("hydra.searchpath=[pkg://nsonly.conf,file://lab]", "hypothesis=h_lab",
+              "--cfg", "job")
+    assert r.returncode == 0 and "name: h_lab\n" in r.stdout, r.stderr
+    # an entry Hydra resolves (an interpolation) is left to Hydra, not refused
+    (tmp_path / "lab2" / "envmain.yaml").write_text(
+        "defaults:\n  - config\n  - _self_\nhydra:\n  searchpath: ['file://${oc.env:LAB}']\n")
+    env["LAB"] = str(tmp_path / "lab")
+    r = stage("--config-dir", "lab2", "--config-name", "envmain", "hypothesis=h_lab",
+              "--cfg", "job")
+    assert r.returncode == 0 and "name: h_lab\n" in r.stdout, r.stderr
+    # a primary config of no file is Hydra's to name, without a traceback
+    r = stage("--config-name", "nosuch", "--cfg", "job")
+    assert r.returncode == 1 and "Cannot find primary config 'nosuch'" in r.stderr
+    assert "Traceback" not in r.stderr
 
 
 @pytest.mark.slow

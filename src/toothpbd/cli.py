@@ -371,7 +371,7 @@ def _hypothesis_name(arg: str, overrides: list[str] | None = None) -> str:
     path = Path(arg)
     groups = [(d / "hypothesis").resolve() for d in search_path_dirs(conf_dir(), overrides or [])
               if (d / "hypothesis").is_dir()]
-    folder = path.resolve().parent
+    folder = path.parent.resolve()      # the folder it is listed in (a link's own)
     if path.is_file() and folder in groups:
         first = next(g / path.name for g in groups if (g / path.name).is_file())
         if first.parent != folder:

@@ -116,7 +116,8 @@ def hypothesis_file(composed: DictConfig | None) -> Path | None:
         return None
     choice = (runtime.get("choices") or {}).get("hypothesis")
     return option_file(runtime.get("config_sources"), "hypothesis",
-                       None if choice is None else str(choice))
+                       None if choice is None else str(choice),
+                       OmegaConf.select(composed, "hydra.runtime.cwd", throw_on_missing=False))
 
 
 def check_ranges(cfg: Any, overrides: Sequence[str] = (),

@@ -235,9 +235,12 @@ def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None
         or an option no directory of the search path holds.
     """
     conf = Path(conf_dir) if conf_dir is not None else CONF_DIR
-    dirs, complete = _search_path(conf, overrides, config_dir, config_name)
-    primary = next((d / f"{config_name}.yaml" for d in dirs
-                    if (d / f"{config_name}.yaml").is_file()), conf / f"{config_name}.yaml")
+    config_name = config_name.removesuffix(".yaml")      # as Hydra takes it
+    primary, sources = _search_path(conf, overrides, config_dir, config_name)
+    check_overrides(overrides)
+    if primary is None:
+        return            # no file of it here (a structured config): Hydra's to compose
+    dirs = [d for d in sources if d is not None]
     selected: dict[str, list[str]] = {}
     try:
         root = _parse(primary) or {}
@@ -248,7 +251,6 @@ def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None
                         selected[group] = [option]
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
         raise _not_yaml(primary.parent, primary, exc) from exc
-    check_overrides(overrides)
     for arg in overrides:
         key, eq, value = arg.lstrip("+~").partition("=")
         if eq and "." not in key and "/" not in key and "(" not in value:
@@ -259,16 +261,19 @@ def check_selected_yaml(overrides: list[str], conf_dir: str | Path | None = None
         if group == "hydra" or not any((d / group).is_dir() for d in dirs):
             continue          # Hydra's own groups; a group unknown is Hydra's to name
         for option in options:
-            found = [d for d in dirs if (d / group / f"{option}.yaml").is_file()]
-            if not found:
-                if complete:      # else a source not read here may hold it: Hydra's to name
-                    check_option(dirs, group, option)
+            # the first source that holds it, as Hydra's; one not read here may be it
+            first = next((d for d in sources
+                          if d is None or (d / group / f"{option}.yaml").is_file()), False)
+            if first is None:
                 continue
-            path = found[0] / group / f"{option}.yaml"     # the first, as Hydra's
+            if first is False:
+                check_option(dirs, group, option)
+                continue
+            path = first / group / f"{option}.yaml"
             try:
                 _parse(path)
             except (yaml.YAMLError, UnicodeDecodeError) as exc:
-                raise _not_yaml(found[0], path, exc) from exc
+                raise _not_yaml(first, path, exc) from exc
             check_keys(path, group)
     check_keys(primary, "")
 
@@ -280,19 +285,27 @@ def search_path_dirs(conf: Path, overrides: list[str] | tuple[str, ...] = (),
     ``conf``, in Hydra's order, whose first holding a group's option is the file composed:
     ``conf``, a ``--config-dir`` (``config_dir``), then each entry of ``hydra.searchpath``
     as the ``overrides`` give it (``hydra.searchpath=[file:///lab/conf]``), else as the
-    primary config (the first ``<config_name>.yaml`` of those two) does. Relative paths
-    are the working directory's, as Hydra reads them; a package (``pkg://lab.conf``) is its
-    directory. An entry that is no directory here (a zipped or namespace package) is left
-    out: :func:`check_selected_yaml` then leaves an option it cannot find to Hydra."""
-    return _search_path(conf, overrides, config_dir, config_name)[0]
+    primary config (``<config_name>.yaml``, the first of those two holding it) does.
+    Relative paths are the working directory's, as Hydra reads them; a package
+    (``pkg://lab.conf``) is its directory, and one Hydra finds unavailable (no
+    ``__init__.py``) is passed over, as Hydra does. An entry that is no directory here (a
+    zipped package, an interpolation Hydra resolves) is left out:
+    :func:`check_selected_yaml` then leaves an option it may hold to Hydra."""
+    return [d for d in _search_path(conf, overrides, config_dir, config_name)[1]
+            if d is not None]
 
 
 def _search_path(conf: Path, overrides: list[str] | tuple[str, ...],
-                 config_dir: str | Path | None, config_name: str) -> tuple[list[Path], bool]:
-    """:func:`search_path_dirs`, and whether every entry of the search path is among them."""
-    dirs = [conf]
+                 config_dir: str | Path | None, config_name: str
+                 ) -> tuple[Path | None, list[Path | None]]:
+    """The primary config's file (None if neither ``conf`` nor ``config_dir`` holds one),
+    and the directories of :func:`search_path_dirs` with None where an entry is none
+    here."""
+    dirs: list[Path | None] = [conf]
     if config_dir is not None:
         dirs.append(Path(os.path.abspath(config_dir)))
+    primary = next((d / f"{config_name}.yaml" for d in dirs
+                    if d is not None and (d / f"{config_name}.yaml").is_file()), None)
     searchpath: Any = None
     for ov in overrides:        # Hydra's key exactly: it reads no +hydra.searchpath=
         if ov.partition("=")[0] == "hydra.searchpath":
@@ -302,21 +315,35 @@ def _search_path(conf: Path, overrides: list[str] | tuple[str, ...],
                 searchpath = None     # Hydra names it
             break
     else:
-        primary = next((d / f"{config_name}.yaml" for d in dirs
-                        if (d / f"{config_name}.yaml").is_file()), None)
         with contextlib.suppress(OSError, UnicodeDecodeError, yaml.YAMLError, AttributeError):
             hydra = (_parse(primary) or {}).get("hydra") if primary else None
             searchpath = hydra.get("searchpath") if isinstance(hydra, dict) else None
-    complete = True
     for entry in searchpath if isinstance(searchpath, list) else ():
-        scheme, sep, where = str(entry).partition("://")
-        found = (Path(os.path.abspath(where if sep else entry)) if not sep or scheme == "file"
-                 else package_dir(where) if scheme == "pkg" else None)
-        if found is None:
-            complete = False
-        else:
-            dirs.append(found)
-    return dirs, complete
+        dirs += _source_dir(str(entry))
+    return primary, dirs
+
+
+def _source_dir(entry: str, cwd: str | Path | None = None) -> list[Path | None]:
+    """The directory of a search path's entry (``file:///lab``, ``lab``, relative to
+    ``cwd``, by default the working directory; ``pkg://lab.conf``) as one item; None for
+    one that may hold configs but is no directory here (a zipped package, an
+    interpolation, another scheme); no item for a package Hydra finds unavailable and
+    passes over (not importable, no ``__init__.py``)."""
+    if "${" in entry:
+        return [None]
+    scheme, sep, where = entry.partition("://")
+    if not sep or scheme == "file":
+        return [Path(os.path.abspath(Path(cwd or os.getcwd()) / (where if sep else entry)))]
+    if scheme != "pkg":
+        return [None]
+    from importlib import resources
+
+    try:             # Hydra's test of a package source (ImportlibResourcesConfigSource)
+        files = resources.files(where.replace("/", ".").rstrip("."))
+        available = any(f.name == "__init__.py" and f.is_file() for f in files.iterdir())
+    except (ImportError, TypeError, ValueError, OSError):
+        return []
+    return [package_dir(where)] if available else []
 
 
 def package_dir(module: str) -> Path | None:
@@ -606,24 +633,34 @@ def _mapping_gives(override: str, dotted: str) -> bool:
     return True
 
 
-def group_dirs(sources: Any, group: str) -> list[Path]:
+def group_dirs(sources: Any, group: str, cwd: str | Path | None = None) -> list[Path]:
     """The directories of config group ``group`` in Hydra's config ``sources``
     (``hydra.runtime.config_sources``; file and package sources, in the search path's
-    order)."""
-    roots = [Path(src["path"]) if src.get("schema") == "file" else package_dir(src["path"])
-             for src in sources or () if src.get("schema") in ("file", "pkg")]
-    return [r / group for r in roots if r is not None and (r / group).is_dir()]
+    order; a relative one from ``cwd``, Hydra's ``runtime.cwd``)."""
+    return [r / group for r in _source_roots(sources, cwd)
+            if r is not None and (r / group).is_dir()]
 
 
-def option_file(sources: Any, group: str, option: str | None) -> Path | None:
+def _source_roots(sources: Any, cwd: str | Path | None) -> list[Path | None]:
+    """The directory of each file or package source of ``sources``; None for one that
+    is none here (:func:`_source_dir`)."""
+    return [root for src in sources or () if src.get("schema") in ("file", "pkg")
+            for root in _source_dir(f"{src['schema']}://{src['path']}", cwd)]
+
+
+def option_file(sources: Any, group: str, option: str | None,
+                cwd: str | Path | None = None) -> Path | None:
     """The file ``<group>/<option>.yaml`` that Hydra composed from its config ``sources``
     (``hydra.runtime.config_sources``: the first file or package source, in the search
-    path's order, that holds it), or None (no option, or a structured config)."""
+    path's order, that holds it), or None (no option, a structured config, or a source
+    before it that is no directory here, which may hold it)."""
     if not option:
         return None
-    for d in group_dirs(sources, group):
-        if (d / f"{option}.yaml").is_file():
-            return d / f"{option}.yaml"
+    for root in _source_roots(sources, cwd):
+        if root is None:
+            return None
+        if (root / group / f"{option}.yaml").is_file():
+            return root / group / f"{option}.yaml"
     return None
 
 

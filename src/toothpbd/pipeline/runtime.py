@@ -50,7 +50,7 @@ def option_file(group: str) -> Path | None:
     from toothpbd.config.store import option_file as find
 
     runtime = HydraConfig.get().runtime
-    return find(runtime.config_sources, group, config_choice(group))
+    return find(runtime.config_sources, group, config_choice(group), runtime.cwd)
 
 
 def group_dirs(group: str) -> list[Path]:
@@ -61,4 +61,5 @@ def group_dirs(group: str) -> list[Path]:
         return []
     from toothpbd.config.store import group_dirs as dirs
 
-    return dirs(HydraConfig.get().runtime.config_sources, group)
+    runtime = HydraConfig.get().runtime
+    return dirs(runtime.config_sources, group, runtime.cwd)
