@@ -250,6 +250,15 @@ def test_a_map_counts_the_points_whose_verdict_holds_within_the_loose_margin():
     s = RobustnessMaps("h", [m], [], [], {"loose_margin": 0.03}).to_dict()
     assert ("with the loose ratio moved by fce.loose_margin = 0.03 either way, the verdict "
             "holds at 3 of the 6 grid points of k") in report_section([s], [])
+    # and a hypothesis's own line words the margin the same way
+    from toothpbd.reporting.report import loose_threshold_lines
+    (line,) = loose_threshold_lines({"loose_slope_ratio": 0.35, "loose_threshold": {
+        "margin": 0.03, "holds": False, "near": {"a": 2},
+        "verdicts": {"low": "inconclusive", "low_ratio": 0.32, "high": "supported",
+                     "high_ratio": 0.38}}})
+    assert line.startswith("- the loose ratio moved by fce.loose_margin = 0.03 either way "
+                           "(about one tooth's slope-ratio error): inconclusive at 0.32, "
+                           "supported at 0.38; the verdict does not hold"), line
 
 
 def test_an_unbounded_continuous_interval_reads_the_same_from_the_metrics_file(tmp_path):
